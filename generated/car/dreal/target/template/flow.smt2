@@ -1,0 +1,30 @@
+; reachbc 0.1.0: spec `car`, problem `target`, template with coefficients declared as constants
+; condition `flow` (working-region mode): dB/dt = grad B . f < 0 for every x in Xb with B(x) = 0
+; this file asserts the negation of the condition
+; dialect: dreal, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :precision 0.001)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(declare-fun theta () Real)
+(declare-fun a0 () Real)
+(declare-fun a1 () Real)
+(declare-fun a2 () Real)
+(declare-fun a3 () Real)
+(declare-fun a4 () Real)
+(declare-fun a5 () Real)
+(declare-fun a6 () Real)
+(declare-fun a7 () Real)
+(declare-fun a8 () Real)
+(declare-fun a9 () Real)
+(assert (<= (- 20.0) x))
+(assert (<= x 20.0))
+(assert (<= (- 20.0) y))
+(assert (<= y 20.0))
+(assert (<= (- 1.0) theta))
+(assert (<= theta 7.5))
+(assert (= (+ a0 (* a1 x) (* a2 y) (* a3 theta) (* a4 (* x x)) (* a5 x y) (* a6 theta x) (* a7 (* y y)) (* a8 theta y) (* a9 (* theta theta))) 0.0))
+(assert (>= (+ (* 0.2 a1 (cos theta)) (* (- 0.2) a1 (cos theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* 0.2 a2 (sin theta)) (* (- 0.2) a2 (sin theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* (- 0.06) a3 theta) (* 0.06 a3 (atan2 (+ 10.0 (* (- 1.0) y)) (+ 10.0 (* (- 1.0) x)))) (* 0.4 a4 x (cos theta)) (* (- 0.4) a4 x (cos theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* 0.2 a5 x (sin theta)) (* (- 0.2) a5 x (sin theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* 0.2 a5 y (cos theta)) (* (- 0.2) a5 y (cos theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* (- 0.06) a6 theta x) (* 0.2 a6 theta (cos theta)) (* (- 0.2) a6 theta (cos theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* 0.06 a6 x (atan2 (+ 10.0 (* (- 1.0) y)) (+ 10.0 (* (- 1.0) x)))) (* 0.4 a7 y (sin theta)) (* (- 0.4) a7 y (sin theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* (- 0.06) a8 theta y) (* 0.2 a8 theta (sin theta)) (* (- 0.2) a8 theta (sin theta) (exp (* (- 3.54) (sqrt (+ 200.0 (* (- 20.0) x) (* (- 20.0) y) (* x x) (* y y)))))) (* 0.06 a8 y (atan2 (+ 10.0 (* (- 1.0) y)) (+ 10.0 (* (- 1.0) x)))) (* 0.12 a9 theta (atan2 (+ 10.0 (* (- 1.0) y)) (+ 10.0 (* (- 1.0) x)))) (* (- 0.12) a9 (* theta theta))) 0.0))
+(check-sat)
+(exit)

@@ -1,0 +1,30 @@
+; reachbc 0.1.0: spec `car`, problem `target`, template with coefficients declared as constants
+; condition `unsafe` (working-region mode): B(x) > 0 for every x in the unsafe set Xu within the working region Xb
+; this file asserts the negation of the condition
+; dialect: dreal, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :precision 0.001)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(declare-fun theta () Real)
+(declare-fun a0 () Real)
+(declare-fun a1 () Real)
+(declare-fun a2 () Real)
+(declare-fun a3 () Real)
+(declare-fun a4 () Real)
+(declare-fun a5 () Real)
+(declare-fun a6 () Real)
+(declare-fun a7 () Real)
+(declare-fun a8 () Real)
+(declare-fun a9 () Real)
+(assert (or (and (<= 3.0 x) (<= x 5.0) (<= 4.0 y) (<= y 6.0)) (and (<= 6.0 x) (<= x 8.0) (<= 1.0 y) (<= y 3.0))))
+(assert (<= (- 20.0) x))
+(assert (<= x 20.0))
+(assert (<= (- 20.0) y))
+(assert (<= y 20.0))
+(assert (<= (- 1.0) theta))
+(assert (<= theta 7.5))
+(assert (<= (+ a0 (* a1 x) (* a2 y) (* a3 theta) (* a4 (* x x)) (* a5 x y) (* a6 theta x) (* a7 (* y y)) (* a8 theta y) (* a9 (* theta theta))) 0.0))
+(check-sat)
+(exit)

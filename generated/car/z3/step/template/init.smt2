@@ -1,0 +1,29 @@
+; reachbc 0.1.0: spec `car`, problem `step`, template with coefficients declared as constants
+; condition `init` (working-region mode): B(x) <= 0 for every x in the initial set X0
+; this file asserts the negation of the condition
+; dialect: z3, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :produce-models true)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(declare-fun theta () Real)
+(declare-fun a0 () Real)
+(declare-fun a1 () Real)
+(declare-fun a2 () Real)
+(declare-fun a3 () Real)
+(declare-fun a4 () Real)
+(declare-fun a5 () Real)
+(declare-fun a6 () Real)
+(declare-fun a7 () Real)
+(declare-fun a8 () Real)
+(declare-fun a9 () Real)
+(assert (<= (- 0.1) x))
+(assert (<= x 0.1))
+(assert (<= (- 0.1) y))
+(assert (<= y 0.1))
+(assert (<= (- 0.05) theta))
+(assert (<= theta 0.05))
+(assert (> (+ a0 (* a1 x) (* a2 y) (* a3 theta) (* a4 (* x x)) (* a5 x y) (* a6 theta x) (* a7 (* y y)) (* a8 theta y) (* a9 (* theta theta))) 0.0))
+(check-sat)
+(exit)

@@ -1,0 +1,17 @@
+; reachbc 0.1.0: spec `linear_complex`, problem `reach`, certificate `shrunk`
+; condition `init` (closed mode): B(x) <= 0 for every x in the initial set X0
+; this file asserts the negation of the condition
+; B(x) = -1 + 5*x*y + 3.5*x^2 + 15*y^2
+; dialect: cvc5, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :produce-models true)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(assert (<= 0.4 x))
+(assert (<= x 0.6))
+(assert (<= (- 0.1) y))
+(assert (<= y 0.1))
+(assert (> (+ (- 1.0) (* 5.0 x y) (* 3.5 (* x x)) (* 15.0 (* y y))) 0.0))
+(check-sat)
+(exit)

@@ -1,0 +1,18 @@
+; reachbc 0.1.0: spec `linear_real`, problem `reach_closed`, certificate `valid`
+; condition `flow` (closed mode): dB/dt = grad B . f < 0 for every x in Xb with B(x) = 0
+; this file asserts the negation of the condition
+; B(x) = -1.1 + x^2 + y^2
+; dialect: dreal, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :precision 0.001)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(assert (<= (- 1.25) x))
+(assert (<= x 1.25))
+(assert (<= (- 1.25) y))
+(assert (<= y 1.25))
+(assert (= (+ (- 1.1) (* x x) (* y y)) 0.0))
+(assert (>= (+ (* (- 2.0) (* x x)) (* (- 4.0) (* y y))) 0.0))
+(check-sat)
+(exit)

@@ -1,0 +1,96 @@
+# Unicycle car (paper, section 5): dx = v cos(theta), dy = v sin(theta),
+# dtheta = omega, with the paper's baseline controller toward (xr, yr).
+system:
+  name: car
+  description: Kinematic car with speed v and turn rate omega as inputs.
+  states: [x, y, theta]
+  inputs: [v, omega]
+  parameters:
+    a1: 0.2
+    a2: 3.54
+    a3: 0.06
+    xr: 10
+    yr: 10
+  dynamics:
+    x: v*cos(theta)
+    y: v*sin(theta)
+    theta: omega
+
+controllers:
+  # The paper's baseline controller (written as in the paper, with atan2
+  # for the reference heading).
+  baseline:
+    feedback:
+      v: a1*(1 - exp(-a2*sqrt((x - xr)^2 + (y - yr)^2)))
+      omega: a3*(atan2(yr - y, xr - x) - theta)
+  # Inputs held constant over one planning step (T_r = 2).
+  hold:
+    constant: [v, omega]
+
+sets:
+  domain:
+    box: {x: [-20, 20], y: [-20, 20], theta: [-1, 7.5]}
+  start:
+    box: {x: [-0.1, 0.1], y: [-0.1, 0.1], theta: [-0.05, 0.05]}
+  step_region:
+    octagon:
+      x: [-0.3, 4.5]
+      y: [-0.3, 0.3]
+      theta: [-0.1, 0.2]
+      x + y: [-0.5, 4.7]
+      x - y: [-0.5, 4.7]
+  behind:
+    box: {x: [-1, -0.25], y: [-1, 1]}
+  obstacle_a:
+    box: {x: [3, 5], y: [4, 6]}
+  obstacle_b:
+    box: {x: [6, 8], y: [1, 3]}
+  obstacles:
+    union: [obstacle_a, obstacle_b]
+  target:
+    box: {x: [9.5, 10.5], y: [9.5, 10.5]}
+  origin_box:
+    box: {x: [-0.1, 0.1], y: [-0.1, 0.1], theta: [0.7, 0.9]}
+
+templates:
+  quadratic:
+    states: [x, y, theta]
+    degree: 2
+
+problems:
+  # One planning step with the inputs held at v = 2, omega = 0.05.
+  step:
+    controller: hold
+    inputs: {v: 2, omega: 0.05}
+    domain: domain
+    initial: start
+    unsafe: behind
+    working_region: step_region
+    template: quadratic
+    horizon: 2
+    certificates:
+      # B = -x - 0.2 + 10 y^2: dB/dt = -2 cos(theta) + 40 y sin(theta) < 0
+      # on the working region (|y| <= 0.3, |theta| <= 0.2).
+      valid: "-x - 0.2 + 10*y^2"
+      too_tight: "-x - 0.05 + 10*y^2"
+  # The training family: centred initial boxes (shift invariance), held
+  # inputs over the paper's domain v in [1.5, 10], omega in [0, 0.125],
+  # heading in [0, 6.5]. Emitted queries quantify over these input ranges.
+  sweep:
+    controller: hold
+    domain: domain
+    initial: start
+    template: quadratic
+    horizon: 2
+    family:
+      center: {x: [0, 0], y: [0, 0], theta: [0, 6.5]}
+      width: {x: [0.05, 0.5], y: [0.05, 0.5], theta: [0.01, 0.2]}
+      inputs: {v: [1.5, 10], omega: [0, 0.125]}
+  # The closed loop under the baseline controller, with the obstacles.
+  target:
+    controller: baseline
+    domain: domain
+    initial: origin_box
+    unsafe: obstacles
+    template: quadratic
+    horizon: 2

@@ -1,0 +1,195 @@
+//! Located diagnostics and their rendering (file:line:col with a caret).
+
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// A position range in a source file: 1-based line and column (columns count
+/// characters), end exclusive. Multi-line ranges underline to the end of the
+/// first line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Default)]
+pub struct Span {
+    /// First line (1-based).
+    pub line: usize,
+    /// First column (1-based, in characters).
+    pub column: usize,
+    /// Line of the end position.
+    pub end_line: usize,
+    /// Column just past the last character (1-based).
+    pub end_column: usize,
+}
+
+impl Span {
+    /// A span of `len` characters starting at `line:column`.
+    pub fn at(line: usize, column: usize, len: usize) -> Span {
+        Span {
+            line,
+            column,
+            end_line: line,
+            end_column: column + len.max(1),
+        }
+    }
+}
+
+/// How serious a diagnostic is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    /// The spec cannot be used.
+    Error,
+    /// The spec is usable but probably not what was meant.
+    Warning,
+}
+
+/// One located message about a spec.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Diagnostic {
+    /// Error or warning.
+    pub severity: Severity,
+    /// What is wrong, in one sentence.
+    pub message: String,
+    /// The file the span refers to.
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// The full span (for rendering).
+    #[serde(skip)]
+    pub span: Span,
+    /// Optional advice on how to fix it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub help: Option<String>,
+}
+
+impl Diagnostic {
+    /// An error at `span` in `file`.
+    pub fn error(file: &str, span: Span, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Error,
+            message: message.into(),
+            file: file.to_string(),
+            line: span.line,
+            column: span.column,
+            span,
+            help: None,
+        }
+    }
+
+    /// Adds a help line.
+    pub fn with_help(mut self, help: impl Into<String>) -> Diagnostic {
+        self.help = Some(help.into());
+        self
+    }
+
+    /// Renders in the familiar compiler style:
+    ///
+    /// ```text
+    /// error: unknown variable `z`
+    ///   --> spec/bad.yaml:7:13
+    ///    |
+    ///  7 |     x: -x + z
+    ///    |             ^
+    /// ```
+    pub fn render(&self, source: &str) -> String {
+        let kind = match self.severity {
+            Severity::Error => "error",
+            Severity::Warning => "warning",
+        };
+        let mut out = format!("{kind}: {}\n", self.message);
+        let number = self.line.to_string();
+        let pad = " ".repeat(number.len());
+        let _ = writeln!(out, "{pad}--> {}:{}:{}", self.file, self.line, self.column);
+        if let Some(text) = source.lines().nth(self.line.saturating_sub(1)) {
+            let width = text.chars().count();
+            let start = self.column.saturating_sub(1).min(width);
+            let end = if self.span.end_line == self.span.line {
+                self.span.end_column.saturating_sub(1)
+            } else {
+                width
+            };
+            let len = end.saturating_sub(start).max(1);
+            let _ = writeln!(out, "{pad} |");
+            let _ = writeln!(out, "{number} | {text}");
+            let _ = writeln!(out, "{pad} | {}{}", " ".repeat(start), "^".repeat(len));
+        }
+        if let Some(help) = &self.help {
+            let _ = writeln!(out, "{pad} = help: {help}");
+        }
+        out
+    }
+}
+
+/// Collects diagnostics while a spec is checked, so that one run reports as
+/// many independent problems as it can find.
+#[derive(Debug, Default)]
+pub struct Diagnostics {
+    file: String,
+    items: Vec<Diagnostic>,
+}
+
+impl Diagnostics {
+    /// An empty collection for `file`.
+    pub fn new(file: &str) -> Diagnostics {
+        Diagnostics {
+            file: file.to_string(),
+            items: Vec::new(),
+        }
+    }
+
+    /// The file name diagnostics are reported against.
+    pub fn file(&self) -> &str {
+        &self.file
+    }
+
+    /// Records an error at `span`.
+    pub fn error(&mut self, span: Span, message: impl Into<String>) {
+        let d = Diagnostic::error(&self.file, span, message);
+        self.items.push(d);
+    }
+
+    /// Records an error with a help line.
+    pub fn error_help(&mut self, span: Span, message: impl Into<String>, help: impl Into<String>) {
+        let d = Diagnostic::error(&self.file, span, message).with_help(help);
+        self.items.push(d);
+    }
+
+    /// Records a prepared diagnostic.
+    pub fn push(&mut self, d: Diagnostic) {
+        self.items.push(d);
+    }
+
+    /// Whether any error was recorded.
+    pub fn has_errors(&self) -> bool {
+        self.items.iter().any(|d| d.severity == Severity::Error)
+    }
+
+    /// Number of recorded diagnostics.
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    /// The diagnostics, in source order (stable for equal positions).
+    pub fn into_sorted(mut self) -> Vec<Diagnostic> {
+        self.items.sort_by_key(|d| (d.line, d.column));
+        self.items
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn renders_caret_under_span() {
+        let src = "a: 1\nb: -x + z\n";
+        let d = Diagnostic::error("f.yaml", Span::at(2, 9, 1), "unknown variable `z`");
+        let r = d.render(src);
+        assert!(r.contains("--> f.yaml:2:9"), "{r}");
+        assert!(r.contains("2 | b: -x + z\n  |         ^\n"), "{r}");
+    }
+}

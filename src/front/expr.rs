@@ -1,0 +1,413 @@
+//! Expressions of the spec language: the pest grammar (`grammar.pest`), a
+//! located syntax tree, and its lowering to the symbolic core.
+
+use crate::symbolic::expr::{self as sx, Expr, Func};
+use crate::symbolic::rational::{NumberError, Rational, as_small_integer, parse_decimal};
+use pest::Parser as _;
+use pest::iterators::Pair;
+use pest::pratt_parser::{Assoc, Op, PrattParser};
+use std::sync::LazyLock;
+
+mod grammar {
+    #![allow(missing_docs)]
+    #[derive(pest_derive::Parser)]
+    #[grammar = "front/grammar.pest"]
+    pub(super) struct ExprParser;
+}
+use grammar::{ExprParser, Rule};
+
+/// A binary operator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BinOp {
+    /// `+`
+    Add,
+    /// `-`
+    Sub,
+    /// `*`
+    Mul,
+    /// `/`
+    Div,
+    /// `^`
+    Pow,
+}
+
+/// A syntax-tree node with its character range in the expression text.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ast {
+    /// What the node is.
+    pub kind: AstKind,
+    /// First character (0-based, in characters).
+    pub start: usize,
+    /// One past the last character.
+    pub end: usize,
+}
+
+/// Syntax-tree node kinds.
+#[derive(Clone, Debug, PartialEq)]
+pub enum AstKind {
+    /// An exact numeric literal.
+    Number(Rational),
+    /// A variable, parameter or input name.
+    Name(String),
+    /// Unary minus.
+    Neg(Box<Ast>),
+    /// A binary operation.
+    Binary(BinOp, Box<Ast>, Box<Ast>),
+    /// A function call; `name_end` is where the name stops.
+    Call {
+        /// The function name as written.
+        name: String,
+        /// Where the name stops (character offset).
+        name_end: usize,
+        /// The arguments.
+        args: Vec<Ast>,
+    },
+}
+
+/// A located error inside an expression (character offsets).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ExprError {
+    /// What is wrong.
+    pub message: String,
+    /// Optional advice.
+    pub help: Option<String>,
+    /// First character.
+    pub start: usize,
+    /// One past the last character.
+    pub end: usize,
+}
+
+impl ExprError {
+    fn new(message: impl Into<String>, start: usize, end: usize) -> ExprError {
+        ExprError {
+            message: message.into(),
+            help: None,
+            start,
+            end,
+        }
+    }
+}
+
+/// Longest expression accepted.
+pub const MAX_EXPRESSION_LEN: usize = 20_000;
+/// Deepest parenthesis nesting accepted (bounds the parser's recursion).
+pub const MAX_NESTING: usize = 100;
+/// Largest integer exponent accepted in a spec.
+pub const MAX_EXPONENT: i64 = 64;
+
+static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
+    PrattParser::new()
+        .op(Op::infix(Rule::add, Assoc::Left) | Op::infix(Rule::sub, Assoc::Left))
+        .op(Op::infix(Rule::mul, Assoc::Left) | Op::infix(Rule::div, Assoc::Left))
+        .op(Op::prefix(Rule::neg) | Op::prefix(Rule::pos))
+        .op(Op::infix(Rule::pow, Assoc::Right))
+});
+
+/// Parses an expression. Never panics, whatever the input.
+pub fn parse(text: &str) -> Result<Ast, ExprError> {
+    let chars = text.chars().count();
+    if chars > MAX_EXPRESSION_LEN {
+        return Err(ExprError::new(
+            format!("expression longer than {MAX_EXPRESSION_LEN} characters"),
+            0,
+            1,
+        ));
+    }
+    let mut depth = 0usize;
+    for (i, c) in text.chars().enumerate() {
+        match c {
+            '(' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(ExprError::new(
+                        format!("parentheses nested deeper than {MAX_NESTING}"),
+                        i,
+                        i + 1,
+                    ));
+                }
+            }
+            ')' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    // Runs of prefix operators also recurse in the Pratt parser.
+    let mut run = 0usize;
+    for (i, c) in text.chars().enumerate() {
+        if c == '-' || c == '+' {
+            run += 1;
+            if run > MAX_NESTING {
+                return Err(ExprError::new("too many consecutive signs", i, i + 1));
+            }
+        } else if !c.is_whitespace() {
+            run = 0;
+        }
+    }
+    let to_char = |byte: usize| text[..byte.min(text.len())].chars().count();
+    let mut pairs = ExprParser::parse(Rule::expression, text).map_err(|e| {
+        let (start, end) = match e.location {
+            pest::error::InputLocation::Pos(p) => (to_char(p), to_char(p) + 1),
+            pest::error::InputLocation::Span((a, b)) => (to_char(a), to_char(b)),
+        };
+        let message = match &e.variant {
+            pest::error::ErrorVariant::ParsingError { positives, .. } => {
+                describe_expected(positives, text, start)
+            }
+            pest::error::ErrorVariant::CustomError { message } => message.clone(),
+        };
+        ExprError::new(message, start, end)
+    })?;
+    let expression = pairs.next().expect("grammar: expression");
+    let expr = expression.into_inner().next().expect("grammar: expr");
+    build(expr, &to_char)
+}
+
+fn describe_expected(positives: &[Rule], text: &str, at: usize) -> String {
+    let found = match text.chars().nth(at) {
+        Some(c) => format!("`{c}`"),
+        None => "end of expression".to_string(),
+    };
+    let mut wanted: Vec<&str> = positives
+        .iter()
+        .map(|r| match r {
+            Rule::number | Rule::name | Rule::call | Rule::expr | Rule::neg | Rule::pos => {
+                "an operand"
+            }
+            Rule::add | Rule::sub | Rule::mul | Rule::div | Rule::pow => "an operator",
+            Rule::EOI => "end of expression",
+            Rule::arguments => "arguments",
+            _ => "something else",
+        })
+        .collect();
+    wanted.dedup();
+    if wanted.is_empty() {
+        format!("syntax error in expression at {found}")
+    } else {
+        format!(
+            "syntax error in expression: expected {}, found {found}",
+            wanted.join(" or ")
+        )
+    }
+}
+
+fn build(pair: Pair<'_, Rule>, to_char: &dyn Fn(usize) -> usize) -> Result<Ast, ExprError> {
+    PRATT
+        .map_primary(|p| primary(p, to_char))
+        .map_prefix(|op, rhs| {
+            let rhs = rhs?;
+            let start = to_char(op.as_span().start());
+            let end = rhs.end;
+            Ok(match op.as_rule() {
+                Rule::neg => Ast {
+                    kind: AstKind::Neg(Box::new(rhs)),
+                    start,
+                    end,
+                },
+                _ => Ast { start, ..rhs },
+            })
+        })
+        .map_infix(|lhs, op, rhs| {
+            let (lhs, rhs) = (lhs?, rhs?);
+            let op = match op.as_rule() {
+                Rule::add => BinOp::Add,
+                Rule::sub => BinOp::Sub,
+                Rule::mul => BinOp::Mul,
+                Rule::div => BinOp::Div,
+                _ => BinOp::Pow,
+            };
+            let (start, end) = (lhs.start, rhs.end);
+            Ok(Ast {
+                kind: AstKind::Binary(op, Box::new(lhs), Box::new(rhs)),
+                start,
+                end,
+            })
+        })
+        .parse(pair.into_inner())
+}
+
+fn primary(pair: Pair<'_, Rule>, to_char: &dyn Fn(usize) -> usize) -> Result<Ast, ExprError> {
+    let span = pair.as_span();
+    let (start, end) = (to_char(span.start()), to_char(span.end()));
+    match pair.as_rule() {
+        Rule::number => {
+            let value = parse_decimal(pair.as_str()).map_err(|e| match e {
+                NumberError::Malformed => ExprError::new("malformed number", start, end),
+                NumberError::OutOfRange(t) => ExprError {
+                    message: format!("number `{t}` is out of range"),
+                    help: Some("numbers must lie within ±1e15 and be either 0 or at least 1e-300 in magnitude".into()),
+                    start,
+                    end,
+                },
+            })?;
+            Ok(Ast {
+                kind: AstKind::Number(value),
+                start,
+                end,
+            })
+        }
+        Rule::name => Ok(Ast {
+            kind: AstKind::Name(pair.as_str().to_string()),
+            start,
+            end,
+        }),
+        Rule::call => {
+            let mut inner = pair.into_inner();
+            let name = inner.next().expect("grammar: call name");
+            let name_end = to_char(name.as_span().end());
+            let args = inner.next().expect("grammar: arguments");
+            let args = args
+                .into_inner()
+                .map(|a| build(a, to_char))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(Ast {
+                kind: AstKind::Call {
+                    name: name.as_str().to_string(),
+                    name_end,
+                    args,
+                },
+                start,
+                end,
+            })
+        }
+        Rule::expr => build(pair, to_char),
+        r => Err(ExprError::new(format!("unexpected {r:?}"), start, end)),
+    }
+}
+
+/// What a name in an expression stands for.
+pub type Resolver<'a> = dyn Fn(&str) -> Result<Expr, String> + 'a;
+
+/// Lowers a syntax tree to a canonical symbolic expression, resolving names
+/// through `resolve` and checking functions, arities, division by constant
+/// zero and exponent sizes.
+pub fn lower(ast: &Ast, resolve: &Resolver<'_>) -> Result<Expr, ExprError> {
+    match &ast.kind {
+        AstKind::Number(q) => Ok(sx::constant(q.clone())),
+        AstKind::Name(n) => resolve(n).map_err(|m| ExprError::new(m, ast.start, ast.end)),
+        AstKind::Neg(a) => Ok(sx::neg(lower(a, resolve)?)),
+        AstKind::Binary(op, a, b) => {
+            let (l, r) = (lower(a, resolve)?, lower(b, resolve)?);
+            Ok(match op {
+                BinOp::Add => sx::add([l, r]),
+                BinOp::Sub => sx::sub(l, r),
+                BinOp::Mul => sx::mul([l, r]),
+                BinOp::Div => {
+                    if r.is_zero() {
+                        return Err(ExprError::new("division by zero", b.start, b.end));
+                    }
+                    sx::div(l, r)
+                }
+                BinOp::Pow => {
+                    if let Some(q) = r.as_const() {
+                        match as_small_integer(q) {
+                            Some(n) if n.abs() > MAX_EXPONENT => {
+                                return Err(ExprError {
+                                    message: format!("exponent {n} is too large"),
+                                    help: Some(format!(
+                                        "integer exponents are limited to ±{MAX_EXPONENT}"
+                                    )),
+                                    start: b.start,
+                                    end: b.end,
+                                });
+                            }
+                            None if crate::symbolic::rational::is_integer(q) => {
+                                return Err(ExprError::new(
+                                    "exponent is too large",
+                                    b.start,
+                                    b.end,
+                                ));
+                            }
+                            _ => {}
+                        }
+                        if l.is_zero() && crate::symbolic::rational::sign(q) < 0 {
+                            return Err(ExprError::new(
+                                "division by zero (zero to a negative power)",
+                                ast.start,
+                                ast.end,
+                            ));
+                        }
+                    }
+                    sx::pow(l, r)
+                }
+            })
+        }
+        AstKind::Call {
+            name,
+            name_end,
+            args,
+        } => {
+            let Some(f) = Func::from_name(name) else {
+                let known: Vec<&str> = Func::ALL.iter().map(|f| f.name()).collect();
+                return Err(ExprError {
+                    message: format!("unknown function `{name}`"),
+                    help: Some(format!("known functions: {}", known.join(", "))),
+                    start: ast.start,
+                    end: *name_end,
+                });
+            };
+            if args.len() != f.arity() {
+                return Err(ExprError::new(
+                    format!(
+                        "`{name}` takes {} argument{}, found {}",
+                        f.arity(),
+                        if f.arity() == 1 { "" } else { "s" },
+                        args.len()
+                    ),
+                    ast.start,
+                    ast.end,
+                ));
+            }
+            let lowered = args
+                .iter()
+                .map(|a| lower(a, resolve))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(sx::call(f, lowered))
+        }
+    }
+}
+
+/// Parses and lowers in one step, with every name resolving to a variable.
+/// Convenient for tests and examples.
+pub fn parse_free(text: &str) -> Result<Expr, ExprError> {
+    let ast = parse(text)?;
+    lower(&ast, &|n| Ok(sx::var(n)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::symbolic::expr::{int, var};
+
+    #[test]
+    fn precedence_follows_mathematics() {
+        assert_eq!(
+            parse_free("-x^2").unwrap(),
+            sx::neg(sx::pow(var("x"), int(2)))
+        );
+        assert_eq!(parse_free("2^3^2").unwrap(), int(512));
+        assert_eq!(parse_free("1 - 2 - 3").unwrap(), int(-4));
+        assert_eq!(parse_free("8/4/2").unwrap(), int(1));
+        assert_eq!(parse_free("2*-3").unwrap(), int(-6));
+        assert_eq!(parse_free("x^-1").unwrap(), sx::pow(var("x"), int(-1)));
+        assert_eq!(
+            parse_free("0.2").unwrap(),
+            sx::constant(Rational::new(1.into(), 5.into()))
+        );
+    }
+
+    #[test]
+    fn errors_are_located() {
+        let e = parse_free("x + * y").unwrap_err();
+        assert_eq!(e.start, 4);
+        let e = parse_free("1/(x - x)").unwrap_err();
+        assert_eq!(
+            (e.message.as_str(), e.start, e.end),
+            ("division by zero", 3, 8)
+        );
+        let e = parse_free("foo(x)").unwrap_err();
+        assert_eq!((e.start, e.end), (0, 3));
+        let e = parse_free("atan2(x)").unwrap_err();
+        assert!(e.message.contains("takes 2 arguments"), "{}", e.message);
+        assert!(parse_free("x^1000").is_err());
+        assert!(parse_free(&"(".repeat(500)).is_err());
+    }
+}

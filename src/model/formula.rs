@@ -1,0 +1,230 @@
+//! First-order formulas over the model's variables, and the membership and
+//! boundary formulas of the spec's sets.
+
+use crate::front::spec::{OctagonRow, SetDef, Shape, Spec};
+use crate::symbolic::expr::{self as sx, Expr};
+use crate::symbolic::rational::Rational;
+
+/// A comparison `lhs REL rhs`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Rel {
+    /// `<=`
+    Le,
+    /// `<`
+    Lt,
+    /// `>=`
+    Ge,
+    /// `>`
+    Gt,
+    /// `=`
+    Eq,
+}
+
+impl Rel {
+    /// The SMT-LIB operator.
+    pub fn smt(self) -> &'static str {
+        match self {
+            Rel::Le => "<=",
+            Rel::Lt => "<",
+            Rel::Ge => ">=",
+            Rel::Gt => ">",
+            Rel::Eq => "=",
+        }
+    }
+}
+
+/// A quantifier-free formula; free variables are existentially read by the
+/// back ends (a query is a formula to be shown unsatisfiable).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Formula {
+    /// `lhs REL rhs`.
+    Atom(Expr, Rel, Expr),
+    /// Conjunction (empty: true).
+    And(Vec<Formula>),
+    /// Disjunction (empty: false).
+    Or(Vec<Formula>),
+    /// Negation.
+    Not(Box<Formula>),
+}
+
+impl Formula {
+    /// `lhs REL rhs`.
+    pub fn atom(lhs: Expr, rel: Rel, rhs: Expr) -> Formula {
+        Formula::Atom(lhs, rel, rhs)
+    }
+
+    /// Conjunction, flattening nested conjunctions.
+    pub fn and(parts: Vec<Formula>) -> Formula {
+        let mut out = Vec::new();
+        for p in parts {
+            match p {
+                Formula::And(xs) => out.extend(xs),
+                other => out.push(other),
+            }
+        }
+        if out.len() == 1 {
+            out.pop().unwrap()
+        } else {
+            Formula::And(out)
+        }
+    }
+
+    /// Disjunction, flattening nested disjunctions.
+    pub fn or(parts: Vec<Formula>) -> Formula {
+        let mut out = Vec::new();
+        for p in parts {
+            match p {
+                Formula::Or(xs) => out.extend(xs),
+                other => out.push(other),
+            }
+        }
+        if out.len() == 1 {
+            out.pop().unwrap()
+        } else {
+            Formula::Or(out)
+        }
+    }
+
+    /// Calls `visit` on every expression in the formula.
+    pub fn for_each_expr(&self, visit: &mut impl FnMut(&Expr)) {
+        match self {
+            Formula::Atom(l, _, r) => {
+                visit(l);
+                visit(r);
+            }
+            Formula::And(xs) | Formula::Or(xs) => xs.iter().for_each(|x| x.for_each_expr(visit)),
+            Formula::Not(x) => x.for_each_expr(visit),
+        }
+    }
+}
+
+fn state(spec: &Spec, i: usize) -> Expr {
+    sx::var(&spec.states[i])
+}
+
+fn row_form(spec: &Spec, row: &OctagonRow) -> Expr {
+    sx::add(
+        row.terms
+            .iter()
+            .map(|&(i, s)| sx::mul([sx::int(s as i64), state(spec, i)]))
+            .collect::<Vec<_>>(),
+    )
+}
+
+fn within(lo: &Rational, e: Expr, hi: &Rational) -> Vec<Formula> {
+    vec![
+        Formula::atom(sx::constant(lo.clone()), Rel::Le, e.clone()),
+        Formula::atom(e, Rel::Le, sx::constant(hi.clone())),
+    ]
+}
+
+fn quadratic_form(
+    spec: &Spec,
+    center: &[(usize, Rational)],
+    scale: &dyn Fn(usize) -> Rational,
+) -> Expr {
+    sx::add(
+        center
+            .iter()
+            .enumerate()
+            .map(|(k, (i, c))| {
+                let d = sx::sub(state(spec, *i), sx::constant(c.clone()));
+                sx::mul([sx::constant(scale(k)), sx::pow(d, sx::int(2))])
+            })
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// The left-hand side and bound of a ball or ellipsoid: `q(x) <= bound`.
+fn round_set(spec: &Spec, shape: &Shape) -> Option<(Expr, Expr)> {
+    match shape {
+        Shape::Ball { center, radius } => {
+            let q = quadratic_form(spec, center, &|_| Rational::from_integer(1.into()));
+            Some((q, sx::constant(radius * radius)))
+        }
+        Shape::Ellipsoid { center, radii } => {
+            let q = quadratic_form(spec, center, &|k| (&radii[k] * &radii[k]).recip());
+            Some((q, sx::int(1)))
+        }
+        _ => None,
+    }
+}
+
+/// `x ∈ S` for the set with index `set`.
+pub fn membership(spec: &Spec, set: usize) -> Formula {
+    let SetDef { shape, .. } = &spec.sets[set];
+    match shape {
+        Shape::Box(bounds) => Formula::and(
+            bounds
+                .iter()
+                .flat_map(|(i, lo, hi)| within(lo, state(spec, *i), hi))
+                .collect(),
+        ),
+        Shape::Ball { .. } | Shape::Ellipsoid { .. } => {
+            let (q, bound) = round_set(spec, shape).unwrap();
+            Formula::atom(q, Rel::Le, bound)
+        }
+        Shape::Halfspace { normal, bound } => Formula::atom(
+            halfspace_form(spec, normal),
+            Rel::Le,
+            sx::constant(bound.clone()),
+        ),
+        Shape::Octagon(rows) => Formula::and(
+            rows.iter()
+                .flat_map(|r| within(&r.lo, row_form(spec, r), &r.hi))
+                .collect(),
+        ),
+        Shape::Union(xs) => Formula::or(xs.iter().map(|&i| membership(spec, i)).collect()),
+        Shape::Intersection(xs) => Formula::and(xs.iter().map(|&i| membership(spec, i)).collect()),
+        Shape::Difference(a, b) => Formula::and(vec![
+            membership(spec, *a),
+            Formula::Not(Box::new(membership(spec, *b))),
+        ]),
+    }
+}
+
+fn halfspace_form(spec: &Spec, normal: &[(usize, Rational)]) -> Expr {
+    sx::add(
+        normal
+            .iter()
+            .map(|(i, c)| sx::mul([sx::constant(c.clone()), state(spec, *i)]))
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// The faces of a convex set: a point of the set lies on its boundary when
+/// it satisfies one of the returned equalities. For an intersection the
+/// faces of every member are returned: a superset of the true boundary
+/// within the set, which only makes a boundary condition stronger.
+///
+/// Returns `None` for sets that are not basic convex (see
+/// [`Shape::is_basic_convex`]); the spec reader rejects closed-mode
+/// problems over such regions.
+pub fn boundary(spec: &Spec, set: usize) -> Option<Formula> {
+    let shape = &spec.sets[set].shape;
+    let eq = |e: Expr, q: &Rational| Formula::atom(e, Rel::Eq, sx::constant(q.clone()));
+    Some(match shape {
+        Shape::Box(bounds) => Formula::or(
+            bounds
+                .iter()
+                .flat_map(|(i, lo, hi)| [eq(state(spec, *i), lo), eq(state(spec, *i), hi)])
+                .collect(),
+        ),
+        Shape::Ball { .. } | Shape::Ellipsoid { .. } => {
+            let (q, bound) = round_set(spec, shape).unwrap();
+            Formula::atom(q, Rel::Eq, bound)
+        }
+        Shape::Halfspace { normal, bound } => eq(halfspace_form(spec, normal), bound),
+        Shape::Octagon(rows) => Formula::or(
+            rows.iter()
+                .flat_map(|r| [eq(row_form(spec, r), &r.lo), eq(row_form(spec, r), &r.hi)])
+                .collect(),
+        ),
+        Shape::Intersection(xs) => Formula::or(
+            xs.iter()
+                .map(|&i| boundary(spec, i))
+                .collect::<Option<Vec<_>>>()?,
+        ),
+        Shape::Union(_) | Shape::Difference(..) => return None,
+    })
+}

@@ -1,0 +1,166 @@
+//! The symbolic barrier model of one problem: the closed-loop vector field,
+//! the template `B(a, x) = Σ a_i m_i(x)`, its Lie derivative
+//! `∇B·f = Σ a_i (∇m_i·f)(x)` (expanded, linear in `a`), and the
+//! certificate conditions as formulas.
+
+pub mod conditions;
+pub mod formula;
+
+use crate::front::spec::{InputLaw, Problem, Spec};
+use crate::symbolic::expr::{self as sx, Expr};
+use crate::symbolic::poly;
+use crate::symbolic::rational::Rational;
+
+/// An input left symbolic in the closed loop (held constant, no value
+/// given), with the range the problem's family gives it, if any.
+#[derive(Clone, Debug)]
+pub struct SymbolicInput {
+    /// The input's name.
+    pub name: String,
+    /// `[lo, hi]` from `family.inputs`, if given.
+    pub range: Option<(Rational, Rational)>,
+}
+
+/// The symbolic model of one problem.
+#[derive(Clone, Debug)]
+pub struct BarrierModel {
+    /// The problem's name.
+    pub problem: String,
+    /// State names, in order.
+    pub states: Vec<String>,
+    /// Closed-loop vector field, one expression per state.
+    pub field: Vec<Expr>,
+    /// Inputs that stay symbolic in `field`.
+    pub symbolic_inputs: Vec<SymbolicInput>,
+    /// Names of the template's states.
+    pub template_states: Vec<String>,
+    /// The basis monomials `m_i`, in template order.
+    pub basis: Vec<Expr>,
+    /// The Lie derivatives `∇m_i · f` of the basis, expanded.
+    pub lie_basis: Vec<Expr>,
+}
+
+/// The closed-loop vector field of a problem: the dynamics with each input
+/// replaced by its controller's feedback law, by the problem's value for a
+/// held input, or left symbolic.
+pub fn closed_loop(spec: &Spec, problem: &Problem) -> (Vec<Expr>, Vec<SymbolicInput>) {
+    let mut replacement: Vec<Option<Expr>> = vec![None; spec.inputs.len()];
+    let mut symbolic = Vec::new();
+    if let Some(c) = problem.controller {
+        for (i, law) in spec.controllers[c].laws.iter().enumerate() {
+            replacement[i] = match (law, &problem.input_values[i]) {
+                (InputLaw::Feedback(e), _) => Some(e.clone()),
+                (InputLaw::Constant, Some(v)) => Some(sx::constant(v.clone())),
+                (InputLaw::Constant, None) => {
+                    let range = problem
+                        .family
+                        .as_ref()
+                        .and_then(|f| f.inputs.iter().find(|r| r.0 == i))
+                        .map(|(_, lo, hi)| (lo.clone(), hi.clone()));
+                    symbolic.push(SymbolicInput {
+                        name: spec.inputs[i].clone(),
+                        range,
+                    });
+                    None
+                }
+            };
+        }
+    }
+    let sub = |name: &str| -> Option<Expr> {
+        let i = spec.inputs.iter().position(|x| x == name)?;
+        replacement[i].clone()
+    };
+    (
+        spec.dynamics.iter().map(|f| f.substitute(&sub)).collect(),
+        symbolic,
+    )
+}
+
+/// The Lie derivative `∇e · f = Σ_j ∂e/∂x_j f_j`, expanded.
+pub fn lie_derivative(e: &Expr, states: &[String], field: &[Expr]) -> Expr {
+    let terms: Vec<Expr> = states
+        .iter()
+        .zip(field)
+        .map(|(x, fx)| sx::mul([sx::diff(e, x), fx.clone()]))
+        .collect();
+    sx::expand(&sx::add(terms))
+}
+
+impl BarrierModel {
+    /// Builds the model of `problem`.
+    pub fn build(spec: &Spec, problem: &Problem) -> BarrierModel {
+        let (field, symbolic_inputs) = closed_loop(spec, problem);
+        let template = &spec.templates[problem.template];
+        let vars = poly::template_vars(template, &spec.states);
+        let basis: Vec<Expr> = template
+            .basis
+            .iter()
+            .map(|e| poly::monomial(e, &vars))
+            .collect();
+        let lie_basis = basis
+            .iter()
+            .map(|m| lie_derivative(m, &spec.states, &field))
+            .collect();
+        BarrierModel {
+            problem: problem.name.clone(),
+            states: spec.states.clone(),
+            field,
+            symbolic_inputs,
+            template_states: vars.iter().map(|s| s.to_string()).collect(),
+            basis,
+            lie_basis,
+        }
+    }
+
+    /// Number of template coefficients.
+    pub fn coefficient_count(&self) -> usize {
+        self.basis.len()
+    }
+
+    /// `B(a, x) = Σ a_i m_i(x)` with symbolic coefficients.
+    pub fn barrier_template(&self) -> Expr {
+        sx::add(
+            self.basis
+                .iter()
+                .enumerate()
+                .map(|(i, m)| sx::mul([sx::coef(i), m.clone()]))
+                .collect::<Vec<_>>(),
+        )
+    }
+
+    /// `∇B·f = Σ a_i (∇m_i·f)(x)`, expanded and linear in the coefficients.
+    pub fn lie_template(&self) -> Expr {
+        sx::expand(&sx::add(
+            self.lie_basis
+                .iter()
+                .enumerate()
+                .map(|(i, l)| sx::mul([sx::coef(i), l.clone()]))
+                .collect::<Vec<_>>(),
+        ))
+    }
+
+    /// `B(c, x)` for concrete coefficients `c`.
+    pub fn barrier(&self, c: &[Rational]) -> Expr {
+        combine(&self.basis, c)
+    }
+
+    /// `∇B·f` for concrete coefficients `c`.
+    pub fn lie(&self, c: &[Rational]) -> Expr {
+        combine(&self.lie_basis, c)
+    }
+
+    /// Whether every condition is polynomial (no functions in the field).
+    pub fn is_polynomial(&self) -> bool {
+        self.field.iter().all(Expr::is_polynomial)
+    }
+}
+
+fn combine(basis: &[Expr], c: &[Rational]) -> Expr {
+    sx::expand(&sx::add(
+        basis
+            .iter()
+            .zip(c)
+            .map(|(m, q)| sx::mul([sx::constant(q.clone()), m.clone()]))
+            .collect::<Vec<_>>(),
+    ))
+}

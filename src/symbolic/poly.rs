@@ -1,0 +1,188 @@
+//! Polynomials over named variables: monomial bases in a documented order,
+//! conversion of expanded expressions to coefficient maps, and back.
+
+use super::expr::{self as sx, Expr};
+use super::rational::{Rational, as_small_integer};
+use crate::front::spec::Template;
+use num_traits::Zero;
+use std::collections::BTreeMap;
+
+/// Exponent vectors of every monomial of total degree at most `degree` in
+/// `n` variables, in graded lexicographic order: by total degree, then
+/// lexicographically by exponents with the first variable largest.
+/// For two variables `(x, y)` and degree 2: `1, x, y, x^2, x*y, y^2`.
+pub fn graded_lex_basis(n: usize, degree: u32) -> Vec<Vec<u32>> {
+    let mut out = Vec::new();
+    for total in 0..=degree {
+        let mut level = Vec::new();
+        compositions(n, total, &mut Vec::with_capacity(n), &mut level);
+        // `compositions` yields exponent vectors in descending lex order.
+        out.extend(level);
+    }
+    out
+}
+
+fn compositions(n: usize, total: u32, prefix: &mut Vec<u32>, out: &mut Vec<Vec<u32>>) {
+    if prefix.len() + 1 == n {
+        prefix.push(total);
+        out.push(prefix.clone());
+        prefix.pop();
+        return;
+    }
+    if n == 0 {
+        return;
+    }
+    for first in (0..=total).rev() {
+        prefix.push(first);
+        compositions(n, total - first, prefix, out);
+        prefix.pop();
+    }
+}
+
+/// Number of monomials of total degree at most `degree` in `n` variables,
+/// `C(n + degree, degree)`, saturating.
+pub fn basis_size(n: usize, degree: u32) -> usize {
+    let mut c: u128 = 1;
+    for k in 1..=degree as u128 {
+        c = c * (n as u128 + k) / k;
+        if c > usize::MAX as u128 {
+            return usize::MAX;
+        }
+    }
+    c as usize
+}
+
+/// The monomial with exponents `exps` over `vars` as an expression.
+pub fn monomial(exps: &[u32], vars: &[&str]) -> Expr {
+    sx::mul(
+        exps.iter()
+            .zip(vars)
+            .filter(|(e, _)| **e > 0)
+            .map(|(e, v)| sx::pow(sx::var(v), sx::int(*e as i64)))
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// Names of the template's template-state variables, in template order.
+pub fn template_vars<'a>(template: &Template, states: &'a [String]) -> Vec<&'a str> {
+    template
+        .states
+        .iter()
+        .map(|&i| states[i].as_str())
+        .collect()
+}
+
+/// The basis monomials of a template, printed (`1`, `x`, `x*y`, `y^2`, ...).
+pub fn basis_names(template: &Template, states: &[String]) -> Vec<String> {
+    let vars = template_vars(template, states);
+    template
+        .basis
+        .iter()
+        .map(|e| monomial(e, &vars).to_string())
+        .collect()
+}
+
+/// Writes `e` as a polynomial in `vars` with rational coefficients (after
+/// expansion). Returns `None` if `e` is not such a polynomial (it involves
+/// other symbols, functions, or negative or fractional powers).
+pub fn to_polynomial(e: &Expr, vars: &[&str]) -> Option<BTreeMap<Vec<u32>, Rational>> {
+    let expanded = sx::expand(e);
+    let terms: Vec<Expr> = match &expanded {
+        Expr::Add(xs) => xs.to_vec(),
+        other => vec![other.clone()],
+    };
+    let mut out: BTreeMap<Vec<u32>, Rational> = BTreeMap::new();
+    for t in terms {
+        let mut exps = vec![0u32; vars.len()];
+        let mut c = Rational::from_integer(1.into());
+        let factors: Vec<Expr> = match &t {
+            Expr::Mul(xs) => xs.to_vec(),
+            other => vec![other.clone()],
+        };
+        for f in factors {
+            match &f {
+                Expr::Const(q) => c *= q,
+                Expr::Var(v) => exps[vars.iter().position(|x| *x == &**v)?] += 1,
+                Expr::Pow(p) => {
+                    let Expr::Var(v) = &p.0 else { return None };
+                    let n =
+                        p.1.as_const()
+                            .and_then(as_small_integer)
+                            .filter(|n| *n > 0)?;
+                    exps[vars.iter().position(|x| *x == &**v)?] += u32::try_from(n).ok()?;
+                }
+                _ => return None,
+            }
+        }
+        *out.entry(exps).or_insert_with(Rational::zero) += c;
+    }
+    out.retain(|_, c| !c.is_zero());
+    Some(out)
+}
+
+/// The coefficient vector of polynomial `e` in the template's basis, or a
+/// message saying why it does not fit.
+pub fn coefficients_in_basis(
+    e: &Expr,
+    template: &Template,
+    states: &[String],
+) -> Result<Vec<Rational>, String> {
+    let vars = template_vars(template, states);
+    let poly = to_polynomial(e, &vars).ok_or_else(|| {
+        format!(
+            "`{e}` is not a polynomial in the template's states ({})",
+            vars.join(", ")
+        )
+    })?;
+    let mut coefficients = vec![Rational::zero(); template.basis.len()];
+    for (exps, c) in poly {
+        match template.basis.iter().position(|b| *b == exps) {
+            Some(i) => coefficients[i] = c,
+            None => {
+                return Err(format!(
+                    "monomial `{}` is not in template `{}` (degree {} over {})",
+                    monomial(&exps, &vars),
+                    template.name,
+                    template.degree,
+                    vars.join(", ")
+                ));
+            }
+        }
+    }
+    Ok(coefficients)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn graded_lex_order() {
+        assert_eq!(
+            graded_lex_basis(2, 2),
+            vec![
+                vec![0, 0],
+                vec![1, 0],
+                vec![0, 1],
+                vec![2, 0],
+                vec![1, 1],
+                vec![0, 2]
+            ]
+        );
+        assert_eq!(graded_lex_basis(3, 2).len(), 10);
+        for (n, d) in [(1, 4), (3, 3), (4, 2)] {
+            assert_eq!(graded_lex_basis(n, d).len(), basis_size(n, d));
+        }
+    }
+
+    #[test]
+    fn polynomial_conversion() {
+        let e = crate::front::expr::parse_free("(x + y)^2 - 2*x*y").unwrap();
+        let p = to_polynomial(&e, &["x", "y"]).unwrap();
+        assert_eq!(p.len(), 2);
+        assert!(
+            to_polynomial(&crate::front::expr::parse_free("sin(x)").unwrap(), &["x"]).is_none()
+        );
+        assert!(to_polynomial(&crate::front::expr::parse_free("1/x").unwrap(), &["x"]).is_none());
+    }
+}

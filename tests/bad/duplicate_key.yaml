@@ -1,0 +1,15 @@
+# expect: 10:3 duplicate key `d`
+system:
+  name: t
+  states: [x, y]
+  dynamics:
+    x: -x
+    y: -2*y
+sets:
+  d: {box: {x: [-1, 1], y: [-1, 1]}}
+  d: {box: {x: [-2, 2]}}
+  i: {box: {x: [0, 0.1], y: [0, 0.1]}}
+templates:
+  q: {degree: 2}
+problems:
+  p: {domain: d, initial: i, template: q}

@@ -1,0 +1,13 @@
+# expect: 5:3 state `y` has no dynamics
+system:
+  name: t
+  states: [x, y]
+  dynamics:
+    x: -x
+sets:
+  d: {box: {x: [-1, 1], y: [-1, 1]}}
+  i: {box: {x: [0, 0.1], y: [0, 0.1]}}
+templates:
+  q: {degree: 2}
+problems:
+  p: {domain: d, initial: i, template: q}

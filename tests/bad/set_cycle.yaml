@@ -1,0 +1,15 @@
+# expect: 11:3 set `loop` refers to itself
+system:
+  name: t
+  states: [x, y]
+  dynamics:
+    x: -x
+    y: -2*y
+sets:
+  d: {box: {x: [-1, 1], y: [-1, 1]}}
+  i: {box: {x: [0, 0.1], y: [0, 0.1]}}
+  loop: {union: [i, loop]}
+templates:
+  q: {degree: 2}
+problems:
+  p: {domain: d, initial: i, template: q}

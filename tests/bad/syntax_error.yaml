@@ -1,0 +1,14 @@
+# expect: 6:12 syntax error
+system:
+  name: t
+  states: [x, y]
+  dynamics:
+    x: -x +* y
+    y: -2*y
+sets:
+  d: {box: {x: [-1, 1], y: [-1, 1]}}
+  i: {box: {x: [0, 0.1], y: [0, 0.1]}}
+templates:
+  q: {degree: 2}
+problems:
+  p: {domain: d, initial: i, template: q}

@@ -1,0 +1,14 @@
+# expect: 6:8 `atan2` takes 2 arguments
+system:
+  name: t
+  states: [x, y]
+  dynamics:
+    x: atan2(x)
+    y: -2*y
+sets:
+  d: {box: {x: [-1, 1], y: [-1, 1]}}
+  i: {box: {x: [0, 0.1], y: [0, 0.1]}}
+templates:
+  q: {degree: 2}
+problems:
+  p: {domain: d, initial: i, template: q}

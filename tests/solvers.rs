@@ -1,0 +1,150 @@
+//! The emitted SMT-LIB, run through the Debian `z3` and `cvc5` binaries.
+//!
+//! For the two linear systems: every condition of a known-valid certificate
+//! must be `unsat` in both solvers; every known-invalid certificate must be
+//! `sat` for some condition in z3; the solvers must never contradict each
+//! other; no output may contain `(error`. Debian's cvc5 1.0.3 is built
+//! without libpoly and times out on some satisfiable nonlinear queries, so
+//! for cvc5 we require `sat` on the invalid certificates whose
+//! counterexamples it can find, and agreement everywhere else it answers.
+//!
+//! Set `REACHBC_SKIP_SOLVERS=1` to skip where the binaries are not installed
+//! (CI installs them and never sets it).
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Answer {
+    Sat,
+    Unsat,
+    Unknown,
+}
+
+fn run(solver: &str, file: &Path) -> Answer {
+    let mut cmd = Command::new(solver);
+    match solver {
+        "z3" => cmd.arg("-T:20"),
+        _ => cmd.arg("--tlimit=5000"),
+    };
+    let out = cmd.arg(file).output().unwrap_or_else(|e| {
+        panic!("cannot run `{solver}` ({e}); install it: apt-get install z3 cvc5")
+    });
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        !text.contains("(error"),
+        "{solver} rejected {}:\n{text}",
+        file.display()
+    );
+    match text.lines().next().unwrap_or("").trim() {
+        "sat" => Answer::Sat,
+        "unsat" => Answer::Unsat,
+        _ => Answer::Unknown,
+    }
+}
+
+fn skip() -> bool {
+    std::env::var("REACHBC_SKIP_SOLVERS").is_ok_and(|v| v == "1")
+}
+
+/// (spec, problem, certificate, valid?, cvc5 must find the counterexample?)
+const CASES: &[(&str, &str, &str, bool, bool)] = &[
+    ("linear_real", "reach_closed", "valid", true, false),
+    ("linear_real", "reach_closed", "leaky", false, true),
+    ("linear_real", "reach_closed", "too_small", false, false),
+    ("linear_real", "reach_hull", "valid", true, false),
+    ("linear_real", "reach_hull", "too_small", false, false),
+    ("linear_complex", "reach", "valid", true, false),
+    ("linear_complex", "reach", "circle", false, true),
+    ("linear_complex", "reach", "shrunk", false, false),
+];
+
+#[test]
+fn external_solvers_agree_with_the_known_verdicts() {
+    if skip() {
+        eprintln!("REACHBC_SKIP_SOLVERS=1: external solver test skipped");
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = common::temp_dir("solvers");
+    for spec in ["linear_real", "linear_complex"] {
+        let (s, _) = reachbc::load_spec(&root.join(format!("spec/{spec}.yaml")))
+            .ok()
+            .unwrap();
+        let files = reachbc::back::compile(&s, &Default::default());
+        reachbc::back::write_files(&out.join(spec), &files).unwrap();
+    }
+    let mut failures = Vec::new();
+    for &(spec, problem, cert, valid, cvc5_finds) in CASES {
+        let dir = |d: &str| out.join(spec).join(d).join(problem).join(cert);
+        let conditions = common::list_files(&dir("z3"));
+        assert!(
+            conditions.len() >= 2,
+            "{spec}/{problem}/{cert}: no queries emitted"
+        );
+        let mut z3_sat = false;
+        let mut cvc5_sat = false;
+        for c in &conditions {
+            let z = run("z3", &dir("z3").join(c));
+            let v = run("cvc5", &dir("cvc5").join(c));
+            let label = format!("{spec}/{problem}/{cert}/{c}");
+            if valid && (z != Answer::Unsat || v != Answer::Unsat) {
+                failures.push(format!("{label}: valid certificate, z3 {z:?}, cvc5 {v:?}"));
+            }
+            if matches!(
+                (z, v),
+                (Answer::Sat, Answer::Unsat) | (Answer::Unsat, Answer::Sat)
+            ) {
+                failures.push(format!("{label}: solvers disagree (z3 {z:?}, cvc5 {v:?})"));
+            }
+            z3_sat |= z == Answer::Sat;
+            cvc5_sat |= v == Answer::Sat;
+        }
+        if !valid && !z3_sat {
+            failures.push(format!(
+                "{spec}/{problem}/{cert}: invalid certificate but z3 found no counterexample"
+            ));
+        }
+        if !valid && cvc5_finds && !cvc5_sat {
+            failures.push(format!(
+                "{spec}/{problem}/{cert}: invalid certificate but cvc5 found no counterexample"
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}
+
+#[test]
+fn transcendental_files_parse_in_every_solver() {
+    if skip() {
+        return;
+    }
+    // The car's files use sin, cos, exp, sqrt and atan2 encodings; the
+    // solvers may answer unknown, but must accept every file.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = common::temp_dir("solvers-car");
+    let (s, _) = reachbc::load_spec(&root.join("spec/car.yaml"))
+        .ok()
+        .unwrap();
+    reachbc::back::write_files(&out, &reachbc::back::compile(&s, &Default::default())).unwrap();
+    let mut count = 0;
+    for solver in ["z3", "cvc5"] {
+        for f in common::list_files(&out.join(solver)) {
+            if f.starts_with("target/") || f.ends_with("init.smt2") {
+                let answer = run(solver, &out.join(solver).join(&f));
+                // The initial condition of the valid certificate is polynomial: a definite answer.
+                if f == "step/valid/init.smt2" {
+                    assert_eq!(answer, Answer::Unsat, "{solver} {f}");
+                }
+                count += 1;
+            }
+        }
+    }
+    assert!(count > 0);
+}
