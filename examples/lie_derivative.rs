@@ -19,7 +19,10 @@ fn main() -> ExitCode {
     let (spec, source) = match reachbc::load_spec(spec_path.as_ref()) {
         Ok(x) => x,
         Err((diags, source)) => {
-            eprintln!("{}", reachbc::front::spec::render_diagnostics(&diags, &source));
+            eprintln!(
+                "{}",
+                reachbc::front::spec::render_diagnostics(&diags, &source)
+            );
             return ExitCode::from(2);
         }
     };
@@ -38,13 +41,24 @@ fn main() -> ExitCode {
     println!("B(x)     = {b}");
     println!("dB/dt(x) = {lie}");
 
-    let flow = conditions(&spec, p, &model, &b, &lie).into_iter().find(|c| c.kind == ConditionKind::Flow).unwrap();
+    let flow = conditions(&spec, p, &model, &b, &lie)
+        .into_iter()
+        .find(|c| c.kind == ConditionKind::Flow)
+        .unwrap();
     let query = Query {
         comments: vec![format!("flow condition of `{certificate}`")],
         variables: spec.states.clone(),
         coefficients: 0,
         formula: &flow.query,
     };
-    print!("{}", smtlib::emit(&query, &Symbols::new(&spec.states), Dialect::Z3, &SmtOptions::default()));
+    print!(
+        "{}",
+        smtlib::emit(
+            &query,
+            &Symbols::new(&spec.states),
+            Dialect::Z3,
+            &SmtOptions::default()
+        )
+    );
     ExitCode::SUCCESS
 }
