@@ -16,7 +16,7 @@ fn main() -> ExitCode {
         eprintln!("usage: lie_derivative SPEC PROBLEM CERTIFICATE");
         return ExitCode::from(2);
     };
-    let (spec, source) = match reachbc::load_spec(spec_path.as_ref()) {
+    let (spec, _source) = match reachbc::load_spec(spec_path.as_ref()) {
         Ok(x) => x,
         Err((diags, source)) => {
             eprintln!(
@@ -26,7 +26,6 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    drop(source);
     let Some(p) = spec.problem(problem) else {
         eprintln!("no problem `{problem}`");
         return ExitCode::from(2);

@@ -68,6 +68,10 @@ problems:
     working_region: step_region
     template: quadratic
     horizon: 2
+    simulation:
+      samples: 32
+      seed: 0
+      bloat: {absolute: [0.02, 0.05, 0.1, 0.2]}
     certificates:
       # B = -x - 0.2 + 10 y^2: dB/dt = -2 cos(theta) + 40 y sin(theta) < 0
       # on the working region (|y| <= 0.3, |theta| <= 0.2).
@@ -82,6 +86,10 @@ problems:
     initial: start
     template: quadratic
     horizon: 2
+    simulation:
+      samples: 32
+      seed: 0
+      bloat: {absolute: [0.02, 0.05, 0.1, 0.2]}
     family:
       center: {x: [0, 0], y: [0, 0], theta: [0, 6.5]}
       width: {x: [0.05, 0.5], y: [0.05, 0.5], theta: [0.01, 0.2]}
@@ -94,3 +102,7 @@ problems:
     unsafe: obstacles
     template: quadratic
     horizon: 2
+    simulation:
+      samples: 32
+      seed: 0
+      bloat: {absolute: [0.02, 0.05, 0.1, 0.2]}

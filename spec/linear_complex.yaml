@@ -33,6 +33,10 @@ problems:
     template: quadratic
     mode: closed
     horizon: 30
+    simulation:
+      samples: 32
+      seed: 0
+      bloat: {absolute: [0.05, 0.1, 0.2, 0.4]}
     family:
       center: {x: [-1, 1], y: [-1, 1]}
       width: {x: [0.05, 0.4], y: [0.05, 0.4]}

@@ -43,6 +43,10 @@ problems:
     template: quadratic
     mode: closed
     horizon: 5
+    simulation:
+      samples: 32
+      seed: 0
+      bloat: {absolute: [0.05, 0.1, 0.2, 0.4]}
     certificates:
       # basis order: 1, x, y, x^2, x*y, y^2
       valid: [-1.1, 0, 0, 1, 0, 1]
@@ -56,6 +60,10 @@ problems:
     template: quadratic
     mode: working-region
     horizon: 5
+    simulation:
+      samples: 32
+      seed: 0
+      bloat: {absolute: [0.05, 0.1, 0.2, 0.4]}
     family:
       center: {x: [-1, 1], y: [-1, 1]}
       width: {x: [0.05, 0.5], y: [0.05, 0.5]}

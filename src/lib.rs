@@ -8,13 +8,19 @@
 //!   differentiation, expansion, polynomials);
 //! * [`model`]: the per-problem [`model::BarrierModel`] (closed-loop field,
 //!   template, Lie derivative) and its certificate conditions;
-//! * [`back`]: the readable model dump and SMT-LIB for Z3, cvc5 and dReal.
+//! * [`back`]: the readable model dump, SMT-LIB for Z3, cvc5 and dReal, and
+//!   numeric evaluation (reference interpreter, Cranelift JIT);
+//! * [`engine`]: integrators, the simulation engine and working regions;
+//! * [`plot`], [`bench`]: plots and benchmark figures for the CLI.
 
 #![warn(missing_docs)]
 
 pub mod back;
+pub mod bench;
+pub mod engine;
 pub mod front;
 pub mod model;
+pub mod plot;
 pub mod symbolic;
 
 /// Reads a spec file, returning the source text too (for rendering

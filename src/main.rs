@@ -2,7 +2,11 @@
 
 use clap::{Parser, Subcommand};
 use reachbc::back::{self, smtlib::Dialect, smtlib::SmtOptions};
+use reachbc::engine::integrate::{Field, Method};
+use reachbc::engine::region::{Bloat, RegionKind, WorkingRegion};
+use reachbc::engine::simulate::{self, Backend, CompiledField};
 use reachbc::front::Spec;
+use reachbc::front::spec::Problem;
 use reachbc::front::spec::render_diagnostics;
 use reachbc::model::BarrierModel;
 use reachbc::symbolic::{poly, rational};
@@ -78,6 +82,72 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Simulate a problem from its initial box (every vertex plus seeded
+    /// random points), print the octagonal working region X_b and its
+    /// bloating, and optionally plot traces, X0 and both octagons.
+    Simulate(SimulateArgs),
+    /// Run a benchmark and print its figures (nothing is asserted).
+    Bench {
+        /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4 steps/s).
+        which: String,
+        /// Evaluations per measurement.
+        #[arg(long, default_value_t = 2_000_000)]
+        evals: usize,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// Override the initial box, e.g. `x=0.5:1,y=-0.25:0.25` (states not named keep the spec's bounds).
+    #[arg(long)]
+    initial: Option<String>,
+    /// Values of held inputs left open by the problem, e.g. `v=2,omega=0.05`.
+    #[arg(long)]
+    input: Option<String>,
+    /// Random start points inside the box besides its vertices (default: the spec's, else 32).
+    #[arg(long)]
+    samples: Option<usize>,
+    /// Simulation horizon (default: the problem's `horizon`).
+    #[arg(long)]
+    horizon: Option<f64>,
+    /// Seed for the random start points (default: the spec's, else 0).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Enclose trajectories in a box instead of an octagon.
+    #[arg(long = "box")]
+    box_region: bool,
+    /// Bloat value (default: the first of the problem's `simulation.bloat`, else 0).
+    #[arg(long)]
+    epsilon: Option<f64>,
+    /// Interpret --epsilon as relative (a fraction of each row's width).
+    #[arg(long)]
+    relative: bool,
+    /// Integrator: `dopri5` (adaptive, default) or `rk4`.
+    #[arg(long, default_value = "dopri5")]
+    method: String,
+    /// RK4 step size.
+    #[arg(long, default_value_t = 1e-2)]
+    step: f64,
+    /// Evaluator: `jit` (default) or `interpreter`.
+    #[arg(long, default_value = "jit")]
+    backend: String,
+    /// Write a plot (`.svg` or `.png`).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// The two states to plot, e.g. `x,y` (default: the first two).
+    #[arg(long)]
+    axes: Option<String>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// A failure to report: message and exit code, plus JSON diagnostics.
@@ -217,29 +287,32 @@ fn compile(
     ))
 }
 
+/// The problem named on the command line, or the only one.
+fn pick_problem<'s>(spec: &'s Spec, problem: Option<&str>) -> Result<&'s Problem, Failure> {
+    let names: Vec<&str> = spec.problems.iter().map(|p| p.name.as_str()).collect();
+    match problem {
+        Some(n) => spec.problem(n).ok_or_else(|| {
+            user_error(format!(
+                "no problem `{n}` in the spec (problems: {})",
+                names.join(", ")
+            ))
+        }),
+        None if spec.problems.len() == 1 => Ok(&spec.problems[0]),
+        None => Err(user_error(format!(
+            "the spec has {} problems; choose one with --problem ({})",
+            names.len(),
+            names.join(", ")
+        ))),
+    }
+}
+
 fn lie(
     path: &Path,
     problem: Option<&str>,
     certificate: Option<&str>,
 ) -> Result<(String, Value), Failure> {
     let spec = load(path)?;
-    let names: Vec<&str> = spec.problems.iter().map(|p| p.name.as_str()).collect();
-    let p = match problem {
-        Some(n) => spec.problem(n).ok_or_else(|| {
-            user_error(format!(
-                "no problem `{n}` in the spec (problems: {})",
-                names.join(", ")
-            ))
-        })?,
-        None if spec.problems.len() == 1 => &spec.problems[0],
-        None => {
-            return Err(user_error(format!(
-                "the spec has {} problems; choose one with --problem ({})",
-                names.len(),
-                names.join(", ")
-            )));
-        }
-    };
+    let p = pick_problem(&spec, problem)?;
     let model = BarrierModel::build(&spec, p);
     let (label, b, l) = match certificate {
         None => (
@@ -283,6 +356,279 @@ fn lie(
     Ok((text, value))
 }
 
+/// Parses `name=value,...` with each name in `names`.
+fn assignments(text: &str, names: &[String], what: &str) -> Result<Vec<(usize, String)>, Failure> {
+    let mut out = Vec::new();
+    for part in text.split(',').filter(|p| !p.trim().is_empty()) {
+        let (name, value) = part
+            .split_once('=')
+            .ok_or_else(|| user_error(format!("{what}: expected `name=value`, found `{part}`")))?;
+        let i = names.iter().position(|n| n == name.trim()).ok_or_else(|| {
+            user_error(format!(
+                "{what}: unknown name `{}` (expected one of {})",
+                name.trim(),
+                names.join(", ")
+            ))
+        })?;
+        out.push((i, value.trim().to_string()));
+    }
+    Ok(out)
+}
+
+fn finite(text: &str, what: &str) -> Result<f64, Failure> {
+    text.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| user_error(format!("{what}: `{text}` is not a finite number")))
+}
+
+fn region_lines(spec: &Spec, r: &WorkingRegion) -> String {
+    r.rows
+        .iter()
+        .map(|row| {
+            let form: Vec<String> = row
+                .terms
+                .iter()
+                .enumerate()
+                .map(|(k, (i, s))| {
+                    let name = &spec.states[*i];
+                    match (k, *s > 0.0) {
+                        (0, true) => name.clone(),
+                        (0, false) => format!("-{name}"),
+                        (_, true) => format!(" + {name}"),
+                        (_, false) => format!(" - {name}"),
+                    }
+                })
+                .collect();
+            format!("  {} <= {} <= {}\n", row.lo, form.concat(), row.hi)
+        })
+        .collect()
+}
+
+fn run_simulate(a: &SimulateArgs) -> Result<(String, Value), Failure> {
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    let mut bounds = simulate::initial_box(&spec, problem).map_err(user_error)?;
+    if let Some(text) = &a.initial {
+        for (i, v) in assignments(text, &spec.states, "--initial")? {
+            let (lo, hi) = v.split_once(':').ok_or_else(|| {
+                user_error(format!(
+                    "--initial: expected `lo:hi` for `{}`, found `{v}`",
+                    spec.states[i]
+                ))
+            })?;
+            let (lo, hi) = (finite(lo, "--initial")?, finite(hi, "--initial")?);
+            if lo > hi {
+                return Err(user_error(format!(
+                    "--initial: empty interval for `{}` ({lo} > {hi})",
+                    spec.states[i]
+                )));
+            }
+            bounds[i] = (lo, hi);
+        }
+    }
+    let backend = match a.backend.as_str() {
+        "jit" => Backend::Jit,
+        "interpreter" => Backend::Interpreter,
+        other => {
+            return Err(user_error(format!(
+                "unknown --backend `{other}` (expected jit or interpreter)"
+            )));
+        }
+    };
+    let compiled =
+        CompiledField::new(&spec, problem, backend).map_err(|e| user_error(e.to_string()))?;
+    let mut p: Vec<Option<f64>> = vec![None; compiled.inputs.len()];
+    if let Some(text) = &a.input {
+        for (i, v) in assignments(text, &compiled.inputs, "--input")? {
+            p[i] = Some(finite(&v, "--input")?);
+        }
+    }
+    let missing: Vec<&str> = compiled
+        .inputs
+        .iter()
+        .zip(&p)
+        .filter(|(_, v)| v.is_none())
+        .map(|(n, _)| n.as_str())
+        .collect();
+    if !missing.is_empty() {
+        return Err(user_error(format!(
+            "problem `{}` holds input(s) {} without values: give them with --input (e.g. --input {}=1)",
+            problem.name,
+            missing.join(", "),
+            missing[0]
+        )));
+    }
+    let p: Vec<f64> = p.into_iter().map(Option::unwrap).collect();
+    let horizon = match (a.horizon, &problem.horizon) {
+        (Some(h), _) => h,
+        (None, Some(h)) => rational::to_f64(h),
+        (None, None) => {
+            return Err(user_error(format!(
+                "problem `{}` has no `horizon`: give --horizon",
+                problem.name
+            )));
+        }
+    };
+    if !(horizon > 0.0 && horizon.is_finite()) {
+        return Err(user_error(format!(
+            "--horizon must be positive and finite, found {horizon}"
+        )));
+    }
+    let mut settings = simulate::Settings::new(horizon);
+    let sim_spec = &problem.simulation;
+    settings.samples = a.samples.or(sim_spec.samples).unwrap_or(32);
+    settings.seed = a.seed.or(sim_spec.seed).unwrap_or(0);
+    settings.kind = if a.box_region || sim_spec.box_region {
+        RegionKind::Box
+    } else {
+        RegionKind::Octagon
+    };
+    settings.method = match a.method.as_str() {
+        "dopri5" => Method::default_for(horizon),
+        "rk4" if a.step > 0.0 && a.step.is_finite() => Method::Rk4 { step: a.step },
+        "rk4" => {
+            return Err(user_error(format!(
+                "--step must be positive, found {}",
+                a.step
+            )));
+        }
+        other => {
+            return Err(user_error(format!(
+                "unknown --method `{other}` (expected dopri5 or rk4)"
+            )));
+        }
+    };
+    let (epsilon, relative) = match (a.epsilon, &sim_spec.bloat) {
+        (Some(e), _) => (e, a.relative),
+        (None, Some(b)) => (rational::to_f64(&b.epsilons[0]), b.relative),
+        (None, None) => (0.0, a.relative),
+    };
+    if !(epsilon >= 0.0 && epsilon.is_finite()) {
+        return Err(user_error(format!(
+            "--epsilon must be non-negative, found {epsilon}"
+        )));
+    }
+    let bloat = if relative {
+        Bloat::Relative(epsilon)
+    } else {
+        Bloat::Absolute(epsilon)
+    };
+    let field = Field::new(compiled.function.as_ref(), p.clone());
+    let sim =
+        simulate::simulate(&field, &bounds, &settings).map_err(|e| user_error(e.to_string()))?;
+    let bloated = sim.bloated(bloat);
+
+    let mut text = format!(
+        "simulated {} trajectories of problem `{}` over [0, {horizon}] ({} samples + vertices, seed {}), {} points\n",
+        sim.trajectories.len(),
+        problem.name,
+        settings.samples,
+        settings.seed,
+        sim.points()
+    );
+    let kind = if settings.kind == RegionKind::Box {
+        "box"
+    } else {
+        "octagon"
+    };
+    text.push_str(&format!(
+        "working region ({kind}):\n{}",
+        region_lines(&spec, &sim.region)
+    ));
+    text.push_str(&format!(
+        "bloated ({} epsilon = {epsilon}):\n{}",
+        if relative { "relative" } else { "absolute" },
+        region_lines(&spec, &bloated)
+    ));
+    if let Some(path) = &a.plot {
+        let axes = match &a.axes {
+            Some(t) => {
+                let names: Vec<&str> = t.split(',').map(str::trim).collect();
+                let idx: Option<Vec<usize>> = names
+                    .iter()
+                    .map(|n| spec.states.iter().position(|s| s == n))
+                    .collect();
+                match idx.as_deref() {
+                    Some([i, j]) if i != j => (*i, *j),
+                    _ => {
+                        return Err(user_error(format!(
+                            "--axes needs two distinct states, e.g. --axes {},{}",
+                            spec.states[0],
+                            spec.states.get(1).unwrap_or(&spec.states[0])
+                        )));
+                    }
+                }
+            }
+            None if spec.states.len() >= 2 => (0, 1),
+            None => {
+                return Err(user_error(
+                    "plots need two states; this system has one".to_string(),
+                ));
+            }
+        };
+        let plot = reachbc::plot::SimulationPlot {
+            title: format!(
+                "{} / {}: traces, X0, octagon and bloated octagon",
+                spec.name, problem.name
+            ),
+            axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
+            axes,
+            traces: &sim.trajectories,
+            initial: &bounds,
+            region: &sim.region,
+            bloated: Some(&bloated),
+        };
+        reachbc::plot::write(path, &plot).map_err(|m| Failure {
+            code: if m.starts_with("cannot plot") {
+                USER_ERROR
+            } else {
+                ENV_ERROR
+            },
+            json: json!({"ok": false, "error": m, "diagnostics": []}),
+            text: format!("error: {m}"),
+        })?;
+        text.push_str(&format!("plot written to {}\n", path.display()));
+    }
+    let initial: serde_json::Map<String, Value> = spec
+        .states
+        .iter()
+        .zip(&bounds)
+        .map(|(s, (lo, hi))| (s.clone(), json!([lo, hi])))
+        .collect();
+    let value = json!({
+        "ok": true,
+        "problem": problem.name,
+        "states": spec.states,
+        "initial": initial,
+        "inputs": compiled.inputs.iter().zip(&p).map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+        "horizon": horizon,
+        "seed": settings.seed,
+        "samples": settings.samples,
+        "region_kind": kind,
+        "bloat": if relative { "relative" } else { "absolute" },
+        "epsilon": epsilon,
+        "trajectories": sim.trajectories.len(),
+        "points": sim.points(),
+        "region": sim.region.constraints(),
+        "bloated": bloated.constraints(),
+        "plot": a.plot.as_ref().map(|p| p.display().to_string()),
+    });
+    Ok((text, value))
+}
+
+fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
+    match which {
+        "simulate" => {
+            let f = reachbc::bench::simulate(evals.max(1000));
+            Ok((reachbc::bench::simulate_report(&f), json!(f)))
+        }
+        other => Err(user_error(format!(
+            "unknown benchmark `{other}` (available: simulate)"
+        ))),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let (json_out, result) = match &cli.command {
@@ -300,6 +646,8 @@ fn main() -> ExitCode {
             certificate,
             json,
         } => (*json, lie(spec, problem.as_deref(), certificate.as_deref())),
+        Command::Simulate(a) => (a.json, run_simulate(a)),
+        Command::Bench { which, evals, json } => (*json, run_bench(which, *evals)),
     };
     match result {
         Ok((text, value)) => {

@@ -1,45 +1,12 @@
 //! Property tests of the symbolic core and fuzzing of the parsers.
 
+mod common;
+
+use common::expr_strategy;
 use proptest::prelude::*;
 use reachbc::front::expr::{parse, parse_free};
-use reachbc::symbolic::expr::{self as sx, Expr, Func};
+use reachbc::symbolic::expr::{self as sx, Expr};
 use reachbc::symbolic::rational::Rational;
-
-/// Random expressions over `x` and `y`, defined and smooth everywhere
-/// (denominators and log/sqrt arguments are kept positive).
-fn expr_strategy() -> impl Strategy<Value = Expr> {
-    let leaf = prop_oneof![
-        (-5i64..=5).prop_map(sx::int),
-        (1i64..=20, 1i64..=8).prop_map(|(n, d)| sx::constant(Rational::new(n.into(), d.into()))),
-        Just(sx::var("x")),
-        Just(sx::var("y")),
-    ];
-    leaf.prop_recursive(4, 24, 3, |inner| {
-        let positive = |e: Expr| sx::add([sx::int(1), sx::pow(e, sx::int(2))]);
-        prop_oneof![
-            prop::collection::vec(inner.clone(), 2..4).prop_map(sx::add),
-            prop::collection::vec(inner.clone(), 2..3).prop_map(sx::mul),
-            (inner.clone(), inner.clone()).prop_map(|(a, b)| sx::sub(a, b)),
-            (inner.clone(), inner.clone()).prop_map(move |(a, b)| sx::div(a, positive(b))),
-            (inner.clone(), 0i64..=3).prop_map(|(a, n)| sx::pow(a, sx::int(n))),
-            inner.clone().prop_map(|a| sx::call(Func::Sin, vec![a])),
-            inner.clone().prop_map(|a| sx::call(Func::Cos, vec![a])),
-            inner.clone().prop_map(|a| sx::call(Func::Atan, vec![a])),
-            inner.clone().prop_map(|a| sx::call(Func::Tanh, vec![a])),
-            inner
-                .clone()
-                .prop_map(move |a| sx::call(Func::Sqrt, vec![positive(a)])),
-            inner
-                .clone()
-                .prop_map(move |a| sx::call(Func::Log, vec![positive(a)])),
-            inner
-                .clone()
-                .prop_map(|a| sx::call(Func::Exp, vec![sx::call(Func::Sin, vec![a])])),
-            (inner.clone(), inner.clone())
-                .prop_map(move |(a, b)| sx::call(Func::Atan2, vec![a, positive(b)])),
-        ]
-    })
-}
 
 fn eval(e: &Expr, x: f64, y: f64) -> f64 {
     e.eval_f64(&|n| if n == "x" { x } else { y }, &[])

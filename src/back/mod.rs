@@ -2,6 +2,8 @@
 //! in-memory files so that writing (atomic, to any directory) and golden
 //! comparison share one path.
 
+pub mod function;
+pub mod jit;
 pub mod smtlib;
 pub mod text;
 

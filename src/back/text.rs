@@ -167,6 +167,19 @@ pub fn model_dump(spec: &Spec, models: &[BarrierModel]) -> String {
         if let Some(h) = &p.horizon {
             let _ = writeln!(o, "  horizon: {}", q(h));
         }
+        let sim = &p.simulation;
+        if let Some(b) = &sim.bloat {
+            let eps: Vec<String> = b.epsilons.iter().map(q).collect();
+            let _ = writeln!(
+                o,
+                "  simulation: {} samples, seed {}, {} region, {} bloat [{}]",
+                sim.samples.unwrap_or(32),
+                sim.seed.unwrap_or(0),
+                if sim.box_region { "box" } else { "octagon" },
+                if b.relative { "relative" } else { "absolute" },
+                eps.join(", ")
+            );
+        }
         for s in &m.symbolic_inputs {
             match &s.range {
                 Some((lo, hi)) => {

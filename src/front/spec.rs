@@ -202,6 +202,28 @@ pub struct Family {
     pub inputs: Vec<(usize, Rational, Rational)>,
 }
 
+/// Simulation settings of a problem (`simulation:`), each optional.
+#[derive(Clone, Debug, Default)]
+pub struct SimulationSpec {
+    /// Random start points inside the initial box, besides its vertices.
+    pub samples: Option<usize>,
+    /// Seed of the random start points.
+    pub seed: Option<u64>,
+    /// Enclose trajectories in a box instead of an octagon.
+    pub box_region: bool,
+    /// Escalating bloat values, and whether they are relative.
+    pub bloat: Option<BloatSpec>,
+}
+
+/// An escalating sequence of bloat values.
+#[derive(Clone, Debug)]
+pub struct BloatSpec {
+    /// Relative (fraction of each row's width) rather than absolute.
+    pub relative: bool,
+    /// Strictly increasing, non-negative values.
+    pub epsilons: Vec<Rational>,
+}
+
 /// A concrete certificate to check.
 #[derive(Clone, Debug)]
 pub struct Certificate {
@@ -238,6 +260,8 @@ pub struct Problem {
     pub family: Option<Family>,
     /// Certificates to check.
     pub certificates: Vec<Certificate>,
+    /// Simulation settings.
+    pub simulation: SimulationSpec,
 }
 
 impl Problem {
@@ -329,7 +353,9 @@ const PROBLEM_KEYS: &[&str] = &[
     "horizon",
     "family",
     "certificates",
+    "simulation",
 ];
+const SIMULATION_KEYS: &[&str] = &["samples", "seed", "region", "bloat"];
 const FAMILY_KEYS: &[&str] = &["center", "width", "inputs"];
 const SET_KINDS: &[&str] = &[
     "box",
@@ -1344,6 +1370,10 @@ impl Reader {
                     controller.flatten().map(|c| &controllers[c]),
                 )
             });
+            let simulation = match f.get("simulation") {
+                Some(n) => self.simulation(n),
+                None => Some(SimulationSpec::default()),
+            };
             let certificates = match (f.get("certificates"), template) {
                 (Some(n), Some(t)) => self.certificates(n, &templates[t], states),
                 _ => Vec::new(),
@@ -1353,8 +1383,14 @@ impl Reader {
             else {
                 continue;
             };
-            let (Some(domain), Some(initial), Some(template), Some(mode), Some(controller)) =
-                (domain, initial, template, mode, controller)
+            let (
+                Some(domain),
+                Some(initial),
+                Some(template),
+                Some(mode),
+                Some(controller),
+                Some(simulation),
+            ) = (domain, initial, template, mode, controller, simulation)
             else {
                 continue;
             };
@@ -1388,9 +1424,78 @@ impl Reader {
                 horizon,
                 family,
                 certificates,
+                simulation,
             });
         }
         out
+    }
+
+    fn simulation(&mut self, node: &Node) -> Option<SimulationSpec> {
+        let f = self.fields(node, "`simulation`", SIMULATION_KEYS)?;
+        let mut out = SimulationSpec::default();
+        let count = |r: &mut Reader, key: &str, max: u64| -> Option<Option<u64>> {
+            let Some(n) = f.get(key) else {
+                return Some(None);
+            };
+            let q = r.number(n, &format!("`{key}`"))?;
+            match crate::symbolic::rational::as_small_integer(&q) {
+                Some(v) if v >= 0 && (v as u64) <= max => Some(Some(v as u64)),
+                _ => {
+                    r.err(
+                        n.span,
+                        format!("`{key}` must be an integer from 0 to {max}, found {q}"),
+                    );
+                    None
+                }
+            }
+        };
+        out.samples = count(self, "samples", 1_000_000)?.map(|v| v as usize);
+        out.seed = count(self, "seed", u32::MAX as u64)?;
+        if let Some(n) = f.get("region") {
+            match self.scalar(n, "the region kind")? {
+                "octagon" => {}
+                "box" => out.box_region = true,
+                other => {
+                    self.err(
+                        n.span,
+                        format!("unknown region kind `{other}` (expected `octagon` or `box`)"),
+                    );
+                    return None;
+                }
+            }
+        }
+        if let Some(n) = f.get("bloat") {
+            let bf = self.fields(n, "`bloat`", &["absolute", "relative"])?;
+            if bf.entries.len() != 1 {
+                self.err(
+                    n.span,
+                    "`bloat` takes exactly one of `absolute` or `relative`",
+                );
+                return None;
+            }
+            let (kind, _, list) = bf.entries[0];
+            let items = self.list(list, "the bloat values")?;
+            let values: Option<Vec<Rational>> = items
+                .iter()
+                .map(|i| self.number(i, "a bloat value"))
+                .collect();
+            let values = values?;
+            if values.is_empty()
+                || values.iter().any(|v| sign(v) < 0)
+                || values.windows(2).any(|w| w[0] >= w[1])
+            {
+                self.err(
+                    list.span,
+                    "bloat values must be non-negative and strictly increasing",
+                );
+                return None;
+            }
+            out.bloat = Some(BloatSpec {
+                relative: kind == "relative",
+                epsilons: values,
+            });
+        }
+        Some(out)
     }
 
     fn family(

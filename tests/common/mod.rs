@@ -1,6 +1,9 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use proptest::prelude::*;
+use reachbc::symbolic::expr::{self as sx, Expr, Func};
+use reachbc::symbolic::rational::Rational;
 use std::path::{Path, PathBuf};
 
 /// The bundled specs, `spec/*.yaml`, sorted, as paths relative to the crate
@@ -50,4 +53,40 @@ pub fn list_files(dir: &Path) -> Vec<String> {
     walk(dir, dir, &mut out);
     out.sort();
     out
+}
+
+/// Random expressions over `x` and `y`, defined and smooth everywhere
+/// (denominators and log/sqrt arguments are kept positive).
+pub fn expr_strategy() -> impl Strategy<Value = Expr> {
+    let leaf = prop_oneof![
+        (-5i64..=5).prop_map(sx::int),
+        (1i64..=20, 1i64..=8).prop_map(|(n, d)| sx::constant(Rational::new(n.into(), d.into()))),
+        Just(sx::var("x")),
+        Just(sx::var("y")),
+    ];
+    leaf.prop_recursive(4, 24, 3, |inner| {
+        let positive = |e: Expr| sx::add([sx::int(1), sx::pow(e, sx::int(2))]);
+        prop_oneof![
+            prop::collection::vec(inner.clone(), 2..4).prop_map(sx::add),
+            prop::collection::vec(inner.clone(), 2..3).prop_map(sx::mul),
+            (inner.clone(), inner.clone()).prop_map(|(a, b)| sx::sub(a, b)),
+            (inner.clone(), inner.clone()).prop_map(move |(a, b)| sx::div(a, positive(b))),
+            (inner.clone(), 0i64..=3).prop_map(|(a, n)| sx::pow(a, sx::int(n))),
+            inner.clone().prop_map(|a| sx::call(Func::Sin, vec![a])),
+            inner.clone().prop_map(|a| sx::call(Func::Cos, vec![a])),
+            inner.clone().prop_map(|a| sx::call(Func::Atan, vec![a])),
+            inner.clone().prop_map(|a| sx::call(Func::Tanh, vec![a])),
+            inner
+                .clone()
+                .prop_map(move |a| sx::call(Func::Sqrt, vec![positive(a)])),
+            inner
+                .clone()
+                .prop_map(move |a| sx::call(Func::Log, vec![positive(a)])),
+            inner
+                .clone()
+                .prop_map(|a| sx::call(Func::Exp, vec![sx::call(Func::Sin, vec![a])])),
+            (inner.clone(), inner.clone())
+                .prop_map(move |(a, b)| sx::call(Func::Atan2, vec![a, positive(b)])),
+        ]
+    })
 }

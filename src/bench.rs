@@ -1,0 +1,217 @@
+//! Benchmarks run from the CLI (`reachbc bench ...`): they print figures and
+//! ratios against baselines measured in the same process. Nothing here is a
+//! test; tests check correctness only.
+
+use crate::back::function::{FunctionSpec, Interpreter, VectorFunction};
+use crate::back::jit::Jit;
+use crate::engine::integrate::{Field, rk4_step};
+use crate::front::expr::parse_free;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Throughput of one vector field under the three evaluators.
+#[derive(Clone, Debug, Serialize)]
+pub struct FieldFigures {
+    /// Which field.
+    pub field: String,
+    /// Evaluations per second: JIT.
+    pub jit_per_s: f64,
+    /// Evaluations per second: tree-walking interpreter.
+    pub interpreter_per_s: f64,
+    /// Evaluations per second: hand-written Rust closure.
+    pub closure_per_s: f64,
+    /// JIT throughput over the closure's (target >= 0.7).
+    pub jit_over_closure: f64,
+    /// JIT throughput over the interpreter's (target >= 10).
+    pub jit_over_interpreter: f64,
+}
+
+/// All figures of `reachbc bench simulate`.
+#[derive(Clone, Debug, Serialize)]
+pub struct SimulateFigures {
+    /// Per-field evaluator throughput.
+    pub fields: Vec<FieldFigures>,
+    /// RK4 steps per second on the car under the baseline controller (JIT).
+    pub car_rk4_steps_per_s: f64,
+    /// Evaluations timed per evaluator and field.
+    pub evaluations: usize,
+}
+
+struct Case {
+    name: &'static str,
+    states: Vec<&'static str>,
+    exprs: Vec<&'static str>,
+    closure: fn(&[f64], &mut [f64]),
+    scale: f64,
+}
+
+fn car_baseline(x: &[f64], out: &mut [f64]) {
+    let (px, py, th) = (x[0], x[1], x[2]);
+    let d = ((px - 10.0).powi(2) + (py - 10.0).powi(2)).sqrt();
+    let v = 0.2 * (1.0 - (-3.54 * d).exp());
+    let w = 0.06 * ((10.0 - py).atan2(10.0 - px) - th);
+    out[0] = v * th.cos();
+    out[1] = v * th.sin();
+    out[2] = w;
+}
+
+fn car_held(x: &[f64], out: &mut [f64]) {
+    let th = x[2];
+    out[0] = 2.0 * th.cos();
+    out[1] = 2.0 * th.sin();
+    out[2] = 0.05;
+}
+
+fn linear_complex(x: &[f64], out: &mut [f64]) {
+    out[0] = x[1];
+    out[1] = -0.2 * x[0] - 0.2 * x[1];
+}
+
+fn cases() -> Vec<Case> {
+    vec![
+        Case {
+            name: "car (baseline controller)",
+            states: vec!["x", "y", "theta"],
+            exprs: vec![
+                "0.2*(1 - exp(-3.54*sqrt((x - 10)^2 + (y - 10)^2)))*cos(theta)",
+                "0.2*(1 - exp(-3.54*sqrt((x - 10)^2 + (y - 10)^2)))*sin(theta)",
+                "0.06*(atan2(10 - y, 10 - x) - theta)",
+            ],
+            closure: car_baseline,
+            scale: 10.0,
+        },
+        Case {
+            name: "car (inputs held: v = 2, omega = 0.05)",
+            states: vec!["x", "y", "theta"],
+            exprs: vec!["2*cos(theta)", "2*sin(theta)", "0.05"],
+            closure: car_held,
+            scale: 10.0,
+        },
+        Case {
+            name: "linear complex",
+            states: vec!["x", "y"],
+            exprs: vec!["y", "-0.2*x - 0.2*y"],
+            closure: linear_complex,
+            scale: 3.0,
+        },
+    ]
+}
+
+fn spec_of(case: &Case) -> FunctionSpec {
+    FunctionSpec {
+        // The expressions go through the spec grammar and the symbolic core,
+        // exactly as a spec's dynamics would.
+        outputs: case
+            .exprs
+            .iter()
+            .map(|e| parse_free(e).expect("benchmark expression"))
+            .collect(),
+        x: case.states.iter().map(|s| s.to_string()).collect(),
+        p: vec![],
+    }
+}
+
+fn points(dim: usize, scale: f64) -> Vec<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    (0..1024 * dim)
+        .map(|_| rng.random_range(-scale..scale))
+        .collect()
+}
+
+/// Seconds per evaluation of `f` over the point table, best of three runs.
+fn time_per_eval(
+    evals: usize,
+    dim: usize,
+    pts: &[f64],
+    f: &mut dyn FnMut(&[f64], &mut [f64]),
+) -> f64 {
+    let mut out = vec![0.0; dim];
+    let mut best = f64::INFINITY;
+    for _ in 0..3 {
+        let start = Instant::now();
+        let mut k = 0;
+        for _ in 0..evals {
+            f(black_box(&pts[k * dim..(k + 1) * dim]), &mut out);
+            black_box(&out);
+            k = (k + 1) & 1023;
+        }
+        best = best.min(start.elapsed().as_secs_f64() / evals as f64);
+    }
+    best
+}
+
+/// Runs the simulation benchmarks with `evals` evaluations per measurement.
+pub fn simulate(evals: usize) -> SimulateFigures {
+    let mut fields = Vec::new();
+    for case in cases() {
+        let spec = spec_of(&case);
+        let dim = spec.x.len();
+        let jit = Jit::compile(&spec).expect("benchmark field compiles");
+        let interp = Interpreter::new(&spec).expect("benchmark field resolves");
+        let pts = points(dim, case.scale);
+        let t_jit = time_per_eval(evals, dim, &pts, &mut |x, o| jit.eval(x, &[], o));
+        let t_int = time_per_eval(evals / 4 + 1, dim, &pts, &mut |x, o| interp.eval(x, &[], o));
+        let closure = case.closure;
+        let t_clo = time_per_eval(evals, dim, &pts, &mut |x, o| closure(x, o));
+        fields.push(FieldFigures {
+            field: case.name.to_string(),
+            jit_per_s: 1.0 / t_jit,
+            interpreter_per_s: 1.0 / t_int,
+            closure_per_s: 1.0 / t_clo,
+            jit_over_closure: t_clo / t_jit,
+            jit_over_interpreter: t_int / t_jit,
+        });
+    }
+    let car = spec_of(&cases()[0]);
+    let jit = Jit::compile(&car).expect("car field compiles");
+    let field = Field::new(&jit, vec![]);
+    let mut k: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; 3]);
+    let (mut x, mut next) = (vec![0.0, 0.0, 0.8], vec![0.0; 3]);
+    let steps = evals / 4 + 1;
+    let start = Instant::now();
+    for _ in 0..steps {
+        rk4_step(&field, black_box(&x), 1e-3, &mut next, &mut k);
+        std::mem::swap(&mut x, &mut next);
+    }
+    black_box(&x);
+    let car_rk4_steps_per_s = steps as f64 / start.elapsed().as_secs_f64();
+    SimulateFigures {
+        fields,
+        car_rk4_steps_per_s,
+        evaluations: evals,
+    }
+}
+
+/// The figures as a text table.
+pub fn simulate_report(f: &SimulateFigures) -> String {
+    let mut s = format!(
+        "vector-field evaluation ({} evaluations per measurement, best of 3)\n{:<42} {:>14} {:>14} {:>14} {:>10} {:>10}\n",
+        f.evaluations,
+        "field",
+        "JIT eval/s",
+        "interp eval/s",
+        "closure eval/s",
+        "JIT/clos",
+        "JIT/interp"
+    );
+    for r in &f.fields {
+        s.push_str(&format!(
+            "{:<42} {:>14.3e} {:>14.3e} {:>14.3e} {:>10.2} {:>10.1}\n",
+            r.field,
+            r.jit_per_s,
+            r.interpreter_per_s,
+            r.closure_per_s,
+            r.jit_over_closure,
+            r.jit_over_interpreter
+        ));
+    }
+    s.push_str(&format!(
+        "RK4 steps per second, car under the baseline controller (JIT): {:.3e}\n",
+        f.car_rk4_steps_per_s
+    ));
+    s.push_str("targets: JIT/closure >= 0.7, JIT/interpreter >= 10\n");
+    s
+}

@@ -1,0 +1,207 @@
+//! The Cranelift JIT against the reference interpreter, and the integrators
+//! against exact solutions.
+
+mod common;
+
+use common::expr_strategy;
+use nalgebra::{Matrix2, Vector2};
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use reachbc::back::function::{FunctionSpec, Interpreter, VectorFunction};
+use reachbc::back::jit::Jit;
+use reachbc::engine::integrate::{Field, Method, StopReason, integrate};
+use reachbc::engine::simulate::{Backend, CompiledField};
+use reachbc::model::BarrierModel;
+use std::path::Path;
+
+fn agree(a: f64, b: f64) -> bool {
+    (!a.is_finite() && !b.is_finite()) || a == b || (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
+}
+
+fn compare(spec: &FunctionSpec, points: usize, scale: f64, seed: u64) {
+    let jit = Jit::compile(spec).unwrap();
+    let interp = Interpreter::new(spec).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut a, mut b) = (vec![0.0; spec.outputs.len()], vec![0.0; spec.outputs.len()]);
+    for _ in 0..points {
+        let x: Vec<f64> = (0..spec.x.len())
+            .map(|_| rng.random_range(-scale..scale))
+            .collect();
+        let p: Vec<f64> = (0..spec.p.len())
+            .map(|_| rng.random_range(-scale..scale))
+            .collect();
+        jit.eval(&x, &p, &mut a);
+        interp.eval(&x, &p, &mut b);
+        for k in 0..a.len() {
+            assert!(
+                agree(a[k], b[k]),
+                "output {k} `{}` at {x:?}, {p:?}: jit {} vs interpreter {}",
+                spec.outputs[k],
+                a[k],
+                b[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn jit_matches_interpreter_on_every_bundled_model() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for spec_path in common::bundled_specs() {
+        let (spec, _) = reachbc::load_spec(&root.join(&spec_path)).ok().unwrap();
+        for problem in &spec.problems {
+            let model = BarrierModel::build(&spec, problem);
+            let p: Vec<String> = model
+                .symbolic_inputs
+                .iter()
+                .map(|s| s.name.clone())
+                .collect();
+            for (what, outputs) in [
+                ("field", &model.field),
+                ("basis", &model.basis),
+                ("lie basis", &model.lie_basis),
+            ] {
+                let fs = FunctionSpec {
+                    outputs: outputs.clone(),
+                    x: spec.states.clone(),
+                    p: p.clone(),
+                };
+                eprintln!("{}/{}: {what}", spec.name, problem.name);
+                compare(&fs, 2000, 12.0, 7);
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #[test]
+    fn jit_matches_interpreter_on_random_expressions(e in expr_strategy(), f in expr_strategy()) {
+        let fs = FunctionSpec { outputs: vec![e, f], x: vec!["x".into()], p: vec!["y".into()] };
+        compare(&fs, 50, 3.0, 11);
+    }
+}
+
+#[test]
+fn unknown_variables_and_coefficients_are_compile_errors() {
+    let fs = FunctionSpec {
+        outputs: vec![reachbc::symbolic::expr::var("z")],
+        x: vec!["x".into()],
+        p: vec![],
+    };
+    assert!(Jit::compile(&fs).is_err() && Interpreter::new(&fs).is_err());
+    let fs = FunctionSpec {
+        outputs: vec![reachbc::symbolic::expr::coef(0)],
+        x: vec!["x".into()],
+        p: vec![],
+    };
+    assert!(Jit::compile(&fs).unwrap_err().0.contains("coefficient"));
+}
+
+fn linear_field(spec_name: &str) -> (CompiledField, Matrix2<f64>) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (spec, _) = reachbc::load_spec(&root.join(format!("spec/{spec_name}.yaml")))
+        .ok()
+        .unwrap();
+    let compiled = CompiledField::new(&spec, &spec.problems[0], Backend::Jit).unwrap();
+    let a = match spec_name {
+        "linear_real" => Matrix2::new(-1.0, 0.0, 0.0, -2.0),
+        _ => Matrix2::new(0.0, 1.0, -0.2, -0.2),
+    };
+    (compiled, a)
+}
+
+#[test]
+fn dormand_prince_matches_the_matrix_exponential() {
+    for name in ["linear_real", "linear_complex"] {
+        let (compiled, a) = linear_field(name);
+        let field = Field::new(compiled.function.as_ref(), vec![]);
+        for x0 in [[1.0, 0.0], [0.3, -0.7], [-2.0, 1.5]] {
+            let t = 10.0;
+            let method = Method::DormandPrince {
+                atol: 1e-10,
+                rtol: 1e-10,
+                max_step: 1.0,
+                max_steps: 100_000,
+            };
+            let traj = integrate(&field, &x0, t, method).unwrap();
+            assert_eq!(*traj.times.last().unwrap(), t);
+            for k in 0..traj.len() {
+                let exact = (a * traj.times[k]).exp() * Vector2::new(x0[0], x0[1]);
+                let got = traj.state(k);
+                let error = ((got[0] - exact[0]).powi(2) + (got[1] - exact[1]).powi(2)).sqrt();
+                assert!(
+                    error < 1e-8,
+                    "{name} from {x0:?} at t = {}: error {error}",
+                    traj.times[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn rk4_converges_at_fourth_order() {
+    let (compiled, a) = linear_field("linear_complex");
+    let field = Field::new(compiled.function.as_ref(), vec![]);
+    let x0 = [1.0, -0.5];
+    let exact = (a * 5.0).exp() * Vector2::new(x0[0], x0[1]);
+    let error = |h: f64| {
+        let traj = integrate(&field, &x0, 5.0, Method::Rk4 { step: h }).unwrap();
+        let x = traj.last();
+        ((x[0] - exact[0]).powi(2) + (x[1] - exact[1]).powi(2)).sqrt()
+    };
+    let (e1, e2) = (error(0.1), error(0.05));
+    assert!(e2 < 1e-8, "RK4 h = 0.05: error {e2}");
+    let order = (e1 / e2).log2();
+    assert!((3.5..4.5).contains(&order), "observed order {order}");
+}
+
+fn scalar_field(expr: &str) -> Jit {
+    let e = reachbc::front::expr::parse_free(expr).unwrap();
+    Jit::compile(&FunctionSpec {
+        outputs: vec![e],
+        x: vec!["x".into()],
+        p: vec![],
+    })
+    .unwrap()
+}
+
+#[test]
+fn blow_up_non_finite_and_step_cap_stop_with_clear_errors() {
+    // dx = x^2 blows up at t = 1 from x = 1.
+    let f = scalar_field("x^2");
+    let field = Field::new(&f, vec![]);
+    let e = integrate(&field, &[1.0], 2.0, Method::Rk4 { step: 1e-3 }).unwrap_err();
+    assert!(
+        matches!(e.reason, StopReason::BlowUp | StopReason::NonFinite),
+        "{e}"
+    );
+    assert!(e.time > 0.9 && e.time < 1.1, "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("trajectory from (1)") && msg.contains("t = "),
+        "{msg}"
+    );
+    let e = integrate(&field, &[1.0], 2.0, Method::default_for(2.0)).unwrap_err();
+    assert!(e.time < 1.0 + 1e-6, "{e}");
+
+    // dx = log(x) is NaN for x < 0: non-finite at the start.
+    let f = scalar_field("log(x)");
+    let field = Field::new(&f, vec![]);
+    let e = integrate(&field, &[-1.0], 1.0, Method::Rk4 { step: 0.1 }).unwrap_err();
+    assert_eq!(e.reason, StopReason::NonFinite);
+
+    // A tiny step budget is exhausted rather than looping.
+    let f = scalar_field("-x");
+    let field = Field::new(&f, vec![]);
+    let method = Method::DormandPrince {
+        atol: 1e-12,
+        rtol: 1e-12,
+        max_step: 1.0,
+        max_steps: 5,
+    };
+    let e = integrate(&field, &[1.0], 100.0, method).unwrap_err();
+    assert_eq!(e.reason, StopReason::StepCap);
+}
