@@ -73,10 +73,10 @@ problems:
       seed: 0
       bloat: {absolute: [0.02, 0.05, 0.1, 0.2]}
     certificates:
-      # B = -x - 0.2 + 10 y^2: dB/dt = -2 cos(theta) + 40 y sin(theta) < 0
+      # B = -x - 0.2 + 5 y^2: dB/dt = -2 cos(theta) + 20 y sin(theta) < 0
       # on the working region (|y| <= 0.3, |theta| <= 0.2).
-      valid: "-x - 0.2 + 10*y^2"
-      too_tight: "-x - 0.05 + 10*y^2"
+      valid: "-x - 0.2 + 5*y^2"
+      too_tight: "-x - 0.05 + 5*y^2"
   # The training family: centred initial boxes (shift invariance), held
   # inputs over the paper's domain v in [1.5, 10], omega in [0, 0.125],
   # heading in [0, 6.5]. Emitted queries quantify over these input ranges.

@@ -215,3 +215,107 @@ pub fn simulate_report(f: &SimulateFigures) -> String {
     s.push_str("targets: JIT/closure >= 0.7, JIT/interpreter >= 10\n");
     s
 }
+
+/// Timing of one certificate's verification.
+#[derive(Clone, Debug, Serialize)]
+pub struct VerifyFigures {
+    /// `spec/problem/certificate`.
+    pub case: String,
+    /// Prover.
+    pub solver: String,
+    /// Runs timed.
+    pub runs: usize,
+    /// Median seconds.
+    pub median_s: f64,
+    /// 99th percentile seconds.
+    pub p99_s: f64,
+    /// Verdict (must be `valid` for the bundled valid certificates).
+    pub verdict: String,
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let k = ((sorted.len() as f64 - 1.0) * q).round() as usize;
+    sorted[k.min(sorted.len() - 1)]
+}
+
+/// Verifies each case study's valid certificate `runs` times per prover.
+pub fn verify(root: &std::path::Path, runs: usize) -> Result<Vec<VerifyFigures>, String> {
+    use crate::engine::verify::{self as v, Options, SolverChoice};
+    let cases = [
+        ("linear_real", "reach_closed"),
+        ("linear_real", "reach_hull"),
+        ("linear_complex", "reach"),
+        ("car", "step"),
+    ];
+    let mut out = Vec::new();
+    for (name, problem) in cases {
+        let path = root.join(format!("spec/{name}.yaml"));
+        let (spec, _) = crate::load_spec(&path)
+            .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+        let p = spec.problem(problem).ok_or("bundled problem missing")?;
+        let cert = p
+            .certificates
+            .iter()
+            .find(|c| c.name == "valid")
+            .ok_or("bundled certificate missing")?;
+        let polynomial = crate::model::BarrierModel::build(&spec, p).is_polynomial();
+        let solvers: &[(&str, SolverChoice)] = if polynomial {
+            &[
+                ("auto", SolverChoice::Auto),
+                ("interval", SolverChoice::Interval),
+                ("z3", SolverChoice::Z3),
+            ]
+        } else {
+            &[
+                ("auto", SolverChoice::Auto),
+                ("interval", SolverChoice::Interval),
+            ]
+        };
+        for &(label, solver) in solvers {
+            let options = Options {
+                solver,
+                ..Options::default()
+            };
+            let mut times = Vec::with_capacity(runs);
+            let mut verdict = String::new();
+            for _ in 0..runs {
+                let start = Instant::now();
+                let r = v::verify(&spec, p, &cert.coefficients, &options);
+                times.push(start.elapsed().as_secs_f64());
+                verdict = format!("{:?}", r.verdict).to_lowercase();
+            }
+            times.sort_by(f64::total_cmp);
+            out.push(VerifyFigures {
+                case: format!("{name}/{problem}/valid"),
+                solver: label.into(),
+                runs,
+                median_s: quantile(&times, 0.5),
+                p99_s: quantile(&times, 0.99),
+                verdict,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The verification figures as a text table.
+pub fn verify_report(rows: &[VerifyFigures]) -> String {
+    let mut s = format!(
+        "{:<36} {:<9} {:>6} {:>12} {:>12}  verdict\n",
+        "certificate", "prover", "runs", "median ms", "p99 ms"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<36} {:<9} {:>6} {:>12.3} {:>12.3}  {}\n",
+            r.case,
+            r.solver,
+            r.runs,
+            r.median_s * 1e3,
+            r.p99_s * 1e3,
+            r.verdict
+        ));
+    }
+    s.push_str("times include building the symbolic model and conditions from the spec (extraction); paper: < 700 ms with dReal\n");
+    s.push_str("targets: median <= 10 ms (car), <= 2 ms (linear systems)\n");
+    s
+}

@@ -86,17 +86,50 @@ enum Command {
     /// random points), print the octagonal working region X_b and its
     /// bloating, and optionally plot traces, X0 and both octagons.
     Simulate(SimulateArgs),
+    /// Verify a certificate soundly: each condition is proved (valid),
+    /// disproved by a re-checked counterexample (invalid), or unknown.
+    /// Exit code: 0 valid, 3 invalid, 4 unknown (2 for errors in the input).
+    Verify(VerifyArgs),
     /// Run a benchmark and print its figures (nothing is asserted).
     Bench {
-        /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4 steps/s).
+        /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4
+        /// steps/s) or `verify` (median and p99 time to verify the case
+        /// studies' certificates, per prover; run from the repository root).
         which: String,
-        /// Evaluations per measurement.
+        /// Evaluations per measurement (`verify`: runs = evals / 10000).
         #[arg(long, default_value_t = 2_000_000)]
         evals: usize,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args)]
+struct VerifyArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// A certificate of the problem by name, or a certificate JSON file
+    /// (`{"coefficients": [...]}`, optionally `region`, `initial`, `mode`,
+    /// `states`; the object `reachbc synth --json` prints).
+    #[arg(long, short)]
+    certificate: String,
+    /// Override the problem's mode: `closed` or `working-region`.
+    #[arg(long)]
+    mode: Option<String>,
+    /// Prover: `auto` (Z3 for polynomial conditions, the interval prover
+    /// otherwise), `z3`, or `interval`.
+    #[arg(long, default_value = "auto")]
+    solver: String,
+    /// Time limit per condition, e.g. `2s`, `500ms`.
+    #[arg(long, default_value = "2s")]
+    timeout: String,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -617,46 +650,344 @@ fn run_simulate(a: &SimulateArgs) -> Result<(String, Value), Failure> {
     Ok((text, value))
 }
 
+fn parse_duration(text: &str) -> Result<std::time::Duration, Failure> {
+    let t = text.trim();
+    let (number, scale) = if let Some(v) = t.strip_suffix("ms") {
+        (v, 1e-3)
+    } else if let Some(v) = t.strip_suffix('s') {
+        (v, 1.0)
+    } else {
+        (t, 1.0)
+    };
+    let secs = finite(number.trim(), "--timeout")? * scale;
+    if secs <= 0.0 || secs > 86_400.0 {
+        return Err(user_error(format!(
+            "--timeout must be between 0 and one day, found `{text}`"
+        )));
+    }
+    Ok(std::time::Duration::from_secs_f64(secs))
+}
+
+/// A number from a certificate file: a JSON number (the exact rational the
+/// f64 denotes) or a decimal string (exact).
+fn exact_number(v: &Value, what: &str) -> Result<rational::Rational, Failure> {
+    match v {
+        Value::Number(n) => n
+            .as_f64()
+            .and_then(rational::rational_from_f64)
+            .ok_or_else(|| user_error(format!("{what}: `{n}` is not a finite number"))),
+        Value::String(s) => reachbc::front::expr::parse_free(s)
+            .ok()
+            .and_then(|e| e.as_const().cloned())
+            .ok_or_else(|| user_error(format!("{what}: `{s}` is not an exact number"))),
+        other => Err(user_error(format!(
+            "{what}: expected a number, found {other}"
+        ))),
+    }
+}
+
+/// Reads a certificate file into coefficients and a spec/problem with the
+/// file's region, initial box and mode applied.
+fn certificate_file(
+    spec: &Spec,
+    problem: &Problem,
+    path: &Path,
+) -> Result<(Spec, Problem, Vec<rational::Rational>), Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| user_error(format!("cannot read {}: {e}", path.display())))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| {
+        user_error(format!(
+            "{}:{}:{}: invalid JSON: {e}",
+            path.display(),
+            e.line(),
+            e.column()
+        ))
+    })?;
+    let what = path.display().to_string();
+    if let Some(states) = v.get("states") {
+        let names: Option<Vec<&str>> = states
+            .as_array()
+            .map(|a| a.iter().filter_map(Value::as_str).collect());
+        if names.as_deref() != Some(&spec.states.iter().map(String::as_str).collect::<Vec<_>>()[..])
+        {
+            return Err(user_error(format!(
+                "{what}: `states` {states} do not match the spec's states {:?}",
+                spec.states
+            )));
+        }
+    }
+    let coeffs = v
+        .get("coefficients")
+        .or_else(|| v.get("certificate").and_then(|c| c.get("coefficients")))
+        .and_then(Value::as_array)
+        .ok_or_else(|| {
+            user_error(format!(
+                "{what}: no `coefficients` list (or `certificate.coefficients`)"
+            ))
+        })?;
+    let basis = spec.templates[problem.template].basis.len();
+    if coeffs.len() != basis {
+        return Err(user_error(format!(
+            "{what}: {} coefficients, but the template has {basis}",
+            coeffs.len()
+        )));
+    }
+    let coefficients = coeffs
+        .iter()
+        .map(|c| exact_number(c, &what))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut spec = spec.clone();
+    let mut problem = problem.clone();
+    if let Some(init) = v.get("initial") {
+        let obj = init
+            .as_object()
+            .ok_or_else(|| user_error(format!("{what}: `initial` must map states to [lo, hi]")))?;
+        let mut bounds = Vec::new();
+        for (name, iv) in obj {
+            let i = spec.states.iter().position(|s| s == name).ok_or_else(|| {
+                user_error(format!("{what}: unknown state `{name}` in `initial`"))
+            })?;
+            let pair = iv
+                .as_array()
+                .filter(|a| a.len() == 2)
+                .ok_or_else(|| user_error(format!("{what}: `initial.{name}` must be [lo, hi]")))?;
+            let (lo, hi) = (
+                exact_number(&pair[0], &what)?,
+                exact_number(&pair[1], &what)?,
+            );
+            if lo > hi {
+                return Err(user_error(format!("{what}: empty interval for `{name}`")));
+            }
+            bounds.push((i, lo, hi));
+        }
+        let (s2, idx) = reachbc::engine::verify::with_set(
+            &spec,
+            "certificate_initial",
+            reachbc::front::spec::Shape::Box(bounds),
+        );
+        spec = s2;
+        problem.initial = idx;
+    }
+    if let Some(region) = v.get("region") {
+        let rows = region.as_array().ok_or_else(|| {
+            user_error(format!(
+                "{what}: `region` must be a list of {{normal, bound}}"
+            ))
+        })?;
+        let mut parts = Vec::new();
+        for r in rows {
+            let normal = r
+                .get("normal")
+                .and_then(Value::as_array)
+                .filter(|n| n.len() == spec.states.len());
+            let normal = normal.ok_or_else(|| {
+                user_error(format!(
+                    "{what}: each region row needs `normal` with one entry per state"
+                ))
+            })?;
+            let normal: Vec<(usize, rational::Rational)> = normal
+                .iter()
+                .enumerate()
+                .map(|(i, c)| exact_number(c, &what).map(|q| (i, q)))
+                .collect::<Result<_, _>>()?;
+            let bound = exact_number(r.get("bound").unwrap_or(&Value::Null), &what)?;
+            let (s2, idx) = reachbc::engine::verify::with_set(
+                &spec,
+                "certificate_region_row",
+                reachbc::front::spec::Shape::Halfspace { normal, bound },
+            );
+            spec = s2;
+            parts.push(idx);
+        }
+        if parts.is_empty() {
+            return Err(user_error(format!("{what}: `region` is empty")));
+        }
+        let (s2, idx) = reachbc::engine::verify::with_set(
+            &spec,
+            "certificate_region",
+            reachbc::front::spec::Shape::Intersection(parts),
+        );
+        spec = s2;
+        problem.working_region = Some(idx);
+    }
+    if let Some(m) = v.get("mode").and_then(Value::as_str) {
+        problem.mode = parse_mode(m)?;
+    }
+    Ok((spec, problem, coefficients))
+}
+
+fn parse_mode(m: &str) -> Result<reachbc::front::spec::Mode, Failure> {
+    match m {
+        "closed" => Ok(reachbc::front::spec::Mode::Closed),
+        "working-region" => Ok(reachbc::front::spec::Mode::WorkingRegion),
+        other => Err(user_error(format!(
+            "unknown mode `{other}` (expected closed or working-region)"
+        ))),
+    }
+}
+
+fn run_verify(a: &VerifyArgs) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::verify::{self, Options, SolverChoice, Verdict};
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    let solver = match a.solver.as_str() {
+        "auto" => SolverChoice::Auto,
+        "z3" => SolverChoice::Z3,
+        "interval" => SolverChoice::Interval,
+        other => {
+            return Err(user_error(format!(
+                "unknown --solver `{other}` (expected auto, z3 or interval)"
+            )));
+        }
+    };
+    let timeout = parse_duration(&a.timeout)?;
+    let is_file = a.certificate.ends_with(".json") || Path::new(&a.certificate).is_file();
+    let (spec, mut problem, coefficients, label) = if is_file {
+        let (s, p, c) = certificate_file(&spec, problem, Path::new(&a.certificate))?;
+        (s, p, c, a.certificate.clone())
+    } else {
+        let cert = problem.certificates.iter().find(|c| c.name == a.certificate).ok_or_else(|| {
+            let known: Vec<&str> = problem.certificates.iter().map(|c| c.name.as_str()).collect();
+            user_error(format!(
+                "problem `{}` has no certificate `{}` and no such file exists (certificates: {})",
+                problem.name,
+                a.certificate,
+                known.join(", ")
+            ))
+        })?;
+        (
+            spec.clone(),
+            problem.clone(),
+            cert.coefficients.clone(),
+            format!("`{}`", cert.name),
+        )
+    };
+    if let Some(m) = &a.mode {
+        problem.mode = parse_mode(m)?;
+    }
+    if problem.mode == reachbc::front::spec::Mode::Closed
+        && !spec.sets[problem.region()]
+            .shape
+            .is_basic_convex(&spec.sets)
+    {
+        return Err(user_error(format!(
+            "closed mode needs a convex working region, but `{}` is not",
+            spec.sets[problem.region()].name
+        )));
+    }
+    let options = Options {
+        solver,
+        timeout,
+        ..Options::default()
+    };
+    let report = verify::verify(&spec, &problem, &coefficients, &options);
+    let verdict = |v: Verdict| match v {
+        Verdict::Valid => "valid",
+        Verdict::Invalid => "invalid",
+        Verdict::Unknown => "unknown",
+    };
+    let mut text = format!(
+        "problem `{}`, certificate {label} ({} mode): {} in {:.4} s\n",
+        problem.name,
+        problem.mode.as_str(),
+        verdict(report.verdict).to_uppercase(),
+        report.seconds
+    );
+    for c in &report.conditions {
+        text.push_str(&format!(
+            "  {:<10} {:<8} {:<9} {:.4} s\n",
+            c.name,
+            verdict(c.verdict),
+            c.solver,
+            c.seconds
+        ));
+        if let Some(cx) = &c.counterexample {
+            let pt: Vec<String> = cx.point.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+            text.push_str(&format!(
+                "    counterexample: {} (B = {}, dB/dt = {})\n    {}\n",
+                pt.join(", "),
+                cx.barrier,
+                cx.lie,
+                cx.witness
+            ));
+        }
+        if let Some(d) = &c.detail {
+            text.push_str(&format!("    {d}\n"));
+        }
+    }
+    let code = match report.verdict {
+        Verdict::Valid => 0,
+        Verdict::Invalid => 3,
+        Verdict::Unknown => 4,
+    };
+    let mut value = serde_json::to_value(&report).unwrap_or(Value::Null);
+    if let Value::Object(m) = &mut value {
+        m.insert("ok".into(), json!(true));
+        m.insert("problem".into(), json!(problem.name));
+        m.insert("mode".into(), json!(problem.mode));
+    }
+    Ok((text, value, code))
+}
+
 fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
     match which {
         "simulate" => {
             let f = reachbc::bench::simulate(evals.max(1000));
             Ok((reachbc::bench::simulate_report(&f), json!(f)))
         }
+        "verify" => {
+            let root = std::env::current_dir()
+                .map_err(|e| user_error(format!("no working directory: {e}")))?;
+            let runs = (evals / 10_000).clamp(5, 10_000);
+            let rows = reachbc::bench::verify(&root, runs)
+                .map_err(|m| user_error(format!("{m} (run from the repository root)")))?;
+            Ok((
+                reachbc::bench::verify_report(&rows),
+                json!({"ok": true, "rows": rows}),
+            ))
+        }
         other => Err(user_error(format!(
-            "unknown benchmark `{other}` (available: simulate)"
+            "unknown benchmark `{other}` (available: simulate, verify)"
         ))),
     }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let with_code = |r: Result<(String, Value), Failure>| r.map(|(t, v)| (t, v, 0u8));
     let (json_out, result) = match &cli.command {
-        Command::Check { spec, json } => (*json, check(spec)),
+        Command::Check { spec, json } => (*json, with_code(check(spec))),
         Command::Compile {
             spec,
             out,
             dialect,
             dreal_precision,
             json,
-        } => (*json, compile(spec, out, dialect, dreal_precision)),
+        } => (
+            *json,
+            with_code(compile(spec, out, dialect, dreal_precision)),
+        ),
         Command::Lie {
             spec,
             problem,
             certificate,
             json,
-        } => (*json, lie(spec, problem.as_deref(), certificate.as_deref())),
-        Command::Simulate(a) => (a.json, run_simulate(a)),
-        Command::Bench { which, evals, json } => (*json, run_bench(which, *evals)),
+        } => (
+            *json,
+            with_code(lie(spec, problem.as_deref(), certificate.as_deref())),
+        ),
+        Command::Simulate(a) => (a.json, with_code(run_simulate(a))),
+        Command::Verify(a) => (a.json, run_verify(a)),
+        Command::Bench { which, evals, json } => (*json, with_code(run_bench(which, *evals))),
     };
     match result {
-        Ok((text, value)) => {
+        Ok((text, value, code)) => {
             if json_out {
                 println!("{value}");
             } else {
                 print!("{text}");
             }
-            ExitCode::SUCCESS
+            ExitCode::from(code)
         }
         Err(f) => {
             if json_out {

@@ -121,6 +121,62 @@ fn external_solvers_agree_with_the_known_verdicts() {
 }
 
 #[test]
+fn in_process_verdicts_match_the_external_solvers_condition_by_condition() {
+    if skip() {
+        return;
+    }
+    use reachbc::engine::verify::{self, Options, SolverChoice, Verdict};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = common::temp_dir("solvers-cross");
+    let mut compared = 0;
+    for spec_name in ["linear_real", "linear_complex"] {
+        let (s, _) = reachbc::load_spec(&root.join(format!("spec/{spec_name}.yaml")))
+            .ok()
+            .unwrap();
+        reachbc::back::write_files(
+            &out.join(spec_name),
+            &reachbc::back::compile(&s, &Default::default()),
+        )
+        .unwrap();
+        for p in &s.problems {
+            for c in &p.certificates {
+                for solver in [SolverChoice::Interval, SolverChoice::Z3] {
+                    let report = verify::verify(
+                        &s,
+                        p,
+                        &c.coefficients,
+                        &Options {
+                            solver,
+                            ..Options::default()
+                        },
+                    );
+                    for cond in &report.conditions {
+                        let file = out
+                            .join(spec_name)
+                            .join("z3")
+                            .join(&p.name)
+                            .join(&c.name)
+                            .join(format!("{}.smt2", cond.name));
+                        let external = run("z3", &file);
+                        let agree = !matches!(
+                            (cond.verdict, external),
+                            (Verdict::Valid, Answer::Sat) | (Verdict::Invalid, Answer::Unsat)
+                        );
+                        assert!(
+                            agree,
+                            "{spec_name}/{}/{}/{} ({solver:?}): in process {:?}, z3 binary {external:?}",
+                            p.name, c.name, cond.name, cond.verdict
+                        );
+                        compared += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(compared >= 60, "{compared}");
+}
+
+#[test]
 fn transcendental_files_parse_in_every_solver() {
     if skip() {
         return;

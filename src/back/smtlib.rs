@@ -17,7 +17,7 @@
 //!   satisfies the relaxed query) while `sat` may be spurious; a file that
 //!   relaxes anything says so in its header.
 
-use crate::model::formula::Formula;
+use crate::model::formula::{Formula, Rel};
 use crate::symbolic::expr::{Expr, Func};
 use crate::symbolic::rational::{Rational, as_small_integer, sign, terminating_decimal};
 use num_traits::Signed;
@@ -247,7 +247,11 @@ impl Renderer<'_> {
         match f {
             Formula::Atom(l, rel, r) => {
                 let (l, r) = (self.term(l), self.term(r));
-                app(rel.smt(), &[l, r])
+                match rel {
+                    // `distinct` is not in every dialect's arithmetic fragment.
+                    Rel::Ne => format!("(not (= {l} {r}))"),
+                    _ => app(rel.smt(), &[l, r]),
+                }
             }
             Formula::And(xs) if xs.is_empty() => "true".into(),
             Formula::Or(xs) if xs.is_empty() => "false".into(),

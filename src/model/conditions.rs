@@ -10,6 +10,8 @@ use crate::symbolic::expr::{self as sx, Expr};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ConditionKind {
+    /// X0 ⊆ Xb: Theorem 2 assumes it, so it is checked like the others.
+    Contained,
     /// `B(x) <= 0` for all `x` in X0.
     Init,
     /// `B(x) > 0` for all `x` in Xu ∩ Xb.
@@ -24,6 +26,7 @@ impl ConditionKind {
     /// File and report name.
     pub fn name(self) -> &'static str {
         match self {
+            ConditionKind::Contained => "contained",
             ConditionKind::Init => "init",
             ConditionKind::Unsafe => "unsafe",
             ConditionKind::Boundary => "boundary",
@@ -34,6 +37,7 @@ impl ConditionKind {
     /// The condition in words (what unsat proves).
     pub fn statement(self) -> &'static str {
         match self {
+            ConditionKind::Contained => "the initial set X0 lies inside the working region Xb",
             ConditionKind::Init => "B(x) <= 0 for every x in the initial set X0",
             ConditionKind::Unsafe => {
                 "B(x) > 0 for every x in the unsafe set Xu within the working region Xb"
@@ -53,6 +57,9 @@ pub struct Condition {
     pub kind: ConditionKind,
     /// The negated condition (plus input-range bounds), to be refuted.
     pub query: Formula,
+    /// Sets whose bounding boxes, intersected, contain every solution of
+    /// the query (to start a search).
+    pub within: Vec<usize>,
 }
 
 /// The conditions of `problem` for barrier `b` with Lie derivative `lie`
@@ -84,13 +91,24 @@ pub fn conditions(
         all.append(&mut parts);
         Formula::and(all)
     };
-    let mut out = vec![Condition {
-        kind: ConditionKind::Init,
-        query: with_bounds(vec![
-            formula::membership(spec, problem.initial),
-            Formula::atom(b.clone(), Rel::Gt, zero.clone()),
-        ]),
-    }];
+    let mut out = vec![
+        Condition {
+            kind: ConditionKind::Contained,
+            query: with_bounds(vec![
+                formula::membership(spec, problem.initial),
+                Formula::Not(Box::new(formula::membership(spec, region))),
+            ]),
+            within: vec![problem.initial],
+        },
+        Condition {
+            kind: ConditionKind::Init,
+            query: with_bounds(vec![
+                formula::membership(spec, problem.initial),
+                Formula::atom(b.clone(), Rel::Gt, zero.clone()),
+            ]),
+            within: vec![problem.initial],
+        },
+    ];
     if let Some(u) = problem.unsafe_set {
         out.push(Condition {
             kind: ConditionKind::Unsafe,
@@ -99,6 +117,7 @@ pub fn conditions(
                 formula::membership(spec, region),
                 Formula::atom(b.clone(), Rel::Le, zero.clone()),
             ]),
+            within: vec![u, region],
         });
     }
     if problem.mode == Mode::Closed {
@@ -111,6 +130,7 @@ pub fn conditions(
                 faces,
                 Formula::atom(b.clone(), Rel::Le, zero.clone()),
             ]),
+            within: vec![region],
         });
     }
     out.push(Condition {
@@ -120,6 +140,7 @@ pub fn conditions(
             Formula::atom(b.clone(), Rel::Eq, zero.clone()),
             Formula::atom(lie.clone(), Rel::Ge, zero),
         ]),
+        within: vec![region],
     });
     out
 }

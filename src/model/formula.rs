@@ -18,6 +18,8 @@ pub enum Rel {
     Gt,
     /// `=`
     Eq,
+    /// `!=` (only arises when negating an equality)
+    Ne,
 }
 
 impl Rel {
@@ -29,9 +31,28 @@ impl Rel {
             Rel::Ge => ">=",
             Rel::Gt => ">",
             Rel::Eq => "=",
+            Rel::Ne => "distinct",
+        }
+    }
+
+    /// The relation of the negated atom.
+    pub fn negate(self) -> Rel {
+        match self {
+            Rel::Le => Rel::Gt,
+            Rel::Lt => Rel::Ge,
+            Rel::Ge => Rel::Lt,
+            Rel::Gt => Rel::Le,
+            Rel::Eq => Rel::Ne,
+            Rel::Ne => Rel::Eq,
         }
     }
 }
+
+/// An atom `lhs REL rhs` of a disjunct.
+pub type Atom = (Expr, Rel, Expr);
+
+/// Largest disjunctive normal form produced before giving up.
+pub const MAX_DISJUNCTS: usize = 65_536;
 
 /// A quantifier-free formula; free variables are existentially read by the
 /// back ends (a query is a formula to be shown unsatisfiable).
@@ -82,6 +103,49 @@ impl Formula {
             out.pop().unwrap()
         } else {
             Formula::Or(out)
+        }
+    }
+
+    /// The formula in disjunctive normal form (negations pushed into the
+    /// atoms), or `None` if it would exceed [`MAX_DISJUNCTS`] disjuncts.
+    pub fn dnf(&self) -> Option<Vec<Vec<Atom>>> {
+        self.dnf_signed(false)
+    }
+
+    fn dnf_signed(&self, negated: bool) -> Option<Vec<Vec<Atom>>> {
+        match (self, negated) {
+            (Formula::Atom(l, r, e), false) => Some(vec![vec![(l.clone(), *r, e.clone())]]),
+            (Formula::Atom(l, r, e), true) => Some(vec![vec![(l.clone(), r.negate(), e.clone())]]),
+            (Formula::Not(x), n) => x.dnf_signed(!n),
+            (Formula::Or(xs), false) | (Formula::And(xs), true) => {
+                let mut out = Vec::new();
+                for x in xs {
+                    out.extend(x.dnf_signed(negated)?);
+                    if out.len() > MAX_DISJUNCTS {
+                        return None;
+                    }
+                }
+                Some(out)
+            }
+            (Formula::And(xs), false) | (Formula::Or(xs), true) => {
+                let mut acc: Vec<Vec<Atom>> = vec![Vec::new()];
+                for x in xs {
+                    let part = x.dnf_signed(negated)?;
+                    if acc.len().saturating_mul(part.len()) > MAX_DISJUNCTS {
+                        return None;
+                    }
+                    let mut next = Vec::with_capacity(acc.len() * part.len());
+                    for a in &acc {
+                        for p in &part {
+                            let mut c = a.clone();
+                            c.extend(p.iter().cloned());
+                            next.push(c);
+                        }
+                    }
+                    acc = next;
+                }
+                Some(acc)
+            }
         }
     }
 
@@ -227,4 +291,81 @@ pub fn boundary(spec: &Spec, set: usize) -> Option<Formula> {
         ),
         Shape::Union(_) | Shape::Difference(..) => return None,
     })
+}
+
+/// A box (per state: `Some((lo, hi))` or unbounded) containing the set, for
+/// starting a branch-and-prune search. Exact rationals.
+pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>> {
+    let n = spec.states.len();
+    let meet = |a: Vec<Option<(Rational, Rational)>>, b: Vec<Option<(Rational, Rational)>>| {
+        a.into_iter()
+            .zip(b)
+            .map(|(x, y)| match (x, y) {
+                (Some((l1, h1)), Some((l2, h2))) => Some((l1.max(l2), h1.min(h2))),
+                (Some(v), None) | (None, Some(v)) => Some(v),
+                (None, None) => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    match &spec.sets[set].shape {
+        Shape::Box(bounds) => {
+            let mut out = vec![None; n];
+            for (i, lo, hi) in bounds {
+                out[*i] = Some((lo.clone(), hi.clone()));
+            }
+            out
+        }
+        Shape::Ball { center, radius } => {
+            let mut out = vec![None; n];
+            for (i, c) in center {
+                out[*i] = Some((c - radius, c + radius));
+            }
+            out
+        }
+        Shape::Ellipsoid { center, radii } => {
+            let mut out = vec![None; n];
+            for ((i, c), r) in center.iter().zip(radii) {
+                out[*i] = Some((c - r, c + r));
+            }
+            out
+        }
+        Shape::Halfspace { .. } => vec![None; n],
+        Shape::Octagon(rows) => {
+            let mut out = vec![None; n];
+            for r in rows.iter().filter(|r| r.terms.len() == 1) {
+                let (i, s) = r.terms[0];
+                let (lo, hi) = if s > 0 {
+                    (r.lo.clone(), r.hi.clone())
+                } else {
+                    (-r.hi.clone(), -r.lo.clone())
+                };
+                out[i] = Some(match out[i].take() {
+                    Some((l, h)) => (lo.max(l), hi.min(h)),
+                    None => (lo, hi),
+                });
+            }
+            out
+        }
+        Shape::Intersection(xs) => xs
+            .iter()
+            .map(|&i| bounding_box(spec, i))
+            .fold(vec![None; n], meet),
+        Shape::Union(xs) => {
+            let boxes: Vec<_> = xs.iter().map(|&i| bounding_box(spec, i)).collect();
+            (0..n)
+                .map(|k| {
+                    let mut acc: Option<(Rational, Rational)> = None;
+                    for b in &boxes {
+                        let (l, h) = b[k].clone()?;
+                        acc = Some(match acc {
+                            Some((al, ah)) => (al.min(l), ah.max(h)),
+                            None => (l, h),
+                        });
+                    }
+                    acc
+                })
+                .collect()
+        }
+        Shape::Difference(a, _) => bounding_box(spec, *a),
+    }
 }

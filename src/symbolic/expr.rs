@@ -243,6 +243,40 @@ impl Expr {
         }
     }
 
+    /// Exact evaluation of a polynomial expression at rational values
+    /// (`None` if a variable is unbound or the expression has functions or
+    /// non-integer powers, or divides by zero).
+    pub fn eval_rational(&self, vars: &dyn Fn(&str) -> Option<Rational>) -> Option<Rational> {
+        Some(match self {
+            Expr::Const(q) => q.clone(),
+            Expr::Var(v) => vars(v)?,
+            Expr::Coef(_) | Expr::Call(..) => return None,
+            Expr::Add(xs) => {
+                let mut acc = Rational::zero();
+                for x in xs.iter() {
+                    acc += x.eval_rational(vars)?;
+                }
+                acc
+            }
+            Expr::Mul(xs) => {
+                let mut acc = Rational::one();
+                for x in xs.iter() {
+                    acc *= x.eval_rational(vars)?;
+                }
+                acc
+            }
+            Expr::Pow(p) => {
+                let n = p.1.as_const().and_then(as_small_integer)?;
+                let b = p.0.eval_rational(vars)?;
+                if b.is_zero() && n < 0 {
+                    return None;
+                }
+                let r = num_traits::pow(b, n.unsigned_abs() as usize);
+                if n < 0 { r.recip() } else { r }
+            }
+        })
+    }
+
     /// Rebuilds the tree bottom-up through the canonical constructors.
     /// On a canonical tree this is the identity.
     pub fn simplify(&self) -> Expr {

@@ -1,7 +1,7 @@
 ; reachbc 0.1.0: spec `car`, problem `step`, certificate `too_tight`
 ; condition `flow` (working-region mode): dB/dt = grad B . f < 0 for every x in Xb with B(x) = 0
 ; this file asserts the negation of the condition
-; B(x) = -0.05 - x + 10*y^2
+; B(x) = -0.05 - x + 5*y^2
 ; dialect: dreal, logic: QF_NRA
 ; unsat proves the condition; a model is a counterexample.
 (set-option :precision 0.001)
@@ -19,7 +19,7 @@
 (assert (<= (+ x y) 4.7))
 (assert (<= (- 0.5) (+ x (* (- 1.0) y))))
 (assert (<= (+ x (* (- 1.0) y)) 4.7))
-(assert (= (+ (- 0.05) (* (- 1.0) x) (* 10.0 (* y y))) 0.0))
-(assert (>= (+ (* 40.0 y (sin theta)) (* (- 2.0) (cos theta))) 0.0))
+(assert (= (+ (- 0.05) (* (- 1.0) x) (* 5.0 (* y y))) 0.0))
+(assert (>= (+ (* 20.0 y (sin theta)) (* (- 2.0) (cos theta))) 0.0))
 (check-sat)
 (exit)

@@ -1,7 +1,7 @@
 ; reachbc 0.1.0: spec `car`, problem `step`, certificate `too_tight`
 ; condition `init` (working-region mode): B(x) <= 0 for every x in the initial set X0
 ; this file asserts the negation of the condition
-; B(x) = -0.05 - x + 10*y^2
+; B(x) = -0.05 - x + 5*y^2
 ; dialect: dreal, logic: QF_NRA
 ; unsat proves the condition; a model is a counterexample.
 (set-option :precision 0.001)
@@ -15,6 +15,6 @@
 (assert (<= y 0.1))
 (assert (<= (- 0.05) theta))
 (assert (<= theta 0.05))
-(assert (> (+ (- 0.05) (* (- 1.0) x) (* 10.0 (* y y))) 0.0))
+(assert (> (+ (- 0.05) (* (- 1.0) x) (* 5.0 (* y y))) 0.0))
 (check-sat)
 (exit)

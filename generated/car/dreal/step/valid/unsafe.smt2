@@ -1,7 +1,7 @@
 ; reachbc 0.1.0: spec `car`, problem `step`, certificate `valid`
 ; condition `unsafe` (working-region mode): B(x) > 0 for every x in the unsafe set Xu within the working region Xb
 ; this file asserts the negation of the condition
-; B(x) = -0.2 - x + 10*y^2
+; B(x) = -0.2 - x + 5*y^2
 ; dialect: dreal, logic: QF_NRA
 ; unsat proves the condition; a model is a counterexample.
 (set-option :precision 0.001)
@@ -23,6 +23,6 @@
 (assert (<= (+ x y) 4.7))
 (assert (<= (- 0.5) (+ x (* (- 1.0) y))))
 (assert (<= (+ x (* (- 1.0) y)) 4.7))
-(assert (<= (+ (- 0.2) (* (- 1.0) x) (* 10.0 (* y y))) 0.0))
+(assert (<= (+ (- 0.2) (* (- 1.0) x) (* 5.0 (* y y))) 0.0))
 (check-sat)
 (exit)

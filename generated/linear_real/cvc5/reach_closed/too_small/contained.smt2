@@ -1,0 +1,17 @@
+; reachbc 0.1.0: spec `linear_real`, problem `reach_closed`, certificate `too_small`
+; condition `contained` (closed mode): the initial set X0 lies inside the working region Xb
+; this file asserts the negation of the condition
+; B(x) = -0.5 + x^2 + y^2
+; dialect: cvc5, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :produce-models true)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(assert (<= 0.5 x))
+(assert (<= x 1.0))
+(assert (<= (- 0.25) y))
+(assert (<= y 0.25))
+(assert (not (and (<= (- 1.25) x) (<= x 1.25) (<= (- 1.25) y) (<= y 1.25))))
+(check-sat)
+(exit)

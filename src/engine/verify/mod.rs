@@ -1,0 +1,394 @@
+//! Sound certificate verification (the paper's "Verifier").
+//!
+//! Each condition's negation is refuted by Z3 in process (polynomial
+//! conditions) or by our interval branch-and-prune prover (any condition,
+//! transcendental ones included). A certificate is `valid` only when every
+//! condition, including `contained` (X0 ⊆ Xb, assumed by Theorem 2), is
+//! proved. A condition is `invalid` only with a counterexample that was
+//! re-checked (exactly for Z3 models, in interval arithmetic otherwise).
+//! Anything else, including timeouts, is `unknown`.
+
+pub mod prover;
+pub mod smt;
+pub mod tape;
+
+use crate::engine::interval::Interval;
+use crate::front::spec::{Problem, SetDef, Shape, Spec};
+use crate::model::BarrierModel;
+use crate::model::conditions::{self, Condition};
+use crate::model::formula::{self, Formula};
+use crate::symbolic::expr::Expr;
+use crate::symbolic::rational::Rational;
+use prover::{BoxQuery, Budget, Outcome, Witness};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// Which prover decides the conditions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolverChoice {
+    /// The interval prover first (measured 10-50 times faster than Z3 on the
+    /// bundled problems, see `reachbc bench verify`); for polynomial
+    /// conditions it gets a quarter of the time limit, and whatever it leaves
+    /// undecided goes to Z3, which is complete for polynomial arithmetic.
+    Auto,
+    /// Z3 only (transcendental conditions are `unknown`).
+    Z3,
+    /// The interval prover only.
+    Interval,
+}
+
+/// Verification settings.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Prover choice.
+    pub solver: SolverChoice,
+    /// Time limit per condition.
+    pub timeout: Duration,
+    /// Interval prover resolution (fraction of the search box per side).
+    pub delta: f64,
+    /// Interval prover box budget per disjunct.
+    pub max_boxes: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            solver: SolverChoice::Auto,
+            timeout: Duration::from_secs(2),
+            delta: 1e-6,
+            max_boxes: 2_000_000,
+        }
+    }
+}
+
+/// A verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    /// Proved.
+    Valid,
+    /// Disproved by a re-checked counterexample.
+    Invalid,
+    /// Neither (timeout, unsupported, undecided δ-box).
+    Unknown,
+}
+
+/// A counterexample as reported.
+#[derive(Clone, Debug, Serialize)]
+pub struct CounterexampleReport {
+    /// Variable values (states, then symbolic inputs), as a JSON object.
+    #[serde(serialize_with = "ordered_map")]
+    pub point: Vec<(String, f64)>,
+    /// `B` and `dB/dt` at the point (in `f64`, for information).
+    pub barrier: f64,
+    /// `dB/dt` at the point.
+    pub lie: f64,
+    /// How it was confirmed.
+    pub witness: String,
+}
+
+fn ordered_map<S: serde::Serializer>(v: &[(String, f64)], s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(v.len()))?;
+    for (k, x) in v {
+        m.serialize_entry(k, x)?;
+    }
+    m.end()
+}
+
+/// One condition's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct ConditionReport {
+    /// `contained`, `init`, `unsafe`, `boundary` or `flow`.
+    pub name: &'static str,
+    /// Verdict.
+    pub verdict: Verdict,
+    /// A re-checked counterexample when invalid.
+    pub counterexample: Option<CounterexampleReport>,
+    /// Wall time.
+    pub seconds: f64,
+    /// Which prover gave the verdict.
+    pub solver: &'static str,
+    /// Why it is unknown, if it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+}
+
+/// The whole result.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// `valid` only when every condition is valid.
+    pub verdict: Verdict,
+    /// Per condition.
+    pub conditions: Vec<ConditionReport>,
+    /// Wall time.
+    pub seconds: f64,
+}
+
+/// Returns a copy of `spec` with `shape` added as a set, and its index.
+pub fn with_set(spec: &Spec, name: &str, shape: Shape) -> (Spec, usize) {
+    let mut s = spec.clone();
+    let mut unique = name.to_string();
+    while s.sets.iter().any(|x| x.name == unique) {
+        unique.push('_');
+    }
+    s.sets.push(SetDef {
+        name: unique,
+        shape,
+        span: Default::default(),
+    });
+    let i = s.sets.len() - 1;
+    (s, i)
+}
+
+/// The variables of a problem's queries: states, then symbolic inputs.
+fn variables(model: &BarrierModel) -> Vec<String> {
+    let mut v = model.states.clone();
+    v.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
+    v
+}
+
+/// Verifies `coefficients` for `problem` (conditions as the problem's mode
+/// says). The certificate is exact: coefficients are rationals.
+pub fn verify(
+    spec: &Spec,
+    problem: &Problem,
+    coefficients: &[Rational],
+    options: &Options,
+) -> Report {
+    let start = Instant::now();
+    let model = BarrierModel::build(spec, problem);
+    let b = model.barrier(coefficients);
+    let lie = model.lie(coefficients);
+    let conds = conditions::conditions(spec, problem, &model, &b, &lie);
+    let vars = variables(&model);
+    let results: Vec<ConditionReport> = conds
+        .par_iter()
+        .map(|c| decide_condition(spec, &model, c, &vars, &b, &lie, options))
+        .collect();
+    let verdict = if results.iter().all(|r| r.verdict == Verdict::Valid) {
+        Verdict::Valid
+    } else if results.iter().any(|r| r.verdict == Verdict::Invalid) {
+        Verdict::Invalid
+    } else {
+        Verdict::Unknown
+    };
+    Report {
+        verdict,
+        conditions: results,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+fn is_polynomial(f: &Formula) -> bool {
+    let mut ok = true;
+    f.for_each_expr(&mut |e| ok &= e.is_polynomial());
+    ok
+}
+
+fn report_point(
+    vars: &[String],
+    p: &[f64],
+    b: &Expr,
+    lie: &Expr,
+    witness: String,
+) -> CounterexampleReport {
+    let env: HashMap<&str, f64> = vars
+        .iter()
+        .map(String::as_str)
+        .zip(p.iter().copied())
+        .collect();
+    let get = |n: &str| env.get(n).copied().unwrap_or(f64::NAN);
+    CounterexampleReport {
+        point: vars.iter().cloned().zip(p.iter().copied()).collect(),
+        barrier: b.eval_f64(&get, &[]),
+        lie: lie.eval_f64(&get, &[]),
+        witness,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn decide_condition(
+    spec: &Spec,
+    model: &BarrierModel,
+    c: &Condition,
+    vars: &[String],
+    b: &Expr,
+    lie: &Expr,
+    options: &Options,
+) -> ConditionReport {
+    let start = Instant::now();
+    let deadline = start + options.timeout;
+    let polynomial = is_polynomial(&c.query);
+    let done = |verdict, counterexample, solver, detail: Option<String>| ConditionReport {
+        name: c.kind.name(),
+        verdict,
+        counterexample,
+        seconds: start.elapsed().as_secs_f64(),
+        solver,
+        detail,
+    };
+    let mut z3_detail = None;
+    let mut interval_detail = None;
+    if options.solver == SolverChoice::Auto && polynomial {
+        let quick = start + options.timeout / 4;
+        match interval_decide(spec, model, c, vars, options, quick) {
+            Outcome::Proved => return done(Verdict::Valid, None, "interval", None),
+            Outcome::Counterexample(cx) => {
+                return done(
+                    Verdict::Invalid,
+                    Some(interval_report(vars, &cx, b, lie)),
+                    "interval",
+                    None,
+                );
+            }
+            Outcome::Unknown(why, _) => interval_detail = Some(why),
+        }
+    }
+    if polynomial && options.solver != SolverChoice::Interval {
+        let left = deadline
+            .saturating_duration_since(Instant::now())
+            .max(Duration::from_millis(1));
+        match smt::check(&c.query, vars, left) {
+            Some(smt::SmtOutcome::Unsat) => return done(Verdict::Valid, None, "z3", None),
+            Some(smt::SmtOutcome::Sat(values)) => {
+                let exact: Option<HashMap<String, Rational>> = values
+                    .iter()
+                    .map(|(n, q, _)| q.clone().map(|q| (n.clone(), q)))
+                    .collect();
+                let approx: Vec<f64> = values.iter().map(|v| v.2).collect();
+                match exact.map(|pt| smt::holds_exactly(&c.query, &pt)) {
+                    Some(Some(true)) => {
+                        let r = report_point(
+                            vars,
+                            &approx,
+                            b,
+                            lie,
+                            "z3 model, re-checked in exact rational arithmetic".into(),
+                        );
+                        return done(Verdict::Invalid, Some(r), "z3", None);
+                    }
+                    _ => {
+                        z3_detail = Some(
+                            "z3 found a model that could not be re-checked exactly".to_string(),
+                        )
+                    }
+                }
+            }
+            Some(smt::SmtOutcome::Unknown(reason)) => z3_detail = Some(format!("z3: {reason}")),
+            None => {}
+        }
+    }
+    if options.solver == SolverChoice::Z3 {
+        let detail = z3_detail.unwrap_or_else(|| {
+            "not polynomial: z3 cannot decide it (use --solver interval or auto)".into()
+        });
+        return done(Verdict::Unknown, None, "z3", Some(detail));
+    }
+    if polynomial && options.solver == SolverChoice::Auto {
+        let detail = [
+            interval_detail.map(|w| format!("interval prover: {w}")),
+            z3_detail,
+        ]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>();
+        return done(Verdict::Unknown, None, "z3", Some(detail.join("; ")));
+    }
+    match interval_decide(spec, model, c, vars, options, deadline) {
+        Outcome::Proved => done(Verdict::Valid, None, "interval", None),
+        Outcome::Counterexample(cx) => done(
+            Verdict::Invalid,
+            Some(interval_report(vars, &cx, b, lie)),
+            "interval",
+            None,
+        ),
+        Outcome::Unknown(why, bx) => {
+            let mut detail = match &z3_detail {
+                Some(z) => format!("{z}; interval prover: {why}"),
+                None => why,
+            };
+            if let Some(bx) = bx {
+                let sides: Vec<String> = vars
+                    .iter()
+                    .zip(&bx)
+                    .map(|(v, i)| format!("{v} in [{}, {}]", i.lo, i.hi))
+                    .collect();
+                detail.push_str(&format!(" (box: {})", sides.join(", ")));
+            }
+            done(Verdict::Unknown, None, "interval", Some(detail))
+        }
+    }
+}
+
+fn interval_report(
+    vars: &[String],
+    cx: &prover::Counterexample,
+    b: &Expr,
+    lie: &Expr,
+) -> CounterexampleReport {
+    let witness = match &cx.witness {
+        Witness::Point => {
+            "every constraint certainly holds at this point (interval arithmetic)".to_string()
+        }
+        Witness::SignChange { from, to } => format!(
+            "B changes sign between {from:?} and {to:?} where every other constraint certainly holds: a root exists on that segment (the point is its approximation)"
+        ),
+    };
+    report_point(vars, &cx.point, b, lie, witness)
+}
+
+/// The interval prover on every disjunct of the condition, in parallel.
+fn interval_decide(
+    spec: &Spec,
+    model: &BarrierModel,
+    c: &Condition,
+    vars: &[String],
+    options: &Options,
+    deadline: Instant,
+) -> Outcome {
+    let Some(disjuncts) = c.query.dnf() else {
+        return Outcome::Unknown(
+            "the condition has too many disjuncts for the interval prover".into(),
+            None,
+        );
+    };
+    // The search box: the sets' bounding boxes, and the input ranges.
+    let mut domain = vec![Interval::ENTIRE; vars.len()];
+    for &set in &c.within {
+        for (i, side) in formula::bounding_box(spec, set).iter().enumerate() {
+            if let Some(x) = domain[i].intersect(&prover::side(side)) {
+                domain[i] = x;
+            }
+        }
+    }
+    for (k, s) in model.symbolic_inputs.iter().enumerate() {
+        if let Some(r) = &s.range {
+            domain[model.states.len() + k] = prover::side(&Some(r.clone()));
+        }
+    }
+    let budget = Budget {
+        deadline,
+        max_boxes: options.max_boxes,
+        delta: options.delta,
+    };
+    let outcomes: Vec<Outcome> = disjuncts
+        .par_iter()
+        .map(|atoms| match BoxQuery::new(atoms, vars, domain.clone()) {
+            Ok(q) => q.decide(&budget),
+            Err(e) => Outcome::Unknown(e, None),
+        })
+        .collect();
+    if let Some(cx) = outcomes
+        .iter()
+        .find(|o| matches!(o, Outcome::Counterexample(_)))
+    {
+        return cx.clone();
+    }
+    outcomes
+        .into_iter()
+        .find(|o| !matches!(o, Outcome::Proved))
+        .unwrap_or(Outcome::Proved)
+}

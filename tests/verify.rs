@@ -1,0 +1,517 @@
+//! Sound verification: known verdicts under every prover, mutation tests
+//! cross-checked against the other prover and dense sampling, certificate
+//! files and the CLI.
+
+mod common;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use reachbc::engine::verify::{self, Options, Report, SolverChoice, Verdict};
+use reachbc::front::Spec;
+use reachbc::front::spec::Problem;
+use reachbc::model::BarrierModel;
+use reachbc::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+fn load(name: &str) -> Spec {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    reachbc::load_spec(&root.join(format!("spec/{name}.yaml")))
+        .ok()
+        .unwrap()
+        .0
+}
+
+fn opts(solver: SolverChoice) -> Options {
+    Options {
+        solver,
+        timeout: Duration::from_secs(10),
+        ..Options::default()
+    }
+}
+
+/// Every certificate in the bundled specs, with the verdict it must get.
+const KNOWN: &[(&str, &str, &str, Verdict)] = &[
+    ("linear_real", "reach_closed", "valid", Verdict::Valid),
+    ("linear_real", "reach_closed", "leaky", Verdict::Invalid),
+    ("linear_real", "reach_closed", "too_small", Verdict::Invalid),
+    ("linear_real", "reach_hull", "valid", Verdict::Valid),
+    ("linear_real", "reach_hull", "too_small", Verdict::Invalid),
+    ("linear_complex", "reach", "valid", Verdict::Valid),
+    ("linear_complex", "reach", "circle", Verdict::Invalid),
+    ("linear_complex", "reach", "shrunk", Verdict::Invalid),
+    ("car", "step", "valid", Verdict::Valid),
+    ("car", "step", "too_tight", Verdict::Invalid),
+];
+
+#[test]
+fn every_bundled_certificate_gets_its_verdict_from_every_prover() {
+    let mut count = 0;
+    for spec_path in common::bundled_specs() {
+        let spec = reachbc::load_spec(&Path::new(env!("CARGO_MANIFEST_DIR")).join(&spec_path))
+            .ok()
+            .unwrap()
+            .0;
+        for p in &spec.problems {
+            for c in &p.certificates {
+                let known = KNOWN
+                    .iter()
+                    .find(|k| k.0 == spec.name && k.1 == p.name && k.2 == c.name);
+                let expected = known
+                    .unwrap_or_else(|| {
+                        panic!("{}/{}/{} has no known verdict", spec.name, p.name, c.name)
+                    })
+                    .3;
+                for solver in [SolverChoice::Auto, SolverChoice::Interval, SolverChoice::Z3] {
+                    let r = verify::verify(&spec, p, &c.coefficients, &opts(solver));
+                    let polynomial = BarrierModel::build(&spec, p).is_polynomial();
+                    if solver == SolverChoice::Z3 && !polynomial {
+                        // Z3 cannot decide trigonometric flow conditions; it must never claim them.
+                        assert_ne!(
+                            r.verdict,
+                            Verdict::Valid,
+                            "{}/{}: z3 claimed a trigonometric condition",
+                            p.name,
+                            c.name
+                        );
+                        continue;
+                    }
+                    assert_eq!(
+                        r.verdict, expected,
+                        "{}/{}/{} with {solver:?}: {r:#?}",
+                        spec.name, p.name, c.name
+                    );
+                    count += 1;
+                }
+            }
+        }
+    }
+    assert!(count >= 25);
+}
+
+/// Checks a reported counterexample independently, in f64, at its point.
+fn counterexample_is_real(
+    spec: &Spec,
+    problem: &Problem,
+    coefficients: &[Rational],
+    report: &Report,
+) {
+    let model = BarrierModel::build(spec, problem);
+    let b = model.barrier(coefficients);
+    let lie = model.lie(coefficients);
+    for c in &report.conditions {
+        let Some(cx) = &c.counterexample else {
+            continue;
+        };
+        let get = |n: &str| cx.point.iter().find(|(k, _)| k == n).map(|p| p.1).unwrap();
+        let (bv, lv) = (b.eval_f64(&get, &[]), lie.eval_f64(&get, &[]));
+        let tol = 1e-6;
+        match c.name {
+            "init" => assert!(bv > -tol, "init counterexample with B = {bv}"),
+            "unsafe" | "boundary" => assert!(bv < tol, "{} counterexample with B = {bv}", c.name),
+            "flow" => assert!(
+                bv.abs() < 1e-6 && lv > -1e-6,
+                "flow counterexample with B = {bv}, dB/dt = {lv}"
+            ),
+            "contained" => {}
+            other => panic!("unexpected condition {other}"),
+        }
+    }
+}
+
+/// Dense sampling of the conditions (a necessary check, not a proof):
+/// returns a description of a sampled violation, if any.
+fn sampled_violation(
+    spec: &Spec,
+    problem: &Problem,
+    coefficients: &[Rational],
+    rng: &mut ChaCha8Rng,
+) -> Option<String> {
+    use reachbc::back::function::{FunctionSpec, Interpreter, VectorFunction};
+    let model = BarrierModel::build(spec, problem);
+    let f = Interpreter::new(&FunctionSpec {
+        outputs: vec![model.barrier(coefficients), model.lie(coefficients)],
+        x: spec.states.clone(),
+        p: vec![],
+    })
+    .unwrap();
+    let bbox = |set: usize| -> Vec<(f64, f64)> {
+        reachbc::model::formula::bounding_box(spec, set)
+            .iter()
+            .map(|s| s.as_ref().map(|(l, h)| (to_f64(l), to_f64(h))).unwrap())
+            .collect()
+    };
+    let (init, region) = (bbox(problem.initial), bbox(problem.region()));
+    let region_set = reachbc::model::formula::membership(spec, problem.region());
+    let unsafe_set = problem
+        .unsafe_set
+        .map(|u| reachbc::model::formula::membership(spec, u));
+    let member = |f: &reachbc::model::formula::Formula, x: &[f64]| {
+        holds_f64(f, &|name| {
+            x[spec.states.iter().position(|s| s == name).unwrap()]
+        })
+    };
+    let mut out = [0.0; 2];
+    for _ in 0..4000 {
+        let x: Vec<f64> = init.iter().map(|&(l, h)| rng.random_range(l..=h)).collect();
+        f.eval(&x, &[], &mut out);
+        if out[0] > 1e-9 {
+            return Some(format!("init violated at {x:?}"));
+        }
+        let y: Vec<f64> = region
+            .iter()
+            .map(|&(l, h)| rng.random_range(l..=h))
+            .collect();
+        if !member(&region_set, &y) {
+            continue;
+        }
+        f.eval(&y, &[], &mut out);
+        if let Some(u) = &unsafe_set
+            && member(u, &y)
+            && out[0] < -1e-9
+        {
+            return Some(format!("unsafe violated at {y:?}"));
+        }
+        // Near the zero level set the flow must point inward.
+        if out[0].abs() < 1e-3 && out[1] > 1e-2 {
+            return Some(format!("flow violated near {y:?}"));
+        }
+    }
+    None
+}
+
+fn holds_f64(f: &reachbc::model::formula::Formula, get: &dyn Fn(&str) -> f64) -> bool {
+    use reachbc::model::formula::{Formula, Rel};
+    match f {
+        Formula::Atom(l, r, e) => {
+            let (a, b) = (l.eval_f64(get, &[]), e.eval_f64(get, &[]));
+            match r {
+                Rel::Le => a <= b,
+                Rel::Lt => a < b,
+                Rel::Ge => a >= b,
+                Rel::Gt => a > b,
+                Rel::Eq => a == b,
+                Rel::Ne => a != b,
+            }
+        }
+        Formula::And(xs) => xs.iter().all(|x| holds_f64(x, get)),
+        Formula::Or(xs) => xs.iter().any(|x| holds_f64(x, get)),
+        Formula::Not(x) => !holds_f64(x, get),
+    }
+}
+
+#[test]
+fn mutated_certificates_never_fool_the_provers() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let (mut valid, mut invalid, mut unknown) = (0, 0, 0);
+    let (mut t_interval, mut t_z3, mut t_sampling) = (0.0, 0.0, 0.0);
+    for (name, problem, cert, count, sigma) in [
+        ("linear_real", "reach_closed", "valid", 600, 0.15),
+        ("linear_real", "reach_hull", "valid", 400, 0.15),
+        ("linear_complex", "reach", "valid", 600, 0.1),
+        ("car", "step", "valid", 400, 0.3),
+    ] {
+        let spec = load(name);
+        let p = spec.problem(problem).unwrap();
+        let base = &p
+            .certificates
+            .iter()
+            .find(|c| c.name == cert)
+            .unwrap()
+            .coefficients;
+        let polynomial = BarrierModel::build(&spec, p).is_polynomial();
+        for _ in 0..count {
+            // Multiplicative noise c ~ N(1, sigma^2) per coefficient (Box-Muller),
+            // plus an additive perturbation so that zero coefficients move too.
+            let mutated: Vec<Rational> = base
+                .iter()
+                .map(|q| {
+                    let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+                    let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                    let add = if rng.random_bool(0.3) {
+                        rng.random_range(-0.05..0.05)
+                    } else {
+                        0.0
+                    };
+                    rational_from_f64(to_f64(q) * (1.0 + sigma * z) + add).unwrap()
+                })
+                .collect();
+            let t = std::time::Instant::now();
+            let r = verify::verify(
+                &spec,
+                p,
+                &mutated,
+                &Options {
+                    timeout: Duration::from_secs(1),
+                    ..opts(SolverChoice::Interval)
+                },
+            );
+            t_interval += t.elapsed().as_secs_f64();
+            match r.verdict {
+                Verdict::Valid => {
+                    valid += 1;
+                    let t = std::time::Instant::now();
+                    if let Some(v) = sampled_violation(&spec, p, &mutated, &mut rng) {
+                        panic!(
+                            "{name}/{problem}: interval prover called {mutated:?} valid, but sampling found: {v}"
+                        );
+                    }
+                    t_sampling += t.elapsed().as_secs_f64();
+                    if polynomial {
+                        let t = std::time::Instant::now();
+                        let z = verify::verify(&spec, p, &mutated, &opts(SolverChoice::Z3));
+                        t_z3 += t.elapsed().as_secs_f64();
+                        assert_ne!(
+                            z.verdict,
+                            Verdict::Invalid,
+                            "{name}: interval says valid, z3 says invalid for {mutated:?}: {z:#?}"
+                        );
+                    }
+                }
+                Verdict::Invalid => {
+                    invalid += 1;
+                    counterexample_is_real(&spec, p, &mutated, &r);
+                    if polynomial {
+                        let z = verify::verify(&spec, p, &mutated, &opts(SolverChoice::Z3));
+                        assert_ne!(
+                            z.verdict,
+                            Verdict::Valid,
+                            "{name}: interval says invalid, z3 says valid for {mutated:?}"
+                        );
+                    }
+                }
+                Verdict::Unknown => unknown += 1,
+            }
+        }
+    }
+    eprintln!(
+        "mutations: {valid} proved valid, {invalid} disproved, {unknown} unknown; seconds: interval {t_interval:.2}, z3 {t_z3:.2}, sampling {t_sampling:.2}"
+    );
+    assert!(
+        valid > 100 && invalid > 100,
+        "the mutation scale should produce both verdicts ({valid} valid, {invalid} invalid)"
+    );
+}
+
+#[test]
+fn counterexamples_of_bundled_invalid_certificates_are_real() {
+    for &(name, problem, cert, expected) in KNOWN {
+        if expected != Verdict::Invalid {
+            continue;
+        }
+        let spec = load(name);
+        let p = spec.problem(problem).unwrap();
+        let c = &p
+            .certificates
+            .iter()
+            .find(|c| c.name == cert)
+            .unwrap()
+            .coefficients;
+        for solver in [SolverChoice::Auto, SolverChoice::Interval] {
+            let r = verify::verify(&spec, p, c, &opts(solver));
+            assert!(r.conditions.iter().any(|c| c.counterexample.is_some()));
+            counterexample_is_real(&spec, p, c, &r);
+        }
+    }
+}
+
+fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (
+        out.status.code(),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[test]
+fn cli_verify_reports_verdicts_and_reads_certificate_files() {
+    let (code, v, err) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        "valid",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["verdict"], "valid");
+    let conds = v["conditions"].as_array().unwrap();
+    let names: Vec<&str> = conds.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["contained", "init", "unsafe", "boundary", "flow"]);
+    assert!(
+        conds
+            .iter()
+            .all(|c| c["seconds"].is_number() && c["counterexample"].is_null())
+    );
+    assert!(v["seconds"].is_number());
+
+    let (code, v, _) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        "leaky",
+        "--json",
+    ]);
+    assert_eq!(code, Some(3));
+    assert_eq!(v["verdict"], "invalid");
+    let boundary = v["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "boundary")
+        .unwrap();
+    assert!(boundary["counterexample"]["point"]["x"].is_number());
+    // The same certificate is valid when the boundary is not required.
+    let (code, v, _) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        "leaky",
+        "--mode",
+        "working-region",
+        "--json",
+    ]);
+    assert_eq!((code, v["verdict"].as_str()), (Some(0), Some("valid")));
+
+    // A certificate file with f64 coefficients (exact rationals of the doubles),
+    // its own working region and mode.
+    let dir = common::temp_dir("verify-cli");
+    let file = dir.join("cert.json");
+    std::fs::write(
+        &file,
+        r#"{"states": ["x", "y"], "mode": "closed",
+            "certificate": {"coefficients": [-1.1, 0, 0, 1.0, 0, 1.0]},
+            "region": [{"normal": [1, 0], "bound": 1.5}, {"normal": [-1, 0], "bound": 1.5},
+                       {"normal": [0, 1], "bound": 1.5}, {"normal": [0, -1], "bound": 1.5}]}"#,
+    )
+    .unwrap();
+    let (code, v, err) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["mode"], "closed");
+    // A region too small for the certificate: the boundary fails.
+    std::fs::write(
+        &file,
+        r#"{"coefficients": [-1.1, 0, 0, 1, 0, 1],
+            "region": [{"normal": [1, 0], "bound": 1}, {"normal": [-1, 0], "bound": 1},
+                       {"normal": [0, 1], "bound": 1}, {"normal": [0, -1], "bound": 1}]}"#,
+    )
+    .unwrap();
+    let (code, v, _) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!((code, v["verdict"].as_str()), (Some(3), Some("invalid")));
+
+    // Bad input: exit code 2 with a message.
+    std::fs::write(&file, r#"{"coefficients": [1, 2]}"#).unwrap();
+    let (code, _, err) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("coefficients"), "{err}");
+    std::fs::write(&file, "{not json").unwrap();
+    let (code, _, err) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("invalid JSON"), "{err}");
+    for args in [
+        vec![
+            "verify",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_closed",
+            "-c",
+            "nope",
+        ],
+        vec![
+            "verify",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_closed",
+            "-c",
+            "valid",
+            "--solver",
+            "yices",
+        ],
+        vec![
+            "verify",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_closed",
+            "-c",
+            "valid",
+            "--timeout",
+            "-1s",
+        ],
+        vec![
+            "verify",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_closed",
+            "-c",
+            "valid",
+            "--mode",
+            "open",
+        ],
+    ] {
+        let (code, _, err) = cli(&args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn transcendental_conditions_are_decided_by_the_interval_prover() {
+    let spec = load("car");
+    let p = spec.problem("step").unwrap();
+    let c = &p
+        .certificates
+        .iter()
+        .find(|c| c.name == "valid")
+        .unwrap()
+        .coefficients;
+    let r = verify::verify(&spec, p, c, &opts(SolverChoice::Auto));
+    let flow = r.conditions.iter().find(|c| c.name == "flow").unwrap();
+    assert_eq!((flow.verdict, flow.solver), (Verdict::Valid, "interval"));
+    // With the inputs symbolic over the paper's training ranges, the same
+    // certificate fails for some held speed and turn rate (a real
+    // counterexample, or unknown), never valid.
+    let sweep = spec.problem("sweep").unwrap();
+    let r = verify::verify(&spec, sweep, c, &opts(SolverChoice::Auto));
+    assert_ne!(r.verdict, Verdict::Valid);
+}
