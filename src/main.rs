@@ -90,6 +90,11 @@ enum Command {
     /// disproved by a re-checked counterexample (invalid), or unknown.
     /// Exit code: 0 valid, 3 invalid, 4 unknown (2 for errors in the input).
     Verify(VerifyArgs),
+    /// Synthesize a certified barrier certificate (CEGIS: LP learner + sound
+    /// verifier) for a problem's initial box: simulate, build and bloat the
+    /// octagonal working region, escalate the bloat on failure.
+    /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
+    Synth(SynthArgs),
     /// Run a benchmark and print its figures (nothing is asserted).
     Bench {
         /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4
@@ -103,6 +108,39 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args)]
+struct SynthArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// Override the initial box, e.g. `x=0.5:1,y=-0.25:0.25`.
+    #[arg(long)]
+    initial: Option<String>,
+    /// Values of held inputs left open by the problem, e.g. `v=2,omega=0.05`.
+    #[arg(long)]
+    input: Option<String>,
+    /// `closed` or `working-region` (default: the problem's mode).
+    #[arg(long)]
+    mode: Option<String>,
+    /// Total time budget, e.g. `2s`.
+    #[arg(long, default_value = "2s")]
+    timeout: String,
+    /// Seed of the simulation and the samples.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write a plot (`.svg` or `.png`) of traces, octagons and the zero level set of B.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// The two states to plot (default: the first two).
+    #[arg(long)]
+    axes: Option<String>,
+    /// Print one JSON object (the certificate file format) instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -611,6 +649,7 @@ fn run_simulate(a: &SimulateArgs) -> Result<(String, Value), Failure> {
             initial: &bounds,
             region: &sim.region,
             bloated: Some(&bloated),
+            level_set: None,
         };
         reachbc::plot::write(path, &plot).map_err(|m| Failure {
             code: if m.starts_with("cannot plot") {
@@ -929,6 +968,261 @@ fn run_verify(a: &VerifyArgs) -> Result<(String, Value, u8), Failure> {
     Ok((text, value, code))
 }
 
+/// Resolves `--initial` against the problem's initial box (exact bounds).
+fn initial_override(
+    spec: &Spec,
+    problem: &Problem,
+    text: Option<&str>,
+) -> Result<Vec<(rational::Rational, rational::Rational)>, Failure> {
+    let base = simulate::initial_box(spec, problem).map_err(user_error)?;
+    let mut exact: Vec<(rational::Rational, rational::Rational)> =
+        match &spec.sets[problem.initial].shape {
+            reachbc::front::spec::Shape::Box(b) => {
+                let mut out = reachbc::engine::synth::exact_box(&base);
+                for (i, lo, hi) in b {
+                    out[*i] = (lo.clone(), hi.clone());
+                }
+                out
+            }
+            _ => reachbc::engine::synth::exact_box(&base),
+        };
+    if let Some(text) = text {
+        for (i, v) in assignments(text, &spec.states, "--initial")? {
+            let (lo, hi) = v.split_once(':').ok_or_else(|| {
+                user_error(format!(
+                    "--initial: expected `lo:hi` for `{}`, found `{v}`",
+                    spec.states[i]
+                ))
+            })?;
+            let q = |t: &str| exact_number(&Value::String(t.trim().to_string()), "--initial");
+            let (lo, hi) = (q(lo)?, q(hi)?);
+            if lo > hi {
+                return Err(user_error(format!(
+                    "--initial: empty interval for `{}`",
+                    spec.states[i]
+                )));
+            }
+            exact[i] = (lo, hi);
+        }
+    }
+    Ok(exact)
+}
+
+/// Exact values for held inputs left open by the problem.
+fn input_values(
+    spec: &Spec,
+    problem: &Problem,
+    text: Option<&str>,
+) -> Result<Vec<(String, rational::Rational)>, Failure> {
+    let model = BarrierModel::build(spec, problem);
+    let open: Vec<String> = model
+        .symbolic_inputs
+        .iter()
+        .map(|s| s.name.clone())
+        .collect();
+    let mut out = Vec::new();
+    if let Some(text) = text {
+        for (i, v) in assignments(text, &open, "--input")? {
+            out.push((open[i].clone(), exact_number(&Value::String(v), "--input")?));
+        }
+    }
+    let missing: Vec<&str> = open
+        .iter()
+        .filter(|n| !out.iter().any(|(m, _)| m == *n))
+        .map(String::as_str)
+        .collect();
+    if !missing.is_empty() {
+        return Err(user_error(format!(
+            "problem `{}` holds input(s) {} without values: give them with --input (e.g. --input {}=1)",
+            problem.name,
+            missing.join(", "),
+            missing[0]
+        )));
+    }
+    Ok(out)
+}
+
+/// The certificate object (`synth --json`, read back by `verify --certificate`).
+pub fn certificate_json(
+    spec: &Spec,
+    problem: &Problem,
+    s: &reachbc::engine::synth::Synthesis,
+    mode: reachbc::front::spec::Mode,
+    initial: &[(rational::Rational, rational::Rational)],
+    inputs: &[(String, rational::Rational)],
+) -> Value {
+    let model = BarrierModel::build(spec, problem);
+    let exact: Vec<rational::Rational> = s
+        .coefficients
+        .iter()
+        .map(|c| rational::rational_from_f64(*c).unwrap())
+        .collect();
+    let (kind, epsilon) = match s.bloat {
+        Bloat::Absolute(e) => ("absolute", e),
+        Bloat::Relative(e) => ("relative", e),
+    };
+    json!({
+        "ok": true,
+        "certified": s.certified,
+        "certificate": {
+            "polynomial": model.barrier(&exact).to_string(),
+            "monomials": model.basis.iter().map(|m| m.to_string()).collect::<Vec<_>>(),
+            "coefficients": s.coefficients,
+        },
+        "states": spec.states,
+        "initial": spec.states.iter().zip(initial).map(|(n, (lo, hi))| (n.clone(), json!([rational::to_f64(lo), rational::to_f64(hi)]))).collect::<serde_json::Map<_, _>>(),
+        "inputs": inputs.iter().map(|(n, v)| (n.clone(), json!(rational::to_f64(v)))).collect::<serde_json::Map<_, _>>(),
+        "epsilon": epsilon,
+        "bloat": kind,
+        "mode": mode,
+        "region": s.region.constraints(),
+        "iterations": s.iterations,
+        "seeded": s.seeded,
+        "seconds": s.seconds,
+        "stages": s.stages,
+        "failure": s.failure,
+    })
+}
+
+fn bloats_of(problem: &Problem) -> Vec<Bloat> {
+    match &problem.simulation.bloat {
+        Some(b) => b
+            .epsilons
+            .iter()
+            .map(|e| {
+                let e = rational::to_f64(e);
+                if b.relative {
+                    Bloat::Relative(e)
+                } else {
+                    Bloat::Absolute(e)
+                }
+            })
+            .collect(),
+        None => [0.05, 0.1, 0.2, 0.4]
+            .into_iter()
+            .map(Bloat::Absolute)
+            .collect(),
+    }
+}
+
+fn horizon_of(problem: &Problem) -> Result<f64, Failure> {
+    problem
+        .horizon
+        .as_ref()
+        .map(rational::to_f64)
+        .ok_or_else(|| user_error(format!("problem `{}` has no `horizon`", problem.name)))
+}
+
+fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::synth;
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    let initial = initial_override(&spec, problem, a.initial.as_deref())?;
+    let inputs = input_values(&spec, problem, a.input.as_deref())?;
+    let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let mode = match &a.mode {
+        Some(m) => parse_mode(m)?,
+        None => problem.mode,
+    };
+    let horizon = horizon_of(problem)?;
+    let mut sim = simulate::Settings::new(horizon);
+    sim.samples = problem.simulation.samples.unwrap_or(32);
+    sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
+    let options = synth::SynthOptions {
+        timeout: parse_duration(&a.timeout)?,
+        mode,
+        bloats: bloats_of(problem),
+        seed: sim.seed,
+        seed_coefficients: None,
+        simulation: sim,
+        max_iterations: 30,
+    };
+    let result = synth::synthesize(&ispec, &iproblem, &options).map_err(user_error)?;
+    let value = certificate_json(&ispec, &iproblem, &result, mode, &initial, &inputs);
+    let mut text = format!(
+        "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
+        problem.name,
+        mode.as_str(),
+        if result.certified {
+            "CERTIFIED"
+        } else {
+            "NOT CERTIFIED"
+        },
+        result.seconds,
+        result.iterations,
+        result.stages.simulate,
+        result.stages.learn,
+        result.stages.verify
+    );
+    text.push_str(&format!(
+        "  B(x) = {}\n  bloat: {:?}\n",
+        value["certificate"]["polynomial"].as_str().unwrap_or(""),
+        result.bloat
+    ));
+    if let Some(f) = &result.failure {
+        text.push_str(&format!("  {f}\n"));
+    }
+    if let Some(path) = &a.plot {
+        let axes = plot_axes(&spec, a.axes.as_deref())?;
+        let model = BarrierModel::build(&ispec, &iproblem);
+        let exact: Vec<rational::Rational> = result
+            .coefficients
+            .iter()
+            .map(|c| rational::rational_from_f64(*c).unwrap())
+            .collect();
+        let b = model.barrier(&exact);
+        let bounds = synth::float_box(&initial);
+        let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
+        let plot = reachbc::plot::SimulationPlot {
+            title: format!(
+                "{} / {}: traces, octagons and the zero level set of B",
+                spec.name, problem.name
+            ),
+            axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
+            axes,
+            traces: &result.simulation.trajectories,
+            initial: &bounds,
+            region: &result.simulation.region,
+            bloated: Some(&result.region),
+            level_set: Some(reachbc::plot::LevelSet {
+                expr: &b,
+                states: &spec.states,
+                fixed: centre,
+            }),
+        };
+        reachbc::plot::write(path, &plot).map_err(|m| Failure {
+            code: USER_ERROR,
+            json: json!({"ok": false, "error": m, "diagnostics": []}),
+            text: format!("error: {m}"),
+        })?;
+        text.push_str(&format!("  plot written to {}\n", path.display()));
+    }
+    Ok((text, value, if result.certified { 0 } else { 5 }))
+}
+
+fn plot_axes(spec: &Spec, axes: Option<&str>) -> Result<(usize, usize), Failure> {
+    match axes {
+        Some(t) => {
+            let names: Vec<&str> = t.split(',').map(str::trim).collect();
+            let idx: Option<Vec<usize>> = names
+                .iter()
+                .map(|n| spec.states.iter().position(|s| s == n))
+                .collect();
+            match idx.as_deref() {
+                Some([i, j]) if i != j => Ok((*i, *j)),
+                _ => Err(user_error(format!(
+                    "--axes needs two distinct states, e.g. --axes {}",
+                    spec.states.join(",")
+                ))),
+            }
+        }
+        None if spec.states.len() >= 2 => Ok((0, 1)),
+        None => Err(user_error(
+            "plots need two states; this system has one".to_string(),
+        )),
+    }
+}
+
 fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
     match which {
         "simulate" => {
@@ -978,6 +1272,7 @@ fn main() -> ExitCode {
         ),
         Command::Simulate(a) => (a.json, with_code(run_simulate(a))),
         Command::Verify(a) => (a.json, run_verify(a)),
+        Command::Synth(a) => (a.json, run_synth(a)),
         Command::Bench { which, evals, json } => (*json, with_code(run_bench(which, *evals))),
     };
     match result {

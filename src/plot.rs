@@ -50,6 +50,60 @@ pub struct SimulationPlot<'a> {
     pub region: &'a WorkingRegion,
     /// The bloated region, if any.
     pub bloated: Option<&'a WorkingRegion>,
+    /// A barrier whose zero level set is drawn, if any.
+    pub level_set: Option<LevelSet<'a>>,
+}
+
+/// The zero level set of an expression, drawn in the plot plane with the
+/// other states fixed.
+pub struct LevelSet<'a> {
+    /// The expression (a certificate `B`).
+    pub expr: &'a crate::symbolic::Expr,
+    /// State names, in order.
+    pub states: &'a [String],
+    /// Values of the states not plotted (one per state; plotted ones ignored).
+    pub fixed: Vec<f64>,
+}
+
+/// Segments of `{f = 0}` on a grid over `[x0, x1] × [y0, y1]` (marching squares).
+fn zero_contour(
+    f: &dyn Fn(f64, f64) -> f64,
+    x: (f64, f64),
+    y: (f64, f64),
+    n: usize,
+) -> Vec<[(f64, f64); 2]> {
+    let (dx, dy) = ((x.1 - x.0) / n as f64, (y.1 - y.0) / n as f64);
+    let v: Vec<Vec<f64>> = (0..=n)
+        .map(|i| {
+            (0..=n)
+                .map(|j| f(x.0 + i as f64 * dx, y.0 + j as f64 * dy))
+                .collect()
+        })
+        .collect();
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let corners = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+            let mut pts = Vec::new();
+            for k in 0..4 {
+                let (a, b) = (corners[k], corners[(k + 1) % 4]);
+                let (fa, fb) = (v[a.0][a.1], v[b.0][b.1]);
+                if (fa < 0.0) != (fb < 0.0) && fa.is_finite() && fb.is_finite() {
+                    let t = fa / (fa - fb);
+                    let px = x.0 + (a.0 as f64 + t * (b.0 as f64 - a.0 as f64)) * dx;
+                    let py = y.0 + (a.1 as f64 + t * (b.1 as f64 - a.1 as f64)) * dy;
+                    pts.push((px, py));
+                }
+            }
+            if pts.len() >= 2 {
+                out.push([pts[0], pts[1]]);
+            }
+            if pts.len() == 4 {
+                out.push([pts[2], pts[3]]);
+            }
+        }
+    }
+    out
 }
 
 /// Writes the plot to `path` (`.svg` or `.png`).
@@ -192,6 +246,39 @@ where
         if text && k == 0 {
             s.label("simulated trajectories")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+    }
+    if let Some(ls) = &plot.level_set {
+        let f = |u: f64, v: f64| {
+            let mut x = ls.fixed.clone();
+            x[i] = u;
+            x[j] = v;
+            ls.expr.eval_f64(
+                &|n| {
+                    ls.states
+                        .iter()
+                        .position(|s| s == n)
+                        .map(|k| x[k])
+                        .unwrap_or(f64::NAN)
+                },
+                &[],
+            )
+        };
+        let segments = zero_contour(&f, xr, yr, 160);
+        let mut first = true;
+        for seg in segments {
+            let s = chart
+                .draw_series(std::iter::once(PathElement::new(
+                    seg.to_vec(),
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(e)?;
+            if text && first {
+                s.label("zero level set of B").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
+                });
+                first = false;
+            }
         }
     }
     if text {

@@ -4,4 +4,5 @@ pub mod integrate;
 pub mod interval;
 pub mod region;
 pub mod simulate;
+pub mod synth;
 pub mod verify;

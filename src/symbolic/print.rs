@@ -16,7 +16,7 @@ const POWER: u8 = 4;
 const ATOM: u8 = 5;
 
 /// Longest decimal expansion printed as a decimal; longer ones print as `p/q`.
-const MAX_DECIMAL_DIGITS: usize = 24;
+const MAX_DECIMAL_DIGITS: usize = 80;
 
 /// The expression in the spec grammar.
 pub fn to_grammar(e: &Expr) -> String {

@@ -1,0 +1,641 @@
+//! Certified barrier synthesis (the role FOSSIL plays in the paper):
+//! simulate, build and bloat the working region, then a CEGIS loop of an LP
+//! learner and the sound verifier, escalating the bloat on failure.
+//!
+//! The learner. The template is linear in its coefficients `a`, so every
+//! sampled condition is a linear constraint on `a`:
+//!
+//! * `B(a, x) <= -m` at samples of X0;
+//! * `B(a, x) >= m` at samples of the unsafe set within Xb and, in closed
+//!   mode, of the boundary of Xb;
+//! * `L(a, x) + μ B(a, x) <= -m` at samples of Xb, for a fixed `μ >= 0`
+//!   (which implies `L < 0` wherever `B = 0`).
+//!
+//! Each row is divided by the norm of its monomial vector, so the margin
+//! `m` is relative. The scale of `a` is free; `|a_i| <= 1` fixes it. Among
+//! feasible `a` the LP maximises the mean of `B` over samples of Xb: the
+//! tightest reach set `{B <= 0} ∩ Xb` the samples allow (without it,
+//! `B ≡ -1` would satisfy working-region mode). A seed (the previous
+//! certificate of a sweep) is tried as is first, then kept close by an L1
+//! penalty. Candidates are checked against a larger sample pool in `f64`
+//! (violations join the LP), then by the sound verifier, whose
+//! counterexamples join the LP too. Only the verifier's proof certifies.
+//!
+//! Measured alternative (not built): gradient descent on hinge losses.
+//! The LP decides the same linear constraints exactly and in milliseconds,
+//! which is what the 2-second budget per instance needs.
+
+use super::integrate::Field;
+use super::region::{Bloat, WorkingRegion};
+use super::simulate::{self, BoxBounds, CompiledField, Settings, Simulation};
+use super::verify::{self, Options, Report, SolverChoice, Verdict};
+use crate::back::function::{FunctionSpec, Interpreter, VectorFunction};
+use crate::front::spec::{Mode, Problem, Shape, Spec};
+use crate::model::BarrierModel;
+use crate::model::formula::{Formula, membership};
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use microlp::{ComparisonOp, OptimizationDirection};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::{Duration, Instant};
+
+/// Settings of one synthesis.
+#[derive(Clone, Debug)]
+pub struct SynthOptions {
+    /// Total time budget (simulation, learning and verification).
+    pub timeout: Duration,
+    /// Certificate conditions to prove.
+    pub mode: Mode,
+    /// Escalating bloat values.
+    pub bloats: Vec<Bloat>,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// A previous certificate to start from (a sweep's last solution).
+    pub seed_coefficients: Option<Vec<f64>>,
+    /// Simulation settings.
+    pub simulation: Settings,
+    /// Most CEGIS iterations per bloat value.
+    pub max_iterations: usize,
+}
+
+/// Time spent per stage, in seconds.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct StageTimes {
+    /// Simulation and working region.
+    pub simulate: f64,
+    /// LP learner (including pool checks).
+    pub learn: f64,
+    /// Sound verification.
+    pub verify: f64,
+}
+
+/// The result of a synthesis.
+#[derive(Clone, Debug)]
+pub struct Synthesis {
+    /// Whether a certificate was proved.
+    pub certified: bool,
+    /// Coefficients (f64, in basis order); exactly these were verified.
+    pub coefficients: Vec<f64>,
+    /// The bloat that succeeded (or the last tried).
+    pub bloat: Bloat,
+    /// The bloated working region the certificate was proved on.
+    pub region: WorkingRegion,
+    /// CEGIS iterations in total.
+    pub iterations: usize,
+    /// Whether the seed was certified as is.
+    pub seeded: bool,
+    /// Per-stage times.
+    pub stages: StageTimes,
+    /// Wall time.
+    pub seconds: f64,
+    /// The simulation (for plots).
+    pub simulation: Simulation,
+    /// The last verification report.
+    pub report: Option<Report>,
+    /// Why it failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// One problem instance: the spec and problem with the initial box and the
+/// held inputs fixed.
+pub fn instance(
+    spec: &Spec,
+    problem: &Problem,
+    initial: &[(Rational, Rational)],
+    inputs: &[(String, Rational)],
+) -> (Spec, Problem) {
+    let bounds = initial
+        .iter()
+        .enumerate()
+        .map(|(i, (lo, hi))| (i, lo.clone(), hi.clone()))
+        .collect();
+    let (s, idx) = verify::with_set(spec, "instance_initial", Shape::Box(bounds));
+    let mut p = problem.clone();
+    p.initial = idx;
+    for (name, v) in inputs {
+        if let Some(i) = s.inputs.iter().position(|n| n == name) {
+            p.input_values[i] = Some(v.clone());
+        }
+    }
+    (s, p)
+}
+
+/// The spec and problem whose conditions the synthesized certificate must
+/// meet on `region`: Xb = the bloated region (unsafe: the problem's own).
+pub fn on_region(
+    spec: &Spec,
+    problem: &Problem,
+    region: &WorkingRegion,
+    mode: Mode,
+) -> (Spec, Problem) {
+    let (s, idx) = verify::with_set(spec, "working_region", region.to_shape());
+    let mut p = problem.clone();
+    p.working_region = Some(idx);
+    p.mode = mode;
+    (s, p)
+}
+
+struct Basis {
+    m: Interpreter,
+    l: Interpreter,
+    n: usize,
+}
+
+impl Basis {
+    fn new(model: &BarrierModel) -> Result<Basis, String> {
+        let fs = |outputs: &Vec<crate::symbolic::Expr>| FunctionSpec {
+            outputs: outputs.clone(),
+            x: model.states.clone(),
+            p: vec![],
+        };
+        let m = Interpreter::new(&fs(&model.basis)).map_err(|e| e.to_string())?;
+        let l = Interpreter::new(&fs(&model.lie_basis)).map_err(|e| e.to_string())?;
+        Ok(Basis {
+            m,
+            l,
+            n: model.basis.len(),
+        })
+    }
+
+    fn eval(&self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (mut m, mut l) = (vec![0.0; self.n], vec![0.0; self.n]);
+        self.m.eval(x, &[], &mut m);
+        self.l.eval(x, &[], &mut l);
+        (m, l)
+    }
+}
+
+/// A sampled condition: `sense * a·row <= -margin` after normalisation.
+#[derive(Clone)]
+struct Row {
+    coefficients: Vec<f64>,
+}
+
+fn normalised(v: Vec<f64>) -> Row {
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+    Row {
+        coefficients: v.into_iter().map(|x| x / norm).collect(),
+    }
+}
+
+/// Points sampled for each condition: a pool for checking and an active
+/// subset in the LP.
+struct Samples {
+    init: Vec<Vec<f64>>,
+    unsafe_: Vec<Vec<f64>>,
+    boundary: Vec<Vec<f64>>,
+    region: Vec<Vec<f64>>,
+}
+
+fn formula_holds(f: &Formula, x: &[f64], states: &[String]) -> bool {
+    use crate::model::formula::Rel;
+    let get = |n: &str| {
+        states
+            .iter()
+            .position(|s| s == n)
+            .map(|i| x[i])
+            .unwrap_or(f64::NAN)
+    };
+    match f {
+        Formula::Atom(l, r, e) => {
+            let (a, b) = (l.eval_f64(&get, &[]), e.eval_f64(&get, &[]));
+            match r {
+                Rel::Le => a <= b,
+                Rel::Lt => a < b,
+                Rel::Ge => a >= b,
+                Rel::Gt => a > b,
+                Rel::Eq => a == b,
+                Rel::Ne => a != b,
+            }
+        }
+        Formula::And(xs) => xs.iter().all(|g| formula_holds(g, x, states)),
+        Formula::Or(xs) => xs.iter().any(|g| formula_holds(g, x, states)),
+        Formula::Not(g) => !formula_holds(g, x, states),
+    }
+}
+
+fn sample(
+    spec: &Spec,
+    problem: &Problem,
+    initial: &BoxBounds,
+    region: &WorkingRegion,
+    mode: Mode,
+    rng: &mut ChaCha8Rng,
+    count: usize,
+) -> Samples {
+    let n = spec.states.len();
+    let mut init = simulate::start_points(initial, count / 2, rng.random(), 64);
+    init.truncate(count);
+    let bbox: Vec<(f64, f64)> = (0..n)
+        .map(|i| {
+            let r = region
+                .rows
+                .iter()
+                .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
+                .expect("regions bound every state");
+            (r.lo, r.hi)
+        })
+        .collect();
+    let uniform = |rng: &mut ChaCha8Rng| -> Vec<f64> {
+        bbox.iter()
+            .map(|&(l, h)| if l < h { rng.random_range(l..=h) } else { l })
+            .collect()
+    };
+    let mut region_pts = Vec::new();
+    for _ in 0..count * 20 {
+        if region_pts.len() >= count {
+            break;
+        }
+        let x = uniform(rng);
+        if region.contains(&x) {
+            region_pts.push(x);
+        }
+    }
+    let mut unsafe_ = Vec::new();
+    if let Some(u) = problem.unsafe_set {
+        let f = membership(spec, u);
+        for _ in 0..count * 20 {
+            if unsafe_.len() >= count {
+                break;
+            }
+            let x = uniform(rng);
+            if region.contains(&x) && formula_holds(&f, &x, &spec.states) {
+                unsafe_.push(x);
+            }
+        }
+    }
+    let mut boundary = Vec::new();
+    if mode == Mode::Closed {
+        // Rays from the centre of X0 through random directions, cut at the
+        // region's boundary (the region is convex and contains the centre).
+        let c: Vec<f64> = initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
+        for _ in 0..count {
+            let d: Vec<f64> = (0..n)
+                .map(|i| rng.random_range(-1.0..1.0) * (bbox[i].1 - bbox[i].0).max(1e-9))
+                .collect();
+            let mut t = f64::INFINITY;
+            for r in &region.rows {
+                let nd: f64 = r.terms.iter().map(|(i, s)| s * d[*i]).sum();
+                let nc: f64 = r.terms.iter().map(|(i, s)| s * c[*i]).sum();
+                if nd > 0.0 {
+                    t = t.min((r.hi - nc) / nd);
+                } else if nd < 0.0 {
+                    t = t.min((r.lo - nc) / nd);
+                }
+            }
+            if t.is_finite() && t > 0.0 {
+                boundary.push(c.iter().zip(&d).map(|(ci, di)| ci + t * di).collect());
+            }
+        }
+    }
+    Samples {
+        init,
+        unsafe_,
+        boundary,
+        region: region_pts,
+    }
+}
+
+/// The LP: returns coefficients or `None` if infeasible.
+fn learn(
+    init: &[Row],
+    pos: &[Row],
+    flow: &[Row],
+    tight: &[f64],
+    seed: Option<&[f64]>,
+    margin: f64,
+    deadline: Instant,
+) -> Option<Vec<f64>> {
+    let d = tight.len();
+    let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
+    let a: Vec<microlp::Variable> = (0..d).map(|i| lp.add_var(tight[i], (-1.0, 1.0))).collect();
+    if let Some(s) = seed {
+        // Stay near the seed: maximise tightness - w * Σ |a_i - s_i|.
+        for i in 0..d {
+            let t = lp.add_var(-0.5, (0.0, 2.0));
+            lp.add_constraint([(t, 1.0), (a[i], -1.0)], ComparisonOp::Ge, -s[i]);
+            lp.add_constraint([(t, 1.0), (a[i], 1.0)], ComparisonOp::Ge, s[i]);
+        }
+    }
+    let add = |lp: &mut microlp::Problem, rows: &[Row], op: ComparisonOp, rhs: f64| {
+        for r in rows {
+            let terms: Vec<(microlp::Variable, f64)> = a
+                .iter()
+                .zip(&r.coefficients)
+                .filter(|(_, c)| c.abs() > 1e-15)
+                .map(|(v, c)| (*v, *c))
+                .collect();
+            if !terms.is_empty() {
+                lp.add_constraint(terms, op, rhs);
+            } else if (matches!(op, ComparisonOp::Le) && rhs < 0.0)
+                || (matches!(op, ComparisonOp::Ge) && rhs > 0.0)
+            {
+                lp.add_constraint([(a[0], 0.0)], op, rhs); // infeasible row, kept as such
+            }
+        }
+    };
+    add(&mut lp, init, ComparisonOp::Le, -margin);
+    add(&mut lp, pos, ComparisonOp::Ge, margin);
+    add(&mut lp, flow, ComparisonOp::Le, -margin);
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        return None;
+    }
+    lp.set_time_limit(left);
+    let solution = lp.solve().ok()?.into_solution().ok()?;
+    Some(a.iter().map(|v| solution.var_value(*v)).collect())
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Synthesizes a certificate for `problem` (held inputs already fixed in
+/// it) from the initial box `initial` (exact bounds).
+pub fn synthesize(
+    spec: &Spec,
+    problem: &Problem,
+    options: &SynthOptions,
+) -> Result<Synthesis, String> {
+    let start = Instant::now();
+    let deadline = start + options.timeout;
+    let mut stages = StageTimes::default();
+    let initial = simulate::initial_box(spec, problem)?;
+    let compiled =
+        CompiledField::new(spec, problem, simulate::Backend::Jit).map_err(|e| e.to_string())?;
+    if !compiled.inputs.is_empty() {
+        return Err(format!(
+            "held input(s) {} need values",
+            compiled.inputs.join(", ")
+        ));
+    }
+    let field = Field::new(compiled.function.as_ref(), vec![]);
+    let sim =
+        simulate::simulate(&field, &initial, &options.simulation).map_err(|e| e.to_string())?;
+    stages.simulate = start.elapsed().as_secs_f64();
+    let model = BarrierModel::build(spec, problem);
+    let basis = Basis::new(&model)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let horizon = options.simulation.horizon.max(1e-9);
+    let mus = [0.0, 0.3 / horizon, 1.0 / horizon, 3.0 / horizon];
+    let margin = 1e-3;
+    let mut iterations = 0;
+    let mut last_report = None;
+    let mut last_failure = String::from("no bloat value given");
+    let mut last = (
+        options
+            .bloats
+            .first()
+            .copied()
+            .unwrap_or(Bloat::Absolute(0.0)),
+        sim.region.clone(),
+        vec![0.0; basis.n],
+    );
+    let verify_options = |deadline: Instant| Options {
+        solver: SolverChoice::Auto,
+        timeout: deadline
+            .saturating_duration_since(Instant::now())
+            .clamp(Duration::from_millis(5), Duration::from_millis(800)),
+        ..Options::default()
+    };
+    let exact = |a: &[f64]| -> Vec<Rational> {
+        a.iter()
+            .map(|v| rational_from_f64(*v).expect("finite"))
+            .collect()
+    };
+    let done = |certified: bool,
+                coefficients: Vec<f64>,
+                bloat,
+                region,
+                iterations,
+                seeded,
+                stages: StageTimes,
+                report,
+                failure| Synthesis {
+        certified,
+        coefficients,
+        bloat,
+        region,
+        iterations,
+        seeded,
+        stages,
+        seconds: start.elapsed().as_secs_f64(),
+        simulation: sim.clone(),
+        report,
+        failure,
+    };
+    for &bloat in &options.bloats {
+        if Instant::now() >= deadline {
+            break;
+        }
+        let region = sim.region.bloated(bloat);
+        let (vspec, vproblem) = on_region(spec, problem, &region, options.mode);
+        // The seed, as is.
+        if let Some(seed) = &options.seed_coefficients {
+            let t = Instant::now();
+            let r = verify::verify(&vspec, &vproblem, &exact(seed), &verify_options(deadline));
+            stages.verify += t.elapsed().as_secs_f64();
+            if r.verdict == Verdict::Valid {
+                return Ok(done(
+                    true,
+                    seed.clone(),
+                    bloat,
+                    region,
+                    0,
+                    true,
+                    stages,
+                    Some(r),
+                    None,
+                ));
+            }
+        }
+        let pool = sample(
+            spec,
+            problem,
+            &initial,
+            &region,
+            options.mode,
+            &mut rng,
+            1500,
+        );
+        let rows_of = |pts: &[Vec<f64>], kind: u8, mu: f64| -> Vec<Row> {
+            pts.iter()
+                .map(|x| {
+                    let (m, l) = basis.eval(x);
+                    match kind {
+                        0 | 1 => normalised(m),
+                        _ => normalised(l.iter().zip(&m).map(|(li, mi)| li + mu * mi).collect()),
+                    }
+                })
+                .collect()
+        };
+        let tight: Vec<f64> = {
+            let rows = rows_of(&pool.region, 0, 0.0);
+            let mut t = vec![0.0; basis.n];
+            for r in &rows {
+                for (ti, ci) in t.iter_mut().zip(&r.coefficients) {
+                    *ti += ci / rows.len().max(1) as f64;
+                }
+            }
+            t
+        };
+        for &mu in &mus {
+            if Instant::now() >= deadline {
+                break;
+            }
+            let init_pool = rows_of(&pool.init, 0, mu);
+            let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
+            pos_pts.extend(pool.boundary.iter().cloned());
+            let pos_pool = rows_of(&pos_pts, 1, mu);
+            let flow_pool = rows_of(&pool.region, 2, mu);
+            // Active sets: the initial box's vertices and a stride of the pools.
+            let stride = |v: &[Row], k: usize| -> Vec<Row> {
+                v.iter().step_by((v.len() / k).max(1)).cloned().collect()
+            };
+            let mut init_active = stride(&init_pool, 64);
+            let mut pos_active = stride(&pos_pool, 64);
+            let mut flow_active = stride(&flow_pool, 128);
+            for _ in 0..options.max_iterations {
+                if Instant::now() >= deadline {
+                    break;
+                }
+                iterations += 1;
+                let t = Instant::now();
+                let mut candidate = None;
+                for _ in 0..12 {
+                    let Some(a) = learn(
+                        &init_active,
+                        &pos_active,
+                        &flow_active,
+                        &tight,
+                        options.seed_coefficients.as_deref(),
+                        margin,
+                        deadline,
+                    ) else {
+                        break;
+                    };
+                    // Pool check: add the worst violations.
+                    let mut added = 0;
+                    let mut push_worst = |pool: &[Row], active: &mut Vec<Row>, sign: f64| {
+                        let mut bad: Vec<(f64, usize)> = pool
+                            .iter()
+                            .enumerate()
+                            .map(|(k, r)| (sign * dot(&a, &r.coefficients) + margin * 0.5, k))
+                            .filter(|(v, _)| *v > 0.0)
+                            .collect();
+                        bad.sort_by(|x, y| y.0.total_cmp(&x.0));
+                        for (_, k) in bad.into_iter().take(40) {
+                            active.push(pool[k].clone());
+                            added += 1;
+                        }
+                    };
+                    push_worst(&init_pool, &mut init_active, 1.0);
+                    push_worst(&pos_pool, &mut pos_active, -1.0);
+                    push_worst(&flow_pool, &mut flow_active, 1.0);
+                    if added == 0 {
+                        candidate = Some(a);
+                        break;
+                    }
+                }
+                stages.learn += t.elapsed().as_secs_f64();
+                let Some(a) = candidate else {
+                    last_failure = format!("the learner found no candidate for mu = {mu}");
+                    break;
+                };
+                let t = Instant::now();
+                let report =
+                    verify::verify(&vspec, &vproblem, &exact(&a), &verify_options(deadline));
+                stages.verify += t.elapsed().as_secs_f64();
+                last = (bloat, region.clone(), a.clone());
+                if report.verdict == Verdict::Valid {
+                    return Ok(done(
+                        true,
+                        a,
+                        bloat,
+                        region,
+                        iterations,
+                        false,
+                        stages,
+                        Some(report),
+                        None,
+                    ));
+                }
+                // Counterexamples join the LP, with a few neighbours.
+                let mut progressed = false;
+                for c in &report.conditions {
+                    let Some(cx) = &c.counterexample else {
+                        continue;
+                    };
+                    let p: Vec<f64> = cx
+                        .point
+                        .iter()
+                        .take(spec.states.len())
+                        .map(|(_, v)| *v)
+                        .collect();
+                    let mut pts = vec![p.clone()];
+                    for _ in 0..4 {
+                        pts.push(
+                            p.iter()
+                                .zip(&initial)
+                                .map(|(v, (lo, hi))| {
+                                    v + 1e-3 * (hi - lo + 1e-3) * rng.random_range(-1.0..1.0)
+                                })
+                                .collect(),
+                        );
+                    }
+                    let (target, kind) = match c.name {
+                        "init" => (&mut init_active, 0),
+                        "unsafe" | "boundary" => (&mut pos_active, 1),
+                        "flow" => (&mut flow_active, 2),
+                        _ => continue,
+                    };
+                    target.extend(rows_of(&pts, kind, mu));
+                    progressed = true;
+                }
+                last_failure = format!("not proved with bloat {bloat:?}: {}", summary(&report));
+                last_report = Some(report);
+                if !progressed {
+                    break; // unknown without counterexamples: try the next mu
+                }
+            }
+        }
+    }
+    let (bloat, region, a) = last;
+    Ok(done(
+        false,
+        a,
+        bloat,
+        region,
+        iterations,
+        false,
+        stages,
+        last_report,
+        Some(last_failure),
+    ))
+}
+
+fn summary(r: &Report) -> String {
+    r.conditions
+        .iter()
+        .filter(|c| c.verdict != Verdict::Valid)
+        .map(|c| format!("{} {:?}", c.name, c.verdict).to_lowercase())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Exact rational bounds of an `f64` box.
+pub fn exact_box(b: &[(f64, f64)]) -> Vec<(Rational, Rational)> {
+    b.iter()
+        .map(|(l, h)| {
+            (
+                rational_from_f64(*l).unwrap(),
+                rational_from_f64(*h).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The `f64` box of exact bounds.
+pub fn float_box(b: &[(Rational, Rational)]) -> BoxBounds {
+    b.iter().map(|(l, h)| (to_f64(l), to_f64(h))).collect()
+}
