@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::hint::black_box;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Throughput of one vector field under the three evaluators.
 #[derive(Clone, Debug, Serialize)]
@@ -317,5 +317,180 @@ pub fn verify_report(rows: &[VerifyFigures]) -> String {
     }
     s.push_str("times include building the symbolic model and conditions from the spec (extraction); paper: < 700 ms with dReal\n");
     s.push_str("targets: median <= 10 ms (car), <= 2 ms (linear systems)\n");
+    s
+}
+
+/// Success rate and time distribution of synthesis on random instances.
+#[derive(Clone, Debug, Serialize)]
+pub struct SynthFigures {
+    /// `spec/problem`.
+    pub case: String,
+    /// Instances tried.
+    pub instances: usize,
+    /// Time budget per instance (s).
+    pub budget_s: f64,
+    /// Certified within the budget.
+    pub certified: usize,
+    /// Fraction certified within the budget.
+    pub rate: f64,
+    /// Median seconds (all instances).
+    pub median_s: f64,
+    /// Mean seconds.
+    pub mean_s: f64,
+    /// 99th percentile seconds.
+    pub p99_s: f64,
+    /// Maximum seconds.
+    pub max_s: f64,
+}
+
+/// Dataset generation throughput.
+#[derive(Clone, Debug, Serialize)]
+pub struct DatasetFigures {
+    /// `spec/problem`.
+    pub case: String,
+    /// Sweep points generated.
+    pub points: usize,
+    /// Certified records.
+    pub certified: usize,
+    /// Certified records per second.
+    pub per_s: f64,
+    /// Projected minutes for the paper's 5414 certificates.
+    pub minutes_for_5414: f64,
+}
+
+/// Random instances of a problem's family (uniform in every range).
+fn random_instances(
+    spec: &crate::front::Spec,
+    problem: &crate::front::spec::Problem,
+    n: usize,
+    seed: u64,
+) -> Result<Vec<crate::engine::dataset::SweepPoint>, String> {
+    // A dense sweep, then a seeded random choice of its points.
+    let all = crate::engine::dataset::sweep(spec, problem, 20_000)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    Ok((0..n)
+        .map(|_| all[rng.random_range(0..all.len())].clone())
+        .collect())
+}
+
+/// Synthesis on `n` random instances per case; and dataset throughput on
+/// the car.
+pub fn synth(
+    root: &std::path::Path,
+    n: usize,
+) -> Result<(Vec<SynthFigures>, DatasetFigures), String> {
+    use crate::engine::synth::{self as s, SynthOptions};
+    let mut rows = Vec::new();
+    for (name, problem, budget) in [
+        ("car", "sweep", 2.0),
+        ("linear_real", "reach_hull", 0.5),
+        ("linear_complex", "sweep", 0.5),
+    ] {
+        let path = root.join(format!("spec/{name}.yaml"));
+        let (spec, _) = crate::load_spec(&path)
+            .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+        let p = spec.problem(problem).ok_or("bundled problem missing")?;
+        let horizon = p
+            .horizon
+            .as_ref()
+            .map(crate::symbolic::rational::to_f64)
+            .ok_or("bundled problem has no horizon")?;
+        let bloats = crate::engine::synth::bloats_of(p);
+        let mut times = Vec::new();
+        let mut certified = 0;
+        for (k, point) in random_instances(&spec, p, n, 7)?.iter().enumerate() {
+            let (ispec, iproblem) = s::instance(&spec, p, &point.initial, &point.inputs);
+            let mut sim = crate::engine::simulate::Settings::new(horizon);
+            sim.seed = k as u64;
+            let options = SynthOptions {
+                timeout: Duration::from_secs_f64(budget),
+                mode: p.mode,
+                bloats: bloats.clone(),
+                seed: k as u64,
+                seed_coefficients: None,
+                simulation: sim,
+                max_iterations: 30,
+            };
+            let start = Instant::now();
+            let r = s::synthesize(&ispec, &iproblem, &options)?;
+            let t = start.elapsed().as_secs_f64();
+            if r.certified && t <= budget {
+                certified += 1;
+            }
+            times.push(t);
+        }
+        let mut sorted = times.clone();
+        sorted.sort_by(f64::total_cmp);
+        rows.push(SynthFigures {
+            case: format!("{name}/{problem}"),
+            instances: n,
+            budget_s: budget,
+            certified,
+            rate: certified as f64 / n as f64,
+            median_s: quantile(&sorted, 0.5),
+            mean_s: times.iter().sum::<f64>() / n as f64,
+            p99_s: quantile(&sorted, 0.99),
+            max_s: *sorted.last().unwrap_or(&0.0),
+        });
+    }
+    // Dataset throughput on the car sweep.
+    let path = root.join("spec/car.yaml");
+    let (spec, _) = crate::load_spec(&path)
+        .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+    let p = spec.problem("sweep").ok_or("bundled problem missing")?;
+    let out = std::env::temp_dir().join(format!(
+        "reachbc-bench-dataset-{}.jsonl",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_file(&out);
+    let points = (n * 4).max(50);
+    let options = crate::engine::dataset::DatasetOptions {
+        count: points,
+        shard: (0, 1),
+        seed: 0,
+        timeout: Duration::from_secs(2),
+        augment: 0,
+        sigma: 0.0,
+        mode: p.mode,
+        bloats: crate::engine::synth::bloats_of(p),
+        samples: 32,
+    };
+    let summary = crate::engine::dataset::generate(&spec, p, &options, &out, &mut |_, _| {})?;
+    let _ = std::fs::remove_file(&out);
+    let per_s = summary.certified as f64 / summary.seconds;
+    let dataset = DatasetFigures {
+        case: "car/sweep".into(),
+        points,
+        certified: summary.certified,
+        per_s,
+        minutes_for_5414: 5414.0 / per_s / 60.0,
+    };
+    Ok((rows, dataset))
+}
+
+/// The synthesis figures as a text table.
+pub fn synth_report(rows: &[SynthFigures], d: &DatasetFigures) -> String {
+    let mut s = format!(
+        "{:<28} {:>5} {:>8} {:>10} {:>9} {:>9} {:>9} {:>9}\n",
+        "problem", "n", "budget", "certified", "median s", "mean s", "p99 s", "max s"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<28} {:>5} {:>7.1}s {:>9.1}% {:>9.4} {:>9.4} {:>9.4} {:>9.4}\n",
+            r.case,
+            r.instances,
+            r.budget_s,
+            100.0 * r.rate,
+            r.median_s,
+            r.mean_s,
+            r.p99_s,
+            r.max_s
+        ));
+    }
+    s.push_str("paper (FOSSIL, car, 100 instances): 78% within 2 s, mean 7.11 s (valid ones), max 160 s, 3 time-outs at 200 s\n");
+    s.push_str(&format!(
+        "dataset throughput, {}: {} of {} points certified, {:.1} certificates/s, {:.1} min for 5414 (paper: 10 hours)\n",
+        d.case, d.certified, d.points, d.per_s, d.minutes_for_5414
+    ));
     s
 }

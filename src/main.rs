@@ -30,7 +30,7 @@ barrier problems. It builds the exact symbolic model (closed-loop vector field, 
 B(a,x) = sum a_i m_i(x) and its Lie derivative) and emits SMT-LIB queries for Z3, cvc5 and dReal.\n\n\
 Every query file asserts the NEGATION of one certificate condition: `unsat` proves the condition.\n\n\
 Examples:\n  reachbc check spec/car.yaml\n  reachbc compile spec/linear_real.yaml --out generated/linear_real\n  \
-reachbc lie spec/linear_complex.yaml --certificate valid\n\n\
+reachbc lie spec/linear_complex.yaml --problem reach --certificate valid\n\n\
 Exit codes: 0 success, 2 error in the spec or the arguments (located diagnostics), 1 I/O failure.\n\
 The spec language is documented in spec/README.md."
 )]
@@ -95,19 +95,86 @@ enum Command {
     /// octagonal working region, escalate the bloat on failure.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
     Synth(SynthArgs),
+    /// Generate (or resume) a dataset of certified certificates over the
+    /// problem's family; `dataset merge` joins shard files.
+    Dataset(DatasetCmd),
     /// Run a benchmark and print its figures (nothing is asserted).
     Bench {
         /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4
         /// steps/s) or `verify` (median and p99 time to verify the case
-        /// studies' certificates, per prover; run from the repository root).
+        /// studies' certificates, per prover; run from the repository root)
+        /// or `synth` (success within the budget and times on random
+        /// instances, and dataset throughput).
         which: String,
-        /// Evaluations per measurement (`verify`: runs = evals / 10000).
+        /// Evaluations per measurement (`verify`: runs = evals / 10000;
+        /// `synth`: instances = evals / 20000).
         #[arg(long, default_value_t = 2_000_000)]
         evals: usize,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
     },
+}
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct DatasetCmd {
+    #[command(subcommand)]
+    action: Option<DatasetAction>,
+    #[command(flatten)]
+    generate: Option<DatasetArgs>,
+}
+
+#[derive(Subcommand)]
+enum DatasetAction {
+    /// Join shard files into one dataset, ordered by (index, augment), each once.
+    Merge {
+        /// The merged file (written atomically).
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Shard files.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct DatasetArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (it needs a `family`).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// Sweep points in the whole dataset (all shards).
+    #[arg(long)]
+    count: usize,
+    /// Output file (JSON Lines; appended to, resumed if present).
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Base seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// This shard, `K/M` with 0 <= K < M (e.g. `$SLURM_ARRAY_TASK_ID/8`).
+    #[arg(long, default_value = "0/1")]
+    shard: String,
+    /// Augmentation attempts per certified record (kept only when verified).
+    #[arg(long, default_value_t = 0)]
+    augment: usize,
+    /// Standard deviation of the multiplicative augmentation noise.
+    #[arg(long, default_value_t = 0.05)]
+    sigma: f64,
+    /// Time budget per instance.
+    #[arg(long, default_value = "2s")]
+    timeout: String,
+    /// `closed` or `working-region` (default: the problem's mode).
+    #[arg(long)]
+    mode: Option<String>,
+    /// Print one JSON summary instead of text (and no progress bar).
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -153,8 +220,16 @@ struct VerifyArgs {
     /// A certificate of the problem by name, or a certificate JSON file
     /// (`{"coefficients": [...]}`, optionally `region`, `initial`, `mode`,
     /// `states`; the object `reachbc synth --json` prints).
-    #[arg(long, short)]
-    certificate: String,
+    #[arg(
+        long,
+        short,
+        required_unless_present = "dataset",
+        conflicts_with = "dataset"
+    )]
+    certificate: Option<String>,
+    /// Re-verify every record of a dataset (JSON Lines) independently.
+    #[arg(long)]
+    dataset: Option<PathBuf>,
     /// Override the problem's mode: `closed` or `working-region`.
     #[arg(long)]
     mode: Option<String>,
@@ -707,26 +782,16 @@ fn parse_duration(text: &str) -> Result<std::time::Duration, Failure> {
     Ok(std::time::Duration::from_secs_f64(secs))
 }
 
-/// A number from a certificate file: a JSON number (the exact rational the
-/// f64 denotes) or a decimal string (exact).
 fn exact_number(v: &Value, what: &str) -> Result<rational::Rational, Failure> {
-    match v {
-        Value::Number(n) => n
-            .as_f64()
-            .and_then(rational::rational_from_f64)
-            .ok_or_else(|| user_error(format!("{what}: `{n}` is not a finite number"))),
-        Value::String(s) => reachbc::front::expr::parse_free(s)
-            .ok()
-            .and_then(|e| e.as_const().cloned())
-            .ok_or_else(|| user_error(format!("{what}: `{s}` is not an exact number"))),
-        other => Err(user_error(format!(
-            "{what}: expected a number, found {other}"
-        ))),
-    }
+    reachbc::engine::certificate::exact_number(v, what).map_err(user_error)
+}
+
+fn parse_mode(m: &str) -> Result<reachbc::front::spec::Mode, Failure> {
+    reachbc::engine::certificate::parse_mode(m).map_err(user_error)
 }
 
 /// Reads a certificate file into coefficients and a spec/problem with the
-/// file's region, initial box and mode applied.
+/// file's instance applied.
 fn certificate_file(
     spec: &Spec,
     problem: &Problem,
@@ -742,127 +807,59 @@ fn certificate_file(
             e.column()
         ))
     })?;
-    let what = path.display().to_string();
-    if let Some(states) = v.get("states") {
-        let names: Option<Vec<&str>> = states
-            .as_array()
-            .map(|a| a.iter().filter_map(Value::as_str).collect());
-        if names.as_deref() != Some(&spec.states.iter().map(String::as_str).collect::<Vec<_>>()[..])
-        {
-            return Err(user_error(format!(
-                "{what}: `states` {states} do not match the spec's states {:?}",
-                spec.states
-            )));
-        }
-    }
-    let coeffs = v
-        .get("coefficients")
-        .or_else(|| v.get("certificate").and_then(|c| c.get("coefficients")))
-        .and_then(Value::as_array)
-        .ok_or_else(|| {
-            user_error(format!(
-                "{what}: no `coefficients` list (or `certificate.coefficients`)"
-            ))
-        })?;
-    let basis = spec.templates[problem.template].basis.len();
-    if coeffs.len() != basis {
-        return Err(user_error(format!(
-            "{what}: {} coefficients, but the template has {basis}",
-            coeffs.len()
-        )));
-    }
-    let coefficients = coeffs
-        .iter()
-        .map(|c| exact_number(c, &what))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut spec = spec.clone();
-    let mut problem = problem.clone();
-    if let Some(init) = v.get("initial") {
-        let obj = init
-            .as_object()
-            .ok_or_else(|| user_error(format!("{what}: `initial` must map states to [lo, hi]")))?;
-        let mut bounds = Vec::new();
-        for (name, iv) in obj {
-            let i = spec.states.iter().position(|s| s == name).ok_or_else(|| {
-                user_error(format!("{what}: unknown state `{name}` in `initial`"))
-            })?;
-            let pair = iv
-                .as_array()
-                .filter(|a| a.len() == 2)
-                .ok_or_else(|| user_error(format!("{what}: `initial.{name}` must be [lo, hi]")))?;
-            let (lo, hi) = (
-                exact_number(&pair[0], &what)?,
-                exact_number(&pair[1], &what)?,
-            );
-            if lo > hi {
-                return Err(user_error(format!("{what}: empty interval for `{name}`")));
-            }
-            bounds.push((i, lo, hi));
-        }
-        let (s2, idx) = reachbc::engine::verify::with_set(
-            &spec,
-            "certificate_initial",
-            reachbc::front::spec::Shape::Box(bounds),
-        );
-        spec = s2;
-        problem.initial = idx;
-    }
-    if let Some(region) = v.get("region") {
-        let rows = region.as_array().ok_or_else(|| {
-            user_error(format!(
-                "{what}: `region` must be a list of {{normal, bound}}"
-            ))
-        })?;
-        let mut parts = Vec::new();
-        for r in rows {
-            let normal = r
-                .get("normal")
-                .and_then(Value::as_array)
-                .filter(|n| n.len() == spec.states.len());
-            let normal = normal.ok_or_else(|| {
-                user_error(format!(
-                    "{what}: each region row needs `normal` with one entry per state"
-                ))
-            })?;
-            let normal: Vec<(usize, rational::Rational)> = normal
-                .iter()
-                .enumerate()
-                .map(|(i, c)| exact_number(c, &what).map(|q| (i, q)))
-                .collect::<Result<_, _>>()?;
-            let bound = exact_number(r.get("bound").unwrap_or(&Value::Null), &what)?;
-            let (s2, idx) = reachbc::engine::verify::with_set(
-                &spec,
-                "certificate_region_row",
-                reachbc::front::spec::Shape::Halfspace { normal, bound },
-            );
-            spec = s2;
-            parts.push(idx);
-        }
-        if parts.is_empty() {
-            return Err(user_error(format!("{what}: `region` is empty")));
-        }
-        let (s2, idx) = reachbc::engine::verify::with_set(
-            &spec,
-            "certificate_region",
-            reachbc::front::spec::Shape::Intersection(parts),
-        );
-        spec = s2;
-        problem.working_region = Some(idx);
-    }
-    if let Some(m) = v.get("mode").and_then(Value::as_str) {
-        problem.mode = parse_mode(m)?;
-    }
-    Ok((spec, problem, coefficients))
+    reachbc::engine::certificate::from_json(spec, problem, &v, &path.display().to_string())
+        .map_err(user_error)
 }
 
-fn parse_mode(m: &str) -> Result<reachbc::front::spec::Mode, Failure> {
-    match m {
-        "closed" => Ok(reachbc::front::spec::Mode::Closed),
-        "working-region" => Ok(reachbc::front::spec::Mode::WorkingRegion),
-        other => Err(user_error(format!(
-            "unknown mode `{other}` (expected closed or working-region)"
-        ))),
+fn run_verify_dataset(
+    spec: &Spec,
+    problem: &Problem,
+    path: &Path,
+    options: &reachbc::engine::verify::Options,
+) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::verify::{self, Verdict};
+    let records = reachbc::engine::dataset::read_records(path, false).map_err(user_error)?;
+    let start = std::time::Instant::now();
+    let (mut valid, mut invalid, mut unknown, mut skipped) = (0usize, 0usize, 0usize, 0usize);
+    let mut failures = Vec::new();
+    for (line, r) in records.iter().enumerate() {
+        if r["certified"] != true {
+            skipped += 1;
+            continue;
+        }
+        let what = format!("{}:{}", path.display(), line + 1);
+        let (s, p, c) =
+            reachbc::engine::certificate::from_json(spec, problem, r, &what).map_err(user_error)?;
+        match verify::verify(&s, &p, &c, options).verdict {
+            Verdict::Valid => valid += 1,
+            v => {
+                if v == Verdict::Invalid {
+                    invalid += 1
+                } else {
+                    unknown += 1
+                }
+                failures.push(json!({"line": line + 1, "index": r["index"], "augment": r["augment"], "verdict": v}));
+            }
+        }
     }
+    let text = format!(
+        "{}: {} certified record(s) re-verified in {:.2} s: {valid} valid, {invalid} invalid, {unknown} unknown ({skipped} uncertified record(s) skipped)\n",
+        path.display(),
+        valid + invalid + unknown,
+        start.elapsed().as_secs_f64()
+    );
+    let code = if invalid > 0 {
+        3
+    } else if unknown > 0 {
+        4
+    } else {
+        0
+    };
+    Ok((
+        text,
+        json!({"ok": true, "records": records.len(), "valid": valid, "invalid": invalid, "unknown": unknown, "skipped": skipped, "failures": failures, "seconds": start.elapsed().as_secs_f64()}),
+        code,
+    ))
 }
 
 fn run_verify(a: &VerifyArgs) -> Result<(String, Value, u8), Failure> {
@@ -880,17 +877,30 @@ fn run_verify(a: &VerifyArgs) -> Result<(String, Value, u8), Failure> {
         }
     };
     let timeout = parse_duration(&a.timeout)?;
-    let is_file = a.certificate.ends_with(".json") || Path::new(&a.certificate).is_file();
+    if let Some(path) = &a.dataset {
+        return run_verify_dataset(
+            &spec,
+            problem,
+            path,
+            &Options {
+                solver,
+                timeout,
+                ..Options::default()
+            },
+        );
+    }
+    let certificate = a.certificate.clone().unwrap_or_default();
+    let is_file = certificate.ends_with(".json") || Path::new(&certificate).is_file();
     let (spec, mut problem, coefficients, label) = if is_file {
-        let (s, p, c) = certificate_file(&spec, problem, Path::new(&a.certificate))?;
-        (s, p, c, a.certificate.clone())
+        let (s, p, c) = certificate_file(&spec, problem, Path::new(&certificate))?;
+        (s, p, c, certificate.clone())
     } else {
-        let cert = problem.certificates.iter().find(|c| c.name == a.certificate).ok_or_else(|| {
+        let cert = problem.certificates.iter().find(|c| c.name == certificate).ok_or_else(|| {
             let known: Vec<&str> = problem.certificates.iter().map(|c| c.name.as_str()).collect();
             user_error(format!(
                 "problem `{}` has no certificate `{}` and no such file exists (certificates: {})",
                 problem.name,
-                a.certificate,
+                certificate,
                 known.join(", ")
             ))
         })?;
@@ -1042,69 +1052,6 @@ fn input_values(
     Ok(out)
 }
 
-/// The certificate object (`synth --json`, read back by `verify --certificate`).
-pub fn certificate_json(
-    spec: &Spec,
-    problem: &Problem,
-    s: &reachbc::engine::synth::Synthesis,
-    mode: reachbc::front::spec::Mode,
-    initial: &[(rational::Rational, rational::Rational)],
-    inputs: &[(String, rational::Rational)],
-) -> Value {
-    let model = BarrierModel::build(spec, problem);
-    let exact: Vec<rational::Rational> = s
-        .coefficients
-        .iter()
-        .map(|c| rational::rational_from_f64(*c).unwrap())
-        .collect();
-    let (kind, epsilon) = match s.bloat {
-        Bloat::Absolute(e) => ("absolute", e),
-        Bloat::Relative(e) => ("relative", e),
-    };
-    json!({
-        "ok": true,
-        "certified": s.certified,
-        "certificate": {
-            "polynomial": model.barrier(&exact).to_string(),
-            "monomials": model.basis.iter().map(|m| m.to_string()).collect::<Vec<_>>(),
-            "coefficients": s.coefficients,
-        },
-        "states": spec.states,
-        "initial": spec.states.iter().zip(initial).map(|(n, (lo, hi))| (n.clone(), json!([rational::to_f64(lo), rational::to_f64(hi)]))).collect::<serde_json::Map<_, _>>(),
-        "inputs": inputs.iter().map(|(n, v)| (n.clone(), json!(rational::to_f64(v)))).collect::<serde_json::Map<_, _>>(),
-        "epsilon": epsilon,
-        "bloat": kind,
-        "mode": mode,
-        "region": s.region.constraints(),
-        "iterations": s.iterations,
-        "seeded": s.seeded,
-        "seconds": s.seconds,
-        "stages": s.stages,
-        "failure": s.failure,
-    })
-}
-
-fn bloats_of(problem: &Problem) -> Vec<Bloat> {
-    match &problem.simulation.bloat {
-        Some(b) => b
-            .epsilons
-            .iter()
-            .map(|e| {
-                let e = rational::to_f64(e);
-                if b.relative {
-                    Bloat::Relative(e)
-                } else {
-                    Bloat::Absolute(e)
-                }
-            })
-            .collect(),
-        None => [0.05, 0.1, 0.2, 0.4]
-            .into_iter()
-            .map(Bloat::Absolute)
-            .collect(),
-    }
-}
-
 fn horizon_of(problem: &Problem) -> Result<f64, Failure> {
     problem
         .horizon
@@ -1131,14 +1078,14 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
     let options = synth::SynthOptions {
         timeout: parse_duration(&a.timeout)?,
         mode,
-        bloats: bloats_of(problem),
+        bloats: reachbc::engine::synth::bloats_of(problem),
         seed: sim.seed,
         seed_coefficients: None,
         simulation: sim,
         max_iterations: 30,
     };
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(user_error)?;
-    let value = certificate_json(&ispec, &iproblem, &result, mode, &initial, &inputs);
+    let value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
     let mut text = format!(
         "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
         problem.name,
@@ -1223,6 +1170,104 @@ fn plot_axes(spec: &Spec, axes: Option<&str>) -> Result<(usize, usize), Failure>
     }
 }
 
+fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::dataset;
+    if let Some(DatasetAction::Merge { out, inputs, .. }) = &cmd.action {
+        let paths: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+        let n = dataset::merge(&paths, out).map_err(user_error)?;
+        let text = format!(
+            "merged {} file(s) into {}: {n} record(s)\n",
+            inputs.len(),
+            out.display()
+        );
+        return Ok((
+            text,
+            json!({"ok": true, "out": out.display().to_string(), "records": n}),
+            0,
+        ));
+    }
+    let a = cmd
+        .generate
+        .as_ref()
+        .ok_or_else(|| user_error("give a spec, or `merge`".into()))?;
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    let (k, m) = a
+        .shard
+        .split_once('/')
+        .and_then(|(k, m)| {
+            Some((
+                k.trim().parse::<usize>().ok()?,
+                m.trim().parse::<usize>().ok()?,
+            ))
+        })
+        .filter(|(k, m)| *m > 0 && k < m)
+        .ok_or_else(|| {
+            user_error(format!(
+                "--shard must be K/M with 0 <= K < M, found `{}`",
+                a.shard
+            ))
+        })?;
+    if a.count == 0 || a.count > 10_000_000 {
+        return Err(user_error(format!(
+            "--count must be between 1 and 10000000, found {}",
+            a.count
+        )));
+    }
+    if !(a.sigma >= 0.0 && a.sigma.is_finite()) {
+        return Err(user_error(format!(
+            "--sigma must be non-negative, found {}",
+            a.sigma
+        )));
+    }
+    let options = dataset::DatasetOptions {
+        count: a.count,
+        shard: (k, m),
+        seed: a.seed,
+        timeout: parse_duration(&a.timeout)?,
+        augment: a.augment,
+        sigma: a.sigma,
+        mode: match &a.mode {
+            Some(m) => parse_mode(m)?,
+            None => problem.mode,
+        },
+        bloats: reachbc::engine::synth::bloats_of(problem),
+        samples: problem.simulation.samples.unwrap_or(32),
+    };
+    let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} certificates  {per_sec}  ETA {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let summary = dataset::generate(&spec, problem, &options, &a.out, &mut |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })
+    .map_err(user_error)?;
+    bar.finish_and_clear();
+    let text = format!(
+        "{}: shard {k}/{m}, {} point(s) ({} resumed): {} certified, {} not certified, {} augmented, in {:.1} s\n",
+        a.out.display(),
+        summary.points,
+        summary.resumed,
+        summary.certified,
+        summary.failed,
+        summary.augmented,
+        summary.seconds
+    );
+    let mut v = serde_json::to_value(&summary).unwrap_or(Value::Null);
+    v["ok"] = json!(true);
+    v["out"] = json!(a.out.display().to_string());
+    Ok((text, v, 0))
+}
+
 fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
     match which {
         "simulate" => {
@@ -1240,8 +1285,19 @@ fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
                 json!({"ok": true, "rows": rows}),
             ))
         }
+        "synth" => {
+            let root = std::env::current_dir()
+                .map_err(|e| user_error(format!("no working directory: {e}")))?;
+            let n = (evals / 20_000).clamp(5, 10_000);
+            let (rows, dataset) = reachbc::bench::synth(&root, n)
+                .map_err(|m| user_error(format!("{m} (run from the repository root)")))?;
+            Ok((
+                reachbc::bench::synth_report(&rows, &dataset),
+                json!({"ok": true, "rows": rows, "dataset": dataset}),
+            ))
+        }
         other => Err(user_error(format!(
-            "unknown benchmark `{other}` (available: simulate, verify)"
+            "unknown benchmark `{other}` (available: simulate, verify, synth)"
         ))),
     }
 }
@@ -1273,6 +1329,11 @@ fn main() -> ExitCode {
         Command::Simulate(a) => (a.json, with_code(run_simulate(a))),
         Command::Verify(a) => (a.json, run_verify(a)),
         Command::Synth(a) => (a.json, run_synth(a)),
+        Command::Dataset(c) => {
+            let json = c.generate.as_ref().map(|g| g.json).unwrap_or(false)
+                || matches!(&c.action, Some(DatasetAction::Merge { json: true, .. }));
+            (json, run_dataset(c))
+        }
         Command::Bench { which, evals, json } => (*json, with_code(run_bench(which, *evals))),
     };
     match result {

@@ -143,6 +143,8 @@ fn cli_check_and_lie_json() {
     let (code, v) = run(&[
         "lie",
         "spec/linear_complex.yaml",
+        "--problem",
+        "reach",
         "--certificate",
         "valid",
         "--json",

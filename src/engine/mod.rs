@@ -1,5 +1,7 @@
 //! Engines that run the model: integration, simulation and working regions.
 
+pub mod certificate;
+pub mod dataset;
 pub mod integrate;
 pub mod interval;
 pub mod region;

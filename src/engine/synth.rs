@@ -623,6 +623,28 @@ fn summary(r: &Report) -> String {
         .join(", ")
 }
 
+/// The problem's escalating bloat sequence (`simulation.bloat`), or the
+/// default absolute sequence 0.05, 0.1, 0.2, 0.4.
+pub fn bloats_of(problem: &Problem) -> Vec<Bloat> {
+    match &problem.simulation.bloat {
+        Some(b) => b
+            .epsilons
+            .iter()
+            .map(|e| {
+                if b.relative {
+                    Bloat::Relative(to_f64(e))
+                } else {
+                    Bloat::Absolute(to_f64(e))
+                }
+            })
+            .collect(),
+        None => [0.05, 0.1, 0.2, 0.4]
+            .into_iter()
+            .map(Bloat::Absolute)
+            .collect(),
+    }
+}
+
 /// Exact rational bounds of an `f64` box.
 pub fn exact_box(b: &[(f64, f64)]) -> Vec<(Rational, Rational)> {
     b.iter()
@@ -638,4 +660,49 @@ pub fn exact_box(b: &[(f64, f64)]) -> Vec<(Rational, Rational)> {
 /// The `f64` box of exact bounds.
 pub fn float_box(b: &[(Rational, Rational)]) -> BoxBounds {
     b.iter().map(|(l, h)| (to_f64(l), to_f64(h))).collect()
+}
+
+impl Synthesis {
+    /// The certificate object (`reachbc synth --json`; read back by
+    /// `reachbc verify --certificate`; one dataset record).
+    pub fn to_json(
+        &self,
+        spec: &Spec,
+        problem: &Problem,
+        mode: Mode,
+        initial: &[(Rational, Rational)],
+        inputs: &[(String, Rational)],
+    ) -> serde_json::Value {
+        let model = BarrierModel::build(spec, problem);
+        let exact: Vec<Rational> = self
+            .coefficients
+            .iter()
+            .map(|c| rational_from_f64(*c).expect("finite"))
+            .collect();
+        let (kind, epsilon) = match self.bloat {
+            Bloat::Absolute(e) => ("absolute", e),
+            Bloat::Relative(e) => ("relative", e),
+        };
+        serde_json::json!({
+            "ok": true,
+            "certified": self.certified,
+            "certificate": {
+                "polynomial": model.barrier(&exact).to_string(),
+                "monomials": model.basis.iter().map(|m| m.to_string()).collect::<Vec<_>>(),
+                "coefficients": self.coefficients,
+            },
+            "states": spec.states,
+            "initial": spec.states.iter().zip(initial).map(|(n, (lo, hi))| (n.clone(), serde_json::json!([to_f64(lo), to_f64(hi)]))).collect::<serde_json::Map<_, _>>(),
+            "inputs": inputs.iter().map(|(n, v)| (n.clone(), serde_json::json!(to_f64(v)))).collect::<serde_json::Map<_, _>>(),
+            "epsilon": epsilon,
+            "bloat": kind,
+            "mode": mode,
+            "region": self.region.constraints(),
+            "iterations": self.iterations,
+            "seeded": self.seeded,
+            "seconds": self.seconds,
+            "stages": self.stages,
+            "failure": self.failure,
+        })
+    }
 }

@@ -1,0 +1,23 @@
+; reachbc 0.1.0: spec `linear_complex`, problem `sweep`, template with coefficients declared as constants
+; condition `flow` (closed mode): dB/dt = grad B . f < 0 for every x in Xb with B(x) = 0
+; this file asserts the negation of the condition
+; dialect: cvc5, logic: QF_NRA
+; unsat proves the condition; a model is a counterexample.
+(set-option :produce-models true)
+(set-logic QF_NRA)
+(declare-fun x () Real)
+(declare-fun y () Real)
+(declare-fun a0 () Real)
+(declare-fun a1 () Real)
+(declare-fun a2 () Real)
+(declare-fun a3 () Real)
+(declare-fun a4 () Real)
+(declare-fun a5 () Real)
+(assert (<= (- 3.0) x))
+(assert (<= x 3.0))
+(assert (<= (- 3.0) y))
+(assert (<= y 3.0))
+(assert (= (+ a0 (* a1 x) (* a2 y) (* a3 (* x x)) (* a4 x y) (* a5 (* y y))) 0.0))
+(assert (>= (+ (* a1 y) (* (- 0.2) a2 x) (* (- 0.2) a2 y) (* 2.0 a3 x y) (* (- 0.2) a4 x y) (* (- 0.2) a4 (* x x)) (* a4 (* y y)) (* (- 0.4) a5 x y) (* (- 0.4) a5 (* y y))) 0.0))
+(check-sat)
+(exit)

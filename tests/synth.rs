@@ -1,0 +1,317 @@
+//! Certified synthesis and datasets: every bundled problem certifies, the
+//! certificate object round-trips through `verify`, and datasets resume
+//! after a kill without loss or duplicates, shard and merge.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_reachbc"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn run(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
+    let out = bin().args(args).output().unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (
+        out.status.code(),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[test]
+fn synth_certifies_every_bundled_problem_and_the_result_verifies() {
+    let dir = common::temp_dir("synth");
+    for (spec, problem, extra) in [
+        ("linear_real", "reach_closed", vec![]),
+        ("linear_real", "reach_hull", vec![]),
+        ("linear_complex", "reach", vec![]),
+        ("linear_complex", "sweep", vec![]),
+        ("car", "step", vec!["--axes", "x,y"]),
+        ("car", "sweep", vec!["--input", "v=6,omega=0.1"]),
+    ] {
+        let plot = dir.join(format!("{spec}-{problem}.svg"));
+        let spec_path = format!("spec/{spec}.yaml");
+        let mut args = vec![
+            "synth",
+            spec_path.as_str(),
+            "-p",
+            problem,
+            "--json",
+            "--timeout",
+            "10s",
+            "--plot",
+            plot.to_str().unwrap(),
+        ];
+        args.extend(extra.iter().copied());
+        let (code, v, err) = run(&args);
+        assert_eq!(code, Some(0), "{spec}/{problem}: {err} {v}");
+        assert_eq!(v["certified"], true);
+        for key in [
+            "states",
+            "initial",
+            "epsilon",
+            "mode",
+            "region",
+            "iterations",
+            "seconds",
+        ] {
+            assert!(!v[key].is_null(), "{spec}/{problem}: missing `{key}`");
+        }
+        let n = v["certificate"]["coefficients"].as_array().unwrap().len();
+        assert_eq!(v["certificate"]["monomials"].as_array().unwrap().len(), n);
+        // The polynomial string is the certificate, exactly, in the spec grammar.
+        let poly =
+            reachbc::front::expr::parse_free(v["certificate"]["polynomial"].as_str().unwrap())
+                .unwrap();
+        assert!(!poly.is_zero());
+        assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+        // The object is a certificate file: verify re-proves it independently.
+        let file = dir.join(format!("{spec}-{problem}.json"));
+        std::fs::write(&file, v.to_string()).unwrap();
+        let (code, r, err) = run(&[
+            "verify",
+            &spec_path,
+            "-p",
+            problem,
+            "-c",
+            file.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(
+            (code, r["verdict"].as_str()),
+            (Some(0), Some("valid")),
+            "{spec}/{problem}: {err} {r}"
+        );
+    }
+}
+
+#[test]
+fn synth_reports_failure_for_a_really_unsafe_instance() {
+    // This initial box spirals into the obstacle of `linear_complex/reach`:
+    // no certificate exists, and none may be claimed.
+    let (code, v, _) = run(&[
+        "synth",
+        "spec/linear_complex.yaml",
+        "-p",
+        "reach",
+        "--initial",
+        "x=0.7:0.9,y=0.6:0.8",
+        "--json",
+    ]);
+    assert_eq!(code, Some(5));
+    assert_eq!(v["certified"], false);
+    assert!(v["failure"].is_string());
+}
+
+fn records(path: &Path) -> Vec<serde_json::Value> {
+    reachbc::engine::dataset::read_records(path, false).unwrap()
+}
+
+fn keyed(path: &Path) -> Vec<(u64, u64, String)> {
+    let mut v: Vec<(u64, u64, String)> = records(path)
+        .iter()
+        .map(|r| {
+            (
+                r["index"].as_u64().unwrap(),
+                r["augment"].as_u64().unwrap(),
+                r["certificate"]["coefficients"].to_string(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn dataset_resumes_after_a_kill_without_loss_or_duplicates() {
+    let dir = common::temp_dir("dataset-resume");
+    let full = dir.join("full.jsonl");
+    let killed = dir.join("killed.jsonl");
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "dataset",
+            "spec/car.yaml",
+            "-p",
+            "sweep",
+            "--count",
+            "24",
+            "--augment",
+            "2",
+            "--seed",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let (code, v, err) = run(&args(&full).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["certified"], 24);
+
+    // Start the same run, kill it once a few records are on disk.
+    let mut child = bin()
+        .args(args(&killed))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(&killed)
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
+        < 6
+        && std::time::Instant::now() < deadline
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let partial = records(&killed).len();
+    assert!(
+        partial >= 6 && partial < records(&full).len(),
+        "killed run wrote {partial} records"
+    );
+    // A torn write: half a record at the end.
+    {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&killed)
+            .unwrap();
+        f.write_all(b"{\"index\": 99, \"augm").unwrap();
+    }
+    let (code, v, err) = run(&args(&killed).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, Some(0), "{err}");
+    assert!(v["resumed"].as_u64().unwrap() >= 1);
+    // Same records, same coefficients, each once.
+    assert_eq!(keyed(&killed), keyed(&full));
+    let keys: Vec<(u64, u64)> = keyed(&killed).into_iter().map(|(i, a, _)| (i, a)).collect();
+    let mut unique = keys.clone();
+    unique.dedup();
+    assert_eq!(keys, unique);
+
+    // Every record re-verifies independently.
+    let (code, v, err) = run(&[
+        "verify",
+        "spec/car.yaml",
+        "-p",
+        "sweep",
+        "--dataset",
+        killed.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["invalid"], 0);
+    assert_eq!(
+        v["valid"].as_u64().unwrap() as usize,
+        records(&killed).len()
+    );
+}
+
+#[test]
+fn certificate_coefficients_round_trip_exactly_through_json() {
+    // serde_json's default float parser may be off by an ulp; the
+    // float_roundtrip feature makes a file's coefficients exactly the ones
+    // that were proved.
+    let xs: [f64; 5] = [
+        -0.005936518862492402,
+        0.1,
+        1.0 / 3.0,
+        2.2250738585072014e-308,
+        123456.78901234567,
+    ];
+    for x in xs {
+        let back: f64 = serde_json::from_str(&serde_json::to_string(&x).unwrap()).unwrap();
+        assert_eq!(back.to_bits(), x.to_bits(), "{x}");
+    }
+}
+
+#[test]
+fn dataset_shards_merge_deterministically() {
+    let dir = common::temp_dir("dataset-shards");
+    let mut shards = Vec::new();
+    for k in 0..3 {
+        let out = dir.join(format!("shard{k}.jsonl"));
+        let shard = format!("{k}/3");
+        let (code, _, err) = run(&[
+            "dataset",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            "--count",
+            "30",
+            "--shard",
+            &shard,
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+        shards.push(out);
+    }
+    let merged = dir.join("merged.jsonl");
+    let mut args = vec![
+        "dataset".to_string(),
+        "merge".into(),
+        "--json".into(),
+        "--out".into(),
+        merged.to_str().unwrap().into(),
+    ];
+    // Merge in a shuffled order, twice: the result must not depend on it.
+    args.extend(
+        [&shards[2], &shards[0], &shards[1]]
+            .iter()
+            .map(|p| p.to_str().unwrap().to_string()),
+    );
+    let (code, v, err) = run(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["records"], 30);
+    let first = std::fs::read(&merged).unwrap();
+    let merged2 = dir.join("merged2.jsonl");
+    args[4] = merged2.to_str().unwrap().into();
+    args[5..].reverse();
+    run(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(first, std::fs::read(&merged2).unwrap());
+    let indices: Vec<u64> = records(&merged)
+        .iter()
+        .map(|r| r["index"].as_u64().unwrap())
+        .collect();
+    assert_eq!(indices, (0..30).collect::<Vec<_>>());
+
+    for bad in [
+        vec![
+            "dataset",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            "--count",
+            "5",
+            "--shard",
+            "3/3",
+            "--out",
+            "/tmp/x.jsonl",
+        ],
+        vec![
+            "dataset",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_closed",
+            "--count",
+            "5",
+            "--out",
+            "/tmp/x.jsonl",
+        ],
+    ] {
+        let (code, _, err) = run(&bad);
+        assert_eq!(code, Some(2), "{bad:?}: {err}");
+    }
+}
