@@ -554,25 +554,8 @@ fn region_lines(spec: &Spec, r: &WorkingRegion) -> String {
 fn run_simulate(a: &SimulateArgs) -> Result<(String, Value), Failure> {
     let spec = load(&a.spec)?;
     let problem = pick_problem(&spec, a.problem.as_deref())?;
-    let mut bounds = simulate::initial_box(&spec, problem).map_err(user_error)?;
-    if let Some(text) = &a.initial {
-        for (i, v) in assignments(text, &spec.states, "--initial")? {
-            let (lo, hi) = v.split_once(':').ok_or_else(|| {
-                user_error(format!(
-                    "--initial: expected `lo:hi` for `{}`, found `{v}`",
-                    spec.states[i]
-                ))
-            })?;
-            let (lo, hi) = (finite(lo, "--initial")?, finite(hi, "--initial")?);
-            if lo > hi {
-                return Err(user_error(format!(
-                    "--initial: empty interval for `{}` ({lo} > {hi})",
-                    spec.states[i]
-                )));
-            }
-            bounds[i] = (lo, hi);
-        }
-    }
+    let bounds =
+        reachbc::engine::synth::float_box(&initial_override(&spec, problem, a.initial.as_deref())?);
     let backend = match a.backend.as_str() {
         "jit" => Backend::Jit,
         "interpreter" => Backend::Interpreter,
@@ -584,28 +567,18 @@ fn run_simulate(a: &SimulateArgs) -> Result<(String, Value), Failure> {
     };
     let compiled =
         CompiledField::new(&spec, problem, backend).map_err(|e| user_error(e.to_string()))?;
-    let mut p: Vec<Option<f64>> = vec![None; compiled.inputs.len()];
-    if let Some(text) = &a.input {
-        for (i, v) in assignments(text, &compiled.inputs, "--input")? {
-            p[i] = Some(finite(&v, "--input")?);
-        }
-    }
-    let missing: Vec<&str> = compiled
+    let given = input_values(&spec, problem, a.input.as_deref())?;
+    let p: Vec<f64> = compiled
         .inputs
         .iter()
-        .zip(&p)
-        .filter(|(_, v)| v.is_none())
-        .map(|(n, _)| n.as_str())
+        .map(|n| {
+            given
+                .iter()
+                .find(|(m, _)| m == n)
+                .map(|(_, v)| rational::to_f64(v))
+                .unwrap_or(f64::NAN)
+        })
         .collect();
-    if !missing.is_empty() {
-        return Err(user_error(format!(
-            "problem `{}` holds input(s) {} without values: give them with --input (e.g. --input {}=1)",
-            problem.name,
-            missing.join(", "),
-            missing[0]
-        )));
-    }
-    let p: Vec<f64> = p.into_iter().map(Option::unwrap).collect();
     let horizon = match (a.horizon, &problem.horizon) {
         (Some(h), _) => h,
         (None, Some(h)) => rational::to_f64(h),
@@ -688,31 +661,7 @@ fn run_simulate(a: &SimulateArgs) -> Result<(String, Value), Failure> {
         region_lines(&spec, &bloated)
     ));
     if let Some(path) = &a.plot {
-        let axes = match &a.axes {
-            Some(t) => {
-                let names: Vec<&str> = t.split(',').map(str::trim).collect();
-                let idx: Option<Vec<usize>> = names
-                    .iter()
-                    .map(|n| spec.states.iter().position(|s| s == n))
-                    .collect();
-                match idx.as_deref() {
-                    Some([i, j]) if i != j => (*i, *j),
-                    _ => {
-                        return Err(user_error(format!(
-                            "--axes needs two distinct states, e.g. --axes {},{}",
-                            spec.states[0],
-                            spec.states.get(1).unwrap_or(&spec.states[0])
-                        )));
-                    }
-                }
-            }
-            None if spec.states.len() >= 2 => (0, 1),
-            None => {
-                return Err(user_error(
-                    "plots need two states; this system has one".to_string(),
-                ));
-            }
-        };
+        let axes = plot_axes(&spec, a.axes.as_deref())?;
         let plot = reachbc::plot::SimulationPlot {
             title: format!(
                 "{} / {}: traces, X0, octagon and bloated octagon",

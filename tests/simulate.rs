@@ -7,7 +7,6 @@ use reachbc::engine::integrate::Field;
 use reachbc::engine::region::{Bloat, RegionKind, WorkingRegion};
 use reachbc::engine::simulate::{self, Backend, CompiledField, Settings};
 use std::path::Path;
-use std::process::Command;
 
 fn load(name: &str) -> reachbc::front::Spec {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -169,19 +168,7 @@ fn region_converts_to_an_exact_spec_shape() {
     }
 }
 
-fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .unwrap();
-    let v = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
-    (
-        out.status.code(),
-        v,
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
-}
+use common::cli;
 
 #[test]
 fn cli_simulates_every_bundled_problem_and_plots() {

@@ -14,15 +14,7 @@ fn bin() -> Command {
     c
 }
 
-fn run(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
-    let out = bin().args(args).output().unwrap();
-    let v = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
-    (
-        out.status.code(),
-        v,
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
-}
+use common::cli as run;
 
 #[test]
 fn synth_certifies_every_bundled_problem_and_the_result_verifies() {

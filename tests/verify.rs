@@ -12,7 +12,6 @@ use reachbc::front::spec::Problem;
 use reachbc::model::BarrierModel;
 use reachbc::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use std::path::Path;
-use std::process::Command;
 use std::time::Duration;
 
 fn load(name: &str) -> Spec {
@@ -148,9 +147,7 @@ fn sampled_violation(
         .unsafe_set
         .map(|u| reachbc::model::formula::membership(spec, u));
     let member = |f: &reachbc::model::formula::Formula, x: &[f64]| {
-        holds_f64(f, &|name| {
-            x[spec.states.iter().position(|s| s == name).unwrap()]
-        })
+        f.holds_f64(&|name| x[spec.states.iter().position(|s| s == name).unwrap()])
     };
     let mut out = [0.0; 2];
     for _ in 0..4000 {
@@ -179,26 +176,6 @@ fn sampled_violation(
         }
     }
     None
-}
-
-fn holds_f64(f: &reachbc::model::formula::Formula, get: &dyn Fn(&str) -> f64) -> bool {
-    use reachbc::model::formula::{Formula, Rel};
-    match f {
-        Formula::Atom(l, r, e) => {
-            let (a, b) = (l.eval_f64(get, &[]), e.eval_f64(get, &[]));
-            match r {
-                Rel::Le => a <= b,
-                Rel::Lt => a < b,
-                Rel::Ge => a >= b,
-                Rel::Gt => a > b,
-                Rel::Eq => a == b,
-                Rel::Ne => a != b,
-            }
-        }
-        Formula::And(xs) => xs.iter().all(|x| holds_f64(x, get)),
-        Formula::Or(xs) => xs.iter().any(|x| holds_f64(x, get)),
-        Formula::Not(x) => !holds_f64(x, get),
-    }
 }
 
 #[test]
@@ -316,19 +293,7 @@ fn counterexamples_of_bundled_invalid_certificates_are_real() {
     }
 }
 
-fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .unwrap();
-    let v = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
-    (
-        out.status.code(),
-        v,
-        String::from_utf8_lossy(&out.stderr).to_string(),
-    )
-}
+use common::cli;
 
 #[test]
 fn cli_verify_reports_verdicts_and_reads_certificate_files() {

@@ -188,30 +188,13 @@ struct Samples {
 }
 
 fn formula_holds(f: &Formula, x: &[f64], states: &[String]) -> bool {
-    use crate::model::formula::Rel;
-    let get = |n: &str| {
+    f.holds_f64(&|n| {
         states
             .iter()
             .position(|s| s == n)
             .map(|i| x[i])
             .unwrap_or(f64::NAN)
-    };
-    match f {
-        Formula::Atom(l, r, e) => {
-            let (a, b) = (l.eval_f64(&get, &[]), e.eval_f64(&get, &[]));
-            match r {
-                Rel::Le => a <= b,
-                Rel::Lt => a < b,
-                Rel::Ge => a >= b,
-                Rel::Gt => a > b,
-                Rel::Eq => a == b,
-                Rel::Ne => a != b,
-            }
-        }
-        Formula::And(xs) => xs.iter().all(|g| formula_holds(g, x, states)),
-        Formula::Or(xs) => xs.iter().any(|g| formula_holds(g, x, states)),
-        Formula::Not(g) => !formula_holds(g, x, states),
-    }
+    })
 }
 
 fn sample(

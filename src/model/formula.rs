@@ -149,6 +149,27 @@ impl Formula {
         }
     }
 
+    /// Whether the formula holds at a point in `f64` arithmetic (for
+    /// sampling; never for proofs).
+    pub fn holds_f64(&self, get: &dyn Fn(&str) -> f64) -> bool {
+        match self {
+            Formula::Atom(l, r, e) => {
+                let (a, b) = (l.eval_f64(get, &[]), e.eval_f64(get, &[]));
+                match r {
+                    Rel::Le => a <= b,
+                    Rel::Lt => a < b,
+                    Rel::Ge => a >= b,
+                    Rel::Gt => a > b,
+                    Rel::Eq => a == b,
+                    Rel::Ne => a != b,
+                }
+            }
+            Formula::And(xs) => xs.iter().all(|g| g.holds_f64(get)),
+            Formula::Or(xs) => xs.iter().any(|g| g.holds_f64(get)),
+            Formula::Not(g) => !g.holds_f64(get),
+        }
+    }
+
     /// Calls `visit` on every expression in the formula.
     pub fn for_each_expr(&self, visit: &mut impl FnMut(&Expr)) {
         match self {

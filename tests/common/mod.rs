@@ -90,3 +90,19 @@ pub fn expr_strategy() -> impl Strategy<Value = Expr> {
         ]
     })
 }
+
+/// Runs the `reachbc` binary from the crate root: exit code, stdout parsed
+/// as JSON (`Null` if it is not), and stderr.
+pub fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (
+        out.status.code(),
+        v,
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
