@@ -75,7 +75,7 @@ fn jit_matches_interpreter_on_every_bundled_model() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(200))]
     #[test]
     fn jit_matches_interpreter_on_random_expressions(e in expr_strategy(), f in expr_strategy()) {
         let fs = FunctionSpec { outputs: vec![e, f], x: vec!["x".into()], p: vec!["y".into()] };

@@ -17,7 +17,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
+    #![proptest_config(common::proptest_config(1000))]
 
     #[test]
     fn derivative_matches_central_differences(e in expr_strategy(), x in -1.5f64..1.5, y in -1.5f64..1.5) {

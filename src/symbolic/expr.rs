@@ -442,17 +442,6 @@ pub fn mul(factors: impl IntoIterator<Item = Expr>) -> Expr {
     if out.len() == 1 && coefficient.is_one() {
         return out.pop().unwrap();
     }
-    // A rational multiple of a sum is distributed, as in most computer
-    // algebra systems, so that `2*(x + y)` and `2*x + 2*y` are one form.
-    if out.len() == 1
-        && let Expr::Add(terms) = &out[0]
-    {
-        let c = Expr::Const(coefficient);
-        return add(terms
-            .iter()
-            .map(|t| mul([c.clone(), t.clone()]))
-            .collect::<Vec<_>>());
-    }
     if coefficient.is_one() {
         Expr::Mul(out.into())
     } else {

@@ -106,3 +106,18 @@ pub fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
         String::from_utf8_lossy(&out.stderr).to_string(),
     )
 }
+
+/// Property-test settings: `cases` cases from a fixed seed, so that runs are
+/// reproducible; `REACHBC_PROPTEST_SEED=N` explores another stream.
+pub fn proptest_config(cases: u32) -> ProptestConfig {
+    let seed = std::env::var("REACHBC_PROPTEST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2026);
+    ProptestConfig {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
