@@ -269,6 +269,7 @@ pub fn verify(root: &std::path::Path, runs: usize) -> Result<Vec<VerifyFigures>,
             &[
                 ("auto", SolverChoice::Auto),
                 ("interval", SolverChoice::Interval),
+                ("relaxation", SolverChoice::Relaxation),
             ]
         };
         for &(label, solver) in solvers {

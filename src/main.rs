@@ -233,8 +233,9 @@ struct VerifyArgs {
     /// Override the problem's mode: `closed` or `working-region`.
     #[arg(long)]
     mode: Option<String>,
-    /// Prover: `auto` (Z3 for polynomial conditions, the interval prover
-    /// otherwise), `z3`, or `interval`.
+    /// Prover: `auto` (the interval prover first; Z3 for what it leaves of
+    /// polynomial conditions), `z3`, `interval`, or `relaxation` (Z3, with
+    /// transcendental conditions through a sound polynomial relaxation).
     #[arg(long, default_value = "auto")]
     solver: String,
     /// Time limit per condition, e.g. `2s`, `500ms`.
@@ -819,9 +820,10 @@ fn run_verify(a: &VerifyArgs) -> Result<(String, Value, u8), Failure> {
         "auto" => SolverChoice::Auto,
         "z3" => SolverChoice::Z3,
         "interval" => SolverChoice::Interval,
+        "relaxation" => SolverChoice::Relaxation,
         other => {
             return Err(user_error(format!(
-                "unknown --solver `{other}` (expected auto, z3 or interval)"
+                "unknown --solver `{other}` (expected auto, z3, interval or relaxation)"
             )));
         }
     };

@@ -62,7 +62,12 @@ fn every_bundled_certificate_gets_its_verdict_from_every_prover() {
                         panic!("{}/{}/{} has no known verdict", spec.name, p.name, c.name)
                     })
                     .3;
-                for solver in [SolverChoice::Auto, SolverChoice::Interval, SolverChoice::Z3] {
+                for solver in [
+                    SolverChoice::Auto,
+                    SolverChoice::Interval,
+                    SolverChoice::Z3,
+                    SolverChoice::Relaxation,
+                ] {
                     let r = verify::verify(&spec, p, &c.coefficients, &opts(solver));
                     let polynomial = BarrierModel::build(&spec, p).is_polynomial();
                     if solver == SolverChoice::Z3 && !polynomial {
@@ -86,7 +91,7 @@ fn every_bundled_certificate_gets_its_verdict_from_every_prover() {
             }
         }
     }
-    assert!(count >= 25);
+    assert!(count >= 35);
 }
 
 /// Checks a reported counterexample independently, in f64, at its point.
@@ -473,6 +478,30 @@ fn transcendental_conditions_are_decided_by_the_interval_prover() {
     let r = verify::verify(&spec, p, c, &opts(SolverChoice::Auto));
     let flow = r.conditions.iter().find(|c| c.name == "flow").unwrap();
     assert_eq!((flow.verdict, flow.solver), (Verdict::Valid, "interval"));
+    // The second route: Z3 on a sound polynomial relaxation proves it too.
+    let r = verify::verify(&spec, p, c, &opts(SolverChoice::Relaxation));
+    let flow = r.conditions.iter().find(|c| c.name == "flow").unwrap();
+    assert_eq!((flow.verdict, flow.solver), (Verdict::Valid, "relaxation"));
+    // It can prove but never refute: a mutated certificate whose flow
+    // condition fails is unknown to it, never valid.
+    let bad: Vec<Rational> = c
+        .iter()
+        .enumerate()
+        .map(|(i, q)| {
+            if i == 7 {
+                q * Rational::from_integer(4.into())
+            } else {
+                q.clone()
+            }
+        })
+        .collect();
+    assert_eq!(
+        verify::verify(&spec, p, &bad, &opts(SolverChoice::Interval)).verdict,
+        Verdict::Invalid
+    );
+    let r = verify::verify(&spec, p, &bad, &opts(SolverChoice::Relaxation));
+    let flow = r.conditions.iter().find(|c| c.name == "flow").unwrap();
+    assert_eq!(flow.verdict, Verdict::Unknown, "{r:#?}");
     // With the inputs symbolic over the paper's training ranges, the same
     // certificate fails for some held speed and turn rate (a real
     // counterexample, or unknown), never valid.

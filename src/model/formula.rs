@@ -170,6 +170,16 @@ impl Formula {
         }
     }
 
+    /// The formula with `f` applied to every expression.
+    pub fn map_exprs(&self, f: &mut impl FnMut(&Expr) -> Expr) -> Formula {
+        match self {
+            Formula::Atom(l, r, e) => Formula::Atom(f(l), *r, f(e)),
+            Formula::And(xs) => Formula::And(xs.iter().map(|x| x.map_exprs(f)).collect()),
+            Formula::Or(xs) => Formula::Or(xs.iter().map(|x| x.map_exprs(f)).collect()),
+            Formula::Not(x) => Formula::Not(Box::new(x.map_exprs(f))),
+        }
+    }
+
     /// Calls `visit` on every expression in the formula.
     pub fn for_each_expr(&self, visit: &mut impl FnMut(&Expr)) {
         match self {

@@ -9,6 +9,7 @@
 //! Anything else, including timeouts, is `unknown`.
 
 pub mod prover;
+pub mod relax;
 pub mod smt;
 pub mod tape;
 
@@ -37,6 +38,9 @@ pub enum SolverChoice {
     Z3,
     /// The interval prover only.
     Interval,
+    /// Z3 only; transcendental conditions through a sound polynomial
+    /// relaxation (see [`relax`]), which can prove but never refute them.
+    Relaxation,
 }
 
 /// Verification settings.
@@ -281,7 +285,26 @@ fn decide_condition(
             None => {}
         }
     }
-    if options.solver == SolverChoice::Z3 {
+    if options.solver == SolverChoice::Relaxation && !polynomial {
+        let domain = search_box(spec, model, c, vars);
+        return match relax::check(&c.query, vars, &domain, options.timeout) {
+            Ok(smt::SmtOutcome::Unsat) => done(Verdict::Valid, None, "relaxation", None),
+            Ok(smt::SmtOutcome::Sat(_)) => done(
+                Verdict::Unknown,
+                None,
+                "relaxation",
+                Some("the polynomial relaxation has a model (not a counterexample)".into()),
+            ),
+            Ok(smt::SmtOutcome::Unknown(r)) => done(
+                Verdict::Unknown,
+                None,
+                "relaxation",
+                Some(format!("z3 on the relaxation: {r}")),
+            ),
+            Err(e) => done(Verdict::Unknown, None, "relaxation", Some(e)),
+        };
+    }
+    if matches!(options.solver, SolverChoice::Z3 | SolverChoice::Relaxation) {
         let detail = z3_detail.unwrap_or_else(|| {
             "not polynomial: z3 cannot decide it (use --solver interval or auto)".into()
         });
@@ -340,6 +363,25 @@ fn interval_report(
     report_point(vars, &cx.point, b, lie, witness)
 }
 
+/// A box containing every solution of the condition's query: the
+/// intersection of its sets' bounding boxes, and the input ranges.
+fn search_box(spec: &Spec, model: &BarrierModel, c: &Condition, vars: &[String]) -> Vec<Interval> {
+    let mut domain = vec![Interval::ENTIRE; vars.len()];
+    for &set in &c.within {
+        for (i, side) in formula::bounding_box(spec, set).iter().enumerate() {
+            if let Some(x) = domain[i].intersect(&prover::side(side)) {
+                domain[i] = x;
+            }
+        }
+    }
+    for (k, s) in model.symbolic_inputs.iter().enumerate() {
+        if let Some(r) = &s.range {
+            domain[model.states.len() + k] = prover::side(&Some(r.clone()));
+        }
+    }
+    domain
+}
+
 /// The interval prover on every disjunct of the condition, in parallel.
 fn interval_decide(
     spec: &Spec,
@@ -355,20 +397,7 @@ fn interval_decide(
             None,
         );
     };
-    // The search box: the sets' bounding boxes, and the input ranges.
-    let mut domain = vec![Interval::ENTIRE; vars.len()];
-    for &set in &c.within {
-        for (i, side) in formula::bounding_box(spec, set).iter().enumerate() {
-            if let Some(x) = domain[i].intersect(&prover::side(side)) {
-                domain[i] = x;
-            }
-        }
-    }
-    for (k, s) in model.symbolic_inputs.iter().enumerate() {
-        if let Some(r) = &s.range {
-            domain[model.states.len() + k] = prover::side(&Some(r.clone()));
-        }
-    }
+    let domain = search_box(spec, model, c, vars);
     let budget = Budget {
         deadline,
         max_boxes: options.max_boxes,
