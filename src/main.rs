@@ -23,15 +23,22 @@ const ENV_ERROR: u8 = 1;
 #[command(
     name = "reachbc",
     version,
-    about = "Safe reach sets via barrier certificates: compile a YAML model spec to a symbolic model and SMT-LIB.",
+    about = "Safe reach sets via barrier certificates: compile a YAML model spec, simulate, verify and synthesize certificates soundly.",
     long_about = "reachbc reads a YAML spec describing a dynamical system (states, inputs, dynamics), its \
 controllers, named sets (initial, unsafe, domain, working region), polynomial certificate templates and \
 barrier problems. It builds the exact symbolic model (closed-loop vector field, template \
-B(a,x) = sum a_i m_i(x) and its Lie derivative) and emits SMT-LIB queries for Z3, cvc5 and dReal.\n\n\
-Every query file asserts the NEGATION of one certificate condition: `unsat` proves the condition.\n\n\
+B(a,x) = sum a_i m_i(x) and its Lie derivative), emits SMT-LIB for Z3, cvc5 and dReal, simulates \
+with a Cranelift JIT to build octagonal working regions, verifies certificates soundly (Z3 in process, \
+an outward-rounded interval prover) and synthesizes certified certificates and datasets.\n\n\
+A certificate is reported valid only after a sound proof; every SMT-LIB file asserts the NEGATION of \
+one condition, so `unsat` proves it.\n\n\
 Examples:\n  reachbc check spec/car.yaml\n  reachbc compile spec/linear_real.yaml --out generated/linear_real\n  \
-reachbc lie spec/linear_complex.yaml --problem reach --certificate valid\n\n\
-Exit codes: 0 success, 2 error in the spec or the arguments (located diagnostics), 1 I/O failure.\n\
+reachbc simulate spec/linear_real.yaml --problem reach_hull --plot out.png\n  \
+reachbc verify spec/linear_complex.yaml --problem reach --certificate valid\n  \
+reachbc synth spec/car.yaml --problem step --json\n  \
+reachbc dataset spec/car.yaml --problem sweep --count 1000 --out car.jsonl\n\n\
+Exit codes: 0 success, 2 error in the spec or the arguments (located diagnostics), 1 I/O failure; \
+verify: 3 invalid, 4 unknown; synth: 5 not certified.\n\
 The spec language is documented in spec/README.md."
 )]
 struct Cli {
