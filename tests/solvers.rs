@@ -26,7 +26,7 @@ enum Answer {
 fn run(solver: &str, file: &Path) -> Answer {
     let mut cmd = Command::new(solver);
     match solver {
-        "z3" => cmd.arg("-T:20"),
+        "z3" => cmd.arg("-T:10"),
         _ => cmd.arg("--tlimit=5000"),
     };
     let out = cmd.arg(file).output().unwrap_or_else(|e| {
@@ -129,7 +129,7 @@ fn in_process_verdicts_match_the_external_solvers_condition_by_condition() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = common::temp_dir("solvers-cross");
     let mut compared = 0;
-    for spec_name in ["linear_real", "linear_complex"] {
+    for spec_name in ["linear_real", "linear_complex", "car"] {
         let (s, _) = reachbc::load_spec(&root.join(format!("spec/{spec_name}.yaml")))
             .ok()
             .unwrap();
