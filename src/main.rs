@@ -105,6 +105,15 @@ enum Command {
     /// Generate (or resume) a dataset of certified certificates over the
     /// problem's family; `dataset merge` joins shard files.
     Dataset(DatasetCmd),
+    /// Train a MetaNN (ReLU MLP, L1 loss) on a dataset: initial set and held
+    /// inputs -> certificate coefficients.
+    Train(TrainArgs),
+    /// Certify one initial set online with a trained MetaNN: predict, verify,
+    /// repair if needed. Exit code: 0 certified, 5 not certified.
+    Certify(CertifyArgs),
+    /// Evaluate a MetaNN on fresh random instances: first-shot validity,
+    /// validity after repair, and predict+verify times.
+    Evaluate(EvaluateArgs),
     /// Run a benchmark and print its figures (nothing is asserted).
     Bench {
         /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4
@@ -180,6 +189,99 @@ struct DatasetArgs {
     #[arg(long)]
     mode: Option<String>,
     /// Print one JSON summary instead of text (and no progress bar).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// Dataset (JSON Lines, from `reachbc dataset`).
+    #[arg(long, short)]
+    dataset: PathBuf,
+    /// Output model path (writes PATH.bpk and PATH.json).
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Most epochs.
+    #[arg(long, default_value_t = 2000)]
+    epochs: usize,
+    /// Hidden layer sizes, e.g. `64,64`.
+    #[arg(long, default_value = "64,64", value_delimiter = ',')]
+    hidden: Vec<usize>,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    /// Mini-batch size.
+    #[arg(long, default_value_t = 256)]
+    batch: usize,
+    /// Stop after this many epochs without a better validation loss.
+    #[arg(long, default_value_t = 200)]
+    patience: usize,
+    /// Write the loss curve (`.svg` or `.png`).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct CertifyArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// Model path (as given to `train --out`).
+    #[arg(long, short)]
+    model: PathBuf,
+    /// The initial box, e.g. `x=0.5:1,y=-0.25:0.25` (default: the problem's).
+    #[arg(long)]
+    initial: Option<String>,
+    /// Values of the held inputs, e.g. `v=2,omega=0.05`.
+    #[arg(long, alias = "scenario")]
+    input: Option<String>,
+    /// Total time budget.
+    #[arg(long, default_value = "2s")]
+    timeout: String,
+    /// Write a plot (`.svg` or `.png`) of traces, octagons and the zero level set of B.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// The two states to plot (default: the first two).
+    #[arg(long)]
+    axes: Option<String>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct EvaluateArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    problem: Option<String>,
+    /// Model path (as given to `train --out`).
+    #[arg(long, short)]
+    model: PathBuf,
+    /// Number of fresh random instances.
+    #[arg(long, default_value_t = 1000)]
+    tests: usize,
+    /// Seed of the instances.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Budget per instance (prediction, verification, repair).
+    #[arg(long, default_value = "2s")]
+    timeout: String,
+    /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
 }
@@ -1068,41 +1170,72 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
         text.push_str(&format!("  {f}\n"));
     }
     if let Some(path) = &a.plot {
-        let axes = plot_axes(&spec, a.axes.as_deref())?;
-        let model = BarrierModel::build(&ispec, &iproblem);
-        let exact: Vec<rational::Rational> = result
-            .coefficients
-            .iter()
-            .map(|c| rational::rational_from_f64(*c).unwrap())
-            .collect();
-        let b = model.barrier(&exact);
-        let bounds = synth::float_box(&initial);
-        let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
-        let plot = reachbc::plot::SimulationPlot {
-            title: format!(
-                "{} / {}: traces, octagons and the zero level set of B",
-                spec.name, problem.name
-            ),
-            axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
-            axes,
-            traces: &result.simulation.trajectories,
-            initial: &bounds,
-            region: &result.simulation.region,
-            bloated: Some(&result.region),
-            level_set: Some(reachbc::plot::LevelSet {
-                expr: &b,
-                states: &spec.states,
-                fixed: centre,
-            }),
-        };
-        reachbc::plot::write(path, &plot).map_err(|m| Failure {
-            code: USER_ERROR,
-            json: json!({"ok": false, "error": m, "diagnostics": []}),
-            text: format!("error: {m}"),
-        })?;
+        plot_certificate(
+            &spec,
+            problem,
+            &ispec,
+            &iproblem,
+            &result,
+            &initial,
+            a.axes.as_deref(),
+            path,
+        )?;
         text.push_str(&format!("  plot written to {}\n", path.display()));
     }
     Ok((text, value, if result.certified { 0 } else { 5 }))
+}
+
+/// Plots traces, both octagons and the zero level set of a certificate.
+#[allow(clippy::too_many_arguments)]
+fn plot_certificate(
+    spec: &Spec,
+    problem: &Problem,
+    ispec: &Spec,
+    iproblem: &Problem,
+    result: &reachbc::engine::synth::Synthesis,
+    initial: &[(rational::Rational, rational::Rational)],
+    axes: Option<&str>,
+    path: &Path,
+) -> Result<(), Failure> {
+    let axes = plot_axes(spec, axes)?;
+    let model = BarrierModel::build(ispec, iproblem);
+    let exact: Vec<rational::Rational> = result
+        .coefficients
+        .iter()
+        .map(|c| rational::rational_from_f64(*c).unwrap())
+        .collect();
+    let b = model.barrier(&exact);
+    let bounds = reachbc::engine::synth::float_box(initial);
+    let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
+    let plot = reachbc::plot::SimulationPlot {
+        title: if spec.states.len() > 2 {
+            format!(
+                "{} / {}: traces, octagons, B = 0 (other states at the centre of X0)",
+                spec.name, problem.name
+            )
+        } else {
+            format!(
+                "{} / {}: traces, octagons and the zero level set of B",
+                spec.name, problem.name
+            )
+        },
+        axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
+        axes,
+        traces: &result.simulation.trajectories,
+        initial: &bounds,
+        region: &result.simulation.region,
+        bloated: Some(&result.region),
+        level_set: Some(reachbc::plot::LevelSet {
+            expr: &b,
+            states: &spec.states,
+            fixed: centre,
+        }),
+    };
+    reachbc::plot::write(path, &plot).map_err(|m| Failure {
+        code: USER_ERROR,
+        json: json!({"ok": false, "error": m, "diagnostics": []}),
+        text: format!("error: {m}"),
+    })
 }
 
 fn plot_axes(spec: &Spec, axes: Option<&str>) -> Result<(usize, usize), Failure> {
@@ -1226,6 +1359,168 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
     Ok((text, v, 0))
 }
 
+fn certify_options(
+    problem: &Problem,
+    timeout: std::time::Duration,
+) -> Result<reachbc::engine::metann::CertifyOptions, Failure> {
+    let mut simulation = simulate::Settings::new(horizon_of(problem)?);
+    simulation.samples = problem.simulation.samples.unwrap_or(32);
+    simulation.seed = problem.simulation.seed.unwrap_or(0);
+    Ok(reachbc::engine::metann::CertifyOptions {
+        timeout,
+        mode: problem.mode,
+        bloats: reachbc::engine::synth::bloats_of(problem),
+        simulation,
+    })
+}
+
+fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::metann;
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    if a.epochs == 0
+        || a.hidden.is_empty()
+        || a.hidden.contains(&0)
+        || a.batch == 0
+        || a.lr.is_nan()
+        || a.lr <= 0.0
+    {
+        return Err(user_error(
+            "--epochs, --hidden sizes, --batch and --lr must be positive".into(),
+        ));
+    }
+    let records = reachbc::engine::dataset::read_records(&a.dataset, false).map_err(user_error)?;
+    let options = metann::TrainOptions {
+        hidden: a.hidden.clone(),
+        epochs: a.epochs,
+        seed: a.seed,
+        lr: a.lr,
+        batch: a.batch,
+        validation: 0.1,
+        patience: a.patience,
+    };
+    let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(a.epochs as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} epoch {pos}/{len}  {msg}  ETA {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    };
+    let start = std::time::Instant::now();
+    let (net, curve) = metann::train(&spec, problem, &records, &options, &mut |e, _, t, v| {
+        bar.set_position(e as u64);
+        bar.set_message(format!("train {t:.4}  validation {v:.4}"));
+    })
+    .map_err(user_error)?;
+    bar.finish_and_clear();
+    net.save(&a.out).map_err(|m| Failure {
+        code: ENV_ERROR,
+        json: json!({"ok": false, "error": m, "diagnostics": []}),
+        text: format!("error: {m}"),
+    })?;
+    if let Some(plot) = &a.plot {
+        let t: Vec<(f64, f64)> = curve.iter().map(|c| (c.epoch as f64, c.train)).collect();
+        let v: Vec<(f64, f64)> = curve
+            .iter()
+            .map(|c| (c.epoch as f64, c.validation))
+            .collect();
+        reachbc::plot::write_curve(
+            plot,
+            &format!("MetaNN {} / {}", spec.name, problem.name),
+            &[("training", t), ("validation", v)],
+        )
+        .map_err(user_error)?;
+    }
+    let m = &net.meta;
+    let text = format!(
+        "trained on {} ({} certified records) in {:.1} s: best validation L1 {:.4} at epoch {} (training {:.4}); wrote {}.bpk and {}.json\n",
+        a.dataset.display(),
+        records.iter().filter(|r| r["certified"] == true).count(),
+        start.elapsed().as_secs_f64(),
+        m.val_loss,
+        m.epochs,
+        m.train_loss,
+        a.out.display(),
+        a.out.display()
+    );
+    Ok((
+        text,
+        json!({"ok": true, "model": a.out.display().to_string(), "epochs": m.epochs, "train_loss": m.train_loss, "val_loss": m.val_loss, "seconds": start.elapsed().as_secs_f64(), "curve": curve}),
+        0,
+    ))
+}
+
+fn run_certify(a: &CertifyArgs) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::{metann, synth};
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(user_error)?;
+    let initial = initial_override(&spec, problem, a.initial.as_deref())?;
+    let inputs = input_values(&spec, problem, a.input.as_deref())?;
+    let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let features = metann::features(&initial, &inputs, &net.meta.features);
+    let options = certify_options(problem, parse_duration(&a.timeout)?)?;
+    let c = metann::certify(&net, &ispec, &iproblem, &features, &options).map_err(user_error)?;
+    if let Some(path) = &a.plot {
+        plot_certificate(
+            &spec,
+            problem,
+            &ispec,
+            &iproblem,
+            &c.synthesis,
+            &initial,
+            a.axes.as_deref(),
+            path,
+        )?;
+    }
+    let mut value = c
+        .synthesis
+        .to_json(&ispec, &iproblem, options.mode, &initial, &inputs);
+    value["path"] = json!(c.path);
+    value["times"] = json!(c.times);
+    let text = format!(
+        "problem `{}`: {:?} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}\n",
+        problem.name,
+        c.path,
+        1e3 * c.synthesis.seconds,
+        1e3 * c.times.predict,
+        1e3 * c.times.simulate,
+        1e3 * c.times.verify,
+        1e3 * c.times.repair,
+        value["certificate"]["polynomial"].as_str().unwrap_or("")
+    );
+    Ok((text, value, if c.synthesis.certified { 0 } else { 5 }))
+}
+
+fn run_evaluate(a: &EvaluateArgs) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::metann;
+    let spec = load(&a.spec)?;
+    let problem = pick_problem(&spec, a.problem.as_deref())?;
+    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(user_error)?;
+    if a.tests == 0 {
+        return Err(user_error("--tests must be positive".into()));
+    }
+    let options = certify_options(problem, parse_duration(&a.timeout)?)?;
+    let e =
+        metann::evaluate(&net, &spec, problem, a.tests, a.seed, &options).map_err(user_error)?;
+    let text = format!(
+        "{} fresh instances of `{}`: first-shot valid {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
+        e.tests,
+        problem.name,
+        100.0 * e.first_shot_valid,
+        100.0 * e.valid_after_repair,
+        e.median_ms,
+        e.p99_ms,
+        e.median_with_simulation_ms
+    );
+    let mut v = serde_json::to_value(&e).unwrap_or(Value::Null);
+    v["ok"] = json!(true);
+    Ok((text, v, 0))
+}
+
 fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
     match which {
         "simulate" => {
@@ -1287,6 +1582,9 @@ fn main() -> ExitCode {
         Command::Simulate(a) => (a.json, with_code(run_simulate(a))),
         Command::Verify(a) => (a.json, run_verify(a)),
         Command::Synth(a) => (a.json, run_synth(a)),
+        Command::Train(a) => (a.json, run_train(a)),
+        Command::Certify(a) => (a.json, run_certify(a)),
+        Command::Evaluate(a) => (a.json, run_evaluate(a)),
         Command::Dataset(c) => {
             let json = c.generate.as_ref().map(|g| g.json).unwrap_or(false)
                 || matches!(&c.action, Some(DatasetAction::Merge { json: true, .. }));

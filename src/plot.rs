@@ -292,3 +292,100 @@ where
     root.present().map_err(e)?;
     Ok(())
 }
+
+/// Writes a loss curve (`.svg` or `.png`): one line per named series of
+/// `(epoch, loss)` points, on a logarithmic loss axis.
+pub fn write_curve(
+    path: &Path,
+    title: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), String> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("svg") => draw_curve(
+            SVGBackend::new(path, (800, 500)).into_drawing_area(),
+            title,
+            series,
+        ),
+        Some("png") => draw_curve(
+            BitMapBackend::new(path, (800, 500)).into_drawing_area(),
+            title,
+            series,
+        ),
+        _ => Err(format!(
+            "cannot plot to {}: use a .svg or .png file name",
+            path.display()
+        )),
+    }
+}
+
+fn draw_curve<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| format!("plot failed: {x}");
+    let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0));
+    let ys: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .filter(|v| *v > 0.0 && v.is_finite())
+        .collect();
+    let x_max = xs.fold(1.0, f64::max);
+    let (y_min, y_max) = (
+        ys.iter().copied().fold(f64::INFINITY, f64::min).min(1.0),
+        ys.iter().copied().fold(0.0, f64::max).max(1e-3),
+    );
+    root.fill(&WHITE).map_err(e)?;
+    let text = fonts_available();
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(20);
+    if text {
+        builder
+            .caption(title, ("sans-serif", 20))
+            .x_label_area_size(40)
+            .y_label_area_size(60);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.2).log_scale())
+        .map_err(e)?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc("epoch")
+            .y_desc("L1 loss (standardised)")
+            .draw()
+            .map_err(e)?;
+    }
+    let colors = [RED, BLUE, GREEN, BLACK];
+    for (k, (name, pts)) in series.iter().enumerate() {
+        let c = colors[k % colors.len()];
+        let s = chart
+            .draw_series(LineSeries::new(
+                pts.iter().copied().filter(|p| p.1 > 0.0),
+                c.stroke_width(2),
+            ))
+            .map_err(e)?;
+        if text {
+            s.label(*name).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+            });
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}

@@ -152,6 +152,41 @@ pub fn sweep(spec: &Spec, problem: &Problem, count: usize) -> Result<Vec<SweepPo
     Ok(out)
 }
 
+/// A random instance of the family: every range sampled uniformly (a
+/// continuous value, so almost surely not a sweep point).
+pub fn random_point(
+    spec: &Spec,
+    problem: &Problem,
+    rng: &mut ChaCha8Rng,
+) -> Result<SweepPoint, String> {
+    let ax = axes(spec, problem)?;
+    let mut draw = |(lo, hi): (f64, f64)| {
+        if lo < hi {
+            rng.random_range(lo..=hi)
+        } else {
+            lo
+        }
+    };
+    let q = |x: f64| rational_from_f64(x).expect("finite");
+    let centers: Vec<f64> = ax.center.iter().map(|&r| draw(r)).collect();
+    let widths: Vec<f64> = ax.width.iter().map(|&r| draw(r)).collect();
+    let initial = centers
+        .iter()
+        .zip(&widths)
+        .map(|(c, w)| (q(c - 0.5 * w), q(c + 0.5 * w)))
+        .collect();
+    let inputs = ax
+        .inputs
+        .iter()
+        .map(|(n, lo, hi)| (n.clone(), q(draw((*lo, *hi)))))
+        .collect();
+    Ok(SweepPoint {
+        index: usize::MAX,
+        initial,
+        inputs,
+    })
+}
+
 /// Settings of a dataset run.
 #[derive(Clone, Debug)]
 pub struct DatasetOptions {

@@ -4,6 +4,7 @@ pub mod certificate;
 pub mod dataset;
 pub mod integrate;
 pub mod interval;
+pub mod metann;
 pub mod region;
 pub mod simulate;
 pub mod synth;

@@ -1,0 +1,668 @@
+//! The MetaNN (paper section 4.2): a ReLU MLP in burn mapping an initial
+//! set (box centre and width per state) and the held inputs to the
+//! template's coefficients, trained with the L1 loss on a dataset of
+//! certified certificates; and online certification of its predictions,
+//! with repair (CEGIS seeded from the prediction) when the verifier rejects
+//! one.
+//!
+//! Backend: burn's `flex` CPU backend (with autodiff for training), which
+//! was measured several times faster than `ndarray` for this model size.
+//! Inputs and outputs are standardised; the statistics are saved with the
+//! model. Saving is atomic: the weights (`.bpk`) and the metadata (`.json`)
+//! are written beside their final names and renamed, metadata last.
+
+use super::certificate;
+use super::region::Bloat;
+use super::synth::{self, SynthOptions};
+use super::verify::{self, Verdict};
+use crate::front::spec::{Mode, Problem, Spec};
+use crate::model::BarrierModel;
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use burn::module::Module;
+use burn::nn::loss::{LpLossConfig, Reduction};
+use burn::nn::{Linear, LinearConfig, Relu};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+#[derive(Module, Debug)]
+struct Mlp {
+    layers: Vec<Linear>,
+    relu: Relu,
+}
+
+impl Mlp {
+    fn new(sizes: &[usize], device: &Device) -> Mlp {
+        let layers = sizes
+            .windows(2)
+            .map(|w| LinearConfig::new(w[0], w[1]).init(device))
+            .collect();
+        Mlp {
+            layers,
+            relu: Relu::new(),
+        }
+    }
+
+    fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
+        let n = self.layers.len();
+        for (i, layer) in self.layers.iter().enumerate() {
+            x = layer.forward(x);
+            if i + 1 < n {
+                x = self.relu.forward(x);
+            }
+        }
+        x
+    }
+}
+
+/// Everything saved beside the weights.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ModelMeta {
+    /// The system's name.
+    pub spec: String,
+    /// The problem trained for.
+    pub problem: String,
+    /// A fingerprint of states, template basis and dynamics.
+    pub fingerprint: String,
+    /// Template basis, in order (a model is only valid for this basis).
+    pub basis: Vec<String>,
+    /// Input feature names, in order.
+    pub features: Vec<String>,
+    /// Layer sizes, input to output.
+    pub sizes: Vec<usize>,
+    /// Input means and standard deviations.
+    pub x_mean: Vec<f64>,
+    /// Input standard deviations.
+    pub x_std: Vec<f64>,
+    /// Output means.
+    pub y_mean: Vec<f64>,
+    /// Output standard deviations.
+    pub y_std: Vec<f64>,
+    /// Epochs trained (best validation epoch).
+    pub epochs: usize,
+    /// Training L1 loss at that epoch (standardised units).
+    pub train_loss: f64,
+    /// Validation L1 loss at that epoch.
+    pub val_loss: f64,
+}
+
+/// A trained MetaNN, ready to predict.
+pub struct MetaNet {
+    mlp: Mlp,
+    device: Device,
+    /// Its metadata.
+    pub meta: ModelMeta,
+}
+
+/// The input features of an instance: box centre and width per state, then
+/// the held inputs left open by the problem.
+pub fn feature_names(spec: &Spec, problem: &Problem) -> Vec<String> {
+    let mut names: Vec<String> = spec.states.iter().map(|s| format!("center:{s}")).collect();
+    names.extend(spec.states.iter().map(|s| format!("width:{s}")));
+    names.extend(
+        BarrierModel::build(spec, problem)
+            .symbolic_inputs
+            .iter()
+            .map(|s| format!("input:{}", s.name)),
+    );
+    names
+}
+
+/// The features of an instance.
+pub fn features(
+    initial: &[(Rational, Rational)],
+    inputs: &[(String, Rational)],
+    names: &[String],
+) -> Vec<f64> {
+    let mut out: Vec<f64> = initial
+        .iter()
+        .map(|(l, h)| 0.5 * (to_f64(l) + to_f64(h)))
+        .collect();
+    out.extend(initial.iter().map(|(l, h)| to_f64(h) - to_f64(l)));
+    for n in names.iter().filter_map(|n| n.strip_prefix("input:")) {
+        out.push(
+            inputs
+                .iter()
+                .find(|(m, _)| m == n)
+                .map(|(_, v)| to_f64(v))
+                .unwrap_or(0.0),
+        );
+    }
+    out
+}
+
+/// An instance: exact initial box (one interval per state) and the values
+/// of the held inputs.
+pub type Instance = (Vec<(Rational, Rational)>, Vec<(String, Rational)>);
+
+/// A record's instance.
+pub fn record_instance(spec: &Spec, record: &Value) -> Option<Instance> {
+    let init = record.get("initial")?.as_object()?;
+    let initial = spec
+        .states
+        .iter()
+        .map(|s| {
+            let pair = init.get(s)?.as_array()?;
+            Some((
+                certificate::exact_number(&pair[0], "").ok()?,
+                certificate::exact_number(&pair[1], "").ok()?,
+            ))
+        })
+        .collect::<Option<Vec<_>>>()?;
+    let inputs = record
+        .get("inputs")
+        .and_then(Value::as_object)
+        .map(|m| {
+            m.iter()
+                .filter_map(|(k, v)| Some((k.clone(), certificate::exact_number(v, "").ok()?)))
+                .collect()
+        })
+        .unwrap_or_default();
+    Some((initial, inputs))
+}
+
+/// A fingerprint of what a model depends on: states, template basis and
+/// the closed-loop dynamics (FNV-1a over their printed forms).
+pub fn fingerprint(spec: &Spec, problem: &Problem) -> String {
+    let model = BarrierModel::build(spec, problem);
+    let mut text = spec.states.join(",");
+    for m in &model.basis {
+        text.push_str(&format!(";{m}"));
+    }
+    for f in &model.field {
+        text.push_str(&format!("|{f}"));
+    }
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Training settings.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    /// Hidden layer sizes.
+    pub hidden: Vec<usize>,
+    /// Most epochs.
+    pub epochs: usize,
+    /// Seed (weights, shuffling, split).
+    pub seed: u64,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Mini-batch size.
+    pub batch: usize,
+    /// Fraction of records held out for validation.
+    pub validation: f64,
+    /// Stop after this many epochs without a better validation loss.
+    pub patience: usize,
+}
+
+/// One epoch's losses.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpochLoss {
+    /// Epoch number (from 1).
+    pub epoch: usize,
+    /// Mean training L1 loss (standardised units).
+    pub train: f64,
+    /// Validation L1 loss.
+    pub validation: f64,
+}
+
+fn stats(rows: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let d = rows[0].len();
+    let n = rows.len() as f64;
+    let mean: Vec<f64> = (0..d)
+        .map(|j| rows.iter().map(|r| r[j]).sum::<f64>() / n)
+        .collect();
+    let std: Vec<f64> = (0..d)
+        .map(|j| {
+            (rows.iter().map(|r| (r[j] - mean[j]).powi(2)).sum::<f64>() / n)
+                .sqrt()
+                .max(1e-9)
+        })
+        .collect();
+    (mean, std)
+}
+
+fn tensor(rows: &[Vec<f64>], mean: &[f64], std: &[f64], device: &Device) -> Tensor<2> {
+    let d = mean.len();
+    let data: Vec<f32> = rows
+        .iter()
+        .flat_map(|r| (0..d).map(move |j| ((r[j] - mean[j]) / std[j]) as f32))
+        .collect();
+    Tensor::<2>::from_data(TensorData::new(data, [rows.len(), d]), device)
+}
+
+fn scalar(t: Tensor<1>) -> f64 {
+    t.into_data()
+        .try_to_vec::<f32>()
+        .map(|v| v[0] as f64)
+        .unwrap_or(f64::NAN)
+}
+
+/// Trains on the certified original records of a dataset. `progress` gets
+/// (epoch, epochs, train loss, validation loss).
+pub fn train(
+    spec: &Spec,
+    problem: &Problem,
+    records: &[Value],
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(usize, usize, f64, f64),
+) -> Result<(MetaNet, Vec<EpochLoss>), String> {
+    let names = feature_names(spec, problem);
+    let basis: Vec<String> = BarrierModel::build(spec, problem)
+        .basis
+        .iter()
+        .map(|m| m.to_string())
+        .collect();
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for r in records.iter().filter(|r| r["certified"] == true) {
+        let Some((initial, inputs)) = record_instance(spec, r) else {
+            continue;
+        };
+        let Some(c) = r["certificate"]["coefficients"].as_array() else {
+            continue;
+        };
+        let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
+        if c.len() != basis.len() {
+            return Err(format!(
+                "a record has {} coefficients, but the template has {}",
+                c.len(),
+                basis.len()
+            ));
+        }
+        xs.push(features(&initial, &inputs, &names));
+        ys.push(c);
+    }
+    if xs.len() < 4 {
+        return Err(format!(
+            "the dataset has {} certified records; at least 4 are needed",
+            xs.len()
+        ));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let mut order: Vec<usize> = (0..xs.len()).collect();
+    order.shuffle(&mut rng);
+    let n_val = ((xs.len() as f64 * options.validation).round() as usize).clamp(1, xs.len() - 1);
+    let (val_idx, train_idx) = order.split_at(n_val);
+    let pick =
+        |rows: &[Vec<f64>], idx: &[usize]| idx.iter().map(|&i| rows[i].clone()).collect::<Vec<_>>();
+    let (x_train, y_train) = (pick(&xs, train_idx), pick(&ys, train_idx));
+    let (x_val, y_val) = (pick(&xs, val_idx), pick(&ys, val_idx));
+    let (x_mean, x_std) = stats(&x_train);
+    let (y_mean, y_std) = stats(&y_train);
+    let device = Device::flex().autodiff();
+    device.seed(options.seed);
+    let mut sizes = vec![names.len()];
+    sizes.extend(options.hidden.iter().copied());
+    sizes.push(basis.len());
+    let mut model = Mlp::new(&sizes, &device);
+    let mut optim = AdamConfig::new().init();
+    let loss_fn = LpLossConfig::l1();
+    let xv = tensor(&x_val, &x_mean, &x_std, &device);
+    let yv = tensor(&y_val, &y_mean, &y_std, &device);
+    let mut curve = Vec::new();
+    let mut best: Option<(f64, f64, usize, Mlp)> = None;
+    let mut since_best = 0;
+    for epoch in 1..=options.epochs {
+        let mut idx: Vec<usize> = (0..x_train.len()).collect();
+        idx.shuffle(&mut rng);
+        let mut total = 0.0;
+        let mut batches = 0;
+        for chunk in idx.chunks(options.batch.max(1)) {
+            let xb = tensor(&pick(&x_train, chunk), &x_mean, &x_std, &device);
+            let yb = tensor(&pick(&y_train, chunk), &y_mean, &y_std, &device);
+            let loss = loss_fn.forward(model.forward(xb), yb, Reduction::Mean);
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            total += scalar(loss);
+            batches += 1;
+            model = optim.step(options.lr, model, grads);
+        }
+        let train_loss = total / batches as f64;
+        let val_loss =
+            scalar(loss_fn.forward(model.forward(xv.clone()), yv.clone(), Reduction::Mean));
+        curve.push(EpochLoss {
+            epoch,
+            train: train_loss,
+            validation: val_loss,
+        });
+        progress(epoch, options.epochs, train_loss, val_loss);
+        if best.as_ref().is_none_or(|b| val_loss < b.0) {
+            best = Some((val_loss, train_loss, epoch, model.clone()));
+            since_best = 0;
+        } else {
+            since_best += 1;
+            if since_best >= options.patience {
+                break;
+            }
+        }
+    }
+    let (val_loss, train_loss, epochs, model) = best.ok_or("no epoch ran")?;
+    let meta = ModelMeta {
+        spec: spec.name.clone(),
+        problem: problem.name.clone(),
+        fingerprint: fingerprint(spec, problem),
+        basis,
+        features: names,
+        sizes,
+        x_mean,
+        x_std,
+        y_mean,
+        y_std,
+        epochs,
+        train_loss,
+        val_loss,
+    };
+    Ok((
+        MetaNet {
+            mlp: model,
+            device,
+            meta,
+        },
+        curve,
+    ))
+}
+
+fn sidecar(path: &Path) -> PathBuf {
+    path.with_extension("json")
+}
+
+fn weights(path: &Path) -> PathBuf {
+    path.with_extension("bpk")
+}
+
+impl MetaNet {
+    /// Predicts coefficients for one instance's features.
+    pub fn predict(&self, features: &[f64]) -> Vec<f64> {
+        let m = &self.meta;
+        let x: Vec<f32> = features
+            .iter()
+            .enumerate()
+            .map(|(j, v)| ((v - m.x_mean[j]) / m.x_std[j]) as f32)
+            .collect();
+        let t = Tensor::<2>::from_data(TensorData::new(x, [1, features.len()]), &self.device);
+        let y: Vec<f32> = self
+            .mlp
+            .forward(t)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap_or_default();
+        y.iter()
+            .enumerate()
+            .map(|(j, v)| *v as f64 * m.y_std[j] + m.y_mean[j])
+            .collect()
+    }
+
+    /// Saves atomically: `PATH.bpk` (weights) and `PATH.json` (metadata),
+    /// each written under a temporary name and renamed, metadata last.
+    pub fn save(&self, path: &Path) -> Result<(), String> {
+        let (w, j) = (weights(path), sidecar(path));
+        if let Some(parent) = w.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        }
+        let w_tmp = w.with_extension("tmp.bpk");
+        self.mlp
+            .clone()
+            .save_file(&w_tmp)
+            .map_err(|e| format!("{}: {e:?}", w_tmp.display()))?;
+        std::fs::rename(&w_tmp, &w).map_err(|e| format!("{}: {e}", w.display()))?;
+        let j_tmp = j.with_extension("tmp.json");
+        let text = serde_json::to_string_pretty(&self.meta).map_err(|e| e.to_string())?;
+        std::fs::write(&j_tmp, text).map_err(|e| format!("{}: {e}", j_tmp.display()))?;
+        std::fs::rename(&j_tmp, &j).map_err(|e| format!("{}: {e}", j.display()))
+    }
+
+    /// Loads a model saved by [`MetaNet::save`] for use with `problem`;
+    /// a model trained for another template or system is an error.
+    pub fn load(path: &Path, spec: &Spec, problem: &Problem) -> Result<MetaNet, String> {
+        let (w, j) = (weights(path), sidecar(path));
+        let text =
+            std::fs::read_to_string(&j).map_err(|e| format!("cannot read {}: {e}", j.display()))?;
+        let meta: ModelMeta = serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a reachbc model: {e}", j.display()))?;
+        let basis: Vec<String> = BarrierModel::build(spec, problem)
+            .basis
+            .iter()
+            .map(|m| m.to_string())
+            .collect();
+        if meta.basis != basis {
+            return Err(format!(
+                "{}: the model was trained for template basis [{}], but problem `{}` has [{}]",
+                j.display(),
+                meta.basis.join(", "),
+                problem.name,
+                basis.join(", ")
+            ));
+        }
+        if meta.fingerprint != fingerprint(spec, problem)
+            || meta.features != feature_names(spec, problem)
+        {
+            return Err(format!(
+                "{}: the model was trained for `{}`/`{}`, whose states, dynamics or inputs differ from this problem's",
+                j.display(),
+                meta.spec,
+                meta.problem
+            ));
+        }
+        if !w.exists() {
+            return Err(format!("{}: missing weights file", w.display()));
+        }
+        let device = Device::flex();
+        let mlp = Mlp::new(&meta.sizes, &device)
+            .try_load_file(&w)
+            .map_err(|e| format!("{}: {e:?}", w.display()))?;
+        Ok(MetaNet { mlp, device, meta })
+    }
+}
+
+/// How a certificate was obtained online.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CertifyPath {
+    /// The prediction verified as is.
+    Predicted,
+    /// The prediction failed; CEGIS seeded from it succeeded.
+    Repaired,
+    /// Neither within the budget.
+    Failed,
+}
+
+/// Per-stage times of one online certification (seconds).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct CertifyTimes {
+    /// MetaNN inference.
+    pub predict: f64,
+    /// Simulation and working region.
+    pub simulate: f64,
+    /// Verification of the prediction.
+    pub verify: f64,
+    /// Repair, if any.
+    pub repair: f64,
+}
+
+/// The result of an online certification.
+pub struct Certified {
+    /// Which path succeeded.
+    pub path: CertifyPath,
+    /// The synthesis-like result (coefficients, region, bloat...).
+    pub synthesis: synth::Synthesis,
+    /// Stage times.
+    pub times: CertifyTimes,
+}
+
+/// Online certification settings.
+#[derive(Clone, Debug)]
+pub struct CertifyOptions {
+    /// Total budget (prediction, verification and repair).
+    pub timeout: Duration,
+    /// Conditions.
+    pub mode: Mode,
+    /// Bloat values tried for the prediction, then for repair.
+    pub bloats: Vec<Bloat>,
+    /// Simulation settings.
+    pub simulation: super::simulate::Settings,
+}
+
+/// Predicts, verifies on each bloat value, and repairs when needed. The
+/// instance (`spec`, `problem`) has its initial box and inputs fixed.
+pub fn certify(
+    net: &MetaNet,
+    spec: &Spec,
+    problem: &Problem,
+    features: &[f64],
+    options: &CertifyOptions,
+) -> Result<Certified, String> {
+    let start = Instant::now();
+    let mut times = CertifyTimes::default();
+    let prediction = net.predict(features);
+    times.predict = start.elapsed().as_secs_f64();
+    if prediction.iter().any(|v| !v.is_finite()) {
+        return Err("the model predicted a non-finite coefficient".into());
+    }
+    let t = Instant::now();
+    let initial = super::simulate::initial_box(spec, problem)?;
+    let compiled =
+        super::simulate::CompiledField::new(spec, problem, super::simulate::Backend::Jit)
+            .map_err(|e| e.to_string())?;
+    let field = super::integrate::Field::new(compiled.function.as_ref(), vec![]);
+    let sim = super::simulate::simulate(&field, &initial, &options.simulation)
+        .map_err(|e| e.to_string())?;
+    times.simulate = t.elapsed().as_secs_f64();
+    let exact: Vec<Rational> = prediction
+        .iter()
+        .map(|v| rational_from_f64(*v).expect("finite"))
+        .collect();
+    let t = Instant::now();
+    for &bloat in &options.bloats {
+        let region = sim.region.bloated(bloat);
+        let (vspec, vproblem) = synth::on_region(spec, problem, &region, options.mode);
+        let left = (start + options.timeout).saturating_duration_since(Instant::now());
+        let vo = verify::Options {
+            timeout: left
+                .min(Duration::from_millis(500))
+                .max(Duration::from_millis(5)),
+            ..verify::Options::default()
+        };
+        let report = verify::verify(&vspec, &vproblem, &exact, &vo);
+        if report.verdict == Verdict::Valid {
+            times.verify = t.elapsed().as_secs_f64();
+            let synthesis = synth::Synthesis {
+                certified: true,
+                coefficients: prediction,
+                bloat,
+                region,
+                iterations: 0,
+                seeded: true,
+                stages: synth::StageTimes {
+                    simulate: times.simulate,
+                    learn: 0.0,
+                    verify: times.verify,
+                },
+                seconds: start.elapsed().as_secs_f64(),
+                simulation: sim,
+                report: Some(report),
+                failure: None,
+            };
+            return Ok(Certified {
+                path: CertifyPath::Predicted,
+                synthesis,
+                times,
+            });
+        }
+    }
+    times.verify = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let left = (start + options.timeout).saturating_duration_since(Instant::now());
+    let so = SynthOptions {
+        timeout: left.max(Duration::from_millis(1)),
+        mode: options.mode,
+        bloats: options.bloats.clone(),
+        seed: options.simulation.seed,
+        seed_coefficients: Some(prediction),
+        simulation: options.simulation.clone(),
+        max_iterations: 30,
+    };
+    let synthesis = synth::synthesize(spec, problem, &so)?;
+    times.repair = t.elapsed().as_secs_f64();
+    let path = if synthesis.certified {
+        CertifyPath::Repaired
+    } else {
+        CertifyPath::Failed
+    };
+    Ok(Certified {
+        path,
+        synthesis,
+        times,
+    })
+}
+
+/// Evaluation figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct Evaluation {
+    /// Test instances.
+    pub tests: usize,
+    /// Fraction whose prediction verified as is.
+    pub first_shot_valid: f64,
+    /// Fraction certified within the budget (prediction or repair).
+    pub valid_after_repair: f64,
+    /// Median milliseconds of predict + verify (first-shot path).
+    pub median_ms: f64,
+    /// 99th percentile of predict + verify.
+    pub p99_ms: f64,
+    /// Median milliseconds including simulation.
+    pub median_with_simulation_ms: f64,
+}
+
+/// Certifies `tests` fresh random instances of the problem's family.
+pub fn evaluate(
+    net: &MetaNet,
+    spec: &Spec,
+    problem: &Problem,
+    tests: usize,
+    seed: u64,
+    options: &CertifyOptions,
+) -> Result<Evaluation, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut first, mut after) = (0usize, 0usize);
+    let mut pv = Vec::new();
+    let mut with_sim = Vec::new();
+    for _ in 0..tests {
+        let point = super::dataset::random_point(spec, problem, &mut rng)?;
+        let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
+        let f = features(&point.initial, &point.inputs, &net.meta.features);
+        let mut o = options.clone();
+        o.simulation.seed = rng.random();
+        let c = certify(net, &ispec, &iproblem, &f, &o)?;
+        match c.path {
+            CertifyPath::Predicted => {
+                first += 1;
+                after += 1;
+            }
+            CertifyPath::Repaired => after += 1,
+            CertifyPath::Failed => {}
+        }
+        pv.push(1e3 * (c.times.predict + c.times.verify));
+        with_sim.push(1e3 * (c.times.predict + c.times.simulate + c.times.verify));
+    }
+    let q = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[(((v.len() - 1) as f64) * p).round() as usize]
+    };
+    Ok(Evaluation {
+        tests,
+        first_shot_valid: first as f64 / tests as f64,
+        valid_after_repair: after as f64 / tests as f64,
+        median_ms: q(&mut pv, 0.5),
+        p99_ms: q(&mut pv, 0.99),
+        median_with_simulation_ms: q(&mut with_sim, 0.5),
+    })
+}

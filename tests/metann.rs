@@ -1,0 +1,128 @@
+//! MetaNN smoke test: a tiny model trained on a tiny dataset certifies
+//! online (predicted or repaired), evaluates, and refuses a spec whose
+//! template differs.
+
+mod common;
+
+use common::{cli, temp_dir};
+
+#[test]
+fn tiny_model_trains_certifies_and_evaluates() {
+    let dir = temp_dir("metann");
+    let data = dir.join("lr.jsonl");
+    let model = dir.join("lr.model");
+    let plot = dir.join("loss.svg");
+    let (code, v, err) = cli(&[
+        "dataset",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--count",
+        "24",
+        "--out",
+        data.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["certified"], 24);
+    let (code, v, err) = cli(&[
+        "train",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--epochs",
+        "80",
+        "--hidden",
+        "16,16",
+        "--plot",
+        plot.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(v["val_loss"].as_f64().unwrap().is_finite());
+    assert!(v["curve"].as_array().unwrap().len() >= 2);
+    assert!(model.with_extension("bpk").is_file() && model.with_extension("json").is_file());
+    assert!(std::fs::metadata(&plot).unwrap().len() > 500);
+
+    // Online certification: the answer is sound whichever path produced it.
+    let reach = dir.join("reach.svg");
+    let (code, v, err) = cli(&[
+        "certify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--model",
+        model.to_str().unwrap(),
+        "--initial",
+        "x=0.3:0.5,y=-0.2:0.1",
+        "--plot",
+        reach.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert!(
+        matches!(v["path"].as_str(), Some("predicted" | "repaired")),
+        "{v}"
+    );
+    for k in ["predict", "simulate", "verify", "repair"] {
+        assert!(v["times"][k].is_number(), "{k}");
+    }
+    let cert = dir.join("cert.json");
+    std::fs::write(&cert, v.to_string()).unwrap();
+    let (code, r, _) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "-c",
+        cert.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!((code, r["verdict"].as_str()), (Some(0), Some("valid")));
+
+    let (code, v, err) = cli(&[
+        "evaluate",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--model",
+        model.to_str().unwrap(),
+        "--tests",
+        "10",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["tests"], 10);
+    assert_eq!(v["valid_after_repair"], 1.0, "{v}");
+    for k in ["first_shot_valid", "median_ms", "p99_ms"] {
+        assert!(v[k].is_number(), "{k}");
+    }
+
+    // A model for another template is refused with a clear error.
+    let (code, _, err) = cli(&[
+        "certify",
+        "spec/car.yaml",
+        "-p",
+        "step",
+        "--model",
+        model.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("template basis"), "{err}");
+    let (code, _, err) = cli(&[
+        "train",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--dataset",
+        "/nonexistent.jsonl",
+        "--out",
+        "/tmp/x",
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("certified records"), "{err}");
+}
