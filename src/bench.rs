@@ -411,6 +411,7 @@ pub fn synth(
                 seed_coefficients: None,
                 simulation: sim,
                 max_iterations: 30,
+                robust: false,
             };
             let start = Instant::now();
             let r = s::synthesize(&ispec, &iproblem, &options)?;
@@ -455,6 +456,7 @@ pub fn synth(
         mode: p.mode,
         bloats: crate::engine::synth::bloats_of(p),
         samples: 32,
+        robust: false,
     };
     let summary = crate::engine::dataset::generate(&spec, p, &options, &out, &mut |_, _| {})?;
     let _ = std::fs::remove_file(&out);

@@ -188,6 +188,10 @@ struct DatasetArgs {
     /// `closed` or `working-region` (default: the problem's mode).
     #[arg(long)]
     mode: Option<String>,
+    /// Store margin-maximising (interior) certificates instead of the
+    /// tightest ones: less tight reach sets, easier to learn.
+    #[arg(long)]
+    robust: bool,
     /// Print one JSON summary instead of text (and no progress bar).
     #[arg(long)]
     json: bool,
@@ -1143,6 +1147,7 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
         seed_coefficients: None,
         simulation: sim,
         max_iterations: 30,
+        robust: false,
     };
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(user_error)?;
     let value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
@@ -1324,6 +1329,7 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
         },
         bloats: reachbc::engine::synth::bloats_of(problem),
         samples: problem.simulation.samples.unwrap_or(32),
+        robust: a.robust,
     };
     let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::hidden()

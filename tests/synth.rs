@@ -210,6 +210,36 @@ fn dataset_resumes_after_a_kill_without_loss_or_duplicates() {
 }
 
 #[test]
+fn robust_datasets_hold_verified_certificates() {
+    let dir = common::temp_dir("dataset-robust");
+    let out = dir.join("robust.jsonl");
+    let (code, v, err) = run(&[
+        "dataset",
+        "spec/linear_complex.yaml",
+        "-p",
+        "sweep",
+        "--count",
+        "6",
+        "--robust",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["certified"], 6);
+    let (code, v, err) = run(&[
+        "verify",
+        "spec/linear_complex.yaml",
+        "-p",
+        "sweep",
+        "--dataset",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!((code, v["valid"].as_u64()), (Some(0), Some(6)), "{err}");
+}
+
+#[test]
 fn certificate_coefficients_round_trip_exactly_through_json() {
     // serde_json's default float parser may be off by an ulp; the
     // float_roundtrip feature makes a file's coefficients exactly the ones

@@ -208,6 +208,8 @@ pub struct DatasetOptions {
     pub bloats: Vec<Bloat>,
     /// Simulation samples.
     pub samples: usize,
+    /// Store margin-maximising certificates (see `SynthOptions::robust`).
+    pub robust: bool,
 }
 
 /// What a run did.
@@ -388,6 +390,7 @@ pub fn generate(
                 seed_coefficients: seed.clone(),
                 simulation: sim,
                 max_iterations: 30,
+                robust: options.robust,
             };
             let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
                 Ok(s) => {

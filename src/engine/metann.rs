@@ -590,6 +590,7 @@ pub fn certify(
         seed_coefficients: Some(prediction),
         simulation: options.simulation.clone(),
         max_iterations: 30,
+        robust: false,
     };
     let synthesis = synth::synthesize(spec, problem, &so)?;
     times.repair = t.elapsed().as_secs_f64();

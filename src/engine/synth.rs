@@ -56,6 +56,11 @@ pub struct SynthOptions {
     pub simulation: Settings,
     /// Most CEGIS iterations per bloat value.
     pub max_iterations: usize,
+    /// Replace a proved certificate by the margin-maximising one over the
+    /// same sampled constraints, if that one is proved too: an interior
+    /// certificate, which tolerates perturbation (a MetaNN's prediction
+    /// error) better than the tightest one.
+    pub robust: bool,
 }
 
 /// Time spent per stage, in seconds.
@@ -329,6 +334,43 @@ fn learn(
     Some(a.iter().map(|v| solution.var_value(*v)).collect())
 }
 
+/// The margin-maximising coefficients: max t with every row at margin t,
+/// `|a_i| <= 1`, ties broken towards tightness.
+fn robust_learn(
+    init: &[Row],
+    pos: &[Row],
+    flow: &[Row],
+    tight: &[f64],
+    deadline: Instant,
+) -> Option<Vec<f64>> {
+    let d = tight.len();
+    let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
+    let a: Vec<microlp::Variable> = (0..d)
+        .map(|i| lp.add_var(1e-3 * tight[i], (-1.0, 1.0)))
+        .collect();
+    let t = lp.add_var(1.0, (0.0, 1.0));
+    for (rows, sign) in [(init, 1.0), (flow, 1.0), (pos, -1.0)] {
+        for r in rows {
+            // sign * a·r + t <= 0
+            let mut terms: Vec<(microlp::Variable, f64)> = a
+                .iter()
+                .zip(&r.coefficients)
+                .filter(|(_, c)| c.abs() > 1e-15)
+                .map(|(v, c)| (*v, sign * c))
+                .collect();
+            terms.push((t, 1.0));
+            lp.add_constraint(terms, ComparisonOp::Le, 0.0);
+        }
+    }
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        return None;
+    }
+    lp.set_time_limit(left);
+    let solution = lp.solve().ok()?.into_solution().ok()?;
+    (solution.var_value(t) > 0.0).then(|| a.iter().map(|v| solution.var_value(*v)).collect())
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -531,6 +573,32 @@ pub fn synthesize(
                 stages.verify += t.elapsed().as_secs_f64();
                 last = (bloat, region.clone(), a.clone());
                 if report.verdict == Verdict::Valid {
+                    if options.robust
+                        && let Some(b) =
+                            robust_learn(&init_active, &pos_active, &flow_active, &tight, deadline)
+                    {
+                        let t = Instant::now();
+                        let r = verify::verify(
+                            &vspec,
+                            &vproblem,
+                            &exact(&b),
+                            &verify_options(deadline),
+                        );
+                        stages.verify += t.elapsed().as_secs_f64();
+                        if r.verdict == Verdict::Valid {
+                            return Ok(done(
+                                true,
+                                b,
+                                bloat,
+                                region,
+                                iterations,
+                                false,
+                                stages,
+                                Some(r),
+                                None,
+                            ));
+                        }
+                    }
                     return Ok(done(
                         true,
                         a,
