@@ -573,6 +573,8 @@ pub fn synthesize(
                 stages.verify += t.elapsed().as_secs_f64();
                 last = (bloat, region.clone(), a.clone());
                 if report.verdict == Verdict::Valid {
+                    // Prefer the interior certificate when asked, if it is proved too.
+                    let mut chosen = (a, report);
                     if options.robust
                         && let Some(b) =
                             robust_learn(&init_active, &pos_active, &flow_active, &tight, deadline)
@@ -586,22 +588,13 @@ pub fn synthesize(
                         );
                         stages.verify += t.elapsed().as_secs_f64();
                         if r.verdict == Verdict::Valid {
-                            return Ok(done(
-                                true,
-                                b,
-                                bloat,
-                                region,
-                                iterations,
-                                false,
-                                stages,
-                                Some(r),
-                                None,
-                            ));
+                            chosen = (b, r);
                         }
                     }
+                    let (coefficients, report) = chosen;
                     return Ok(done(
                         true,
-                        a,
+                        coefficients,
                         bloat,
                         region,
                         iterations,
