@@ -11,6 +11,18 @@ system:
     a3: 0.06
     xr: 10
     yr: 10
+    # Speed gain of the planning controllers: the paper's a1 = 0.2 lies
+    # outside its own training range v in [1.5, 10].
+    a4: 1
+    a7: 0.3
+    # Turn gain and speed of the safe controller (its turn rate saturates
+    # at the trained family's bound).
+    a5: 2
+    a6: 1
+    vmin: 1
+    # The point the safe controller steers away from (rebound online).
+    xu: 0
+    yu: 0
   dynamics:
     x: v*cos(theta)
     y: v*sin(theta)
@@ -26,6 +38,20 @@ controllers:
   # Inputs held constant over one planning step (T_r = 2).
   hold:
     constant: [v, omega]
+  # The plan's base controller: the baseline law with gains a4 and a6 and
+  # the heading error wrapped to (-pi, pi] (the angle from the heading to
+  # the direction of the reference point).
+  drive:
+    feedback:
+      v: vmin + a4*(1 - exp(-a7*sqrt((x - xr)^2 + (y - yr)^2)))
+      omega: a6*atan2(cos(theta)*(yr - y) - sin(theta)*(xr - x), cos(theta)*(xr - x) + sin(theta)*(yr - y))
+  # The paper's safe controller: the unsafe point (xu, yu) becomes the
+  # target and the angular speed is complemented, steering away from it
+  # (here at the lowest trained speed and the sharpest trained turn).
+  evade:
+    feedback:
+      v: vmin
+      omega: -a5*atan2(cos(theta)*(yu - y) - sin(theta)*(xu - x), cos(theta)*(xu - x) + sin(theta)*(yu - y))
 
 sets:
   domain:
@@ -94,6 +120,23 @@ problems:
       center: {x: [0, 0], y: [0, 0], theta: [0, 6.5]}
       width: {x: [0.05, 0.5], y: [0.05, 0.5], theta: [0.01, 0.2]}
       inputs: {v: [1.5, 10], omega: [0, 0.125]}
+  # One planning step of the plan below: held inputs over the planning
+  # controllers' range (sharper turns than the paper's family, which cannot
+  # steer around an obstacle seen one step ahead), sensing-sized boxes.
+  plan_step:
+    controller: hold
+    domain: domain
+    initial: start
+    template: quadratic
+    horizon: 2
+    simulation:
+      samples: 16
+      seed: 0
+      bloat: {absolute: [0.02, 0.05, 0.1, 0.2]}
+    family:
+      center: {x: [0, 0], y: [0, 0], theta: [0, 6.5]}
+      width: {x: [0.05, 0.2], y: [0.05, 0.2], theta: [0.01, 0.05]}
+      inputs: {v: [1, 4], omega: [0, 0.5]}
   # The closed loop under the baseline controller, with the obstacles.
   target:
     controller: baseline
@@ -106,3 +149,34 @@ problems:
       samples: 32
       seed: 0
       bloat: {absolute: [0.02, 0.05, 0.1, 0.2]}
+
+plans:
+  # The paper's driving scenario (figure 4): T = 20 in steps of T_r = 2,
+  # from the origin toward the target around the obstacles.
+  paper:
+    problem: plan_step
+    base: drive
+    safe:
+      - controller: evade
+        reference: {xu: x, yu: y}
+    start: {x: 0, y: 0, theta: 0.8}
+    sensing: {x: 0.05, y: 0.05, theta: 0.01}
+    horizon: 20
+    step: 2
+    obstacles: obstacles
+    target: target
+    # Properties 1 and 2 of the paper, and the heading's period. They only
+    # shape the MetaNN's query: every certificate is verified in the
+    # original coordinates.
+    symmetries:
+      shift: [x, y]
+      reflect: [y, theta, omega]
+      period: {theta: 6.283185307179586}
+    # The collision suite: seeded random layouts of box obstacles.
+    scenarios:
+      count: 100
+      seed: 1
+      obstacles: 3
+      size: [0.5, 1.5]
+      region: {x: [1, 9], y: [1, 9]}
+      clearance: 1.5

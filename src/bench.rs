@@ -497,3 +497,122 @@ pub fn synth_report(rows: &[SynthFigures], d: &DatasetFigures) -> String {
     ));
     s
 }
+
+/// Planning-loop figures for one configuration.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanFigures {
+    /// `cegis` (every step synthesized) or `metann` (predicted, repaired
+    /// when the prediction fails).
+    pub certificates: String,
+    /// Layouts run.
+    pub layouts: usize,
+    /// Planning iterations (steps) run.
+    pub steps: usize,
+    /// Median milliseconds per iteration.
+    pub median_ms: f64,
+    /// 99th percentile.
+    pub p99_ms: f64,
+    /// Iterations whose first attempt (base controller) was certified by
+    /// the prediction as is.
+    pub predicted: usize,
+    /// Layouts with a collision (must be 0).
+    pub collisions: usize,
+    /// Layouts that reached the target.
+    pub reached: usize,
+    /// Layouts that stopped.
+    pub stopped: usize,
+}
+
+/// Runs the car's `paper` plan over `n` suite layouts, with CEGIS
+/// certificates and, when `model` is given, with the MetaNN.
+pub fn plan(
+    root: &std::path::Path,
+    n: usize,
+    model: Option<&std::path::Path>,
+) -> Result<Vec<PlanFigures>, String> {
+    use crate::engine::plan::{PlanOptions, Planner, scenario_layouts};
+    let (spec, _) = crate::load_spec(&root.join("spec/car.yaml"))
+        .map_err(|_| "cannot read spec/car.yaml".to_string())?;
+    let the_plan = spec
+        .plans
+        .iter()
+        .find(|p| p.name == "paper")
+        .ok_or("spec/car.yaml has no plan `paper`")?;
+    let net = match model {
+        Some(m) => Some(crate::engine::metann::MetaNet::load(
+            m,
+            &spec,
+            &spec.problems[the_plan.problem],
+        )?),
+        None => None,
+    };
+    let layouts = scenario_layouts(&spec, the_plan);
+    let mut out = Vec::new();
+    for net in [None, net.as_ref()] {
+        if net.is_none() && !out.is_empty() {
+            continue;
+        }
+        let mut ms = Vec::new();
+        let mut f = PlanFigures {
+            certificates: if net.is_some() { "metann" } else { "cegis" }.into(),
+            layouts: 0,
+            steps: 0,
+            median_ms: 0.0,
+            p99_ms: 0.0,
+            predicted: 0,
+            collisions: 0,
+            reached: 0,
+            stopped: 0,
+        };
+        for layout in layouts.iter().take(n) {
+            let planner = Planner::new(&spec, the_plan, net, Some(layout), PlanOptions::default())?;
+            let run = planner.run(&|_| {})?;
+            f.layouts += 1;
+            f.collisions += usize::from(run.collisions > 0);
+            f.reached += usize::from(run.reached_target);
+            f.stopped += usize::from(run.stopped.is_some());
+            for s in &run.steps {
+                ms.push(s.ms);
+                if s.attempts.first().is_some_and(|a| a.path == "predicted") {
+                    f.predicted += 1;
+                }
+            }
+        }
+        ms.sort_by(f64::total_cmp);
+        f.steps = ms.len();
+        if !ms.is_empty() {
+            f.median_ms = ms[ms.len() / 2];
+            f.p99_ms = ms[((ms.len() - 1) as f64 * 0.99).round() as usize];
+        }
+        out.push(f);
+        if net.is_none() && model.is_none() {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+/// The planning figures as text, against the paper's 0.03 s per iteration
+/// and the 5 ms target.
+pub fn plan_report(rows: &[PlanFigures]) -> String {
+    let mut o = String::from(
+        "car plan `paper`, suite layouts (paper: about 30 ms per iteration on a laptop; target 5 ms)\n",
+    );
+    for r in rows {
+        o.push_str(&format!(
+            "  {:<7} {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; base step predicted as is {}; collisions {}, reached {}, stopped {}\n",
+            r.certificates,
+            r.layouts,
+            r.steps,
+            r.median_ms,
+            30.0 / r.median_ms.max(1e-9),
+            5.0 / r.median_ms.max(1e-9),
+            r.p99_ms,
+            r.predicted,
+            r.collisions,
+            r.reached,
+            r.stopped
+        ));
+    }
+    o
+}

@@ -114,13 +114,20 @@ enum Command {
     /// Evaluate a MetaNN on fresh random instances: first-shot validity,
     /// validity after repair, and predict+verify times.
     Evaluate(EvaluateArgs),
+    /// Run a plan of the spec (`plans:`): online safe planning, certifying
+    /// every step before applying it (the paper's figure 2). With `--suite`,
+    /// run the plan's seeded random obstacle layouts and report collisions
+    /// (re-simulated densely), target reached and stops.
+    /// Exit code: 0 no collision, 6 a collision (2 for errors in the input).
+    Plan(PlanArgs),
     /// Run a benchmark and print its figures (nothing is asserted).
     Bench {
         /// Which benchmark: `simulate` (JIT vs interpreter vs closure, RK4
         /// steps/s) or `verify` (median and p99 time to verify the case
         /// studies' certificates, per prover; run from the repository root)
         /// or `synth` (success within the budget and times on random
-        /// instances, and dataset throughput).
+        /// instances, and dataset throughput) or `plan` (the car's planning
+        /// loop over the suite's layouts, CEGIS and MetaNN certificates).
         which: String,
         /// Evaluations per measurement (`verify`: runs = evals / 10000;
         /// `synth`: instances = evals / 20000).
@@ -256,6 +263,46 @@ struct CertifyArgs {
     #[arg(long, default_value = "2s")]
     timeout: String,
     /// Write a plot (`.svg` or `.png`) of traces, octagons and the zero level set of B.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// The two states to plot (default: the first two).
+    #[arg(long)]
+    axes: Option<String>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(clap::Args)]
+struct PlanArgs {
+    /// The YAML spec file.
+    spec: PathBuf,
+    /// Plan name (default: the only plan, if there is one).
+    #[arg(long, alias = "plan")]
+    scenario: Option<String>,
+    /// A trained MetaNN for the plan's problem; without it every step's
+    /// certificate is synthesized by CEGIS.
+    #[arg(long, short)]
+    model: Option<PathBuf>,
+    /// Use random obstacle layout K of the plan's suite instead of its
+    /// declared obstacles.
+    #[arg(long)]
+    layout: Option<usize>,
+    /// Run the first N layouts of the suite (default: all of them).
+    #[arg(long, num_args = 0..=1, default_missing_value = "0")]
+    suite: Option<usize>,
+    /// `working-region` (the paper's guarantee, conditional on staying in
+    /// Xb) or `sound-horizon` (time-augmented certificates that prove the
+    /// trajectories stay in Xb, falling back to working-region per step).
+    #[arg(long, default_value = "working-region")]
+    mode: String,
+    /// Budget per certification attempt.
+    #[arg(long, default_value = "2s")]
+    budget: String,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write a plot (`.svg` or `.png`) of the run (single runs only).
     #[arg(long)]
     plot: Option<PathBuf>,
     /// The two states to plot (default: the first two).
@@ -484,6 +531,17 @@ fn check(path: &Path) -> Result<(String, Value), Failure> {
             t.name,
             t.basis.len(),
             p.certificates.len()
+        ));
+    }
+    for p in &spec.plans {
+        text.push_str(&format!(
+            "  plan `{}`: problem `{}`, base controller `{}`, {} safe controller(s), horizon {} in steps of {}\n",
+            p.name,
+            spec.problems[p.problem].name,
+            spec.controllers[p.base].name,
+            p.safe.len(),
+            p.horizon,
+            p.step
         ));
     }
     Ok((
@@ -1527,6 +1585,352 @@ fn run_evaluate(a: &EvaluateArgs) -> Result<(String, Value, u8), Failure> {
     Ok((text, v, 0))
 }
 
+fn step_json(spec: &Spec, step: &reachbc::engine::plan::Step) -> Value {
+    let applied = step.applied();
+    let last = step.attempts.last();
+    let shown = applied.or(last);
+    json!({
+        "index": step.index,
+        "time": step.time,
+        "state": spec.states.iter().cloned().zip(step.state.iter().map(|v| json!(v))).collect::<serde_json::Map<String, Value>>(),
+        "inputs": shown.map(|a| a.inputs.iter().map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<String, Value>>()),
+        "controller": shown.map(|a| a.controller.clone()),
+        "verdict": if applied.is_some() { "certified" } else { "not certified" },
+        "mode": shown.map(|a| a.mode.as_str()),
+        "path": shown.map(|a| a.path),
+        "ms": step.ms,
+        "times": shown.map(|a| json!({
+            "predict_ms": 1e3 * a.times.predict,
+            "simulate_ms": 1e3 * a.times.simulate,
+            "verify_ms": 1e3 * a.times.verify,
+            "repair_ms": 1e3 * a.times.repair,
+            "total_ms": 1e3 * a.times.total,
+        })),
+        "attempts": step.attempts,
+    })
+}
+
+fn run_plan(a: &PlanArgs) -> Result<(String, Value, u8), Failure> {
+    use reachbc::engine::plan::{self, HorizonMode, PlanOptions, Planner};
+    let spec = load(&a.spec)?;
+    let the_plan = match &a.scenario {
+        Some(name) => spec.plans.iter().find(|p| &p.name == name).ok_or_else(|| {
+            user_error(format!(
+                "no plan `{name}` in {} (plans: {})",
+                a.spec.display(),
+                spec.plans
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?,
+        None => match spec.plans.as_slice() {
+            [only] => only,
+            [] => {
+                return Err(user_error(format!(
+                    "{} declares no plans",
+                    a.spec.display()
+                )));
+            }
+            many => {
+                return Err(user_error(format!(
+                    "{} declares several plans; pick one with --scenario ({})",
+                    a.spec.display(),
+                    many.iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )));
+            }
+        },
+    };
+    let problem = &spec.problems[the_plan.problem];
+    let net = match &a.model {
+        Some(m) => {
+            Some(reachbc::engine::metann::MetaNet::load(m, &spec, problem).map_err(user_error)?)
+        }
+        None => None,
+    };
+    let mode = match a.mode.as_str() {
+        "working-region" => HorizonMode::WorkingRegion,
+        "sound-horizon" => HorizonMode::SoundHorizon,
+        other => {
+            return Err(user_error(format!(
+                "unknown --mode `{other}` (expected working-region or sound-horizon)"
+            )));
+        }
+    };
+    let options = PlanOptions {
+        mode,
+        budget: parse_duration(&a.budget)?,
+        seed: a.seed,
+        ..PlanOptions::default()
+    };
+    let layouts = plan::scenario_layouts(&spec, the_plan);
+    let bar = |n: usize, what: &str| {
+        if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+            indicatif::ProgressBar::hidden()
+        } else {
+            let b = indicatif::ProgressBar::new(n as u64);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(&format!(
+                    "{{bar:40}} {what} {{pos}}/{{len}}  {{msg}}"
+                ))
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        }
+    };
+    if let Some(n) = a.suite {
+        if layouts.is_empty() {
+            return Err(user_error(format!(
+                "plan `{}` declares no `scenarios`",
+                the_plan.name
+            )));
+        }
+        let n = if n == 0 {
+            layouts.len()
+        } else {
+            n.min(layouts.len())
+        };
+        let pb = bar(n, "layout");
+        let mut rows = Vec::new();
+        let mut all_ms = Vec::new();
+        let (mut collided, mut reached, mut stopped) = (0, 0, 0);
+        let mut modes = std::collections::BTreeMap::<&str, usize>::new();
+        for (k, layout) in layouts.iter().take(n).enumerate() {
+            let planner =
+                Planner::new(&spec, the_plan, net.as_ref(), Some(layout), options.clone())
+                    .map_err(user_error)?;
+            let run = planner.run(&|_| {}).map_err(user_error)?;
+            collided += usize::from(run.collisions > 0);
+            reached += usize::from(run.reached_target);
+            stopped += usize::from(run.stopped.is_some());
+            for s in &run.steps {
+                all_ms.push(s.ms);
+                if let Some(a) = s.applied() {
+                    *modes.entry(a.mode.as_str()).or_default() += 1;
+                }
+            }
+            rows.push(json!({
+                "layout": k,
+                "obstacles": layout.len(),
+                "steps": run.steps.len(),
+                "collisions": run.collisions,
+                "reached_target": run.reached_target,
+                "stopped": run.stopped.is_some(),
+                "stop_reason": run.stopped,
+                "median_step_ms": run.median_step_ms,
+            }));
+            pb.inc(1);
+            pb.set_message(format!(
+                "collisions {collided}, reached {reached}, stopped {stopped}"
+            ));
+        }
+        pb.finish_and_clear();
+        all_ms.sort_by(f64::total_cmp);
+        let median = all_ms.get(all_ms.len() / 2).copied().unwrap_or(0.0);
+        let p99 = all_ms
+            .get(((all_ms.len().max(1) - 1) as f64 * 0.99).round() as usize)
+            .copied()
+            .unwrap_or(0.0);
+        let text = format!(
+            "plan `{}`: {n} random layouts: {collided} with a collision, {reached} reached the target ({:.0}%), {stopped} stopped ({:.0}%); {} steps, median {median:.2} ms per step (p99 {p99:.2} ms); certified steps by mode: {}\n",
+            the_plan.name,
+            100.0 * reached as f64 / n as f64,
+            100.0 * stopped as f64 / n as f64,
+            all_ms.len(),
+            modes
+                .iter()
+                .map(|(m, c)| format!("{m} {c}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let v = json!({
+            "ok": collided == 0,
+            "layouts": n,
+            "collisions": collided,
+            "reached_target": reached,
+            "stopped": stopped,
+            "steps": all_ms.len(),
+            "median_step_ms": median,
+            "p99_step_ms": p99,
+            "modes": modes,
+            "runs": rows,
+        });
+        return Ok((text, v, if collided == 0 { 0 } else { 6 }));
+    }
+    let layout = match a.layout {
+        Some(k) => Some(layouts.get(k).ok_or_else(|| {
+            user_error(format!(
+                "--layout {k}: plan `{}` has {} layouts",
+                the_plan.name,
+                layouts.len()
+            ))
+        })?),
+        None => None,
+    };
+    let planner = Planner::new(
+        &spec,
+        the_plan,
+        net.as_ref(),
+        layout.map(|l| l.as_slice()),
+        options,
+    )
+    .map_err(user_error)?;
+    let total =
+        (rational::to_f64(&the_plan.horizon) / rational::to_f64(&the_plan.step)).ceil() as usize;
+    let pb = bar(total, "step");
+    let run = planner
+        .run(&|s| {
+            pb.inc(1);
+            pb.set_message(format!("{:.1} ms", s.ms));
+        })
+        .map_err(user_error)?;
+    pb.finish_and_clear();
+    if let Some(path) = &a.plot {
+        plot_plan(
+            &spec,
+            the_plan,
+            layout.map(|l| l.as_slice()),
+            &run,
+            a.axes.as_deref(),
+            path,
+        )?;
+    }
+    let mut text = format!("plan `{}`:\n", the_plan.name);
+    for s in &run.steps {
+        let shown = s.applied().or(s.attempts.last());
+        if let Some(at) = shown {
+            text.push_str(&format!(
+                "  step {:>2} t={:>5.1}  {:<8} {:<13} {:<14} {:<11} inputs {}  {:.1} ms\n",
+                s.index,
+                s.time,
+                at.controller,
+                if s.applied().is_some() {
+                    "certified"
+                } else {
+                    "NOT certified"
+                },
+                at.mode.as_str(),
+                at.path,
+                at.inputs
+                    .iter()
+                    .map(|(n, v)| format!("{n}={v:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(","),
+                s.ms
+            ));
+        }
+    }
+    text.push_str(&format!(
+        "collisions: {}, reached target: {}, stopped: {}; median {:.2} ms per step\n",
+        run.collisions,
+        run.reached_target,
+        run.stopped.clone().unwrap_or_else(|| "no".into()),
+        run.median_step_ms
+    ));
+    let v = json!({
+        "ok": run.collisions == 0,
+        "plan": the_plan.name,
+        "steps": run.steps.iter().map(|s| step_json(&spec, s)).collect::<Vec<_>>(),
+        "collisions": run.collisions,
+        "reached_target": run.reached_target,
+        "stopped": run.stopped.is_some(),
+        "stop_reason": run.stopped,
+        "median_step_ms": run.median_step_ms,
+        "final_state": run.final_state,
+    });
+    Ok((text, v, if run.collisions == 0 { 0 } else { 6 }))
+}
+
+fn plot_plan(
+    spec: &Spec,
+    the_plan: &reachbc::front::spec::Plan,
+    layout: Option<&[reachbc::engine::plan::BoxObstacle]>,
+    run: &reachbc::engine::plan::PlanRun,
+    axes: Option<&str>,
+    path: &Path,
+) -> Result<(), Failure> {
+    use reachbc::model::formula::bounding_box;
+    let axes = plot_axes(spec, axes)?;
+    let rect = |sides: &[Option<(f64, f64)>]| -> Option<[(f64, f64); 2]> {
+        let (a, b) = (sides[axes.0]?, sides[axes.1]?);
+        Some([(a.0, b.0), (a.1, b.1)])
+    };
+    let f64_box = |set: usize| -> Vec<Option<(f64, f64)>> {
+        bounding_box(spec, set)
+            .into_iter()
+            .map(|s| s.map(|(l, h)| (rational::to_f64(&l), rational::to_f64(&h))))
+            .collect()
+    };
+    let obstacles: Vec<[(f64, f64); 2]> = match layout {
+        Some(boxes) => boxes
+            .iter()
+            .filter_map(|b| {
+                let mut sides = vec![None; spec.states.len()];
+                for (i, lo, hi) in b {
+                    sides[*i] = Some((*lo, *hi));
+                }
+                rect(&sides)
+            })
+            .collect(),
+        None => match the_plan.obstacles {
+            Some(o) => {
+                let parts = match &spec.sets[o].shape {
+                    reachbc::front::spec::Shape::Union(xs) => xs.clone(),
+                    _ => vec![o],
+                };
+                parts.iter().filter_map(|&c| rect(&f64_box(c))).collect()
+            }
+            None => Vec::new(),
+        },
+    };
+    let target = the_plan.target.and_then(|t| rect(&f64_box(t)));
+    let mut applied = Vec::new();
+    let mut rejected = Vec::new();
+    let step_len = rational::to_f64(&the_plan.step);
+    let mut steps = Vec::new();
+    for s in &run.steps {
+        for at in &s.attempts {
+            if at.certified {
+                applied.push(&at.centre);
+            } else {
+                rejected.push(&at.centre);
+            }
+        }
+        if let Some(at) = s.applied()
+            && let (Some(b), Some(r)) = (&at.barrier, &at.region)
+        {
+            let mid = at.centre.state(at.centre.len() / 2).to_vec();
+            let mut fixed = mid.clone();
+            let sound = at.mode == reachbc::engine::plan::HorizonMode::SoundHorizon;
+            if sound {
+                fixed.push(0.0);
+            }
+            steps.push(reachbc::plot::PlanStepPlot {
+                barrier: b,
+                region: r,
+                fixed,
+                variables: &at.variables,
+                times: sound.then(|| (spec.states.len(), vec![0.0, 0.5 * step_len, step_len])),
+            });
+        }
+    }
+    let plot = reachbc::plot::PlanPlot {
+        title: format!("{}: plan `{}`", spec.name, the_plan.name),
+        axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
+        axes,
+        obstacles,
+        target,
+        applied,
+        rejected,
+        steps,
+    };
+    reachbc::plot::write_plan(path, &plot).map_err(user_error)
+}
+
 fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
     match which {
         "simulate" => {
@@ -1555,8 +1959,24 @@ fn run_bench(which: &str, evals: usize) -> Result<(String, Value), Failure> {
                 json!({"ok": true, "rows": rows, "dataset": dataset}),
             ))
         }
+        "plan" => {
+            let root = std::env::current_dir()
+                .map_err(|e| user_error(format!("no working directory: {e}")))?;
+            let n = (evals / 20_000).clamp(1, 10_000);
+            let model = root.join("models/car_plan_step");
+            let model = model
+                .with_extension("bpk")
+                .exists()
+                .then_some(model.as_path());
+            let rows = reachbc::bench::plan(&root, n, model)
+                .map_err(|m| user_error(format!("{m} (run from the repository root)")))?;
+            Ok((
+                reachbc::bench::plan_report(&rows),
+                json!({"ok": true, "rows": rows}),
+            ))
+        }
         other => Err(user_error(format!(
-            "unknown benchmark `{other}` (available: simulate, verify, synth)"
+            "unknown benchmark `{other}` (available: simulate, verify, synth, plan)"
         ))),
     }
 }
@@ -1591,6 +2011,7 @@ fn main() -> ExitCode {
         Command::Train(a) => (a.json, run_train(a)),
         Command::Certify(a) => (a.json, run_certify(a)),
         Command::Evaluate(a) => (a.json, run_evaluate(a)),
+        Command::Plan(a) => (a.json, run_plan(a)),
         Command::Dataset(c) => {
             let json = c.generate.as_ref().map(|g| g.json).unwrap_or(false)
                 || matches!(&c.action, Some(DatasetAction::Merge { json: true, .. }));

@@ -389,3 +389,247 @@ where
     root.present().map_err(e)?;
     Ok(())
 }
+
+/// One certified step of a plan, for [`write_plan`].
+pub struct PlanStepPlot<'a> {
+    /// The certificate `B` (over the states, and `t` in the sound-horizon
+    /// mode).
+    pub barrier: &'a crate::symbolic::Expr,
+    /// Its working region.
+    pub region: &'a WorkingRegion,
+    /// Values of every variable of `B` (states, then `t` if any); the two
+    /// plotted ones are ignored.
+    pub fixed: Vec<f64>,
+    /// Variable names of `B`, in the order of `fixed`.
+    pub variables: &'a [String],
+    /// Times at which to draw `{B = 0}` (for time-augmented certificates:
+    /// index of `t` in `fixed` and the values); `None` for one contour.
+    pub times: Option<(usize, Vec<f64>)>,
+}
+
+/// What a plan plot shows (the paper's figure 4).
+pub struct PlanPlot<'a> {
+    /// Title above the plot.
+    pub title: String,
+    /// Names of the two plotted states.
+    pub axis_names: (String, String),
+    /// Indices of the two plotted states.
+    pub axes: (usize, usize),
+    /// Obstacles, as rectangles in the plot plane.
+    pub obstacles: Vec<[(f64, f64); 2]>,
+    /// The target, as a rectangle.
+    pub target: Option<[(f64, f64); 2]>,
+    /// Applied centre trajectories (green).
+    pub applied: Vec<&'a Trajectory>,
+    /// Candidate trajectories that could not be certified (red).
+    pub rejected: Vec<&'a Trajectory>,
+    /// Each certified step: region outline and zero level set of B.
+    pub steps: Vec<PlanStepPlot<'a>>,
+}
+
+/// Writes a plan plot (`.svg` or `.png`).
+pub fn write_plan(path: &Path, plot: &PlanPlot<'_>) -> Result<(), String> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let size = (900, 900);
+    match ext.as_deref() {
+        Some("svg") => draw_plan(SVGBackend::new(path, size).into_drawing_area(), plot),
+        Some("png") => draw_plan(BitMapBackend::new(path, size).into_drawing_area(), plot),
+        _ => Err(format!(
+            "cannot plot to {}: use a .svg or .png file name",
+            path.display()
+        )),
+    }
+}
+
+fn draw_plan<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    plot: &PlanPlot<'_>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| format!("plot failed: {x}");
+    let (i, j) = plot.axes;
+    let mut b = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for r in plot.obstacles.iter().chain(plot.target.iter()) {
+        polygon_bounds(r, &mut b);
+    }
+    for t in plot.applied.iter().chain(plot.rejected.iter()) {
+        let pts: Vec<(f64, f64)> = (0..t.len())
+            .map(|n| (t.state(n)[i], t.state(n)[j]))
+            .collect();
+        polygon_bounds(&pts, &mut b);
+    }
+    let polygons: Vec<Vec<(f64, f64)>> =
+        plot.steps.iter().map(|s| s.region.polygon(i, j)).collect();
+    for p in &polygons {
+        polygon_bounds(p, &mut b);
+    }
+    if !b.0.is_finite() {
+        b = (-1.0, 1.0, -1.0, 1.0);
+    }
+    // Equal scales on both axes.
+    let (w, h) = (b.1 - b.0, b.3 - b.2);
+    let side = w.max(h).max(1e-9) * 1.08;
+    let (cx, cy) = (0.5 * (b.0 + b.1), 0.5 * (b.2 + b.3));
+    let xr = (cx - 0.5 * side, cx + 0.5 * side);
+    let yr = (cy - 0.5 * side, cy + 0.5 * side);
+    root.fill(&WHITE).map_err(e)?;
+    let text = fonts_available();
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(20);
+    if text {
+        builder
+            .caption(&plot.title, ("sans-serif", 22))
+            .x_label_area_size(40)
+            .y_label_area_size(55);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(e)?;
+    if text {
+        chart
+            .configure_mesh()
+            .x_desc(&plot.axis_names.0)
+            .y_desc(&plot.axis_names.1)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(e)?;
+    }
+    for (k, r) in plot.obstacles.iter().enumerate() {
+        let s = chart
+            .draw_series(std::iter::once(Rectangle::new(*r, RED.mix(0.45).filled())))
+            .map_err(e)?;
+        if text && k == 0 {
+            s.label("obstacles").legend(|(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], RED.mix(0.45).filled())
+            });
+        }
+    }
+    if let Some(r) = plot.target {
+        let s = chart
+            .draw_series(std::iter::once(Rectangle::new(
+                r,
+                RGBColor(126, 211, 33).mix(0.5).filled(),
+            )))
+            .map_err(e)?;
+        if text {
+            s.label("target").legend(|(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 20, y + 5)],
+                    RGBColor(126, 211, 33).filled(),
+                )
+            });
+        }
+    }
+    let grey = RGBColor(150, 150, 150);
+    for (k, (p, step)) in polygons.iter().zip(&plot.steps).enumerate() {
+        let mut closed = p.clone();
+        if let Some(first) = p.first() {
+            closed.push(*first);
+        }
+        let s = chart
+            .draw_series(std::iter::once(PathElement::new(
+                closed,
+                grey.stroke_width(1),
+            )))
+            .map_err(e)?;
+        if text && k == 0 {
+            s.label("working regions Xb")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
+        }
+        let pb = {
+            let mut acc = (
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            );
+            polygon_bounds(p, &mut acc);
+            acc
+        };
+        if !pb.0.is_finite() {
+            continue;
+        }
+        let times = match &step.times {
+            Some((ti, ts)) => ts.iter().map(|t| Some((*ti, *t))).collect(),
+            None => vec![None],
+        };
+        for time in times {
+            let f = |u: f64, v: f64| {
+                let mut x = step.fixed.clone();
+                x[i] = u;
+                x[j] = v;
+                if let Some((ti, t)) = time {
+                    x[ti] = t;
+                }
+                let inside = step.region.contains(&x[..step.region.dim]);
+                if !inside {
+                    return f64::NAN;
+                }
+                step.barrier.eval_f64(
+                    &|n| {
+                        step.variables
+                            .iter()
+                            .position(|s| s == n)
+                            .map(|k| x[k])
+                            .unwrap_or(f64::NAN)
+                    },
+                    &[],
+                )
+            };
+            for seg in zero_contour(&f, (pb.0, pb.1), (pb.2, pb.3), 90) {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        seg.to_vec(),
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(e)?;
+            }
+        }
+    }
+    for (k, t) in plot.rejected.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = (0..t.len())
+            .map(|n| (t.state(n)[i], t.state(n)[j]))
+            .collect();
+        let s = chart
+            .draw_series(LineSeries::new(pts, RED.stroke_width(2)))
+            .map_err(e)?;
+        if text && k == 0 {
+            s.label("uncertified candidate (not applied)")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        }
+    }
+    for (k, t) in plot.applied.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = (0..t.len())
+            .map(|n| (t.state(n)[i], t.state(n)[j]))
+            .collect();
+        let green = RGBColor(40, 160, 40);
+        let s = chart
+            .draw_series(LineSeries::new(pts, green.stroke_width(3)))
+            .map_err(e)?;
+        if text && k == 0 {
+            s.label("applied path (certified)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green));
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}

@@ -208,5 +208,89 @@ pub fn model_dump(spec: &Spec, models: &[BarrierModel]) -> String {
             let _ = writeln!(o, "    dB/dt(x) = {}", m.lie(&c.coefficients));
         }
     }
+    for plan in &spec.plans {
+        let _ = writeln!(o, "\nplan `{}`", plan.name);
+        let _ = writeln!(o, "  problem: {}", spec.problems[plan.problem].name);
+        let _ = writeln!(o, "  base controller: {}", spec.controllers[plan.base].name);
+        for s in &plan.safe {
+            let bind: Vec<String> = s
+                .reference
+                .iter()
+                .map(|(p, i)| format!("{p} <- unsafe {}", spec.states[*i]))
+                .collect();
+            let _ = writeln!(
+                o,
+                "  safe controller: {}{}",
+                spec.controllers[s.controller].name,
+                if bind.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", bind.join(", "))
+                }
+            );
+        }
+        let _ = writeln!(
+            o,
+            "  horizon: {} in steps of {}",
+            q(&plan.horizon),
+            q(&plan.step)
+        );
+        let start: Vec<String> = spec
+            .states
+            .iter()
+            .zip(&plan.start)
+            .map(|(s, v)| format!("{s} = {}", q(v)))
+            .collect();
+        let _ = writeln!(o, "  start: {}", start.join(", "));
+        let sensing: Vec<String> = spec
+            .states
+            .iter()
+            .zip(&plan.sensing)
+            .map(|(s, v)| format!("{s} ± {}", q(v)))
+            .collect();
+        let _ = writeln!(o, "  sensing: {}", sensing.join(", "));
+        let name = |s: Option<usize>| {
+            s.map(|i| spec.sets[i].name.clone())
+                .unwrap_or_else(|| "(none)".into())
+        };
+        let _ = writeln!(
+            o,
+            "  obstacles: {}; target: {}",
+            name(plan.obstacles),
+            name(plan.target)
+        );
+        let sym = &plan.symmetries;
+        let names = |v: &[usize], all: &[String]| {
+            v.iter()
+                .map(|i| all[*i].clone())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if !sym.shift.is_empty() {
+            let _ = writeln!(
+                o,
+                "  shift invariant in: {}",
+                names(&sym.shift, &spec.states)
+            );
+        }
+        if let Some(r) = &sym.reflect {
+            let _ = writeln!(
+                o,
+                "  reflection negates: {} (inputs: {})",
+                names(&r.states, &spec.states),
+                names(&r.inputs, &spec.inputs)
+            );
+        }
+        for (i, p) in &sym.period {
+            let _ = writeln!(o, "  periodic in {} with period {}", spec.states[*i], q(p));
+        }
+        if let Some(sc) = &plan.scenarios {
+            let _ = writeln!(
+                o,
+                "  scenario suite: {} layouts of {} obstacles (seed {})",
+                sc.count, sc.obstacles, sc.seed
+            );
+        }
+    }
     o
 }

@@ -521,6 +521,23 @@ pub fn certify(
     features: &[f64],
     options: &CertifyOptions,
 ) -> Result<Certified, String> {
+    let compiled =
+        super::simulate::CompiledField::new(spec, problem, super::simulate::Backend::Jit)
+            .map_err(|e| e.to_string())?;
+    let field = super::integrate::Field::new(compiled.function.as_ref(), vec![]);
+    certify_with(net, spec, problem, features, &field, options)
+}
+
+/// [`certify`] with the instance's closed-loop field already compiled, so
+/// that a loop over many instances compiles once (see [`evaluate`]).
+pub fn certify_with(
+    net: &MetaNet,
+    spec: &Spec,
+    problem: &Problem,
+    features: &[f64],
+    field: &super::integrate::Field<'_>,
+    options: &CertifyOptions,
+) -> Result<Certified, String> {
     let start = Instant::now();
     let mut times = CertifyTimes::default();
     let prediction = net.predict(features);
@@ -530,11 +547,7 @@ pub fn certify(
     }
     let t = Instant::now();
     let initial = super::simulate::initial_box(spec, problem)?;
-    let compiled =
-        super::simulate::CompiledField::new(spec, problem, super::simulate::Backend::Jit)
-            .map_err(|e| e.to_string())?;
-    let field = super::integrate::Field::new(compiled.function.as_ref(), vec![]);
-    let sim = super::simulate::simulate(&field, &initial, &options.simulation)
+    let sim = super::simulate::simulate(field, &initial, &options.simulation)
         .map_err(|e| e.to_string())?;
     times.simulate = t.elapsed().as_secs_f64();
     let exact: Vec<Rational> = prediction
@@ -592,7 +605,7 @@ pub fn certify(
         max_iterations: 30,
         robust: false,
     };
-    let synthesis = synth::synthesize(spec, problem, &so)?;
+    let synthesis = synth::synthesize_with(spec, problem, field, &so)?;
     times.repair = t.elapsed().as_secs_f64();
     let path = if synthesis.certified {
         CertifyPath::Repaired
@@ -633,6 +646,10 @@ pub fn evaluate(
     options: &CertifyOptions,
 ) -> Result<Evaluation, String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // The family's field, compiled once: held inputs are its arguments.
+    let compiled =
+        super::simulate::CompiledField::new(spec, problem, super::simulate::Backend::Jit)
+            .map_err(|e| e.to_string())?;
     let (mut first, mut after) = (0usize, 0usize);
     let mut pv = Vec::new();
     let mut with_sim = Vec::new();
@@ -642,7 +659,20 @@ pub fn evaluate(
         let f = features(&point.initial, &point.inputs, &net.meta.features);
         let mut o = options.clone();
         o.simulation.seed = rng.random();
-        let c = certify(net, &ispec, &iproblem, &f, &o)?;
+        let p: Vec<f64> = compiled
+            .inputs
+            .iter()
+            .map(|name| {
+                point
+                    .inputs
+                    .iter()
+                    .find(|(n, _)| n == name)
+                    .map(|(_, v)| to_f64(v))
+                    .ok_or_else(|| format!("the family gives no value for input `{name}`"))
+            })
+            .collect::<Result<_, _>>()?;
+        let field = super::integrate::Field::new(compiled.function.as_ref(), p);
+        let c = certify_with(net, &ispec, &iproblem, &f, &field, &o)?;
         match c.path {
             CertifyPath::Predicted => {
                 first += 1;

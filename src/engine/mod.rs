@@ -5,6 +5,7 @@ pub mod dataset;
 pub mod integrate;
 pub mod interval;
 pub mod metann;
+pub mod plan;
 pub mod region;
 pub mod simulate;
 pub mod synth;

@@ -140,6 +140,23 @@ impl WorkingRegion {
         }
     }
 
+    /// The region with every row that involves state `i` dropped: `x_i` is
+    /// then unconstrained. The remaining rows are the octagon (or box) of
+    /// the points projected away from `x_i`, because each row's bound is a
+    /// maximum over the points of a form that does not involve `x_i`.
+    pub fn without_state(&self, i: usize) -> WorkingRegion {
+        WorkingRegion {
+            dim: self.dim,
+            kind: self.kind,
+            rows: self
+                .rows
+                .iter()
+                .filter(|r| r.terms.iter().all(|(j, _)| *j != i))
+                .cloned()
+                .collect(),
+        }
+    }
+
     /// Whether `x` satisfies every row (with no tolerance).
     pub fn contains(&self, x: &[f64]) -> bool {
         self.rows.iter().all(|r| {

@@ -140,25 +140,84 @@ pub fn on_region(
     (s, p)
 }
 
+/// The learner's basis: the template's monomials, in scaled coordinates
+/// `z_j = (x_j - c_j) / s_j` (centre and half-width of the region, rounded
+/// to short binary fractions) for time-augmented problems, whose time axis
+/// and spatial extents differ most, so that every monomial ranges over
+/// about [-1, 1]. The scaled basis spans the same polynomials;
+/// [`Basis::to_original`] maps learned coefficients back. (Measured on the
+/// car's working-region problems, scaling made synthesis slower without
+/// raising its success, so other problems learn in the template's basis.)
 struct Basis {
     m: Interpreter,
     l: Interpreter,
     n: usize,
+    /// Column `i`: the scaled monomial `i` in the original basis.
+    matrix: Vec<Vec<f64>>,
+    inverse: Option<nalgebra::DMatrix<f64>>,
+}
+
+/// `v` rounded to a power of two (for scales) or to a multiple of `unit`.
+fn short(v: f64, unit: f64) -> f64 {
+    if unit > 0.0 {
+        (v / unit).round() * unit
+    } else if v > 0.0 {
+        2f64.powi(v.log2().round() as i32)
+    } else {
+        1.0
+    }
 }
 
 impl Basis {
-    fn new(model: &BarrierModel) -> Result<Basis, String> {
+    fn new(
+        model: &BarrierModel,
+        spec: &Spec,
+        problem: &Problem,
+        bbox: &[(f64, f64)],
+    ) -> Result<Basis, String> {
+        let template = &spec.templates[problem.template];
+        let map: Vec<(Rational, Rational)> = template
+            .states
+            .iter()
+            .map(|&j| {
+                if problem.time.is_none() {
+                    return (
+                        Rational::from_integer(1.into()),
+                        Rational::from_integer(0.into()),
+                    );
+                }
+                let (lo, hi) = bbox[j];
+                let half = short((0.5 * (hi - lo)).max(1e-6), 0.0);
+                let centre = short(0.5 * (lo + hi), half / 16.0);
+                let q = |v: f64| rational_from_f64(v).expect("finite");
+                (q(1.0 / half), q(-centre / half))
+            })
+            .collect();
+        let (monomials, matrix) =
+            crate::symbolic::poly::affine_change(template, &spec.states, &map);
+        let lies: Vec<crate::symbolic::Expr> = monomials
+            .iter()
+            .map(|m| crate::model::lie_derivative(m, &model.states, &model.field))
+            .collect();
         let fs = |outputs: &Vec<crate::symbolic::Expr>| FunctionSpec {
             outputs: outputs.clone(),
             x: model.states.clone(),
             p: vec![],
         };
-        let m = Interpreter::new(&fs(&model.basis)).map_err(|e| e.to_string())?;
-        let l = Interpreter::new(&fs(&model.lie_basis)).map_err(|e| e.to_string())?;
+        let m = Interpreter::new(&fs(&monomials)).map_err(|e| e.to_string())?;
+        let l = Interpreter::new(&fs(&lies)).map_err(|e| e.to_string())?;
+        let n = monomials.len();
+        let matrix: Vec<Vec<f64>> = matrix
+            .iter()
+            .map(|row| row.iter().map(to_f64).collect())
+            .collect();
+        let inverse = nalgebra::DMatrix::from_fn(n, n, |k, i| matrix[k][i]).try_inverse();
         Ok(Basis {
             m,
             l,
-            n: model.basis.len(),
+            n,
+            matrix,
+            inverse,
         })
     }
 
@@ -167,6 +226,18 @@ impl Basis {
         self.m.eval(x, &[], &mut m);
         self.l.eval(x, &[], &mut l);
         (m, l)
+    }
+
+    /// Coefficients in the template's own basis.
+    fn to_original(&self, b: &[f64]) -> Vec<f64> {
+        self.matrix.iter().map(|row| dot(row, b)).collect()
+    }
+
+    /// Coefficients in the scaled basis (for seeds).
+    fn scaled(&self, a: &[f64]) -> Option<Vec<f64>> {
+        let inv = self.inverse.as_ref()?;
+        let v = inv * nalgebra::DVector::from_column_slice(a);
+        Some(v.iter().copied().collect())
     }
 }
 
@@ -214,14 +285,20 @@ fn sample(
     let n = spec.states.len();
     let mut init = simulate::start_points(initial, count / 2, rng.random(), 64);
     init.truncate(count);
+    // The time state of a time-augmented problem is not a row of the
+    // (spatial) region: it ranges over [0, T].
+    let time = problem.time.as_ref().map(|a| (a.state, to_f64(&a.horizon)));
     let bbox: Vec<(f64, f64)> = (0..n)
-        .map(|i| {
-            let r = region
-                .rows
-                .iter()
-                .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
-                .expect("regions bound every state");
-            (r.lo, r.hi)
+        .map(|i| match time {
+            Some((t, horizon)) if t == i => (0.0, horizon),
+            _ => {
+                let r = region
+                    .rows
+                    .iter()
+                    .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
+                    .expect("regions bound every spatial state");
+                (r.lo, r.hi)
+            }
         })
         .collect();
     let uniform = |rng: &mut ChaCha8Rng| -> Vec<f64> {
@@ -259,7 +336,10 @@ fn sample(
         let c: Vec<f64> = initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
         for _ in 0..count {
             let d: Vec<f64> = (0..n)
-                .map(|i| rng.random_range(-1.0..1.0) * (bbox[i].1 - bbox[i].0).max(1e-9))
+                .map(|i| match time {
+                    Some((t, _)) if t == i => 0.0,
+                    _ => rng.random_range(-1.0..1.0) * (bbox[i].1 - bbox[i].0).max(1e-9),
+                })
                 .collect();
             let mut t = f64::INFINITY;
             for r in &region.rows {
@@ -272,7 +352,11 @@ fn sample(
                 }
             }
             if t.is_finite() && t > 0.0 {
-                boundary.push(c.iter().zip(&d).map(|(ci, di)| ci + t * di).collect());
+                let mut p: Vec<f64> = c.iter().zip(&d).map(|(ci, di)| ci + t * di).collect();
+                if let Some((ti, horizon)) = time {
+                    p[ti] = rng.random_range(0.0..=horizon);
+                }
+                boundary.push(p);
             }
         }
     }
@@ -382,10 +466,6 @@ pub fn synthesize(
     problem: &Problem,
     options: &SynthOptions,
 ) -> Result<Synthesis, String> {
-    let start = Instant::now();
-    let deadline = start + options.timeout;
-    let mut stages = StageTimes::default();
-    let initial = simulate::initial_box(spec, problem)?;
     let compiled =
         CompiledField::new(spec, problem, simulate::Backend::Jit).map_err(|e| e.to_string())?;
     if !compiled.inputs.is_empty() {
@@ -395,14 +475,60 @@ pub fn synthesize(
         ));
     }
     let field = Field::new(compiled.function.as_ref(), vec![]);
-    let sim =
-        simulate::simulate(&field, &initial, &options.simulation).map_err(|e| e.to_string())?;
+    synthesize_with(spec, problem, &field, options)
+}
+
+/// [`synthesize`] with the closed-loop field already compiled (`field`
+/// must be the problem's closed loop with its held inputs' values), so that
+/// a caller certifying many instances compiles once.
+pub fn synthesize_with(
+    spec: &Spec,
+    problem: &Problem,
+    field: &Field<'_>,
+    options: &SynthOptions,
+) -> Result<Synthesis, String> {
+    let start = Instant::now();
+    let deadline = start + options.timeout;
+    let mut stages = StageTimes::default();
+    let initial = simulate::initial_box(spec, problem)?;
+    let mut sim =
+        simulate::simulate(field, &initial, &options.simulation).map_err(|e| e.to_string())?;
+    if let Some(axis) = &problem.time {
+        sim.region = sim.region.without_state(axis.state);
+    }
     stages.simulate = start.elapsed().as_secs_f64();
     let model = BarrierModel::build(spec, problem);
-    let basis = Basis::new(&model)?;
+    let scale_box: Vec<(f64, f64)> = (0..spec.states.len())
+        .map(|i| match &problem.time {
+            Some(axis) if axis.state == i => (0.0, to_f64(&axis.horizon)),
+            _ => sim
+                .region
+                .rows
+                .iter()
+                .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
+                .map(|r| (r.lo, r.hi))
+                .unwrap_or((-1.0, 1.0)),
+        })
+        .collect();
+    let basis = Basis::new(&model, spec, problem, &scale_box)?;
+    let seed_scaled = options
+        .seed_coefficients
+        .as_deref()
+        .and_then(|a| basis.scaled(a));
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let horizon = options.simulation.horizon.max(1e-9);
-    let mus = [0.0, 0.3 / horizon, 1.0 / horizon, 3.0 / horizon];
+    // The flow rows are L + mu B <= -margin: mu > 0 strengthens them where
+    // B > 0. A time-augmented certificate is a tube moving with the flow, so
+    // far from it (B >> 0) dB/dt may well be positive: negative mu relaxes
+    // the rows there.
+    let mus: Vec<f64> = if problem.time.is_some() {
+        [0.0, -0.3, -1.0, -3.0, 0.3, 1.0]
+            .iter()
+            .map(|m| m / horizon)
+            .collect()
+    } else {
+        [0.0, 0.3, 1.0, 3.0].iter().map(|m| m / horizon).collect()
+    };
     let margin = 1e-3;
     let mut iterations = 0;
     let mut last_report = None;
@@ -533,7 +659,7 @@ pub fn synthesize(
                         &pos_active,
                         &flow_active,
                         &tight,
-                        options.seed_coefficients.as_deref(),
+                        seed_scaled.as_deref(),
                         margin,
                         deadline,
                     ) else {
@@ -563,7 +689,7 @@ pub fn synthesize(
                     }
                 }
                 stages.learn += t.elapsed().as_secs_f64();
-                let Some(a) = candidate else {
+                let Some(a) = candidate.map(|b| basis.to_original(&b)) else {
                     last_failure = format!("the learner found no candidate for mu = {mu}");
                     break;
                 };
@@ -579,6 +705,7 @@ pub fn synthesize(
                         && let Some(b) =
                             robust_learn(&init_active, &pos_active, &flow_active, &tight, deadline)
                     {
+                        let b = basis.to_original(&b);
                         let t = Instant::now();
                         let r = verify::verify(
                             &vspec,

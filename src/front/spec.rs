@@ -14,6 +14,9 @@ use crate::symbolic::poly;
 use crate::symbolic::rational::{Rational, sign, within_spec_magnitude};
 use std::collections::{BTreeMap, HashMap, HashSet};
 
+mod plan;
+pub use plan::{Plan, Reflection, SafeController, ScenarioSpec, Symmetries};
+
 /// A parsed and checked spec.
 #[derive(Clone, Debug)]
 pub struct Spec {
@@ -37,6 +40,8 @@ pub struct Spec {
     pub templates: Vec<Template>,
     /// Problems by name, in file order.
     pub problems: Vec<Problem>,
+    /// Online planning scenarios by name, in file order.
+    pub plans: Vec<Plan>,
 }
 
 /// How a controller sets each input.
@@ -56,6 +61,10 @@ pub struct Controller {
     pub name: String,
     /// The law for each input, in input order.
     pub laws: Vec<InputLaw>,
+    /// The feedback laws again with parameters left as variables (None for
+    /// held inputs), so that a planner can rebind a parameter such as a
+    /// reference point at run time.
+    pub parametric: Vec<Option<Expr>>,
 }
 
 /// A linear form with ±1 coefficients over at most two states, and its
@@ -262,6 +271,18 @@ pub struct Problem {
     pub certificates: Vec<Certificate>,
     /// Simulation settings.
     pub simulation: SimulationSpec,
+    /// A time axis, when the problem is time-augmented (see
+    /// [`crate::model::time_augmented`]); never set by the reader.
+    pub time: Option<TimeAxis>,
+}
+
+/// The time state of a time-augmented problem: `t' = 1`, `t in [0, horizon]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimeAxis {
+    /// Index of the time state.
+    pub state: usize,
+    /// The horizon `T`: every condition ranges over `0 <= t <= T`.
+    pub horizon: Rational,
 }
 
 impl Problem {
@@ -287,6 +308,7 @@ pub fn parse_spec(source: &str, file: &str) -> Result<Spec, Vec<Diagnostic>> {
         broken: HashSet::new(),
         names: HashMap::new(),
         params: HashMap::new(),
+        keep_parameters: false,
     };
     let spec = r.spec(&root);
     match spec {
@@ -310,6 +332,8 @@ struct Reader {
     broken: HashSet<String>,
     names: HashMap<String, NameKind>,
     params: HashMap<String, Rational>,
+    /// Lower parameters to variables instead of their values.
+    keep_parameters: bool,
 }
 
 /// The keys of a mapping, checked for duplicates (and optionally against a
@@ -329,7 +353,14 @@ impl<'a> Fields<'a> {
     }
 }
 
-const TOP_KEYS: &[&str] = &["system", "controllers", "sets", "templates", "problems"];
+const TOP_KEYS: &[&str] = &[
+    "system",
+    "controllers",
+    "sets",
+    "templates",
+    "problems",
+    "plans",
+];
 const SYSTEM_KEYS: &[&str] = &[
     "name",
     "description",
@@ -516,6 +547,7 @@ impl Reader {
             let resolve = |n: &str| -> Result<Expr, String> {
                 match self.names.get(n) {
                     Some(k) if allowed.contains(k) => Ok(match k {
+                        NameKind::Parameter if self.keep_parameters => sx::var(n),
                         NameKind::Parameter => match self.params.get(n) {
                             Some(q) => sx::constant(q.clone()),
                             None => {
@@ -798,6 +830,18 @@ impl Reader {
             Some(n) => self.problems(n, &states, &inputs, &controllers, &sets, &templates),
             None => Vec::new(),
         };
+        let plans = match top.get("plans") {
+            Some(n) => self.plans(
+                n,
+                &states,
+                &inputs,
+                &parameters,
+                &controllers,
+                &sets,
+                &problems,
+            ),
+            None => Vec::new(),
+        };
         Some(Spec {
             name: name?,
             file: self.d.file().to_string(),
@@ -809,6 +853,7 @@ impl Reader {
             sets,
             templates,
             problems,
+            plans,
         })
     }
 
@@ -825,6 +870,7 @@ impl Reader {
                 continue;
             };
             let mut laws: Vec<Option<InputLaw>> = vec![None; inputs.len()];
+            let mut parametric: Vec<Option<Expr>> = vec![None; inputs.len()];
             let mut assign = |r: &mut Reader, input: &str, span: Span, law: InputLaw| match inputs
                 .iter()
                 .position(|i| i == input)
@@ -847,6 +893,18 @@ impl Reader {
                         &[NameKind::State, NameKind::Parameter],
                     );
                     if let Some(law) = law {
+                        self.keep_parameters = true;
+                        let kept = self.expression(
+                            iv,
+                            "a feedback law",
+                            &[NameKind::State, NameKind::Parameter],
+                        );
+                        self.keep_parameters = false;
+                        if let (Some(i), Some(kept)) =
+                            (inputs.iter().position(|x| x == input), kept)
+                        {
+                            parametric[i] = Some(kept);
+                        }
                         assign(self, input, ik.span, InputLaw::Feedback(law));
                     }
                 }
@@ -878,6 +936,7 @@ impl Reader {
             out.push(Controller {
                 name,
                 laws: laws.into_iter().map(Option::unwrap).collect(),
+                parametric,
             });
         }
         out
@@ -1425,6 +1484,7 @@ impl Reader {
                 family,
                 certificates,
                 simulation,
+                time: None,
             });
         }
         out

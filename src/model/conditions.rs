@@ -86,6 +86,21 @@ pub fn conditions(
             ]
         })
         .collect();
+    // A time-augmented problem ranges over 0 <= t <= T in every condition.
+    let input_bounds: Vec<Formula> = match &problem.time {
+        Some(axis) => {
+            let t = sx::var(&spec.states[axis.state]);
+            let mut all = input_bounds;
+            all.push(Formula::atom(zero.clone(), Rel::Le, t.clone()));
+            all.push(Formula::atom(
+                t,
+                Rel::Le,
+                sx::constant(axis.horizon.clone()),
+            ));
+            all
+        }
+        None => input_bounds,
+    };
     let with_bounds = |mut parts: Vec<Formula>| {
         let mut all = input_bounds.clone();
         all.append(&mut parts);

@@ -6,7 +6,7 @@
 pub mod conditions;
 pub mod formula;
 
-use crate::front::spec::{InputLaw, Problem, Spec};
+use crate::front::spec::{InputLaw, Mode, Problem, SetDef, Shape, Spec, Template, TimeAxis};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
@@ -38,6 +38,8 @@ pub struct BarrierModel {
     pub basis: Vec<Expr>,
     /// The Lie derivatives `∇m_i · f` of the basis, expanded.
     pub lie_basis: Vec<Expr>,
+    /// The time axis of a time-augmented problem.
+    pub time: Option<TimeAxis>,
 }
 
 /// The closed-loop vector field of a problem: the dynamics with each input
@@ -76,6 +78,92 @@ pub fn closed_loop(spec: &Spec, problem: &Problem) -> (Vec<Expr>, Vec<SymbolicIn
     )
 }
 
+/// The time-augmented version of `problem` over `[0, horizon]` (the sound
+/// horizon): a state `t` with `t' = 1` is added, the initial set becomes
+/// `X0 × {0}`, the template gains `t`, and the conditions are the closed
+/// ones with `0 <= t <= horizon` conjoined:
+///
+/// * `B(x, 0) <= 0` on X0;
+/// * `B > 0` on `Xu ∩ Xb` and on the (spatial) boundary of Xb, for every
+///   `t in [0, T]`;
+/// * `∂B/∂t + ∇B·f < 0` where `B = 0` in `Xb × [0, T]`.
+///
+/// Then no trajectory from X0 leaves Xb or meets Xu before `T`: along a
+/// trajectory `B` cannot cross zero upward while in `Xb × [0, T]`, so it
+/// stays `<= 0` there, and reaching `∂Xb` (where `B > 0`) before `T` is
+/// impossible. Unlike the working-region mode this does not assume the
+/// trajectories stay in Xb: it proves it. Returns an error when the working
+/// region is not convex (its boundary is then not stated).
+pub fn time_augmented(
+    spec: &Spec,
+    problem: &Problem,
+    horizon: &Rational,
+) -> Result<(Spec, Problem), String> {
+    if problem.time.is_some() {
+        return Err(format!(
+            "problem `{}` is already time-augmented",
+            problem.name
+        ));
+    }
+    let mut s = spec.clone();
+    let mut name = String::from("t");
+    while s.states.contains(&name)
+        || s.inputs.contains(&name)
+        || s.parameters.iter().any(|p| p.0 == name)
+    {
+        name.push('_');
+    }
+    let t = s.states.len();
+    s.states.push(name.clone());
+    s.dynamics.push(sx::int(1));
+    if formula::boundary(&s, problem.region()).is_none() {
+        return Err(format!(
+            "the sound horizon needs a convex working region, but `{}` is not",
+            s.sets[problem.region()].name
+        ));
+    }
+    let zero = Rational::from_integer(0.into());
+    let initial = match &s.sets[problem.initial].shape {
+        Shape::Box(bounds) => {
+            let mut b = bounds.clone();
+            b.push((t, zero.clone(), zero.clone()));
+            Shape::Box(b)
+        }
+        _ => {
+            s.sets.push(SetDef {
+                name: format!("{name}_zero"),
+                shape: Shape::Box(vec![(t, zero.clone(), zero.clone())]),
+                span: Default::default(),
+            });
+            Shape::Intersection(vec![problem.initial, s.sets.len() - 1])
+        }
+    };
+    s.sets.push(SetDef {
+        name: format!("{}_at_{name}0", s.sets[problem.initial].name),
+        shape: initial,
+        span: Default::default(),
+    });
+    let tmpl = &spec.templates[problem.template];
+    let mut states = tmpl.states.clone();
+    states.push(t);
+    s.templates.push(Template::new(
+        &format!("{}_{name}", tmpl.name),
+        states,
+        tmpl.degree,
+    ));
+    let mut p = problem.clone();
+    p.initial = s.sets.len() - 1;
+    p.template = s.templates.len() - 1;
+    p.mode = Mode::Closed;
+    p.horizon = Some(horizon.clone());
+    p.certificates.clear();
+    p.time = Some(TimeAxis {
+        state: t,
+        horizon: horizon.clone(),
+    });
+    Ok((s, p))
+}
+
 /// The Lie derivative `∇e · f = Σ_j ∂e/∂x_j f_j`, expanded.
 pub fn lie_derivative(e: &Expr, states: &[String], field: &[Expr]) -> Expr {
     let terms: Vec<Expr> = states
@@ -109,6 +197,7 @@ impl BarrierModel {
             template_states: vars.iter().map(|s| s.to_string()).collect(),
             basis,
             lie_basis,
+            time: problem.time.clone(),
         }
     }
 

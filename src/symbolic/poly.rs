@@ -152,6 +152,50 @@ pub fn coefficients_in_basis(
     Ok(coefficients)
 }
 
+/// The template's basis under the affine change of variables
+/// `x_j ↦ scale_j x_j + offset_j` (one pair per template state): column `i`
+/// holds the coefficients of `m_i(scale ∘ x + offset)` in the basis, so a
+/// polynomial `Σ b_i m_i(x')` with `x' = scale ∘ x + offset` is
+/// `Σ_k (Σ_i M[k][i] b_i) m_k(x)`. An affine map keeps the total degree, so
+/// the result stays in the template. Returns the expanded substituted
+/// monomials and the matrix as rows.
+pub fn affine_change(
+    template: &Template,
+    states: &[String],
+    map: &[(Rational, Rational)],
+) -> (Vec<Expr>, Vec<Vec<Rational>>) {
+    let vars = template_vars(template, states);
+    let image: Vec<Expr> = vars
+        .iter()
+        .zip(map)
+        .map(|(v, (scale, offset))| {
+            sx::add([
+                sx::mul([sx::constant(scale.clone()), sx::var(v)]),
+                sx::constant(offset.clone()),
+            ])
+        })
+        .collect();
+    let n = template.basis.len();
+    let mut matrix = vec![vec![Rational::zero(); n]; n];
+    let mut monomials = Vec::with_capacity(n);
+    for (i, exps) in template.basis.iter().enumerate() {
+        let m = sx::expand(&sx::mul(
+            exps.iter()
+                .zip(&image)
+                .filter(|(e, _)| **e > 0)
+                .map(|(e, x)| sx::pow(x.clone(), sx::int(*e as i64)))
+                .collect::<Vec<_>>(),
+        ));
+        let column = coefficients_in_basis(&m, template, states)
+            .expect("an affine image of a basis monomial stays in the template");
+        for (k, c) in column.into_iter().enumerate() {
+            matrix[k][i] = c;
+        }
+        monomials.push(m);
+    }
+    (monomials, matrix)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -379,6 +379,13 @@ fn search_box(spec: &Spec, model: &BarrierModel, c: &Condition, vars: &[String])
             domain[model.states.len() + k] = prover::side(&Some(r.clone()));
         }
     }
+    if let Some(axis) = &model.time {
+        let zero = Rational::from_integer(0.into());
+        let t = prover::side(&Some((zero, axis.horizon.clone())));
+        if let Some(x) = domain[axis.state].intersect(&t) {
+            domain[axis.state] = x;
+        }
+    }
     domain
 }
 

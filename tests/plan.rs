@@ -1,0 +1,242 @@
+//! Online safe planning and the sound horizon: the paper's plan runs end to
+//! end without collision and every applied step's certified reach set
+//! really contains fresh trajectories from its initial box; the collision
+//! suite (smoke size) has no collision; a time-augmented certificate is
+//! proved on a system where one exists, and a mutated one is refuted.
+
+mod common;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use reachbc::engine::integrate::{Field, Method, integrate};
+use reachbc::engine::plan::{HorizonMode, PlanOptions, Planner};
+use reachbc::engine::simulate::{Backend, CompiledField};
+use reachbc::engine::{simulate, synth, verify};
+use reachbc::symbolic::rational::{rational_from_f64, to_f64};
+use std::path::Path;
+use std::time::Duration;
+
+fn car() -> reachbc::front::Spec {
+    reachbc::load_spec(&Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/car.yaml"))
+        .unwrap()
+        .0
+}
+
+#[test]
+fn paper_plan_steps_are_certified_and_their_reach_sets_hold_fresh_trajectories() {
+    let spec = car();
+    let plan = spec.plans.iter().find(|p| p.name == "paper").unwrap();
+    let planner = Planner::new(&spec, plan, None, None, PlanOptions::default()).unwrap();
+    let run = planner.run(&|_| {}).unwrap();
+    assert_eq!(run.collisions, 0);
+    assert!(!run.steps.is_empty());
+    // The base controller heads into obstacle_a on the second step: the
+    // safe controller must have been needed at least once.
+    assert!(
+        run.steps
+            .iter()
+            .flat_map(|s| &s.attempts)
+            .any(|a| a.controller != "base"),
+        "the scenario should exercise the safe controller"
+    );
+    let problem = &spec.problems[plan.problem];
+    let field = CompiledField::new(&spec, problem, Backend::Interpreter).unwrap();
+    let obstacles = reachbc::model::formula::membership(&spec, plan.obstacles.unwrap());
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let sensing: Vec<f64> = plan.sensing.iter().map(to_f64).collect();
+    let mut applied = 0;
+    for step in &run.steps {
+        let Some(a) = step.applied() else { continue };
+        applied += 1;
+        assert_eq!(a.mode, HorizonMode::WorkingRegion);
+        let b = a.barrier.as_ref().unwrap();
+        let region = a.region.as_ref().unwrap();
+        let p: Vec<f64> = field
+            .inputs
+            .iter()
+            .map(|n| a.inputs.iter().find(|(m, _)| m == n).unwrap().1)
+            .collect();
+        let f = Field::new(field.function.as_ref(), p);
+        for _ in 0..40 {
+            let x0: Vec<f64> = step
+                .state
+                .iter()
+                .zip(&sensing)
+                .map(|(c, s)| c + s * rng.random_range(-1.0..=1.0))
+                .collect();
+            let traj = integrate(&f, &x0, to_f64(&plan.step), Method::Rk4 { step: 0.01 }).unwrap();
+            for k in 0..traj.len() {
+                let x = traj.state(k);
+                let get = |n: &str| {
+                    spec.states
+                        .iter()
+                        .position(|s| s == n)
+                        .map(|i| x[i])
+                        .unwrap_or(f64::NAN)
+                };
+                assert!(
+                    !obstacles.holds_f64(&get),
+                    "step {}: a trajectory from X0 enters an obstacle",
+                    step.index
+                );
+                if !region.contains(x) {
+                    break; // Theorem 2 speaks of the trajectory while it stays in Xb
+                }
+                assert!(
+                    b.eval_f64(&get, &[]) <= 1e-9,
+                    "step {}: the certified reach set misses {x:?}",
+                    step.index
+                );
+            }
+        }
+    }
+    assert!(applied >= 2);
+}
+
+#[test]
+fn plan_cli_runs_a_smoke_sized_collision_suite_and_writes_the_plot() {
+    let dir = common::temp_dir("plan");
+    let plot = dir.join("plan.svg");
+    let (code, v, err) = common::cli(&[
+        "plan",
+        "spec/car.yaml",
+        "--json",
+        "--plot",
+        plot.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    for key in [
+        "steps",
+        "collisions",
+        "reached_target",
+        "stopped",
+        "median_step_ms",
+    ] {
+        assert!(!v[key].is_null(), "missing `{key}` in {v}");
+    }
+    for s in v["steps"].as_array().unwrap() {
+        for key in ["inputs", "controller", "verdict", "mode", "ms"] {
+            assert!(!s[key].is_null(), "missing step key `{key}` in {s}");
+        }
+    }
+    assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+    let (code, v, err) = common::cli(&["plan", "spec/car.yaml", "--suite", "8", "--json"]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["layouts"], 8);
+    assert_eq!(v["collisions"], 0);
+    let runs = v["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 8);
+    assert!(runs.iter().all(|r| r["collisions"] == 0));
+    // Errors in the arguments are user errors.
+    let (code, _, _) = common::cli(&["plan", "spec/car.yaml", "--scenario", "nope", "--json"]);
+    assert_eq!(code, Some(2));
+    let (code, _, _) = common::cli(&["plan", "spec/car.yaml", "--mode", "bogus", "--json"]);
+    assert_eq!(code, Some(2));
+}
+
+const DRIFT: &str = r#"
+system:
+  name: drift
+  states: [x, y]
+  dynamics:
+    x: 1
+    y: -y
+sets:
+  domain: {box: {x: [-10, 10], y: [-10, 10]}}
+  start: {box: {x: [-0.1, 0.1], y: [-0.1, 0.1]}}
+  wall: {box: {x: [-1, -0.5], y: [-1, 1]}}
+templates:
+  quadratic: {states: [x, y], degree: 2}
+problems:
+  p: {domain: domain, initial: start, unsafe: wall, template: quadratic, horizon: 2}
+"#;
+
+#[test]
+fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
+    let spec = reachbc::front::parse_spec(DRIFT, "drift.yaml").unwrap();
+    let p = spec.problem("p").unwrap();
+    let horizon = rational_from_f64(2.0).unwrap();
+    let (ts, tp) = reachbc::model::time_augmented(&spec, p, &horizon).unwrap();
+    assert_eq!(ts.states, ["x", "y", "t"]);
+    assert_eq!(ts.templates[tp.template].basis.len(), 10);
+    let mut sim = simulate::Settings::new(2.0);
+    sim.samples = 16;
+    let options = synth::SynthOptions {
+        timeout: Duration::from_secs(20),
+        mode: tp.mode,
+        bloats: synth::bloats_of(&tp),
+        seed: 0,
+        seed_coefficients: None,
+        simulation: sim,
+        max_iterations: 30,
+        robust: false,
+    };
+    let r = synth::synthesize(&ts, &tp, &options).unwrap();
+    assert!(r.certified, "{:?}", r.failure);
+    let names: Vec<&str> = r
+        .report
+        .as_ref()
+        .unwrap()
+        .conditions
+        .iter()
+        .map(|c| c.name)
+        .collect();
+    assert_eq!(names, ["contained", "init", "unsafe", "boundary", "flow"]);
+    // The proof covers t in [0, 2] only: x = t + x0 leaves the region's
+    // x-range just after T, so the same certificate cannot hold for T = 4.
+    let exact: Vec<_> = r
+        .coefficients
+        .iter()
+        .map(|v| rational_from_f64(*v).unwrap())
+        .collect();
+    let (vs, vp) = synth::on_region(&ts, &tp, &r.region, tp.mode);
+    let again = verify::verify(&vs, &vp, &exact, &verify::Options::default());
+    assert_eq!(again.verdict, verify::Verdict::Valid);
+    let mut longer = vp.clone();
+    longer.time.as_mut().unwrap().horizon = rational_from_f64(4.0).unwrap();
+    let report = verify::verify(&vs, &longer, &exact, &verify::Options::default());
+    assert_eq!(
+        report.verdict,
+        verify::Verdict::Invalid,
+        "{:?}",
+        report.conditions
+    );
+    // Mutations: shifting B up breaks init; negating it breaks boundary.
+    let mut up = r.coefficients.clone();
+    up[0] += 10.0;
+    let mut neg = r.coefficients.clone();
+    neg.iter_mut().for_each(|c| *c = -*c);
+    for (what, c) in [("init", up), ("boundary", neg)] {
+        let exact: Vec<_> = c.iter().map(|v| rational_from_f64(*v).unwrap()).collect();
+        let report = verify::verify(&vs, &vp, &exact, &verify::Options::default());
+        assert_eq!(report.verdict, verify::Verdict::Invalid);
+        let cond = report.conditions.iter().find(|c| c.name == what).unwrap();
+        assert_eq!(cond.verdict, verify::Verdict::Invalid, "{what}");
+    }
+    // And the guarantee itself: fresh trajectories from X0 stay inside Xb
+    // and inside {B(x, t) <= 0} until T.
+    let field = CompiledField::new(&ts, &tp, Backend::Interpreter).unwrap();
+    let f = Field::new(field.function.as_ref(), vec![]);
+    let model = reachbc::model::BarrierModel::build(&ts, &tp);
+    let b = model.barrier(&exact);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..50 {
+        let x0 = vec![
+            rng.random_range(-0.1..=0.1),
+            rng.random_range(-0.1..=0.1),
+            0.0,
+        ];
+        let traj = integrate(&f, &x0, 2.0, Method::Rk4 { step: 0.01 }).unwrap();
+        for k in 0..traj.len() {
+            let x = traj.state(k);
+            assert!(r.region.contains(x), "left Xb at {x:?}");
+            let get = |n: &str| match n {
+                "x" => x[0],
+                "y" => x[1],
+                "t" => x[2],
+                _ => f64::NAN,
+            };
+            assert!(b.eval_f64(&get, &[]) <= 1e-9);
+        }
+    }
+}
