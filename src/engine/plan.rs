@@ -120,6 +120,8 @@ pub struct Attempt {
     pub epsilon: f64,
     /// Stage times.
     pub times: AttemptTimes,
+    /// The verifier's report on the certificate (or on the last candidate).
+    pub report: Option<verify::Report>,
     /// The centre trajectory under these inputs (states, densely).
     #[serde(skip)]
     pub centre: Trajectory,
@@ -609,6 +611,7 @@ impl<'a> Planner<'a> {
             coefficients: Vec::new(),
             epsilon: 0.0,
             times: AttemptTimes::default(),
+            report: None,
             centre,
             region: None,
             barrier: None,
@@ -647,6 +650,7 @@ impl<'a> Planner<'a> {
                 attempt.epsilon = bloat_value(r.bloat);
                 attempt.coefficients = r.coefficients;
                 attempt.region = Some(r.region);
+                attempt.report = r.report;
                 times.total = start.elapsed().as_secs_f64();
                 attempt.times = times;
                 return Ok(attempt);
@@ -691,6 +695,7 @@ impl<'a> Planner<'a> {
                         attempt.epsilon = bloat_value(bloat);
                         attempt.coefficients = a;
                         attempt.region = Some(region);
+                        attempt.report = Some(report);
                         times.total = start.elapsed().as_secs_f64();
                         attempt.times = times;
                         return Ok(attempt);
@@ -725,6 +730,7 @@ impl<'a> Planner<'a> {
         } else {
             "synthesized"
         };
+        attempt.report = r.report.clone().or(last_report.clone());
         if r.certified {
             attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
             attempt.certified = true;

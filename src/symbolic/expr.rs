@@ -110,7 +110,7 @@ impl Func {
 /// Construct expressions only through the functions of this module
 /// ([`constant`], [`var`], [`add`], [`mul`], [`pow`], [`call`], ...) so that
 /// they stay canonical.
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Expr {
     /// An exact rational constant.
     Const(Rational),
@@ -127,6 +127,37 @@ pub enum Expr {
     Pow(Arc<(Expr, Expr)>),
     /// A function applied to its arguments.
     Call(Func, Arc<[Expr]>),
+}
+
+/// Hashing as the derived implementation would, except for constants:
+/// `num_rational`'s `Hash` walks a continued-fraction expansion (so that
+/// unreduced ratios hash alike), which profiling showed dominating tape
+/// construction. Our rationals are always reduced with a positive
+/// denominator, so hashing numerator and denominator directly is
+/// consistent with `Eq`.
+impl std::hash::Hash for Expr {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        std::mem::discriminant(self).hash(state);
+        match self {
+            Expr::Const(q) => {
+                let (sign, digits) = q.numer().to_u64_digits();
+                (sign as u8).hash(state);
+                digits.hash(state);
+                q.denom().to_u64_digits().1.hash(state);
+            }
+            Expr::Coef(i) => i.hash(state),
+            Expr::Var(v) => v.hash(state),
+            Expr::Add(xs) | Expr::Mul(xs) => xs.hash(state),
+            Expr::Pow(p) => {
+                p.0.hash(state);
+                p.1.hash(state);
+            }
+            Expr::Call(f, xs) => {
+                f.hash(state);
+                xs.hash(state);
+            }
+        }
+    }
 }
 
 /// The constant `q`.

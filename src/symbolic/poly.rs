@@ -82,6 +82,9 @@ pub fn basis_names(template: &Template, states: &[String]) -> Vec<String> {
         .collect()
 }
 
+/// A polynomial: exponent vector (one per variable) to coefficient.
+pub type Polynomial = BTreeMap<Vec<u32>, Rational>;
+
 /// Writes `e` as a polynomial in `vars` with rational coefficients (after
 /// expansion). Returns `None` if `e` is not such a polynomial (it involves
 /// other symbols, functions, or negative or fractional powers).

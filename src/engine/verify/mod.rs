@@ -170,7 +170,14 @@ pub fn verify(
     let vars = variables(&model);
     let results: Vec<ConditionReport> = conds
         .par_iter()
-        .map(|c| decide_condition(spec, &model, c, &vars, &b, &lie, options))
+        .map(|c| {
+            if c.kind == conditions::ConditionKind::Contained
+                && let Some(r) = linear_containment(spec, problem, &vars, &b, &lie)
+            {
+                return r;
+            }
+            decide_condition(spec, &model, c, &vars, &b, &lie, options)
+        })
         .collect();
     let verdict = if results.iter().all(|r| r.verdict == Verdict::Valid) {
         Verdict::Valid
@@ -184,6 +191,125 @@ pub fn verify(
         conditions: results,
         seconds: start.elapsed().as_secs_f64(),
     }
+}
+
+/// A linear constraint `normal · x <= bound` (normal as state, coefficient).
+type LinearRow = (Vec<(usize, Rational)>, Rational);
+
+/// The rows `normal · x <= bound` of a set that is an intersection of
+/// linear constraints (box, octagon, halfspace), or `None`.
+fn linear_rows(spec: &Spec, set: usize) -> Option<Vec<LinearRow>> {
+    let one = || Rational::from_integer(1.into());
+    Some(match &spec.sets[set].shape {
+        Shape::Box(bounds) => bounds
+            .iter()
+            .flat_map(|(i, lo, hi)| [(vec![(*i, one())], hi.clone()), (vec![(*i, -one())], -lo)])
+            .collect(),
+        Shape::Octagon(rows) => rows
+            .iter()
+            .flat_map(|r| {
+                let up: Vec<(usize, Rational)> = r
+                    .terms
+                    .iter()
+                    .map(|(i, s)| (*i, Rational::from_integer((*s as i64).into())))
+                    .collect();
+                let down = up.iter().map(|(i, c)| (*i, -c)).collect();
+                [(up, r.hi.clone()), (down, -&r.lo)]
+            })
+            .collect(),
+        Shape::Halfspace { normal, bound } => vec![(normal.clone(), bound.clone())],
+        Shape::Intersection(children) => {
+            let mut all = Vec::new();
+            for &c in children {
+                all.extend(linear_rows(spec, c)?);
+            }
+            all
+        }
+        _ => return None,
+    })
+}
+
+/// `contained` decided exactly when X0 is a box and Xb an intersection of
+/// linear constraints: a linear form's maximum over a box is attained at a
+/// vertex, `Σ max(c_i lo_i, c_i hi_i)`, computed in exact rationals. A
+/// violated row gives that vertex as an exact counterexample. `None` when
+/// the shapes do not fit (the general provers then decide it).
+fn linear_containment(
+    spec: &Spec,
+    problem: &Problem,
+    vars: &[String],
+    b: &Expr,
+    lie: &Expr,
+) -> Option<ConditionReport> {
+    let start = Instant::now();
+    let Shape::Box(bounds) = &spec.sets[problem.initial].shape else {
+        return None;
+    };
+    let rows = linear_rows(spec, problem.region())?;
+    let side = |i: usize| {
+        bounds
+            .iter()
+            .find(|(j, _, _)| *j == i)
+            .map(|(_, lo, hi)| (lo, hi))
+    };
+    for (normal, bound) in &rows {
+        let mut max = Rational::from_integer(0.into());
+        let mut vertex: Vec<(usize, Rational)> = Vec::new();
+        for (i, c) in normal {
+            if c == &Rational::from_integer(0.into()) {
+                continue;
+            }
+            let (lo, hi) = side(*i)?; // an unbounded state: not decidable here
+            let v = if c > &Rational::from_integer(0.into()) {
+                hi
+            } else {
+                lo
+            };
+            max += c * v;
+            vertex.push((*i, v.clone()));
+        }
+        if &max > bound {
+            let point: Vec<f64> = vars
+                .iter()
+                .enumerate()
+                .map(|(k, _)| {
+                    if let Some((_, v)) = vertex.iter().find(|(i, _)| *i == k) {
+                        return crate::symbolic::rational::to_f64(v);
+                    }
+                    match side(k) {
+                        Some((lo, hi)) => {
+                            0.5 * (crate::symbolic::rational::to_f64(lo)
+                                + crate::symbolic::rational::to_f64(hi))
+                        }
+                        None => 0.0,
+                    }
+                })
+                .collect();
+            let cx = report_point(
+                vars,
+                &point,
+                b,
+                lie,
+                "a vertex of the box X0 violates a linear constraint of Xb (exact rational arithmetic)".into(),
+            );
+            return Some(ConditionReport {
+                name: conditions::ConditionKind::Contained.name(),
+                verdict: Verdict::Invalid,
+                counterexample: Some(cx),
+                seconds: start.elapsed().as_secs_f64(),
+                solver: "exact",
+                detail: None,
+            });
+        }
+    }
+    Some(ConditionReport {
+        name: conditions::ConditionKind::Contained.name(),
+        verdict: Verdict::Valid,
+        counterexample: None,
+        seconds: start.elapsed().as_secs_f64(),
+        solver: "exact",
+        detail: None,
+    })
 }
 
 fn is_polynomial(f: &Formula) -> bool {

@@ -131,9 +131,18 @@ pub struct Budget {
 impl BoxQuery {
     /// Compiles a conjunction over `vars` within `domain`.
     pub fn new(atoms: &[Atom], vars: &[String], domain: Vec<Interval>) -> Result<BoxQuery, String> {
+        // `l - r`, expanded only when it may be linear: expansion with exact
+        // rationals is costly, the enclosures do not need it, and only the
+        // linear atoms are read as polynomials.
         let gs: Vec<sx::Expr> = atoms
             .iter()
-            .map(|(l, _, r)| sx::expand(&sx::sub(l.clone(), r.clone())))
+            .map(|(l, _, r)| {
+                let g = match r.as_const() {
+                    Some(q) if q == &Rational::from_integer(0.into()) => l.clone(),
+                    _ => sx::sub(l.clone(), r.clone()),
+                };
+                if maybe_linear(&g) { sx::expand(&g) } else { g }
+            })
             .collect();
         let rels = atoms.iter().map(|a| a.1).collect();
         let continuous = gs
@@ -153,17 +162,24 @@ impl BoxQuery {
             .collect();
         let gradients = Tape::new(&grads, vars)?;
         let names: Vec<&str> = vars.iter().map(String::as_str).collect();
-        let linear = atoms
+        let polys: Vec<Option<poly::Polynomial>> = gs
             .iter()
-            .zip(&gs)
-            .filter_map(|((_, rel, _), g)| {
-                let p = poly::to_polynomial(g, &names)?;
-                if p.keys().any(|e| e.iter().sum::<u32>() > 1) {
+            .map(|g| {
+                if !maybe_linear(g) {
                     return None;
                 }
+                poly::to_polynomial(g, &names)
+                    .filter(|p| p.keys().all(|e| e.iter().sum::<u32>() <= 1))
+            })
+            .collect();
+        let linear = atoms
+            .iter()
+            .zip(&polys)
+            .filter_map(|((_, rel, _), p)| {
+                let p = p.as_ref()?;
                 let mut constant = Interval::point(0.0);
                 let mut coefficients = Vec::new();
-                for (e, c) in &p {
+                for (e, c) in p {
                     match e.iter().position(|&x| x == 1) {
                         Some(i) => coefficients.push((i, Interval::from_rational(c))),
                         None => constant = Interval::from_rational(c),
@@ -176,7 +192,7 @@ impl BoxQuery {
                 })
             })
             .collect();
-        let infeasible = linear_infeasible(&gs, atoms, &names);
+        let infeasible = linear_infeasible(&polys, atoms, names.len());
         Ok(BoxQuery {
             vars: vars.to_vec(),
             rels,
@@ -483,19 +499,35 @@ impl BoxQuery {
 /// lower and upper bounds with strictness, and an empty range refutes the
 /// conjunction. This settles queries such as `x < c ∧ x >= c` whatever `c`,
 /// which interval arithmetic cannot when `c` is not a float.
-fn linear_infeasible(gs: &[sx::Expr], atoms: &[Atom], names: &[&str]) -> bool {
+/// Whether `e` may be affine: no function calls or powers, and products
+/// with at most one non-constant factor (a cheap structural test that
+/// spares the polynomial conversion of the nonlinear atoms).
+fn maybe_linear(e: &sx::Expr) -> bool {
+    match e {
+        sx::Expr::Const(_) | sx::Expr::Var(_) | sx::Expr::Coef(_) => true,
+        sx::Expr::Add(xs) => xs.iter().all(maybe_linear),
+        sx::Expr::Mul(xs) => {
+            let mut varying = xs.iter().filter(|x| x.as_const().is_none());
+            match (varying.next(), varying.next()) {
+                (None, _) => true,
+                (Some(x), None) => maybe_linear(x),
+                _ => false,
+            }
+        }
+        sx::Expr::Pow(_) | sx::Expr::Call(..) => false,
+    }
+}
+
+fn linear_infeasible(polys: &[Option<poly::Polynomial>], atoms: &[Atom], n: usize) -> bool {
     use std::collections::BTreeMap;
     type Bound = Option<(Rational, bool)>; // value, strict
     type Form = Vec<(Vec<u32>, Rational)>; // normalised linear form
     let mut ranges: BTreeMap<Form, (Bound, Bound)> = BTreeMap::new();
-    for (g, (_, rel, _)) in gs.iter().zip(atoms) {
-        let Some(p) = poly::to_polynomial(g, names) else {
+    for (p, (_, rel, _)) in polys.iter().zip(atoms) {
+        let Some(p) = p.clone() else {
             continue;
         };
-        if p.keys().any(|e| e.iter().sum::<u32>() > 1) {
-            continue;
-        }
-        let zero_exp = vec![0u32; names.len()];
+        let zero_exp = vec![0u32; n];
         let constant = p
             .get(&zero_exp)
             .cloned()
