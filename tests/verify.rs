@@ -509,3 +509,33 @@ fn transcendental_conditions_are_decided_by_the_interval_prover() {
     let r = verify::verify(&spec, sweep, c, &opts(SolverChoice::Auto));
     assert_ne!(r.verdict, Verdict::Valid);
 }
+
+#[test]
+fn containment_is_decided_exactly_with_a_vertex_counterexample() {
+    // X0 = [lo, hi] x [-0.1, 0.1] against the octagon |x|, |y| <= 1,
+    // |x + y|, |x - y| <= 1.05: the corner (1, 0.1) violates x + y <= 1.05.
+    let spec_for = |hi: &str| {
+        let text = format!(
+            "system: {{name: t, states: [x, y], dynamics: {{x: -x, y: -y}}}}\n\
+             sets:\n  d: {{box: {{x: [-2, 2], y: [-2, 2]}}}}\n  i: {{box: {{x: [0.5, {hi}], y: [-0.1, 0.1]}}}}\n  \
+             r: {{octagon: {{x: [-1, 1], y: [-1, 1], x + y: [-1.05, 1.05], x - y: [-1.05, 1.05]}}}}\n\
+             templates: {{q: {{degree: 2}}}}\n\
+             problems: {{p: {{domain: d, initial: i, working_region: r, template: q, certificates: {{c: \"x^2 + y^2 - 1\"}}}}}}\n"
+        );
+        reachbc::front::parse_spec(&text, "t.yaml").unwrap()
+    };
+    for (hi, expected) in [("0.9", Verdict::Valid), ("0.95", Verdict::Valid), ("1", Verdict::Invalid)] {
+        let spec = spec_for(hi);
+        let p = spec.problem("p").unwrap();
+        let report = verify::verify(&spec, p, &p.certificates[0].coefficients, &opts(SolverChoice::Auto));
+        let c = report.conditions.iter().find(|c| c.name == "contained").unwrap();
+        assert_eq!(c.verdict, expected, "hi = {hi}");
+        assert_eq!(c.solver, "exact");
+        if expected == Verdict::Invalid {
+            let cx = c.counterexample.as_ref().unwrap();
+            let x = cx.point[0].1;
+            let y = cx.point[1].1;
+            assert!(x + y > 1.05 || x - y > 1.05, "{:?}", cx.point);
+        }
+    }
+}
