@@ -524,11 +524,24 @@ fn containment_is_decided_exactly_with_a_vertex_counterexample() {
         );
         reachbc::front::parse_spec(&text, "t.yaml").unwrap()
     };
-    for (hi, expected) in [("0.9", Verdict::Valid), ("0.95", Verdict::Valid), ("1", Verdict::Invalid)] {
+    for (hi, expected) in [
+        ("0.9", Verdict::Valid),
+        ("0.95", Verdict::Valid),
+        ("1", Verdict::Invalid),
+    ] {
         let spec = spec_for(hi);
         let p = spec.problem("p").unwrap();
-        let report = verify::verify(&spec, p, &p.certificates[0].coefficients, &opts(SolverChoice::Auto));
-        let c = report.conditions.iter().find(|c| c.name == "contained").unwrap();
+        let report = verify::verify(
+            &spec,
+            p,
+            &p.certificates[0].coefficients,
+            &opts(SolverChoice::Auto),
+        );
+        let c = report
+            .conditions
+            .iter()
+            .find(|c| c.name == "contained")
+            .unwrap();
         assert_eq!(c.verdict, expected, "hi = {hi}");
         assert_eq!(c.solver, "exact");
         if expected == Verdict::Invalid {

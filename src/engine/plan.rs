@@ -195,6 +195,8 @@ pub struct Planner<'a> {
     problem: Problem,
     net: Option<&'a MetaNet>,
     field: CompiledField,
+    /// The learner's basis for the family, compiled once.
+    basis: synth::LearnerBasis,
     /// The time-augmented family's field, for sound horizons.
     timed: Option<CompiledField>,
     obstacles: Option<usize>,
@@ -322,6 +324,7 @@ impl<'a> Planner<'a> {
             })
             .collect();
         let field = CompiledField::new(&s, &problem, Backend::Jit).map_err(|e| e.to_string())?;
+        let basis = synth::LearnerBasis::compile(&s, &problem)?;
         let timed = if options.mode == HorizonMode::SoundHorizon {
             let (ts, tp) = crate::model::time_augmented(&s, &problem, &plan.step)?;
             Some(CompiledField::new(&ts, &tp, Backend::Jit).map_err(|e| e.to_string())?)
@@ -342,6 +345,7 @@ impl<'a> Planner<'a> {
             problem,
             net,
             field,
+            basis,
             timed,
             obstacles: obstacle_set,
             components,
@@ -722,7 +726,19 @@ impl<'a> Planner<'a> {
             max_iterations: 30,
             robust: false,
         };
-        let r = synth::synthesize_with(&ispec, &iproblem, &field, &so)?;
+        let bp: Vec<f64> = self
+            .basis
+            .inputs()
+            .iter()
+            .map(|name| {
+                u[spec
+                    .inputs
+                    .iter()
+                    .position(|x| x == name)
+                    .expect("an input")]
+            })
+            .collect();
+        let r = synth::synthesize_from(&ispec, &iproblem, sim, &so, Some((&self.basis, bp)))?;
         times.repair += t.elapsed().as_secs_f64();
         times.total = start.elapsed().as_secs_f64();
         let path = if seed.is_some() {

@@ -148,9 +148,11 @@ pub fn on_region(
 /// [`Basis::to_original`] maps learned coefficients back. (Measured on the
 /// car's working-region problems, scaling made synthesis slower without
 /// raising its success, so other problems learn in the template's basis.)
-struct Basis {
-    m: Interpreter,
-    l: Interpreter,
+struct Basis<'a> {
+    /// Interpreted monomials and Lie derivatives of this instance...
+    owned: Option<(Interpreter, Interpreter)>,
+    /// ... or a family's compiled ones with this instance's held inputs.
+    shared: Option<(&'a LearnerBasis, Vec<f64>)>,
     n: usize,
     /// Column `i`: the scaled monomial `i` in the original basis.
     matrix: Vec<Vec<f64>>,
@@ -168,13 +170,73 @@ fn short(v: f64, unit: f64) -> f64 {
     }
 }
 
-impl Basis {
+/// The template's monomials and their Lie derivatives for a family
+/// problem, JIT-compiled once with the held inputs as arguments, so that a
+/// loop synthesizing many instances of the family (the planner) does not
+/// rebuild and interpret them for each.
+pub struct LearnerBasis {
+    m: crate::back::jit::Jit,
+    l: crate::back::jit::Jit,
+    inputs: Vec<String>,
+    template: usize,
+}
+
+impl LearnerBasis {
+    /// Compiles the basis of `problem` (inputs without values stay
+    /// arguments, in the order of [`LearnerBasis::inputs`]).
+    pub fn compile(spec: &Spec, problem: &Problem) -> Result<LearnerBasis, String> {
+        let model = BarrierModel::build(spec, problem);
+        let inputs: Vec<String> = model
+            .symbolic_inputs
+            .iter()
+            .map(|s| s.name.clone())
+            .collect();
+        let fs = |outputs: &Vec<crate::symbolic::Expr>| FunctionSpec {
+            outputs: outputs.clone(),
+            x: model.states.clone(),
+            p: inputs.clone(),
+        };
+        let m = crate::back::jit::Jit::compile(&fs(&model.basis)).map_err(|e| e.to_string())?;
+        let l = crate::back::jit::Jit::compile(&fs(&model.lie_basis)).map_err(|e| e.to_string())?;
+        Ok(LearnerBasis {
+            m,
+            l,
+            inputs,
+            template: problem.template,
+        })
+    }
+
+    /// Names of the held inputs the basis takes as arguments.
+    pub fn inputs(&self) -> &[String] {
+        &self.inputs
+    }
+}
+
+impl<'a> Basis<'a> {
     fn new(
         model: &BarrierModel,
         spec: &Spec,
         problem: &Problem,
         bbox: &[(f64, f64)],
-    ) -> Result<Basis, String> {
+        shared: Option<(&'a LearnerBasis, Vec<f64>)>,
+    ) -> Result<Basis<'a>, String> {
+        if let Some((lb, p)) = shared
+            && problem.time.is_none()
+            && lb.template == problem.template
+            && p.len() == lb.inputs.len()
+        {
+            let n = model.basis.len();
+            let identity = (0..n)
+                .map(|k| (0..n).map(|i| if i == k { 1.0 } else { 0.0 }).collect())
+                .collect();
+            return Ok(Basis {
+                owned: None,
+                shared: Some((lb, p)),
+                n,
+                matrix: identity,
+                inverse: Some(nalgebra::DMatrix::identity(n, n)),
+            });
+        }
         let template = &spec.templates[problem.template];
         let map: Vec<(Rational, Rational)> = template
             .states
@@ -213,8 +275,8 @@ impl Basis {
             .collect();
         let inverse = nalgebra::DMatrix::from_fn(n, n, |k, i| matrix[k][i]).try_inverse();
         Ok(Basis {
-            m,
-            l,
+            owned: Some((m, l)),
+            shared: None,
             n,
             matrix,
             inverse,
@@ -223,8 +285,17 @@ impl Basis {
 
     fn eval(&self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
         let (mut m, mut l) = (vec![0.0; self.n], vec![0.0; self.n]);
-        self.m.eval(x, &[], &mut m);
-        self.l.eval(x, &[], &mut l);
+        match (&self.shared, &self.owned) {
+            (Some((lb, p)), _) => {
+                lb.m.eval(x, p, &mut m);
+                lb.l.eval(x, p, &mut l);
+            }
+            (None, Some((mi, li))) => {
+                mi.eval(x, &[], &mut m);
+                li.eval(x, &[], &mut l);
+            }
+            (None, None) => unreachable!("a basis has its functions"),
+        }
         (m, l)
     }
 
@@ -319,7 +390,10 @@ fn sample(
     let mut unsafe_ = Vec::new();
     if let Some(u) = problem.unsafe_set {
         let f = membership(spec, u);
-        for _ in 0..count * 20 {
+        // Fewer draws than for the region: the unsafe set often misses the
+        // region altogether (the planner's obstacles), and the verifier's
+        // counterexamples supply unsafe points where the samples miss.
+        for _ in 0..count * 4 {
             if unsafe_.len() >= count {
                 break;
             }
@@ -488,15 +562,36 @@ pub fn synthesize_with(
     options: &SynthOptions,
 ) -> Result<Synthesis, String> {
     let start = Instant::now();
+    let initial = simulate::initial_box(spec, problem)?;
+    let sim =
+        simulate::simulate(field, &initial, &options.simulation).map_err(|e| e.to_string())?;
+    let simulated = start.elapsed().as_secs_f64();
+    let mut r = synthesize_from(spec, problem, sim, options, None)?;
+    r.stages.simulate += simulated;
+    r.seconds += simulated;
+    Ok(r)
+}
+
+/// [`synthesize`] from a simulation already run (of the problem's initial
+/// box, with `options.simulation`), so that a caller that simulated to try
+/// a prediction first does not simulate twice.
+///
+/// `basis`, when given, is the family's compiled basis with this instance's
+/// held-input values (in [`LearnerBasis::inputs`] order).
+pub fn synthesize_from(
+    spec: &Spec,
+    problem: &Problem,
+    mut sim: Simulation,
+    options: &SynthOptions,
+    basis: Option<(&LearnerBasis, Vec<f64>)>,
+) -> Result<Synthesis, String> {
+    let start = Instant::now();
     let deadline = start + options.timeout;
     let mut stages = StageTimes::default();
     let initial = simulate::initial_box(spec, problem)?;
-    let mut sim =
-        simulate::simulate(field, &initial, &options.simulation).map_err(|e| e.to_string())?;
     if let Some(axis) = &problem.time {
         sim.region = sim.region.without_state(axis.state);
     }
-    stages.simulate = start.elapsed().as_secs_f64();
     let model = BarrierModel::build(spec, problem);
     let scale_box: Vec<(f64, f64)> = (0..spec.states.len())
         .map(|i| match &problem.time {
@@ -510,7 +605,7 @@ pub fn synthesize_with(
                 .unwrap_or((-1.0, 1.0)),
         })
         .collect();
-    let basis = Basis::new(&model, spec, problem, &scale_box)?;
+    let basis = Basis::new(&model, spec, problem, &scale_box, basis)?;
     let seed_scaled = options
         .seed_coefficients
         .as_deref()
