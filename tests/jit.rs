@@ -205,3 +205,60 @@ fn blow_up_non_finite_and_step_cap_stop_with_clear_errors() {
     let e = integrate(&field, &[1.0], 100.0, method).unwrap_err();
     assert_eq!(e.reason, StopReason::StepCap);
 }
+
+#[test]
+fn inline_sine_and_cosine_match_the_c_library() {
+    // The JIT's own sin/cos (range reduction + minimax kernels below 2^16,
+    // the C library above) against libm, on wide ranges, near multiples of
+    // pi/2 (where the reduction cancels), at the fast path's limit, and on
+    // special values.
+    let spec = FunctionSpec {
+        outputs: vec![
+            reachbc::front::expr::parse_free("sin(x)").unwrap(),
+            reachbc::front::expr::parse_free("cos(x)").unwrap(),
+        ],
+        x: vec!["x".into()],
+        p: vec![],
+    };
+    let jit = Jit::compile(&spec).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut points: Vec<f64> = (0..20_000)
+        .map(|_| rng.random_range(-70_000.0..70_000.0))
+        .collect();
+    points.extend((0..20_000).map(|_| rng.random_range(-4.0..4.0)));
+    for k in -2000..2000 {
+        let m = k as f64 * std::f64::consts::FRAC_PI_2;
+        points.extend([m, m.next_up(), m.next_down(), m + 1e-9, m - 1e-12]);
+    }
+    points.extend([
+        0.0, -0.0, 1e-300, -1e-300, 65535.9, 65536.0, -65536.0, 1e10, -1e300,
+    ]);
+    points.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+    let mut out = [0.0; 2];
+    let mut worst: f64 = 0.0;
+    for &x in &points {
+        jit.eval(&[x], &[], &mut out);
+        for (got, want) in [(out[0], x.sin()), (out[1], x.cos())] {
+            if !want.is_finite() {
+                assert!(!got.is_finite(), "x = {x:e}: {got} vs {want}");
+                continue;
+            }
+            let err = (got - want).abs() / want.abs().max(1e-300);
+            // A few ulps relative; at a root (x = k pi/2 rounded), where the
+            // value is itself a reduction residue of size ~|x| 2^-53 * 2^-53,
+            // a few ulps of that residue.
+            let tolerance = if want.abs() >= 1e-6 {
+                4.0 * f64::EPSILON
+            } else {
+                1e-9
+            };
+            worst = worst.max(if want.abs() >= 1e-6 { err } else { 0.0 });
+            assert!(
+                err <= tolerance,
+                "x = {x:e}: jit {got:e} vs libm {want:e} (relative {err:e})"
+            );
+        }
+    }
+    println!("worst relative error away from roots: {worst:e}");
+    assert!(worst <= 4.0 * f64::EPSILON);
+}

@@ -552,3 +552,46 @@ fn containment_is_decided_exactly_with_a_vertex_counterexample() {
         }
     }
 }
+
+#[test]
+fn early_exit_skips_only_after_a_cheap_condition_fails() {
+    let spec = load("car");
+    let p = spec.problem("step").unwrap();
+    let fast = Options {
+        early_exit: true,
+        ..opts(SolverChoice::Auto)
+    };
+    for c in &p.certificates {
+        let full = verify::verify(&spec, p, &c.coefficients, &opts(SolverChoice::Auto));
+        let quick = verify::verify(&spec, p, &c.coefficients, &fast);
+        assert_eq!(
+            full.verdict == Verdict::Valid,
+            quick.verdict == Verdict::Valid,
+            "{}",
+            c.name
+        );
+        let init_ok = full
+            .conditions
+            .iter()
+            .any(|r| r.name == "init" && r.verdict == Verdict::Valid);
+        if init_ok {
+            for (a, b) in full.conditions.iter().zip(&quick.conditions) {
+                assert_eq!((a.name, a.verdict), (b.name, b.verdict));
+            }
+        } else {
+            assert!(
+                quick
+                    .conditions
+                    .iter()
+                    .any(|r| r.solver == "none" && r.verdict == Verdict::Unknown)
+            );
+        }
+    }
+    // A certificate that is positive on X0 fails init; the rest is skipped.
+    let mut up = p.certificates[0].coefficients.clone();
+    up[0] = &up[0] + Rational::from_integer(10.into());
+    let quick = verify::verify(&spec, p, &up, &fast);
+    assert_eq!(quick.verdict, Verdict::Invalid);
+    let flow = quick.conditions.iter().find(|r| r.name == "flow").unwrap();
+    assert_eq!(flow.solver, "none");
+}

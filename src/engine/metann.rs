@@ -563,6 +563,7 @@ pub fn certify_with(
             timeout: left
                 .min(Duration::from_millis(500))
                 .max(Duration::from_millis(5)),
+            early_exit: true,
             ..verify::Options::default()
         };
         let report = verify::verify(&vspec, &vproblem, &exact, &vo);

@@ -678,8 +678,10 @@ impl<'a> Planner<'a> {
             if a.iter().all(|v| v.is_finite()) {
                 let t = Instant::now();
                 // A failed prediction costs verification time, so it is
-                // tried on the first two bloat values only.
-                for &bloat in bloats.iter().take(2) {
+                // tried on the first bloat value only (in the collision
+                // suite every prediction that was proved at all was proved
+                // there), stopping at the first condition not proved.
+                for &bloat in bloats.iter().take(1) {
                     let region = sim.region.bloated(bloat);
                     let (vspec, vproblem) =
                         synth::on_region(&ispec, &iproblem, &region, Mode::WorkingRegion);
@@ -688,6 +690,7 @@ impl<'a> Planner<'a> {
                         timeout: left
                             .min(Duration::from_millis(100))
                             .max(Duration::from_millis(5)),
+                        early_exit: true,
                         ..verify::Options::default()
                     };
                     let report = verify::verify(&vspec, &vproblem, &exact(&a), &vo);

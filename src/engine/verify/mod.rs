@@ -54,6 +54,10 @@ pub struct Options {
     pub delta: f64,
     /// Interval prover box budget per disjunct.
     pub max_boxes: usize,
+    /// Decide `contained` and `init` (cheap) first and stop if one is not
+    /// proved; the others are then reported `unknown` (skipped). For
+    /// callers that only need a yes, such as checking a prediction.
+    pub early_exit: bool,
 }
 
 impl Default for Options {
@@ -63,6 +67,7 @@ impl Default for Options {
             timeout: Duration::from_secs(2),
             delta: 1e-6,
             max_boxes: 2_000_000,
+            early_exit: false,
         }
     }
 }
@@ -168,17 +173,44 @@ pub fn verify(
     let lie = model.lie(coefficients);
     let conds = conditions::conditions(spec, problem, &model, &b, &lie);
     let vars = variables(&model);
-    let results: Vec<ConditionReport> = conds
-        .par_iter()
-        .map(|c| {
-            if c.kind == conditions::ConditionKind::Contained
-                && let Some(r) = linear_containment(spec, problem, &vars, &b, &lie)
-            {
-                return r;
-            }
-            decide_condition(spec, &model, c, &vars, &b, &lie, options)
-        })
-        .collect();
+    let decide = |c: &Condition| {
+        if c.kind == conditions::ConditionKind::Contained
+            && let Some(r) = linear_containment(spec, problem, &vars, &b, &lie)
+        {
+            return r;
+        }
+        decide_condition(spec, &model, c, &vars, &b, &lie, options)
+    };
+    let cheap = |c: &Condition| {
+        matches!(
+            c.kind,
+            conditions::ConditionKind::Contained | conditions::ConditionKind::Init
+        )
+    };
+    let results: Vec<ConditionReport> = if options.early_exit {
+        let first: Vec<ConditionReport> = conds.iter().filter(|c| cheap(c)).map(decide).collect();
+        let failed = first.iter().any(|r| r.verdict != Verdict::Valid);
+        let rest: Vec<ConditionReport> = if failed {
+            conds
+                .iter()
+                .filter(|c| !cheap(c))
+                .map(|c| ConditionReport {
+                    name: c.kind.name(),
+                    verdict: Verdict::Unknown,
+                    counterexample: None,
+                    seconds: 0.0,
+                    solver: "none",
+                    detail: Some("skipped: an earlier condition was not proved".into()),
+                })
+                .collect()
+        } else {
+            let rest: Vec<&Condition> = conds.iter().filter(|c| !cheap(c)).collect();
+            rest.par_iter().map(|c| decide(c)).collect()
+        };
+        first.into_iter().chain(rest).collect()
+    } else {
+        conds.par_iter().map(decide).collect()
+    };
     let verdict = if results.iter().all(|r| r.verdict == Verdict::Valid) {
         Verdict::Valid
     } else if results.iter().any(|r| r.verdict == Verdict::Invalid) {
