@@ -36,9 +36,10 @@ Examples:\n  reachbc check spec/car.yaml\n  reachbc compile spec/linear_real.yam
 reachbc simulate spec/linear_real.yaml --problem reach_hull --plot out.png\n  \
 reachbc verify spec/linear_complex.yaml --problem reach --certificate valid\n  \
 reachbc synth spec/car.yaml --problem step --json\n  \
-reachbc dataset spec/car.yaml --problem sweep --count 1000 --out car.jsonl\n\n\
+reachbc dataset spec/car.yaml --problem sweep --count 1000 --out car.jsonl\n  \
+reachbc plan spec/car.yaml --model models/car_plan_step --plot plan.png\n\n\
 Exit codes: 0 success, 2 error in the spec or the arguments (located diagnostics), 1 I/O failure; \
-verify: 3 invalid, 4 unknown; synth: 5 not certified.\n\
+verify: 3 invalid, 4 unknown; synth and certify: 5 not certified; plan: 6 a collision.\n\
 The spec language is documented in spec/README.md."
 )]
 struct Cli {
@@ -235,6 +236,10 @@ struct TrainArgs {
     /// Stop after this many epochs without a better validation loss.
     #[arg(long, default_value_t = 200)]
     patience: usize,
+    /// Where to train: `cpu` (burn's flex backend) or `gpu[:N]` (burn's
+    /// wgpu backend; needs a build with `--features gpu`).
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Write the loss curve (`.svg` or `.png`).
     #[arg(long)]
     plot: Option<PathBuf>,
@@ -1462,6 +1467,7 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
         batch: a.batch,
         validation: 0.1,
         patience: a.patience,
+        accelerator: metann::Accelerator::parse(&a.device).map_err(user_error)?,
     };
     let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::hidden()

@@ -125,4 +125,19 @@ fn tiny_model_trains_certifies_and_evaluates() {
     ]);
     assert_eq!(code, Some(2));
     assert!(err.contains("certified records"), "{err}");
+    // A device this build cannot use is a user error, not a panic.
+    let (code, _, err) = cli(&[
+        "train",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--out",
+        "/tmp/x",
+        "--device",
+        if cfg!(feature = "gpu") { "tpu" } else { "gpu" },
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("device") || err.contains("GPU"), "{err}");
 }

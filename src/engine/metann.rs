@@ -186,6 +186,48 @@ pub fn fingerprint(spec: &Spec, problem: &Problem) -> String {
     format!("{h:016x}")
 }
 
+/// Where training runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Accelerator {
+    /// burn's `flex` CPU backend (the default).
+    Cpu,
+    /// A GPU through burn's wgpu backend (needs the `gpu` cargo feature):
+    /// the best one wgpu finds, or discrete GPU `N`.
+    Gpu(Option<usize>),
+}
+
+impl Accelerator {
+    /// Parses `cpu`, `gpu` or `gpu:N`.
+    pub fn parse(text: &str) -> Result<Accelerator, String> {
+        match text {
+            "cpu" => Ok(Accelerator::Cpu),
+            "gpu" => Ok(Accelerator::Gpu(None)),
+            other => other
+                .strip_prefix("gpu:")
+                .and_then(|n| n.parse().ok())
+                .map(|n| Accelerator::Gpu(Some(n)))
+                .ok_or_else(|| format!("unknown device `{other}` (expected cpu, gpu or gpu:N)")),
+        }
+    }
+
+    /// The burn device, or why this build cannot use it.
+    pub fn device(self) -> Result<Device, String> {
+        match self {
+            Accelerator::Cpu => Ok(Device::flex()),
+            #[cfg(feature = "gpu")]
+            Accelerator::Gpu(index) => Ok(Device::wgpu(match index {
+                None => burn::tensor::DeviceKind::DefaultDevice,
+                Some(n) => burn::tensor::DeviceKind::DiscreteGpu(n),
+            })),
+            #[cfg(not(feature = "gpu"))]
+            Accelerator::Gpu(_) => Err(
+                "this reachbc was built without GPU support; rebuild with `cargo build --release --features gpu`"
+                    .into(),
+            ),
+        }
+    }
+}
+
 /// Training settings.
 #[derive(Clone, Debug)]
 pub struct TrainOptions {
@@ -203,6 +245,9 @@ pub struct TrainOptions {
     pub validation: f64,
     /// Stop after this many epochs without a better validation loss.
     pub patience: usize,
+    /// Where to train. The saved weights load on any backend; online
+    /// inference always runs on the CPU, where one sample takes microseconds.
+    pub accelerator: Accelerator,
 }
 
 /// One epoch's losses.
@@ -300,7 +345,7 @@ pub fn train(
     let (x_val, y_val) = (pick(&xs, val_idx), pick(&ys, val_idx));
     let (x_mean, x_std) = stats(&x_train);
     let (y_mean, y_std) = stats(&y_train);
-    let device = Device::flex().autodiff();
+    let device = options.accelerator.device()?.autodiff();
     device.seed(options.seed);
     let mut sizes = vec![names.len()];
     sizes.extend(options.hidden.iter().copied());
