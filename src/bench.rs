@@ -412,6 +412,7 @@ pub fn synth(
                 simulation: sim,
                 max_iterations: 30,
                 robust: false,
+                seed_weight: 0.5,
             };
             let start = Instant::now();
             let r = s::synthesize(&ispec, &iproblem, &options)?;
@@ -457,6 +458,8 @@ pub fn synth(
         bloats: crate::engine::synth::bloats_of(p),
         samples: 32,
         robust: false,
+        seed_weight: 0.5,
+        random: false,
     };
     let summary = crate::engine::dataset::generate(&spec, p, &options, &out, &mut |_, _| {})?;
     let _ = std::fs::remove_file(&out);

@@ -200,6 +200,19 @@ struct DatasetArgs {
     /// tightest ones: less tight reach sets, easier to learn.
     #[arg(long)]
     robust: bool,
+    /// Start each search from this trained model's prediction (as given to
+    /// `train --out`) instead of the previous sweep point's certificate: a
+    /// refinement dataset of certificates near what the model predicts.
+    #[arg(long)]
+    seed_model: Option<PathBuf>,
+    /// Weight of the distance to the seed against tightness in the learner
+    /// (0.5: tightness first; large: the certificate nearest the seed).
+    #[arg(long, default_value_t = 0.5)]
+    seed_weight: f64,
+    /// Draw the points at random from the family (seeded) instead of the
+    /// serpentine sweep (the distribution `evaluate` tests on).
+    #[arg(long)]
+    random: bool,
     /// Print one JSON summary instead of text (and no progress bar).
     #[arg(long)]
     json: bool,
@@ -1211,6 +1224,7 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
         simulation: sim,
         max_iterations: 30,
         robust: false,
+        seed_weight: 0.5,
     };
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(user_error)?;
     let value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
@@ -1393,6 +1407,8 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
         bloats: reachbc::engine::synth::bloats_of(problem),
         samples: problem.simulation.samples.unwrap_or(32),
         robust: a.robust,
+        seed_weight: a.seed_weight,
+        random: a.random,
     };
     let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::hidden()
@@ -1406,10 +1422,30 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
         );
         b
     };
-    let summary = dataset::generate(&spec, problem, &options, &a.out, &mut |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    })
+    let net = match &a.seed_model {
+        Some(m) => {
+            Some(reachbc::engine::metann::MetaNet::load(m, &spec, problem).map_err(user_error)?)
+        }
+        None => None,
+    };
+    let predict = |point: &dataset::SweepPoint| -> Option<Vec<f64>> {
+        let net = net.as_ref()?;
+        let f =
+            reachbc::engine::metann::features(&point.initial, &point.inputs, &net.meta.features);
+        Some(net.predict(&f)).filter(|a| a.iter().all(|v| v.is_finite()))
+    };
+    let seeder: Option<dataset::Seeder<'_>> = net.as_ref().map(|_| &predict as dataset::Seeder<'_>);
+    let summary = dataset::generate_seeded(
+        &spec,
+        problem,
+        &options,
+        &a.out,
+        seeder,
+        &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    )
     .map_err(user_error)?;
     bar.finish_and_clear();
     let text = format!(

@@ -102,6 +102,60 @@ fn tiny_model_trains_certifies_and_evaluates() {
         assert!(v[k].is_number(), "{k}");
     }
 
+    // Refinement data: random family points, each search seeded with the
+    // model's prediction. Deterministic, every record certified and
+    // re-verifiable, and a record marked seeded is the prediction itself.
+    let refine = |name: &str| {
+        let out = dir.join(name);
+        let (code, v, err) = cli(&[
+            "dataset",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            "--count",
+            "12",
+            "--random",
+            "--seed",
+            "3",
+            "--seed-model",
+            model.to_str().unwrap(),
+            "--seed-weight",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(v["certified"], 12, "{v}");
+        out
+    };
+    let (a, b) = (refine("r1.jsonl"), refine("r2.jsonl"));
+    assert_eq!(std::fs::read_to_string(&a).unwrap().lines().count(), 12);
+    let strip = |p: &std::path::Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut r: serde_json::Value = serde_json::from_str(l).unwrap();
+                for k in ["seconds", "stages"] {
+                    r.as_object_mut().unwrap().remove(k);
+                }
+                r
+            })
+            .collect()
+    };
+    assert_eq!(strip(&a), strip(&b));
+    let (code, v, err) = cli(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--dataset",
+        a.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+
     // A model for another template is refused with a clear error.
     let (code, _, err) = cli(&[
         "certify",

@@ -170,6 +170,7 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
         simulation: sim,
         max_iterations: 30,
         robust: false,
+        seed_weight: 0.5,
     };
     let r = synth::synthesize(&ts, &tp, &options).unwrap();
     assert!(r.certified, "{:?}", r.failure);

@@ -210,6 +210,10 @@ pub struct DatasetOptions {
     pub samples: usize,
     /// Store margin-maximising certificates (see `SynthOptions::robust`).
     pub robust: bool,
+    /// See `SynthOptions::seed_weight`.
+    pub seed_weight: f64,
+    /// Draw the points at random from the family instead of sweeping it.
+    pub random: bool,
 }
 
 /// What a run did.
@@ -308,6 +312,27 @@ pub fn generate(
     out: &Path,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<DatasetSummary, String> {
+    generate_seeded(spec, problem, options, out, None, progress)
+}
+
+/// A source of starting certificates per sweep point (a trained MetaNN's
+/// prediction, for example).
+pub type Seeder<'a> = &'a dyn Fn(&SweepPoint) -> Option<Vec<f64>>;
+
+/// [`generate`], with each search starting from `seeder`'s certificate for
+/// the point instead of the sweep's previous one. Seeded from a MetaNN, a
+/// record is the prediction itself when that is proved, else the certified
+/// certificate the learner finds nearest to it: a dataset the model can
+/// follow (the LP's optima jump between vertices as the instance moves;
+/// these stay near a smooth function).
+pub fn generate_seeded(
+    spec: &Spec,
+    problem: &Problem,
+    options: &DatasetOptions,
+    out: &Path,
+    seeder: Option<Seeder<'_>>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<DatasetSummary, String> {
     let start = Instant::now();
     let (k, m) = options.shard;
     if m == 0 || k >= m {
@@ -315,7 +340,23 @@ pub fn generate(
             "invalid shard {k}/{m}: expected K/M with 0 <= K < M"
         ));
     }
-    let all = sweep(spec, problem, options.count)?;
+    let all = if options.random {
+        // Independent seeded draws from the family (the distribution
+        // `evaluate` tests on), one stream per index so shards agree.
+        (0..options.count)
+            .map(|i| {
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    options.seed ^ (i as u64 + 1).wrapping_mul(0xA24B_AED4_963E_E407),
+                );
+                random_point(spec, problem, &mut rng).map(|mut p| {
+                    p.index = i;
+                    p
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?
+    } else {
+        sweep(spec, problem, options.count)?
+    };
     let (from, to) = (k * options.count / m, (k + 1) * options.count / m);
     let points = &all[from..to];
     let existing = read_records(out, true)?;
@@ -366,7 +407,9 @@ pub fn generate(
             progress(n + 1, points.len());
             continue;
         }
-        if seed.is_none() || original_done {
+        if let Some(f) = seeder {
+            seed = f(point);
+        } else if seed.is_none() || original_done {
             seed = last_certified(&records, point.index).or(seed);
         }
         let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
@@ -391,10 +434,11 @@ pub fn generate(
                 simulation: sim,
                 max_iterations: 30,
                 robust: options.robust,
+                seed_weight: options.seed_weight,
             };
             let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
                 Ok(s) => {
-                    if s.certified {
+                    if s.certified && seeder.is_none() {
                         seed = Some(s.coefficients.clone());
                     }
                     s.to_json(

@@ -650,6 +650,7 @@ pub fn certify_with(
         simulation: options.simulation.clone(),
         max_iterations: 30,
         robust: false,
+        seed_weight: 0.5,
     };
     let synthesis = synth::synthesize_with(spec, problem, field, &so)?;
     times.repair = t.elapsed().as_secs_f64();

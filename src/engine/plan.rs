@@ -641,6 +641,7 @@ impl<'a> Planner<'a> {
                 simulation: settings.clone(),
                 max_iterations: 30,
                 robust: false,
+                seed_weight: 0.5,
             };
             let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;
             times.repair += t.elapsed().as_secs_f64();
@@ -728,6 +729,7 @@ impl<'a> Planner<'a> {
             simulation: settings,
             max_iterations: 30,
             robust: false,
+            seed_weight: 0.5,
         };
         let bp: Vec<f64> = self
             .basis

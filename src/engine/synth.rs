@@ -61,6 +61,10 @@ pub struct SynthOptions {
     /// certificate, which tolerates perturbation (a MetaNN's prediction
     /// error) better than the tightest one.
     pub robust: bool,
+    /// Weight of `Σ |a_i - s_i|` against tightness when a seed `s` is
+    /// given (0.5: tightness first; large: the certified certificate
+    /// nearest the seed).
+    pub seed_weight: f64,
 }
 
 /// Time spent per stage, in seconds.
@@ -448,17 +452,17 @@ fn learn(
     pos: &[Row],
     flow: &[Row],
     tight: &[f64],
-    seed: Option<&[f64]>,
+    seed: Option<(&[f64], f64)>,
     margin: f64,
     deadline: Instant,
 ) -> Option<Vec<f64>> {
     let d = tight.len();
     let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
     let a: Vec<microlp::Variable> = (0..d).map(|i| lp.add_var(tight[i], (-1.0, 1.0))).collect();
-    if let Some(s) = seed {
+    if let Some((s, seed_weight)) = seed {
         // Stay near the seed: maximise tightness - w * Σ |a_i - s_i|.
         for i in 0..d {
-            let t = lp.add_var(-0.5, (0.0, 2.0));
+            let t = lp.add_var(-seed_weight, (0.0, 2.0));
             lp.add_constraint([(t, 1.0), (a[i], -1.0)], ComparisonOp::Ge, -s[i]);
             lp.add_constraint([(t, 1.0), (a[i], 1.0)], ComparisonOp::Ge, s[i]);
         }
@@ -754,7 +758,7 @@ pub fn synthesize_from(
                         &pos_active,
                         &flow_active,
                         &tight,
-                        seed_scaled.as_deref(),
+                        seed_scaled.as_deref().map(|s| (s, options.seed_weight)),
                         margin,
                         deadline,
                     ) else {
