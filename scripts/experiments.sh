@@ -5,6 +5,7 @@
 #
 #   scripts/experiments.sh           # full run (2000 sweep points + 2 augmentations each, 1000 tests)
 #   scripts/experiments.sh --quick   # CI-sized smoke run (results go to target/experiments-quick)
+#   ROUNDS=4 scripts/experiments.sh  # more refinement rounds (default 2)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=0
@@ -17,7 +18,7 @@ bin=target/release/reachbc
 if [ $quick = 1 ]; then
   count=60; augment=0; epochs=300; tests=40; out=target/experiments-quick; rounds=1; refine=40
 else
-  count=2000; augment=2; epochs=3000; tests=1000; out=docs; rounds=2; refine=3000
+  count=2000; augment=2; epochs=3000; tests=1000; out=docs; rounds=${ROUNDS:-2}; refine=3000
 fi
 work=target/experiments-data
 mkdir -p "$work" "$out"

@@ -27,6 +27,16 @@ pub struct FieldFigures {
     pub jit_over_closure: f64,
     /// JIT throughput over the interpreter's (target >= 10).
     pub jit_over_interpreter: f64,
+    /// Evaluations per second: the JIT's batch function (SIMD lanes) over
+    /// 1024 points per call.
+    pub jit_batch_per_s: f64,
+    /// Evaluations per second: the hand-written closure looped over the
+    /// same structure-of-arrays batch (the compiler may vectorise it).
+    pub closure_batch_per_s: f64,
+    /// Batch JIT throughput over the batch closure's.
+    pub jit_batch_over_closure_batch: f64,
+    /// Batch JIT throughput over the interpreter's.
+    pub jit_batch_over_interpreter: f64,
 }
 
 /// All figures of `reachbc bench simulate`.
@@ -45,7 +55,28 @@ struct Case {
     states: Vec<&'static str>,
     exprs: Vec<&'static str>,
     closure: fn(&[f64], &mut [f64]),
+    closure_batch: fn(usize, &[f64], &mut [f64]),
     scale: f64,
+}
+
+/// `f` over a structure-of-arrays batch of `n` points (`D` inputs, `O`
+/// outputs); generic so that the compiler inlines `f` into the loop.
+fn soa<const D: usize, const O: usize>(
+    f: impl Fn(&[f64], &mut [f64]),
+    n: usize,
+    xs: &[f64],
+    out: &mut [f64],
+) {
+    let (mut x, mut o) = ([0.0; D], [0.0; O]);
+    for j in 0..n {
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = xs[i * n + j];
+        }
+        f(&x, &mut o);
+        for (k, ok) in o.iter().enumerate() {
+            out[k * n + j] = *ok;
+        }
+    }
 }
 
 fn car_baseline(x: &[f64], out: &mut [f64]) {
@@ -81,6 +112,7 @@ fn cases() -> Vec<Case> {
                 "0.06*(atan2(10 - y, 10 - x) - theta)",
             ],
             closure: car_baseline,
+            closure_batch: |n, xs, out| soa::<3, 3>(car_baseline, n, xs, out),
             scale: 10.0,
         },
         Case {
@@ -88,6 +120,7 @@ fn cases() -> Vec<Case> {
             states: vec!["x", "y", "theta"],
             exprs: vec!["2*cos(theta)", "2*sin(theta)", "0.05"],
             closure: car_held,
+            closure_batch: |n, xs, out| soa::<3, 3>(car_held, n, xs, out),
             scale: 10.0,
         },
         Case {
@@ -95,6 +128,7 @@ fn cases() -> Vec<Case> {
             states: vec!["x", "y"],
             exprs: vec!["y", "-0.2*x - 0.2*y"],
             closure: linear_complex,
+            closure_batch: |n, xs, out| soa::<2, 2>(linear_complex, n, xs, out),
             scale: 3.0,
         },
     ]
@@ -121,7 +155,7 @@ fn points(dim: usize, scale: f64) -> Vec<f64> {
         .collect()
 }
 
-/// Seconds per evaluation of `f` over the point table, best of three runs.
+/// Seconds per evaluation of `f` over the point table, one run.
 fn time_per_eval(
     evals: usize,
     dim: usize,
@@ -129,16 +163,46 @@ fn time_per_eval(
     f: &mut dyn FnMut(&[f64], &mut [f64]),
 ) -> f64 {
     let mut out = vec![0.0; dim];
-    let mut best = f64::INFINITY;
-    for _ in 0..3 {
-        let start = Instant::now();
-        let mut k = 0;
-        for _ in 0..evals {
-            f(black_box(&pts[k * dim..(k + 1) * dim]), &mut out);
-            black_box(&out);
-            k = (k + 1) & 1023;
+    let start = Instant::now();
+    let mut k = 0;
+    for _ in 0..evals {
+        f(black_box(&pts[k * dim..(k + 1) * dim]), &mut out);
+        black_box(&out);
+        k = (k + 1) & 1023;
+    }
+    start.elapsed().as_secs_f64() / evals as f64
+}
+
+/// A batch evaluation `(n, xs, out)` in structure-of-arrays layout.
+type BatchEval<'a> = dyn FnMut(usize, &[f64], &mut [f64]) + 'a;
+
+/// Seconds per point of `f` over batches of the 1024 points, one run.
+fn time_per_batched_eval(evals: usize, dim: usize, pts: &[f64], f: &mut BatchEval<'_>) -> f64 {
+    let n = pts.len() / dim;
+    // Structure-of-arrays: input i of point j at i*n + j.
+    let soa: Vec<f64> = (0..dim)
+        .flat_map(|i| (0..n).map(move |j| pts[j * dim + i]))
+        .collect();
+    let mut out = vec![0.0; dim * n];
+    let calls = evals.div_ceil(n);
+    let start = Instant::now();
+    for _ in 0..calls {
+        f(n, black_box(&soa), &mut out);
+        black_box(&out);
+    }
+    start.elapsed().as_secs_f64() / (calls * n) as f64
+}
+
+/// Best (smallest) time of each measurement over `ROUNDS` rounds in which
+/// every measurement runs once, in turn. Interleaving makes the ratios
+/// robust to the load of a shared machine changing during the run.
+fn interleaved_best(measurements: &mut [&mut dyn FnMut() -> f64]) -> Vec<f64> {
+    const ROUNDS: usize = 7;
+    let mut best = vec![f64::INFINITY; measurements.len()];
+    for _ in 0..ROUNDS {
+        for (b, m) in best.iter_mut().zip(measurements.iter_mut()) {
+            *b = b.min(m());
         }
-        best = best.min(start.elapsed().as_secs_f64() / evals as f64);
     }
     best
 }
@@ -152,10 +216,27 @@ pub fn simulate(evals: usize) -> SimulateFigures {
         let jit = Jit::compile(&spec).expect("benchmark field compiles");
         let interp = Interpreter::new(&spec).expect("benchmark field resolves");
         let pts = points(dim, case.scale);
-        let t_jit = time_per_eval(evals, dim, &pts, &mut |x, o| jit.eval(x, &[], o));
-        let t_int = time_per_eval(evals / 4 + 1, dim, &pts, &mut |x, o| interp.eval(x, &[], o));
         let closure = case.closure;
-        let t_clo = time_per_eval(evals, dim, &pts, &mut |x, o| closure(x, o));
+        let closure_batch = case.closure_batch;
+        let per_round = evals / 4 + 1;
+        let t = interleaved_best(&mut [
+            &mut || time_per_eval(per_round, dim, &pts, &mut |x, o| jit.eval(x, &[], o)),
+            &mut || {
+                time_per_eval(per_round / 4 + 1, dim, &pts, &mut |x, o| {
+                    interp.eval(x, &[], o)
+                })
+            },
+            &mut || time_per_eval(per_round, dim, &pts, &mut |x, o| closure(x, o)),
+            &mut || {
+                time_per_batched_eval(per_round, dim, &pts, &mut |n, x, o| {
+                    jit.eval_batch(n, x, &[], o)
+                })
+            },
+            &mut || {
+                time_per_batched_eval(per_round, dim, &pts, &mut |n, x, o| closure_batch(n, x, o))
+            },
+        ]);
+        let (t_jit, t_int, t_clo, t_batch, t_clo_batch) = (t[0], t[1], t[2], t[3], t[4]);
         fields.push(FieldFigures {
             field: case.name.to_string(),
             jit_per_s: 1.0 / t_jit,
@@ -163,6 +244,10 @@ pub fn simulate(evals: usize) -> SimulateFigures {
             closure_per_s: 1.0 / t_clo,
             jit_over_closure: t_clo / t_jit,
             jit_over_interpreter: t_int / t_jit,
+            jit_batch_per_s: 1.0 / t_batch,
+            closure_batch_per_s: 1.0 / t_clo_batch,
+            jit_batch_over_closure_batch: t_clo_batch / t_batch,
+            jit_batch_over_interpreter: t_int / t_batch,
         });
     }
     let car = spec_of(&cases()[0]);
@@ -188,8 +273,8 @@ pub fn simulate(evals: usize) -> SimulateFigures {
 /// The figures as a text table.
 pub fn simulate_report(f: &SimulateFigures) -> String {
     let mut s = format!(
-        "vector-field evaluation ({} evaluations per measurement, best of 3)\n{:<42} {:>14} {:>14} {:>14} {:>10} {:>10}\n",
-        f.evaluations,
+        "vector-field evaluation (best of 7 interleaved rounds of about {} evaluations each)\n{:<42} {:>14} {:>14} {:>14} {:>10} {:>10}\n",
+        f.evaluations / 4,
         "field",
         "JIT eval/s",
         "interp eval/s",
@@ -206,6 +291,20 @@ pub fn simulate_report(f: &SimulateFigures) -> String {
             r.closure_per_s,
             r.jit_over_closure,
             r.jit_over_interpreter
+        ));
+    }
+    s.push_str(&format!(
+        "\nbatches of 1024 points (structure of arrays)\n{:<42} {:>14} {:>14} {:>10} {:>10}\n",
+        "field", "JIT eval/s", "closure eval/s", "JIT/clos", "JIT/interp"
+    ));
+    for r in &f.fields {
+        s.push_str(&format!(
+            "{:<42} {:>14.3e} {:>14.3e} {:>10.2} {:>10.1}\n",
+            r.field,
+            r.jit_batch_per_s,
+            r.closure_batch_per_s,
+            r.jit_batch_over_closure_batch,
+            r.jit_batch_over_interpreter
         ));
     }
     s.push_str(&format!(

@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use reachbc::back::function::{FunctionSpec, Interpreter, VectorFunction};
 use reachbc::back::jit::Jit;
-use reachbc::engine::integrate::{Field, Method, StopReason, integrate};
+use reachbc::engine::integrate::{Field, Method, StopReason, integrate, integrate_many};
 use reachbc::engine::simulate::{Backend, CompiledField};
 use reachbc::model::BarrierModel;
 use std::path::Path;
@@ -45,6 +45,50 @@ fn compare(spec: &FunctionSpec, points: usize, scale: f64, seed: u64) {
     }
 }
 
+/// The batch function (SIMD lanes) against the point function, bit for bit,
+/// on `points` random points (an odd count, so the scalar tail runs too)
+/// mixed with arguments that take the C-library paths: large, infinite,
+/// NaN and signed zeros.
+fn compare_batch(spec: &FunctionSpec, points: usize, scale: f64, seed: u64) {
+    let jit = Jit::compile(spec).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = points | 1;
+    let special = [1e5, -7e4, 709.5, -750.0, f64::INFINITY, f64::NAN, 0.0, -0.0];
+    let p: Vec<f64> = (0..spec.p.len())
+        .map(|_| rng.random_range(-scale..scale))
+        .collect();
+    let rows: Vec<Vec<f64>> = (0..n)
+        .map(|j| {
+            (0..spec.x.len())
+                .map(|_| {
+                    if j % 17 == 5 {
+                        special[rng.random_range(0..special.len())]
+                    } else {
+                        rng.random_range(-scale..scale)
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let xs: Vec<f64> = (0..spec.x.len())
+        .flat_map(|i| rows.iter().map(move |r| r[i]))
+        .collect();
+    let mut batch = vec![0.0; n * spec.outputs.len()];
+    jit.eval_batch(n, &xs, &p, &mut batch);
+    let mut point = vec![0.0; spec.outputs.len()];
+    for (j, x) in rows.iter().enumerate() {
+        jit.eval(x, &p, &mut point);
+        for (k, want) in point.iter().enumerate() {
+            let got = batch[k * n + j];
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "output {k} `{}` at {x:?}, {p:?}: batch {got:e} vs point {want:e}",
+                spec.outputs[k]
+            );
+        }
+    }
+}
+
 #[test]
 fn jit_matches_interpreter_on_every_bundled_model() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -69,6 +113,7 @@ fn jit_matches_interpreter_on_every_bundled_model() {
                 };
                 eprintln!("{}/{}: {what}", spec.name, problem.name);
                 compare(&fs, 2000, 12.0, 7);
+                compare_batch(&fs, 301, 12.0, 8);
             }
         }
     }
@@ -80,6 +125,7 @@ proptest! {
     fn jit_matches_interpreter_on_random_expressions(e in expr_strategy(), f in expr_strategy()) {
         let fs = FunctionSpec { outputs: vec![e, f], x: vec!["x".into()], p: vec!["y".into()] };
         compare(&fs, 50, 3.0, 11);
+        compare_batch(&fs, 21, 3.0, 12);
     }
 }
 
@@ -207,6 +253,51 @@ fn blow_up_non_finite_and_step_cap_stop_with_clear_errors() {
 }
 
 #[test]
+fn lockstep_rk4_equals_one_trajectory_at_a_time() {
+    // The ensemble integrator (batch JIT, SIMD lanes) against `integrate`
+    // per start, bit for bit, on the car under its baseline controller
+    // (an odd number of starts, so the batch's scalar tail runs too).
+    let spec = FunctionSpec {
+        outputs: [
+            "0.2*(1 - exp(-3.54*sqrt((x - 10)^2 + (y - 10)^2)))*cos(theta)",
+            "0.2*(1 - exp(-3.54*sqrt((x - 10)^2 + (y - 10)^2)))*sin(theta)",
+            "0.06*(atan2(10 - y, 10 - x) - theta)",
+        ]
+        .iter()
+        .map(|e| reachbc::front::expr::parse_free(e).unwrap())
+        .collect(),
+        x: vec!["x".into(), "y".into(), "theta".into()],
+        p: vec![],
+    };
+    let jit = Jit::compile(&spec).unwrap();
+    let field = Field::new(&jit, vec![]);
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let starts: Vec<Vec<f64>> = (0..7)
+        .map(|_| (0..3).map(|_| rng.random_range(-3.0..3.0)).collect())
+        .collect();
+    let method = Method::Rk4 { step: 0.01 };
+    let together = integrate_many(&field, &starts, 2.0, method).unwrap();
+    for (x0, t) in starts.iter().zip(&together) {
+        let alone = integrate(&field, x0, 2.0, method).unwrap();
+        assert_eq!(alone.times, t.times);
+        assert!(
+            alone
+                .states
+                .iter()
+                .zip(&t.states)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "trajectory from {x0:?} differs"
+        );
+    }
+    // One failing start: the same error as integrating it alone.
+    let f = scalar_field("x^2");
+    let field = Field::new(&f, vec![]);
+    let starts = vec![vec![0.1], vec![1.0], vec![-0.5]];
+    let e = integrate_many(&field, &starts, 2.0, method).unwrap_err();
+    assert_eq!(e, integrate(&field, &[1.0], 2.0, method).unwrap_err());
+}
+
+#[test]
 fn inline_sine_and_cosine_match_the_c_library() {
     // The JIT's own sin/cos (range reduction + minimax kernels below 2^16,
     // the C library above) against libm, on wide ranges, near multiples of
@@ -236,8 +327,17 @@ fn inline_sine_and_cosine_match_the_c_library() {
     points.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
     let mut out = [0.0; 2];
     let mut worst: f64 = 0.0;
-    for &x in &points {
+    let n = points.len();
+    let mut batch = vec![0.0; 2 * n];
+    jit.eval_batch(n, &points, &[], &mut batch);
+    for (j, &x) in points.iter().enumerate() {
         jit.eval(&[x], &[], &mut out);
+        for (got, b) in [(out[0], batch[j]), (out[1], batch[n + j])] {
+            assert!(
+                got.to_bits() == b.to_bits() || (got.is_nan() && b.is_nan()),
+                "x = {x:e}: point {got:e} vs batch {b:e}"
+            );
+        }
         for (got, want) in [(out[0], x.sin()), (out[1], x.cos())] {
             if !want.is_finite() {
                 assert!(!got.is_finite(), "x = {x:e}: {got} vs {want}");
@@ -261,4 +361,57 @@ fn inline_sine_and_cosine_match_the_c_library() {
     }
     println!("worst relative error away from roots: {worst:e}");
     assert!(worst <= 4.0 * f64::EPSILON);
+}
+
+#[test]
+fn inline_exponential_matches_the_c_library() {
+    // The JIT's own exp (fdlibm's, below 708 in magnitude; the C library
+    // beyond) against libm, point and batch functions.
+    let spec = FunctionSpec {
+        outputs: vec![reachbc::front::expr::parse_free("exp(x)").unwrap()],
+        x: vec!["x".into()],
+        p: vec![],
+    };
+    let jit = Jit::compile(&spec).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    let mut points: Vec<f64> = (0..20_000)
+        .map(|_| rng.random_range(-720.0..720.0))
+        .collect();
+    points.extend((0..20_000).map(|_| rng.random_range(-2.0..2.0)));
+    for k in -1000..1000 {
+        let m = k as f64 * std::f64::consts::LN_2;
+        points.extend([
+            m,
+            m.next_up(),
+            m.next_down(),
+            m + 0.5 * std::f64::consts::LN_2,
+        ]);
+    }
+    points.extend([
+        0.0, -0.0, 1e-300, -1e-300, 707.9, 708.0, -708.0, 709.7, 709.8, -745.0, -746.0,
+    ]);
+    points.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+    let mut batch = vec![0.0; points.len()];
+    jit.eval_batch(points.len(), &points, &[], &mut batch);
+    let mut out = [0.0];
+    for (&x, &b) in points.iter().zip(&batch) {
+        jit.eval(&[x], &[], &mut out);
+        let (got, want) = (out[0], x.exp());
+        assert!(
+            got.to_bits() == b.to_bits() || (got.is_nan() && b.is_nan()),
+            "x = {x:e}: point {got:e} vs batch {b:e}"
+        );
+        if want.is_nan() || want.is_infinite() || want == 0.0 {
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "x = {x:e}: jit {got:e} vs libm {want:e}"
+            );
+            continue;
+        }
+        let err = (got - want).abs() / want.abs();
+        assert!(
+            err <= 2.0 * f64::EPSILON,
+            "x = {x:e}: jit {got:e} vs libm {want:e} (relative {err:e})"
+        );
+    }
 }

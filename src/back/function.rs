@@ -40,6 +40,40 @@ pub trait VectorFunction {
     fn out_len(&self) -> usize;
     /// Evaluates at `(x, p)` into `out`. Panics if a slice has the wrong length.
     fn eval(&self, x: &[f64], p: &[f64], out: &mut [f64]);
+    /// Evaluates at `n` points sharing `p`. The arrays are
+    /// structure-of-arrays: input `i` of point `j` is `xs[i * n + j]` and
+    /// output `k` of point `j` is `out[k * n + j]`. The result equals `n`
+    /// calls of [`VectorFunction::eval`] bit for bit; implementations only
+    /// make it faster (the JIT uses SIMD lanes). Panics if a slice has the
+    /// wrong length.
+    fn eval_batch(&self, n: usize, xs: &[f64], p: &[f64], out: &mut [f64]) {
+        assert!(
+            xs.len() == n * self.x_len()
+                && p.len() == self.p_len()
+                && out.len() == n * self.out_len()
+        );
+        for j in 0..n {
+            eval_point_of_batch(self, n, j, xs, p, out);
+        }
+    }
+}
+
+/// Point `j` of a structure-of-arrays batch of `n` points, through
+/// [`VectorFunction::eval`].
+pub fn eval_point_of_batch<F: VectorFunction + ?Sized>(
+    f: &F,
+    n: usize,
+    j: usize,
+    xs: &[f64],
+    p: &[f64],
+    out: &mut [f64],
+) {
+    let x: Vec<f64> = (0..f.x_len()).map(|i| xs[i * n + j]).collect();
+    let mut o = vec![0.0; f.out_len()];
+    f.eval(&x, p, &mut o);
+    for (k, v) in o.into_iter().enumerate() {
+        out[k * n + j] = v;
+    }
 }
 
 /// A resolved expression node: variables are slot indices.

@@ -34,6 +34,13 @@ impl<'a> Field<'a> {
     pub fn eval(&self, x: &[f64], out: &mut [f64]) {
         self.function.eval(x, &self.p, out)
     }
+
+    /// `f` at `n` states in structure-of-arrays layout (see
+    /// [`VectorFunction::eval_batch`]).
+    #[inline]
+    pub fn eval_batch(&self, n: usize, xs: &[f64], out: &mut [f64]) {
+        self.function.eval_batch(n, xs, &self.p, out)
+    }
 }
 
 /// Which integrator, with its settings.
@@ -198,6 +205,92 @@ pub fn integrate(
         )?,
     }
     Ok(traj)
+}
+
+/// [`integrate`] from each start, in order; the first failing trajectory's
+/// error is returned. Fixed-step RK4 advances all trajectories in lockstep
+/// through the field's batch evaluator (SIMD lanes in the JIT), with the
+/// same operations per trajectory as [`integrate`], so the trajectories are
+/// identical bit for bit (a test checks it); an ensemble in which some
+/// trajectory fails is re-run one by one, which names the failure.
+pub fn integrate_many(
+    field: &Field<'_>,
+    starts: &[Vec<f64>],
+    horizon: f64,
+    method: Method,
+) -> Result<Vec<Trajectory>, IntegrationError> {
+    if let Method::Rk4 { step } = method
+        && let Some(trajectories) = rk4_ensemble(field, starts, horizon, step)
+    {
+        return Ok(trajectories);
+    }
+    starts
+        .iter()
+        .map(|x0| integrate(field, x0, horizon, method))
+        .collect()
+}
+
+/// Lockstep RK4 over all `starts` (`None` if some state fails [`check`]).
+fn rk4_ensemble(
+    field: &Field<'_>,
+    starts: &[Vec<f64>],
+    horizon: f64,
+    step: f64,
+) -> Option<Vec<Trajectory>> {
+    assert!(step > 0.0 && step.is_finite());
+    let (n, m) = (field.dim(), starts.len());
+    let steps = (horizon / step).ceil().max(1.0) as usize;
+    let h = horizon / steps as f64;
+    let mut trajectories: Vec<Trajectory> = starts
+        .iter()
+        .map(|x0| {
+            check(x0, x0, 0.0).ok()?;
+            let mut states = Vec::with_capacity((steps + 1) * n);
+            states.extend_from_slice(x0);
+            Some(Trajectory {
+                times: Vec::with_capacity(steps + 1),
+                states,
+                dim: n,
+            })
+        })
+        .collect::<Option<_>>()?;
+    for t in &mut trajectories {
+        t.times.push(0.0);
+    }
+    // Structure of arrays: component i of trajectory j at i*m + j.
+    let mut x: Vec<f64> = (0..n)
+        .flat_map(|i| starts.iter().map(move |s| s[i]))
+        .collect();
+    let [mut k1, mut k2, mut k3, mut k4, mut tmp] = std::array::from_fn(|_| vec![0.0; n * m]);
+    let mut state = vec![0.0; n];
+    for s in 1..=steps {
+        field.eval_batch(m, &x, &mut k1);
+        for (t, (xv, kv)) in tmp.iter_mut().zip(x.iter().zip(&k1)) {
+            *t = xv + 0.5 * h * kv;
+        }
+        field.eval_batch(m, &tmp, &mut k2);
+        for (t, (xv, kv)) in tmp.iter_mut().zip(x.iter().zip(&k2)) {
+            *t = xv + 0.5 * h * kv;
+        }
+        field.eval_batch(m, &tmp, &mut k3);
+        for (t, (xv, kv)) in tmp.iter_mut().zip(x.iter().zip(&k3)) {
+            *t = xv + h * kv;
+        }
+        field.eval_batch(m, &tmp, &mut k4);
+        for q in 0..n * m {
+            x[q] += h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q]);
+        }
+        let time = s as f64 * h;
+        for (j, traj) in trajectories.iter_mut().enumerate() {
+            for (i, v) in state.iter_mut().enumerate() {
+                *v = x[i * m + j];
+            }
+            check(&state, &starts[j], time).ok()?;
+            traj.times.push(time);
+            traj.states.extend_from_slice(&state);
+        }
+    }
+    Some(trajectories)
 }
 
 /// One classical RK4 step of size `h` from `x` into `out`, using `k` as

@@ -95,9 +95,69 @@ pub struct ModelMeta {
 /// A trained MetaNN, ready to predict.
 pub struct MetaNet {
     mlp: Mlp,
-    device: Device,
+    /// The same layers as plain arrays, for one-sample inference: a burn
+    /// forward pass of one sample costs about 0.3 ms in tensor set-up,
+    /// these loops a few microseconds.
+    dense: Vec<Dense>,
     /// Its metadata.
     pub meta: ModelMeta,
+}
+
+/// One linear layer: `y = x W + b`, `W` row-major `inputs × outputs`.
+#[derive(Clone, Debug)]
+struct Dense {
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+    outputs: usize,
+}
+
+fn dense_layers(mlp: &Mlp) -> Vec<Dense> {
+    mlp.layers
+        .iter()
+        .map(|l| {
+            let outputs = l.weight.val().dims()[1];
+            let values = |t: Tensor<2>| t.into_data().try_to_vec::<f32>().unwrap_or_default();
+            let weight = values(l.weight.val());
+            let bias = l
+                .bias
+                .as_ref()
+                .map(|b| b.val().into_data().try_to_vec::<f32>().unwrap_or_default())
+                .unwrap_or_else(|| vec![0.0; outputs]);
+            Dense {
+                weight,
+                bias,
+                outputs,
+            }
+        })
+        .collect()
+}
+
+impl MetaNet {
+    fn from_mlp(mlp: Mlp, meta: ModelMeta) -> MetaNet {
+        let dense = dense_layers(&mlp);
+        MetaNet { mlp, dense, meta }
+    }
+
+    /// The network on standardised inputs, with the plain layers.
+    fn forward_one(&self, x: &[f32]) -> Vec<f32> {
+        let mut x = x.to_vec();
+        for (k, layer) in self.dense.iter().enumerate() {
+            let mut y = layer.bias.clone();
+            for (i, xi) in x.iter().enumerate() {
+                let row = &layer.weight[i * layer.outputs..(i + 1) * layer.outputs];
+                for (yj, w) in y.iter_mut().zip(row) {
+                    *yj += xi * w;
+                }
+            }
+            if k + 1 < self.dense.len() {
+                for v in &mut y {
+                    *v = v.max(0.0);
+                }
+            }
+            x = y;
+        }
+        x
+    }
 }
 
 /// The input features of an instance: box centre and width per state, then
@@ -407,14 +467,7 @@ pub fn train(
         train_loss,
         val_loss,
     };
-    Ok((
-        MetaNet {
-            mlp: model,
-            device,
-            meta,
-        },
-        curve,
-    ))
+    Ok((MetaNet::from_mlp(model, meta), curve))
 }
 
 fn sidecar(path: &Path) -> PathBuf {
@@ -434,14 +487,8 @@ impl MetaNet {
             .enumerate()
             .map(|(j, v)| ((v - m.x_mean[j]) / m.x_std[j]) as f32)
             .collect();
-        let t = Tensor::<2>::from_data(TensorData::new(x, [1, features.len()]), &self.device);
-        let y: Vec<f32> = self
-            .mlp
-            .forward(t)
-            .into_data()
-            .try_to_vec::<f32>()
-            .unwrap_or_default();
-        y.iter()
+        self.forward_one(&x)
+            .iter()
             .enumerate()
             .map(|(j, v)| *v as f64 * m.y_std[j] + m.y_mean[j])
             .collect()
@@ -505,7 +552,7 @@ impl MetaNet {
         let mlp = Mlp::new(&meta.sizes, &device)
             .try_load_file(&w)
             .map_err(|e| format!("{}: {e:?}", w.display()))?;
-        Ok(MetaNet { mlp, device, meta })
+        Ok(MetaNet::from_mlp(mlp, meta))
     }
 }
 
@@ -600,6 +647,7 @@ pub fn certify_with(
         .map(|v| rational_from_f64(*v).expect("finite"))
         .collect();
     let t = Instant::now();
+    let model = crate::model::BarrierModel::build(spec, problem);
     for &bloat in &options.bloats {
         let region = sim.region.bloated(bloat);
         let (vspec, vproblem) = synth::on_region(spec, problem, &region, options.mode);
@@ -611,7 +659,7 @@ pub fn certify_with(
             early_exit: true,
             ..verify::Options::default()
         };
-        let report = verify::verify(&vspec, &vproblem, &exact, &vo);
+        let report = verify::verify_with(&vspec, &vproblem, &model, &exact, &vo);
         if report.verdict == Verdict::Valid {
             times.verify = t.elapsed().as_secs_f64();
             let synthesis = synth::Synthesis {
@@ -743,4 +791,46 @@ pub fn evaluate(
         p99_ms: q(&mut pv, 0.99),
         median_with_simulation_ms: q(&mut with_sim, 0.5),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_layers_match_the_burn_forward_pass() {
+        let device = Device::flex();
+        let mlp = Mlp::new(&[4, 16, 16, 3], &device);
+        let net = MetaNet::from_mlp(
+            mlp.clone(),
+            ModelMeta {
+                spec: String::new(),
+                problem: String::new(),
+                fingerprint: String::new(),
+                basis: vec![],
+                features: vec![],
+                sizes: vec![4, 16, 16, 3],
+                x_mean: vec![0.0; 4],
+                x_std: vec![1.0; 4],
+                y_mean: vec![0.0; 3],
+                y_std: vec![1.0; 3],
+                epochs: 0,
+                train_loss: 0.0,
+                val_loss: 0.0,
+            },
+        );
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..50 {
+            let x: Vec<f32> = (0..4).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let t = Tensor::<2>::from_data(TensorData::new(x.clone(), [1, 4]), &device);
+            let want: Vec<f32> = mlp.forward(t).into_data().try_to_vec::<f32>().unwrap();
+            let got = net.forward_one(&x);
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g - w).abs() <= 1e-5 * (1.0 + w.abs()),
+                    "{got:?} vs {want:?}"
+                );
+            }
+        }
+    }
 }

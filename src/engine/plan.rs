@@ -603,6 +603,12 @@ impl<'a> Planner<'a> {
         let named: Vec<(String, f64)> =
             spec.inputs.iter().cloned().zip(u.iter().copied()).collect();
         let mut settings = Settings::new(to_f64(&self.plan.step));
+        // Fixed-step RK4 at the adaptive method's step cap (T_r / 200): on
+        // smooth fields it is as accurate there, and all start points
+        // advance together through the batch JIT, several times faster.
+        settings.method = Method::Rk4 {
+            step: to_f64(&self.plan.step) / 200.0,
+        };
         settings.samples = self.options.samples;
         settings.seed = self.options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
         let mut attempt = Attempt {
@@ -694,7 +700,7 @@ impl<'a> Planner<'a> {
                         early_exit: true,
                         ..verify::Options::default()
                     };
-                    let report = verify::verify(&vspec, &vproblem, &exact(&a), &vo);
+                    let report = verify::verify_with(&vspec, &vproblem, &model, &exact(&a), &vo);
                     if report.verdict == Verdict::Valid {
                         times.verify = t.elapsed().as_secs_f64();
                         attempt.barrier = Some(model.barrier(&exact(&a)));

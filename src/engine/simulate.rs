@@ -2,7 +2,7 @@
 //! from every vertex of the initial box and seeded random points inside it,
 //! enclose all trajectory points in an octagon (or box), and bloat it.
 
-use super::integrate::{Field, IntegrationError, Method, Trajectory, integrate};
+use super::integrate::{Field, IntegrationError, Method, Trajectory, integrate_many};
 use super::region::{Bloat, RegionKind, WorkingRegion};
 use crate::back::function::{CompileError, FunctionSpec, Interpreter, VectorFunction};
 use crate::back::jit::Jit;
@@ -195,10 +195,7 @@ pub fn simulate(
         settings.seed,
         settings.max_vertices,
     );
-    let trajectories = starts
-        .iter()
-        .map(|x0| integrate(field, x0, settings.horizon, settings.method))
-        .collect::<Result<Vec<_>, _>>()?;
+    let trajectories = integrate_many(field, &starts, settings.horizon, settings.method)?;
     let points = trajectories
         .iter()
         .flat_map(|t| (0..t.len()).map(move |k| t.state(k)));

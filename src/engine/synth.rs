@@ -287,20 +287,28 @@ impl<'a> Basis<'a> {
         })
     }
 
-    fn eval(&self, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let (mut m, mut l) = (vec![0.0; self.n], vec![0.0; self.n]);
+    /// Monomials and Lie derivatives at each point, through the batch
+    /// evaluators (SIMD lanes for a compiled family basis).
+    fn eval_many(&self, pts: &[Vec<f64>]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let count = pts.len();
+        let dim = pts.first().map_or(0, Vec::len);
+        let xs: Vec<f64> = (0..dim)
+            .flat_map(|i| pts.iter().map(move |x| x[i]))
+            .collect();
+        let (mut m, mut l) = (vec![0.0; self.n * count], vec![0.0; self.n * count]);
         match (&self.shared, &self.owned) {
             (Some((lb, p)), _) => {
-                lb.m.eval(x, p, &mut m);
-                lb.l.eval(x, p, &mut l);
+                lb.m.eval_batch(count, &xs, p, &mut m);
+                lb.l.eval_batch(count, &xs, p, &mut l);
             }
             (None, Some((mi, li))) => {
-                mi.eval(x, &[], &mut m);
-                li.eval(x, &[], &mut l);
+                mi.eval_batch(count, &xs, &[], &mut m);
+                li.eval_batch(count, &xs, &[], &mut l);
             }
             (None, None) => unreachable!("a basis has its functions"),
         }
-        (m, l)
+        let column = |v: &[f64], j: usize| (0..self.n).map(|k| v[k * count + j]).collect();
+        (0..count).map(|j| (column(&m, j), column(&l, j))).collect()
     }
 
     /// Coefficients in the template's own basis.
@@ -683,7 +691,13 @@ pub fn synthesize_from(
         // The seed, as is.
         if let Some(seed) = &options.seed_coefficients {
             let t = Instant::now();
-            let r = verify::verify(&vspec, &vproblem, &exact(seed), &verify_options(deadline));
+            let r = verify::verify_with(
+                &vspec,
+                &vproblem,
+                &model,
+                &exact(seed),
+                &verify_options(deadline),
+            );
             stages.verify += t.elapsed().as_secs_f64();
             if r.verdict == Verdict::Valid {
                 return Ok(done(
@@ -708,19 +722,27 @@ pub fn synthesize_from(
             &mut rng,
             1500,
         );
-        let rows_of = |pts: &[Vec<f64>], kind: u8, mu: f64| -> Vec<Row> {
-            pts.iter()
-                .map(|x| {
-                    let (m, l) = basis.eval(x);
-                    match kind {
-                        0 | 1 => normalised(m),
-                        _ => normalised(l.iter().zip(&m).map(|(li, mi)| li + mu * mi).collect()),
-                    }
+        // Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and
+        // decay `mu`, from evaluated (monomials, Lie derivatives).
+        let rows_of = |evaluated: &[(Vec<f64>, Vec<f64>)], kind: u8, mu: f64| -> Vec<Row> {
+            evaluated
+                .iter()
+                .map(|(m, l)| match kind {
+                    0 | 1 => normalised(m.clone()),
+                    _ => normalised(l.iter().zip(m).map(|(li, mi)| li + mu * mi).collect()),
                 })
                 .collect()
         };
+        // The pools are evaluated once, for every mu.
+        let region_eval = basis.eval_many(&pool.region);
+        let init_eval = basis.eval_many(&pool.init);
+        let pos_eval = {
+            let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
+            pos_pts.extend(pool.boundary.iter().cloned());
+            basis.eval_many(&pos_pts)
+        };
         let tight: Vec<f64> = {
-            let rows = rows_of(&pool.region, 0, 0.0);
+            let rows = rows_of(&region_eval, 0, 0.0);
             let mut t = vec![0.0; basis.n];
             for r in &rows {
                 for (ti, ci) in t.iter_mut().zip(&r.coefficients) {
@@ -733,11 +755,9 @@ pub fn synthesize_from(
             if Instant::now() >= deadline {
                 break;
             }
-            let init_pool = rows_of(&pool.init, 0, mu);
-            let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
-            pos_pts.extend(pool.boundary.iter().cloned());
-            let pos_pool = rows_of(&pos_pts, 1, mu);
-            let flow_pool = rows_of(&pool.region, 2, mu);
+            let init_pool = rows_of(&init_eval, 0, mu);
+            let pos_pool = rows_of(&pos_eval, 1, mu);
+            let flow_pool = rows_of(&region_eval, 2, mu);
             // Active sets: the initial box's vertices and a stride of the pools.
             let stride = |v: &[Row], k: usize| -> Vec<Row> {
                 v.iter().step_by((v.len() / k).max(1)).cloned().collect()
@@ -793,8 +813,13 @@ pub fn synthesize_from(
                     break;
                 };
                 let t = Instant::now();
-                let report =
-                    verify::verify(&vspec, &vproblem, &exact(&a), &verify_options(deadline));
+                let report = verify::verify_with(
+                    &vspec,
+                    &vproblem,
+                    &model,
+                    &exact(&a),
+                    &verify_options(deadline),
+                );
                 stages.verify += t.elapsed().as_secs_f64();
                 last = (bloat, region.clone(), a.clone());
                 if report.verdict == Verdict::Valid {
@@ -806,9 +831,10 @@ pub fn synthesize_from(
                     {
                         let b = basis.to_original(&b);
                         let t = Instant::now();
-                        let r = verify::verify(
+                        let r = verify::verify_with(
                             &vspec,
                             &vproblem,
+                            &model,
                             &exact(&b),
                             &verify_options(deadline),
                         );
@@ -859,7 +885,7 @@ pub fn synthesize_from(
                         "flow" => (&mut flow_active, 2),
                         _ => continue,
                     };
-                    target.extend(rows_of(&pts, kind, mu));
+                    target.extend(rows_of(&basis.eval_many(&pts), kind, mu));
                     progressed = true;
                 }
                 last_failure = format!("not proved with bloat {bloat:?}: {}", summary(&report));

@@ -6,7 +6,7 @@ use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::rational::Rational;
 
 /// A comparison `lhs REL rhs`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Rel {
     /// `<=`
     Le,

@@ -167,19 +167,43 @@ pub fn verify(
     coefficients: &[Rational],
     options: &Options,
 ) -> Report {
+    verify_with(
+        spec,
+        problem,
+        &BarrierModel::build(spec, problem),
+        coefficients,
+        options,
+    )
+}
+
+/// [`verify`] with the model already built: `model` must be
+/// `BarrierModel::build` of a problem with the same dynamics, controllers,
+/// inputs and template as `problem` (the sets may differ: the model does
+/// not read them). Online loops build it once for many certificates.
+pub fn verify_with(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    coefficients: &[Rational],
+    options: &Options,
+) -> Report {
     let start = Instant::now();
-    let model = BarrierModel::build(spec, problem);
+    assert!(
+        model.states == spec.states && model.coefficient_count() == coefficients.len(),
+        "verify_with: the model is not this problem's"
+    );
     let b = model.barrier(coefficients);
     let lie = model.lie(coefficients);
-    let conds = conditions::conditions(spec, problem, &model, &b, &lie);
-    let vars = variables(&model);
+    let conds = conditions::conditions(spec, problem, model, &b, &lie);
+    let vars = variables(model);
+    let cache = prover::AtomCache::default();
     let decide = |c: &Condition| {
         if c.kind == conditions::ConditionKind::Contained
             && let Some(r) = linear_containment(spec, problem, &vars, &b, &lie)
         {
             return r;
         }
-        decide_condition(spec, &model, c, &vars, &b, &lie, options)
+        decide_condition(spec, model, c, &vars, &b, &lie, options, &cache)
     };
     let cheap = |c: &Condition| {
         matches!(
@@ -380,6 +404,7 @@ fn decide_condition(
     b: &Expr,
     lie: &Expr,
     options: &Options,
+    cache: &prover::AtomCache,
 ) -> ConditionReport {
     let start = Instant::now();
     let deadline = start + options.timeout;
@@ -396,7 +421,7 @@ fn decide_condition(
     let mut interval_detail = None;
     if options.solver == SolverChoice::Auto && polynomial {
         let quick = start + options.timeout / 4;
-        match interval_decide(spec, model, c, vars, options, quick) {
+        match interval_decide(spec, model, c, vars, options, quick, cache) {
             Outcome::Proved => return done(Verdict::Valid, None, "interval", None),
             Outcome::Counterexample(cx) => {
                 return done(
@@ -478,7 +503,7 @@ fn decide_condition(
         .collect::<Vec<_>>();
         return done(Verdict::Unknown, None, "z3", Some(detail.join("; ")));
     }
-    match interval_decide(spec, model, c, vars, options, deadline) {
+    match interval_decide(spec, model, c, vars, options, deadline, cache) {
         Outcome::Proved => done(Verdict::Valid, None, "interval", None),
         Outcome::Counterexample(cx) => done(
             Verdict::Invalid,
@@ -555,6 +580,7 @@ fn interval_decide(
     vars: &[String],
     options: &Options,
     deadline: Instant,
+    cache: &prover::AtomCache,
 ) -> Outcome {
     let Some(disjuncts) = c.query.dnf() else {
         return Outcome::Unknown(
@@ -570,10 +596,12 @@ fn interval_decide(
     };
     let outcomes: Vec<Outcome> = disjuncts
         .par_iter()
-        .map(|atoms| match BoxQuery::new(atoms, vars, domain.clone()) {
-            Ok(q) => q.decide(&budget),
-            Err(e) => Outcome::Unknown(e, None),
-        })
+        .map(
+            |atoms| match BoxQuery::with_cache(atoms, vars, domain.clone(), cache) {
+                Ok(q) => q.decide(&budget),
+                Err(e) => Outcome::Unknown(e, None),
+            },
+        )
         .collect();
     if let Some(cx) = outcomes
         .iter()

@@ -23,7 +23,9 @@ use crate::model::formula::{Atom, Rel};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
+use std::collections::HashMap;
 use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// A conjunction of atoms over named variables, compiled for boxes.
@@ -128,50 +130,104 @@ pub struct Budget {
     pub delta: f64,
 }
 
+/// What [`BoxQuery`] derives from one atom `l REL r`, independent of the
+/// other atoms and of the box: `g = l - r` (expanded when it may be
+/// linear), whether it is continuous, its symbolic gradient and, for a
+/// linear `g`, its polynomial.
+#[derive(Debug)]
+struct PreparedAtom {
+    g: sx::Expr,
+    continuous: bool,
+    gradient: Vec<sx::Expr>,
+    linear: Option<poly::Polynomial>,
+}
+
+fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
+    let (l, _, r) = atom;
+    // `l - r`, expanded only when it may be linear: expansion with exact
+    // rationals is costly, the enclosures do not need it, and only the
+    // linear atoms are read as polynomials.
+    let g = match r.as_const() {
+        Some(q) if q == &Rational::from_integer(0.into()) => l.clone(),
+        _ => sx::sub(l.clone(), r.clone()),
+    };
+    let g = if maybe_linear(&g) { sx::expand(&g) } else { g };
+    let mut continuous = true;
+    g.walk(&mut |n| {
+        continuous &= !matches!(n, sx::Expr::Call(crate::symbolic::expr::Func::Atan2, _))
+    });
+    let gradient = vars.iter().map(|v| sx::diff(&g, v)).collect();
+    let names: Vec<&str> = vars.iter().map(String::as_str).collect();
+    let linear = if maybe_linear(&g) {
+        poly::to_polynomial(&g, &names).filter(|p| p.keys().all(|e| e.iter().sum::<u32>() <= 1))
+    } else {
+        None
+    };
+    PreparedAtom {
+        g,
+        continuous,
+        gradient,
+        linear,
+    }
+}
+
+/// Prepared atoms shared by the queries of one verification: the
+/// conditions of a certificate repeat most atoms (the working region's
+/// rows, the barrier itself), and preparing one costs exact rational
+/// arithmetic. Safe to share between threads; a race only prepares an
+/// atom twice.
+#[derive(Debug, Default)]
+pub struct AtomCache {
+    prepared: std::sync::Mutex<PreparedAtoms>,
+}
+
+/// Prepared atoms by atom and variable order.
+type PreparedAtoms = HashMap<(Atom, Vec<String>), Arc<PreparedAtom>>;
+
+impl AtomCache {
+    fn get(&self, atom: &Atom, vars: &[String]) -> Arc<PreparedAtom> {
+        let key = (atom.clone(), vars.to_vec());
+        if let Some(p) = self.lock().get(&key) {
+            return p.clone();
+        }
+        let p = Arc::new(prepare(atom, vars));
+        self.lock().insert(key, p.clone());
+        p
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, PreparedAtoms> {
+        // A panic while holding the lock cannot leave a half-inserted entry.
+        self.prepared
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
 impl BoxQuery {
     /// Compiles a conjunction over `vars` within `domain`.
     pub fn new(atoms: &[Atom], vars: &[String], domain: Vec<Interval>) -> Result<BoxQuery, String> {
-        // `l - r`, expanded only when it may be linear: expansion with exact
-        // rationals is costly, the enclosures do not need it, and only the
-        // linear atoms are read as polynomials.
-        let gs: Vec<sx::Expr> = atoms
-            .iter()
-            .map(|(l, _, r)| {
-                let g = match r.as_const() {
-                    Some(q) if q == &Rational::from_integer(0.into()) => l.clone(),
-                    _ => sx::sub(l.clone(), r.clone()),
-                };
-                if maybe_linear(&g) { sx::expand(&g) } else { g }
-            })
-            .collect();
+        BoxQuery::with_cache(atoms, vars, domain, &AtomCache::default())
+    }
+
+    /// [`BoxQuery::new`], taking the atoms' preparation from `cache`.
+    pub fn with_cache(
+        atoms: &[Atom],
+        vars: &[String],
+        domain: Vec<Interval>,
+        cache: &AtomCache,
+    ) -> Result<BoxQuery, String> {
+        let prepared: Vec<Arc<PreparedAtom>> = atoms.iter().map(|a| cache.get(a, vars)).collect();
+        let gs: Vec<sx::Expr> = prepared.iter().map(|p| p.g.clone()).collect();
         let rels = atoms.iter().map(|a| a.1).collect();
-        let continuous = gs
-            .iter()
-            .map(|g| {
-                let mut ok = true;
-                g.walk(&mut |n| {
-                    ok &= !matches!(n, sx::Expr::Call(crate::symbolic::expr::Func::Atan2, _))
-                });
-                ok
-            })
-            .collect();
+        let continuous = prepared.iter().map(|p| p.continuous).collect();
         let values = Tape::new(&gs, vars)?;
-        let grads: Vec<sx::Expr> = gs
+        let grads: Vec<sx::Expr> = prepared
             .iter()
-            .flat_map(|g| vars.iter().map(move |v| sx::diff(g, v)))
+            .flat_map(|p| p.gradient.iter().cloned())
             .collect();
         let gradients = Tape::new(&grads, vars)?;
-        let names: Vec<&str> = vars.iter().map(String::as_str).collect();
-        let polys: Vec<Option<poly::Polynomial>> = gs
-            .iter()
-            .map(|g| {
-                if !maybe_linear(g) {
-                    return None;
-                }
-                poly::to_polynomial(g, &names)
-                    .filter(|p| p.keys().all(|e| e.iter().sum::<u32>() <= 1))
-            })
-            .collect();
+        let polys: Vec<Option<poly::Polynomial>> =
+            prepared.iter().map(|p| p.linear.clone()).collect();
         let linear = atoms
             .iter()
             .zip(&polys)
@@ -192,7 +248,7 @@ impl BoxQuery {
                 })
             })
             .collect();
-        let infeasible = linear_infeasible(&polys, atoms, names.len());
+        let infeasible = linear_infeasible(&polys, atoms, vars.len());
         Ok(BoxQuery {
             vars: vars.to_vec(),
             rels,
