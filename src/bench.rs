@@ -617,6 +617,9 @@ pub struct PlanFigures {
     /// Iterations whose first attempt (base controller) was certified by
     /// the prediction as is.
     pub predicted: usize,
+    /// Base steps whose prediction was proved after the level fit
+    /// (`metann::fit_level`).
+    pub fitted: usize,
     /// Layouts with a collision (must be 0).
     pub collisions: usize,
     /// Layouts that reached the target.
@@ -662,6 +665,7 @@ pub fn plan(
             median_ms: 0.0,
             p99_ms: 0.0,
             predicted: 0,
+            fitted: 0,
             collisions: 0,
             reached: 0,
             stopped: 0,
@@ -677,6 +681,9 @@ pub fn plan(
                 ms.push(s.ms);
                 if s.attempts.first().is_some_and(|a| a.path == "predicted") {
                     f.predicted += 1;
+                }
+                if s.attempts.first().is_some_and(|a| a.path == "fitted") {
+                    f.fitted += 1;
                 }
             }
         }
@@ -702,7 +709,7 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
     );
     for r in rows {
         o.push_str(&format!(
-            "  {:<7} {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; base step predicted as is {}; collisions {}, reached {}, stopped {}\n",
+            "  {:<7} {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; base step predicted as is {}, level-fitted {}; collisions {}, reached {}, stopped {}\n",
             r.certificates,
             r.layouts,
             r.steps,
@@ -711,6 +718,7 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
             5.0 / r.median_ms.max(1e-9),
             r.p99_ms,
             r.predicted,
+            r.fitted,
             r.collisions,
             r.reached,
             r.stopped

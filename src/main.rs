@@ -1586,6 +1586,7 @@ fn run_certify(a: &CertifyArgs) -> Result<(String, Value, u8), Failure> {
         .synthesis
         .to_json(&ispec, &iproblem, options.mode, &initial, &inputs);
     value["path"] = json!(c.path);
+    value["prediction_failure"] = json!(c.prediction_failure);
     value["times"] = json!(c.times);
     let text = format!(
         "problem `{}`: {:?} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}\n",
@@ -1613,15 +1614,20 @@ fn run_evaluate(a: &EvaluateArgs) -> Result<(String, Value, u8), Failure> {
     let e =
         metann::evaluate(&net, &spec, problem, a.tests, a.seed, &options).map_err(user_error)?;
     let text = format!(
-        "{} fresh instances of `{}`: first-shot valid {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
+        "{} fresh instances of `{}`: first-shot valid {:.1}%, after level fit {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
         e.tests,
         problem.name,
         100.0 * e.first_shot_valid,
+        100.0 * e.valid_after_level_fit,
         100.0 * e.valid_after_repair,
         e.median_ms,
         e.p99_ms,
         e.median_with_simulation_ms
     );
+    let mut text = text;
+    for (why, count) in &e.first_shot_failures {
+        text.push_str(&format!("  predictions not proved: {count} x {why}\n"));
+    }
     let mut v = serde_json::to_value(&e).unwrap_or(Value::Null);
     v["ok"] = json!(true);
     Ok((text, v, 0))

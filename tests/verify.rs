@@ -595,3 +595,38 @@ fn early_exit_skips_only_after_a_cheap_condition_fails() {
     let flow = quick.conditions.iter().find(|r| r.name == "flow").unwrap();
     assert_eq!(flow.solver, "none");
 }
+
+#[test]
+fn level_fit_repairs_a_level_that_misses_the_initial_set() {
+    // linear_complex/reach's `shrunk` certificate has the valid shape with
+    // its level too low: the initial condition fails. `fit_level` lowers
+    // the constant term to cover X0's vertices; the verifier then proves it.
+    let spec = load("linear_complex");
+    let p = spec.problems.iter().find(|p| p.name == "reach").unwrap();
+    let shrunk = &p
+        .certificates
+        .iter()
+        .find(|c| c.name == "shrunk")
+        .unwrap()
+        .coefficients;
+    let f64s: Vec<f64> = shrunk.iter().map(to_f64).collect();
+    let r = verify::verify(&spec, p, shrunk, &opts(SolverChoice::Auto));
+    assert_eq!(r.verdict, Verdict::Invalid);
+    let model = BarrierModel::build(&spec, p);
+    let initial = reachbc::engine::simulate::initial_box(&spec, p).unwrap();
+    let fitted = reachbc::engine::metann::fit_level(&model, &f64s, &initial).unwrap();
+    // Only the constant term moved, and downwards.
+    for (i, (a, b)) in f64s.iter().zip(&fitted).enumerate() {
+        if i == 0 {
+            assert!(b < a, "{fitted:?}");
+        } else {
+            assert_eq!(a, b);
+        }
+    }
+    let exact: Vec<Rational> = fitted
+        .iter()
+        .map(|v| rational_from_f64(*v).unwrap())
+        .collect();
+    let r = verify::verify(&spec, p, &exact, &opts(SolverChoice::Auto));
+    assert_eq!(r.verdict, Verdict::Valid, "{fitted:?}");
+}

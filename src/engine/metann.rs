@@ -12,7 +12,7 @@
 //! are written beside their final names and renamed, metadata last.
 
 use super::certificate;
-use super::region::Bloat;
+use super::region::{Bloat, WorkingRegion};
 use super::synth::{self, SynthOptions};
 use super::verify::{self, Verdict};
 use crate::front::spec::{Mode, Problem, Spec};
@@ -562,10 +562,59 @@ impl MetaNet {
 pub enum CertifyPath {
     /// The prediction verified as is.
     Predicted,
+    /// The prediction failed the initial condition; the same shape with its
+    /// constant term lowered to cover the initial box (see [`fit_level`])
+    /// verified. Not counted as first-shot.
+    Fitted,
     /// The prediction failed; CEGIS seeded from it succeeded.
     Repaired,
     /// Neither within the budget.
     Failed,
+}
+
+/// The prediction `coefficients` with its constant term lowered so that
+/// `B <= 0` holds, with a margin, at the vertices and centre of the initial
+/// box `initial` (a prediction's typical miss: the data's certificates are
+/// the tightest ones, whose level set touches X0). A candidate only: the
+/// verifier decides. `None` without a constant monomial.
+pub fn fit_level(
+    model: &BarrierModel,
+    coefficients: &[f64],
+    initial: &[(f64, f64)],
+) -> Option<Vec<f64>> {
+    let one = crate::symbolic::expr::int(1);
+    let constant = model.basis.iter().position(|m| *m == one)?;
+    let basis = crate::back::function::Interpreter::new(&crate::back::function::FunctionSpec {
+        outputs: model.basis.clone(),
+        x: model.states.clone(),
+        p: vec![],
+    })
+    .ok()?;
+    let n = initial.len();
+    let mut points: Vec<Vec<f64>> = (0..1u64 << n.min(8))
+        .map(|mask| {
+            initial
+                .iter()
+                .enumerate()
+                .map(|(i, &(lo, hi))| if (mask >> i) & 1 == 1 { hi } else { lo })
+                .collect()
+        })
+        .collect();
+    points.push(initial.iter().map(|&(lo, hi)| 0.5 * (lo + hi)).collect());
+    let mut m = vec![0.0; model.basis.len()];
+    let values: Vec<f64> = points
+        .iter()
+        .map(|x| {
+            crate::back::function::VectorFunction::eval(&basis, x, &[], &mut m);
+            m.iter().zip(coefficients).map(|(mi, ai)| mi * ai).sum()
+        })
+        .collect();
+    let high = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let low = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let spread = (high - low).max(1e-9 * coefficients[constant].abs().max(1e-12));
+    let mut fitted = coefficients.to_vec();
+    fitted[constant] -= high.max(0.0) + 0.05 * spread;
+    fitted.iter().all(|v| v.is_finite()).then_some(fitted)
 }
 
 /// Per-stage times of one online certification (seconds).
@@ -585,6 +634,9 @@ pub struct CertifyTimes {
 pub struct Certified {
     /// Which path succeeded.
     pub path: CertifyPath,
+    /// When the prediction was not proved: the first condition not proved
+    /// on the last bloat value tried, and its verdict (`"init invalid"`).
+    pub prediction_failure: Option<String>,
     /// The synthesis-like result (coefficients, region, bloat...).
     pub synthesis: synth::Synthesis,
     /// Stage times.
@@ -642,48 +694,91 @@ pub fn certify_with(
     let sim = super::simulate::simulate(field, &initial, &options.simulation)
         .map_err(|e| e.to_string())?;
     times.simulate = t.elapsed().as_secs_f64();
-    let exact: Vec<Rational> = prediction
-        .iter()
-        .map(|v| rational_from_f64(*v).expect("finite"))
-        .collect();
     let t = Instant::now();
     let model = crate::model::BarrierModel::build(spec, problem);
-    for &bloat in &options.bloats {
-        let region = sim.region.bloated(bloat);
-        let (vspec, vproblem) = synth::on_region(spec, problem, &region, options.mode);
-        let left = (start + options.timeout).saturating_duration_since(Instant::now());
-        let vo = verify::Options {
-            timeout: left
-                .min(Duration::from_millis(500))
-                .max(Duration::from_millis(5)),
-            early_exit: true,
-            ..verify::Options::default()
+    // Verifies `coefficients` on each bloat value in turn: the first proof,
+    // or the first condition not proved on the last value tried.
+    let attempt =
+        |coefficients: &[f64]| -> Result<(Bloat, WorkingRegion, verify::Report), Option<String>> {
+            let exact: Vec<Rational> = coefficients
+                .iter()
+                .map(|v| rational_from_f64(*v).expect("finite"))
+                .collect();
+            let mut failure = None;
+            for &bloat in &options.bloats {
+                let region = sim.region.bloated(bloat);
+                let (vspec, vproblem) = synth::on_region(spec, problem, &region, options.mode);
+                let left = (start + options.timeout).saturating_duration_since(Instant::now());
+                let vo = verify::Options {
+                    timeout: left
+                        .min(Duration::from_millis(500))
+                        .max(Duration::from_millis(5)),
+                    early_exit: true,
+                    ..verify::Options::default()
+                };
+                let report = verify::verify_with(&vspec, &vproblem, &model, &exact, &vo);
+                if report.verdict == Verdict::Valid {
+                    return Ok((bloat, region, report));
+                }
+                let first = report
+                    .conditions
+                    .iter()
+                    .find(|c| c.verdict != Verdict::Valid);
+                failure = first
+                    .map(|c| format!("{} {}", c.name, format!("{:?}", c.verdict).to_lowercase()));
+                // The initial condition does not depend on the region: larger
+                // bloat values cannot help.
+                if first.is_some_and(|c| c.name == "init") {
+                    break;
+                }
+            }
+            Err(failure)
         };
-        let report = verify::verify_with(&vspec, &vproblem, &model, &exact, &vo);
-        if report.verdict == Verdict::Valid {
-            times.verify = t.elapsed().as_secs_f64();
-            let synthesis = synth::Synthesis {
-                certified: true,
-                coefficients: prediction,
-                bloat,
-                region,
-                iterations: 0,
-                seeded: true,
-                stages: synth::StageTimes {
-                    simulate: times.simulate,
-                    learn: 0.0,
-                    verify: times.verify,
-                },
-                seconds: start.elapsed().as_secs_f64(),
-                simulation: sim,
-                report: Some(report),
-                failure: None,
-            };
-            return Ok(Certified {
-                path: CertifyPath::Predicted,
-                synthesis,
-                times,
-            });
+    let mut candidates = vec![(CertifyPath::Predicted, prediction.clone())];
+    let mut prediction_failure = None;
+    let mut k = 0;
+    while k < candidates.len() {
+        let (path, coefficients) = candidates[k].clone();
+        k += 1;
+        match attempt(&coefficients) {
+            Ok((bloat, region, report)) => {
+                times.verify = t.elapsed().as_secs_f64();
+                let synthesis = synth::Synthesis {
+                    certified: true,
+                    coefficients,
+                    bloat,
+                    region,
+                    iterations: 0,
+                    seeded: true,
+                    stages: synth::StageTimes {
+                        simulate: times.simulate,
+                        learn: 0.0,
+                        verify: times.verify,
+                    },
+                    seconds: start.elapsed().as_secs_f64(),
+                    simulation: sim,
+                    report: Some(report),
+                    failure: None,
+                };
+                return Ok(Certified {
+                    path,
+                    prediction_failure,
+                    synthesis,
+                    times,
+                });
+            }
+            Err(failure) => {
+                if path == CertifyPath::Predicted {
+                    // The prediction's level set misses part of X0: try the
+                    // same shape at the level that covers X0's samples.
+                    if failure.as_deref() == Some("init invalid")
+                        && let Some(fitted) = fit_level(&model, &prediction, &initial)
+                    {
+                        candidates.push((CertifyPath::Fitted, fitted));
+                    }
+                    prediction_failure = failure;
+                }
+            }
         }
     }
     times.verify = t.elapsed().as_secs_f64();
@@ -709,6 +804,7 @@ pub fn certify_with(
     };
     Ok(Certified {
         path,
+        prediction_failure,
         synthesis,
         times,
     })
@@ -721,6 +817,9 @@ pub struct Evaluation {
     pub tests: usize,
     /// Fraction whose prediction verified as is.
     pub first_shot_valid: f64,
+    /// Fraction whose prediction, or its level-fitted variant
+    /// ([`fit_level`]), verified: no search involved.
+    pub valid_after_level_fit: f64,
     /// Fraction certified within the budget (prediction or repair).
     pub valid_after_repair: f64,
     /// Median milliseconds of predict + verify (first-shot path).
@@ -729,6 +828,9 @@ pub struct Evaluation {
     pub p99_ms: f64,
     /// Median milliseconds including simulation.
     pub median_with_simulation_ms: f64,
+    /// Failed predictions by the first condition not proved and its
+    /// verdict (see [`Certified::prediction_failure`]).
+    pub first_shot_failures: std::collections::BTreeMap<String, usize>,
 }
 
 /// Certifies `tests` fresh random instances of the problem's family.
@@ -745,9 +847,10 @@ pub fn evaluate(
     let compiled =
         super::simulate::CompiledField::new(spec, problem, super::simulate::Backend::Jit)
             .map_err(|e| e.to_string())?;
-    let (mut first, mut after) = (0usize, 0usize);
+    let (mut first, mut fitted, mut after) = (0usize, 0usize, 0usize);
     let mut pv = Vec::new();
     let mut with_sim = Vec::new();
+    let mut failures = std::collections::BTreeMap::new();
     for _ in 0..tests {
         let point = super::dataset::random_point(spec, problem, &mut rng)?;
         let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
@@ -768,9 +871,16 @@ pub fn evaluate(
             .collect::<Result<_, _>>()?;
         let field = super::integrate::Field::new(compiled.function.as_ref(), p);
         let c = certify_with(net, &ispec, &iproblem, &f, &field, &o)?;
+        if let Some(why) = &c.prediction_failure {
+            *failures.entry(why.clone()).or_insert(0) += 1;
+        }
         match c.path {
             CertifyPath::Predicted => {
                 first += 1;
+                after += 1;
+            }
+            CertifyPath::Fitted => {
+                fitted += 1;
                 after += 1;
             }
             CertifyPath::Repaired => after += 1,
@@ -786,10 +896,12 @@ pub fn evaluate(
     Ok(Evaluation {
         tests,
         first_shot_valid: first as f64 / tests as f64,
+        valid_after_level_fit: (first + fitted) as f64 / tests as f64,
         valid_after_repair: after as f64 / tests as f64,
         median_ms: q(&mut pv, 0.5),
         p99_ms: q(&mut pv, 0.99),
         median_with_simulation_ms: q(&mut with_sim, 0.5),
+        first_shot_failures: failures,
     })
 }
 

@@ -688,7 +688,14 @@ impl<'a> Planner<'a> {
                 // tried on the first bloat value only (in the collision
                 // suite every prediction that was proved at all was proved
                 // there), stopping at the first condition not proved.
-                for &bloat in bloats.iter().take(1) {
+                // A prediction whose level set misses part of X0 gets one
+                // more check at the level that covers X0's samples.
+                let mut candidates = vec![("predicted", a.clone())];
+                let mut k = 0;
+                while k < candidates.len() {
+                    let (path, a) = candidates[k].clone();
+                    k += 1;
+                    let bloat = bloats[0];
                     let region = sim.region.bloated(bloat);
                     let (vspec, vproblem) =
                         synth::on_region(&ispec, &iproblem, &region, Mode::WorkingRegion);
@@ -705,7 +712,7 @@ impl<'a> Planner<'a> {
                         times.verify = t.elapsed().as_secs_f64();
                         attempt.barrier = Some(model.barrier(&exact(&a)));
                         attempt.certified = true;
-                        attempt.path = "predicted";
+                        attempt.path = path;
                         attempt.epsilon = bloat_value(bloat);
                         attempt.coefficients = a;
                         attempt.region = Some(region);
@@ -713,6 +720,16 @@ impl<'a> Planner<'a> {
                         times.total = start.elapsed().as_secs_f64();
                         attempt.times = times;
                         return Ok(attempt);
+                    }
+                    let init_failed = report
+                        .conditions
+                        .iter()
+                        .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
+                    if path == "predicted"
+                        && init_failed
+                        && let Some(fitted) = crate::engine::metann::fit_level(&model, &a, &initial)
+                    {
+                        candidates.push(("fitted", fitted));
                     }
                     last_report = Some(report);
                 }
