@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Trains the car's planning MetaNN (models/car_plan_step) from scratch:
+# a sweep dataset of the `plan_step` family, a first model, then ROUNDS
+# refinement rounds (random family points seeded by the current model's
+# predictions, added to the data, retrained), then a 300-instance
+# evaluation. Writes to OUT (default target/plan-model); copy the model to
+# models/ by hand after reviewing the evaluation.
+#
+#   scripts/plan_model.sh              # 4 rounds
+#   ROUNDS=2 OUT=/tmp/pm scripts/plan_model.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --quiet
+bin=target/release/reachbc
+rounds=${ROUNDS:-4}
+out=${OUT:-target/plan-model}
+mkdir -p "$out"
+spec=spec/car.yaml
+rm -f "$out/data.jsonl"
+$bin dataset $spec -p plan_step --count 1500 --augment 1 --out "$out/data.jsonl" --json > "$out/dataset.json"
+$bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --json > "$out/train0.json"
+for r in $(seq 1 "$rounds"); do
+  rm -f "$out/refine$r.jsonl"
+  $bin dataset $spec -p plan_step --count 2000 --random --seed $((200 + r)) \
+    --seed-model "$out/car_plan_step" --seed-weight 5 --out "$out/refine$r.jsonl" --json > "$out/refine$r.json"
+  cat "$out/refine$r.jsonl" >> "$out/data.jsonl"
+  $bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --json > "$out/train$r.json"
+done
+$bin evaluate $spec -p plan_step --model "$out/car_plan_step" --tests 300 --seed 1 --json | tee "$out/evaluate.json"
