@@ -59,7 +59,7 @@ lines = [
     f"at most {epochs} epochs; then refinement rounds of random points seeded by the current model's predictions; "
     f"{tests} fresh random test instances, 2 s budget each, this 2-core machine).",
     "",
-    "| problem | records | first-shot valid (first model) | first-shot valid (refined) | paper | after level fit (no search) | valid after repair (2 s) | predict+verify median ms | p99 ms | paper (extract+verify) |",
+    "| problem | records | first-shot valid (first model) | first-shot valid (refined) | paper | fitted variants (no search) | valid after repair (2 s) | predict+verify median ms | p99 ms | paper (extract+verify) |",
     "|---|---|---|---|---|---|---|---|---|---|",
 ]
 notes = []
@@ -79,7 +79,7 @@ for row in sys.argv[8:]:
     e = json.load(open(f"{work}/{spec}.eval.json"))
     lines.append(
         f"| {spec} / {problem} | {records} | {100*e0['first_shot_valid']:.1f}% | {100*e['first_shot_valid']:.1f}% | {paper}% | "
-        f"{100*e['valid_after_level_fit']:.1f}% | {100*e['valid_after_repair']:.1f}% | {e['median_ms']:.2f} | {e['p99_ms']:.2f} | < 700 |"
+        f"{100*e['valid_without_search']:.1f}% | {100*e['valid_after_repair']:.1f}% | {e['median_ms']:.2f} | {e['p99_ms']:.2f} | < 700 |"
     )
     fails = e.get('first_shot_failures', {})
     if fails:

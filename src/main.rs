@@ -1614,11 +1614,11 @@ fn run_evaluate(a: &EvaluateArgs) -> Result<(String, Value, u8), Failure> {
     let e =
         metann::evaluate(&net, &spec, problem, a.tests, a.seed, &options).map_err(user_error)?;
     let text = format!(
-        "{} fresh instances of `{}`: first-shot valid {:.1}%, after level fit {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
+        "{} fresh instances of `{}`: first-shot valid {:.1}%, without search {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
         e.tests,
         problem.name,
         100.0 * e.first_shot_valid,
-        100.0 * e.valid_after_level_fit,
+        100.0 * e.valid_without_search,
         100.0 * e.valid_after_repair,
         e.median_ms,
         e.p99_ms,

@@ -562,9 +562,11 @@ impl MetaNet {
 pub enum CertifyPath {
     /// The prediction verified as is.
     Predicted,
-    /// The prediction failed the initial condition; the same shape with its
-    /// constant term lowered to cover the initial box (see [`fit_level`])
-    /// verified. Not counted as first-shot.
+    /// The prediction failed; a variant fitted to this instance verified:
+    /// the prediction with its constant term lowered to cover the initial
+    /// box (see [`fit_level`]), or the network's prediction for a wider box
+    /// ([`INFLATIONS`]) at such a level. No search; not counted as
+    /// first-shot.
     Fitted,
     /// The prediction failed; CEGIS seeded from it succeeded.
     Repaired,
@@ -615,6 +617,27 @@ pub fn fit_level(
     let mut fitted = coefficients.to_vec();
     fitted[constant] -= high.max(0.0) + 0.05 * spread;
     fitted.iter().all(|v| v.is_finite()).then_some(fitted)
+}
+
+/// Width factors of the wider-box queries tried after a failed prediction
+/// (measured on 300 fresh linear_complex instances: 1.3 alone raised the
+/// certificates found without search from 85.3% to 89.0%, 1.6 to 90.3%,
+/// 1.3 and 1.8 together to 91.3%).
+pub const INFLATIONS: [f64; 2] = [1.3, 1.8];
+
+/// `features` with every `width:` feature (X0's widths) scaled by `factor`.
+pub fn inflated_features(features: &[f64], names: &[String], factor: f64) -> Vec<f64> {
+    features
+        .iter()
+        .zip(names)
+        .map(|(v, name)| {
+            if name.starts_with("width:") {
+                v * factor
+            } else {
+                *v
+            }
+        })
+        .collect()
 }
 
 /// Per-stage times of one online certification (seconds).
@@ -776,6 +799,16 @@ pub fn certify_with(
                     {
                         candidates.push((CertifyPath::Fitted, fitted));
                     }
+                    // A certificate for a wider X0 also covers this one
+                    // if its conditions hold here: query the network for
+                    // wider boxes, at the fitted level.
+                    for factor in INFLATIONS {
+                        let wider =
+                            net.predict(&inflated_features(features, &net.meta.features, factor));
+                        if let Some(fitted) = fit_level(&model, &wider, &initial) {
+                            candidates.push((CertifyPath::Fitted, fitted));
+                        }
+                    }
                     prediction_failure = failure;
                 }
             }
@@ -817,9 +850,9 @@ pub struct Evaluation {
     pub tests: usize,
     /// Fraction whose prediction verified as is.
     pub first_shot_valid: f64,
-    /// Fraction whose prediction, or its level-fitted variant
-    /// ([`fit_level`]), verified: no search involved.
-    pub valid_after_level_fit: f64,
+    /// Fraction whose prediction or one of its fitted variants
+    /// ([`CertifyPath::Fitted`]) verified: no search involved.
+    pub valid_without_search: f64,
     /// Fraction certified within the budget (prediction or repair).
     pub valid_after_repair: f64,
     /// Median milliseconds of predict + verify (first-shot path).
@@ -896,7 +929,7 @@ pub fn evaluate(
     Ok(Evaluation {
         tests,
         first_shot_valid: first as f64 / tests as f64,
-        valid_after_level_fit: (first + fitted) as f64 / tests as f64,
+        valid_without_search: (first + fitted) as f64 / tests as f64,
         valid_after_repair: after as f64 / tests as f64,
         median_ms: q(&mut pv, 0.5),
         p99_ms: q(&mut pv, 0.99),
@@ -908,6 +941,19 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn wider_queries_scale_only_the_widths() {
+        let names: Vec<String> = ["center:x", "width:x", "width:y", "input:v"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let f = [0.5, 0.2, 0.4, 3.0];
+        assert_eq!(
+            inflated_features(&f, &names, 1.5),
+            vec![0.5, 0.2 * 1.5, 0.4 * 1.5, 3.0]
+        );
+    }
 
     #[test]
     fn plain_layers_match_the_burn_forward_pass() {
