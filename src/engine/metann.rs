@@ -577,8 +577,10 @@ pub enum CertifyPath {
 /// The prediction `coefficients` with its constant term lowered so that
 /// `B <= 0` holds, with a margin, at the vertices and centre of the initial
 /// box `initial` (a prediction's typical miss: the data's certificates are
-/// the tightest ones, whose level set touches X0). A candidate only: the
-/// verifier decides. `None` without a constant monomial.
+/// the tightest ones, whose level set touches X0). Beyond 8 dimensions only
+/// the first 8 coordinates take both bounds (256 vertices), the others
+/// their lower bound. A candidate only: the verifier decides. `None`
+/// without a constant monomial.
 pub fn fit_level(
     model: &BarrierModel,
     coefficients: &[f64],
