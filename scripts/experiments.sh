@@ -6,12 +6,23 @@
 #   scripts/experiments.sh           # full run (2000 sweep points + 2 augmentations each, 1000 tests)
 #   scripts/experiments.sh --quick   # CI-sized smoke run (results go to target/experiments-quick)
 #   ROUNDS=4 scripts/experiments.sh  # more refinement rounds (default 2)
+#   scripts/experiments.sh --report  # rewrite the table from the last run's results
+#   scripts/experiments.sh --reevaluate  # re-run the final evaluations (on a quiet
+#                                        # machine, for the timings), then --report
 set -euo pipefail
 cd "$(dirname "$0")/.."
-quick=0
+quick=0; report=0; reevaluate=0
 [ "${1:-}" = "--quick" ] && quick=1
-cargo build --release --quiet
-bin=target/release/reachbc
+[ "${1:-}" = "--report" ] && report=1
+[ "${1:-}" = "--reevaluate" ] && reevaluate=1 && report=1
+# REACHBC_BIN: a binary to run instead of building one (a copy keeps a long
+# run independent of later builds).
+if [ -n "${REACHBC_BIN:-}" ]; then
+  bin=$REACHBC_BIN
+else
+  cargo build --release --quiet
+  bin=target/release/reachbc
+fi
 # rounds: refinement rounds after the first model (each draws `refine`
 # random family points, seeds every search with the current model's
 # prediction, adds those records and retrains; see the README).
@@ -28,6 +39,11 @@ for case in "linear_real reach_hull x,y 99.3" "linear_complex sweep x,y 99.2" "c
   spec=$1; problem=$2; axes=$3; paper=$4
   data="$work/$spec.jsonl"
   model="$work/$spec.model"
+  rows+=("$spec $problem $paper")
+  if [ $reevaluate = 1 ]; then
+    $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
+  fi
+  [ $report = 1 ] && continue
   rm -f "$data"
   $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --out "$data" --json > "$work/$spec.dataset.json"
   $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json > "$work/$spec.train0.json"
@@ -47,11 +63,14 @@ for case in "linear_real reach_hull x,y 99.3" "linear_complex sweep x,y 99.2" "c
   $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
   if [ "$spec" = car ]; then extra="--input v=6,omega=0.1"; else extra=""; fi
   $bin certify "spec/$spec.yaml" --problem "$problem" --model "$model" $extra --axes "$axes" --plot "$out/metann_${spec}_reach.png" --json > "$work/$spec.certify.json" || true
-  rows+=("$spec $problem $paper")
 done
 python3 - "$work" "$out" "$count" "$augment" "$epochs" "$tests" "$rounds" "${rows[@]}" <<'PY'
 import json, sys, datetime
+import os
 work, out, count, augment, epochs, tests, rounds = sys.argv[1:8]
+# The rounds the results came from (a --report run does not know them).
+first = sys.argv[8].split()[0]
+rounds = str(sum(1 for r in range(1, 100) if os.path.exists(f"{work}/{first}.refine{r}.json")))
 lines = [
     "# MetaNN experiments",
     "",

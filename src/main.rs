@@ -196,10 +196,14 @@ struct DatasetArgs {
     /// `closed` or `working-region` (default: the problem's mode).
     #[arg(long)]
     mode: Option<String>,
-    /// Store margin-maximising (interior) certificates instead of the
-    /// tightest ones: less tight reach sets, easier to learn.
-    #[arg(long)]
-    robust: bool,
+    /// Store interior certificates instead of the tightest ones: after a
+    /// proof, re-solve the learner with its margin raised to BETA times the
+    /// largest margin its samples allow (0: tightest, the default; 1: the
+    /// margin-maximising certificate) and keep the result if it is proved
+    /// too. Interior certificates are easier for a MetaNN to predict within
+    /// its error; large BETA gives looser reach sets.
+    #[arg(long, default_value_t = 0.0, value_name = "BETA")]
+    interior: f64,
     /// Start each search from this trained model's prediction (as given to
     /// `train --out`) instead of the previous sweep point's certificate: a
     /// refinement dataset of certificates near what the model predicts.
@@ -249,6 +253,25 @@ struct TrainArgs {
     /// Stop after this many epochs without a better validation loss.
     #[arg(long, default_value_t = 200)]
     patience: usize,
+    /// How to scale the target certificates: `unit` (unit norm: every
+    /// condition is invariant under positive scaling, and one scale per
+    /// instance is a smoother function to learn) or `raw` (as stored).
+    #[arg(long, default_value = "unit", value_parser = ["unit", "raw"])]
+    target_scale: String,
+    /// Weight of the certificate-aware term: a hinge that asks B <= -margin
+    /// (relative to the record's own |B| there) at X0's vertices and centre
+    /// (0: the L1 loss alone). With 1, first-shot validity on 400 fresh
+    /// linear_complex instances rose from 60-67% to 81%.
+    #[arg(long, default_value_t = 1.0)]
+    init_hinge: f64,
+    /// Weight of the certificate-aware flow term: a hinge that asks
+    /// dB/dt <= -margin (relative) at points of each record's own zero level
+    /// set inside its working region (0: off).
+    #[arg(long, default_value_t = 0.0)]
+    flow_hinge: f64,
+    /// The relative margin of `--init-hinge` and `--flow-hinge`.
+    #[arg(long, default_value_t = 0.05)]
+    hinge_margin: f64,
     /// Where to train: `cpu` (burn's flex backend) or `gpu[:N]` (burn's
     /// wgpu backend; needs a build with `--features gpu`).
     #[arg(long, default_value = "cpu")]
@@ -371,6 +394,12 @@ struct SynthArgs {
     /// `closed` or `working-region` (default: the problem's mode).
     #[arg(long)]
     mode: Option<String>,
+    /// Synthesize a time-augmented certificate B(x, t) over the problem's
+    /// horizon instead (closed mode, the state gains `t' = 1`): its proof
+    /// shows that no trajectory from X0 leaves the working region before the
+    /// horizon, which working-region mode assumes.
+    #[arg(long, conflicts_with = "mode")]
+    sound_horizon: bool,
     /// Total time budget, e.g. `2s`.
     #[arg(long, default_value = "2s")]
     timeout: String,
@@ -1207,11 +1236,17 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
     let initial = initial_override(&spec, problem, a.initial.as_deref())?;
     let inputs = input_values(&spec, problem, a.input.as_deref())?;
     let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let horizon = horizon_of(problem)?;
+    let (ispec, iproblem) = if a.sound_horizon {
+        let t = problem.horizon.clone().expect("checked by horizon_of");
+        reachbc::model::time_augmented(&ispec, &iproblem, &t).map_err(user_error)?
+    } else {
+        (ispec, iproblem)
+    };
     let mode = match &a.mode {
         Some(m) => parse_mode(m)?,
-        None => problem.mode,
+        None => iproblem.mode,
     };
-    let horizon = horizon_of(problem)?;
     let mut sim = simulate::Settings::new(horizon);
     sim.samples = problem.simulation.samples.unwrap_or(32);
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
@@ -1223,11 +1258,18 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
         seed_coefficients: None,
         simulation: sim,
         max_iterations: 30,
-        robust: false,
+        interior: 0.0,
         seed_weight: 0.5,
     };
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(user_error)?;
-    let value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
+    let mut value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
+    if a.sound_horizon {
+        // The certificate's last state is time; its proof covers [0, T].
+        value["sound_horizon"] = json!({
+            "time_state": ispec.states.last(),
+            "horizon": horizon,
+        });
+    }
     let mut text = format!(
         "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
         problem.name,
@@ -1248,6 +1290,11 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
         value["certificate"]["polynomial"].as_str().unwrap_or(""),
         result.bloat
     ));
+    if a.sound_horizon {
+        text.push_str(&format!(
+            "  sound horizon: B(x, t) over t in [0, {horizon}]; a proof shows no trajectory from X0 leaves Xb before then\n"
+        ));
+    }
     if let Some(f) = &result.failure {
         text.push_str(&format!("  {f}\n"));
     }
@@ -1393,6 +1440,12 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
             a.sigma
         )));
     }
+    if !(0.0..=1.0).contains(&a.interior) {
+        return Err(user_error(format!(
+            "--interior must be between 0 and 1, found {}",
+            a.interior
+        )));
+    }
     let options = dataset::DatasetOptions {
         count: a.count,
         shard: (k, m),
@@ -1406,7 +1459,7 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
         },
         bloats: reachbc::engine::synth::bloats_of(problem),
         samples: problem.simulation.samples.unwrap_or(32),
-        robust: a.robust,
+        interior: a.interior,
         seed_weight: a.seed_weight,
         random: a.random,
     };
@@ -1494,6 +1547,15 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
             "--epochs, --hidden sizes, --batch and --lr must be positive".into(),
         ));
     }
+    if ![a.init_hinge, a.flow_hinge]
+        .iter()
+        .all(|w| *w >= 0.0 && w.is_finite())
+        || !a.hinge_margin.is_finite()
+    {
+        return Err(user_error(
+            "--init-hinge and --flow-hinge must be non-negative and --hinge-margin finite".into(),
+        ));
+    }
     let records = reachbc::engine::dataset::read_records(&a.dataset, false).map_err(user_error)?;
     let options = metann::TrainOptions {
         hidden: a.hidden.clone(),
@@ -1503,6 +1565,10 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
         batch: a.batch,
         validation: 0.1,
         patience: a.patience,
+        unit_scale: a.target_scale == "unit",
+        init_hinge: a.init_hinge,
+        flow_hinge: a.flow_hinge,
+        hinge_margin: a.hinge_margin,
         accelerator: metann::Accelerator::parse(&a.device).map_err(user_error)?,
     };
     let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {

@@ -169,7 +169,7 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
         seed_coefficients: None,
         simulation: sim,
         max_iterations: 30,
-        robust: false,
+        interior: 0.0,
         seed_weight: 0.5,
     };
     let r = synth::synthesize(&ts, &tp, &options).unwrap();
@@ -240,4 +240,25 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
             assert!(b.eval_f64(&get, &[]) <= 1e-9);
         }
     }
+}
+
+#[test]
+fn synth_cli_proves_a_sound_horizon_certificate() {
+    let dir = common::temp_dir("sound-horizon-cli");
+    let spec = dir.join("drift.yaml");
+    std::fs::write(&spec, DRIFT).unwrap();
+    let spec = spec.to_str().unwrap();
+    let (code, v, err) = common::cli(&["synth", spec, "--sound-horizon", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["certified"], true);
+    assert_eq!(v["mode"], "closed");
+    assert_eq!(v["states"], serde_json::json!(["x", "y", "t"]));
+    assert_eq!(v["sound_horizon"]["time_state"], "t");
+    assert_eq!(v["sound_horizon"]["horizon"], 2.0);
+    // The certificate depends on time: some monomial has t in it.
+    let monomials = v["certificate"]["monomials"].as_array().unwrap();
+    assert!(monomials.iter().any(|m| m.as_str().unwrap().contains('t')));
+    // Both mode choices at once is a user error.
+    let (code, _, _) = common::cli(&["synth", spec, "--sound-horizon", "--mode", "closed"]);
+    assert_eq!(code, Some(2));
 }

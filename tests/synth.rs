@@ -210,9 +210,9 @@ fn dataset_resumes_after_a_kill_without_loss_or_duplicates() {
 }
 
 #[test]
-fn robust_datasets_hold_verified_certificates() {
-    let dir = common::temp_dir("dataset-robust");
-    let out = dir.join("robust.jsonl");
+fn interior_datasets_hold_verified_certificates() {
+    let dir = common::temp_dir("dataset-interior");
+    let out = dir.join("interior.jsonl");
     let (code, v, err) = run(&[
         "dataset",
         "spec/linear_complex.yaml",
@@ -220,7 +220,8 @@ fn robust_datasets_hold_verified_certificates() {
         "sweep",
         "--count",
         "6",
-        "--robust",
+        "--interior",
+        "0.5",
         "--out",
         out.to_str().unwrap(),
         "--json",
@@ -237,6 +238,21 @@ fn robust_datasets_hold_verified_certificates() {
         "--json",
     ]);
     assert_eq!((code, v["valid"].as_u64()), (Some(0), Some(6)), "{err}");
+    // BETA outside [0, 1] is a user error.
+    let (code, _, err) = run(&[
+        "dataset",
+        "spec/linear_complex.yaml",
+        "-p",
+        "sweep",
+        "--count",
+        "2",
+        "--interior",
+        "1.5",
+        "--out",
+        dir.join("bad.jsonl").to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--interior"), "{err}");
 }
 
 #[test]

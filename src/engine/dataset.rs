@@ -208,8 +208,9 @@ pub struct DatasetOptions {
     pub bloats: Vec<Bloat>,
     /// Simulation samples.
     pub samples: usize,
-    /// Store margin-maximising certificates (see `SynthOptions::robust`).
-    pub robust: bool,
+    /// How far inside the feasible set to store certificates (see
+    /// `SynthOptions::interior`).
+    pub interior: f64,
     /// See `SynthOptions::seed_weight`.
     pub seed_weight: f64,
     /// Draw the points at random from the family instead of sweeping it.
@@ -433,7 +434,7 @@ pub fn generate_seeded(
                 seed_coefficients: seed.clone(),
                 simulation: sim,
                 max_iterations: 30,
-                robust: options.robust,
+                interior: options.interior,
                 seed_weight: options.seed_weight,
             };
             let mut record = match synth::synthesize(&ispec, &iproblem, &so) {

@@ -305,6 +305,21 @@ pub struct TrainOptions {
     pub validation: f64,
     /// Stop after this many epochs without a better validation loss.
     pub patience: usize,
+    /// Scale every target certificate to unit norm (see [`train`]).
+    pub unit_scale: bool,
+    /// Weight of the certificate-aware initial-condition term: the mean
+    /// hinge `max(0, B_pred(p)/s + margin)` over X0's vertices and centre
+    /// `p`, where `s` is the largest `|B|` of the record's own certificate
+    /// there (0 disables it).
+    pub init_hinge: f64,
+    /// Weight of the certificate-aware flow term: the mean hinge
+    /// `max(0, L_pred(p)/s + margin)` of the Lie derivative over points `p`
+    /// of the record's own zero level set inside its working region
+    /// ([`FLOW_RAYS`] rays from X0's centre), where `s` is the largest
+    /// `|L|` of the record's certificate there (0 disables it).
+    pub flow_hinge: f64,
+    /// The relative margin of both hinges.
+    pub hinge_margin: f64,
     /// Where to train. The saved weights load on any backend; online
     /// inference always runs on the CPU, where one sample takes microseconds.
     pub accelerator: Accelerator,
@@ -368,8 +383,27 @@ pub fn train(
         .iter()
         .map(|m| m.to_string())
         .collect();
+    let model_ = BarrierModel::build(spec, problem);
+    let basis_fn = crate::back::function::Interpreter::new(&crate::back::function::FunctionSpec {
+        outputs: model_.basis.clone(),
+        x: model_.states.clone(),
+        p: vec![],
+    })
+    .map_err(|e| e.to_string())?;
+    let lie_fn = crate::back::function::Interpreter::new(&crate::back::function::FunctionSpec {
+        outputs: model_.lie_basis.clone(),
+        x: model_.states.clone(),
+        p: model_
+            .symbolic_inputs
+            .iter()
+            .map(|s| s.name.clone())
+            .collect(),
+    })
+    .map_err(|e| e.to_string())?;
     let mut xs = Vec::new();
     let mut ys = Vec::new();
+    let mut hinge_rows: Vec<(Vec<f32>, f32)> = Vec::new();
+    let mut flow_rows: Vec<(Vec<f32>, f32)> = Vec::new();
     for r in records.iter().filter(|r| r["certified"] == true) {
         let Some((initial, inputs)) = record_instance(spec, r) else {
             continue;
@@ -386,6 +420,46 @@ pub fn train(
             ));
         }
         xs.push(features(&initial, &inputs, &names));
+        // Every condition is invariant under B -> s·B for s > 0, so the
+        // target's scale is free. The learner's |a_i| <= 1 fixes it at a
+        // vertex of the LP, which jumps between neighbouring instances:
+        // unit norm gives the network one smooth function to learn.
+        let c = if options.unit_scale {
+            let n = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if n > 0.0 && n.is_finite() {
+                c.iter().map(|v| v / n).collect()
+            } else {
+                c
+            }
+        } else {
+            c
+        };
+        if options.init_hinge > 0.0 {
+            let box_: Vec<(f64, f64)> = initial
+                .iter()
+                .map(|(l, h)| (to_f64(l), to_f64(h)))
+                .collect();
+            hinge_rows.push(init_hinge_rows(&basis_fn, &box_, &c));
+        }
+        if options.flow_hinge > 0.0 {
+            let box_: Vec<(f64, f64)> = initial
+                .iter()
+                .map(|(l, h)| (to_f64(l), to_f64(h)))
+                .collect();
+            let p: Vec<f64> = model_
+                .symbolic_inputs
+                .iter()
+                .map(|s| {
+                    inputs
+                        .iter()
+                        .find(|(n, _)| *n == s.name)
+                        .map(|(_, v)| to_f64(v))
+                        .unwrap_or(0.0)
+                })
+                .collect();
+            let region = record_region(r, model_.states.len());
+            flow_rows.push(flow_hinge_rows(&basis_fn, &lie_fn, &p, &box_, &region, &c));
+        }
         ys.push(c);
     }
     if xs.len() < 4 {
@@ -426,7 +500,29 @@ pub fn train(
         for chunk in idx.chunks(options.batch.max(1)) {
             let xb = tensor(&pick(&x_train, chunk), &x_mean, &x_std, &device);
             let yb = tensor(&pick(&y_train, chunk), &y_mean, &y_std, &device);
-            let loss = loss_fn.forward(model.forward(xb), yb, Reduction::Mean);
+            let out = model.forward(xb);
+            let mut loss = loss_fn.forward(out.clone(), yb, Reduction::Mean);
+            if options.init_hinge > 0.0 {
+                let rows: Vec<&(Vec<f32>, f32)> =
+                    chunk.iter().map(|&i| &hinge_rows[train_idx[i]]).collect();
+                loss = loss
+                    + init_hinge_loss(
+                        out.clone(),
+                        &rows,
+                        &y_mean,
+                        &y_std,
+                        options.hinge_margin,
+                        &device,
+                    )
+                    .mul_scalar(options.init_hinge);
+            }
+            if options.flow_hinge > 0.0 {
+                let rows: Vec<&(Vec<f32>, f32)> =
+                    chunk.iter().map(|&i| &flow_rows[train_idx[i]]).collect();
+                loss = loss
+                    + init_hinge_loss(out, &rows, &y_mean, &y_std, options.hinge_margin, &device)
+                        .mul_scalar(options.flow_hinge);
+            }
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             total += scalar(loss);
             batches += 1;
@@ -468,6 +564,183 @@ pub fn train(
         val_loss,
     };
     Ok((MetaNet::from_mlp(model, meta), curve))
+}
+
+/// X0's vertices (the first 8 coordinates take both bounds, as in
+/// [`fit_level`]) and its centre.
+fn box_points(initial: &[(f64, f64)]) -> Vec<Vec<f64>> {
+    let n = initial.len();
+    let mut points: Vec<Vec<f64>> = (0..1u64 << n.min(8))
+        .map(|mask| {
+            initial
+                .iter()
+                .enumerate()
+                .map(|(i, &(lo, hi))| if (mask >> i) & 1 == 1 { hi } else { lo })
+                .collect()
+        })
+        .collect();
+    points.push(initial.iter().map(|&(lo, hi)| 0.5 * (lo + hi)).collect());
+    points
+}
+
+/// One record's hinge data: the template's monomials at [`box_points`]
+/// (row-major, points × coefficients) and the scale `s` (the largest
+/// `|B|` of the record's certificate `c` there).
+fn init_hinge_rows(
+    basis: &crate::back::function::Interpreter,
+    initial: &[(f64, f64)],
+    c: &[f64],
+) -> (Vec<f32>, f32) {
+    let mut m = vec![0.0; c.len()];
+    let mut rows = Vec::new();
+    let mut scale = 0.0f64;
+    for p in box_points(initial) {
+        crate::back::function::VectorFunction::eval(basis, &p, &[], &mut m);
+        scale = scale.max(m.iter().zip(c).map(|(mi, ci)| mi * ci).sum::<f64>().abs());
+        rows.extend(m.iter().map(|v| *v as f32));
+    }
+    (rows, scale.max(1e-12) as f32)
+}
+
+/// Rays from X0's centre along which [`flow_hinge_rows`] looks for the zero
+/// level set: the axes both ways, then the diagonals (at most this many).
+pub const FLOW_RAYS: usize = 16;
+
+/// A record's working region as `(normal, bound)` half-spaces
+/// (`normal · x <= bound`); empty if it has none.
+fn record_region(record: &Value, dim: usize) -> Vec<(Vec<f64>, f64)> {
+    record["region"]
+        .as_array()
+        .map(|rows| {
+            rows.iter()
+                .filter_map(|c| {
+                    let n: Vec<f64> = c["normal"]
+                        .as_array()?
+                        .iter()
+                        .filter_map(Value::as_f64)
+                        .collect();
+                    (n.len() == dim).then_some((n, c["bound"].as_f64()?))
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// One record's flow-hinge data: the Lie derivative's monomials (held
+/// inputs `p`) at the first zero of the record's certificate `c` along
+/// each of [`FLOW_RAYS`] rays from X0's centre, cut at the working region
+/// (rays with no zero inside it give zero rows, which add a constant to the
+/// loss and nothing to its gradient), row-major, and the scale `s`.
+fn flow_hinge_rows(
+    basis: &crate::back::function::Interpreter,
+    lie: &crate::back::function::Interpreter,
+    p: &[f64],
+    initial: &[(f64, f64)],
+    region: &[(Vec<f64>, f64)],
+    c: &[f64],
+) -> (Vec<f32>, f32) {
+    use crate::back::function::VectorFunction;
+    let n = initial.len();
+    let d = c.len();
+    let centre: Vec<f64> = initial.iter().map(|&(lo, hi)| 0.5 * (lo + hi)).collect();
+    let mut dirs: Vec<Vec<f64>> = Vec::new();
+    for i in 0..n {
+        for sign in [1.0, -1.0] {
+            let mut v = vec![0.0; n];
+            v[i] = sign;
+            dirs.push(v);
+        }
+    }
+    for mask in 0..1u64 << n.min(8) {
+        dirs.push(
+            (0..n)
+                .map(|i| if (mask >> i) & 1 == 1 { 1.0 } else { -1.0 })
+                .collect(),
+        );
+    }
+    dirs.truncate(FLOW_RAYS);
+    let mut m = vec![0.0; d];
+    let mut b = |x: &[f64]| {
+        basis.eval(x, &[], &mut m);
+        m.iter().zip(c).map(|(mi, ci)| mi * ci).sum::<f64>()
+    };
+    let mut rows = vec![0.0f32; FLOW_RAYS * d];
+    let mut l = vec![0.0; d];
+    let mut scale = 0.0f64;
+    for (k, dir) in dirs.iter().enumerate() {
+        // How far the ray stays in the region.
+        let mut reach = f64::INFINITY;
+        for (normal, bound) in region {
+            let nd: f64 = normal.iter().zip(dir).map(|(a, b)| a * b).sum();
+            let nc: f64 = normal.iter().zip(&centre).map(|(a, b)| a * b).sum();
+            if nd > 0.0 {
+                reach = reach.min((bound - nc) / nd);
+            }
+        }
+        if !(reach.is_finite() && reach > 0.0) {
+            continue;
+        }
+        let at = |s: f64| -> Vec<f64> { centre.iter().zip(dir).map(|(c, v)| c + s * v).collect() };
+        if b(&centre) > 0.0 {
+            continue;
+        }
+        // The first sign change on a grid of 64 steps, then bisection.
+        let steps = 64;
+        let Some(j) = (1..=steps).find(|j| b(&at(reach * *j as f64 / steps as f64)) > 0.0) else {
+            continue;
+        };
+        let (mut lo, mut hi) = (
+            reach * (j - 1) as f64 / steps as f64,
+            reach * j as f64 / steps as f64,
+        );
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if b(&at(mid)) > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let x = at(0.5 * (lo + hi));
+        lie.eval(&x, p, &mut l);
+        if l.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        scale = scale.max(l.iter().zip(c).map(|(li, ci)| li * ci).sum::<f64>().abs());
+        for (r, v) in rows[k * d..(k + 1) * d].iter_mut().zip(&l) {
+            *r = *v as f32;
+        }
+    }
+    (rows, scale.max(1e-12) as f32)
+}
+
+/// The mean of `max(0, B_pred(p)/s + margin)` over a batch's records and
+/// their points (rows of monomial values, of [`box_points`] or of
+/// [`flow_hinge_rows`]), with `B_pred` from the standardised outputs `out`.
+fn init_hinge_loss(
+    out: Tensor<2>,
+    rows: &[&(Vec<f32>, f32)],
+    y_mean: &[f64],
+    y_std: &[f64],
+    margin: f64,
+    device: &Device,
+) -> Tensor<1> {
+    let b = rows.len();
+    let d = y_mean.len();
+    let k = rows[0].0.len() / d;
+    let m: Vec<f32> = rows.iter().flat_map(|r| r.0.iter().copied()).collect();
+    let m = Tensor::<3>::from_data(TensorData::new(m, [b, k, d]), device);
+    let inv: Vec<f32> = rows.iter().map(|r| 1.0 / r.1).collect();
+    let inv = Tensor::<2>::from_data(TensorData::new(inv, [b, 1]), device);
+    let row = |v: &[f64]| {
+        let v: Vec<f32> = v.iter().map(|x| *x as f32).collect();
+        Tensor::<2>::from_data(TensorData::new(v, [1, d]), device)
+    };
+    let a = out.mul(row(y_std)).add(row(y_mean));
+    let values: Tensor<2> = m
+        .mul(a.unsqueeze_dim::<3>(1))
+        .sum_dims_squeeze::<2, _>(&[2]);
+    values.mul(inv).add_scalar(margin).clamp_min(0.0).mean()
 }
 
 fn sidecar(path: &Path) -> PathBuf {
@@ -827,7 +1100,7 @@ pub fn certify_with(
         seed_coefficients: Some(prediction),
         simulation: options.simulation.clone(),
         max_iterations: 30,
-        robust: false,
+        interior: 0.0,
         seed_weight: 0.5,
     };
     let synthesis = synth::synthesize_with(spec, problem, field, &so)?;
@@ -992,5 +1265,105 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The linear_complex spec with its Lyapunov certificate
+    /// `3.5x² + 5xy + 15y² - 1.75` (dB/dt = -(x² + y²)), in basis order.
+    fn spiral() -> (Spec, Problem, Vec<f64>) {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/spec/linear_complex.yaml"
+        ))
+        .unwrap();
+        let spec = crate::front::parse_spec(&text, "linear_complex.yaml").unwrap();
+        let problem = spec.problem("reach").unwrap().clone();
+        let model = BarrierModel::build(&spec, &problem);
+        let names: Vec<String> = model.basis.iter().map(|m| m.to_string()).collect();
+        assert_eq!(names, ["1", "x", "y", "x^2", "x*y", "y^2"]);
+        (spec, problem, vec![-1.75, 0.0, 0.0, 3.5, 5.0, 15.0])
+    }
+
+    fn interpreter(
+        outputs: Vec<crate::symbolic::expr::Expr>,
+        model: &BarrierModel,
+    ) -> crate::back::function::Interpreter {
+        crate::back::function::Interpreter::new(&crate::back::function::FunctionSpec {
+            outputs,
+            x: model.states.clone(),
+            p: vec![],
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_init_hinge_is_zero_with_margin_and_positive_without() {
+        let (spec, problem, c) = spiral();
+        let model = BarrierModel::build(&spec, &problem);
+        let basis = interpreter(model.basis.clone(), &model);
+        let initial = [(0.4, 0.6), (-0.1, 0.1)];
+        let rows = init_hinge_rows(&basis, &initial, &c);
+        assert_eq!(rows.0.len(), 5 * 6); // 4 vertices and the centre
+        let device = Device::flex();
+        // Outputs standardised with mean 0 and std 1: the coefficients as is.
+        let loss = |c: &[f64], margin: f64| {
+            let out = Tensor::<2>::from_data(
+                TensorData::new(c.iter().map(|v| *v as f32).collect::<Vec<_>>(), [1, 6]),
+                &device,
+            );
+            scalar(init_hinge_loss(
+                out,
+                &[&rows],
+                &[0.0; 6],
+                &[1.0; 6],
+                margin,
+                &device,
+            ))
+        };
+        // On X0's vertices and centre B is at most -0.04 (at (0.6, 0.1)) and
+        // the scale, the largest |B|, is 1.24 (at (0.4, -0.1)): a relative
+        // margin of 0.032. No hinge at 2%; one point charged at 5%.
+        assert_eq!(loss(&c, 0.02), 0.0);
+        let want = (0.05 - 0.04 / 1.24) / 5.0;
+        assert!((loss(&c, 0.05) - want).abs() < 1e-5, "{}", loss(&c, 0.05));
+        // Raising the level by 1.5 puts the far vertices above zero.
+        let mut up = c.clone();
+        up[0] += 1.5;
+        assert!(loss(&up, 0.05) > 0.1);
+    }
+
+    #[test]
+    fn flow_hinge_points_lie_on_the_zero_set_where_the_flow_enters() {
+        let (spec, problem, c) = spiral();
+        let model = BarrierModel::build(&spec, &problem);
+        let basis = interpreter(model.basis.clone(), &model);
+        let lie = interpreter(model.lie_basis.clone(), &model);
+        let initial = [(0.4, 0.6), (-0.1, 0.1)];
+        // A box region [-3, 3]^2 contains the whole level set {B = 0}.
+        let region: Vec<(Vec<f64>, f64)> = vec![
+            (vec![1.0, 0.0], 3.0),
+            (vec![-1.0, 0.0], 3.0),
+            (vec![0.0, 1.0], 3.0),
+            (vec![0.0, -1.0], 3.0),
+        ];
+        let (rows, scale) = flow_hinge_rows(&basis, &lie, &[], &initial, &region, &c);
+        let d = c.len();
+        // 2 dimensions: 4 axis rays and 4 diagonals, each with a zero.
+        let values: Vec<f64> = rows
+            .chunks(d)
+            .filter(|r| r.iter().any(|v| *v != 0.0))
+            .map(|r| r.iter().zip(&c).map(|(l, a)| *l as f64 * a).sum())
+            .collect();
+        assert_eq!(values.len(), 8);
+        // dB/dt = -(x^2 + y^2) < 0 there, and the scale is the largest |dB/dt|.
+        assert!(values.iter().all(|v| *v < 0.0), "{values:?}");
+        let top = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!((top - scale as f64).abs() <= 1e-4 * top);
+        // A region that stops short of the level set gives no rows (along
+        // the axes B = 0 at |x| = 0.71 and |y| = 0.34, along the diagonals
+        // at 0.27 and 0.36 from the origin).
+        let small: Vec<(Vec<f64>, f64)> = region.iter().map(|(n, _)| (n.clone(), 0.25)).collect();
+        let centred = [(-0.05, 0.05), (-0.05, 0.05)];
+        let (rows, _) = flow_hinge_rows(&basis, &lie, &[], &centred, &small, &c);
+        assert!(rows.iter().all(|v| *v == 0.0));
     }
 }

@@ -646,7 +646,7 @@ impl<'a> Planner<'a> {
                 seed_coefficients: None,
                 simulation: settings.clone(),
                 max_iterations: 30,
-                robust: false,
+                interior: 0.0,
                 seed_weight: 0.5,
             };
             let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;
@@ -751,7 +751,7 @@ impl<'a> Planner<'a> {
             seed_coefficients: None,
             simulation: settings,
             max_iterations: 30,
-            robust: false,
+            interior: 0.0,
             seed_weight: 0.5,
         };
         let bp: Vec<f64> = self

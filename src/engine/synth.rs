@@ -56,11 +56,14 @@ pub struct SynthOptions {
     pub simulation: Settings,
     /// Most CEGIS iterations per bloat value.
     pub max_iterations: usize,
-    /// Replace a proved certificate by the margin-maximising one over the
-    /// same sampled constraints, if that one is proved too: an interior
-    /// certificate, which tolerates perturbation (a MetaNN's prediction
-    /// error) better than the tightest one.
-    pub robust: bool,
+    /// How far inside the feasible set to move a proved certificate,
+    /// in `[0, 1]`: 0 keeps the tightest one; `β > 0` re-solves the learner
+    /// on the same sampled constraints with the margin raised to `β` times
+    /// the largest margin they allow (1: the margin-maximising certificate),
+    /// still maximising tightness, and keeps the result if it is proved too.
+    /// An interior certificate tolerates perturbation (a MetaNN's
+    /// prediction error) better than the tightest one.
+    pub interior: f64,
     /// Weight of `Σ |a_i - s_i|` against tightness when a seed `s` is
     /// given (0.5: tightness first; large: the certified certificate
     /// nearest the seed).
@@ -504,22 +507,57 @@ fn learn(
     Some(a.iter().map(|v| solution.var_value(*v)).collect())
 }
 
-/// The margin-maximising coefficients: max t with every row at margin t,
-/// `|a_i| <= 1`, ties broken towards tightness.
-fn robust_learn(
-    init: &[Row],
-    pos: &[Row],
-    flow: &[Row],
+/// [`learn`] with pool checks: solves on the `active` rows (init, positive,
+/// flow), adds each pool's worst violations (at half the margin) to the
+/// active rows and solves again, at most 12 times. `None` if the LP is
+/// infeasible or the pools are still violated.
+fn learn_checked(
+    pools: [&[Row]; 3],
+    active: &mut [Vec<Row>; 3],
     tight: &[f64],
+    seed: Option<(&[f64], f64)>,
+    margin: f64,
     deadline: Instant,
 ) -> Option<Vec<f64>> {
+    for _ in 0..12 {
+        let [init, pos, flow] = &*active;
+        let a = learn(init, pos, flow, tight, seed, margin, deadline)?;
+        let mut added = 0;
+        for ((pool, rows), sign) in pools.iter().zip(active.iter_mut()).zip([1.0, -1.0, 1.0]) {
+            let mut bad: Vec<(f64, usize)> = pool
+                .iter()
+                .enumerate()
+                .map(|(k, r)| (sign * dot(&a, &r.coefficients) + margin * 0.5, k))
+                .filter(|(v, _)| *v > 0.0)
+                .collect();
+            bad.sort_by(|x, y| y.0.total_cmp(&x.0));
+            for (_, k) in bad.into_iter().take(40) {
+                rows.push(pool[k].clone());
+                added += 1;
+            }
+        }
+        if added == 0 {
+            return Some(a);
+        }
+    }
+    None
+}
+
+/// The margin-maximising coefficients over the `active` rows (init,
+/// positive, flow): max t with every row at margin t, `|a_i| <= 1`, ties
+/// broken towards tightness. Returns them with the margin t reached.
+fn robust_learn(
+    active: &[Vec<Row>; 3],
+    tight: &[f64],
+    deadline: Instant,
+) -> Option<(Vec<f64>, f64)> {
     let d = tight.len();
     let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
     let a: Vec<microlp::Variable> = (0..d)
         .map(|i| lp.add_var(1e-3 * tight[i], (-1.0, 1.0)))
         .collect();
     let t = lp.add_var(1.0, (0.0, 1.0));
-    for (rows, sign) in [(init, 1.0), (flow, 1.0), (pos, -1.0)] {
+    for (rows, sign) in active.iter().zip([1.0, -1.0, 1.0]) {
         for r in rows {
             // sign * a·r + t <= 0
             let mut terms: Vec<(microlp::Variable, f64)> = a
@@ -538,7 +576,8 @@ fn robust_learn(
     }
     lp.set_time_limit(left);
     let solution = lp.solve().ok()?.into_solution().ok()?;
-    (solution.var_value(t) > 0.0).then(|| a.iter().map(|v| solution.var_value(*v)).collect())
+    let reached = solution.var_value(t);
+    (reached > 0.0).then(|| (a.iter().map(|v| solution.var_value(*v)).collect(), reached))
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -618,10 +657,22 @@ pub fn synthesize_from(
         })
         .collect();
     let basis = Basis::new(&model, spec, problem, &scale_box, basis)?;
+    // The seed at the learner's scale (max |a_i| = 1 in the scaled basis):
+    // every condition is invariant under positive scaling, and a seed of
+    // another scale (a MetaNN trained on unit-norm targets) would otherwise
+    // pull the L1 term towards certificates the bounds |a_i| <= 1 cut off.
     let seed_scaled = options
         .seed_coefficients
         .as_deref()
-        .and_then(|a| basis.scaled(a));
+        .and_then(|a| basis.scaled(a))
+        .map(|s| {
+            let top = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if top > 0.0 && top.is_finite() {
+                s.iter().map(|v| v / top).collect()
+            } else {
+                s
+            }
+        });
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let horizon = options.simulation.horizon.max(1e-9);
     // The flow rows are L + mu B <= -margin: mu > 0 strengthens them where
@@ -762,51 +813,20 @@ pub fn synthesize_from(
             let stride = |v: &[Row], k: usize| -> Vec<Row> {
                 v.iter().step_by((v.len() / k).max(1)).cloned().collect()
             };
-            let mut init_active = stride(&init_pool, 64);
-            let mut pos_active = stride(&pos_pool, 64);
-            let mut flow_active = stride(&flow_pool, 128);
+            let pools = [&init_pool[..], &pos_pool[..], &flow_pool[..]];
+            let mut active = [
+                stride(&init_pool, 64),
+                stride(&pos_pool, 64),
+                stride(&flow_pool, 128),
+            ];
+            let seed = seed_scaled.as_deref().map(|s| (s, options.seed_weight));
             for _ in 0..options.max_iterations {
                 if Instant::now() >= deadline {
                     break;
                 }
                 iterations += 1;
                 let t = Instant::now();
-                let mut candidate = None;
-                for _ in 0..12 {
-                    let Some(a) = learn(
-                        &init_active,
-                        &pos_active,
-                        &flow_active,
-                        &tight,
-                        seed_scaled.as_deref().map(|s| (s, options.seed_weight)),
-                        margin,
-                        deadline,
-                    ) else {
-                        break;
-                    };
-                    // Pool check: add the worst violations.
-                    let mut added = 0;
-                    let mut push_worst = |pool: &[Row], active: &mut Vec<Row>, sign: f64| {
-                        let mut bad: Vec<(f64, usize)> = pool
-                            .iter()
-                            .enumerate()
-                            .map(|(k, r)| (sign * dot(&a, &r.coefficients) + margin * 0.5, k))
-                            .filter(|(v, _)| *v > 0.0)
-                            .collect();
-                        bad.sort_by(|x, y| y.0.total_cmp(&x.0));
-                        for (_, k) in bad.into_iter().take(40) {
-                            active.push(pool[k].clone());
-                            added += 1;
-                        }
-                    };
-                    push_worst(&init_pool, &mut init_active, 1.0);
-                    push_worst(&pos_pool, &mut pos_active, -1.0);
-                    push_worst(&flow_pool, &mut flow_active, 1.0);
-                    if added == 0 {
-                        candidate = Some(a);
-                        break;
-                    }
-                }
+                let candidate = learn_checked(pools, &mut active, &tight, seed, margin, deadline);
                 stages.learn += t.elapsed().as_secs_f64();
                 let Some(a) = candidate.map(|b| basis.to_original(&b)) else {
                     last_failure = format!("the learner found no candidate for mu = {mu}");
@@ -823,11 +843,16 @@ pub fn synthesize_from(
                 stages.verify += t.elapsed().as_secs_f64();
                 last = (bloat, region.clone(), a.clone());
                 if report.verdict == Verdict::Valid {
-                    // Prefer the interior certificate when asked, if it is proved too.
+                    // Prefer an interior certificate when asked, if it is proved too.
                     let mut chosen = (a, report);
-                    if options.robust
-                        && let Some(b) =
-                            robust_learn(&init_active, &pos_active, &flow_active, &tight, deadline)
+                    if options.interior > 0.0
+                        && let Some((b, best)) = robust_learn(&active, &tight, deadline)
+                        && let Some(b) = if options.interior >= 1.0 {
+                            Some(b)
+                        } else {
+                            let inner = margin.max(options.interior * best);
+                            learn_checked(pools, &mut active.clone(), &tight, seed, inner, deadline)
+                        }
                     {
                         let b = basis.to_original(&b);
                         let t = Instant::now();
@@ -879,13 +904,13 @@ pub fn synthesize_from(
                                 .collect(),
                         );
                     }
-                    let (target, kind) = match c.name {
-                        "init" => (&mut init_active, 0),
-                        "unsafe" | "boundary" => (&mut pos_active, 1),
-                        "flow" => (&mut flow_active, 2),
+                    let kind = match c.name {
+                        "init" => 0,
+                        "unsafe" | "boundary" => 1,
+                        "flow" => 2,
                         _ => continue,
                     };
-                    target.extend(rows_of(&basis.eval_many(&pts), kind, mu));
+                    active[kind as usize].extend(rows_of(&basis.eval_many(&pts), kind, mu));
                     progressed = true;
                 }
                 last_failure = format!("not proved with bloat {bloat:?}: {}", summary(&report));
