@@ -6,6 +6,7 @@
 #   scripts/experiments.sh           # full run (2000 sweep points + 2 augmentations each, 1000 tests)
 #   scripts/experiments.sh --quick   # CI-sized smoke run (results go to target/experiments-quick)
 #   ROUNDS=4 scripts/experiments.sh  # more refinement rounds (default 2)
+#   ONLY=linear_complex scripts/experiments.sh  # re-run one case study, keep the others' results
 #   scripts/experiments.sh --report  # rewrite the table from the last run's results
 #   scripts/experiments.sh --reevaluate  # re-run the final evaluations (on a quiet
 #                                        # machine, for the timings), then --report
@@ -31,12 +32,18 @@ if [ $quick = 1 ]; then
 else
   count=2000; augment=2; epochs=3000; tests=1000; out=docs; rounds=${ROUNDS:-2}; refine=3000
 fi
+# A quick run keeps its data apart, so it never clobbers a full run's.
 work=target/experiments-data
+[ $quick = 1 ] && work=target/experiments-quick-data
 mkdir -p "$work" "$out"
 rows=()
-for case in "linear_real reach_hull x,y 99.3" "linear_complex sweep x,y 99.2" "car sweep x,y 99.5"; do
+# Per case: spec, problem, plot axes, the paper's first-shot figure, and
+# `dataset --interior` (0.3 for linear_complex raised first-shot validity
+# in a mini pipeline from 76.8% to 84.5%; the car, in working-region mode
+# without an unsafe set, keeps the tightest certificates: see the README).
+for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0.3" "car sweep x,y 99.5 0"; do
   set -- $case
-  spec=$1; problem=$2; axes=$3; paper=$4
+  spec=$1; problem=$2; axes=$3; paper=$4; interior=$5
   data="$work/$spec.jsonl"
   model="$work/$spec.model"
   rows+=("$spec $problem $paper")
@@ -44,8 +51,9 @@ for case in "linear_real reach_hull x,y 99.3" "linear_complex sweep x,y 99.2" "c
     $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
   fi
   [ $report = 1 ] && continue
+  [ -n "${ONLY:-}" ] && [ "$ONLY" != "$spec" ] && continue
   rm -f "$data"
-  $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --out "$data" --json > "$work/$spec.dataset.json"
+  $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --interior $interior --out "$data" --json > "$work/$spec.dataset.json"
   $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json > "$work/$spec.train0.json"
   $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval0.json"
   union="$work/$spec.union.jsonl"
@@ -54,7 +62,7 @@ for case in "linear_real reach_hull x,y 99.3" "linear_complex sweep x,y 99.2" "c
     more="$work/$spec.refine$r.jsonl"
     rm -f "$more"
     $bin dataset "spec/$spec.yaml" --problem "$problem" --count $refine --augment $augment --random --seed $((100 + r)) \
-      --seed-model "$model" --seed-weight 5 --out "$more" --json > "$work/$spec.refine$r.json"
+      --seed-model "$model" --seed-weight 5 --interior $interior --out "$more" --json > "$work/$spec.refine$r.json"
     cat "$more" >> "$union"
     plot=""
     [ $r = $rounds ] && plot="--plot $out/metann_${spec}_loss.png"

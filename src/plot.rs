@@ -359,7 +359,15 @@ where
         chart
             .configure_mesh()
             .x_desc("epoch")
-            .y_desc("L1 loss (standardised)")
+            .y_desc("loss (standardised; training adds the hinge terms)")
+            // Three significant digits: log-scale ticks such as 0.7 are
+            // not exact in binary and would print 0.7000000000000001.
+            .y_label_formatter(&|v| {
+                let digits = 2 - v.abs().log10().floor() as i32;
+                let scale = 10f64.powi(digits);
+                format!("{}", (v * scale).round() / scale)
+            })
+            .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(e)?;
     }

@@ -330,9 +330,10 @@ pub struct TrainOptions {
 pub struct EpochLoss {
     /// Epoch number (from 1).
     pub epoch: usize,
-    /// Mean training L1 loss (standardised units).
+    /// Mean training loss: L1 (standardised units) plus the weighted hinge
+    /// terms, if any.
     pub train: f64,
-    /// Validation L1 loss.
+    /// Validation L1 loss (early stopping uses it alone).
     pub validation: f64,
 }
 
