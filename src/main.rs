@@ -272,6 +272,11 @@ struct TrainArgs {
     /// The relative margin of `--init-hinge` and `--flow-hinge`.
     #[arg(long, default_value_t = 0.05)]
     hinge_margin: f64,
+    /// The validation loss that early stopping watches (and that picks the
+    /// model kept): `l1` (the L1 term alone) or `total` (the same terms as
+    /// training, hinges included).
+    #[arg(long, default_value = "l1", value_parser = ["l1", "total"])]
+    stop_on: String,
     /// Where to train: `cpu` (burn's flex backend) or `gpu[:N]` (burn's
     /// wgpu backend; needs a build with `--features gpu`).
     #[arg(long, default_value = "cpu")]
@@ -1569,6 +1574,7 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
         init_hinge: a.init_hinge,
         flow_hinge: a.flow_hinge,
         hinge_margin: a.hinge_margin,
+        stop_on_total: a.stop_on == "total",
         accelerator: metann::Accelerator::parse(&a.device).map_err(user_error)?,
     };
     let bar = if a.json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {

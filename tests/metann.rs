@@ -47,6 +47,40 @@ fn tiny_model_trains_certifies_and_evaluates() {
     assert!(v["curve"].as_array().unwrap().len() >= 2);
     assert!(model.with_extension("bpk").is_file() && model.with_extension("json").is_file());
     assert!(std::fs::metadata(&plot).unwrap().len() > 500);
+    // The loss options: both hinges, raw targets, stopping on the total
+    // loss; a negative weight is a user error.
+    let other = dir.join("other");
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            "--dataset",
+            data.to_str().unwrap(),
+            "--out",
+            other.to_str().unwrap(),
+            "--epochs",
+            "30",
+            "--hidden",
+            "8",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        cli(&args)
+    };
+    let (code, v, err) = train(&[
+        "--flow-hinge",
+        "0.5",
+        "--target-scale",
+        "raw",
+        "--stop-on",
+        "total",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(v["val_loss"].as_f64().unwrap().is_finite());
+    let (code, _, err) = train(&["--init-hinge", "-1"]);
+    assert_eq!(code, Some(2), "{err}");
 
     // Online certification: the answer is sound whichever path produced it.
     let reach = dir.join("reach.svg");

@@ -320,6 +320,9 @@ pub struct TrainOptions {
     pub flow_hinge: f64,
     /// The relative margin of both hinges.
     pub hinge_margin: f64,
+    /// Early stopping (and the model kept) on the validation loss with the
+    /// same terms as training, instead of its L1 term alone.
+    pub stop_on_total: bool,
     /// Where to train. The saved weights load on any backend; online
     /// inference always runs on the CPU, where one sample takes microseconds.
     pub accelerator: Accelerator,
@@ -333,7 +336,8 @@ pub struct EpochLoss {
     /// Mean training loss: L1 (standardised units) plus the weighted hinge
     /// terms, if any.
     pub train: f64,
-    /// Validation L1 loss (early stopping uses it alone).
+    /// Validation loss: L1, plus the hinge terms with
+    /// [`TrainOptions::stop_on_total`] (early stopping uses it).
     pub validation: f64,
 }
 
@@ -530,8 +534,27 @@ pub fn train(
             model = optim.step(options.lr, model, grads);
         }
         let train_loss = total / batches as f64;
-        let val_loss =
-            scalar(loss_fn.forward(model.forward(xv.clone()), yv.clone(), Reduction::Mean));
+        let val_out = model.forward(xv.clone());
+        let mut val_loss = scalar(loss_fn.forward(val_out.clone(), yv.clone(), Reduction::Mean));
+        if options.stop_on_total {
+            for (weight, rows) in [
+                (options.init_hinge, &hinge_rows),
+                (options.flow_hinge, &flow_rows),
+            ] {
+                if weight > 0.0 {
+                    let rows: Vec<&(Vec<f32>, f32)> = val_idx.iter().map(|&i| &rows[i]).collect();
+                    val_loss += weight
+                        * scalar(init_hinge_loss(
+                            val_out.clone(),
+                            &rows,
+                            &y_mean,
+                            &y_std,
+                            options.hinge_margin,
+                            &device,
+                        ));
+                }
+            }
+        }
         curve.push(EpochLoss {
             epoch,
             train: train_loss,
