@@ -622,6 +622,10 @@ pub struct PlanFigures {
     pub fitted: usize,
     /// Layouts with a collision (must be 0).
     pub collisions: usize,
+    /// Applied (certified) steps.
+    pub applied: usize,
+    /// Applied steps whose horizon was proved (sound-horizon mode).
+    pub sound: usize,
     /// Layouts that reached the target.
     pub reached: usize,
     /// Layouts that stopped.
@@ -635,7 +639,7 @@ pub fn plan(
     n: usize,
     model: Option<&std::path::Path>,
 ) -> Result<Vec<PlanFigures>, String> {
-    use crate::engine::plan::{PlanOptions, Planner, scenario_layouts};
+    use crate::engine::plan::{HorizonMode, PlanOptions, Planner, scenario_layouts};
     let (spec, _) = crate::load_spec(&root.join("spec/car.yaml"))
         .map_err(|_| "cannot read spec/car.yaml".to_string())?;
     let the_plan = spec
@@ -653,25 +657,34 @@ pub fn plan(
     };
     let layouts = scenario_layouts(&spec, the_plan);
     let mut out = Vec::new();
-    for net in [None, net.as_ref()] {
-        if net.is_none() && !out.is_empty() {
-            continue;
-        }
+    // CEGIS only, then (with a model) the MetaNN in both horizon modes.
+    let mut configs = vec![(None, HorizonMode::WorkingRegion, "cegis")];
+    if let Some(net) = net.as_ref() {
+        configs.push((Some(net), HorizonMode::WorkingRegion, "metann"));
+        configs.push((Some(net), HorizonMode::SoundHorizon, "metann+sound-horizon"));
+    }
+    for (net, mode, name) in configs {
         let mut ms = Vec::new();
         let mut f = PlanFigures {
-            certificates: if net.is_some() { "metann" } else { "cegis" }.into(),
+            certificates: name.into(),
             layouts: 0,
             steps: 0,
             median_ms: 0.0,
             p99_ms: 0.0,
             predicted: 0,
             fitted: 0,
+            sound: 0,
+            applied: 0,
             collisions: 0,
             reached: 0,
             stopped: 0,
         };
+        let options = PlanOptions {
+            mode,
+            ..PlanOptions::default()
+        };
         for layout in layouts.iter().take(n) {
-            let planner = Planner::new(&spec, the_plan, net, Some(layout), PlanOptions::default())?;
+            let planner = Planner::new(&spec, the_plan, net, Some(layout), options.clone())?;
             let run = planner.run(&|_| {})?;
             f.layouts += 1;
             f.collisions += usize::from(run.collisions > 0);
@@ -685,6 +698,10 @@ pub fn plan(
                 if s.attempts.first().is_some_and(|a| a.path == "fitted") {
                     f.fitted += 1;
                 }
+                if let Some(a) = s.applied() {
+                    f.applied += 1;
+                    f.sound += usize::from(a.mode == HorizonMode::SoundHorizon);
+                }
             }
         }
         ms.sort_by(f64::total_cmp);
@@ -694,9 +711,6 @@ pub fn plan(
             f.p99_ms = ms[((ms.len() - 1) as f64 * 0.99).round() as usize];
         }
         out.push(f);
-        if net.is_none() && model.is_none() {
-            break;
-        }
     }
     Ok(out)
 }
@@ -709,7 +723,7 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
     );
     for r in rows {
         o.push_str(&format!(
-            "  {:<7} {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; base step predicted as is {}, level-fitted {}; collisions {}, reached {}, stopped {}\n",
+            "  {:<7} {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; base step predicted as is {}, level-fitted {}; horizon proved on {} of {} applied steps; collisions {}, reached {}, stopped {}\n",
             r.certificates,
             r.layouts,
             r.steps,
@@ -719,6 +733,8 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
             r.p99_ms,
             r.predicted,
             r.fitted,
+            r.sound,
+            r.applied,
             r.collisions,
             r.reached,
             r.stopped

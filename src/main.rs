@@ -338,8 +338,10 @@ struct PlanArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = "0")]
     suite: Option<usize>,
     /// `working-region` (the paper's guarantee, conditional on staying in
-    /// Xb) or `sound-horizon` (time-augmented certificates that prove the
-    /// trajectories stay in Xb, falling back to working-region per step).
+    /// Xb) or `sound-horizon` (also prove that the trajectories stay in Xb
+    /// for the whole step: by a validated interval enclosure of every
+    /// trajectory from X0 inside Xb, else by a time-augmented certificate;
+    /// a step with neither falls back to working-region and says so).
     #[arg(long, default_value = "working-region")]
     mode: String,
     /// Budget per certification attempt.
@@ -1717,6 +1719,7 @@ fn step_json(spec: &Spec, step: &reachbc::engine::plan::Step) -> Value {
         "controller": shown.map(|a| a.controller.clone()),
         "verdict": if applied.is_some() { "certified" } else { "not certified" },
         "mode": shown.map(|a| a.mode.as_str()),
+        "horizon_proof": shown.and_then(|a| a.horizon_proof),
         "path": shown.map(|a| a.path),
         "ms": step.ms,
         "times": shown.map(|a| json!({
@@ -1724,6 +1727,7 @@ fn step_json(spec: &Spec, step: &reachbc::engine::plan::Step) -> Value {
             "simulate_ms": 1e3 * a.times.simulate,
             "verify_ms": 1e3 * a.times.verify,
             "repair_ms": 1e3 * a.times.repair,
+            "enclose_ms": 1e3 * a.times.enclose,
             "total_ms": 1e3 * a.times.total,
         })),
         "attempts": step.attempts,
@@ -2025,7 +2029,9 @@ fn plot_plan(
         {
             let mid = at.centre.state(at.centre.len() / 2).to_vec();
             let mut fixed = mid.clone();
-            let sound = at.mode == reachbc::engine::plan::HorizonMode::SoundHorizon;
+            // A time-augmented certificate is drawn at a few times; an
+            // enclosure-proved step's certificate is over the states alone.
+            let sound = at.variables.len() > spec.states.len();
             if sound {
                 fixed.push(0.0);
             }
@@ -2035,6 +2041,7 @@ fn plot_plan(
                 fixed,
                 variables: &at.variables,
                 times: sound.then(|| (spec.states.len(), vec![0.0, 0.5 * step_len, step_len])),
+                tube: at.tube.as_deref(),
             });
         }
     }

@@ -413,6 +413,9 @@ pub struct PlanStepPlot<'a> {
     /// Times at which to draw `{B = 0}` (for time-augmented certificates:
     /// index of `t` in `fixed` and the values); `None` for one contour.
     pub times: Option<(usize, Vec<f64>)>,
+    /// The validated enclosure's tube boxes (per state), when they proved
+    /// the step's horizon.
+    pub tube: Option<&'a [Vec<crate::engine::interval::Interval>]>,
 }
 
 /// What a plan plot shows (the paper's figure 4).
@@ -602,6 +605,26 @@ where
                     )))
                     .map_err(e)?;
             }
+        }
+    }
+    let blue = RGBColor(70, 110, 220);
+    let mut labelled = false;
+    for step in &plot.steps {
+        let Some(tube) = step.tube else { continue };
+        let s = chart
+            .draw_series(tube.iter().map(|b| {
+                Rectangle::new(
+                    [(b[i].lo, b[j].lo), (b[i].hi, b[j].hi)],
+                    blue.mix(0.5).stroke_width(1),
+                )
+            }))
+            .map_err(e)?;
+        if text && !labelled {
+            labelled = true;
+            s.label("validated enclosure (sound horizon)")
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], blue.stroke_width(1))
+                });
         }
     }
     for (k, t) in plot.rejected.iter().enumerate() {

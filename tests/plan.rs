@@ -9,7 +9,7 @@ mod common;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use reachbc::engine::integrate::{Field, Method, integrate};
-use reachbc::engine::plan::{HorizonMode, PlanOptions, Planner};
+use reachbc::engine::plan::{HorizonMode, HorizonProof, PlanOptions, Planner};
 use reachbc::engine::simulate::{Backend, CompiledField};
 use reachbc::engine::{simulate, synth, verify};
 use reachbc::symbolic::rational::{rational_from_f64, to_f64};
@@ -85,6 +85,112 @@ fn paper_plan_steps_are_certified_and_their_reach_sets_hold_fresh_trajectories()
                 assert!(
                     b.eval_f64(&get, &[]) <= 1e-9,
                     "step {}: the certified reach set misses {x:?}",
+                    step.index
+                );
+            }
+        }
+    }
+    assert!(applied >= 2);
+}
+
+#[test]
+fn sound_horizon_plan_proves_every_applied_step_by_a_validated_enclosure() {
+    let spec = car();
+    let plan = spec.plans.iter().find(|p| p.name == "paper").unwrap();
+    let problem = &spec.problems[plan.problem];
+    let net = reachbc::engine::metann::MetaNet::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/car_plan_step"),
+        &spec,
+        problem,
+    )
+    .unwrap();
+    let options = PlanOptions {
+        mode: HorizonMode::SoundHorizon,
+        ..PlanOptions::default()
+    };
+    let run = Planner::new(&spec, plan, Some(&net), None, options)
+        .unwrap()
+        .run(&|_| {})
+        .unwrap();
+    assert_eq!(run.collisions, 0);
+    let field = CompiledField::new(&spec, problem, Backend::Interpreter).unwrap();
+    let obstacles = reachbc::model::formula::membership(&spec, plan.obstacles.unwrap());
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let sensing: Vec<f64> = plan.sensing.iter().map(to_f64).collect();
+    let step_len = to_f64(&plan.step);
+    let mut applied = 0;
+    for step in &run.steps {
+        let Some(a) = step.applied() else { continue };
+        applied += 1;
+        assert_eq!(
+            a.mode,
+            HorizonMode::SoundHorizon,
+            "step {}: {:?}",
+            step.index,
+            a.horizon_note
+        );
+        assert_eq!(a.horizon_proof, Some(HorizonProof::Enclosure));
+        let tube = a.tube.as_ref().unwrap();
+        let b = a.barrier.as_ref().unwrap();
+        let region = a.region.as_ref().unwrap();
+        let p: Vec<f64> = field
+            .inputs
+            .iter()
+            .map(|n| a.inputs.iter().find(|(m, _)| m == n).unwrap().1)
+            .collect();
+        let f = Field::new(field.function.as_ref(), p);
+        // The unconditional guarantee: trajectories from X0 (its vertices
+        // and random points) stay in Xb for the whole step, hence in
+        // {B <= 0}, hence out of the obstacles.
+        let n = step.state.len();
+        let mut starts: Vec<Vec<f64>> = (0..1u32 << n)
+            .map(|m| {
+                (0..n)
+                    .map(|i| {
+                        step.state[i]
+                            + if m >> i & 1 == 1 {
+                                sensing[i]
+                            } else {
+                                -sensing[i]
+                            }
+                    })
+                    .collect()
+            })
+            .collect();
+        for _ in 0..30 {
+            starts.push(
+                step.state
+                    .iter()
+                    .zip(&sensing)
+                    .map(|(c, s)| c + s * rng.random_range(-1.0..=1.0))
+                    .collect(),
+            );
+        }
+        for x0 in &starts {
+            let traj = integrate(&f, x0, step_len, Method::Rk4 { step: 0.01 }).unwrap();
+            for k in 0..traj.len() {
+                let x = traj.state(k);
+                let get = |name: &str| {
+                    spec.states
+                        .iter()
+                        .position(|s| s == name)
+                        .map(|i| x[i])
+                        .unwrap_or(f64::NAN)
+                };
+                assert!(region.contains(x), "step {}: left Xb at {x:?}", step.index);
+                assert!(
+                    b.eval_f64(&get, &[]) <= 1e-9,
+                    "step {}: outside {{B <= 0}}",
+                    step.index
+                );
+                assert!(!obstacles.holds_f64(&get));
+                assert!(
+                    // (within the test's own RK4 rounding, about 1e-14 here)
+                    tube.iter().any(|bx| bx
+                        .iter()
+                        .zip(x)
+                        .all(|(i, v)| i.lo - 1e-9 <= *v && *v <= i.hi + 1e-9)),
+                    "step {}: {x:?} in no tube box",
                     step.index
                 );
             }

@@ -2,6 +2,7 @@
 
 pub mod certificate;
 pub mod dataset;
+pub mod enclosure;
 pub mod integrate;
 pub mod interval;
 pub mod metann;

@@ -20,7 +20,9 @@
 //! time-augmented certificate ([`crate::model::time_augmented`]) and falls
 //! back to the working-region mode, saying so, when none is found in time.
 
+use super::enclosure::{Enclosure, EnclosureOptions, Flow};
 use super::integrate::{Field, Method, Trajectory, integrate};
+use super::interval::Interval;
 use super::metann::MetaNet;
 use super::region::{Bloat, WorkingRegion};
 use super::simulate::{self, Backend, CompiledField, Settings};
@@ -54,6 +56,19 @@ impl HorizonMode {
             HorizonMode::SoundHorizon => "sound-horizon",
         }
     }
+}
+
+/// What proved that a sound-horizon step's trajectories stay in its
+/// working region until `T_r`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HorizonProof {
+    /// A validated interval enclosure of every trajectory from X0 over
+    /// `[0, T_r]` ([`super::enclosure`]) lies inside Xb, so the working-region
+    /// certificate's condition "while in Xb" holds for the whole step.
+    Enclosure,
+    /// A time-augmented certificate ([`crate::model::time_augmented`]).
+    TimeBarrier,
 }
 
 /// Planner settings.
@@ -94,6 +109,8 @@ pub struct AttemptTimes {
     pub verify: f64,
     /// Repair or synthesis.
     pub repair: f64,
+    /// The validated enclosure (sound-horizon mode).
+    pub enclose: f64,
     /// Everything.
     pub total: f64,
 }
@@ -109,6 +126,10 @@ pub struct Attempt {
     pub certified: bool,
     /// The mode of the proved certificate (or of the last try).
     pub mode: HorizonMode,
+    /// In sound-horizon mode, what proved the horizon.
+    pub horizon_proof: Option<HorizonProof>,
+    /// In sound-horizon mode, why the enclosure did not prove it.
+    pub horizon_note: Option<String>,
     /// `predicted`, `repaired`, `synthesized` or `failed`.
     pub path: &'static str,
     /// Why it failed, if it did.
@@ -128,6 +149,9 @@ pub struct Attempt {
     /// The working region of the certificate.
     #[serde(skip)]
     pub region: Option<WorkingRegion>,
+    /// The validated enclosure's tube boxes, when it proved the horizon.
+    #[serde(skip)]
+    pub tube: Option<Vec<Vec<Interval>>>,
     /// The certificate, as an expression over the states (with `t` in the
     /// sound-horizon mode).
     #[serde(skip)]
@@ -199,6 +223,9 @@ pub struct Planner<'a> {
     basis: synth::LearnerBasis,
     /// The time-augmented family's field, for sound horizons.
     timed: Option<CompiledField>,
+    /// The family's closed loop for validated enclosures (sound horizons),
+    /// with the spec index of each of its held inputs.
+    flow: Option<(Flow, Vec<usize>)>,
     obstacles: Option<usize>,
     /// Obstacle components: membership formula and bounding box.
     components: Vec<Component>,
@@ -325,6 +352,26 @@ impl<'a> Planner<'a> {
             .collect();
         let field = CompiledField::new(&s, &problem, Backend::Jit).map_err(|e| e.to_string())?;
         let basis = synth::LearnerBasis::compile(&s, &problem)?;
+        let flow = if options.mode == HorizonMode::SoundHorizon {
+            let model = crate::model::BarrierModel::build(&s, &problem);
+            let names: Vec<String> = model
+                .symbolic_inputs
+                .iter()
+                .map(|i| i.name.clone())
+                .collect();
+            let index = names
+                .iter()
+                .map(|n| {
+                    s.inputs
+                        .iter()
+                        .position(|x| x == n)
+                        .ok_or(format!("unknown input `{n}`"))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Some((Flow::new(&model.field, &model.states, &names)?, index))
+        } else {
+            None
+        };
         let timed = if options.mode == HorizonMode::SoundHorizon {
             let (ts, tp) = crate::model::time_augmented(&s, &problem, &plan.step)?;
             Some(CompiledField::new(&ts, &tp, Backend::Jit).map_err(|e| e.to_string())?)
@@ -347,6 +394,7 @@ impl<'a> Planner<'a> {
             field,
             basis,
             timed,
+            flow,
             obstacles: obstacle_set,
             components,
             options,
@@ -559,7 +607,7 @@ impl<'a> Planner<'a> {
         let deadline = start + self.options.budget;
         let spec = &self.spec;
         let n = spec.states.len();
-        let mut times = AttemptTimes::default();
+        let times = AttemptTimes::default();
         // The canonical instance, and the inputs clamped to the family.
         let canon = Canonical::of(spec, self.plan, &self.problem, state, &u);
         let u = canon.inputs_original.clone();
@@ -611,11 +659,14 @@ impl<'a> Planner<'a> {
         };
         settings.samples = self.options.samples;
         settings.seed = self.options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        let mut attempt = Attempt {
+        let attempt = Attempt {
             controller: controller.to_string(),
             inputs: named,
             certified: false,
             mode: self.options.mode,
+            horizon_proof: None,
+            horizon_note: None,
+            tube: None,
             path: "failed",
             reason: None,
             coefficients: Vec::new(),
@@ -628,8 +679,188 @@ impl<'a> Planner<'a> {
             variables: spec.states.clone(),
             unsafe_point: None,
         };
-        // Sound horizon first, when asked.
-        if let Some(tf) = &self.timed {
+        let tb_settings = settings.clone();
+        let model = crate::model::BarrierModel::build(&ispec, &iproblem);
+        // In sound-horizon mode the validated enclosure comes first: a
+        // prediction is then verified on Xb widened to contain it, so that
+        // one verification proves both the certificate and the horizon.
+        let t = Instant::now();
+        let enclosure = match self.options.mode {
+            HorizonMode::SoundHorizon => Some(self.enclose(&initial, &u)),
+            HorizonMode::WorkingRegion => None,
+        };
+        let enclose_seconds = t.elapsed().as_secs_f64();
+        let working = |mut attempt: Attempt, mut times: AttemptTimes| -> Result<Attempt, String> {
+            attempt.mode = HorizonMode::WorkingRegion;
+            // Working-region mode: predict, map back, verify, repair.
+            let t = Instant::now();
+            let sim = simulate::simulate(&field, &initial, &settings).map_err(|e| e.to_string())?;
+            times.simulate = t.elapsed().as_secs_f64();
+            let bloats = synth::bloats_of(&self.problem);
+            let mut seed = None;
+            let mut last_report = None;
+            if let Some(net) = self.net {
+                let t = Instant::now();
+                let f = canon.features(spec, &net.meta.features);
+                let b = net.predict(&f);
+                let a = canon.to_original(spec, &self.problem, &b);
+                times.predict = t.elapsed().as_secs_f64();
+                if a.iter().all(|v| v.is_finite()) {
+                    let t = Instant::now();
+                    // A failed prediction costs verification time, so it is
+                    // tried on the first bloat value only (in the collision
+                    // suite every prediction that was proved at all was proved
+                    // there), stopping at the first condition not proved.
+                    // A prediction whose level set misses part of X0 gets one
+                    // more check at the level that covers X0's samples.
+                    let mut candidates = vec![("predicted", a.clone())];
+                    let mut k = 0;
+                    while k < candidates.len() {
+                        let (path, a) = candidates[k].clone();
+                        k += 1;
+                        let bloat = bloats[0];
+                        let region = match &enclosure {
+                            Some(Ok(e)) => e.widened(&sim.region.bloated(bloat)),
+                            _ => sim.region.bloated(bloat),
+                        };
+                        let (vspec, vproblem) =
+                            synth::on_region(&ispec, &iproblem, &region, Mode::WorkingRegion);
+                        let left = deadline.saturating_duration_since(Instant::now());
+                        let vo = verify::Options {
+                            timeout: left
+                                .min(Duration::from_millis(100))
+                                .max(Duration::from_millis(5)),
+                            early_exit: true,
+                            ..verify::Options::default()
+                        };
+                        let report =
+                            verify::verify_with(&vspec, &vproblem, &model, &exact(&a), &vo);
+                        if report.verdict == Verdict::Valid {
+                            times.verify = t.elapsed().as_secs_f64();
+                            attempt.barrier = Some(model.barrier(&exact(&a)));
+                            attempt.certified = true;
+                            attempt.path = path;
+                            attempt.epsilon = bloat_value(bloat);
+                            attempt.coefficients = a;
+                            attempt.region = Some(region);
+                            attempt.report = Some(report);
+                            times.total = start.elapsed().as_secs_f64();
+                            attempt.times = times;
+                            return Ok(attempt);
+                        }
+                        let init_failed = report
+                            .conditions
+                            .iter()
+                            .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
+                        if path == "predicted"
+                            && init_failed
+                            && let Some(fitted) =
+                                crate::engine::metann::fit_level(&model, &a, &initial)
+                        {
+                            candidates.push(("fitted", fitted));
+                        }
+                        last_report = Some(report);
+                    }
+                    times.verify = t.elapsed().as_secs_f64();
+                    seed = Some(a);
+                }
+            }
+            let t = Instant::now();
+            let so = SynthOptions {
+                timeout: deadline
+                    .saturating_duration_since(Instant::now())
+                    .max(Duration::from_millis(1)),
+                mode: Mode::WorkingRegion,
+                bloats,
+                seed: settings.seed,
+                // Unseeded: seeding CEGIS with the failed prediction (its
+                // objective then stays near it) certified fewer plan steps in
+                // the collision suite than a fresh start.
+                seed_coefficients: None,
+                simulation: settings,
+                max_iterations: 30,
+                interior: 0.0,
+                seed_weight: 0.5,
+            };
+            let bp: Vec<f64> = self
+                .basis
+                .inputs()
+                .iter()
+                .map(|name| {
+                    u[spec
+                        .inputs
+                        .iter()
+                        .position(|x| x == name)
+                        .expect("an input")]
+                })
+                .collect();
+            let r = synth::synthesize_from(&ispec, &iproblem, sim, &so, Some((&self.basis, bp)))?;
+            times.repair += t.elapsed().as_secs_f64();
+            times.total = start.elapsed().as_secs_f64();
+            let path = if seed.is_some() {
+                "repaired"
+            } else {
+                "synthesized"
+            };
+            attempt.report = r.report.clone().or(last_report.clone());
+            if r.certified {
+                attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
+                attempt.certified = true;
+                attempt.path = path;
+                attempt.epsilon = bloat_value(r.bloat);
+                attempt.coefficients = r.coefficients;
+                attempt.region = Some(r.region);
+            } else {
+                attempt.reason = r.failure.clone();
+                // What the safe controller steers away from: the nearest
+                // obstacle, else a counterexample of the unsafe condition.
+                let report = r.report.as_ref().or(last_report.as_ref());
+                attempt.unsafe_point = self.nearest_obstacle(&attempt.centre).or_else(|| {
+                    report.and_then(|rep| {
+                        rep.conditions
+                            .iter()
+                            .find(|c| c.name == "unsafe")
+                            .and_then(|c| c.counterexample.as_ref())
+                            .map(|cx| cx.point.iter().take(n).map(|(_, v)| *v).collect())
+                    })
+                });
+                attempt.coefficients = r.coefficients;
+                attempt.region = Some(r.region);
+            }
+            attempt.times = times;
+            Ok(attempt)
+        };
+        let mut attempt = working(attempt, times)?;
+        if self.options.mode != HorizonMode::SoundHorizon {
+            return Ok(attempt);
+        }
+        // Sound horizon: first a validated enclosure of the step's
+        // trajectories inside the proved certificate's Xb, which turns
+        // the paper's conditional guarantee into an unconditional one;
+        // else a time-augmented certificate.
+        if attempt.certified {
+            let t = Instant::now();
+            let proved = match enclosure {
+                Some(Ok(e)) => {
+                    self.enclosure_proof(&e, &mut attempt, &ispec, &iproblem, &model, deadline)
+                }
+                Some(Err(why)) => Err(why),
+                None => Err("no enclosure".into()),
+            };
+            attempt.times.enclose = enclose_seconds + t.elapsed().as_secs_f64();
+            attempt.times.total = start.elapsed().as_secs_f64();
+            match proved {
+                Ok(()) => {
+                    attempt.mode = HorizonMode::SoundHorizon;
+                    attempt.horizon_proof = Some(HorizonProof::Enclosure);
+                    return Ok(attempt);
+                }
+                Err(why) => attempt.horizon_note = Some(why),
+            }
+        }
+        if let Some(tf) = &self.timed
+            && deadline.saturating_duration_since(Instant::now()) > Duration::from_millis(50)
+        {
             let (aspec, aproblem) =
                 crate::model::time_augmented(&ispec, &iproblem, &self.plan.step)?;
             let tfield = Field::new(tf.function.as_ref(), p.clone());
@@ -642,15 +873,15 @@ impl<'a> Planner<'a> {
                     .iter()
                     .map(|e| Bloat::Relative(*e))
                     .collect(),
-                seed: settings.seed,
+                seed: tb_settings.seed,
                 seed_coefficients: None,
-                simulation: settings.clone(),
+                simulation: tb_settings.clone(),
                 max_iterations: 30,
                 interior: 0.0,
                 seed_weight: 0.5,
             };
             let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;
-            times.repair += t.elapsed().as_secs_f64();
+            attempt.times.repair += t.elapsed().as_secs_f64();
             if r.certified {
                 let model = crate::model::BarrierModel::build(&aspec, &aproblem);
                 attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
@@ -662,145 +893,75 @@ impl<'a> Planner<'a> {
                 attempt.coefficients = r.coefficients;
                 attempt.region = Some(r.region);
                 attempt.report = r.report;
-                times.total = start.elapsed().as_secs_f64();
-                attempt.times = times;
+                attempt.horizon_proof = Some(HorizonProof::TimeBarrier);
+                attempt.times.total = start.elapsed().as_secs_f64();
                 return Ok(attempt);
             }
         }
-        attempt.mode = HorizonMode::WorkingRegion;
-        // Working-region mode: predict, map back, verify, repair.
-        let t = Instant::now();
-        let sim = simulate::simulate(&field, &initial, &settings).map_err(|e| e.to_string())?;
-        times.simulate = t.elapsed().as_secs_f64();
-        let bloats = synth::bloats_of(&self.problem);
-        let model = crate::model::BarrierModel::build(&ispec, &iproblem);
-        let mut seed = None;
-        let mut last_report = None;
-        if let Some(net) = self.net {
-            let t = Instant::now();
-            let f = canon.features(spec, &net.meta.features);
-            let b = net.predict(&f);
-            let a = canon.to_original(spec, &self.problem, &b);
-            times.predict = t.elapsed().as_secs_f64();
-            if a.iter().all(|v| v.is_finite()) {
-                let t = Instant::now();
-                // A failed prediction costs verification time, so it is
-                // tried on the first bloat value only (in the collision
-                // suite every prediction that was proved at all was proved
-                // there), stopping at the first condition not proved.
-                // A prediction whose level set misses part of X0 gets one
-                // more check at the level that covers X0's samples.
-                let mut candidates = vec![("predicted", a.clone())];
-                let mut k = 0;
-                while k < candidates.len() {
-                    let (path, a) = candidates[k].clone();
-                    k += 1;
-                    let bloat = bloats[0];
-                    let region = sim.region.bloated(bloat);
-                    let (vspec, vproblem) =
-                        synth::on_region(&ispec, &iproblem, &region, Mode::WorkingRegion);
-                    let left = deadline.saturating_duration_since(Instant::now());
-                    let vo = verify::Options {
-                        timeout: left
-                            .min(Duration::from_millis(100))
-                            .max(Duration::from_millis(5)),
-                        early_exit: true,
-                        ..verify::Options::default()
-                    };
-                    let report = verify::verify_with(&vspec, &vproblem, &model, &exact(&a), &vo);
-                    if report.verdict == Verdict::Valid {
-                        times.verify = t.elapsed().as_secs_f64();
-                        attempt.barrier = Some(model.barrier(&exact(&a)));
-                        attempt.certified = true;
-                        attempt.path = path;
-                        attempt.epsilon = bloat_value(bloat);
-                        attempt.coefficients = a;
-                        attempt.region = Some(region);
-                        attempt.report = Some(report);
-                        times.total = start.elapsed().as_secs_f64();
-                        attempt.times = times;
-                        return Ok(attempt);
-                    }
-                    let init_failed = report
-                        .conditions
-                        .iter()
-                        .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
-                    if path == "predicted"
-                        && init_failed
-                        && let Some(fitted) = crate::engine::metann::fit_level(&model, &a, &initial)
-                    {
-                        candidates.push(("fitted", fitted));
-                    }
-                    last_report = Some(report);
-                }
-                times.verify = t.elapsed().as_secs_f64();
-                seed = Some(a);
-            }
-        }
-        let t = Instant::now();
-        let so = SynthOptions {
-            timeout: deadline
-                .saturating_duration_since(Instant::now())
-                .max(Duration::from_millis(1)),
-            mode: Mode::WorkingRegion,
-            bloats,
-            seed: settings.seed,
-            // Unseeded: seeding CEGIS with the failed prediction (its
-            // objective then stays near it) certified fewer plan steps in
-            // the collision suite than a fresh start.
-            seed_coefficients: None,
-            simulation: settings,
-            max_iterations: 30,
-            interior: 0.0,
-            seed_weight: 0.5,
-        };
-        let bp: Vec<f64> = self
-            .basis
-            .inputs()
-            .iter()
-            .map(|name| {
-                u[spec
-                    .inputs
-                    .iter()
-                    .position(|x| x == name)
-                    .expect("an input")]
-            })
-            .collect();
-        let r = synth::synthesize_from(&ispec, &iproblem, sim, &so, Some((&self.basis, bp)))?;
-        times.repair += t.elapsed().as_secs_f64();
-        times.total = start.elapsed().as_secs_f64();
-        let path = if seed.is_some() {
-            "repaired"
-        } else {
-            "synthesized"
-        };
-        attempt.report = r.report.clone().or(last_report.clone());
-        if r.certified {
-            attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
-            attempt.certified = true;
-            attempt.path = path;
-            attempt.epsilon = bloat_value(r.bloat);
-            attempt.coefficients = r.coefficients;
-            attempt.region = Some(r.region);
-        } else {
-            attempt.reason = r.failure.clone();
-            // What the safe controller steers away from: the nearest
-            // obstacle, else a counterexample of the unsafe condition.
-            let report = r.report.as_ref().or(last_report.as_ref());
-            attempt.unsafe_point = self.nearest_obstacle(&attempt.centre).or_else(|| {
-                report.and_then(|rep| {
-                    rep.conditions
-                        .iter()
-                        .find(|c| c.name == "unsafe")
-                        .and_then(|c| c.counterexample.as_ref())
-                        .map(|cx| cx.point.iter().take(n).map(|(_, v)| *v).collect())
-                })
-            });
-            attempt.coefficients = r.coefficients;
-            attempt.region = Some(r.region);
-        }
-        attempt.times = times;
+        attempt.times.total = start.elapsed().as_secs_f64();
         Ok(attempt)
+    }
+    /// A validated enclosure of every trajectory from the box `initial`
+    /// under the held inputs `u` over the step.
+    fn enclose(&self, initial: &[(f64, f64)], u: &[f64]) -> Result<Enclosure, String> {
+        let (flow, index) = self.flow.as_ref().ok_or("no enclosure field")?;
+        let x0: Vec<Interval> = initial.iter().map(|&(l, h)| Interval::new(l, h)).collect();
+        // The held inputs are the exact rationals of these floats.
+        let p: Vec<Interval> = index.iter().map(|&i| Interval::point(u[i])).collect();
+        let horizon = Interval::from_rational(&self.plan.step).hi;
+        flow.enclose(&x0, &p, horizon, &EnclosureOptions::default())
+    }
+
+    /// Proves the horizon of a certified attempt by the validated
+    /// enclosure `e` of its trajectories: `e` inside the certificate's Xb. When the enclosure
+    /// crosses Xb's bounds, Xb is widened to contain it and the certificate
+    /// is verified again on the wider region (replacing the attempt's region
+    /// and report when proved). On success the attempt keeps the tube
+    /// boxes; otherwise the reason is returned and the attempt is unchanged.
+    #[allow(clippy::too_many_arguments)]
+    fn enclosure_proof(
+        &self,
+        e: &Enclosure,
+        attempt: &mut Attempt,
+        ispec: &Spec,
+        iproblem: &Problem,
+        model: &crate::model::BarrierModel,
+        deadline: Instant,
+    ) -> Result<(), String> {
+        let region = attempt.region.as_ref().ok_or("no working region")?;
+        let tube = || e.steps.iter().map(|s| s.tube.clone()).collect();
+        if e.leaves(region).is_none() {
+            attempt.tube = Some(tube());
+            return Ok(());
+        }
+        let wider = e.widened(region);
+        let (vspec, vproblem) = synth::on_region(ispec, iproblem, &wider, Mode::WorkingRegion);
+        let left = deadline.saturating_duration_since(Instant::now());
+        let vo = verify::Options {
+            timeout: left
+                .min(Duration::from_millis(200))
+                .max(Duration::from_millis(5)),
+            early_exit: true,
+            ..verify::Options::default()
+        };
+        let report =
+            verify::verify_with(&vspec, &vproblem, model, &exact(&attempt.coefficients), &vo);
+        if report.verdict != Verdict::Valid || e.leaves(&wider).is_some() {
+            return Err(format!(
+                "the validated enclosure leaves Xb, and the certificate was not proved on Xb widened to contain it ({})",
+                report
+                    .conditions
+                    .iter()
+                    .filter(|c| c.verdict != Verdict::Valid)
+                    .map(|c| format!("{} {:?}", c.name, c.verdict).to_lowercase())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        attempt.region = Some(wider);
+        attempt.report = Some(report);
+        attempt.tube = Some(tube());
+        Ok(())
     }
 }
 

@@ -1,0 +1,193 @@
+//! Validated enclosures: every simulated trajectory lies in the tube box of
+//! its time and in the end boxes; a known solution is enclosed tightly; a
+//! contracting flow stays contracting; a diverging flow is an error, never
+//! a box; the planner's region checks refuse a region the flow leaves.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use reachbc::engine::enclosure::{Enclosure, EnclosureOptions, Flow};
+use reachbc::engine::integrate::{Field, Method, integrate};
+use reachbc::engine::interval::Interval;
+use reachbc::engine::region::{Bloat, WorkingRegion};
+use reachbc::engine::simulate::{Backend, CompiledField};
+
+fn system(dynamics: &str, states: &[&str]) -> reachbc::front::Spec {
+    let text = format!(
+        "system:\n  name: s\n  states: [{}]\n  dynamics:\n{dynamics}sets:\n  domain: {{box: {{{}}}}}\n  start: {{box: {{{}}}}}\ntemplates:\n  t: {{states: [{}], degree: 2}}\nproblems:\n  p: {{domain: domain, initial: start, template: t, horizon: 1}}\n",
+        states.join(", "),
+        states
+            .iter()
+            .map(|s| format!("{s}: [-100, 100]"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        states
+            .iter()
+            .map(|s| format!("{s}: [-1, 1]"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        states.join(", "),
+    );
+    reachbc::front::parse_spec(&text, "s.yaml").unwrap()
+}
+
+fn flow(spec: &reachbc::front::Spec) -> Flow {
+    let model = reachbc::model::BarrierModel::build(spec, &spec.problems[0]);
+    Flow::new(&model.field, &model.states, &[]).unwrap()
+}
+
+fn boxed(b: &[(f64, f64)]) -> Vec<Interval> {
+    b.iter().map(|&(l, h)| Interval::new(l, h)).collect()
+}
+
+/// Simulates random starts (and the box's vertices) and checks that each
+/// state lies in the tube box of every step whose time span holds it, and
+/// the final state in the last end box.
+fn assert_encloses(spec: &reachbc::front::Spec, x0: &[(f64, f64)], e: &Enclosure, horizon: f64) {
+    let compiled = CompiledField::new(spec, &spec.problems[0], Backend::Interpreter).unwrap();
+    let f = Field::new(compiled.function.as_ref(), vec![]);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let n = x0.len();
+    let mut starts: Vec<Vec<f64>> = (0..1u32 << n)
+        .map(|m| {
+            (0..n)
+                .map(|i| if m >> i & 1 == 1 { x0[i].1 } else { x0[i].0 })
+                .collect()
+        })
+        .collect();
+    for _ in 0..40 {
+        starts.push(x0.iter().map(|&(l, h)| rng.random_range(l..=h)).collect());
+    }
+    let dt = horizon / 400.0;
+    for s in &starts {
+        let traj = integrate(&f, s, horizon, Method::Rk4 { step: dt }).unwrap();
+        for k in 0..traj.len() {
+            let t = traj.times[k];
+            let x = traj.state(k);
+            for step in e.steps.iter().filter(|st| st.from <= t && t <= st.to) {
+                for (i, v) in x.iter().enumerate() {
+                    let b = step.tube[i];
+                    // RK4 itself errs by far less than 1e-9 at this step.
+                    assert!(
+                        b.lo - 1e-9 <= *v && *v <= b.hi + 1e-9,
+                        "x{i} = {v} outside the tube {b:?} at t = {t}"
+                    );
+                }
+            }
+        }
+        let last = traj.last();
+        let end = &e.steps.last().unwrap().end;
+        for (i, v) in last.iter().enumerate() {
+            assert!(end[i].lo - 1e-9 <= *v && *v <= end[i].hi + 1e-9);
+        }
+    }
+    assert!(e.covered >= horizon);
+    let mut t = 0.0;
+    for s in &e.steps {
+        assert!(s.length > 0.0);
+        t += s.length;
+    }
+    assert!(t >= horizon);
+}
+
+#[test]
+fn a_decaying_linear_flow_is_enclosed_tightly_and_stays_contracting() {
+    let spec = system("    x: -x\n    y: -2*y\n", &["x", "y"]);
+    let f = flow(&spec);
+    let x0 = [(1.0, 2.0), (-1.0, 1.0)];
+    let e = f
+        .enclose(&boxed(&x0), &[], 1.0, &EnclosureOptions::default())
+        .unwrap();
+    assert_encloses(&spec, &x0, &e, 1.0);
+    // The exact end set is [e^-1, 2 e^-1] x [-e^-2, e^-2].
+    let end = &e.steps.last().unwrap().end;
+    let (a, b) = ((-1f64).exp(), (-2f64).exp());
+    assert!(end[0].lo <= a && 2.0 * a <= end[0].hi);
+    assert!(end[1].lo <= -b && b <= end[1].hi);
+    assert!(
+        (end[0].lo - a).abs() < 1e-3 && (end[0].hi - 2.0 * a).abs() < 1e-3,
+        "{:?}",
+        end[0]
+    );
+    assert!(end[1].width() < 2.0 * b + 2e-3, "{:?}", end[1]);
+}
+
+#[test]
+fn the_car_under_held_inputs_is_enclosed() {
+    let spec = system(
+        "    x: 3*cos(theta)\n    y: 3*sin(theta)\n    theta: 2/5\n",
+        &["x", "y", "theta"],
+    );
+    let f = flow(&spec);
+    let x0 = [(-0.1, 0.1), (-0.1, 0.1), (0.7, 0.75)];
+    let e = f
+        .enclose(&boxed(&x0), &[], 2.0, &EnclosureOptions::default())
+        .unwrap();
+    assert_encloses(&spec, &x0, &e, 2.0);
+    // theta(t) = theta0 + 0.4 t exactly, so its end interval is tight.
+    let end = &e.steps.last().unwrap().end;
+    assert!(
+        (end[2].lo - 1.5).abs() < 1e-9 && (end[2].hi - 1.55).abs() < 1e-9,
+        "{:?}",
+        end[2]
+    );
+}
+
+#[test]
+fn fields_that_are_not_twice_differentiable_use_the_first_order_form() {
+    let spec = system("    x: 1 - abs(x)\n    y: x\n", &["x", "y"]);
+    let f = flow(&spec);
+    let x0 = [(-0.5, 0.5), (0.0, 0.1)];
+    let e = f
+        .enclose(&boxed(&x0), &[], 1.5, &EnclosureOptions::default())
+        .unwrap();
+    assert_encloses(&spec, &x0, &e, 1.5);
+}
+
+#[test]
+fn a_flow_that_blows_up_is_an_error() {
+    // x' = x^2 from x0 = 2 reaches infinity at t = 1/2.
+    let spec = system("    x: x^2\n", &["x"]);
+    let f = flow(&spec);
+    let r = f.enclose(
+        &boxed(&[(1.0, 2.0)]),
+        &[],
+        2.0,
+        &EnclosureOptions::default(),
+    );
+    assert!(r.is_err(), "{r:?}");
+}
+
+#[test]
+fn region_checks_follow_the_rows_and_widening_contains_the_enclosure() {
+    let spec = system("    x: 1\n    y: 1\n", &["x", "y"]);
+    let f = flow(&spec);
+    let x0 = [(-0.1, 0.1), (-0.1, 0.1)];
+    let e = f
+        .enclose(&boxed(&x0), &[], 1.0, &EnclosureOptions::default())
+        .unwrap();
+    // The octagon of the simulated diagonal motion, bloated a little: the
+    // row x - y is constant along the flow, which the boxes alone would
+    // overestimate by the length of a step.
+    let pts: Vec<Vec<f64>> = [(-0.1, -0.1), (0.1, -0.1), (-0.1, 0.1), (0.1, 0.1)]
+        .iter()
+        .flat_map(|&(a, b)| [vec![a, b], vec![a + 1.0, b + 1.0]])
+        .collect();
+    let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
+    let region = WorkingRegion::enclosing(2, reachbc::engine::region::RegionKind::Octagon, refs)
+        .bloated(Bloat::Absolute(1e-6));
+    assert_eq!(e.leaves(&region), None);
+    // Shrink the far x bound: the flow crosses it near the end.
+    let mut short = region.clone();
+    let row = short
+        .rows
+        .iter()
+        .position(|r| r.terms == [(0, 1.0)])
+        .unwrap();
+    short.rows[row].hi = 0.9;
+    let (step, which) = e.leaves(&short).unwrap();
+    assert_eq!(which, row);
+    assert!(e.steps[step].to > 0.79);
+    let wide = e.widened(&short);
+    assert_eq!(e.leaves(&wide), None);
+    assert!(wide.rows[row].hi >= 1.1 && wide.rows[row].hi < 1.1 + 1e-6);
+}
