@@ -10,12 +10,17 @@
 #   scripts/experiments.sh --report  # rewrite the table from the last run's results
 #   scripts/experiments.sh --reevaluate  # re-run the final evaluations (on a quiet
 #                                        # machine, for the timings), then --report
+#   scripts/experiments.sh --retrain     # keep the last run's data; train the final
+#                                        # models again (current settings), evaluate, report
+#   MEMBERS=4 STOP_ON=total              # the final model: an ensemble of MEMBERS
+#                                        # networks, early stopping on STOP_ON (the defaults)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-quick=0; report=0; reevaluate=0
+quick=0; report=0; reevaluate=0; retrain=0
 [ "${1:-}" = "--quick" ] && quick=1
 [ "${1:-}" = "--report" ] && report=1
 [ "${1:-}" = "--reevaluate" ] && reevaluate=1 && report=1
+[ "${1:-}" = "--retrain" ] && retrain=1
 # REACHBC_BIN: a binary to run instead of building one (a copy keeps a long
 # run independent of later builds).
 if [ -n "${REACHBC_BIN:-}" ]; then
@@ -28,10 +33,15 @@ fi
 # random family points, seeds every search with the current model's
 # prediction, adds those records and retrains; see the README).
 if [ $quick = 1 ]; then
-  count=60; augment=0; epochs=300; tests=40; out=target/experiments-quick; rounds=1; refine=40
+  count=60; augment=0; epochs=300; tests=40; out=target/experiments-quick; rounds=1; refine=40; members=${MEMBERS:-2}
 else
-  count=2000; augment=2; epochs=3000; tests=1000; out=docs; rounds=${ROUNDS:-2}; refine=3000
+  count=2000; augment=2; epochs=3000; tests=1000; out=docs; rounds=${ROUNDS:-2}; refine=3000; members=${MEMBERS:-4}
 fi
+# The final model: an ensemble (the mean of `members` networks' predictions
+# is still one candidate, verified as is) with early stopping on the total
+# loss; on linear_complex's 4-round data, 4 members took first-shot
+# validity from 90.5% (one network) to 96.5% (see the README).
+stop_on=${STOP_ON:-total}
 # A quick run keeps its data apart, so it never clobbers a full run's.
 work=target/experiments-data
 [ $quick = 1 ] && work=target/experiments-quick-data
@@ -52,11 +62,23 @@ for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0
   fi
   [ $report = 1 ] && continue
   [ -n "${ONLY:-}" ] && [ "$ONLY" != "$spec" ] && continue
+  union="$work/$spec.union.jsonl"
+  final() {
+    $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs \
+      --members $members --stop-on $stop_on --plot "$out/metann_${spec}_loss.png" --json > "$work/$spec.train.json"
+    $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
+    if [ "$spec" = car ]; then extra="--input v=6,omega=0.1"; else extra=""; fi
+    $bin certify "spec/$spec.yaml" --problem "$problem" --model "$model" $extra --axes "$axes" --plot "$out/metann_${spec}_reach.png" --json > "$work/$spec.certify.json" || true
+  }
+  if [ $retrain = 1 ]; then
+    [ -f "$union" ] || { echo "no data for $spec in $work: run the full script first" >&2; exit 2; }
+    final
+    continue
+  fi
   rm -f "$data"
   $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --interior $interior --out "$data" --json > "$work/$spec.dataset.json"
   $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json > "$work/$spec.train0.json"
   $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval0.json"
-  union="$work/$spec.union.jsonl"
   cp "$data" "$union"
   for r in $(seq 1 $rounds); do
     more="$work/$spec.refine$r.jsonl"
@@ -64,13 +86,10 @@ for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0
     $bin dataset "spec/$spec.yaml" --problem "$problem" --count $refine --augment $augment --random --seed $((100 + r)) \
       --seed-model "$model" --seed-weight 5 --interior $interior --out "$more" --json > "$work/$spec.refine$r.json"
     cat "$more" >> "$union"
-    plot=""
-    [ $r = $rounds ] && plot="--plot $out/metann_${spec}_loss.png"
-    $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs $plot --json > "$work/$spec.train.json"
+    # Intermediate models (they seed the next round) are single networks.
+    [ $r = $rounds ] || $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs --json > "$work/$spec.train.json"
   done
-  $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
-  if [ "$spec" = car ]; then extra="--input v=6,omega=0.1"; else extra=""; fi
-  $bin certify "spec/$spec.yaml" --problem "$problem" --model "$model" $extra --axes "$axes" --plot "$out/metann_${spec}_reach.png" --json > "$work/$spec.certify.json" || true
+  final
 done
 python3 - "$work" "$out" "$count" "$augment" "$epochs" "$tests" "$rounds" "${rows[@]}" <<'PY'
 import json, sys, datetime
@@ -79,12 +98,17 @@ work, out, count, augment, epochs, tests, rounds = sys.argv[1:8]
 # The rounds the results came from (a --report run does not know them).
 first = sys.argv[8].split()[0]
 rounds = str(sum(1 for r in range(1, 100) if os.path.exists(f"{work}/{first}.refine{r}.json")))
+try:
+    members = len(json.load(open(f"{work}/{first}.train.json")).get("members") or [None])
+except (FileNotFoundError, ValueError):
+    members = 1
 lines = [
     "# MetaNN experiments",
     "",
     f"Generated by `scripts/experiments.sh` on {datetime.date.today()} ({rounds} refinement rounds; sweep {count} points, {augment} augmentations each, "
     f"at most {epochs} epochs; then refinement rounds of random points seeded by the current model's predictions; "
-    f"{tests} fresh random test instances, 2 s budget each, this 2-core machine).",
+    f"{tests} fresh random test instances, 2 s budget each, this 2-core machine). "
+    f"The refined model is an ensemble of {members} networks (the mean of their predictions, one candidate per instance).",
     "",
     "| problem | records | first-shot valid (first model) | first-shot valid (refined) | paper | fitted variants (no search) | valid after repair (2 s) | predict+verify median ms | p99 ms | paper (extract+verify) |",
     "|---|---|---|---|---|---|---|---|---|---|",

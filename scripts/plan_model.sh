@@ -2,7 +2,8 @@
 # Trains the car's planning MetaNN (models/car_plan_step) from scratch:
 # a sweep dataset of the `plan_step` family, a first model, then ROUNDS
 # refinement rounds (random family points seeded by the current model's
-# predictions, added to the data, retrained), then a 300-instance
+# predictions, added to the data, retrained; the final model is an
+# ensemble of MEMBERS networks, default 4), then a 300-instance
 # evaluation. Writes to OUT (default target/plan-model); copy the model to
 # models/ by hand after reviewing the evaluation.
 #
@@ -13,6 +14,7 @@ cd "$(dirname "$0")/.."
 cargo build --release --quiet
 bin=target/release/reachbc
 rounds=${ROUNDS:-4}
+members=${MEMBERS:-4}
 out=${OUT:-target/plan-model}
 mkdir -p "$out"
 spec=spec/car.yaml
@@ -24,6 +26,9 @@ for r in $(seq 1 "$rounds"); do
   $bin dataset $spec -p plan_step --count 2000 --random --seed $((200 + r)) \
     --seed-model "$out/car_plan_step" --seed-weight 5 --out "$out/refine$r.jsonl" --json > "$out/refine$r.json"
   cat "$out/refine$r.jsonl" >> "$out/data.jsonl"
-  $bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --json > "$out/train$r.json"
+  m=1
+  [ "$r" = "$rounds" ] && m=$members
+  $bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --members $m --stop-on total \
+    --json > "$out/train$r.json"
 done
 $bin evaluate $spec -p plan_step --model "$out/car_plan_step" --tests 300 --seed 1 --json | tee "$out/evaluate.json"

@@ -128,7 +128,8 @@ enum Command {
         /// studies' certificates, per prover; run from the repository root)
         /// or `synth` (success within the budget and times on random
         /// instances, and dataset throughput) or `plan` (the car's planning
-        /// loop over the suite's layouts, CEGIS and MetaNN certificates).
+        /// loop over the suite's layouts: CEGIS certificates, MetaNN ones,
+        /// and MetaNN ones in sound-horizon mode).
         which: String,
         /// Evaluations per measurement (`verify`: runs = evals / 10000;
         /// `synth`: instances = evals / 20000).
@@ -277,6 +278,12 @@ struct TrainArgs {
     /// training, hinges included).
     #[arg(long, default_value = "l1", value_parser = ["l1", "total"])]
     stop_on: String,
+    /// Train an ensemble of N networks (seeds SEED, SEED+1, ...; each with
+    /// its own validation split) whose prediction is the mean of theirs:
+    /// still one candidate per instance, verified as is. Weights of member
+    /// k >= 1 go to OUT.m<k>.bpk.
+    #[arg(long, default_value_t = 1)]
+    members: usize,
     /// Where to train: `cpu` (burn's flex backend) or `gpu[:N]` (burn's
     /// wgpu backend; needs a build with `--features gpu`).
     #[arg(long, default_value = "cpu")]
@@ -1589,12 +1596,39 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
         );
         b
     };
+    if a.members == 0 {
+        return Err(user_error("--members must be at least 1".into()));
+    }
     let start = std::time::Instant::now();
-    let (net, curve) = metann::train(&spec, problem, &records, &options, &mut |e, _, t, v| {
-        bar.set_position(e as u64);
-        bar.set_message(format!("train {t:.4}  validation {v:.4}"));
-    })
-    .map_err(user_error)?;
+    let mut nets = Vec::new();
+    let mut seeds = Vec::new();
+    let mut curve = Vec::new();
+    let mut member_figures = Vec::new();
+    for k in 0..a.members {
+        let seed = a.seed.wrapping_add(k as u64);
+        let o = metann::TrainOptions {
+            seed,
+            ..options.clone()
+        };
+        bar.set_position(0);
+        let (net, c) = metann::train(&spec, problem, &records, &o, &mut |e, _, t, v| {
+            bar.set_position(e as u64);
+            let who = if a.members > 1 {
+                format!("member {}/{}  ", k + 1, a.members)
+            } else {
+                String::new()
+            };
+            bar.set_message(format!("{who}train {t:.4}  validation {v:.4}"));
+        })
+        .map_err(user_error)?;
+        member_figures.push(json!({"seed": seed, "epochs": net.meta.epochs, "train_loss": net.meta.train_loss, "val_loss": net.meta.val_loss}));
+        if k == 0 {
+            curve = c;
+        }
+        nets.push(net);
+        seeds.push(seed);
+    }
+    let net = metann::MetaNet::ensemble(nets, &seeds).map_err(user_error)?;
     bar.finish_and_clear();
     net.save(&a.out).map_err(|m| Failure {
         code: ENV_ERROR,
@@ -1615,7 +1649,21 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
         .map_err(user_error)?;
     }
     let m = &net.meta;
-    let text = format!(
+    let mut text = String::new();
+    if a.members > 1 {
+        text.push_str(&format!(
+            "ensemble of {} networks (seeds {}..={}); validation losses {}\n",
+            a.members,
+            seeds[0],
+            seeds[seeds.len() - 1],
+            member_figures
+                .iter()
+                .map(|f| format!("{:.4}", f["val_loss"].as_f64().unwrap_or(f64::NAN)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    text += &format!(
         "trained on {} ({} certified records) in {:.1} s: best validation L1 {:.4} at epoch {} (training {:.4}); wrote {}.bpk and {}.json\n",
         a.dataset.display(),
         records.iter().filter(|r| r["certified"] == true).count(),
@@ -1628,7 +1676,7 @@ fn run_train(a: &TrainArgs) -> Result<(String, Value, u8), Failure> {
     );
     Ok((
         text,
-        json!({"ok": true, "model": a.out.display().to_string(), "epochs": m.epochs, "train_loss": m.train_loss, "val_loss": m.val_loss, "seconds": start.elapsed().as_secs_f64(), "curve": curve}),
+        json!({"ok": true, "model": a.out.display().to_string(), "epochs": m.epochs, "train_loss": m.train_loss, "val_loss": m.val_loss, "members": member_figures, "seconds": start.elapsed().as_secs_f64(), "curve": curve}),
         0,
     ))
 }

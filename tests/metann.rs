@@ -81,6 +81,41 @@ fn tiny_model_trains_certifies_and_evaluates() {
     assert!(v["val_loss"].as_f64().unwrap().is_finite());
     let (code, _, err) = train(&["--init-hinge", "-1"]);
     assert_eq!(code, Some(2), "{err}");
+    // An ensemble: one weights file per member, each member's figures, and
+    // it loads and certifies like one network.
+    let (code, v, err) = train(&["--members", "3", "--seed", "4"]);
+    assert_eq!(code, Some(0), "{err}");
+    let members = v["members"].as_array().unwrap();
+    assert_eq!(members.len(), 3);
+    assert_eq!(members[2]["seed"], 6);
+    assert!(other.with_extension("m1.bpk").is_file() && other.with_extension("m2.bpk").is_file());
+    let (code, v, err) = cli(&[
+        "certify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--model",
+        other.to_str().unwrap(),
+        "--initial",
+        "x=0.3:0.5,y=-0.2:0.1",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    std::fs::remove_file(other.with_extension("m2.bpk")).unwrap();
+    let (code, _, err) = cli(&[
+        "certify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--model",
+        other.to_str().unwrap(),
+        "--initial",
+        "x=0.3:0.5,y=-0.2:0.1",
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("ensemble member 2"), "{err}");
+    let (code, _, _) = train(&["--members", "0"]);
+    assert_eq!(code, Some(2));
 
     // Online certification: the answer is sound whichever path produced it.
     let reach = dir.join("reach.svg");

@@ -226,6 +226,24 @@ fn plan_cli_runs_a_smoke_sized_collision_suite_and_writes_the_plot() {
         }
     }
     assert!(std::fs::metadata(&plot).unwrap().len() > 1000);
+    // Sound-horizon mode through the CLI: each certified step names its proof.
+    let (code, v, err) = common::cli(&[
+        "plan",
+        "spec/car.yaml",
+        "--model",
+        "models/car_plan_step",
+        "--mode",
+        "sound-horizon",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    let steps = v["steps"].as_array().unwrap();
+    assert!(!steps.is_empty());
+    for s in steps.iter().filter(|s| s["verdict"] == "certified") {
+        assert_eq!(s["mode"], "sound-horizon", "{s}");
+        assert_eq!(s["horizon_proof"], "enclosure", "{s}");
+        assert!(s["times"]["enclose_ms"].as_f64().unwrap() > 0.0);
+    }
     let (code, v, err) = common::cli(&["plan", "spec/car.yaml", "--suite", "8", "--json"]);
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["layouts"], 8);
@@ -354,8 +372,17 @@ fn synth_cli_proves_a_sound_horizon_certificate() {
     let spec = dir.join("drift.yaml");
     std::fs::write(&spec, DRIFT).unwrap();
     let spec = spec.to_str().unwrap();
-    let (code, v, err) = common::cli(&["synth", spec, "--sound-horizon", "--json"]);
-    assert_eq!(code, Some(0), "{err}");
+    // A budget for a loaded machine and a debug build (the library test
+    // above gives 20 s too); it usually takes well under a second.
+    let (code, v, err) = common::cli(&[
+        "synth",
+        spec,
+        "--sound-horizon",
+        "--timeout",
+        "20s",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["certified"], true);
     assert_eq!(v["mode"], "closed");
     assert_eq!(v["states"], serde_json::json!(["x", "y", "t"]));

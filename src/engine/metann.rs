@@ -90,15 +90,44 @@ pub struct ModelMeta {
     pub train_loss: f64,
     /// Validation L1 loss at that epoch.
     pub val_loss: f64,
+    /// Further members of an ensemble (the first member is described by
+    /// the fields above): a prediction is the mean of every member's.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub members: Vec<MemberMeta>,
 }
 
-/// A trained MetaNN, ready to predict.
+/// One further member of an ensemble: the same layer sizes, its own
+/// training seed, normalisation and figures.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MemberMeta {
+    /// Training seed.
+    pub seed: u64,
+    /// Input means.
+    pub x_mean: Vec<f64>,
+    /// Input standard deviations.
+    pub x_std: Vec<f64>,
+    /// Output means.
+    pub y_mean: Vec<f64>,
+    /// Output standard deviations.
+    pub y_std: Vec<f64>,
+    /// Epochs trained (best validation epoch).
+    pub epochs: usize,
+    /// Training loss at that epoch.
+    pub train_loss: f64,
+    /// Validation loss at that epoch.
+    pub val_loss: f64,
+}
+
+/// A trained MetaNN (one network or an ensemble), ready to predict.
 pub struct MetaNet {
     mlp: Mlp,
     /// The same layers as plain arrays, for one-sample inference: a burn
     /// forward pass of one sample costs about 0.3 ms in tensor set-up,
     /// these loops a few microseconds.
     dense: Vec<Dense>,
+    /// Further ensemble members (weights and plain layers), in the order
+    /// of `meta.members`.
+    members: Vec<(Mlp, Vec<Dense>)>,
     /// Its metadata.
     pub meta: ModelMeta,
 }
@@ -135,29 +164,68 @@ fn dense_layers(mlp: &Mlp) -> Vec<Dense> {
 impl MetaNet {
     fn from_mlp(mlp: Mlp, meta: ModelMeta) -> MetaNet {
         let dense = dense_layers(&mlp);
-        MetaNet { mlp, dense, meta }
+        MetaNet {
+            mlp,
+            dense,
+            members: Vec::new(),
+            meta,
+        }
     }
 
-    /// The network on standardised inputs, with the plain layers.
-    fn forward_one(&self, x: &[f32]) -> Vec<f32> {
-        let mut x = x.to_vec();
-        for (k, layer) in self.dense.iter().enumerate() {
-            let mut y = layer.bias.clone();
-            for (i, xi) in x.iter().enumerate() {
-                let row = &layer.weight[i * layer.outputs..(i + 1) * layer.outputs];
-                for (yj, w) in y.iter_mut().zip(row) {
-                    *yj += xi * w;
-                }
+    /// Joins networks trained for the same problem and layer sizes into an
+    /// ensemble whose prediction is the mean of theirs (the first one's
+    /// metadata describes the model; its figures are the first member's).
+    pub fn ensemble(nets: Vec<MetaNet>, seeds: &[u64]) -> Result<MetaNet, String> {
+        let mut nets = nets.into_iter();
+        let mut first = nets.next().ok_or("an ensemble needs a member")?;
+        for (k, net) in nets.enumerate() {
+            let (a, b) = (&first.meta, &net.meta);
+            if a.sizes != b.sizes || a.basis != b.basis || a.features != b.features {
+                return Err("ensemble members differ in layers, basis or features".into());
             }
-            if k + 1 < self.dense.len() {
-                for v in &mut y {
-                    *v = v.max(0.0);
-                }
-            }
-            x = y;
+            let m = net.meta;
+            first.meta.members.push(MemberMeta {
+                seed: seeds.get(k + 1).copied().unwrap_or(0),
+                x_mean: m.x_mean,
+                x_std: m.x_std,
+                y_mean: m.y_mean,
+                y_std: m.y_std,
+                epochs: m.epochs,
+                train_loss: m.train_loss,
+                val_loss: m.val_loss,
+            });
+            first.members.push((net.mlp, net.dense));
+            first.members.extend(net.members);
+            first.meta.members.extend(m.members);
         }
-        x
+        Ok(first)
     }
+
+    /// Number of networks (1 unless an ensemble).
+    pub fn size(&self) -> usize {
+        1 + self.members.len()
+    }
+}
+
+/// A plain-array network on standardised inputs (ReLU between layers).
+fn forward_dense(dense: &[Dense], x: &[f32]) -> Vec<f32> {
+    let mut x = x.to_vec();
+    for (k, layer) in dense.iter().enumerate() {
+        let mut y = layer.bias.clone();
+        for (i, xi) in x.iter().enumerate() {
+            let row = &layer.weight[i * layer.outputs..(i + 1) * layer.outputs];
+            for (yj, w) in y.iter_mut().zip(row) {
+                *yj += xi * w;
+            }
+        }
+        if k + 1 < dense.len() {
+            for v in &mut y {
+                *v = v.max(0.0);
+            }
+        }
+        x = y;
+    }
+    x
 }
 
 /// The input features of an instance: box centre and width per state, then
@@ -586,6 +654,7 @@ pub fn train(
         epochs,
         train_loss,
         val_loss,
+        members: Vec::new(),
     };
     Ok((MetaNet::from_mlp(model, meta), curve))
 }
@@ -775,20 +844,38 @@ fn weights(path: &Path) -> PathBuf {
     path.with_extension("bpk")
 }
 
+/// Weights of ensemble member `k >= 1`: `PATH.m<k>.bpk`.
+fn member_weights(path: &Path, k: usize) -> PathBuf {
+    path.with_extension(format!("m{k}.bpk"))
+}
+
 impl MetaNet {
     /// Predicts coefficients for one instance's features.
+    /// For an ensemble, the mean of its members' predictions.
     pub fn predict(&self, features: &[f64]) -> Vec<f64> {
         let m = &self.meta;
-        let x: Vec<f32> = features
-            .iter()
-            .enumerate()
-            .map(|(j, v)| ((v - m.x_mean[j]) / m.x_std[j]) as f32)
-            .collect();
-        self.forward_one(&x)
-            .iter()
-            .enumerate()
-            .map(|(j, v)| *v as f64 * m.y_std[j] + m.y_mean[j])
-            .collect()
+        let one =
+            |dense: &[Dense], x_mean: &[f64], x_std: &[f64], y_mean: &[f64], y_std: &[f64]| {
+                let x: Vec<f32> = features
+                    .iter()
+                    .enumerate()
+                    .map(|(j, v)| ((v - x_mean[j]) / x_std[j]) as f32)
+                    .collect();
+                forward_dense(dense, &x)
+                    .iter()
+                    .enumerate()
+                    .map(|(j, v)| *v as f64 * y_std[j] + y_mean[j])
+                    .collect::<Vec<f64>>()
+            };
+        let mut sum = one(&self.dense, &m.x_mean, &m.x_std, &m.y_mean, &m.y_std);
+        for ((_, dense), mm) in self.members.iter().zip(&m.members) {
+            let p = one(dense, &mm.x_mean, &mm.x_std, &mm.y_mean, &mm.y_std);
+            for (s, v) in sum.iter_mut().zip(p) {
+                *s += v;
+            }
+        }
+        let n = self.size() as f64;
+        sum.iter().map(|v| v / n).collect()
     }
 
     /// Saves atomically: `PATH.bpk` (weights) and `PATH.json` (metadata),
@@ -798,12 +885,17 @@ impl MetaNet {
         if let Some(parent) = w.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
         }
-        let w_tmp = w.with_extension("tmp.bpk");
-        self.mlp
-            .clone()
-            .save_file(&w_tmp)
-            .map_err(|e| format!("{}: {e:?}", w_tmp.display()))?;
-        std::fs::rename(&w_tmp, &w).map_err(|e| format!("{}: {e}", w.display()))?;
+        let put = |mlp: &Mlp, w: &Path| -> Result<(), String> {
+            let w_tmp = w.with_extension("tmp.bpk");
+            mlp.clone()
+                .save_file(&w_tmp)
+                .map_err(|e| format!("{}: {e:?}", w_tmp.display()))?;
+            std::fs::rename(&w_tmp, w).map_err(|e| format!("{}: {e}", w.display()))
+        };
+        put(&self.mlp, &w)?;
+        for (k, (mlp, _)) in self.members.iter().enumerate() {
+            put(mlp, &member_weights(path, k + 1))?;
+        }
         let j_tmp = j.with_extension("tmp.json");
         let text = serde_json::to_string_pretty(&self.meta).map_err(|e| e.to_string())?;
         std::fs::write(&j_tmp, text).map_err(|e| format!("{}: {e}", j_tmp.display()))?;
@@ -846,10 +938,28 @@ impl MetaNet {
             return Err(format!("{}: missing weights file", w.display()));
         }
         let device = Device::flex();
-        let mlp = Mlp::new(&meta.sizes, &device)
-            .try_load_file(&w)
-            .map_err(|e| format!("{}: {e:?}", w.display()))?;
-        Ok(MetaNet::from_mlp(mlp, meta))
+        let get = |w: &Path| {
+            Mlp::new(&meta.sizes, &device)
+                .try_load_file(w)
+                .map_err(|e| format!("{}: {e:?}", w.display()))
+        };
+        let mlp = get(&w)?;
+        let mut members = Vec::new();
+        for k in 1..=meta.members.len() {
+            let w = member_weights(path, k);
+            if !w.exists() {
+                return Err(format!(
+                    "{}: missing weights of ensemble member {k}",
+                    w.display()
+                ));
+            }
+            let m = get(&w)?;
+            let d = dense_layers(&m);
+            members.push((m, d));
+        }
+        let mut net = MetaNet::from_mlp(mlp, meta);
+        net.members = members;
+        Ok(net)
     }
 }
 
@@ -1274,6 +1384,7 @@ mod tests {
                 epochs: 0,
                 train_loss: 0.0,
                 val_loss: 0.0,
+                members: vec![],
             },
         );
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -1281,7 +1392,7 @@ mod tests {
             let x: Vec<f32> = (0..4).map(|_| rng.random_range(-3.0..3.0)).collect();
             let t = Tensor::<2>::from_data(TensorData::new(x.clone(), [1, 4]), &device);
             let want: Vec<f32> = mlp.forward(t).into_data().try_to_vec::<f32>().unwrap();
-            let got = net.forward_one(&x);
+            let got = forward_dense(&net.dense, &x);
             for (g, w) in got.iter().zip(&want) {
                 assert!(
                     (g - w).abs() <= 1e-5 * (1.0 + w.abs()),
@@ -1289,6 +1400,47 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn an_ensemble_predicts_the_mean_of_its_members() {
+        let device = Device::flex();
+        let meta = |shift: f64| ModelMeta {
+            spec: String::new(),
+            problem: String::new(),
+            fingerprint: String::new(),
+            basis: vec!["1".into(), "x".into()],
+            features: vec!["center:x".into(), "width:x".into()],
+            sizes: vec![2, 8, 2],
+            x_mean: vec![shift, 0.0],
+            x_std: vec![1.0, 2.0],
+            y_mean: vec![0.0, shift],
+            y_std: vec![1.0, 3.0],
+            epochs: 0,
+            train_loss: 0.0,
+            val_loss: 0.0,
+            members: vec![],
+        };
+        let nets: Vec<MetaNet> = (0..3)
+            .map(|k| MetaNet::from_mlp(Mlp::new(&[2, 8, 2], &device), meta(k as f64)))
+            .collect();
+        let f = [0.3, 0.7];
+        let each: Vec<Vec<f64>> = nets.iter().map(|n| n.predict(&f)).collect();
+        let ens = MetaNet::ensemble(nets, &[1, 2, 3]).unwrap();
+        assert_eq!(ens.size(), 3);
+        assert_eq!(ens.meta.members.len(), 2);
+        assert_eq!(ens.meta.members[1].seed, 3);
+        let got = ens.predict(&f);
+        for j in 0..2 {
+            let want = (each[0][j] + each[1][j] + each[2][j]) / 3.0;
+            assert!((got[j] - want).abs() < 1e-12, "{got:?} vs {each:?}");
+        }
+        // Members must agree on their layers.
+        let a = MetaNet::from_mlp(Mlp::new(&[2, 8, 2], &device), meta(0.0));
+        let mut m = meta(0.0);
+        m.sizes = vec![2, 4, 2];
+        let b = MetaNet::from_mlp(Mlp::new(&[2, 4, 2], &device), m);
+        assert!(MetaNet::ensemble(vec![a, b], &[0, 1]).is_err());
     }
 
     /// The linear_complex spec with its Lyapunov certificate
