@@ -1273,6 +1273,22 @@ pub struct Evaluation {
     /// Failed predictions by the first condition not proved and its
     /// verdict (see [`Certified::prediction_failure`]).
     pub first_shot_failures: std::collections::BTreeMap<String, usize>,
+    /// The instances whose prediction failed, in test order: the features
+    /// (by name) and the first condition not proved.
+    pub failed_instances: Vec<FailedInstance>,
+}
+
+/// One test instance whose prediction was not proved as is.
+#[derive(Clone, Debug, Serialize)]
+pub struct FailedInstance {
+    /// Test number (from 0).
+    pub test: usize,
+    /// The MetaNN features, by name.
+    pub features: std::collections::BTreeMap<String, f64>,
+    /// The first condition not proved, with its verdict.
+    pub failure: String,
+    /// How it was certified in the end.
+    pub path: CertifyPath,
 }
 
 /// Certifies `tests` fresh random instances of the problem's family.
@@ -1293,7 +1309,8 @@ pub fn evaluate(
     let mut pv = Vec::new();
     let mut with_sim = Vec::new();
     let mut failures = std::collections::BTreeMap::new();
-    for _ in 0..tests {
+    let mut failed_instances = Vec::new();
+    for test in 0..tests {
         let point = super::dataset::random_point(spec, problem, &mut rng)?;
         let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
         let f = features(&point.initial, &point.inputs, &net.meta.features);
@@ -1315,6 +1332,18 @@ pub fn evaluate(
         let c = certify_with(net, &ispec, &iproblem, &f, &field, &o)?;
         if let Some(why) = &c.prediction_failure {
             *failures.entry(why.clone()).or_insert(0) += 1;
+            failed_instances.push(FailedInstance {
+                test,
+                features: net
+                    .meta
+                    .features
+                    .iter()
+                    .cloned()
+                    .zip(f.iter().copied())
+                    .collect(),
+                failure: why.clone(),
+                path: c.path,
+            });
         }
         match c.path {
             CertifyPath::Predicted => {
@@ -1344,6 +1373,7 @@ pub fn evaluate(
         p99_ms: q(&mut pv, 0.99),
         median_with_simulation_ms: q(&mut with_sim, 0.5),
         first_shot_failures: failures,
+        failed_instances,
     })
 }
 
