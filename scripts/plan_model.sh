@@ -9,22 +9,29 @@
 #
 #   scripts/plan_model.sh              # 4 rounds
 #   ROUNDS=2 OUT=/tmp/pm scripts/plan_model.sh
+#   MEMBERS=1 INTERIOR=0 scripts/plan_model.sh   # one network, tightest certificates
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-bin=target/release/reachbc
+if [ -n "${REACHBC_BIN:-}" ]; then
+  bin=$REACHBC_BIN
+else
+  cargo build --release --quiet
+  bin=target/release/reachbc
+fi
 rounds=${ROUNDS:-4}
 members=${MEMBERS:-4}
+# `dataset --interior` (see scripts/experiments.sh and the README).
+interior=${INTERIOR:-0.3}
 out=${OUT:-target/plan-model}
 mkdir -p "$out"
 spec=spec/car.yaml
 rm -f "$out/data.jsonl"
-$bin dataset $spec -p plan_step --count 1500 --augment 1 --out "$out/data.jsonl" --json > "$out/dataset.json"
+$bin dataset $spec -p plan_step --count 1500 --augment 1 --interior $interior --out "$out/data.jsonl" --json > "$out/dataset.json"
 $bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --json > "$out/train0.json"
 for r in $(seq 1 "$rounds"); do
   rm -f "$out/refine$r.jsonl"
   $bin dataset $spec -p plan_step --count 2000 --random --seed $((200 + r)) \
-    --seed-model "$out/car_plan_step" --seed-weight 5 --out "$out/refine$r.jsonl" --json > "$out/refine$r.json"
+    --seed-model "$out/car_plan_step" --seed-weight 5 --interior $interior --out "$out/refine$r.jsonl" --json > "$out/refine$r.json"
   cat "$out/refine$r.jsonl" >> "$out/data.jsonl"
   m=1
   [ "$r" = "$rounds" ] && m=$members

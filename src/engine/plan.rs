@@ -901,6 +901,7 @@ impl<'a> Planner<'a> {
         attempt.times.total = start.elapsed().as_secs_f64();
         Ok(attempt)
     }
+
     /// A validated enclosure of every trajectory from the box `initial`
     /// under the held inputs `u` over the step.
     fn enclose(&self, initial: &[(f64, f64)], u: &[f64]) -> Result<Enclosure, String> {
