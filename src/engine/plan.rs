@@ -858,7 +858,12 @@ impl<'a> Planner<'a> {
                 Err(why) => attempt.horizon_note = Some(why),
             }
         }
-        if let Some(tf) = &self.timed
+        // Only a certified step is worth the time-augmented search: one
+        // that has no working-region certificate meets an obstacle or
+        // leaves every region we can prove, and the budget is better left
+        // to the safe controllers.
+        if attempt.certified
+            && let Some(tf) = &self.timed
             && deadline.saturating_duration_since(Instant::now()) > Duration::from_millis(50)
         {
             let (aspec, aproblem) =
