@@ -510,7 +510,7 @@ pub fn synth(
                 seed_coefficients: None,
                 simulation: sim,
                 max_iterations: 30,
-                interior: 0.0,
+                interior: crate::engine::synth::Interior::NONE,
                 seed_weight: 0.5,
             };
             let start = Instant::now();
@@ -556,7 +556,7 @@ pub fn synth(
         mode: p.mode,
         bloats: crate::engine::synth::bloats_of(p),
         samples: 32,
-        interior: 0.0,
+        interior: crate::engine::synth::Interior::NONE,
         seed_weight: 0.5,
         random: false,
     };

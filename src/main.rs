@@ -205,6 +205,14 @@ struct DatasetArgs {
     /// its error; large BETA gives looser reach sets.
     #[arg(long, default_value_t = 0.0, value_name = "BETA")]
     interior: f64,
+    /// Raise the flow condition's margin further, alone: to BETA times the
+    /// largest flow margin the samples allow with the other conditions'
+    /// rows at theirs (after `--interior`, if given). X0 must fit inside
+    /// {B <= 0} and that inside Xb, which often leaves the common margin
+    /// of `--interior` small; this moves the certificate away from
+    /// tangency with the flow, the condition a prediction error breaks.
+    #[arg(long, default_value_t = 0.0, value_name = "BETA")]
+    interior_flow: f64,
     /// Start each search from this trained model's prediction (as given to
     /// `train --out`) instead of the previous sweep point's certificate: a
     /// refinement dataset of certificates near what the model predicts.
@@ -1272,7 +1280,7 @@ fn run_synth(a: &SynthArgs) -> Result<(String, Value, u8), Failure> {
         seed_coefficients: None,
         simulation: sim,
         max_iterations: 30,
-        interior: 0.0,
+        interior: reachbc::engine::synth::Interior::NONE,
         seed_weight: 0.5,
     };
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(user_error)?;
@@ -1454,11 +1462,15 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
             a.sigma
         )));
     }
-    if !(0.0..=1.0).contains(&a.interior) {
-        return Err(user_error(format!(
-            "--interior must be between 0 and 1, found {}",
-            a.interior
-        )));
+    for (flag, beta) in [
+        ("--interior", a.interior),
+        ("--interior-flow", a.interior_flow),
+    ] {
+        if !(0.0..=1.0).contains(&beta) {
+            return Err(user_error(format!(
+                "{flag} must be between 0 and 1, found {beta}"
+            )));
+        }
     }
     let options = dataset::DatasetOptions {
         count: a.count,
@@ -1473,7 +1485,10 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
         },
         bloats: reachbc::engine::synth::bloats_of(problem),
         samples: problem.simulation.samples.unwrap_or(32),
-        interior: a.interior,
+        interior: reachbc::engine::synth::Interior {
+            all: a.interior,
+            flow: a.interior_flow,
+        },
         seed_weight: a.seed_weight,
         random: a.random,
     };
@@ -1709,6 +1724,7 @@ fn run_certify(a: &CertifyArgs) -> Result<(String, Value, u8), Failure> {
         .to_json(&ispec, &iproblem, options.mode, &initial, &inputs);
     value["path"] = json!(c.path);
     value["prediction_failure"] = json!(c.prediction_failure);
+    value["prediction"] = json!(c.prediction);
     value["times"] = json!(c.times);
     let text = format!(
         "problem `{}`: {:?} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}\n",

@@ -293,7 +293,7 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
         seed_coefficients: None,
         simulation: sim,
         max_iterations: 30,
-        interior: 0.0,
+        interior: synth::Interior::NONE,
         seed_weight: 0.5,
     };
     let r = synth::synthesize(&ts, &tp, &options).unwrap();

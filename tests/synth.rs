@@ -222,6 +222,8 @@ fn interior_datasets_hold_verified_certificates() {
         "6",
         "--interior",
         "0.5",
+        "--interior-flow",
+        "0.5",
         "--out",
         out.to_str().unwrap(),
         "--json",
@@ -253,6 +255,20 @@ fn interior_datasets_hold_verified_certificates() {
     ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--interior"), "{err}");
+    let (code, _, err) = run(&[
+        "dataset",
+        "spec/linear_complex.yaml",
+        "-p",
+        "sweep",
+        "--count",
+        "2",
+        "--interior-flow",
+        "1.5",
+        "--out",
+        dir.join("bad.jsonl").to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--interior-flow"), "{err}");
 }
 
 #[test]
@@ -352,4 +368,92 @@ fn dataset_shards_merge_deterministically() {
         let (code, _, err) = run(&bad);
         assert_eq!(code, Some(2), "{bad:?}: {err}");
     }
+}
+
+/// How many of `draws` seeded perturbations of `coefficients` (noise of
+/// norm `eps` times theirs) the sound verifier still proves the flow
+/// condition for, on the synthesis's own region.
+fn flow_robustness(
+    spec: &reachbc::front::Spec,
+    problem: &reachbc::front::spec::Problem,
+    synthesis: &reachbc::engine::synth::Synthesis,
+    eps: f64,
+    draws: usize,
+) -> usize {
+    use rand::{Rng, SeedableRng};
+    use reachbc::engine::{synth, verify};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let c = &synthesis.coefficients;
+    let norm = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let scale = eps * norm / (c.len() as f64).sqrt();
+    let (vs, vp) = synth::on_region(spec, problem, &synthesis.region, problem.mode);
+    (0..draws)
+        .filter(|_| {
+            let exact: Vec<_> = c
+                .iter()
+                .map(|v| {
+                    let noisy = v + scale * rng.random_range(-1.7f64..1.7);
+                    reachbc::symbolic::rational::rational_from_f64(noisy).unwrap()
+                })
+                .collect();
+            let report = verify::verify(&vs, &vp, &exact, &verify::Options::default());
+            report
+                .conditions
+                .iter()
+                .any(|c| c.name == "flow" && c.verdict == verify::Verdict::Valid)
+        })
+        .count()
+}
+
+#[test]
+fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
+    use reachbc::engine::{simulate, synth};
+    use reachbc::symbolic::rational::rational_from_f64;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_complex.yaml");
+    let spec = reachbc::load_spec(&path).map_err(|(_, e)| e).unwrap().0;
+    let family = spec.problem("sweep").unwrap();
+    let run = |centre: (f64, f64), interior: synth::Interior| {
+        let initial: Vec<_> = [centre.0, centre.1]
+            .iter()
+            .map(|c| {
+                (
+                    rational_from_f64(c - 0.1).unwrap(),
+                    rational_from_f64(c + 0.1).unwrap(),
+                )
+            })
+            .collect();
+        let (s, p) = synth::instance(&spec, family, &initial, &[]);
+        let options = synth::SynthOptions {
+            timeout: Duration::from_secs(20),
+            mode: p.mode,
+            bloats: synth::bloats_of(&p),
+            seed: 0,
+            seed_coefficients: None,
+            simulation: simulate::Settings::new(30.0),
+            max_iterations: 30,
+            interior,
+            seed_weight: 0.5,
+        };
+        let r = synth::synthesize(&s, &p, &options).unwrap();
+        assert!(r.certified, "{centre:?} {interior:?}: {:?}", r.failure);
+        (s, p, r)
+    };
+    let (mut tight, mut inner) = (0, 0);
+    for centre in [(0.5, 0.0), (-0.7, 0.6), (0.9, 0.8), (0.2, -0.8)] {
+        let (s, p, r) = run(centre, synth::Interior::NONE);
+        tight += flow_robustness(&s, &p, &r, 0.01, 24);
+        let flow = synth::Interior {
+            all: 0.0,
+            flow: 0.8,
+        };
+        let (s, p, r) = run(centre, flow);
+        inner += flow_robustness(&s, &p, &r, 0.01, 24);
+    }
+    eprintln!("flow proved under 1% noise: interior-flow {inner}, tightest {tight} of 96");
+    // Certificates away from tangency with the flow keep it under the
+    // kind of coefficient error a MetaNN makes.
+    assert!(
+        inner > tight,
+        "interior-flow {inner} vs tightest {tight} of 96"
+    );
 }

@@ -209,8 +209,8 @@ pub struct DatasetOptions {
     /// Simulation samples.
     pub samples: usize,
     /// How far inside the feasible set to store certificates (see
-    /// `SynthOptions::interior`).
-    pub interior: f64,
+    /// [`super::synth::Interior`]).
+    pub interior: super::synth::Interior,
     /// See `SynthOptions::seed_weight`.
     pub seed_weight: f64,
     /// Draw the points at random from the family instead of sweeping it.

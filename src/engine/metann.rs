@@ -1069,6 +1069,9 @@ pub struct Certified {
     /// When the prediction was not proved: the first condition not proved
     /// on the last bloat value tried, and its verdict (`"init invalid"`).
     pub prediction_failure: Option<String>,
+    /// The network's prediction (template coefficients), whichever path
+    /// succeeded.
+    pub prediction: Vec<f64>,
     /// The synthesis-like result (coefficients, region, bloat...).
     pub synthesis: synth::Synthesis,
     /// Stage times.
@@ -1195,6 +1198,7 @@ pub fn certify_with(
                 return Ok(Certified {
                     path,
                     prediction_failure,
+                    prediction,
                     synthesis,
                     times,
                 });
@@ -1231,10 +1235,10 @@ pub fn certify_with(
         mode: options.mode,
         bloats: options.bloats.clone(),
         seed: options.simulation.seed,
-        seed_coefficients: Some(prediction),
+        seed_coefficients: Some(prediction.clone()),
         simulation: options.simulation.clone(),
         max_iterations: 30,
-        interior: 0.0,
+        interior: synth::Interior::NONE,
         seed_weight: 0.5,
     };
     let synthesis = synth::synthesize_with(spec, problem, field, &so)?;
@@ -1247,6 +1251,7 @@ pub fn certify_with(
     Ok(Certified {
         path,
         prediction_failure,
+        prediction,
         synthesis,
         times,
     })
@@ -1289,6 +1294,8 @@ pub struct FailedInstance {
     pub failure: String,
     /// How it was certified in the end.
     pub path: CertifyPath,
+    /// The prediction that was not proved (template coefficients).
+    pub prediction: Vec<f64>,
 }
 
 /// Certifies `tests` fresh random instances of the problem's family.
@@ -1343,6 +1350,7 @@ pub fn evaluate(
                     .collect(),
                 failure: why.clone(),
                 path: c.path,
+                prediction: c.prediction.clone(),
             });
         }
         match c.path {

@@ -779,7 +779,7 @@ impl<'a> Planner<'a> {
                 seed_coefficients: None,
                 simulation: settings,
                 max_iterations: 30,
-                interior: 0.0,
+                interior: synth::Interior::NONE,
                 seed_weight: 0.5,
             };
             let bp: Vec<f64> = self
@@ -882,7 +882,7 @@ impl<'a> Planner<'a> {
                 seed_coefficients: None,
                 simulation: tb_settings.clone(),
                 max_iterations: 30,
-                interior: 0.0,
+                interior: synth::Interior::NONE,
                 seed_weight: 0.5,
             };
             let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;

@@ -56,18 +56,47 @@ pub struct SynthOptions {
     pub simulation: Settings,
     /// Most CEGIS iterations per bloat value.
     pub max_iterations: usize,
-    /// How far inside the feasible set to move a proved certificate,
-    /// in `[0, 1]`: 0 keeps the tightest one; `β > 0` re-solves the learner
-    /// on the same sampled constraints with the margin raised to `β` times
-    /// the largest margin they allow (1: the margin-maximising certificate),
-    /// still maximising tightness, and keeps the result if it is proved too.
-    /// An interior certificate tolerates perturbation (a MetaNN's
-    /// prediction error) better than the tightest one.
-    pub interior: f64,
+    /// How far inside the learner's feasible set to move a proved
+    /// certificate (see [`Interior`]): an interior certificate tolerates
+    /// perturbation (a MetaNN's prediction error) better than the tightest
+    /// one.
+    pub interior: Interior,
     /// Weight of `Σ |a_i - s_i|` against tightness when a seed `s` is
     /// given (0.5: tightness first; large: the certified certificate
     /// nearest the seed).
     pub seed_weight: f64,
+}
+
+/// How far inside the learner's feasible set to move a proved certificate.
+/// After a proof the learner is re-solved on the same sampled constraints
+/// with raised margins, still maximising tightness, and the result is kept
+/// if it is proved too. Both fractions are in `[0, 1]`; zero (the default)
+/// keeps the tightest certificate.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Interior {
+    /// `β`: every row's margin raised to `β` times the largest common
+    /// margin the constraints allow (1: the margin-maximising certificate).
+    pub all: f64,
+    /// `β_f`: the flow rows' margin raised further, to `β_f` times the
+    /// largest flow margin the constraints allow with the other rows held
+    /// at theirs. The initial and boundary rows often bound the common
+    /// margin (X0 must fit inside `{B <= 0}`, and that inside Xb), which
+    /// leaves the flow condition, the one a prediction error breaks, with
+    /// almost none; this raises it alone.
+    pub flow: f64,
+}
+
+impl Interior {
+    /// No interior step: the tightest certificate.
+    pub const NONE: Interior = Interior {
+        all: 0.0,
+        flow: 0.0,
+    };
+
+    /// Whether a proved certificate is moved at all.
+    pub fn any(&self) -> bool {
+        self.all > 0.0 || self.flow > 0.0
+    }
 }
 
 /// Time spent per stage, in seconds.
@@ -464,7 +493,7 @@ fn learn(
     flow: &[Row],
     tight: &[f64],
     seed: Option<(&[f64], f64)>,
-    margin: f64,
+    margins: [f64; 3],
     deadline: Instant,
 ) -> Option<Vec<f64>> {
     let d = tight.len();
@@ -495,9 +524,9 @@ fn learn(
             }
         }
     };
-    add(&mut lp, init, ComparisonOp::Le, -margin);
-    add(&mut lp, pos, ComparisonOp::Ge, margin);
-    add(&mut lp, flow, ComparisonOp::Le, -margin);
+    add(&mut lp, init, ComparisonOp::Le, -margins[0]);
+    add(&mut lp, pos, ComparisonOp::Ge, margins[1]);
+    add(&mut lp, flow, ComparisonOp::Le, -margins[2]);
     let left = deadline.saturating_duration_since(Instant::now());
     if left.is_zero() {
         return None;
@@ -508,22 +537,27 @@ fn learn(
 }
 
 /// [`learn`] with pool checks: solves on the `active` rows (init, positive,
-/// flow), adds each pool's worst violations (at half the margin) to the
-/// active rows and solves again, at most 12 times. `None` if the LP is
-/// infeasible or the pools are still violated.
+/// flow), with `margins` per kind, adds each pool's worst violations (at
+/// half its margin) to the active rows and solves again, at most 12 times.
+/// `None` if the LP is infeasible or the pools are still violated.
 fn learn_checked(
     pools: [&[Row]; 3],
     active: &mut [Vec<Row>; 3],
     tight: &[f64],
     seed: Option<(&[f64], f64)>,
-    margin: f64,
+    margins: [f64; 3],
     deadline: Instant,
 ) -> Option<Vec<f64>> {
     for _ in 0..12 {
         let [init, pos, flow] = &*active;
-        let a = learn(init, pos, flow, tight, seed, margin, deadline)?;
+        let a = learn(init, pos, flow, tight, seed, margins, deadline)?;
         let mut added = 0;
-        for ((pool, rows), sign) in pools.iter().zip(active.iter_mut()).zip([1.0, -1.0, 1.0]) {
+        for (((pool, rows), sign), margin) in pools
+            .iter()
+            .zip(active.iter_mut())
+            .zip([1.0, -1.0, 1.0])
+            .zip(margins)
+        {
             let mut bad: Vec<(f64, usize)> = pool
                 .iter()
                 .enumerate()
@@ -543,11 +577,12 @@ fn learn_checked(
     None
 }
 
-/// The margin-maximising coefficients over the `active` rows (init,
-/// positive, flow): max t with every row at margin t, `|a_i| <= 1`, ties
-/// broken towards tightness. Returns them with the margin t reached.
+/// The margin-maximising coefficients over row `groups`, each `(rows,
+/// sign, margin)` asking `sign * a·r <= -margin`: max t with the rows of
+/// the groups whose margin is `None` at margin t, `|a_i| <= 1`, ties broken
+/// towards tightness. Returns them with the margin t reached.
 fn robust_learn(
-    active: &[Vec<Row>; 3],
+    groups: &[(&[Row], f64, Option<f64>)],
     tight: &[f64],
     deadline: Instant,
 ) -> Option<(Vec<f64>, f64)> {
@@ -557,17 +592,24 @@ fn robust_learn(
         .map(|i| lp.add_var(1e-3 * tight[i], (-1.0, 1.0)))
         .collect();
     let t = lp.add_var(1.0, (0.0, 1.0));
-    for (rows, sign) in active.iter().zip([1.0, -1.0, 1.0]) {
+    for &(rows, sign, margin) in groups {
         for r in rows {
-            // sign * a·r + t <= 0
             let mut terms: Vec<(microlp::Variable, f64)> = a
                 .iter()
                 .zip(&r.coefficients)
                 .filter(|(_, c)| c.abs() > 1e-15)
                 .map(|(v, c)| (*v, sign * c))
                 .collect();
-            terms.push((t, 1.0));
-            lp.add_constraint(terms, ComparisonOp::Le, 0.0);
+            match margin {
+                None => {
+                    terms.push((t, 1.0));
+                    lp.add_constraint(terms, ComparisonOp::Le, 0.0);
+                }
+                Some(m) if !terms.is_empty() => {
+                    lp.add_constraint(terms, ComparisonOp::Le, -m);
+                }
+                Some(_) => {}
+            }
         }
     }
     let left = deadline.saturating_duration_since(Instant::now());
@@ -579,6 +621,158 @@ fn robust_learn(
     let reached = solution.var_value(t);
     (reached > 0.0).then(|| (a.iter().map(|v| solution.var_value(*v)).collect(), reached))
 }
+
+/// Points of the zero set of `B = a·m(x)` (scaled basis): on each segment
+/// from `centre` (where B < 0) to a point of `targets` where B > 0, the
+/// crossing found by bisection. Segments without a sign change give none.
+fn zero_points(
+    basis: &Basis<'_>,
+    a: &[f64],
+    centre: &[f64],
+    targets: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
+    let value = |pts: &[Vec<f64>]| -> Vec<f64> {
+        basis
+            .eval_many(pts)
+            .iter()
+            .map(|(m, _)| dot(a, m))
+            .collect()
+    };
+    if value(&[centre.to_vec()])[0] >= 0.0 {
+        return Vec::new();
+    }
+    let ends: Vec<Vec<f64>> = targets
+        .iter()
+        .zip(value(targets))
+        .filter(|(_, v)| *v > 0.0)
+        .map(|(p, _)| p.clone())
+        .collect();
+    let point = |p: &[f64], s: f64| -> Vec<f64> {
+        centre.iter().zip(p).map(|(c, x)| c + s * (x - c)).collect()
+    };
+    // Bracket [lo, hi] on each segment, B(lo) < 0 < B(hi), halved 30 times.
+    let mut brackets = vec![(0.0f64, 1.0f64); ends.len()];
+    for _ in 0..30 {
+        let mids: Vec<Vec<f64>> = ends
+            .iter()
+            .zip(&brackets)
+            .map(|(p, (lo, hi))| point(p, 0.5 * (lo + hi)))
+            .collect();
+        for (b, v) in brackets.iter_mut().zip(value(&mids)) {
+            let mid = 0.5 * (b.0 + b.1);
+            if v > 0.0 {
+                b.1 = mid;
+            } else {
+                b.0 = mid;
+            }
+        }
+    }
+    ends.iter()
+        .zip(&brackets)
+        .map(|(p, (lo, hi))| point(p, 0.5 * (lo + hi)))
+        .collect()
+}
+
+/// What [`interior_learn`] needs to raise the flow margin at a proved
+/// certificate's zero set: the basis, X0's centre and points of Xb to
+/// aim segments at.
+struct ZeroSet<'a, 'b> {
+    basis: &'a Basis<'b>,
+    centre: &'a [f64],
+    targets: &'a [Vec<f64>],
+}
+
+/// The coefficients [`Interior`] asks for, moved from the proved `proved`
+/// (scaled basis) on the `active` rows and checked against the `pools`:
+/// `None` when the raised margins leave the LP infeasible or time runs out.
+#[allow(clippy::too_many_arguments)]
+fn interior_learn(
+    pools: [&[Row]; 3],
+    active: &[Vec<Row>; 3],
+    tight: &[f64],
+    seed: Option<(&[f64], f64)>,
+    base: f64,
+    interior: Interior,
+    proved: &[f64],
+    zero_set: &ZeroSet<'_, '_>,
+    deadline: Instant,
+) -> Option<Vec<f64>> {
+    fn groups(
+        active: &[Vec<Row>; 3],
+        margins: [Option<f64>; 3],
+    ) -> Vec<(&[Row], f64, Option<f64>)> {
+        active
+            .iter()
+            .zip([1.0, -1.0, 1.0])
+            .zip(margins)
+            .map(|((rows, sign), m)| (&rows[..], sign, m))
+            .collect()
+    }
+    let mut margins = [base; 3];
+    if interior.all > 0.0 {
+        let (b, best) = robust_learn(&groups(active, [None; 3]), tight, deadline)?;
+        if interior.all >= 1.0 && interior.flow <= 0.0 {
+            return Some(b);
+        }
+        margins = [base.max(interior.all * best); 3];
+    }
+    let mut active = active.clone();
+    if interior.flow <= 0.0 {
+        return learn_checked(pools, &mut active, tight, seed, margins, deadline);
+    }
+    // dB/dt <= -delta |l(z)| at the zeros z of the certificate, with delta
+    // raised to β_f times the most the other rows allow. These rows bind
+    // where the flow condition is decided; the sampled flow rows over all
+    // of Xb are bound elsewhere (near an equilibrium, where dB/dt vanishes
+    // whatever B is). The zero set moves with the certificate, so the rows
+    // are gathered again at each new one, a few times.
+    let zero_rows = |a: &[f64]| -> Vec<Row> {
+        let zeros = zero_points(zero_set.basis, a, zero_set.centre, zero_set.targets);
+        zero_set
+            .basis
+            .eval_many(&zeros)
+            .into_iter()
+            .map(|(_, l)| normalised(l))
+            .collect()
+    };
+    let rows = zero_rows(proved);
+    if rows.is_empty() {
+        return None;
+    }
+    let mut all = groups(&active, margins.map(Some));
+    all.push((&rows[..], 1.0, None));
+    let (_, best) = robust_learn(&all, tight, deadline)?;
+    let delta = interior.flow * best;
+    if delta <= margins[2] {
+        return learn_checked(pools, &mut active, tight, seed, margins, deadline);
+    }
+    // A row scaled by margin/delta asks a·r <= -delta at the flow rows'
+    // common margin.
+    let scale = margins[2] / delta;
+    let scaled = |rows: Vec<Row>| {
+        rows.into_iter().map(move |r| Row {
+            coefficients: r.coefficients.iter().map(|c| c * scale).collect(),
+        })
+    };
+    active[2].extend(scaled(rows));
+    let mut b = learn_checked(pools, &mut active, tight, seed, margins, deadline)?;
+    for _ in 0..ZERO_SET_ROUNDS {
+        let rows = zero_rows(&b);
+        let worst = rows
+            .iter()
+            .map(|r| dot(&b, &r.coefficients))
+            .fold(f64::NEG_INFINITY, f64::max);
+        if worst <= -0.5 * delta {
+            break;
+        }
+        active[2].extend(scaled(rows));
+        b = learn_checked(pools, &mut active, tight, seed, margins, deadline)?;
+    }
+    Some(b)
+}
+
+/// How many times [`interior_learn`] gathers flow rows at a moved zero set.
+const ZERO_SET_ROUNDS: usize = 4;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -739,7 +933,10 @@ pub fn synthesize_from(
         }
         let region = sim.region.bloated(bloat);
         let (vspec, vproblem) = on_region(spec, problem, &region, options.mode);
-        // The seed, as is.
+        // The seed, as is. With an interior step asked for, a proved seed
+        // is moved inside like any other proof (the learner keeps near it)
+        // and returned as is only if that fails.
+        let mut proved_seed = None;
         if let Some(seed) = &options.seed_coefficients {
             let t = Instant::now();
             let r = verify::verify_with(
@@ -751,17 +948,20 @@ pub fn synthesize_from(
             );
             stages.verify += t.elapsed().as_secs_f64();
             if r.verdict == Verdict::Valid {
-                return Ok(done(
-                    true,
-                    seed.clone(),
-                    bloat,
-                    region,
-                    0,
-                    true,
-                    stages,
-                    Some(r),
-                    None,
-                ));
+                if !options.interior.any() {
+                    return Ok(done(
+                        true,
+                        seed.clone(),
+                        bloat,
+                        region,
+                        0,
+                        true,
+                        stages,
+                        Some(r),
+                        None,
+                    ));
+                }
+                proved_seed = Some((seed.clone(), r));
             }
         }
         let pool = sample(
@@ -773,6 +973,20 @@ pub fn synthesize_from(
             &mut rng,
             1500,
         );
+        // Segments from X0's centre to these points of Xb cross the zero
+        // set of a proved certificate (see `Interior::flow`).
+        let centre: Vec<f64> = initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
+        let targets: Vec<Vec<f64>> = pool
+            .region
+            .iter()
+            .step_by((pool.region.len() / 128).max(1))
+            .cloned()
+            .collect();
+        let zero_set = ZeroSet {
+            basis: &basis,
+            centre: &centre,
+            targets: &targets,
+        };
         // Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and
         // decay `mu`, from evaluated (monomials, Lie derivatives).
         let rows_of = |evaluated: &[(Vec<f64>, Vec<f64>)], kind: u8, mu: f64| -> Vec<Row> {
@@ -826,12 +1040,14 @@ pub fn synthesize_from(
                 }
                 iterations += 1;
                 let t = Instant::now();
-                let candidate = learn_checked(pools, &mut active, &tight, seed, margin, deadline);
+                let candidate =
+                    learn_checked(pools, &mut active, &tight, seed, [margin; 3], deadline);
                 stages.learn += t.elapsed().as_secs_f64();
-                let Some(a) = candidate.map(|b| basis.to_original(&b)) else {
+                let Some(proved) = candidate else {
                     last_failure = format!("the learner found no candidate for mu = {mu}");
                     break;
                 };
+                let a = basis.to_original(&proved);
                 let t = Instant::now();
                 let report = verify::verify_with(
                     &vspec,
@@ -845,14 +1061,18 @@ pub fn synthesize_from(
                 if report.verdict == Verdict::Valid {
                     // Prefer an interior certificate when asked, if it is proved too.
                     let mut chosen = (a, report);
-                    if options.interior > 0.0
-                        && let Some((b, best)) = robust_learn(&active, &tight, deadline)
-                        && let Some(b) = if options.interior >= 1.0 {
-                            Some(b)
-                        } else {
-                            let inner = margin.max(options.interior * best);
-                            learn_checked(pools, &mut active.clone(), &tight, seed, inner, deadline)
-                        }
+                    if options.interior.any()
+                        && let Some(b) = interior_learn(
+                            pools,
+                            &active,
+                            &tight,
+                            seed,
+                            margin,
+                            options.interior,
+                            &proved,
+                            &zero_set,
+                            deadline,
+                        )
                     {
                         let b = basis.to_original(&b);
                         let t = Instant::now();
@@ -919,6 +1139,19 @@ pub fn synthesize_from(
                     break; // unknown without counterexamples: try the next mu
                 }
             }
+        }
+        if let Some((seed, report)) = proved_seed {
+            return Ok(done(
+                true,
+                seed,
+                bloat,
+                region,
+                iterations,
+                true,
+                stages,
+                Some(report),
+                None,
+            ));
         }
     }
     let (bloat, region, a) = last;
