@@ -59,7 +59,8 @@ rows=()
 # model from 40.7% to 85.5% and the final one from 96.0% to 99.9%, with
 # {B <= 0} covering 99.4% of Xb instead of 96.9%: see the README).
 # INTERIOR_<spec>=BETA overrides a case's `--interior`, and
-# INTERIOR_FLOW_<spec>=BETA sets its `--interior-flow` (default 0).
+# INTERIOR_FLOW_<spec>=BETA sets its `--interior-flow` (default 0), and
+# MIN_FLOW_MARGIN_<spec>=M its `--min-flow-margin` (default 0).
 for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0.3" "car sweep x,y 99.5 0.3"; do
   set -- $case
   spec=$1; problem=$2; axes=$3; paper=$4; interior=$5
@@ -67,6 +68,8 @@ for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0
   interior=${!override:-$interior}
   override="INTERIOR_FLOW_$spec"
   interior_flow=${!override:-0}
+  override="MIN_FLOW_MARGIN_$spec"
+  min_flow_margin=${!override:-0}
   # HIDDEN_<spec>=a,b,c sets the final model's hidden layers (default 64,64).
   override="HIDDEN_$spec"
   hidden=${!override:-64,64}
@@ -92,7 +95,7 @@ for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0
     continue
   fi
   rm -f "$data"
-  $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --interior $interior --interior-flow $interior_flow --out "$data" --json > "$work/$spec.dataset.json"
+  $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$data" --json > "$work/$spec.dataset.json"
   $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json > "$work/$spec.train0.json"
   $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval0.json"
   cp "$data" "$union"
@@ -100,7 +103,7 @@ for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0
     more="$work/$spec.refine$r.jsonl"
     rm -f "$more"
     $bin dataset "spec/$spec.yaml" --problem "$problem" --count $refine --augment $augment --random --seed $((100 + r)) \
-      --seed-model "$model" --seed-weight 5 --interior $interior --interior-flow $interior_flow --out "$more" --json > "$work/$spec.refine$r.json"
+      --seed-model "$model" --seed-weight 5 --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$more" --json > "$work/$spec.refine$r.json"
     cat "$more" >> "$union"
     # Intermediate models (they seed the next round) are single networks.
     [ $r = $rounds ] || $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs --json > "$work/$spec.train.json"

@@ -213,6 +213,16 @@ struct DatasetArgs {
     /// tangency with the flow, the condition a prediction error breaks.
     #[arg(long, default_value_t = 0.0, value_name = "BETA")]
     interior_flow: f64,
+    /// Escalate the bloat past the first value that proves a certificate
+    /// while the certificate's flow margin at its zero set (the least
+    /// coefficient error, unit norm in the learner's scaled basis, that
+    /// could make dB/dt vanish there) is below M; keep the first that
+    /// reaches M, else the one with the largest margin. Where Xb leaves
+    /// the invariant sets no room, a little more room gives certificates a
+    /// MetaNN can predict within its error, at the cost of a looser reach
+    /// set there. 0 (the default): the first bloat value that proves one.
+    #[arg(long, default_value_t = 0.0, value_name = "M")]
+    min_flow_margin: f64,
     /// Start each search from this trained model's prediction (as given to
     /// `train --out`) instead of the previous sweep point's certificate: a
     /// refinement dataset of certificates near what the model predicts.
@@ -1465,6 +1475,7 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
     for (flag, beta) in [
         ("--interior", a.interior),
         ("--interior-flow", a.interior_flow),
+        ("--min-flow-margin", a.min_flow_margin),
     ] {
         if !(0.0..=1.0).contains(&beta) {
             return Err(user_error(format!(
@@ -1488,6 +1499,7 @@ fn run_dataset(cmd: &DatasetCmd) -> Result<(String, Value, u8), Failure> {
         interior: reachbc::engine::synth::Interior {
             all: a.interior,
             flow: a.interior_flow,
+            min_flow_margin: a.min_flow_margin,
         },
         seed_weight: a.seed_weight,
         random: a.random,

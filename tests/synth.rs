@@ -269,6 +269,20 @@ fn interior_datasets_hold_verified_certificates() {
     ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--interior-flow"), "{err}");
+    let (code, _, err) = run(&[
+        "dataset",
+        "spec/linear_complex.yaml",
+        "-p",
+        "sweep",
+        "--count",
+        "2",
+        "--min-flow-margin",
+        "2",
+        "--out",
+        dir.join("bad.jsonl").to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--min-flow-margin"), "{err}");
 }
 
 #[test]
@@ -445,6 +459,7 @@ fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
         let flow = synth::Interior {
             all: 0.0,
             flow: 0.8,
+            min_flow_margin: 0.0,
         };
         let (s, p, r) = run(centre, flow);
         inner += flow_robustness(&s, &p, &r, 0.01, 24);
@@ -456,4 +471,69 @@ fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
         inner > tight,
         "interior-flow {inner} vs tightest {tight} of 96"
     );
+}
+
+#[test]
+fn a_minimum_flow_margin_escalates_the_bloat_to_robust_certificates() {
+    use reachbc::engine::region::Bloat;
+    use reachbc::engine::{simulate, synth, verify};
+    use reachbc::symbolic::rational::rational_from_f64;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_complex.yaml");
+    let spec = reachbc::load_spec(&path).map_err(|(_, e)| e).unwrap().0;
+    let family = spec.problem("sweep").unwrap();
+    // A corner of the family: the spiral from X0 is wide, and the tightest
+    // working regions leave invariant ellipses almost no room.
+    let initial: Vec<_> = [(0.85, 1.05), (-1.0, -0.8)]
+        .iter()
+        .map(|&(l, h)| (rational_from_f64(l).unwrap(), rational_from_f64(h).unwrap()))
+        .collect();
+    let (s, p) = synth::instance(&spec, family, &initial, &[]);
+    let run = |min_flow_margin: f64| {
+        let options = synth::SynthOptions {
+            timeout: Duration::from_secs(20),
+            mode: p.mode,
+            bloats: synth::bloats_of(&p),
+            seed: 0,
+            seed_coefficients: None,
+            simulation: simulate::Settings::new(30.0),
+            max_iterations: 30,
+            interior: synth::Interior {
+                all: 0.3,
+                flow: 0.8,
+                min_flow_margin,
+            },
+            seed_weight: 0.5,
+        };
+        let r = synth::synthesize(&s, &p, &options).unwrap();
+        assert!(r.certified, "{:?}", r.failure);
+        r
+    };
+    let first = run(0.0);
+    let robust = run(0.015);
+    let relative = |b: Bloat| match b {
+        Bloat::Relative(e) => e,
+        other => panic!("the sweep's bloat is relative, found {other:?}"),
+    };
+    assert!(
+        relative(robust.bloat) > relative(first.bloat),
+        "{:?} vs {:?}",
+        robust.bloat,
+        first.bloat
+    );
+    // The escalated certificate is proved on its own region, and keeps the
+    // flow condition under larger coefficient errors.
+    let exact: Vec<_> = robust
+        .coefficients
+        .iter()
+        .map(|v| rational_from_f64(*v).unwrap())
+        .collect();
+    let (vs, vp) = synth::on_region(&s, &p, &robust.region, p.mode);
+    let report = verify::verify(&vs, &vp, &exact, &verify::Options::default());
+    assert_eq!(report.verdict, verify::Verdict::Valid);
+    let (a, b) = (
+        flow_robustness(&s, &p, &robust, 0.02, 24),
+        flow_robustness(&s, &p, &first, 0.02, 24),
+    );
+    eprintln!("flow proved under 2% noise: escalated {a}, first bloat {b} of 24");
+    assert!(a > b, "escalated {a} vs first bloat {b} of 24");
 }

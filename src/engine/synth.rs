@@ -84,6 +84,15 @@ pub struct Interior {
     /// leaves the flow condition, the one a prediction error breaks, with
     /// almost none; this raises it alone.
     pub flow: f64,
+    /// A flow margin to reach by escalating the bloat: a proved
+    /// certificate whose flow margin at its zero set
+    /// ([`zero_set_margin`]) is below this is kept only if no larger bloat
+    /// value gives one that reaches it (then the largest margin found
+    /// wins). Where Xb leaves the invariant sets no room, every certificate
+    /// is nearly tangent to the flow, and a little more room makes robust
+    /// ones possible, at the cost of a looser reach set there. 0: the
+    /// first bloat value that proves a certificate, as without it.
+    pub min_flow_margin: f64,
 }
 
 impl Interior {
@@ -91,11 +100,18 @@ impl Interior {
     pub const NONE: Interior = Interior {
         all: 0.0,
         flow: 0.0,
+        min_flow_margin: 0.0,
     };
 
-    /// Whether a proved certificate is moved at all.
-    pub fn any(&self) -> bool {
+    /// Whether a proved certificate is moved inside.
+    pub fn moves(&self) -> bool {
         self.all > 0.0 || self.flow > 0.0
+    }
+
+    /// Whether a proved certificate can be replaced (moved inside, or
+    /// passed over for a larger bloat value).
+    pub fn any(&self) -> bool {
+        self.moves() || self.min_flow_margin > 0.0
     }
 }
 
@@ -673,6 +689,26 @@ fn zero_points(
         .collect()
 }
 
+/// The flow margin of a certificate at its zero set: the least
+/// `-a·r(z) / |a|` over points z of the zero set ([`zero_points`]), with
+/// `r(z)` the normalised row of the monomials' Lie derivatives and `a`
+/// the coefficients in the learner's scaled basis. A coefficient error of
+/// smaller norm cannot make `dB/dt` vanish at those points. Infinite when
+/// no segment crosses the zero set (nothing to decide there).
+fn zero_set_margin(zero_set: &ZeroSet<'_, '_>, a: &[f64]) -> f64 {
+    let norm = dot(a, a).sqrt();
+    if !(norm > 0.0) {
+        return f64::NEG_INFINITY;
+    }
+    let zeros = zero_points(zero_set.basis, a, zero_set.centre, zero_set.targets);
+    zero_set
+        .basis
+        .eval_many(&zeros)
+        .into_iter()
+        .map(|(_, l)| -dot(a, &normalised(l).coefficients) / norm)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// What [`interior_learn`] needs to raise the flow margin at a proved
 /// certificate's zero set: the basis, X0's centre and points of Xb to
 /// aim segments at.
@@ -927,7 +963,10 @@ pub fn synthesize_from(
         report,
         failure,
     };
-    for &bloat in &options.bloats {
+    // The best proved certificate so far, with its flow margin, while the
+    // bloat escalates towards `Interior::min_flow_margin`.
+    let mut best: Option<(f64, Synthesis)> = None;
+    'bloats: for &bloat in &options.bloats {
         if Instant::now() >= deadline {
             break;
         }
@@ -987,6 +1026,35 @@ pub fn synthesize_from(
             centre: &centre,
             targets: &targets,
         };
+        let seed_margin = || {
+            seed_scaled
+                .as_deref()
+                .map_or(f64::NEG_INFINITY, |a| zero_set_margin(&zero_set, a))
+        };
+        if !options.interior.moves()
+            && let Some((seed, report)) = proved_seed.take()
+        {
+            let proved = done(
+                true,
+                seed,
+                bloat,
+                region.clone(),
+                0,
+                true,
+                stages.clone(),
+                Some(report),
+                None,
+            );
+            match keep(
+                &mut best,
+                proved,
+                options.interior.min_flow_margin,
+                seed_margin,
+            ) {
+                Some(s) => return Ok(s),
+                None => continue 'bloats,
+            }
+        }
         // Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and
         // decay `mu`, from evaluated (monomials, Lie derivatives).
         let rows_of = |evaluated: &[(Vec<f64>, Vec<f64>)], kind: u8, mu: f64| -> Vec<Row> {
@@ -1060,8 +1128,8 @@ pub fn synthesize_from(
                 last = (bloat, region.clone(), a.clone());
                 if report.verdict == Verdict::Valid {
                     // Prefer an interior certificate when asked, if it is proved too.
-                    let mut chosen = (a, report);
-                    if options.interior.any()
+                    let mut chosen = (a, report, proved.clone());
+                    if options.interior.moves()
                         && let Some(b) = interior_learn(
                             pools,
                             &active,
@@ -1074,7 +1142,8 @@ pub fn synthesize_from(
                             deadline,
                         )
                     {
-                        let b = basis.to_original(&b);
+                        let scaled = b;
+                        let b = basis.to_original(&scaled);
                         let t = Instant::now();
                         let r = verify::verify_with(
                             &vspec,
@@ -1085,21 +1154,26 @@ pub fn synthesize_from(
                         );
                         stages.verify += t.elapsed().as_secs_f64();
                         if r.verdict == Verdict::Valid {
-                            chosen = (b, r);
+                            chosen = (b, r, scaled);
                         }
                     }
-                    let (coefficients, report) = chosen;
-                    return Ok(done(
+                    let (coefficients, report, scaled) = chosen;
+                    let proved = done(
                         true,
                         coefficients,
                         bloat,
-                        region,
+                        region.clone(),
                         iterations,
                         false,
-                        stages,
+                        stages.clone(),
                         Some(report),
                         None,
-                    ));
+                    );
+                    let margin = || zero_set_margin(&zero_set, &scaled);
+                    match keep(&mut best, proved, options.interior.min_flow_margin, margin) {
+                        Some(s) => return Ok(s),
+                        None => continue 'bloats,
+                    }
                 }
                 // Counterexamples join the LP, with a few neighbours.
                 let mut progressed = false;
@@ -1141,18 +1215,33 @@ pub fn synthesize_from(
             }
         }
         if let Some((seed, report)) = proved_seed {
-            return Ok(done(
+            let proved = done(
                 true,
                 seed,
                 bloat,
-                region,
+                region.clone(),
                 iterations,
                 true,
-                stages,
+                stages.clone(),
                 Some(report),
                 None,
-            ));
+            );
+            if let Some(s) = keep(
+                &mut best,
+                proved,
+                options.interior.min_flow_margin,
+                seed_margin,
+            ) {
+                return Ok(s);
+            }
         }
+    }
+    if let Some((_, mut s)) = best {
+        // Passed over for a larger bloat value that did no better.
+        s.iterations = iterations;
+        s.stages = stages;
+        s.seconds = start.elapsed().as_secs_f64();
+        return Ok(s);
     }
     let (bloat, region, a) = last;
     Ok(done(
@@ -1166,6 +1255,28 @@ pub fn synthesize_from(
         last_report,
         Some(last_failure),
     ))
+}
+
+/// A proved certificate `proved`: returned when no flow margin is asked
+/// for (`target` 0) or its margin reaches it; otherwise kept in `best` if
+/// its margin beats the best so far, and `None` (try the next bloat).
+fn keep(
+    best: &mut Option<(f64, Synthesis)>,
+    proved: Synthesis,
+    target: f64,
+    margin: impl FnOnce() -> f64,
+) -> Option<Synthesis> {
+    if target <= 0.0 {
+        return Some(proved);
+    }
+    let m = margin();
+    if m >= target {
+        return Some(proved);
+    }
+    if best.as_ref().is_none_or(|(b, _)| m > *b) {
+        *best = Some((m, proved));
+    }
+    None
 }
 
 fn summary(r: &Report) -> String {
