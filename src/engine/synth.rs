@@ -697,7 +697,7 @@ fn zero_points(
 /// no segment crosses the zero set (nothing to decide there).
 fn zero_set_margin(zero_set: &ZeroSet<'_, '_>, a: &[f64]) -> f64 {
     let norm = dot(a, a).sqrt();
-    if !(norm > 0.0) {
+    if norm.is_nan() || norm <= 0.0 {
         return f64::NEG_INFINITY;
     }
     let zeros = zero_points(zero_set.basis, a, zero_set.centre, zero_set.targets);
