@@ -240,49 +240,28 @@ fn interior_datasets_hold_verified_certificates() {
         "--json",
     ]);
     assert_eq!((code, v["valid"].as_u64()), (Some(0), Some(6)), "{err}");
-    // BETA outside [0, 1] is a user error.
-    let (code, _, err) = run(&[
-        "dataset",
-        "spec/linear_complex.yaml",
-        "-p",
-        "sweep",
-        "--count",
-        "2",
-        "--interior",
-        "1.5",
-        "--out",
-        dir.join("bad.jsonl").to_str().unwrap(),
-    ]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("--interior"), "{err}");
-    let (code, _, err) = run(&[
-        "dataset",
-        "spec/linear_complex.yaml",
-        "-p",
-        "sweep",
-        "--count",
-        "2",
-        "--interior-flow",
-        "1.5",
-        "--out",
-        dir.join("bad.jsonl").to_str().unwrap(),
-    ]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("--interior-flow"), "{err}");
-    let (code, _, err) = run(&[
-        "dataset",
-        "spec/linear_complex.yaml",
-        "-p",
-        "sweep",
-        "--count",
-        "2",
-        "--min-flow-margin",
-        "2",
-        "--out",
-        dir.join("bad.jsonl").to_str().unwrap(),
-    ]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("--min-flow-margin"), "{err}");
+    // Fractions outside [0, 1] are user errors.
+    let bad = dir.join("bad.jsonl");
+    for (flag, value) in [
+        ("--interior", "1.5"),
+        ("--interior-flow", "1.5"),
+        ("--min-flow-margin", "2"),
+    ] {
+        let (code, _, err) = run(&[
+            "dataset",
+            "spec/linear_complex.yaml",
+            "-p",
+            "sweep",
+            "--count",
+            "2",
+            flag,
+            value,
+            "--out",
+            bad.to_str().unwrap(),
+        ]);
+        assert_eq!(code, Some(2), "{flag} {value}: {err}");
+        assert!(err.contains(flag), "{err}");
+    }
 }
 
 #[test]
@@ -419,49 +398,55 @@ fn flow_robustness(
         .count()
 }
 
-#[test]
-fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
+/// linear_complex's `sweep` instance with initial box `bounds` and its
+/// certificate synthesized with `interior`.
+fn linear_complex_instance(
+    bounds: [(f64, f64); 2],
+    interior: reachbc::engine::synth::Interior,
+) -> (
+    reachbc::front::Spec,
+    reachbc::front::spec::Problem,
+    reachbc::engine::synth::Synthesis,
+) {
     use reachbc::engine::{simulate, synth};
     use reachbc::symbolic::rational::rational_from_f64;
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_complex.yaml");
     let spec = reachbc::load_spec(&path).map_err(|(_, e)| e).unwrap().0;
-    let family = spec.problem("sweep").unwrap();
-    let run = |centre: (f64, f64), interior: synth::Interior| {
-        let initial: Vec<_> = [centre.0, centre.1]
-            .iter()
-            .map(|c| {
-                (
-                    rational_from_f64(c - 0.1).unwrap(),
-                    rational_from_f64(c + 0.1).unwrap(),
-                )
-            })
-            .collect();
-        let (s, p) = synth::instance(&spec, family, &initial, &[]);
-        let options = synth::SynthOptions {
-            timeout: Duration::from_secs(20),
-            mode: p.mode,
-            bloats: synth::bloats_of(&p),
-            seed: 0,
-            seed_coefficients: None,
-            simulation: simulate::Settings::new(30.0),
-            max_iterations: 30,
-            interior,
-            seed_weight: 0.5,
-        };
-        let r = synth::synthesize(&s, &p, &options).unwrap();
-        assert!(r.certified, "{centre:?} {interior:?}: {:?}", r.failure);
-        (s, p, r)
+    let initial: Vec<_> = bounds
+        .iter()
+        .map(|&(l, h)| (rational_from_f64(l).unwrap(), rational_from_f64(h).unwrap()))
+        .collect();
+    let (s, p) = synth::instance(&spec, spec.problem("sweep").unwrap(), &initial, &[]);
+    let options = synth::SynthOptions {
+        timeout: Duration::from_secs(20),
+        mode: p.mode,
+        bloats: synth::bloats_of(&p),
+        seed: 0,
+        seed_coefficients: None,
+        simulation: simulate::Settings::new(30.0),
+        max_iterations: 30,
+        interior,
+        seed_weight: 0.5,
     };
+    let r = synth::synthesize(&s, &p, &options).unwrap();
+    assert!(r.certified, "{bounds:?} {interior:?}: {:?}", r.failure);
+    (s, p, r)
+}
+
+#[test]
+fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
+    use reachbc::engine::synth::Interior;
     let (mut tight, mut inner) = (0, 0);
-    for centre in [(0.5, 0.0), (-0.7, 0.6), (0.9, 0.8), (0.2, -0.8)] {
-        let (s, p, r) = run(centre, synth::Interior::NONE);
+    for (x, y) in [(0.5, 0.0), (-0.7, 0.6), (0.9, 0.8), (0.2, -0.8)] {
+        let bounds = [(x - 0.1, x + 0.1), (y - 0.1, y + 0.1)];
+        let (s, p, r) = linear_complex_instance(bounds, Interior::NONE);
         tight += flow_robustness(&s, &p, &r, 0.01, 24);
-        let flow = synth::Interior {
+        let flow = Interior {
             all: 0.0,
             flow: 0.8,
             min_flow_margin: 0.0,
         };
-        let (s, p, r) = run(centre, flow);
+        let (s, p, r) = linear_complex_instance(bounds, flow);
         inner += flow_robustness(&s, &p, &r, 0.01, 24);
     }
     eprintln!("flow proved under 1% noise: interior-flow {inner}, tightest {tight} of 96");
@@ -476,40 +461,20 @@ fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
 #[test]
 fn a_minimum_flow_margin_escalates_the_bloat_to_robust_certificates() {
     use reachbc::engine::region::Bloat;
-    use reachbc::engine::{simulate, synth, verify};
+    use reachbc::engine::{synth, verify};
     use reachbc::symbolic::rational::rational_from_f64;
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_complex.yaml");
-    let spec = reachbc::load_spec(&path).map_err(|(_, e)| e).unwrap().0;
-    let family = spec.problem("sweep").unwrap();
     // A corner of the family: the spiral from X0 is wide, and the tightest
     // working regions leave invariant ellipses almost no room.
-    let initial: Vec<_> = [(0.85, 1.05), (-1.0, -0.8)]
-        .iter()
-        .map(|&(l, h)| (rational_from_f64(l).unwrap(), rational_from_f64(h).unwrap()))
-        .collect();
-    let (s, p) = synth::instance(&spec, family, &initial, &[]);
     let run = |min_flow_margin: f64| {
-        let options = synth::SynthOptions {
-            timeout: Duration::from_secs(20),
-            mode: p.mode,
-            bloats: synth::bloats_of(&p),
-            seed: 0,
-            seed_coefficients: None,
-            simulation: simulate::Settings::new(30.0),
-            max_iterations: 30,
-            interior: synth::Interior {
-                all: 0.3,
-                flow: 0.8,
-                min_flow_margin,
-            },
-            seed_weight: 0.5,
+        let interior = synth::Interior {
+            all: 0.3,
+            flow: 0.8,
+            min_flow_margin,
         };
-        let r = synth::synthesize(&s, &p, &options).unwrap();
-        assert!(r.certified, "{:?}", r.failure);
-        r
+        linear_complex_instance([(0.85, 1.05), (-1.0, -0.8)], interior)
     };
-    let first = run(0.0);
-    let robust = run(0.015);
+    let (s, p, first) = run(0.0);
+    let (_, _, robust) = run(0.015);
     let relative = |b: Bloat| match b {
         Bloat::Relative(e) => e,
         other => panic!("the sweep's bloat is relative, found {other:?}"),
