@@ -15,7 +15,8 @@
 #   MEMBERS=4 STOP_ON=total              # the final model: an ensemble of MEMBERS
 #                                        # networks, early stopping on STOP_ON (the defaults)
 #   WORK=DIR OUT=DIR INTERIOR_car=0.3    # try other settings apart from the committed run
-#   INTERIOR_FLOW_linear_complex=0.8     # a case's `dataset --interior-flow`
+#   INTERIOR_FLOW_car=0.8                # a case's `dataset --interior-flow`,
+#   MIN_FLOW_MARGIN_car=0.015            # and `dataset --min-flow-margin`
 #   HIDDEN_car=128,128,128               # the final model's hidden layers for one case
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -54,22 +55,24 @@ out=${OUT:-$out}
 mkdir -p "$work" "$out"
 rows=()
 # Per case: spec, problem, plot axes, the paper's first-shot figure, and
-# `dataset --interior` (0.3 for linear_complex raised first-shot validity
-# in a mini pipeline from 76.8% to 84.5%; for the car it took the first
-# model from 40.7% to 85.5% and the final one from 96.0% to 99.9%, with
-# {B <= 0} covering 99.4% of Xb instead of 96.9%: see the README).
-# INTERIOR_<spec>=BETA overrides a case's `--interior`, and
-# INTERIOR_FLOW_<spec>=BETA sets its `--interior-flow` (default 0), and
-# MIN_FLOW_MARGIN_<spec>=M its `--min-flow-margin` (default 0).
-for case in "linear_real reach_hull x,y 99.3 0" "linear_complex sweep x,y 99.2 0.3" "car sweep x,y 99.5 0.3"; do
+# the dataset's `--interior`, `--interior-flow` and `--min-flow-margin`.
+# `--interior 0.3` for linear_complex raised first-shot validity in a mini
+# pipeline from 76.8% to 84.5%; for the car it took the first model from
+# 40.7% to 85.5% and the final one from 96.0% to 99.9%, with {B <= 0}
+# covering 99.4% of Xb instead of 96.9%. `--interior-flow 0.8` took
+# linear_complex from 97.5% to 98.4%, and `--min-flow-margin 0.015` with it
+# to 100%, with reach sets 15% larger (see the README).
+# INTERIOR_<spec>=BETA, INTERIOR_FLOW_<spec>=BETA and MIN_FLOW_MARGIN_<spec>=M
+# override a case's values.
+for case in "linear_real reach_hull x,y 99.3 0 0 0" "linear_complex sweep x,y 99.2 0.3 0.8 0.015" "car sweep x,y 99.5 0.3 0 0"; do
   set -- $case
-  spec=$1; problem=$2; axes=$3; paper=$4; interior=$5
+  spec=$1; problem=$2; axes=$3; paper=$4; interior=$5; interior_flow=$6; min_flow_margin=$7
   override="INTERIOR_$spec"
   interior=${!override:-$interior}
   override="INTERIOR_FLOW_$spec"
-  interior_flow=${!override:-0}
+  interior_flow=${!override:-$interior_flow}
   override="MIN_FLOW_MARGIN_$spec"
-  min_flow_margin=${!override:-0}
+  min_flow_margin=${!override:-$min_flow_margin}
   # HIDDEN_<spec>=a,b,c sets the final model's hidden layers (default 64,64).
   override="HIDDEN_$spec"
   hidden=${!override:-64,64}
