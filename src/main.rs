@@ -205,12 +205,17 @@ struct DatasetArgs {
     /// its error; large BETA gives looser reach sets.
     #[arg(long, default_value_t = 0.0, value_name = "BETA")]
     interior: f64,
-    /// Raise the flow condition's margin further, alone: to BETA times the
-    /// largest flow margin the samples allow with the other conditions'
-    /// rows at theirs (after `--interior`, if given). X0 must fit inside
-    /// {B <= 0} and that inside Xb, which often leaves the common margin
-    /// of `--interior` small; this moves the certificate away from
-    /// tangency with the flow, the condition a prediction error breaks.
+    /// Raise the flow condition's margin where it is decided, at the
+    /// certificate's zero set: after a proof, add rows dB/dt <= -delta|l(z)|
+    /// at points z where B = 0 (found along segments from X0's centre),
+    /// with delta BETA times the largest the other rows allow at their
+    /// margins, solve the learner again (still maximising tightness,
+    /// gathering the rows again at the moved zero set up to 4 times) and
+    /// keep the result if it is proved too. The common margin of
+    /// `--interior` is bound elsewhere (X0 inside {B <= 0} inside Xb, and
+    /// the equilibrium, where dB/dt vanishes); this moves the certificate
+    /// away from tangency with the flow, the condition a prediction error
+    /// breaks.
     #[arg(long, default_value_t = 0.0, value_name = "BETA")]
     interior_flow: f64,
     /// Escalate the bloat past the first value that proves a certificate
@@ -220,7 +225,7 @@ struct DatasetArgs {
     /// reaches M, else the one with the largest margin. Where Xb leaves
     /// the invariant sets no room, a little more room gives certificates a
     /// MetaNN can predict within its error, at the cost of a looser reach
-    /// set there. 0 (the default): the first bloat value that proves one.
+    /// set there. 0: the first bloat value that proves one.
     #[arg(long, default_value_t = 0.0, value_name = "M")]
     min_flow_margin: f64,
     /// Start each search from this trained model's prediction (as given to

@@ -695,7 +695,7 @@ fn init_hinge_rows(
     (rows, scale.max(1e-12) as f32)
 }
 
-/// Rays from X0's centre along which [`flow_hinge_rows`] looks for the zero
+/// Rays from X0's centre along which the flow hinge looks for the zero
 /// level set: the axes both ways, then the diagonals (at most this many).
 pub const FLOW_RAYS: usize = 16;
 

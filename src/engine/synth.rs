@@ -70,23 +70,28 @@ pub struct SynthOptions {
 /// How far inside the learner's feasible set to move a proved certificate.
 /// After a proof the learner is re-solved on the same sampled constraints
 /// with raised margins, still maximising tightness, and the result is kept
-/// if it is proved too. Both fractions are in `[0, 1]`; zero (the default)
-/// keeps the tightest certificate.
+/// if it is proved too. The fractions and the margin are in `[0, 1]`; zero
+/// (the default) keeps the tightest certificate on the first bloat value
+/// that proves one.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Interior {
     /// `β`: every row's margin raised to `β` times the largest common
     /// margin the constraints allow (1: the margin-maximising certificate).
     pub all: f64,
-    /// `β_f`: the flow rows' margin raised further, to `β_f` times the
-    /// largest flow margin the constraints allow with the other rows held
-    /// at theirs. The initial and boundary rows often bound the common
-    /// margin (X0 must fit inside `{B <= 0}`, and that inside Xb), which
-    /// leaves the flow condition, the one a prediction error breaks, with
-    /// almost none; this raises it alone.
+    /// `β_f`: the flow margin raised at the proved certificate's zero set,
+    /// where the flow condition is decided: rows `dB/dt <= -δ |l(z)|` at
+    /// its zeros z, with δ `β_f` times the largest the other rows allow at
+    /// their margins (see `interior_learn`). The initial and boundary
+    /// rows often bound the common margin (X0 must fit inside `{B <= 0}`,
+    /// and that inside Xb), and the sampled flow rows are bound near an
+    /// equilibrium, which leaves the flow condition, the one a prediction
+    /// error breaks, with almost none; this raises it alone.
     pub flow: f64,
     /// A flow margin to reach by escalating the bloat: a proved
-    /// certificate whose flow margin at its zero set
-    /// ([`zero_set_margin`]) is below this is kept only if no larger bloat
+    /// certificate whose flow margin at its zero set (the least
+    /// coefficient error, unit norm in the learner's scaled basis, that
+    /// could make `dB/dt` vanish at the zero points found along segments
+    /// from X0's centre) is below this is kept only if no larger bloat
     /// value gives one that reaches it (then the largest margin found
     /// wins). Where Xb leaves the invariant sets no room, every certificate
     /// is nearly tangent to the flow, and a little more room makes robust
