@@ -19,10 +19,7 @@ fn main() -> ExitCode {
     let (spec, _source) = match reachbc::load_spec(spec_path.as_ref()) {
         Ok(x) => x,
         Err((diags, source)) => {
-            eprintln!(
-                "{}",
-                reachbc::front::spec::render_diagnostics(&diags, &source)
-            );
+            eprintln!("{}", reachbc::front::render_diagnostics(&diags, &source));
             return ExitCode::from(2);
         }
     };

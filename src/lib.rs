@@ -1,33 +1,49 @@
 //! reachbc: safe reach sets via barrier certificates.
 //!
-//! The pipeline, one module per stage, data flowing one way:
+//! The pipeline, one module per stage, data flowing one way (each module
+//! imports only from the modules above it in this list):
 //!
-//! * [`front`]: YAML spec with locations → expression grammar (pest) →
-//!   typed, checked [`front::Spec`] with located diagnostics;
 //! * [`symbolic`]: our exact expression engine (canonical simplification,
 //!   differentiation, expansion, polynomials);
+//! * [`ir`]: the checked spec ([`ir::Spec`]) every later stage reads;
+//! * [`front`]: YAML with locations → expression grammar (pest) → the
+//!   checked spec, or located diagnostics;
 //! * [`model`]: the per-problem [`model::BarrierModel`] (closed-loop field,
 //!   template, Lie derivative) and its certificate conditions;
-//! * [`back`]: the readable model dump, SMT-LIB for Z3, cvc5 and dReal, and
-//!   numeric evaluation (reference interpreter, Cranelift JIT);
-//! * [`engine`]: integrators, the simulation engine and working regions;
-//! * [`plot`], [`bench`]: plots and benchmark figures for the CLI.
+//! * [`back`]: the readable model dump and SMT-LIB for Z3, cvc5 and dReal;
+//! * [`exec`]: numeric execution (reference interpreter, Cranelift JIT,
+//!   outward-rounded intervals);
+//! * engines: [`sim`] (integration, simulation, working regions,
+//!   enclosures) → [`verify`] (sound verification, certificate files) →
+//!   [`synth`] (CEGIS synthesis) → [`learn`] (datasets, MetaNN) → [`plan`]
+//!   (online safe planning);
+//! * [`plot`]: pictures of all of the above; [`stats`]: quantiles of
+//!   measured samples.
+//!
+//! `docs/architecture.md` draws the same pipeline with the types that flow
+//! between the stages.
 
 #![warn(missing_docs)]
 
 pub mod back;
-pub mod bench;
-pub mod engine;
+pub mod exec;
 pub mod front;
+pub mod ir;
+pub mod learn;
 pub mod model;
+pub mod plan;
 pub mod plot;
+pub mod sim;
+pub mod stats;
 pub mod symbolic;
+pub mod synth;
+pub mod verify;
 
 /// Reads a spec file, returning the source text too (for rendering
 /// diagnostics). I/O failures become a single diagnostic at 1:1.
 pub fn load_spec(
     path: &std::path::Path,
-) -> Result<(front::Spec, String), (Vec<front::Diagnostic>, String)> {
+) -> Result<(ir::Spec, String), (Vec<front::Diagnostic>, String)> {
     let file = path.display().to_string();
     let source = match std::fs::read_to_string(path) {
         Ok(s) => s,
@@ -44,4 +60,11 @@ pub fn load_spec(
         Ok(spec) => Ok((spec, source)),
         Err(d) => Err((d, source)),
     }
+}
+
+/// Everything `reachbc compile` writes for a spec: builds the model of every
+/// problem ([`model::build_all`]) and emits the model dump and the SMT-LIB
+/// files ([`back::emit`]).
+pub fn compile(spec: &ir::Spec, options: &back::smtlib::SmtOptions) -> Vec<back::OutputFile> {
+    back::emit(spec, &model::build_all(spec), options)
 }

@@ -2,8 +2,8 @@
 //! in the style of the paper's figure 3: traces, the initial box, the
 //! octagon and the bloated octagon, projected on two chosen states.
 
-use crate::engine::integrate::Trajectory;
-use crate::engine::region::WorkingRegion;
+use crate::sim::integrate::Trajectory;
+use crate::sim::region::WorkingRegion;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -106,21 +106,44 @@ fn zero_contour(
     out
 }
 
-/// Writes the plot to `path` (`.svg` or `.png`).
-pub fn write(path: &Path, plot: &SimulationPlot<'_>) -> Result<(), String> {
+/// Why a plot was not written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// The file name asks for a format we do not draw (a user error).
+    #[error("cannot plot to {}: use a .svg or .png file name", .0.display())]
+    Format(std::path::PathBuf),
+    /// Drawing or writing the file failed.
+    #[error("{0}")]
+    Draw(String),
+}
+
+/// The picture formats we draw.
+enum Format {
+    Svg,
+    Png,
+}
+
+/// The format a file name asks for, from its extension.
+fn format_of(path: &Path) -> Result<Format, PlotError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let size = (900, 700);
     match ext.as_deref() {
-        Some("svg") => draw(SVGBackend::new(path, size).into_drawing_area(), plot),
-        Some("png") => draw(BitMapBackend::new(path, size).into_drawing_area(), plot),
-        _ => Err(format!(
-            "cannot plot to {}: use a .svg or .png file name",
-            path.display()
-        )),
+        Some("svg") => Ok(Format::Svg),
+        Some("png") => Ok(Format::Png),
+        _ => Err(PlotError::Format(path.to_path_buf())),
     }
+}
+
+/// Writes the plot to `path` (`.svg` or `.png`).
+pub fn write(path: &Path, plot: &SimulationPlot<'_>) -> Result<(), PlotError> {
+    let size = (900, 700);
+    match format_of(path)? {
+        Format::Svg => draw(SVGBackend::new(path, size).into_drawing_area(), plot),
+        Format::Png => draw(BitMapBackend::new(path, size).into_drawing_area(), plot),
+    }
+    .map_err(PlotError::Draw)
 }
 
 fn polygon_bounds(poly: &[(f64, f64)], acc: &mut (f64, f64, f64, f64)) {
@@ -299,27 +322,21 @@ pub fn write_curve(
     path: &Path,
     title: &str,
     series: &[(&str, Vec<(f64, f64)>)],
-) -> Result<(), String> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("svg") => draw_curve(
-            SVGBackend::new(path, (800, 500)).into_drawing_area(),
+) -> Result<(), PlotError> {
+    let size = (800, 500);
+    match format_of(path)? {
+        Format::Svg => draw_curve(
+            SVGBackend::new(path, size).into_drawing_area(),
             title,
             series,
         ),
-        Some("png") => draw_curve(
-            BitMapBackend::new(path, (800, 500)).into_drawing_area(),
+        Format::Png => draw_curve(
+            BitMapBackend::new(path, size).into_drawing_area(),
             title,
             series,
         ),
-        _ => Err(format!(
-            "cannot plot to {}: use a .svg or .png file name",
-            path.display()
-        )),
     }
+    .map_err(PlotError::Draw)
 }
 
 fn draw_curve<DB: DrawingBackend>(
@@ -415,7 +432,7 @@ pub struct PlanStepPlot<'a> {
     pub times: Option<(usize, Vec<f64>)>,
     /// The validated enclosure's tube boxes (per state), when they proved
     /// the step's horizon.
-    pub tube: Option<&'a [Vec<crate::engine::interval::Interval>]>,
+    pub tube: Option<&'a [Vec<crate::exec::interval::Interval>]>,
 }
 
 /// What a plan plot shows (the paper's figure 4).
@@ -439,20 +456,13 @@ pub struct PlanPlot<'a> {
 }
 
 /// Writes a plan plot (`.svg` or `.png`).
-pub fn write_plan(path: &Path, plot: &PlanPlot<'_>) -> Result<(), String> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+pub fn write_plan(path: &Path, plot: &PlanPlot<'_>) -> Result<(), PlotError> {
     let size = (900, 900);
-    match ext.as_deref() {
-        Some("svg") => draw_plan(SVGBackend::new(path, size).into_drawing_area(), plot),
-        Some("png") => draw_plan(BitMapBackend::new(path, size).into_drawing_area(), plot),
-        _ => Err(format!(
-            "cannot plot to {}: use a .svg or .png file name",
-            path.display()
-        )),
+    match format_of(path)? {
+        Format::Svg => draw_plan(SVGBackend::new(path, size).into_drawing_area(), plot),
+        Format::Png => draw_plan(BitMapBackend::new(path, size).into_drawing_area(), plot),
     }
+    .map_err(PlotError::Draw)
 }
 
 fn draw_plan<DB: DrawingBackend>(

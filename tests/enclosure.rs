@@ -5,13 +5,13 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use reachbc::engine::enclosure::{Enclosure, EnclosureOptions, Flow};
-use reachbc::engine::integrate::{Field, Method, integrate};
-use reachbc::engine::interval::Interval;
-use reachbc::engine::region::{Bloat, WorkingRegion};
-use reachbc::engine::simulate::{Backend, CompiledField};
+use reachbc::exec::interval::Interval;
+use reachbc::sim::enclosure::{Enclosure, EnclosureOptions, Flow};
+use reachbc::sim::integrate::{Field, Method, integrate};
+use reachbc::sim::region::{Bloat, WorkingRegion};
+use reachbc::sim::simulate::{Backend, CompiledField};
 
-fn system(dynamics: &str, states: &[&str]) -> reachbc::front::Spec {
+fn system(dynamics: &str, states: &[&str]) -> reachbc::ir::Spec {
     let text = format!(
         "system:\n  name: s\n  states: [{}]\n  dynamics:\n{dynamics}sets:\n  domain: {{box: {{{}}}}}\n  start: {{box: {{{}}}}}\ntemplates:\n  t: {{states: [{}], degree: 2}}\nproblems:\n  p: {{domain: domain, initial: start, template: t, horizon: 1}}\n",
         states.join(", "),
@@ -30,7 +30,7 @@ fn system(dynamics: &str, states: &[&str]) -> reachbc::front::Spec {
     reachbc::front::parse_spec(&text, "s.yaml").unwrap()
 }
 
-fn flow(spec: &reachbc::front::Spec) -> Flow {
+fn flow(spec: &reachbc::ir::Spec) -> Flow {
     let model = reachbc::model::BarrierModel::build(spec, &spec.problems[0]);
     Flow::new(&model.field, &model.states, &[]).unwrap()
 }
@@ -42,7 +42,7 @@ fn boxed(b: &[(f64, f64)]) -> Vec<Interval> {
 /// Simulates random starts (and the box's vertices) and checks that each
 /// state lies in the tube box of every step whose time span holds it, and
 /// the final state in the last end box.
-fn assert_encloses(spec: &reachbc::front::Spec, x0: &[(f64, f64)], e: &Enclosure, horizon: f64) {
+fn assert_encloses(spec: &reachbc::ir::Spec, x0: &[(f64, f64)], e: &Enclosure, horizon: f64) {
     let compiled = CompiledField::new(spec, &spec.problems[0], Backend::Interpreter).unwrap();
     let f = Field::new(compiled.function.as_ref(), vec![]);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -173,7 +173,7 @@ fn region_checks_follow_the_rows_and_widening_contains_the_enclosure() {
         .flat_map(|&(a, b)| [vec![a, b], vec![a + 1.0, b + 1.0]])
         .collect();
     let refs: Vec<&[f64]> = pts.iter().map(|p| p.as_slice()).collect();
-    let region = WorkingRegion::enclosing(2, reachbc::engine::region::RegionKind::Octagon, refs)
+    let region = WorkingRegion::enclosing(2, reachbc::sim::region::RegionKind::Octagon, refs)
         .bloated(Bloat::Absolute(1e-6));
     assert_eq!(e.leaves(&region), None);
     // Shrink the far x bound: the flow crosses it near the end.

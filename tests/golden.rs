@@ -4,7 +4,7 @@
 
 mod common;
 
-use reachbc::back::{self, smtlib::SmtOptions};
+use reachbc::back::smtlib::SmtOptions;
 use std::path::Path;
 use std::process::Command;
 
@@ -18,13 +18,13 @@ fn generated_files_match_the_compiler() {
     for spec_path in specs {
         let stem = spec_path.file_stem().unwrap().to_string_lossy().to_string();
         let (spec, _) = reachbc::load_spec(&root.join(&spec_path)).unwrap_or_else(|(d, src)| {
-            panic!("{}", reachbc::front::spec::render_diagnostics(&d, &src));
+            panic!("{}", reachbc::front::render_diagnostics(&d, &src));
         });
-        let files = back::compile(&spec, &SmtOptions::default());
+        let files = reachbc::compile(&spec, &SmtOptions::default());
         let dir = root.join("generated").join(&stem);
         if update {
             let _ = std::fs::remove_dir_all(&dir);
-            back::write_files(&dir, &files).unwrap();
+            reachbc::back::write_files(&dir, &files).unwrap();
             continue;
         }
         let on_disk = common::list_files(&dir);
@@ -58,8 +58,8 @@ fn compilation_is_deterministic() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for spec_path in common::bundled_specs() {
         let (spec, _) = reachbc::load_spec(&root.join(&spec_path)).ok().unwrap();
-        let a = back::compile(&spec, &SmtOptions::default());
-        let b = back::compile(&spec, &SmtOptions::default());
+        let a = reachbc::compile(&spec, &SmtOptions::default());
+        let b = reachbc::compile(&spec, &SmtOptions::default());
         assert_eq!(a, b);
     }
 }

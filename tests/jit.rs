@@ -8,11 +8,11 @@ use nalgebra::{Matrix2, Vector2};
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use reachbc::back::function::{FunctionSpec, Interpreter, VectorFunction};
-use reachbc::back::jit::Jit;
-use reachbc::engine::integrate::{Field, Method, StopReason, integrate, integrate_many};
-use reachbc::engine::simulate::{Backend, CompiledField};
+use reachbc::exec::function::{FunctionSpec, Interpreter, VectorFunction};
+use reachbc::exec::jit::Jit;
 use reachbc::model::BarrierModel;
+use reachbc::sim::integrate::{Field, Method, StopReason, integrate, integrate_many};
+use reachbc::sim::simulate::{Backend, CompiledField};
 use std::path::Path;
 
 fn agree(a: f64, b: f64) -> bool {

@@ -8,15 +8,15 @@ mod common;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use reachbc::engine::integrate::{Field, Method, integrate};
-use reachbc::engine::plan::{HorizonMode, HorizonProof, PlanOptions, Planner};
-use reachbc::engine::simulate::{Backend, CompiledField};
-use reachbc::engine::{simulate, synth, verify};
+use reachbc::plan::{HorizonMode, HorizonProof, PlanOptions, Planner};
+use reachbc::sim::integrate::{Field, Method, integrate};
+use reachbc::sim::simulate::{Backend, CompiledField};
 use reachbc::symbolic::rational::{rational_from_f64, to_f64};
+use reachbc::{sim::simulate, synth, verify};
 use std::path::Path;
 use std::time::Duration;
 
-fn car() -> reachbc::front::Spec {
+fn car() -> reachbc::ir::Spec {
     reachbc::load_spec(&Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/car.yaml"))
         .unwrap()
         .0
@@ -98,7 +98,7 @@ fn sound_horizon_plan_proves_every_applied_step_by_a_validated_enclosure() {
     let spec = car();
     let plan = spec.plans.iter().find(|p| p.name == "paper").unwrap();
     let problem = &spec.problems[plan.problem];
-    let net = reachbc::engine::metann::MetaNet::load(
+    let net = reachbc::learn::metann::MetaNet::load(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/car_plan_step"),
         &spec,
         problem,

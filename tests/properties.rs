@@ -76,7 +76,7 @@ proptest! {
         }
         let text: String = chars.into_iter().collect();
         match reachbc::front::parse_spec(&text, "mutated.yaml") {
-            Ok(spec) => { let _ = reachbc::back::compile(&spec, &Default::default()); }
+            Ok(spec) => { let _ = reachbc::compile(&spec, &Default::default()); }
             Err(diags) => prop_assert!(!diags.is_empty()),
         }
     }

@@ -3,12 +3,12 @@
 
 mod common;
 
-use reachbc::engine::integrate::Field;
-use reachbc::engine::region::{Bloat, RegionKind, WorkingRegion};
-use reachbc::engine::simulate::{self, Backend, CompiledField, Settings};
+use reachbc::sim::integrate::Field;
+use reachbc::sim::region::{Bloat, RegionKind, WorkingRegion};
+use reachbc::sim::simulate::{self, Backend, CompiledField, Settings};
 use std::path::Path;
 
-fn load(name: &str) -> reachbc::front::Spec {
+fn load(name: &str) -> reachbc::ir::Spec {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     reachbc::load_spec(&root.join(format!("spec/{name}.yaml")))
         .ok()
@@ -159,7 +159,7 @@ fn region_converts_to_an_exact_spec_shape() {
         RegionKind::Octagon,
         0,
     );
-    let reachbc::front::spec::Shape::Octagon(rows) = sim.region.to_shape() else {
+    let reachbc::ir::Shape::Octagon(rows) = sim.region.to_shape() else {
         panic!()
     };
     for (r, s) in rows.iter().zip(&sim.region.rows) {

@@ -77,7 +77,7 @@ fn external_solvers_agree_with_the_known_verdicts() {
         let (s, _) = reachbc::load_spec(&root.join(format!("spec/{spec}.yaml")))
             .ok()
             .unwrap();
-        let files = reachbc::back::compile(&s, &Default::default());
+        let files = reachbc::compile(&s, &Default::default());
         reachbc::back::write_files(&out.join(spec), &files).unwrap();
     }
     let mut failures = Vec::new();
@@ -125,7 +125,7 @@ fn in_process_verdicts_match_the_external_solvers_condition_by_condition() {
     if skip() {
         return;
     }
-    use reachbc::engine::verify::{self, Options, SolverChoice, Verdict};
+    use reachbc::verify::{self, Options, SolverChoice, Verdict};
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = common::temp_dir("solvers-cross");
     let mut compared = 0;
@@ -135,7 +135,7 @@ fn in_process_verdicts_match_the_external_solvers_condition_by_condition() {
             .unwrap();
         reachbc::back::write_files(
             &out.join(spec_name),
-            &reachbc::back::compile(&s, &Default::default()),
+            &reachbc::compile(&s, &Default::default()),
         )
         .unwrap();
         for p in &s.problems {
@@ -188,7 +188,7 @@ fn transcendental_files_parse_in_every_solver() {
     let (s, _) = reachbc::load_spec(&root.join("spec/car.yaml"))
         .ok()
         .unwrap();
-    reachbc::back::write_files(&out, &reachbc::back::compile(&s, &Default::default())).unwrap();
+    reachbc::back::write_files(&out, &reachbc::compile(&s, &Default::default())).unwrap();
     let mut count = 0;
     for solver in ["z3", "cvc5"] {
         for f in common::list_files(&out.join(solver)) {

@@ -102,7 +102,7 @@ fn synth_reports_failure_for_a_really_unsafe_instance() {
 }
 
 fn records(path: &Path) -> Vec<serde_json::Value> {
-    reachbc::engine::dataset::read_records(path, false).unwrap()
+    reachbc::learn::dataset::read_records(path, false).unwrap()
 }
 
 fn keyed(path: &Path) -> Vec<(u64, u64, String)> {
@@ -367,14 +367,14 @@ fn dataset_shards_merge_deterministically() {
 /// norm `eps` times theirs) the sound verifier still proves the flow
 /// condition for, on the synthesis's own region.
 fn flow_robustness(
-    spec: &reachbc::front::Spec,
-    problem: &reachbc::front::spec::Problem,
-    synthesis: &reachbc::engine::synth::Synthesis,
+    spec: &reachbc::ir::Spec,
+    problem: &reachbc::ir::Problem,
+    synthesis: &reachbc::synth::Synthesis,
     eps: f64,
     draws: usize,
 ) -> usize {
     use rand::{Rng, SeedableRng};
-    use reachbc::engine::{synth, verify};
+    use reachbc::{synth, verify};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let c = &synthesis.coefficients;
     let norm = c.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -402,14 +402,14 @@ fn flow_robustness(
 /// certificate synthesized with `interior`.
 fn linear_complex_instance(
     bounds: [(f64, f64); 2],
-    interior: reachbc::engine::synth::Interior,
+    interior: reachbc::synth::Interior,
 ) -> (
-    reachbc::front::Spec,
-    reachbc::front::spec::Problem,
-    reachbc::engine::synth::Synthesis,
+    reachbc::ir::Spec,
+    reachbc::ir::Problem,
+    reachbc::synth::Synthesis,
 ) {
-    use reachbc::engine::{simulate, synth};
     use reachbc::symbolic::rational::rational_from_f64;
+    use reachbc::{sim::simulate, synth};
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_complex.yaml");
     let spec = reachbc::load_spec(&path).map_err(|(_, e)| e).unwrap().0;
     let initial: Vec<_> = bounds
@@ -435,7 +435,7 @@ fn linear_complex_instance(
 
 #[test]
 fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
-    use reachbc::engine::synth::Interior;
+    use reachbc::synth::Interior;
     let (mut tight, mut inner) = (0, 0);
     for (x, y) in [(0.5, 0.0), (-0.7, 0.6), (0.9, 0.8), (0.2, -0.8)] {
         let bounds = [(x - 0.1, x + 0.1), (y - 0.1, y + 0.1)];
@@ -460,9 +460,9 @@ fn flow_interior_certificates_are_proved_and_tolerate_more_perturbation() {
 
 #[test]
 fn a_minimum_flow_margin_escalates_the_bloat_to_robust_certificates() {
-    use reachbc::engine::region::Bloat;
-    use reachbc::engine::{synth, verify};
+    use reachbc::sim::region::Bloat;
     use reachbc::symbolic::rational::rational_from_f64;
+    use reachbc::{synth, verify};
     // A corner of the family: the spiral from X0 is wide, and the tightest
     // working regions leave invariant ellipses almost no room.
     let run = |min_flow_margin: f64| {

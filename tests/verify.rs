@@ -6,11 +6,11 @@ mod common;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use reachbc::engine::verify::{self, Options, Report, SolverChoice, Verdict};
-use reachbc::front::Spec;
-use reachbc::front::spec::Problem;
+use reachbc::ir::Problem;
+use reachbc::ir::Spec;
 use reachbc::model::BarrierModel;
 use reachbc::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use reachbc::verify::{self, Options, Report, SolverChoice, Verdict};
 use std::path::Path;
 use std::time::Duration;
 
@@ -132,7 +132,7 @@ fn sampled_violation(
     coefficients: &[Rational],
     rng: &mut ChaCha8Rng,
 ) -> Option<String> {
-    use reachbc::back::function::{FunctionSpec, Interpreter, VectorFunction};
+    use reachbc::exec::function::{FunctionSpec, Interpreter, VectorFunction};
     let model = BarrierModel::build(spec, problem);
     let f = Interpreter::new(&FunctionSpec {
         outputs: vec![model.barrier(coefficients), model.lie(coefficients)],
@@ -613,8 +613,8 @@ fn level_fit_repairs_a_level_that_misses_the_initial_set() {
     let r = verify::verify(&spec, p, shrunk, &opts(SolverChoice::Auto));
     assert_eq!(r.verdict, Verdict::Invalid);
     let model = BarrierModel::build(&spec, p);
-    let initial = reachbc::engine::simulate::initial_box(&spec, p).unwrap();
-    let fitted = reachbc::engine::metann::fit_level(&model, &f64s, &initial).unwrap();
+    let initial = reachbc::sim::simulate::initial_box(&spec, p).unwrap();
+    let fitted = reachbc::learn::metann::fit_level(&model, &f64s, &initial).unwrap();
     // Only the constant term moved, and downwards.
     for (i, (a, b)) in f64s.iter().zip(&fitted).enumerate() {
         if i == 0 {

@@ -1,13 +1,13 @@
-//! Back ends: the readable model dump and SMT-LIB files, produced as
-//! in-memory files so that writing (atomic, to any directory) and golden
-//! comparison share one path.
+//! Text back ends: the readable model dump and SMT-LIB files, produced as
+//! in-memory files from built models, so that writing (atomic, to any
+//! directory) and golden comparison share one path. Numeric execution of
+//! the same models is the `exec` stage's.
 
-pub mod function;
-pub mod jit;
 pub mod smtlib;
 pub mod text;
 
-use crate::front::spec::Spec;
+use crate::ir::Spec;
+pub use crate::ir::TEMPLATE_DIR;
 use crate::model::BarrierModel;
 use crate::model::conditions::{self, Condition};
 use crate::symbolic::expr::Expr;
@@ -25,25 +25,17 @@ pub struct OutputFile {
     pub contents: String,
 }
 
-/// Name of the directory holding a problem's template queries. Certificate
-/// names may not take it (the spec reader rejects that).
-pub const TEMPLATE_DIR: &str = "template";
-
-/// Everything `reachbc compile` writes for a spec: `model.txt` and, per
-/// dialect, problem, certificate (or the template) and condition, one
-/// `.smt2` file.
-pub fn compile(spec: &Spec, options: &SmtOptions) -> Vec<OutputFile> {
-    let models: Vec<BarrierModel> = spec
-        .problems
-        .iter()
-        .map(|p| BarrierModel::build(spec, p))
-        .collect();
+/// Everything `reachbc compile` writes for a spec, given its built models
+/// ([`crate::model::build_all`], one per problem in spec order):
+/// `model.txt` and, per dialect, problem, certificate (or the template) and
+/// condition, one `.smt2` file.
+pub fn emit(spec: &Spec, models: &[BarrierModel], options: &SmtOptions) -> Vec<OutputFile> {
     let mut files = vec![OutputFile {
         path: "model.txt".into(),
-        contents: text::model_dump(spec, &models),
+        contents: text::model_dump(spec, models),
     }];
     for dialect in Dialect::ALL {
-        for (problem, model) in spec.problems.iter().zip(&models) {
+        for (problem, model) in spec.problems.iter().zip(models) {
             let mut names: Vec<String> = spec.states.clone();
             names.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
             let symbols = Symbols::new(&names);

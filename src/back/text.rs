@@ -1,9 +1,8 @@
 //! The readable dump of the symbolic model (`model.txt`).
 
-use crate::front::spec::{InputLaw, Shape, Spec};
+use crate::ir::{InputLaw, Shape, Spec};
 use crate::model::BarrierModel;
 use crate::symbolic::expr::{self as sx};
-use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
 use std::fmt::Write as _;
 
@@ -128,7 +127,7 @@ pub fn model_dump(spec: &Spec, models: &[BarrierModel]) -> String {
     }
     let _ = writeln!(o, "\ntemplates:");
     for t in &spec.templates {
-        let vars = poly::template_vars(t, &spec.states);
+        let vars = t.vars(&spec.states);
         let _ = writeln!(
             o,
             "  {}: degree {} over ({}), {} coefficients",
@@ -140,7 +139,7 @@ pub fn model_dump(spec: &Spec, models: &[BarrierModel]) -> String {
         let _ = writeln!(
             o,
             "    basis (a0, a1, ...): {}",
-            poly::basis_names(t, &spec.states).join(", ")
+            t.basis_names(&spec.states).join(", ")
         );
     }
     for (p, m) in spec.problems.iter().zip(models) {

@@ -1,10 +1,11 @@
-//! Front end: YAML with locations, the expression grammar, and the typed
-//! spec with located diagnostics.
+//! Front end: YAML with locations, the expression grammar, and the reader
+//! that turns them into the checked spec ([`crate::ir::Spec`]) or located
+//! diagnostics.
 
 pub mod diagnostics;
 pub mod expr;
-pub mod spec;
+pub mod reader;
 pub mod yaml;
 
 pub use diagnostics::{Diagnostic, Span};
-pub use spec::{Spec, parse_spec};
+pub use reader::{parse_spec, render_diagnostics};

@@ -5,7 +5,7 @@
 //! line and column for *every* mistake, including ones inside expression
 //! strings, and that needs the position of each scalar, key and collection.
 //! The typed reading (unknown keys, duplicates, wrong shapes) happens in
-//! [`crate::front::spec`] over this tree.
+//! [`crate::ir`] over this tree.
 
 use super::diagnostics::{Diagnostic, Span};
 use saphyr_parser::{Event, Parser, ScalarStyle};

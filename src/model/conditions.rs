@@ -3,7 +3,7 @@
 
 use super::BarrierModel;
 use super::formula::{self, Formula, Rel};
-use crate::front::spec::{Mode, Problem, Spec};
+use crate::ir::{Mode, Problem, Spec};
 use crate::symbolic::expr::{self as sx, Expr};
 
 /// Which condition a query states.

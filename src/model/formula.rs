@@ -1,7 +1,7 @@
 //! First-order formulas over the model's variables, and the membership and
 //! boundary formulas of the spec's sets.
 
-use crate::front::spec::{OctagonRow, SetDef, Shape, Spec};
+use crate::ir::{OctagonRow, SetDef, Shape, Spec};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::rational::Rational;
 
@@ -147,6 +147,19 @@ impl Formula {
                 Some(acc)
             }
         }
+    }
+
+    /// Whether the formula holds at the point `x` (one value per name of
+    /// `states`; other names read as NaN), in `f64` arithmetic (for
+    /// sampling; never for proofs).
+    pub fn holds_at(&self, x: &[f64], states: &[String]) -> bool {
+        self.holds_f64(&|n| {
+            states
+                .iter()
+                .position(|s| s == n)
+                .map(|i| x[i])
+                .unwrap_or(f64::NAN)
+        })
     }
 
     /// Whether the formula holds at a point in `f64` arithmetic (for

@@ -5,8 +5,9 @@
 
 pub mod conditions;
 pub mod formula;
+pub mod instance;
 
-use crate::front::spec::{InputLaw, Mode, Problem, SetDef, Shape, Spec, Template, TimeAxis};
+use crate::ir::{InputLaw, Mode, Problem, SetDef, Shape, Spec, Template, TimeAxis};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
@@ -174,12 +175,20 @@ pub fn lie_derivative(e: &Expr, states: &[String], field: &[Expr]) -> Expr {
     sx::expand(&sx::add(terms))
 }
 
+/// The model of every problem of the spec, in spec order.
+pub fn build_all(spec: &Spec) -> Vec<BarrierModel> {
+    spec.problems
+        .iter()
+        .map(|p| BarrierModel::build(spec, p))
+        .collect()
+}
+
 impl BarrierModel {
     /// Builds the model of `problem`.
     pub fn build(spec: &Spec, problem: &Problem) -> BarrierModel {
         let (field, symbolic_inputs) = closed_loop(spec, problem);
         let template = &spec.templates[problem.template];
-        let vars = poly::template_vars(template, &spec.states);
+        let vars = template.vars(&spec.states);
         let basis: Vec<Expr> = template
             .basis
             .iter()

@@ -3,7 +3,6 @@
 
 use super::expr::{self as sx, Expr};
 use super::rational::{Rational, as_small_integer};
-use crate::front::spec::Template;
 use num_traits::Zero;
 use std::collections::BTreeMap;
 
@@ -63,25 +62,6 @@ pub fn monomial(exps: &[u32], vars: &[&str]) -> Expr {
     )
 }
 
-/// Names of the template's template-state variables, in template order.
-pub fn template_vars<'a>(template: &Template, states: &'a [String]) -> Vec<&'a str> {
-    template
-        .states
-        .iter()
-        .map(|&i| states[i].as_str())
-        .collect()
-}
-
-/// The basis monomials of a template, printed (`1`, `x`, `x*y`, `y^2`, ...).
-pub fn basis_names(template: &Template, states: &[String]) -> Vec<String> {
-    let vars = template_vars(template, states);
-    template
-        .basis
-        .iter()
-        .map(|e| monomial(e, &vars).to_string())
-        .collect()
-}
-
 /// A polynomial: exponent vector (one per variable) to coefficient.
 pub type Polynomial = BTreeMap<Vec<u32>, Rational>;
 
@@ -123,51 +103,45 @@ pub fn to_polynomial(e: &Expr, vars: &[&str]) -> Option<BTreeMap<Vec<u32>, Ratio
     Some(out)
 }
 
-/// The coefficient vector of polynomial `e` in the template's basis, or a
-/// message saying why it does not fit.
+/// Why a polynomial has no coefficient vector in a basis.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BasisError {
+    /// The expression is not a polynomial in the basis variables.
+    NotPolynomial,
+    /// A monomial (exponent vector) of the polynomial is not in the basis.
+    Outside(Vec<u32>),
+}
+
+/// The coefficient vector of polynomial `e` in `basis` (exponent vectors
+/// over `vars`).
 pub fn coefficients_in_basis(
     e: &Expr,
-    template: &Template,
-    states: &[String],
-) -> Result<Vec<Rational>, String> {
-    let vars = template_vars(template, states);
-    let poly = to_polynomial(e, &vars).ok_or_else(|| {
-        format!(
-            "`{e}` is not a polynomial in the template's states ({})",
-            vars.join(", ")
-        )
-    })?;
-    let mut coefficients = vec![Rational::zero(); template.basis.len()];
+    basis: &[Vec<u32>],
+    vars: &[&str],
+) -> Result<Vec<Rational>, BasisError> {
+    let poly = to_polynomial(e, vars).ok_or(BasisError::NotPolynomial)?;
+    let mut coefficients = vec![Rational::zero(); basis.len()];
     for (exps, c) in poly {
-        match template.basis.iter().position(|b| *b == exps) {
+        match basis.iter().position(|b| *b == exps) {
             Some(i) => coefficients[i] = c,
-            None => {
-                return Err(format!(
-                    "monomial `{}` is not in template `{}` (degree {} over {})",
-                    monomial(&exps, &vars),
-                    template.name,
-                    template.degree,
-                    vars.join(", ")
-                ));
-            }
+            None => return Err(BasisError::Outside(exps)),
         }
     }
     Ok(coefficients)
 }
 
-/// The template's basis under the affine change of variables
-/// `x_j ↦ scale_j x_j + offset_j` (one pair per template state): column `i`
-/// holds the coefficients of `m_i(scale ∘ x + offset)` in the basis, so a
-/// polynomial `Σ b_i m_i(x')` with `x' = scale ∘ x + offset` is
-/// `Σ_k (Σ_i M[k][i] b_i) m_k(x)`. An affine map keeps the total degree, so
-/// the result stays in the template. Returns the expanded substituted
+/// The basis under the affine change of variables `x_j ↦ scale_j x_j +
+/// offset_j` (one pair per variable): column `i` holds the coefficients of
+/// `m_i(scale ∘ x + offset)` in the basis, so a polynomial `Σ b_i m_i(x')`
+/// with `x' = scale ∘ x + offset` is `Σ_k (Σ_i M[k][i] b_i) m_k(x)`. The
+/// basis must be closed under affine maps (every monomial of degree at most
+/// its degree, as a template's is). Returns the expanded substituted
 /// monomials and the matrix as rows.
 pub fn affine_change(
-    template: &Template,
-    states: &[String],
+    basis: &[Vec<u32>],
+    vars: &[&str],
     map: &[(Rational, Rational)],
 ) -> (Vec<Expr>, Vec<Vec<Rational>>) {
-    let vars = template_vars(template, states);
     let image: Vec<Expr> = vars
         .iter()
         .zip(map)
@@ -178,10 +152,10 @@ pub fn affine_change(
             ])
         })
         .collect();
-    let n = template.basis.len();
+    let n = basis.len();
     let mut matrix = vec![vec![Rational::zero(); n]; n];
     let mut monomials = Vec::with_capacity(n);
-    for (i, exps) in template.basis.iter().enumerate() {
+    for (i, exps) in basis.iter().enumerate() {
         let m = sx::expand(&sx::mul(
             exps.iter()
                 .zip(&image)
@@ -189,8 +163,8 @@ pub fn affine_change(
                 .map(|(e, x)| sx::pow(x.clone(), sx::int(*e as i64)))
                 .collect::<Vec<_>>(),
         ));
-        let column = coefficients_in_basis(&m, template, states)
-            .expect("an affine image of a basis monomial stays in the template");
+        let column = coefficients_in_basis(&m, basis, vars)
+            .expect("an affine image of a basis monomial stays in a graded basis");
         for (k, c) in column.into_iter().enumerate() {
             matrix[k][i] = c;
         }
@@ -224,12 +198,16 @@ mod tests {
 
     #[test]
     fn polynomial_conversion() {
-        let e = crate::front::expr::parse_free("(x + y)^2 - 2*x*y").unwrap();
+        let (x, y) = (sx::var("x"), sx::var("y"));
+        // (x + y)^2 - 2*x*y
+        let e = sx::sub(
+            sx::pow(sx::add([x.clone(), y.clone()]), sx::int(2)),
+            sx::mul([sx::int(2), x.clone(), y]),
+        );
         let p = to_polynomial(&e, &["x", "y"]).unwrap();
         assert_eq!(p.len(), 2);
-        assert!(
-            to_polynomial(&crate::front::expr::parse_free("sin(x)").unwrap(), &["x"]).is_none()
-        );
-        assert!(to_polynomial(&crate::front::expr::parse_free("1/x").unwrap(), &["x"]).is_none());
+        let sin = sx::call(sx::Func::Sin, vec![x.clone()]);
+        assert!(to_polynomial(&sin, &["x"]).is_none());
+        assert!(to_polynomial(&sx::div(sx::int(1), x), &["x"]).is_none());
     }
 }

@@ -1,0 +1,738 @@
+//! The command line's grammar: every subcommand, flag and enumerated value.
+//! Values are parsed and checked here (clap value parsers and `ValueEnum`),
+//! so the subcommands receive typed arguments.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use reachbc::back::smtlib::Dialect;
+use reachbc::learn::metann::Accelerator;
+use reachbc::symbolic::rational::{self, Rational};
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "reachbc",
+    version,
+    about = "Safe reach sets via barrier certificates: compile a YAML model spec, simulate, verify and synthesize certificates soundly.",
+    long_about = "reachbc reads a YAML spec describing a dynamical system (states, inputs, dynamics), its \
+controllers, named sets (initial, unsafe, domain, working region), polynomial certificate templates and \
+barrier problems. It builds the exact symbolic model (closed-loop vector field, template \
+B(a,x) = sum a_i m_i(x) and its Lie derivative), emits SMT-LIB for Z3, cvc5 and dReal, simulates \
+with a Cranelift JIT to build octagonal working regions, verifies certificates soundly (Z3 in process, \
+an outward-rounded interval prover) and synthesizes certified certificates and datasets.\n\n\
+A certificate is reported valid only after a sound proof; every SMT-LIB file asserts the NEGATION of \
+one condition, so `unsat` proves it.\n\n\
+Examples:\n  reachbc check spec/car.yaml\n  reachbc compile spec/linear_real.yaml --out generated/linear_real\n  \
+reachbc simulate spec/linear_real.yaml --problem reach_hull --plot out.png\n  \
+reachbc verify spec/linear_complex.yaml --problem reach --certificate valid\n  \
+reachbc synth spec/car.yaml --problem step --json\n  \
+reachbc dataset spec/car.yaml --problem sweep --count 1000 --out car.jsonl\n  \
+reachbc plan spec/car.yaml --model models/car_plan_step --plot plan.png\n\n\
+Exit codes: 0 success, 2 error in the spec or the arguments (located diagnostics), 1 I/O failure; \
+verify: 3 invalid, 4 unknown; synth and certify: 5 not certified; plan: 6 a collision.\n\
+The spec language is documented in spec/README.md."
+)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Parse and check a spec; report what it declares or every error found.
+    Check {
+        /// The YAML spec file.
+        spec: PathBuf,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Build the symbolic model and write model.txt plus SMT-LIB files
+    /// (DIR/<dialect>/<problem>/<certificate or template>/<condition>.smt2).
+    Compile(CompileArgs),
+    /// Print the Lie derivative dB/dt = grad B . f of a problem's template
+    /// (symbolic coefficients a_i) or of one of its certificates.
+    Lie {
+        #[command(flatten)]
+        target: ProblemArgs,
+        /// A certificate of the problem, by name (default: the template).
+        #[arg(long, short)]
+        certificate: Option<String>,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+    /// Simulate a problem from its initial box (every vertex plus seeded
+    /// random points), print the octagonal working region X_b and its
+    /// bloating, and optionally plot traces, X0 and both octagons.
+    Simulate(SimulateArgs),
+    /// Verify a certificate soundly: each condition is proved (valid),
+    /// disproved by a re-checked counterexample (invalid), or unknown.
+    /// Exit code: 0 valid, 3 invalid, 4 unknown (2 for errors in the input).
+    Verify(VerifyArgs),
+    /// Synthesize a certified barrier certificate (CEGIS: LP learner + sound
+    /// verifier) for a problem's initial box: simulate, build and bloat the
+    /// octagonal working region, escalate the bloat on failure.
+    /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
+    Synth(SynthArgs),
+    /// Generate (or resume) a dataset of certified certificates over the
+    /// problem's family; `dataset merge` joins shard files.
+    Dataset(DatasetCmd),
+    /// Train a MetaNN (ReLU MLP, L1 loss) on a dataset: initial set and held
+    /// inputs -> certificate coefficients.
+    Train(TrainArgs),
+    /// Certify one initial set online with a trained MetaNN: predict, verify,
+    /// repair if needed. Exit code: 0 certified, 5 not certified.
+    Certify(CertifyArgs),
+    /// Evaluate a MetaNN on fresh random instances: first-shot validity,
+    /// validity after repair, and predict+verify times.
+    Evaluate(EvaluateArgs),
+    /// Run a plan of the spec (`plans:`): online safe planning, certifying
+    /// every step before applying it (the paper's figure 2). With `--suite`,
+    /// run the plan's seeded random obstacle layouts and report collisions
+    /// (re-simulated densely), target reached and stops.
+    /// Exit code: 0 no collision, 6 a collision (2 for errors in the input).
+    Plan(PlanArgs),
+    /// Run a benchmark and print its figures (nothing is asserted).
+    Bench(BenchArgs),
+}
+
+impl Command {
+    /// Whether the user asked for one JSON object instead of text.
+    pub fn json(&self) -> bool {
+        match self {
+            Command::Check { output, .. } | Command::Lie { output, .. } => output.json,
+            Command::Compile(a) => a.output.json,
+            Command::Simulate(a) => a.output.json,
+            Command::Verify(a) => a.output.json,
+            Command::Synth(a) => a.output.json,
+            Command::Dataset(c) => {
+                c.generate.as_ref().is_some_and(|g| g.json)
+                    || matches!(&c.action, Some(DatasetAction::Merge { output, .. }) if output.json)
+            }
+            Command::Train(a) => a.output.json,
+            Command::Certify(a) => a.output.json,
+            Command::Evaluate(a) => a.output.json,
+            Command::Plan(a) => a.output.json,
+            Command::Bench(a) => a.output.json,
+        }
+    }
+}
+
+/// `--json`, shared by every subcommand.
+#[derive(Args, Clone, Copy)]
+pub struct OutputArgs {
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The spec and the problem in it.
+#[derive(Args)]
+pub struct ProblemArgs {
+    /// The YAML spec file.
+    pub spec: PathBuf,
+    /// Problem name (default: the only problem, if there is one).
+    #[arg(long, short)]
+    pub problem: Option<String>,
+}
+
+/// An instance of a problem: its initial box and held inputs.
+#[derive(Args)]
+pub struct InstanceArgs {
+    /// Override the initial box, e.g. `x=0.5:1,y=-0.25:0.25` (states not
+    /// named keep the spec's bounds).
+    #[arg(long)]
+    pub initial: Option<String>,
+    /// Values of held inputs left open by the problem, e.g. `v=2,omega=0.05`.
+    #[arg(long, alias = "scenario")]
+    pub input: Option<String>,
+}
+
+/// Where to draw a picture, and which two states it shows.
+#[derive(Args)]
+pub struct PlotArgs {
+    /// Write a plot (`.svg` or `.png`).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// The two states to plot, e.g. `x,y` (default: the first two).
+    #[arg(long)]
+    pub axes: Option<String>,
+}
+
+/// `reachbc compile`.
+#[derive(Args)]
+pub struct CompileArgs {
+    /// The YAML spec file.
+    pub spec: PathBuf,
+    /// Output directory (created if missing; existing files are replaced).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Emit only these dialects (comma separated: z3, cvc5, dreal). Default: all.
+    #[arg(long, value_delimiter = ',', value_parser = parse_dialect)]
+    pub dialect: Vec<Dialect>,
+    /// dReal's precision δ, written as (set-option :precision δ).
+    #[arg(long, default_value = "0.001", value_parser = parse_precision)]
+    pub dreal_precision: Rational,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc simulate`.
+#[derive(Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub target: ProblemArgs,
+    #[command(flatten)]
+    pub instance: InstanceArgs,
+    /// Random start points inside the box besides its vertices (default: the spec's, else 32).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Simulation horizon (default: the problem's `horizon`).
+    #[arg(long, value_parser = parse_positive)]
+    pub horizon: Option<f64>,
+    /// Seed for the random start points (default: the spec's, else 0).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Enclose trajectories in a box instead of an octagon.
+    #[arg(long = "box")]
+    pub box_region: bool,
+    /// Bloat value (default: the first of the problem's `simulation.bloat`, else 0).
+    #[arg(long, value_parser = parse_non_negative)]
+    pub epsilon: Option<f64>,
+    /// Interpret --epsilon as relative (a fraction of each row's width).
+    #[arg(long)]
+    pub relative: bool,
+    /// Integrator.
+    #[arg(long, value_enum, default_value_t = MethodArg::Dopri5)]
+    pub method: MethodArg,
+    /// RK4 step size.
+    #[arg(long, default_value_t = 1e-2)]
+    pub step: f64,
+    /// Evaluator.
+    #[arg(long, value_enum, default_value_t = BackendArg::Jit)]
+    pub backend: BackendArg,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc verify`.
+#[derive(Args)]
+pub struct VerifyArgs {
+    #[command(flatten)]
+    pub target: ProblemArgs,
+    /// A certificate of the problem by name, or a certificate JSON file
+    /// (`{"coefficients": [...]}`, optionally `region`, `initial`, `mode`,
+    /// `states`; the object `reachbc synth --json` prints).
+    #[arg(
+        long,
+        short,
+        required_unless_present = "dataset",
+        conflicts_with = "dataset"
+    )]
+    pub certificate: Option<String>,
+    /// Re-verify every record of a dataset (JSON Lines) independently.
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// Override the problem's mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Prover: `auto` (the interval prover first; Z3 for what it leaves of
+    /// polynomial conditions), `z3`, `interval`, or `relaxation` (Z3, with
+    /// transcendental conditions through a sound polynomial relaxation).
+    #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
+    pub solver: SolverArg,
+    /// Time limit per condition, e.g. `2s`, `500ms`.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    pub timeout: Duration,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc synth`.
+#[derive(Args)]
+pub struct SynthArgs {
+    #[command(flatten)]
+    pub target: ProblemArgs,
+    #[command(flatten)]
+    pub instance: InstanceArgs,
+    /// Override the problem's mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Synthesize a time-augmented certificate B(x, t) over the problem's
+    /// horizon instead (closed mode, the state gains `t' = 1`): its proof
+    /// shows that no trajectory from X0 leaves the working region before the
+    /// horizon, which working-region mode assumes.
+    #[arg(long, conflicts_with = "mode")]
+    pub sound_horizon: bool,
+    /// Total time budget, e.g. `2s`.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    pub timeout: Duration,
+    /// Seed of the simulation and the samples.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc dataset`: generate, or `merge`.
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct DatasetCmd {
+    #[command(subcommand)]
+    pub action: Option<DatasetAction>,
+    #[command(flatten)]
+    pub generate: Option<DatasetArgs>,
+}
+
+/// `reachbc dataset merge`.
+#[derive(Subcommand)]
+pub enum DatasetAction {
+    /// Join shard files into one dataset, ordered by (index, augment), each once.
+    Merge {
+        /// The merged file (written atomically).
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Shard files.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        #[command(flatten)]
+        output: OutputArgs,
+    },
+}
+
+/// `reachbc dataset SPEC ...`: generate or resume.
+#[derive(Args)]
+pub struct DatasetArgs {
+    // No flattened groups here: clap decides whether `Option<DatasetArgs>`
+    // is present from its direct arguments only.
+    /// The YAML spec file.
+    pub spec: PathBuf,
+    /// Problem name (it needs a `family`; default: the only problem).
+    #[arg(long, short)]
+    pub problem: Option<String>,
+    /// Sweep points in the whole dataset (all shards).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    pub count: u64,
+    /// Output file (JSON Lines; appended to, resumed if present).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Base seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// This shard, `K/M` with 0 <= K < M (e.g. `$SLURM_ARRAY_TASK_ID/8`).
+    #[arg(long, default_value = "0/1", value_parser = parse_shard)]
+    pub shard: Shard,
+    /// Augmentation attempts per certified record (kept only when verified).
+    #[arg(long, default_value_t = 0)]
+    pub augment: usize,
+    /// Standard deviation of the multiplicative augmentation noise.
+    #[arg(long, default_value_t = 0.05, value_parser = parse_non_negative)]
+    pub sigma: f64,
+    /// Time budget per instance.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    pub timeout: Duration,
+    /// Override the problem's mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Store interior certificates: after a proof, re-solve the learner with
+    /// its margin raised to BETA (0 to 1) times the largest its samples
+    /// allow, and keep the result if it is proved too (0: the tightest).
+    #[arg(long, default_value_t = 0.0, value_name = "BETA", value_parser = parse_fraction)]
+    pub interior: f64,
+    /// Raise the flow margin at the certificate's zero set: after a proof,
+    /// add rows dB/dt <= -delta|l(z)| at points z where B = 0, delta BETA
+    /// (0 to 1) times the largest the other rows allow, and keep the
+    /// result if it is proved too (docs/design.md).
+    #[arg(long, default_value_t = 0.0, value_name = "BETA", value_parser = parse_fraction)]
+    pub interior_flow: f64,
+    /// Escalate the bloat past the first value that proves a certificate
+    /// while its flow margin at the zero set is below M (0 to 1); keep the
+    /// first that reaches M, else the one with the largest margin (0: the
+    /// first bloat value that proves one).
+    #[arg(long, default_value_t = 0.0, value_name = "M", value_parser = parse_fraction)]
+    pub min_flow_margin: f64,
+    /// Start each search from this trained model's prediction (as given to
+    /// `train --out`) instead of the previous sweep point's certificate.
+    #[arg(long)]
+    pub seed_model: Option<PathBuf>,
+    /// Weight of the distance to the seed against tightness in the learner
+    /// (0.5: tightness first; large: the certificate nearest the seed).
+    #[arg(long, default_value_t = 0.5)]
+    pub seed_weight: f64,
+    /// Draw the points at random from the family (seeded) instead of the
+    /// serpentine sweep (the distribution `evaluate` tests on).
+    #[arg(long)]
+    pub random: bool,
+    /// Print one JSON summary instead of text (and no progress bar).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `reachbc train`.
+#[derive(Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub target: ProblemArgs,
+    /// Dataset (JSON Lines, from `reachbc dataset`).
+    #[arg(long, short)]
+    pub dataset: PathBuf,
+    /// Output model path (writes PATH.bpk and PATH.json).
+    #[arg(long, short)]
+    pub out: PathBuf,
+    /// Most epochs.
+    #[arg(long, default_value_t = 2000)]
+    pub epochs: usize,
+    /// Hidden layer sizes, e.g. `64,64`.
+    #[arg(long, default_value = "64,64", value_delimiter = ',')]
+    pub hidden: Vec<usize>,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    pub lr: f64,
+    /// Mini-batch size.
+    #[arg(long, default_value_t = 256)]
+    pub batch: usize,
+    /// Stop after this many epochs without a better validation loss.
+    #[arg(long, default_value_t = 200)]
+    pub patience: usize,
+    /// How to scale the target certificates: `unit` (unit norm; every
+    /// condition is invariant under positive scaling) or `raw` (as stored).
+    #[arg(long, value_enum, default_value_t = TargetScale::Unit)]
+    pub target_scale: TargetScale,
+    /// Weight of the certificate-aware term: a hinge that asks B <= -margin
+    /// (relative to the record's own |B| there) at X0's vertices and centre
+    /// (0: the L1 loss alone).
+    #[arg(long, default_value_t = 1.0)]
+    pub init_hinge: f64,
+    /// Weight of the certificate-aware flow term: a hinge that asks
+    /// dB/dt <= -margin (relative) at points of each record's own zero level
+    /// set inside its working region (0: off).
+    #[arg(long, default_value_t = 0.0)]
+    pub flow_hinge: f64,
+    /// The relative margin of `--init-hinge` and `--flow-hinge`.
+    #[arg(long, default_value_t = 0.05)]
+    pub hinge_margin: f64,
+    /// The validation loss that early stopping watches (and that picks the
+    /// model kept): `l1` (the L1 term alone) or `total` (the same terms as
+    /// training, hinges included).
+    #[arg(long, value_enum, default_value_t = StopOn::L1)]
+    pub stop_on: StopOn,
+    /// Train an ensemble of N networks (seeds SEED, SEED+1, ...) whose
+    /// prediction is the mean of theirs: still one candidate per instance.
+    /// Weights of member k >= 1 go to OUT.m<k>.bpk.
+    #[arg(long, default_value_t = 1)]
+    pub members: usize,
+    /// Where to train: `cpu` (burn's flex backend) or `gpu[:N]` (burn's
+    /// wgpu backend; needs a build with `--features gpu`).
+    #[arg(long, default_value = "cpu", value_parser = parse_device)]
+    pub device: Accelerator,
+    /// Write the loss curve (`.svg` or `.png`).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc certify`.
+#[derive(Args)]
+pub struct CertifyArgs {
+    #[command(flatten)]
+    pub target: ProblemArgs,
+    /// Model path (as given to `train --out`).
+    #[arg(long, short)]
+    pub model: PathBuf,
+    #[command(flatten)]
+    pub instance: InstanceArgs,
+    /// Total time budget.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    pub timeout: Duration,
+    #[command(flatten)]
+    pub plot: PlotArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc evaluate`.
+#[derive(Args)]
+pub struct EvaluateArgs {
+    #[command(flatten)]
+    pub target: ProblemArgs,
+    /// Model path (as given to `train --out`).
+    #[arg(long, short)]
+    pub model: PathBuf,
+    /// Number of fresh random instances.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub tests: u64,
+    /// Seed of the instances.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Budget per instance (prediction, verification, repair).
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    pub timeout: Duration,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc plan`.
+#[derive(Args)]
+pub struct PlanArgs {
+    /// The YAML spec file.
+    pub spec: PathBuf,
+    /// Plan name (default: the only plan, if there is one).
+    #[arg(long, alias = "plan")]
+    pub scenario: Option<String>,
+    /// A trained MetaNN for the plan's problem; without it every step's
+    /// certificate is synthesized by CEGIS.
+    #[arg(long, short)]
+    pub model: Option<PathBuf>,
+    /// Use random obstacle layout K of the plan's suite instead of its
+    /// declared obstacles.
+    #[arg(long)]
+    pub layout: Option<usize>,
+    /// Run the first N layouts of the suite (default: all of them).
+    #[arg(long, num_args = 0..=1, default_missing_value = "0")]
+    pub suite: Option<usize>,
+    /// `working-region` (the paper's guarantee, conditional on staying in
+    /// Xb) or `sound-horizon` (also prove that the trajectories stay in Xb
+    /// for the whole step: by a validated interval enclosure of every
+    /// trajectory from X0 inside Xb, else by a time-augmented certificate;
+    /// a step with neither falls back to working-region and says so).
+    #[arg(long, value_enum, default_value_t = HorizonModeArg::WorkingRegion)]
+    pub mode: HorizonModeArg,
+    /// Budget per certification attempt.
+    #[arg(long, default_value = "2s", value_parser = parse_duration)]
+    pub budget: Duration,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write a plot (`.svg` or `.png`) of the run (single runs only), and
+    /// the two states it shows.
+    #[command(flatten)]
+    pub plot: PlotArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// `reachbc bench`.
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Which benchmark (run `verify`, `synth` and `plan` from the
+    /// repository root: they read the bundled specs).
+    #[arg(value_enum)]
+    pub which: Benchmark,
+    /// Evaluations per measurement (`verify`: runs = evals / 10000;
+    /// `synth`: instances = evals / 20000; `plan`: layouts = evals / 20000).
+    #[arg(long, default_value_t = 2_000_000)]
+    pub evals: usize,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// The benchmarks of `reachbc bench`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum Benchmark {
+    /// JIT vs interpreter vs closure per evaluation, RK4 steps per second.
+    Simulate,
+    /// Median and p99 time to verify the case studies' certificates, per prover.
+    Verify,
+    /// Success within the budget and times on random instances, and dataset throughput.
+    Synth,
+    /// The car's planning loop over the suite's layouts: CEGIS, MetaNN, and
+    /// MetaNN in sound-horizon mode.
+    Plan,
+}
+
+/// `--method`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum MethodArg {
+    /// Adaptive Dormand-Prince 5(4).
+    Dopri5,
+    /// Classical Runge-Kutta with the fixed `--step`.
+    Rk4,
+}
+
+/// `--backend`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum BackendArg {
+    /// Cranelift native code.
+    Jit,
+    /// The reference tree-walking interpreter.
+    Interpreter,
+}
+
+/// `--mode` of a barrier problem.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ModeArg {
+    /// `{B <= 0} ∩ Xb` invariant: a reach set for all time.
+    Closed,
+    /// Theorem 2: safe while trajectories stay in Xb.
+    WorkingRegion,
+}
+
+impl From<ModeArg> for reachbc::ir::Mode {
+    fn from(m: ModeArg) -> Self {
+        match m {
+            ModeArg::Closed => reachbc::ir::Mode::Closed,
+            ModeArg::WorkingRegion => reachbc::ir::Mode::WorkingRegion,
+        }
+    }
+}
+
+/// `verify --solver`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum SolverArg {
+    /// The interval prover first; Z3 for what it leaves of polynomial conditions.
+    Auto,
+    /// Z3 only.
+    Z3,
+    /// The interval prover only.
+    Interval,
+    /// Z3, with transcendental conditions through a sound polynomial relaxation.
+    Relaxation,
+}
+
+impl From<SolverArg> for reachbc::verify::SolverChoice {
+    fn from(s: SolverArg) -> Self {
+        use reachbc::verify::SolverChoice;
+        match s {
+            SolverArg::Auto => SolverChoice::Auto,
+            SolverArg::Z3 => SolverChoice::Z3,
+            SolverArg::Interval => SolverChoice::Interval,
+            SolverArg::Relaxation => SolverChoice::Relaxation,
+        }
+    }
+}
+
+/// `plan --mode`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum HorizonModeArg {
+    /// Safe while the trajectories stay in Xb over each step.
+    WorkingRegion,
+    /// Each step's horizon proved too.
+    SoundHorizon,
+}
+
+impl From<HorizonModeArg> for reachbc::plan::HorizonMode {
+    fn from(m: HorizonModeArg) -> Self {
+        use reachbc::plan::HorizonMode;
+        match m {
+            HorizonModeArg::WorkingRegion => HorizonMode::WorkingRegion,
+            HorizonModeArg::SoundHorizon => HorizonMode::SoundHorizon,
+        }
+    }
+}
+
+/// `train --target-scale`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TargetScale {
+    /// Unit-norm targets.
+    Unit,
+    /// Targets as stored.
+    Raw,
+}
+
+/// `train --stop-on`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StopOn {
+    /// The L1 term alone.
+    L1,
+    /// The training loss, hinges included.
+    Total,
+}
+
+/// `dataset --shard K/M`.
+#[derive(Clone, Copy)]
+pub struct Shard {
+    /// This shard.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    text.split_once('/')
+        .and_then(|(k, m)| {
+            Some(Shard {
+                index: k.trim().parse().ok()?,
+                count: m.trim().parse().ok()?,
+            })
+        })
+        .filter(|s| s.count > 0 && s.index < s.count)
+        .ok_or_else(|| format!("expected K/M with 0 <= K < M, found `{text}`"))
+}
+
+/// A duration: `2s`, `500ms` or plain seconds, above 0 and at most a day.
+pub fn parse_duration(text: &str) -> Result<Duration, String> {
+    let t = text.trim();
+    let (number, scale) = if let Some(v) = t.strip_suffix("ms") {
+        (v, 1e-3)
+    } else if let Some(v) = t.strip_suffix('s') {
+        (v, 1.0)
+    } else {
+        (t, 1.0)
+    };
+    let secs = number
+        .trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| format!("`{text}` is not a duration (e.g. 2s, 500ms)"))?
+        * scale;
+    if secs <= 0.0 || secs > 86_400.0 {
+        return Err(format!("must be between 0 and one day, found `{text}`"));
+    }
+    Ok(Duration::from_secs_f64(secs))
+}
+
+fn parse_finite(text: &str) -> Result<f64, String> {
+    text.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| format!("`{text}` is not a finite number"))
+}
+
+fn parse_positive(text: &str) -> Result<f64, String> {
+    let v = parse_finite(text)?;
+    (v > 0.0)
+        .then_some(v)
+        .ok_or_else(|| format!("must be positive, found {v}"))
+}
+
+fn parse_non_negative(text: &str) -> Result<f64, String> {
+    let v = parse_finite(text)?;
+    (v >= 0.0)
+        .then_some(v)
+        .ok_or_else(|| format!("must be non-negative, found {v}"))
+}
+
+fn parse_fraction(text: &str) -> Result<f64, String> {
+    let v = parse_finite(text)?;
+    (0.0..=1.0)
+        .contains(&v)
+        .then_some(v)
+        .ok_or_else(|| format!("must be between 0 and 1, found {v}"))
+}
+
+fn parse_dialect(text: &str) -> Result<Dialect, String> {
+    Dialect::from_name(text.trim())
+        .ok_or_else(|| format!("unknown dialect `{text}` (expected z3, cvc5 or dreal)"))
+}
+
+fn parse_precision(text: &str) -> Result<Rational, String> {
+    rational::parse_decimal(text)
+        .ok()
+        .filter(|q| rational::sign(q) > 0)
+        .ok_or_else(|| format!("must be a positive decimal, found `{text}`"))
+}
+
+fn parse_device(text: &str) -> Result<Accelerator, String> {
+    Accelerator::parse(text)
+}

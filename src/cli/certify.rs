@@ -1,0 +1,63 @@
+//! `reachbc certify`: one instance certified online by a trained MetaNN
+//! (predict, verify, repair).
+
+use super::args::CertifyArgs;
+use super::common::{instance, load, pick_problem};
+use super::synth::{NOT_CERTIFIED, plot_certificate};
+use super::{CliError, Outcome};
+use reachbc::learn::metann;
+use reachbc::synth;
+use serde_json::json;
+
+/// `reachbc certify`.
+pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
+    let spec = load(&a.target.spec)?;
+    let problem = pick_problem(&spec, a.target.problem.as_deref())?;
+    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::Input)?;
+    let (initial, inputs) = instance(&spec, problem, &a.instance)?;
+    let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let features = metann::features(&initial, &inputs, &net.meta.features);
+    let options =
+        metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::Input)?;
+    let c =
+        metann::certify(&net, &ispec, &iproblem, &features, &options).map_err(CliError::Input)?;
+    if let Some(path) = &a.plot.plot {
+        plot_certificate(
+            &spec,
+            problem,
+            &ispec,
+            &iproblem,
+            &c.synthesis,
+            &initial,
+            a.plot.axes.as_deref(),
+            path,
+        )?;
+    }
+    let mut value = c
+        .synthesis
+        .to_json(&ispec, &iproblem, options.mode, &initial, &inputs);
+    value["path"] = json!(c.path);
+    value["prediction_failure"] = json!(c.prediction_failure);
+    value["prediction"] = json!(c.prediction);
+    value["times"] = json!(c.times);
+    let text = format!(
+        "problem `{}`: {:?} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}\n",
+        problem.name,
+        c.path,
+        1e3 * c.synthesis.seconds,
+        1e3 * c.times.predict,
+        1e3 * c.times.simulate,
+        1e3 * c.times.verify,
+        1e3 * c.times.repair,
+        value["certificate"]["polynomial"].as_str().unwrap_or("")
+    );
+    Ok(Outcome {
+        text,
+        value,
+        code: if c.synthesis.certified {
+            0
+        } else {
+            NOT_CERTIFIED
+        },
+    })
+}

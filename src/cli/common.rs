@@ -1,0 +1,175 @@
+//! What several subcommands share: loading the spec, choosing the problem,
+//! reading `name=value` lists, instances, plot axes and progress bars.
+
+use super::CliError;
+use super::args::InstanceArgs;
+use reachbc::ir::{Problem, Spec};
+use reachbc::model::instance::{self, ExactBox};
+use reachbc::symbolic::rational::Rational;
+use reachbc::verify::certificate;
+use serde_json::Value;
+use std::path::Path;
+
+/// Reads and checks a spec; its errors become located diagnostics.
+pub fn load(path: &Path) -> Result<Spec, CliError> {
+    reachbc::load_spec(path)
+        .map(|(s, _)| s)
+        .map_err(|(diagnostics, source)| CliError::Spec {
+            rendered: format!(
+                "{}\n{} error(s) in {}",
+                reachbc::front::render_diagnostics(&diagnostics, &source).trim_end(),
+                diagnostics.len(),
+                path.display()
+            ),
+            diagnostics,
+        })
+}
+
+/// The problem named on the command line, or the only one.
+pub fn pick_problem<'s>(spec: &'s Spec, problem: Option<&str>) -> Result<&'s Problem, CliError> {
+    let names: Vec<&str> = spec.problems.iter().map(|p| p.name.as_str()).collect();
+    match problem {
+        Some(n) => spec.problem(n).ok_or_else(|| {
+            CliError::Input(format!(
+                "no problem `{n}` in the spec (problems: {})",
+                names.join(", ")
+            ))
+        }),
+        None if spec.problems.len() == 1 => Ok(&spec.problems[0]),
+        None => Err(CliError::Input(format!(
+            "the spec has {} problems; choose one with --problem ({})",
+            names.len(),
+            names.join(", ")
+        ))),
+    }
+}
+
+/// Parses `name=value,...` with each name in `names`.
+pub fn assignments(
+    text: &str,
+    names: &[String],
+    what: &str,
+) -> Result<Vec<(usize, String)>, CliError> {
+    let mut out = Vec::new();
+    for part in text.split(',').filter(|p| !p.trim().is_empty()) {
+        let (name, value) = part.split_once('=').ok_or_else(|| {
+            CliError::Input(format!("{what}: expected `name=value`, found `{part}`"))
+        })?;
+        let i = names.iter().position(|n| n == name.trim()).ok_or_else(|| {
+            CliError::Input(format!(
+                "{what}: unknown name `{}` (expected one of {})",
+                name.trim(),
+                names.join(", ")
+            ))
+        })?;
+        out.push((i, value.trim().to_string()));
+    }
+    Ok(out)
+}
+
+/// An exact number written on the command line.
+fn exact_number(text: &str, what: &str) -> Result<Rational, CliError> {
+    certificate::exact_number(&Value::String(text.trim().to_string()), what)
+        .map_err(CliError::Input)
+}
+
+/// The instance the command line names: the problem's initial box with
+/// `--initial` applied, and `--input` values for every open held input.
+pub fn instance(
+    spec: &Spec,
+    problem: &Problem,
+    args: &InstanceArgs,
+) -> Result<(ExactBox, Vec<(String, Rational)>), CliError> {
+    Ok((
+        initial_override(spec, problem, args.initial.as_deref())?,
+        input_values(spec, problem, args.input.as_deref())?,
+    ))
+}
+
+/// Resolves `--initial` against the problem's initial box (exact bounds).
+pub fn initial_override(
+    spec: &Spec,
+    problem: &Problem,
+    text: Option<&str>,
+) -> Result<ExactBox, CliError> {
+    let mut overrides = Vec::new();
+    if let Some(text) = text {
+        for (i, v) in assignments(text, &spec.states, "--initial")? {
+            let (lo, hi) = v.split_once(':').ok_or_else(|| {
+                CliError::Input(format!(
+                    "--initial: expected `lo:hi` for `{}`, found `{v}`",
+                    spec.states[i]
+                ))
+            })?;
+            overrides.push((
+                i,
+                exact_number(lo, "--initial")?,
+                exact_number(hi, "--initial")?,
+            ));
+        }
+    }
+    instance::initial_with(spec, problem, &overrides).map_err(CliError::Input)
+}
+
+/// Exact values for held inputs left open by the problem (`--input`).
+pub fn input_values(
+    spec: &Spec,
+    problem: &Problem,
+    text: Option<&str>,
+) -> Result<Vec<(String, Rational)>, CliError> {
+    let open = instance::open_inputs(spec, problem);
+    let mut given = Vec::new();
+    if let Some(text) = text {
+        for (i, v) in assignments(text, &open, "--input")? {
+            given.push((open[i].clone(), exact_number(&v, "--input")?));
+        }
+    }
+    instance::require_inputs(spec, problem, given).map_err(CliError::Input)
+}
+
+/// The problem's horizon in seconds, or a located hint that it has none.
+pub fn horizon_of(problem: &Problem) -> Result<f64, CliError> {
+    problem
+        .horizon
+        .as_ref()
+        .map(reachbc::symbolic::rational::to_f64)
+        .ok_or_else(|| CliError::Input(format!("problem `{}` has no `horizon`", problem.name)))
+}
+
+/// The two states a plot shows: `--axes a,b`, else the first two.
+pub fn plot_axes(spec: &Spec, axes: Option<&str>) -> Result<(usize, usize), CliError> {
+    match axes {
+        Some(t) => {
+            let names: Vec<&str> = t.split(',').map(str::trim).collect();
+            let idx: Option<Vec<usize>> = names
+                .iter()
+                .map(|n| spec.states.iter().position(|s| s == n))
+                .collect();
+            match idx.as_deref() {
+                Some([i, j]) if i != j => Ok((*i, *j)),
+                _ => Err(CliError::Input(format!(
+                    "--axes needs two distinct states, e.g. --axes {}",
+                    spec.states.join(",")
+                ))),
+            }
+        }
+        None if spec.states.len() >= 2 => Ok((0, 1)),
+        None => Err(CliError::Input(
+            "plots need two states; this system has one".to_string(),
+        )),
+    }
+}
+
+/// A progress bar on standard error, hidden under `--json` or when standard
+/// error is not a terminal. `template` is indicatif's.
+pub fn progress(len: u64, template: &str, json: bool) -> indicatif::ProgressBar {
+    if json || !std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(len);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    b
+}

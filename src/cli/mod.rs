@@ -1,0 +1,152 @@
+//! The `reachbc` command line: one module per subcommand, each calling the
+//! library and formatting its result as text or JSON. [`args`] holds the
+//! grammar; [`run`] dispatches; errors carry their exit code in their type.
+
+pub mod args;
+mod bench;
+mod certify;
+mod check;
+mod common;
+mod compile;
+mod dataset;
+mod evaluate;
+mod lie;
+mod plan;
+mod simulate;
+mod synth;
+mod train;
+mod verify;
+
+use args::Command;
+use reachbc::front::Diagnostic;
+use serde_json::{Value, json};
+use std::process::ExitCode;
+
+/// Exit code for mistakes in the user's input (spec or arguments).
+pub const USER_ERROR: u8 = 2;
+/// Exit code for failures of the environment (I/O).
+pub const ENV_ERROR: u8 = 1;
+
+/// What a subcommand prints on success: text, the JSON object, and the
+/// exit code (0, or the code of a negative verdict: invalid, unknown, not
+/// certified, a collision).
+pub struct Outcome {
+    /// The text report.
+    pub text: String,
+    /// The `--json` object.
+    pub value: Value,
+    /// The exit code.
+    pub code: u8,
+}
+
+impl Outcome {
+    /// A successful outcome with exit code 0.
+    pub fn ok(text: String, value: Value) -> Outcome {
+        Outcome {
+            text,
+            value,
+            code: 0,
+        }
+    }
+}
+
+/// Why a subcommand failed; the exit code follows from the variant.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// The spec has errors: located diagnostics, rendered against its source.
+    #[error("{rendered}")]
+    Spec {
+        /// The diagnostics, in source order.
+        diagnostics: Vec<Diagnostic>,
+        /// Their rendering with carets, and a count.
+        rendered: String,
+    },
+    /// A mistake in the arguments or in an input file (exit code 2).
+    #[error("{0}")]
+    Input(String),
+    /// The environment failed: a file could not be written (exit code 1).
+    #[error("{0}")]
+    Io(String),
+}
+
+impl From<reachbc::plot::PlotError> for CliError {
+    fn from(e: reachbc::plot::PlotError) -> Self {
+        match e {
+            reachbc::plot::PlotError::Format(_) => CliError::Input(e.to_string()),
+            reachbc::plot::PlotError::Draw(_) => CliError::Io(e.to_string()),
+        }
+    }
+}
+
+impl CliError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Spec { .. } | CliError::Input(_) => USER_ERROR,
+            CliError::Io(_) => ENV_ERROR,
+        }
+    }
+
+    /// The `--json` error object (`ok: false`, `diagnostics`, and `error`
+    /// for errors that are not located in the spec).
+    pub fn to_json(&self) -> Value {
+        match self {
+            CliError::Spec { diagnostics, .. } => json!({"ok": false, "diagnostics": diagnostics}),
+            CliError::Input(m) | CliError::Io(m) => {
+                json!({"ok": false, "error": m, "diagnostics": []})
+            }
+        }
+    }
+
+    /// The text printed on standard error.
+    pub fn to_text(&self) -> String {
+        match self {
+            CliError::Spec { rendered, .. } => rendered.clone(),
+            CliError::Input(m) | CliError::Io(m) => format!("error: {m}"),
+        }
+    }
+}
+
+/// Runs one subcommand.
+pub fn run(command: &Command) -> Result<Outcome, CliError> {
+    match command {
+        Command::Check { spec, .. } => check::run(spec),
+        Command::Compile(a) => compile::run(a),
+        Command::Lie {
+            target,
+            certificate,
+            ..
+        } => lie::run(target, certificate.as_deref()),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Verify(a) => verify::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Dataset(c) => dataset::run(c),
+        Command::Train(a) => train::run(a),
+        Command::Certify(a) => certify::run(a),
+        Command::Evaluate(a) => evaluate::run(a),
+        Command::Plan(a) => plan::run(a),
+        Command::Bench(a) => bench::run(a),
+    }
+}
+
+/// Prints the outcome (text or JSON) and returns the exit code.
+pub fn report(result: Result<Outcome, CliError>, json: bool) -> ExitCode {
+    match result {
+        Ok(o) => {
+            if json {
+                println!("{}", o.value);
+            } else {
+                print!("{}", o.text);
+            }
+            ExitCode::from(o.code)
+        }
+        Err(e) => {
+            if json {
+                println!("{}", e.to_json());
+            } else {
+                eprintln!("{}", e.to_text());
+            }
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

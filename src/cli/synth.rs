@@ -1,0 +1,150 @@
+//! `reachbc synth`: one certified certificate for an instance of a
+//! problem (CEGIS), its certificate object and an optional picture.
+
+use super::args::SynthArgs;
+use super::common::{horizon_of, instance, load, pick_problem, plot_axes};
+use super::{CliError, Outcome};
+use reachbc::ir::{Problem, Spec};
+use reachbc::model::BarrierModel;
+use reachbc::sim::simulate;
+use reachbc::symbolic::rational::{self, Rational};
+use reachbc::synth;
+use serde_json::json;
+use std::path::Path;
+
+/// Exit code of an instance left without a certificate.
+pub const NOT_CERTIFIED: u8 = 5;
+
+/// `reachbc synth`.
+pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
+    let spec = load(&a.target.spec)?;
+    let problem = pick_problem(&spec, a.target.problem.as_deref())?;
+    let (initial, inputs) = instance(&spec, problem, &a.instance)?;
+    let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let horizon = horizon_of(problem)?;
+    let (ispec, iproblem) = if a.sound_horizon {
+        let t = problem.horizon.clone().expect("checked by horizon_of");
+        reachbc::model::time_augmented(&ispec, &iproblem, &t).map_err(CliError::Input)?
+    } else {
+        (ispec, iproblem)
+    };
+    let mode = a.mode.map_or(iproblem.mode, Into::into);
+    let mut sim = simulate::Settings::new(horizon);
+    sim.samples = problem.simulation.samples.unwrap_or(32);
+    sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
+    let options = synth::SynthOptions {
+        timeout: a.timeout,
+        mode,
+        bloats: synth::bloats_of(problem),
+        seed: sim.seed,
+        seed_coefficients: None,
+        simulation: sim,
+        max_iterations: 30,
+        interior: synth::Interior::NONE,
+        seed_weight: 0.5,
+    };
+    let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::Input)?;
+    let mut value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
+    if a.sound_horizon {
+        // The certificate's last state is time; its proof covers [0, T].
+        value["sound_horizon"] = json!({
+            "time_state": ispec.states.last(),
+            "horizon": horizon,
+        });
+    }
+    let mut text = format!(
+        "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
+        problem.name,
+        mode.as_str(),
+        if result.certified {
+            "CERTIFIED"
+        } else {
+            "NOT CERTIFIED"
+        },
+        result.seconds,
+        result.iterations,
+        result.stages.simulate,
+        result.stages.learn,
+        result.stages.verify
+    );
+    text.push_str(&format!(
+        "  B(x) = {}\n  bloat: {:?}\n",
+        value["certificate"]["polynomial"].as_str().unwrap_or(""),
+        result.bloat
+    ));
+    if a.sound_horizon {
+        text.push_str(&format!(
+            "  sound horizon: B(x, t) over t in [0, {horizon}]; a proof shows no trajectory from X0 leaves Xb before then\n"
+        ));
+    }
+    if let Some(f) = &result.failure {
+        text.push_str(&format!("  {f}\n"));
+    }
+    if let Some(path) = &a.plot.plot {
+        plot_certificate(
+            &spec,
+            problem,
+            &ispec,
+            &iproblem,
+            &result,
+            &initial,
+            a.plot.axes.as_deref(),
+            path,
+        )?;
+        text.push_str(&format!("  plot written to {}\n", path.display()));
+    }
+    Ok(Outcome {
+        text,
+        value,
+        code: if result.certified { 0 } else { NOT_CERTIFIED },
+    })
+}
+
+/// Plots traces, both octagons and the zero level set of a certificate.
+#[allow(clippy::too_many_arguments)]
+pub fn plot_certificate(
+    spec: &Spec,
+    problem: &Problem,
+    ispec: &Spec,
+    iproblem: &Problem,
+    result: &synth::Synthesis,
+    initial: &[(Rational, Rational)],
+    axes: Option<&str>,
+    path: &Path,
+) -> Result<(), CliError> {
+    let axes = plot_axes(spec, axes)?;
+    let model = BarrierModel::build(ispec, iproblem);
+    let exact: Vec<Rational> = result
+        .coefficients
+        .iter()
+        .map(|c| rational::rational_from_f64(*c).unwrap())
+        .collect();
+    let b = model.barrier(&exact);
+    let bounds = synth::float_box(initial);
+    let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
+    let plot = reachbc::plot::SimulationPlot {
+        title: if spec.states.len() > 2 {
+            format!(
+                "{} / {}: traces, octagons, B = 0 (other states at the centre of X0)",
+                spec.name, problem.name
+            )
+        } else {
+            format!(
+                "{} / {}: traces, octagons and the zero level set of B",
+                spec.name, problem.name
+            )
+        },
+        axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
+        axes,
+        traces: &result.simulation.trajectories,
+        initial: &bounds,
+        region: &result.simulation.region,
+        bloated: Some(&result.region),
+        level_set: Some(reachbc::plot::LevelSet {
+            expr: &b,
+            states: &spec.states,
+            fixed: centre,
+        }),
+    };
+    Ok(reachbc::plot::write(path, &plot)?)
+}

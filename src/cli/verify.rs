@@ -1,0 +1,203 @@
+//! `reachbc verify`: a certificate of the spec, a certificate file, or
+//! every record of a dataset, verified soundly.
+
+use super::args::VerifyArgs;
+use super::common::{load, pick_problem};
+use super::{CliError, Outcome};
+use reachbc::ir::{Problem, Spec};
+use reachbc::symbolic::rational::Rational;
+use reachbc::verify::{self, Options, Verdict, certificate};
+use serde_json::{Value, json};
+use std::path::Path;
+
+/// Exit code of a certificate refuted by a counterexample.
+const INVALID: u8 = 3;
+/// Exit code of a certificate neither proved nor refuted.
+const UNKNOWN: u8 = 4;
+
+/// Reads a certificate file into coefficients and a spec/problem with the
+/// file's instance applied.
+pub fn certificate_file(
+    spec: &Spec,
+    problem: &Problem,
+    path: &Path,
+) -> Result<(Spec, Problem, Vec<Rational>), CliError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| {
+        CliError::Input(format!(
+            "{}:{}:{}: invalid JSON: {e}",
+            path.display(),
+            e.line(),
+            e.column()
+        ))
+    })?;
+    certificate::from_json(spec, problem, &v, &path.display().to_string()).map_err(CliError::Input)
+}
+
+fn run_verify_dataset(
+    spec: &Spec,
+    problem: &Problem,
+    path: &Path,
+    options: &Options,
+) -> Result<Outcome, CliError> {
+    let records = reachbc::learn::dataset::read_records(path, false).map_err(CliError::Input)?;
+    let start = std::time::Instant::now();
+    let (mut valid, mut invalid, mut unknown, mut skipped) = (0usize, 0usize, 0usize, 0usize);
+    let mut failures = Vec::new();
+    for (line, r) in records.iter().enumerate() {
+        if r["certified"] != true {
+            skipped += 1;
+            continue;
+        }
+        let what = format!("{}:{}", path.display(), line + 1);
+        let (s, p, c) = certificate::from_json(spec, problem, r, &what).map_err(CliError::Input)?;
+        match verify::verify(&s, &p, &c, options).verdict {
+            Verdict::Valid => valid += 1,
+            v => {
+                if v == Verdict::Invalid {
+                    invalid += 1
+                } else {
+                    unknown += 1
+                }
+                failures.push(json!({"line": line + 1, "index": r["index"], "augment": r["augment"], "verdict": v}));
+            }
+        }
+    }
+    let text = format!(
+        "{}: {} certified record(s) re-verified in {:.2} s: {valid} valid, {invalid} invalid, {unknown} unknown ({skipped} uncertified record(s) skipped)\n",
+        path.display(),
+        valid + invalid + unknown,
+        start.elapsed().as_secs_f64()
+    );
+    let code = if invalid > 0 {
+        INVALID
+    } else if unknown > 0 {
+        UNKNOWN
+    } else {
+        0
+    };
+    Ok(Outcome {
+        text,
+        value: json!({"ok": true, "records": records.len(), "valid": valid, "invalid": invalid, "unknown": unknown, "skipped": skipped, "failures": failures, "seconds": start.elapsed().as_secs_f64()}),
+        code,
+    })
+}
+
+/// `reachbc verify`.
+pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
+    let spec = load(&a.target.spec)?;
+    let problem = pick_problem(&spec, a.target.problem.as_deref())?;
+    let solver = a.solver.into();
+    let timeout = a.timeout;
+    if let Some(path) = &a.dataset {
+        return run_verify_dataset(
+            &spec,
+            problem,
+            path,
+            &Options {
+                solver,
+                timeout,
+                ..Options::default()
+            },
+        );
+    }
+    let certificate = a.certificate.clone().unwrap_or_default();
+    let is_file = certificate.ends_with(".json") || Path::new(&certificate).is_file();
+    let (spec, mut problem, coefficients, label) = if is_file {
+        let (s, p, c) = certificate_file(&spec, problem, Path::new(&certificate))?;
+        (s, p, c, certificate.clone())
+    } else {
+        let cert = problem.certificates.iter().find(|c| c.name == certificate).ok_or_else(|| {
+            let known: Vec<&str> = problem.certificates.iter().map(|c| c.name.as_str()).collect();
+            CliError::Input(format!(
+                "problem `{}` has no certificate `{}` and no such file exists (certificates: {})",
+                problem.name,
+                certificate,
+                known.join(", ")
+            ))
+        })?;
+        (
+            spec.clone(),
+            problem.clone(),
+            cert.coefficients.clone(),
+            format!("`{}`", cert.name),
+        )
+    };
+    if let Some(m) = a.mode {
+        problem.mode = m.into();
+    }
+    if problem.mode == reachbc::ir::Mode::Closed
+        && !spec.sets[problem.region()]
+            .shape
+            .is_basic_convex(&spec.sets)
+    {
+        return Err(CliError::Input(format!(
+            "closed mode needs a convex working region, but `{}` is not",
+            spec.sets[problem.region()].name
+        )));
+    }
+    let options = Options {
+        solver,
+        timeout,
+        ..Options::default()
+    };
+    let report = verify::verify(&spec, &problem, &coefficients, &options);
+    let text = report_text(&problem, &label, &report);
+    let code = match report.verdict {
+        Verdict::Valid => 0,
+        Verdict::Invalid => INVALID,
+        Verdict::Unknown => UNKNOWN,
+    };
+    let mut value = serde_json::to_value(&report).unwrap_or(Value::Null);
+    if let Value::Object(m) = &mut value {
+        m.insert("ok".into(), json!(true));
+        m.insert("problem".into(), json!(problem.name));
+        m.insert("mode".into(), json!(problem.mode));
+    }
+    Ok(Outcome { text, value, code })
+}
+
+/// A verdict as a word.
+fn verdict_word(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Valid => "valid",
+        Verdict::Invalid => "invalid",
+        Verdict::Unknown => "unknown",
+    }
+}
+
+/// The text report: the verdict, then one line per condition with its
+/// counterexample or detail.
+fn report_text(problem: &Problem, label: &str, report: &verify::Report) -> String {
+    let mut text = format!(
+        "problem `{}`, certificate {label} ({} mode): {} in {:.4} s\n",
+        problem.name,
+        problem.mode.as_str(),
+        verdict_word(report.verdict).to_uppercase(),
+        report.seconds
+    );
+    for c in &report.conditions {
+        text.push_str(&format!(
+            "  {:<10} {:<8} {:<9} {:.4} s\n",
+            c.name,
+            verdict_word(c.verdict),
+            c.solver,
+            c.seconds
+        ));
+        if let Some(cx) = &c.counterexample {
+            let pt: Vec<String> = cx.point.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+            text.push_str(&format!(
+                "    counterexample: {} (B = {}, dB/dt = {})\n    {}\n",
+                pt.join(", "),
+                cx.barrier,
+                cx.lie,
+                cx.witness
+            ));
+        }
+        if let Some(d) = &c.detail {
+            text.push_str(&format!("    {d}\n"));
+        }
+    }
+    text
+}

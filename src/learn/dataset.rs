@@ -1,0 +1,545 @@
+//! Training data: certified certificates over a sweep of initial sets.
+//!
+//! The sweep visits the problem's family (initial-box centres and widths,
+//! held inputs) along a serpentine path through a grid, so consecutive
+//! instances are close and each search starts from the last certificate
+//! (continuity of certificates, as in the paper); after a failure the next
+//! search starts from the last success. Each certified record may be
+//! augmented with multiplicative noise `a·c`, `c ~ N(1, σ²)` per
+//! coefficient, kept only when the verifier proves it.
+//!
+//! Format: JSON Lines, one certificate object per line (the object
+//! `reachbc synth --json` prints, readable by `reachbc verify --certificate`)
+//! plus `index`, `augment` and `certified`. Lines are appended whole and
+//! synced, so a killed run leaves at most one partial last line, which the
+//! next run with the same command removes before resuming; records are
+//! keyed by `(index, augment)`, so nothing is lost or duplicated.
+
+use crate::ir::{Mode, Problem, Spec};
+use crate::model::BarrierModel;
+use crate::sim::region::Bloat;
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::synth::{self, SynthOptions};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{Value, json};
+use std::collections::BTreeSet;
+use std::io::{BufRead, Write};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// One point of the sweep: the instance's parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepPoint {
+    /// Position in the sweep.
+    pub index: usize,
+    /// Initial box, exact, one interval per state.
+    pub initial: Vec<(Rational, Rational)>,
+    /// Values of the held inputs left open by the problem.
+    pub inputs: Vec<(String, Rational)>,
+}
+
+/// The axes of a family: `(label, lo, hi)` for every range with `lo < hi`.
+struct Axes {
+    center: Vec<(f64, f64)>,
+    width: Vec<(f64, f64)>,
+    inputs: Vec<(String, f64, f64)>,
+}
+
+fn axes(spec: &Spec, problem: &Problem) -> Result<Axes, String> {
+    let family = problem
+        .family
+        .as_ref()
+        .ok_or_else(|| format!("problem `{}` has no `family` to sweep", problem.name))?;
+    let base = crate::sim::simulate::initial_box(spec, problem)?;
+    let n = spec.states.len();
+    let mut center: Vec<(f64, f64)> = base
+        .iter()
+        .map(|&(l, h)| (0.5 * (l + h), 0.5 * (l + h)))
+        .collect();
+    let mut width: Vec<(f64, f64)> = base.iter().map(|&(l, h)| (h - l, h - l)).collect();
+    for (i, lo, hi) in &family.center {
+        center[*i] = (to_f64(lo), to_f64(hi));
+    }
+    for (i, lo, hi) in &family.width {
+        width[*i] = (to_f64(lo), to_f64(hi));
+    }
+    let model = BarrierModel::build(spec, problem);
+    let mut inputs = Vec::new();
+    for s in &model.symbolic_inputs {
+        let (lo, hi) = s
+            .range
+            .as_ref()
+            .ok_or_else(|| format!("held input `{}` has no range in `family.inputs`", s.name))?;
+        inputs.push((s.name.clone(), to_f64(lo), to_f64(hi)));
+    }
+    let _ = n;
+    Ok(Axes {
+        center,
+        width,
+        inputs,
+    })
+}
+
+/// The first `count` points of the serpentine sweep (all of them, so that
+/// shards agree on the order).
+pub fn sweep(spec: &Spec, problem: &Problem, count: usize) -> Result<Vec<SweepPoint>, String> {
+    let ax = axes(spec, problem)?;
+    let mut ranges: Vec<(f64, f64)> = Vec::new();
+    ranges.extend(ax.center.iter().copied());
+    ranges.extend(ax.width.iter().copied());
+    ranges.extend(ax.inputs.iter().map(|(_, l, h)| (*l, *h)));
+    let live: Vec<usize> = (0..ranges.len())
+        .filter(|&k| ranges[k].0 < ranges[k].1)
+        .collect();
+    let d = live.len().max(1);
+    let k = (count as f64).powf(1.0 / d as f64).ceil().max(1.0) as usize;
+    let total = k.saturating_pow(d as u32).max(1);
+    let n = spec.states.len();
+    let mut out = Vec::with_capacity(count);
+    for index in 0..count {
+        // Spread `count` positions evenly along the serpentine path.
+        let pos = if count <= 1 {
+            0
+        } else {
+            index * (total - 1) / (count - 1)
+        };
+        // Mixed-radix digits, most significant first, reflected where the
+        // higher digits sum to an odd number (boustrophedon order).
+        let mut digits = vec![0usize; d];
+        let mut rest = pos;
+        for j in (0..d).rev() {
+            digits[j] = rest % k;
+            rest /= k;
+        }
+        let mut parity = 0;
+        for digit in digits.iter_mut() {
+            if parity % 2 == 1 {
+                *digit = k - 1 - *digit;
+            }
+            parity += *digit;
+        }
+        let mut value: Vec<f64> = ranges.iter().map(|r| r.0).collect();
+        for (j, &axis) in live.iter().enumerate() {
+            let (lo, hi) = ranges[axis];
+            value[axis] = if k == 1 {
+                0.5 * (lo + hi)
+            } else {
+                lo + (hi - lo) * digits[j] as f64 / (k - 1) as f64
+            };
+        }
+        let q = |x: f64| rational_from_f64(x).expect("finite");
+        let initial = (0..n)
+            .map(|i| {
+                (
+                    q(value[i] - 0.5 * value[n + i]),
+                    q(value[i] + 0.5 * value[n + i]),
+                )
+            })
+            .collect();
+        let inputs = ax
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(j, (name, _, _))| (name.clone(), q(value[2 * n + j])))
+            .collect();
+        out.push(SweepPoint {
+            index,
+            initial,
+            inputs,
+        });
+    }
+    Ok(out)
+}
+
+/// A random instance of the family: every range sampled uniformly (a
+/// continuous value, so almost surely not a sweep point).
+pub fn random_point(
+    spec: &Spec,
+    problem: &Problem,
+    rng: &mut ChaCha8Rng,
+) -> Result<SweepPoint, String> {
+    let ax = axes(spec, problem)?;
+    let mut draw = |(lo, hi): (f64, f64)| {
+        if lo < hi {
+            rng.random_range(lo..=hi)
+        } else {
+            lo
+        }
+    };
+    let q = |x: f64| rational_from_f64(x).expect("finite");
+    let centers: Vec<f64> = ax.center.iter().map(|&r| draw(r)).collect();
+    let widths: Vec<f64> = ax.width.iter().map(|&r| draw(r)).collect();
+    let initial = centers
+        .iter()
+        .zip(&widths)
+        .map(|(c, w)| (q(c - 0.5 * w), q(c + 0.5 * w)))
+        .collect();
+    let inputs = ax
+        .inputs
+        .iter()
+        .map(|(n, lo, hi)| (n.clone(), q(draw((*lo, *hi)))))
+        .collect();
+    Ok(SweepPoint {
+        index: usize::MAX,
+        initial,
+        inputs,
+    })
+}
+
+/// Settings of a dataset run.
+#[derive(Clone, Debug)]
+pub struct DatasetOptions {
+    /// Number of sweep points in the whole dataset (all shards).
+    pub count: usize,
+    /// This shard `(k, m)`: points `[k·count/m, (k+1)·count/m)`.
+    pub shard: (usize, usize),
+    /// Base seed.
+    pub seed: u64,
+    /// Time budget per instance.
+    pub timeout: Duration,
+    /// Augmentation attempts per certified record.
+    pub augment: usize,
+    /// Standard deviation of the multiplicative augmentation noise.
+    pub sigma: f64,
+    /// Certificate conditions.
+    pub mode: Mode,
+    /// Escalating bloat values.
+    pub bloats: Vec<Bloat>,
+    /// Simulation samples.
+    pub samples: usize,
+    /// How far inside the feasible set to store certificates (see
+    /// [`crate::synth::Interior`]).
+    pub interior: crate::synth::Interior,
+    /// See `SynthOptions::seed_weight`.
+    pub seed_weight: f64,
+    /// Draw the points at random from the family instead of sweeping it.
+    pub random: bool,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct DatasetSummary {
+    /// Sweep points in this shard.
+    pub points: usize,
+    /// Points already present before this run (resumed).
+    pub resumed: usize,
+    /// Points certified (in the whole file).
+    pub certified: usize,
+    /// Points not certified (in the whole file).
+    pub failed: usize,
+    /// Augmented records (in the whole file).
+    pub augmented: usize,
+    /// Seconds this run took.
+    pub seconds: f64,
+}
+
+/// Reads a dataset file: complete records only. A partial last line (a
+/// killed writer) is removed from the file when `repair` is set.
+pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Value>, String> {
+    let Ok(file) = std::fs::File::open(path) else {
+        return Ok(Vec::new());
+    };
+    let mut records = Vec::new();
+    let mut good_len = 0u64;
+    let mut reader = std::io::BufReader::new(file);
+    let mut line = String::new();
+    let mut line_no = 0;
+    loop {
+        line.clear();
+        let n = reader
+            .read_line(&mut line)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        line_no += 1;
+        if !line.ends_with('\n') {
+            break; // partial last line
+        }
+        match serde_json::from_str::<Value>(line.trim_end()) {
+            Ok(v) => {
+                records.push(v);
+                good_len += n as u64;
+            }
+            Err(e) => {
+                return Err(format!(
+                    "{}:{line_no}: not a dataset record: {e}",
+                    path.display()
+                ));
+            }
+        }
+    }
+    let actual = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if repair && actual != good_len {
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        f.set_len(good_len)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        f.sync_all()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(records)
+}
+
+fn key(v: &Value) -> (u64, u64) {
+    (
+        v["index"].as_u64().unwrap_or(u64::MAX),
+        v["augment"].as_u64().unwrap_or(0),
+    )
+}
+
+/// Appends one record as a whole line and syncs it to disk.
+fn append(file: &mut std::fs::File, record: &Value) -> Result<(), String> {
+    let mut line = serde_json::to_string(record).map_err(|e| e.to_string())?;
+    line.push('\n');
+    file.write_all(line.as_bytes()).map_err(|e| e.to_string())?;
+    file.sync_data().map_err(|e| e.to_string())
+}
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let (u1, u2): (f64, f64) = (rng.random_range(f64::MIN_POSITIVE..1.0), rng.random());
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Generates (or resumes) this shard's records into `out`. `progress` is
+/// called after each sweep point with (done, total).
+pub fn generate(
+    spec: &Spec,
+    problem: &Problem,
+    options: &DatasetOptions,
+    out: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<DatasetSummary, String> {
+    generate_seeded(spec, problem, options, out, None, progress)
+}
+
+/// A source of starting certificates per sweep point (a trained MetaNN's
+/// prediction, for example).
+pub type Seeder<'a> = &'a dyn Fn(&SweepPoint) -> Option<Vec<f64>>;
+
+/// [`generate`], with each search starting from `seeder`'s certificate for
+/// the point instead of the sweep's previous one. Seeded from a MetaNN, a
+/// record is the prediction itself when that is proved, else the certified
+/// certificate the learner finds nearest to it: a dataset the model can
+/// follow (the LP's optima jump between vertices as the instance moves;
+/// these stay near a smooth function).
+pub fn generate_seeded(
+    spec: &Spec,
+    problem: &Problem,
+    options: &DatasetOptions,
+    out: &Path,
+    seeder: Option<Seeder<'_>>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<DatasetSummary, String> {
+    let start = Instant::now();
+    let (k, m) = options.shard;
+    if m == 0 || k >= m {
+        return Err(format!(
+            "invalid shard {k}/{m}: expected K/M with 0 <= K < M"
+        ));
+    }
+    let all = if options.random {
+        // Independent seeded draws from the family (the distribution
+        // `evaluate` tests on), one stream per index so shards agree.
+        (0..options.count)
+            .map(|i| {
+                let mut rng = ChaCha8Rng::seed_from_u64(
+                    options.seed ^ (i as u64 + 1).wrapping_mul(0xA24B_AED4_963E_E407),
+                );
+                random_point(spec, problem, &mut rng).map(|mut p| {
+                    p.index = i;
+                    p
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?
+    } else {
+        sweep(spec, problem, options.count)?
+    };
+    let (from, to) = (k * options.count / m, (k + 1) * options.count / m);
+    let points = &all[from..to];
+    let existing = read_records(out, true)?;
+    let done: BTreeSet<(u64, u64)> = existing.iter().map(key).collect();
+    // The seed for the next search: the last certified record before it.
+    let mut seed: Option<Vec<f64>> = None;
+    let last_certified = |records: &[Value], before: usize| -> Option<Vec<f64>> {
+        records
+            .iter()
+            .filter(|r| {
+                r["augment"].as_u64() == Some(0)
+                    && r["certified"] == true
+                    && r["index"].as_u64().is_some_and(|i| (i as usize) < before)
+            })
+            .max_by_key(|r| r["index"].as_u64())
+            .and_then(|r| {
+                r["certificate"]["coefficients"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(Value::as_f64).collect())
+            })
+    };
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+    }
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(out)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut summary = DatasetSummary {
+        points: points.len(),
+        ..Default::default()
+    };
+    let horizon = problem
+        .horizon
+        .as_ref()
+        .map(to_f64)
+        .ok_or_else(|| format!("problem `{}` has no `horizon`", problem.name))?;
+    let mut records = existing.clone();
+    for (n, point) in points.iter().enumerate() {
+        let idx = point.index as u64;
+        let original_done = done.contains(&(idx, 0));
+        if original_done {
+            summary.resumed += 1;
+        }
+        let needs_augment = options.augment > 0;
+        if original_done && !needs_augment {
+            progress(n + 1, points.len());
+            continue;
+        }
+        if let Some(f) = seeder {
+            seed = f(point);
+        } else if seed.is_none() || original_done {
+            seed = last_certified(&records, point.index).or(seed);
+        }
+        let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(options.seed ^ (idx.wrapping_mul(0x9E37_79B9_7F4A_7C15)));
+        let record = if original_done {
+            existing
+                .iter()
+                .find(|r| key(r) == (idx, 0))
+                .cloned()
+                .unwrap_or(Value::Null)
+        } else {
+            let mut sim = crate::sim::simulate::Settings::new(horizon);
+            sim.samples = options.samples;
+            sim.seed = rng.random();
+            let so = SynthOptions {
+                timeout: options.timeout,
+                mode: options.mode,
+                bloats: options.bloats.clone(),
+                seed: rng.random(),
+                seed_coefficients: seed.clone(),
+                simulation: sim,
+                max_iterations: 30,
+                interior: options.interior,
+                seed_weight: options.seed_weight,
+            };
+            let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
+                Ok(s) => {
+                    if s.certified && seeder.is_none() {
+                        seed = Some(s.coefficients.clone());
+                    }
+                    s.to_json(
+                        &ispec,
+                        &iproblem,
+                        options.mode,
+                        &point.initial,
+                        &point.inputs,
+                    )
+                }
+                Err(e) => json!({"certified": false, "failure": e}),
+            };
+            record["index"] = json!(idx);
+            record["augment"] = json!(0);
+            record["verifier"] = json!("auto");
+            append(&mut file, &record)?;
+            records.push(record.clone());
+            record
+        };
+        if needs_augment && record["certified"] == true {
+            let base: Vec<f64> = record["certificate"]["coefficients"]
+                .as_array()
+                .map(|a| a.iter().filter_map(Value::as_f64).collect())
+                .unwrap_or_default();
+            let (vspec, vproblem, _) =
+                crate::verify::certificate::from_json(&ispec, &iproblem, &record, "record")?;
+            let mut arng = ChaCha8Rng::seed_from_u64(
+                options.seed ^ idx.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ 1,
+            );
+            for attempt in 1..=options.augment {
+                let c: Vec<f64> = base
+                    .iter()
+                    .map(|a| a * (1.0 + options.sigma * normal(&mut arng)))
+                    .collect();
+                if done.contains(&(idx, attempt as u64)) {
+                    continue;
+                }
+                let exact: Vec<Rational> = c
+                    .iter()
+                    .map(|v| rational_from_f64(*v).expect("finite"))
+                    .collect();
+                let report = crate::verify::verify(
+                    &vspec,
+                    &vproblem,
+                    &exact,
+                    &crate::verify::Options::default(),
+                );
+                if report.verdict == crate::verify::Verdict::Valid {
+                    let mut aug = record.clone();
+                    aug["certificate"]["coefficients"] = json!(c);
+                    aug["certificate"]["polynomial"] = json!(
+                        BarrierModel::build(&vspec, &vproblem)
+                            .barrier(&exact)
+                            .to_string()
+                    );
+                    aug["augment"] = json!(attempt);
+                    aug["seconds"] = json!(report.seconds);
+                    append(&mut file, &aug)?;
+                    records.push(aug);
+                }
+            }
+        }
+        progress(n + 1, points.len());
+    }
+    let final_records = read_records(out, false)?;
+    summary.certified = final_records
+        .iter()
+        .filter(|r| r["augment"] == 0 && r["certified"] == true)
+        .count();
+    summary.failed = final_records
+        .iter()
+        .filter(|r| r["augment"] == 0 && r["certified"] != true)
+        .count();
+    summary.augmented = final_records
+        .iter()
+        .filter(|r| r["augment"].as_u64().unwrap_or(0) > 0)
+        .count();
+    summary.seconds = start.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// Joins shard files into `out` (atomically: written beside it, then
+/// renamed), ordered by `(index, augment)`, each key once.
+pub fn merge(inputs: &[&Path], out: &Path) -> Result<usize, String> {
+    let mut all: Vec<Value> = Vec::new();
+    for p in inputs {
+        if !p.exists() {
+            return Err(format!("{}: no such file", p.display()));
+        }
+        all.extend(read_records(p, false)?);
+    }
+    all.sort_by_key(key);
+    all.dedup_by_key(|r| key(r));
+    let tmp = out.with_extension("merge-tmp");
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        for r in &all {
+            append(&mut f, r)?;
+        }
+    }
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(all.len())
+}

@@ -1,0 +1,1218 @@
+//! Online safe planning (the paper's figure 2 and its driving case study).
+//!
+//! Each planning step of length `T_r`: the base controller, evaluated at the
+//! current state, gives inputs that are held for the step; the initial set
+//! is a box around the state (the sensing error); the MetaNN predicts a
+//! certificate for the canonical instance (declared symmetries map the
+//! instance into the trained family), the certificate is mapped back to the
+//! original coordinates and verified there against the working region and
+//! the obstacles; if that fails it is repaired by CEGIS; if the step still
+//! cannot be certified, the safe controllers are tried (with their
+//! reference parameters bound to the unsafe point); if none is certified
+//! the vehicle stops. Certified inputs are applied and the centre
+//! trajectory advances the state.
+//!
+//! Soundness never rests on the symmetries or the MetaNN: every accepted
+//! certificate is verified in the original coordinates for the actual
+//! initial box, inputs and obstacles. In the default (working-region) mode
+//! the guarantee is the paper's: conditional on the trajectories staying in
+//! Xb over the step. The sound-horizon mode removes that condition with a
+//! time-augmented certificate ([`crate::model::time_augmented`]) and falls
+//! back to the working-region mode, saying so, when none is found in time.
+
+use crate::exec::interval::Interval;
+use crate::ir::{Mode, Plan, Problem, Shape, Spec};
+use crate::learn::metann::MetaNet;
+use crate::model::formula::{self, Formula};
+use crate::sim::enclosure::{Enclosure, EnclosureOptions, Flow};
+use crate::sim::integrate::{Field, Method, Trajectory, integrate};
+use crate::sim::region::{Bloat, WorkingRegion};
+use crate::sim::simulate::{self, Backend, CompiledField, Settings};
+use crate::symbolic::expr::Expr;
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::synth::{self, SynthOptions};
+use crate::verify::{self, Verdict};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// How each step's certificate is stated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HorizonMode {
+    /// The paper's Theorem 2: safe while the trajectories stay in Xb.
+    WorkingRegion,
+    /// Time-augmented and closed: proves they stay in Xb until `T_r`.
+    SoundHorizon,
+}
+
+impl HorizonMode {
+    /// The spelling used on the command line and in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            HorizonMode::WorkingRegion => "working-region",
+            HorizonMode::SoundHorizon => "sound-horizon",
+        }
+    }
+}
+
+/// What proved that a sound-horizon step's trajectories stay in its
+/// working region until `T_r`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HorizonProof {
+    /// A validated interval enclosure of every trajectory from X0 over
+    /// `[0, T_r]` ([`crate::sim::enclosure`]) lies inside Xb, so the working-region
+    /// certificate's condition "while in Xb" holds for the whole step.
+    Enclosure,
+    /// A time-augmented certificate ([`crate::model::time_augmented`]).
+    TimeBarrier,
+}
+
+/// Planner settings.
+#[derive(Clone, Debug)]
+pub struct PlanOptions {
+    /// Mode tried first (sound-horizon falls back to working-region).
+    pub mode: HorizonMode,
+    /// Time budget per certification attempt (one controller).
+    pub budget: Duration,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Random start points per simulation.
+    pub samples: usize,
+    /// Step of the dense re-simulation used for the collision check.
+    pub check_step: f64,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions {
+            mode: HorizonMode::WorkingRegion,
+            budget: Duration::from_secs(2),
+            seed: 0,
+            samples: 16,
+            check_step: 0.005,
+        }
+    }
+}
+
+/// Per-stage times of one attempt, in seconds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct AttemptTimes {
+    /// MetaNN inference (with canonicalisation and the map back).
+    pub predict: f64,
+    /// Simulation and working region.
+    pub simulate: f64,
+    /// Verification of the prediction.
+    pub verify: f64,
+    /// Repair or synthesis.
+    pub repair: f64,
+    /// The validated enclosure (sound-horizon mode).
+    pub enclose: f64,
+    /// Everything.
+    pub total: f64,
+}
+
+/// One certification attempt (one controller at one step).
+#[derive(Clone, Debug, Serialize)]
+pub struct Attempt {
+    /// `base` or the safe controller's name.
+    pub controller: String,
+    /// The held inputs tried, by name.
+    pub inputs: Vec<(String, f64)>,
+    /// Whether a certificate was proved.
+    pub certified: bool,
+    /// The mode of the proved certificate (or of the last try).
+    pub mode: HorizonMode,
+    /// In sound-horizon mode, what proved the horizon.
+    pub horizon_proof: Option<HorizonProof>,
+    /// In sound-horizon mode, why the enclosure did not prove it.
+    pub horizon_note: Option<String>,
+    /// `predicted`, `repaired`, `synthesized` or `failed`.
+    pub path: &'static str,
+    /// Why it failed, if it did.
+    pub reason: Option<String>,
+    /// Coefficients of the certificate in the original coordinates, in the
+    /// basis of the certificate's template.
+    pub coefficients: Vec<f64>,
+    /// Bloat used.
+    pub epsilon: f64,
+    /// Stage times.
+    pub times: AttemptTimes,
+    /// The verifier's report on the certificate (or on the last candidate).
+    pub report: Option<verify::Report>,
+    /// The centre trajectory under these inputs (states, densely).
+    #[serde(skip)]
+    pub centre: Trajectory,
+    /// The working region of the certificate.
+    #[serde(skip)]
+    pub region: Option<WorkingRegion>,
+    /// The validated enclosure's tube boxes, when it proved the horizon.
+    #[serde(skip)]
+    pub tube: Option<Vec<Vec<Interval>>>,
+    /// The certificate, as an expression over the states (with `t` in the
+    /// sound-horizon mode).
+    #[serde(skip)]
+    pub barrier: Option<Expr>,
+    /// The variables of `barrier`, in order.
+    #[serde(skip)]
+    pub variables: Vec<String>,
+    /// A point of the obstacles the step may reach (from a counterexample),
+    /// or the nearest obstacle's centre.
+    #[serde(skip)]
+    pub unsafe_point: Option<Vec<f64>>,
+}
+
+/// One planning step.
+#[derive(Clone, Debug, Serialize)]
+pub struct Step {
+    /// Step number from 0.
+    pub index: usize,
+    /// Start time of the step.
+    pub time: f64,
+    /// Centre state at the start.
+    pub state: Vec<f64>,
+    /// The attempts, base controller first; the last is applied when
+    /// certified.
+    pub attempts: Vec<Attempt>,
+    /// Milliseconds for the whole step.
+    pub ms: f64,
+}
+
+impl Step {
+    /// The applied attempt, if any.
+    pub fn applied(&self) -> Option<&Attempt> {
+        self.attempts.last().filter(|a| a.certified)
+    }
+}
+
+/// A whole run.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanRun {
+    /// The steps.
+    pub steps: Vec<Step>,
+    /// Dense re-simulation samples of the applied path inside an obstacle.
+    pub collisions: usize,
+    /// Whether the applied path entered the target.
+    pub reached_target: bool,
+    /// Why the run stopped early, if it did.
+    pub stopped: Option<String>,
+    /// Median milliseconds per step.
+    pub median_step_ms: f64,
+    /// The final centre state.
+    pub final_state: Vec<f64>,
+}
+
+/// A box obstacle: `(state, lo, hi)` bounds.
+pub type BoxObstacle = Vec<(usize, f64, f64)>;
+
+/// One obstacle component: its membership formula and bounding box (one
+/// optional interval per state).
+type Component = (Formula, Vec<Option<(f64, f64)>>);
+
+/// The prepared planner: fields compiled once, the model loaded once.
+pub struct Planner<'a> {
+    spec: Spec,
+    plan: &'a Plan,
+    problem: Problem,
+    net: Option<&'a MetaNet>,
+    field: CompiledField,
+    /// The learner's basis for the family, compiled once.
+    basis: synth::LearnerBasis,
+    /// The time-augmented family's field, for sound horizons.
+    timed: Option<CompiledField>,
+    /// The family's closed loop for validated enclosures (sound horizons),
+    /// with the spec index of each of its held inputs.
+    flow: Option<(Flow, Vec<usize>)>,
+    obstacles: Option<usize>,
+    /// Obstacle components: membership formula and bounding box.
+    components: Vec<Component>,
+    options: PlanOptions,
+}
+
+fn q(v: f64) -> Rational {
+    rational_from_f64(v).expect("finite")
+}
+
+/// Draws the plan's random obstacle layouts (empty without `scenarios`).
+pub fn scenario_layouts(spec: &Spec, plan: &Plan) -> Vec<Vec<BoxObstacle>> {
+    let Some(sc) = &plan.scenarios else {
+        return Vec::new();
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(sc.seed);
+    let start: Vec<f64> = plan.start.iter().map(to_f64).collect();
+    let target_centre = plan.target.map(|t| {
+        formula::bounding_box(spec, t)
+            .iter()
+            .map(|s| s.as_ref().map(|(l, h)| 0.5 * (to_f64(l) + to_f64(h))))
+            .collect::<Vec<_>>()
+    });
+    let clearance = to_f64(&sc.clearance);
+    let (smin, smax) = (to_f64(&sc.size.0), to_f64(&sc.size.1));
+    let mut layouts = Vec::with_capacity(sc.count);
+    for _ in 0..sc.count {
+        let mut layout = Vec::new();
+        let mut tries = 0;
+        while layout.len() < sc.obstacles && tries < 1000 {
+            tries += 1;
+            let side = if smin < smax {
+                rng.random_range(smin..=smax)
+            } else {
+                smin
+            };
+            let b: BoxObstacle = sc
+                .region
+                .iter()
+                .map(|(i, lo, hi)| {
+                    let (lo, hi) = (to_f64(lo), to_f64(hi));
+                    let c = if lo < hi {
+                        rng.random_range(lo..=hi)
+                    } else {
+                        lo
+                    };
+                    (*i, c - 0.5 * side, c + 0.5 * side)
+                })
+                .collect();
+            // Distance from a point to the box, over the box's states.
+            let dist = |p: &dyn Fn(usize) -> Option<f64>| -> f64 {
+                b.iter()
+                    .filter_map(|(i, lo, hi)| {
+                        let v = p(*i)?;
+                        Some((lo - v).max(v - hi).max(0.0).powi(2))
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            let far_start = dist(&|i| Some(start[i])) >= clearance;
+            let far_target = target_centre
+                .as_ref()
+                .is_none_or(|c| dist(&|i| c[i]) >= clearance);
+            if far_start && far_target {
+                layout.push(b);
+            }
+        }
+        layouts.push(layout);
+    }
+    layouts
+}
+
+impl<'a> Planner<'a> {
+    /// Prepares `plan` of `spec`, with `obstacles` replacing the plan's
+    /// own obstacle set when given (a scenario layout).
+    pub fn new(
+        spec: &Spec,
+        plan: &'a Plan,
+        net: Option<&'a MetaNet>,
+        obstacles: Option<&[BoxObstacle]>,
+        options: PlanOptions,
+    ) -> Result<Planner<'a>, String> {
+        let mut s = spec.clone();
+        let problem = spec.problems[plan.problem].clone();
+        let (obstacle_set, components) = match obstacles {
+            Some(boxes) => {
+                let mut children = Vec::new();
+                for (k, b) in boxes.iter().enumerate() {
+                    let shape =
+                        Shape::Box(b.iter().map(|(i, lo, hi)| (*i, q(*lo), q(*hi))).collect());
+                    let (s2, idx) = verify::with_set(&s, &format!("obstacle_{k}"), shape);
+                    s = s2;
+                    children.push(idx);
+                }
+                if children.is_empty() {
+                    (None, Vec::new())
+                } else {
+                    let (s2, idx) =
+                        verify::with_set(&s, "obstacles", Shape::Union(children.clone()));
+                    s = s2;
+                    (Some(idx), children)
+                }
+            }
+            None => match plan.obstacles {
+                Some(o) => {
+                    let children = match &s.sets[o].shape {
+                        Shape::Union(xs) => xs.clone(),
+                        _ => vec![o],
+                    };
+                    (Some(o), children)
+                }
+                None => (None, Vec::new()),
+            },
+        };
+        let components = components
+            .iter()
+            .map(|&c| {
+                let bounds = formula::bounding_box(&s, c)
+                    .iter()
+                    .map(|side| side.as_ref().map(|(l, h)| (to_f64(l), to_f64(h))))
+                    .collect();
+                (formula::membership(&s, c), bounds)
+            })
+            .collect();
+        let field = CompiledField::new(&s, &problem, Backend::Jit).map_err(|e| e.to_string())?;
+        let basis = synth::LearnerBasis::compile(&s, &problem)?;
+        let flow = if options.mode == HorizonMode::SoundHorizon {
+            let model = crate::model::BarrierModel::build(&s, &problem);
+            let names: Vec<String> = model
+                .symbolic_inputs
+                .iter()
+                .map(|i| i.name.clone())
+                .collect();
+            let index = names
+                .iter()
+                .map(|n| {
+                    s.inputs
+                        .iter()
+                        .position(|x| x == n)
+                        .ok_or(format!("unknown input `{n}`"))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            Some((Flow::new(&model.field, &model.states, &names)?, index))
+        } else {
+            None
+        };
+        let timed = if options.mode == HorizonMode::SoundHorizon {
+            let (ts, tp) = crate::model::time_augmented(&s, &problem, &plan.step)?;
+            Some(CompiledField::new(&ts, &tp, Backend::Jit).map_err(|e| e.to_string())?)
+        } else {
+            None
+        };
+        if let Some(net) = net
+            && net.meta.problem != problem.name
+        {
+            return Err(format!(
+                "the model was trained for problem `{}`, but plan `{}` uses `{}`",
+                net.meta.problem, plan.name, problem.name
+            ));
+        }
+        Ok(Planner {
+            spec: s,
+            plan,
+            problem,
+            net,
+            field,
+            basis,
+            timed,
+            flow,
+            obstacles: obstacle_set,
+            components,
+            options,
+        })
+    }
+
+    /// The obstacle components' membership formulas (for collision checks).
+    fn in_obstacle(&self, x: &[f64]) -> bool {
+        self.components
+            .iter()
+            .any(|(f, _)| f.holds_at(x, &self.spec.states))
+    }
+
+    /// Runs the whole plan.
+    pub fn run(&self, progress: &dyn Fn(&Step)) -> Result<PlanRun, String> {
+        let horizon = to_f64(&self.plan.horizon);
+        let step = to_f64(&self.plan.step);
+        let steps_total = ((horizon / step) - 1e-9).ceil().max(1.0) as usize;
+        let mut state: Vec<f64> = self.plan.start.iter().map(to_f64).collect();
+        let mut steps = Vec::new();
+        let mut collisions = 0;
+        let mut reached = false;
+        let mut stopped = None;
+        let target = self.plan.target.map(|t| formula::membership(&self.spec, t));
+        if target
+            .as_ref()
+            .is_some_and(|t| t.holds_at(&state, &self.spec.states))
+        {
+            reached = true;
+        }
+        for k in 0..steps_total {
+            if reached {
+                break;
+            }
+            let t0 = Instant::now();
+            let attempts = self.step(&state, k)?;
+            let mut done = Step {
+                index: k,
+                time: k as f64 * step,
+                state: state.clone(),
+                attempts,
+                ms: 1e3 * t0.elapsed().as_secs_f64(),
+            };
+            done.ms = 1e3 * t0.elapsed().as_secs_f64();
+            progress(&done);
+            let applied = done.applied().cloned();
+            steps.push(done);
+            let Some(a) = applied else {
+                stopped = Some(format!(
+                    "step {k}: no controller could be certified ({})",
+                    steps
+                        .last()
+                        .unwrap()
+                        .attempts
+                        .iter()
+                        .map(|a| format!(
+                            "{}: {}",
+                            a.controller,
+                            a.reason.clone().unwrap_or_default()
+                        ))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                ));
+                break;
+            };
+            for n in 0..a.centre.len() {
+                let x = a.centre.state(n);
+                if self.in_obstacle(x) {
+                    collisions += 1;
+                }
+                if target
+                    .as_ref()
+                    .is_some_and(|t| t.holds_at(x, &self.spec.states))
+                {
+                    reached = true;
+                }
+            }
+            state = a.centre.last().to_vec();
+        }
+        let ms = crate::stats::sorted(steps.iter().map(|s| s.ms).collect());
+        let median_step_ms = crate::stats::quantile(&ms, 0.5);
+        Ok(PlanRun {
+            steps,
+            collisions,
+            reached_target: reached,
+            stopped,
+            median_step_ms,
+            final_state: state,
+        })
+    }
+
+    /// The attempts of one step from centre `state`: base first, then the
+    /// safe controllers until one is certified.
+    fn step(&self, state: &[f64], k: usize) -> Result<Vec<Attempt>, String> {
+        let mut attempts: Vec<Attempt> = Vec::new();
+        let base = &self.spec.controllers[self.plan.base];
+        let u = self.inputs_of(base.parametric.as_slice(), &[], state)?;
+        let a = self.attempt("base", u, state, k)?;
+        let certified = a.certified;
+        attempts.push(a);
+        if certified {
+            return Ok(attempts);
+        }
+        for safe in &self.plan.safe {
+            let point = attempts.iter().rev().find_map(|a| a.unsafe_point.clone());
+            let Some(point) = point else {
+                break;
+            };
+            let bind: Vec<(String, f64)> = safe
+                .reference
+                .iter()
+                .map(|(p, i)| (p.clone(), point[*i]))
+                .collect();
+            let c = &self.spec.controllers[safe.controller];
+            let u = self.inputs_of(c.parametric.as_slice(), &bind, state)?;
+            let a = self.attempt(&c.name, u, state, k)?;
+            let certified = a.certified;
+            attempts.push(a);
+            if certified {
+                break;
+            }
+        }
+        Ok(attempts)
+    }
+
+    /// The centre of the obstacle component nearest to the path (by the
+    /// components' bounding boxes), over the states the box bounds; other
+    /// states are the path's. The centre, not the nearest point, tells an
+    /// evasive controller which side to turn to when the obstacle is dead
+    /// ahead.
+    fn nearest_obstacle(&self, path: &Trajectory) -> Option<Vec<f64>> {
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        for (_, bounds) in &self.components {
+            for k in 0..path.len() {
+                let x = path.state(k);
+                let d: f64 = x
+                    .iter()
+                    .zip(bounds)
+                    .map(|(v, b)| match b {
+                        Some((lo, hi)) => (v - v.clamp(*lo, *hi)).powi(2),
+                        None => 0.0,
+                    })
+                    .sum();
+                if best.as_ref().is_none_or(|(e, _)| d < *e) {
+                    let centre = x
+                        .iter()
+                        .zip(bounds)
+                        .map(|(v, b)| match b {
+                            Some((lo, hi)) if lo.is_finite() && hi.is_finite() => 0.5 * (lo + hi),
+                            _ => *v,
+                        })
+                        .collect();
+                    best = Some((d, centre));
+                }
+            }
+        }
+        best.map(|(_, p)| p)
+    }
+
+    /// The controller's inputs at `state` with some parameters rebound.
+    fn inputs_of(
+        &self,
+        laws: &[Option<Expr>],
+        bind: &[(String, f64)],
+        state: &[f64],
+    ) -> Result<Vec<f64>, String> {
+        let spec = &self.spec;
+        laws.iter()
+            .enumerate()
+            .map(|(i, law)| {
+                let law = law.as_ref().ok_or("the controller holds an input")?;
+                let v = law.eval_f64(
+                    &|n| {
+                        if let Some(j) = spec.states.iter().position(|s| s == n) {
+                            return state[j];
+                        }
+                        if let Some((_, v)) = bind.iter().find(|(p, _)| p == n) {
+                            return *v;
+                        }
+                        spec.parameters
+                            .iter()
+                            .find(|(p, _)| p == n)
+                            .map(|(_, v)| to_f64(v))
+                            .unwrap_or(f64::NAN)
+                    },
+                    &[],
+                );
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(format!(
+                        "input `{}` is not finite at state {state:?}",
+                        spec.inputs[i]
+                    ))
+                }
+            })
+            .collect()
+    }
+
+    /// Certifies holding `u` for one step from the box around `state`.
+    fn attempt(
+        &self,
+        controller: &str,
+        u: Vec<f64>,
+        state: &[f64],
+        k: usize,
+    ) -> Result<Attempt, String> {
+        let start = Instant::now();
+        let deadline = start + self.options.budget;
+        let spec = &self.spec;
+        let n = spec.states.len();
+        let times = AttemptTimes::default();
+        // The canonical instance, and the inputs clamped to the family.
+        let canon = Canonical::of(spec, self.plan, &self.problem, state, &u);
+        let u = canon.inputs_original.clone();
+        let sensing: Vec<f64> = self.plan.sensing.iter().map(to_f64).collect();
+        let initial: Vec<(f64, f64)> = (0..n)
+            .map(|i| (state[i] - sensing[i], state[i] + sensing[i]))
+            .collect();
+        let exact_initial = synth::exact_box(&initial);
+        let inputs: Vec<(String, Rational)> = spec
+            .inputs
+            .iter()
+            .zip(&u)
+            .map(|(name, v)| (name.clone(), q(*v)))
+            .collect();
+        let (ispec, mut iproblem) = synth::instance(spec, &self.problem, &exact_initial, &inputs);
+        iproblem.unsafe_set = self.obstacles;
+        iproblem.mode = Mode::WorkingRegion;
+        iproblem.family = None;
+        let p = held_values(&self.field.inputs, &spec.inputs, &u);
+        let field = Field::new(self.field.function.as_ref(), p.clone());
+        let centre = integrate(
+            &field,
+            state,
+            to_f64(&self.plan.step),
+            Method::Rk4 {
+                step: self.options.check_step,
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        let named: Vec<(String, f64)> =
+            spec.inputs.iter().cloned().zip(u.iter().copied()).collect();
+        let mut settings = Settings::new(to_f64(&self.plan.step));
+        // Fixed-step RK4 at the adaptive method's step cap (T_r / 200): on
+        // smooth fields it is as accurate there, and all start points
+        // advance together through the batch JIT, several times faster.
+        settings.method = Method::Rk4 {
+            step: to_f64(&self.plan.step) / 200.0,
+        };
+        settings.samples = self.options.samples;
+        settings.seed = self.options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        let attempt = Attempt {
+            controller: controller.to_string(),
+            inputs: named,
+            certified: false,
+            mode: self.options.mode,
+            horizon_proof: None,
+            horizon_note: None,
+            tube: None,
+            path: "failed",
+            reason: None,
+            coefficients: Vec::new(),
+            epsilon: 0.0,
+            times: AttemptTimes::default(),
+            report: None,
+            centre,
+            region: None,
+            barrier: None,
+            variables: spec.states.clone(),
+            unsafe_point: None,
+        };
+        let tb_settings = settings.clone();
+        let model = crate::model::BarrierModel::build(&ispec, &iproblem);
+        // In sound-horizon mode the validated enclosure comes first: a
+        // prediction is then verified on Xb widened to contain it, so that
+        // one verification proves both the certificate and the horizon.
+        let t = Instant::now();
+        let enclosure = match self.options.mode {
+            HorizonMode::SoundHorizon => Some(self.enclose(&initial, &u)),
+            HorizonMode::WorkingRegion => None,
+        };
+        let enclose_seconds = t.elapsed().as_secs_f64();
+        let working = |mut attempt: Attempt, mut times: AttemptTimes| -> Result<Attempt, String> {
+            attempt.mode = HorizonMode::WorkingRegion;
+            // Working-region mode: predict, map back, verify, repair.
+            let t = Instant::now();
+            let sim = simulate::simulate(&field, &initial, &settings).map_err(|e| e.to_string())?;
+            times.simulate = t.elapsed().as_secs_f64();
+            let bloats = synth::bloats_of(&self.problem);
+            let mut seed = None;
+            let mut last_report = None;
+            if let Some(net) = self.net {
+                let t = Instant::now();
+                let f = canon.features(spec, &net.meta.features);
+                let b = net.predict(&f);
+                let a = canon.to_original(spec, &self.problem, &b);
+                times.predict = t.elapsed().as_secs_f64();
+                if a.iter().all(|v| v.is_finite()) {
+                    let t = Instant::now();
+                    // A failed prediction costs verification time, so it is
+                    // tried on the first bloat value only (in the collision
+                    // suite every prediction that was proved at all was proved
+                    // there), stopping at the first condition not proved.
+                    // A prediction whose level set misses part of X0 gets one
+                    // more check at the level that covers X0's samples.
+                    let mut candidates = vec![("predicted", a.clone())];
+                    let mut k = 0;
+                    while k < candidates.len() {
+                        let (path, a) = candidates[k].clone();
+                        k += 1;
+                        let bloat = bloats[0];
+                        let region = match &enclosure {
+                            Some(Ok(e)) => e.widened(&sim.region.bloated(bloat)),
+                            _ => sim.region.bloated(bloat),
+                        };
+                        let (vspec, vproblem) =
+                            synth::on_region(&ispec, &iproblem, &region, Mode::WorkingRegion);
+                        let left = deadline.saturating_duration_since(Instant::now());
+                        let vo = verify::Options {
+                            timeout: left
+                                .min(Duration::from_millis(100))
+                                .max(Duration::from_millis(5)),
+                            early_exit: true,
+                            ..verify::Options::default()
+                        };
+                        let report =
+                            verify::verify_with(&vspec, &vproblem, &model, &exact(&a), &vo);
+                        if report.verdict == Verdict::Valid {
+                            times.verify = t.elapsed().as_secs_f64();
+                            attempt.barrier = Some(model.barrier(&exact(&a)));
+                            attempt.certified = true;
+                            attempt.path = path;
+                            attempt.epsilon = bloat_value(bloat);
+                            attempt.coefficients = a;
+                            attempt.region = Some(region);
+                            attempt.report = Some(report);
+                            times.total = start.elapsed().as_secs_f64();
+                            attempt.times = times;
+                            return Ok(attempt);
+                        }
+                        let init_failed = report
+                            .conditions
+                            .iter()
+                            .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
+                        if path == "predicted"
+                            && init_failed
+                            && let Some(fitted) =
+                                crate::learn::metann::fit_level(&model, &a, &initial)
+                        {
+                            candidates.push(("fitted", fitted));
+                        }
+                        last_report = Some(report);
+                    }
+                    times.verify = t.elapsed().as_secs_f64();
+                    seed = Some(a);
+                }
+            }
+            let t = Instant::now();
+            let so = SynthOptions {
+                timeout: deadline
+                    .saturating_duration_since(Instant::now())
+                    .max(Duration::from_millis(1)),
+                mode: Mode::WorkingRegion,
+                bloats,
+                seed: settings.seed,
+                // Unseeded: seeding CEGIS with the failed prediction (its
+                // objective then stays near it) certified fewer plan steps in
+                // the collision suite than a fresh start.
+                seed_coefficients: None,
+                simulation: settings,
+                max_iterations: 30,
+                interior: synth::Interior::NONE,
+                seed_weight: 0.5,
+            };
+            let bp = held_values(self.basis.inputs(), &spec.inputs, &u);
+            let r = synth::synthesize_from(&ispec, &iproblem, sim, &so, Some((&self.basis, bp)))?;
+            times.repair += t.elapsed().as_secs_f64();
+            times.total = start.elapsed().as_secs_f64();
+            let path = if seed.is_some() {
+                "repaired"
+            } else {
+                "synthesized"
+            };
+            attempt.report = r.report.clone().or(last_report.clone());
+            if r.certified {
+                attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
+                attempt.certified = true;
+                attempt.path = path;
+                attempt.epsilon = bloat_value(r.bloat);
+                attempt.coefficients = r.coefficients;
+                attempt.region = Some(r.region);
+            } else {
+                attempt.reason = r.failure.clone();
+                // What the safe controller steers away from: the nearest
+                // obstacle, else a counterexample of the unsafe condition.
+                let report = r.report.as_ref().or(last_report.as_ref());
+                attempt.unsafe_point = self.nearest_obstacle(&attempt.centre).or_else(|| {
+                    report.and_then(|rep| {
+                        rep.conditions
+                            .iter()
+                            .find(|c| c.name == "unsafe")
+                            .and_then(|c| c.counterexample.as_ref())
+                            .map(|cx| cx.point.iter().take(n).map(|(_, v)| *v).collect())
+                    })
+                });
+                attempt.coefficients = r.coefficients;
+                attempt.region = Some(r.region);
+            }
+            attempt.times = times;
+            Ok(attempt)
+        };
+        let mut attempt = working(attempt, times)?;
+        if self.options.mode != HorizonMode::SoundHorizon {
+            return Ok(attempt);
+        }
+        // Sound horizon: first a validated enclosure of the step's
+        // trajectories inside the proved certificate's Xb, which turns
+        // the paper's conditional guarantee into an unconditional one;
+        // else a time-augmented certificate.
+        if attempt.certified {
+            let t = Instant::now();
+            let proved = match enclosure {
+                Some(Ok(e)) => {
+                    self.enclosure_proof(&e, &mut attempt, &ispec, &iproblem, &model, deadline)
+                }
+                Some(Err(why)) => Err(why),
+                None => Err("no enclosure".into()),
+            };
+            attempt.times.enclose = enclose_seconds + t.elapsed().as_secs_f64();
+            attempt.times.total = start.elapsed().as_secs_f64();
+            match proved {
+                Ok(()) => {
+                    attempt.mode = HorizonMode::SoundHorizon;
+                    attempt.horizon_proof = Some(HorizonProof::Enclosure);
+                    return Ok(attempt);
+                }
+                Err(why) => attempt.horizon_note = Some(why),
+            }
+        }
+        // Only a certified step is worth the time-augmented search: one
+        // that has no working-region certificate meets an obstacle or
+        // leaves every region we can prove, and the budget is better left
+        // to the safe controllers.
+        if attempt.certified
+            && let Some(tf) = &self.timed
+            && deadline.saturating_duration_since(Instant::now()) > Duration::from_millis(50)
+        {
+            let (aspec, aproblem) =
+                crate::model::time_augmented(&ispec, &iproblem, &self.plan.step)?;
+            let tfield = Field::new(tf.function.as_ref(), p.clone());
+            let t = Instant::now();
+            let so = SynthOptions {
+                timeout: (deadline.saturating_duration_since(Instant::now()) / 2)
+                    .max(Duration::from_millis(1)),
+                mode: Mode::Closed,
+                bloats: [0.1, 0.2, 0.4, 0.8]
+                    .iter()
+                    .map(|e| Bloat::Relative(*e))
+                    .collect(),
+                seed: tb_settings.seed,
+                seed_coefficients: None,
+                simulation: tb_settings.clone(),
+                max_iterations: 30,
+                interior: synth::Interior::NONE,
+                seed_weight: 0.5,
+            };
+            let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;
+            attempt.times.repair += t.elapsed().as_secs_f64();
+            if r.certified {
+                let model = crate::model::BarrierModel::build(&aspec, &aproblem);
+                attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
+                attempt.certified = true;
+                attempt.mode = HorizonMode::SoundHorizon;
+                attempt.variables = aspec.states.clone();
+                attempt.path = "synthesized";
+                attempt.epsilon = bloat_value(r.bloat);
+                attempt.coefficients = r.coefficients;
+                attempt.region = Some(r.region);
+                attempt.report = r.report;
+                attempt.horizon_proof = Some(HorizonProof::TimeBarrier);
+                attempt.times.total = start.elapsed().as_secs_f64();
+                return Ok(attempt);
+            }
+        }
+        attempt.times.total = start.elapsed().as_secs_f64();
+        Ok(attempt)
+    }
+
+    /// A validated enclosure of every trajectory from the box `initial`
+    /// under the held inputs `u` over the step.
+    fn enclose(&self, initial: &[(f64, f64)], u: &[f64]) -> Result<Enclosure, String> {
+        let (flow, index) = self.flow.as_ref().ok_or("no enclosure field")?;
+        let x0: Vec<Interval> = initial.iter().map(|&(l, h)| Interval::new(l, h)).collect();
+        // The held inputs are the exact rationals of these floats.
+        let p: Vec<Interval> = index.iter().map(|&i| Interval::point(u[i])).collect();
+        let horizon = Interval::from_rational(&self.plan.step).hi;
+        flow.enclose(&x0, &p, horizon, &EnclosureOptions::default())
+    }
+
+    /// Proves the horizon of a certified attempt by the validated
+    /// enclosure `e` of its trajectories: `e` inside the certificate's Xb. When the enclosure
+    /// crosses Xb's bounds, Xb is widened to contain it and the certificate
+    /// is verified again on the wider region (replacing the attempt's region
+    /// and report when proved). On success the attempt keeps the tube
+    /// boxes; otherwise the reason is returned and the attempt is unchanged.
+    #[allow(clippy::too_many_arguments)]
+    fn enclosure_proof(
+        &self,
+        e: &Enclosure,
+        attempt: &mut Attempt,
+        ispec: &Spec,
+        iproblem: &Problem,
+        model: &crate::model::BarrierModel,
+        deadline: Instant,
+    ) -> Result<(), String> {
+        let region = attempt.region.as_ref().ok_or("no working region")?;
+        let tube = || e.steps.iter().map(|s| s.tube.clone()).collect();
+        if e.leaves(region).is_none() {
+            attempt.tube = Some(tube());
+            return Ok(());
+        }
+        let wider = e.widened(region);
+        let (vspec, vproblem) = synth::on_region(ispec, iproblem, &wider, Mode::WorkingRegion);
+        let left = deadline.saturating_duration_since(Instant::now());
+        let vo = verify::Options {
+            timeout: left
+                .min(Duration::from_millis(200))
+                .max(Duration::from_millis(5)),
+            early_exit: true,
+            ..verify::Options::default()
+        };
+        let report =
+            verify::verify_with(&vspec, &vproblem, model, &exact(&attempt.coefficients), &vo);
+        if report.verdict != Verdict::Valid || e.leaves(&wider).is_some() {
+            return Err(format!(
+                "the validated enclosure leaves Xb, and the certificate was not proved on Xb widened to contain it ({})",
+                report
+                    .conditions
+                    .iter()
+                    .filter(|c| c.verdict != Verdict::Valid)
+                    .map(|c| format!("{} {:?}", c.name, c.verdict).to_lowercase())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        attempt.region = Some(wider);
+        attempt.report = Some(report);
+        attempt.tube = Some(tube());
+        Ok(())
+    }
+}
+
+fn bloat_value(b: Bloat) -> f64 {
+    match b {
+        Bloat::Absolute(e) | Bloat::Relative(e) => e,
+    }
+}
+
+/// The values of the inputs `names` (a compiled function's held inputs)
+/// taken from `u`, one value per input of the system (`inputs`).
+fn held_values(names: &[String], inputs: &[String], u: &[f64]) -> Vec<f64> {
+    names
+        .iter()
+        .map(|name| u[inputs.iter().position(|x| x == name).expect("an input")])
+        .collect()
+}
+
+fn exact(a: &[f64]) -> Vec<Rational> {
+    a.iter().map(|v| q(*v)).collect()
+}
+
+/// An instance mapped into the trained family by the declared symmetries:
+/// canonical coordinates `x' = d ∘ x + e` and inputs `u' = r ∘ u`.
+#[derive(Clone, Debug)]
+pub struct Canonical {
+    /// Per state: `(d, e)`, with `d = ±1`.
+    pub map: Vec<(f64, Rational)>,
+    /// Per input: `±1`.
+    pub input_signs: Vec<f64>,
+    /// Canonical box centre.
+    pub centre: Vec<f64>,
+    /// Box widths (unchanged by the map).
+    pub widths: Vec<f64>,
+    /// Canonical inputs, clamped to the family's ranges.
+    pub inputs: Vec<f64>,
+    /// The clamped inputs mapped back to the original coordinates.
+    pub inputs_original: Vec<f64>,
+}
+
+impl Canonical {
+    /// Canonicalises the box centred at `state` with inputs `u`.
+    pub fn of(spec: &Spec, plan: &Plan, problem: &Problem, state: &[f64], u: &[f64]) -> Canonical {
+        let n = spec.states.len();
+        let sym = &plan.symmetries;
+        let family = problem.family.as_ref();
+        let centre_range = |i: usize| -> Option<(f64, f64)> {
+            family?
+                .center
+                .iter()
+                .find(|c| c.0 == i)
+                .map(|(_, l, h)| (to_f64(l), to_f64(h)))
+        };
+        let input_range = |i: usize| -> Option<(f64, f64)> {
+            family?
+                .inputs
+                .iter()
+                .find(|c| c.0 == i)
+                .map(|(_, l, h)| (to_f64(l), to_f64(h)))
+        };
+        let widths: Vec<f64> = plan.sensing.iter().map(|s| 2.0 * to_f64(s)).collect();
+        let variants: Vec<bool> = if sym.reflect.is_some() {
+            vec![false, true]
+        } else {
+            vec![false]
+        };
+        let mut best: Option<(f64, Canonical)> = None;
+        for reflect in variants {
+            let mut map: Vec<(f64, Rational)> = (0..n)
+                .map(|_| (1.0, Rational::from_integer(0.into())))
+                .collect();
+            let mut signs = vec![1.0; u.len()];
+            if reflect && let Some(r) = &sym.reflect {
+                for &i in &r.states {
+                    map[i].0 = -1.0;
+                }
+                for &i in &r.inputs {
+                    signs[i] = -1.0;
+                }
+            }
+            for &i in &sym.shift {
+                map[i].1 = -q(map[i].0 * state[i]);
+            }
+            for (i, period) in &sym.period {
+                let c = map[*i].0 * state[*i] + to_f64(&map[*i].1);
+                if let Some((lo, hi)) = centre_range(*i) {
+                    let p = to_f64(period);
+                    // The shift by whole periods that brings c nearest [lo, hi].
+                    let k = ((0.5 * (lo + hi) - c) / p).round();
+                    map[*i].1 = &map[*i].1 + period * Rational::from_integer((k as i64).into());
+                }
+            }
+            let centre: Vec<f64> = (0..n)
+                .map(|i| map[i].0 * state[i] + to_f64(&map[i].1))
+                .collect();
+            let raw: Vec<f64> = u.iter().zip(&signs).map(|(v, s)| v * s).collect();
+            let inputs: Vec<f64> = raw
+                .iter()
+                .enumerate()
+                .map(|(i, v)| match input_range(i) {
+                    Some((lo, hi)) => v.clamp(lo, hi),
+                    None => *v,
+                })
+                .collect();
+            // How far outside the family the instance lies.
+            let mut outside = 0.0;
+            for (i, c) in centre.iter().enumerate() {
+                if let Some((lo, hi)) = centre_range(i) {
+                    outside += (lo - c).max(c - hi).max(0.0) / (hi - lo).max(1.0);
+                }
+            }
+            for (i, v) in raw.iter().enumerate() {
+                if let Some((lo, hi)) = input_range(i) {
+                    outside += (lo - v).max(v - hi).max(0.0) / (hi - lo).max(1e-9);
+                }
+            }
+            let inputs_original = inputs.iter().zip(&signs).map(|(v, s)| v * s).collect();
+            let c = Canonical {
+                map,
+                input_signs: signs,
+                centre,
+                widths: widths.clone(),
+                inputs,
+                inputs_original,
+            };
+            if best.as_ref().is_none_or(|(o, _)| outside < *o - 1e-12) {
+                best = Some((outside, c));
+            }
+        }
+        best.expect("at least one variant").1
+    }
+
+    /// The MetaNN features, in the model's order (`center:x`, `width:x`,
+    /// `input:u`; see [`crate::learn::metann::feature_names`]).
+    pub fn features(&self, spec: &Spec, names: &[String]) -> Vec<f64> {
+        names
+            .iter()
+            .map(|name| {
+                let (kind, what) = name.split_once(':').unwrap_or(("", name));
+                let state = spec.states.iter().position(|s| s == what);
+                let input = spec.inputs.iter().position(|s| s == what);
+                match (kind, state, input) {
+                    ("center", Some(i), _) => self.centre[i],
+                    ("width", Some(i), _) => self.widths[i],
+                    ("input", _, Some(i)) => self.inputs[i],
+                    _ => f64::NAN,
+                }
+            })
+            .collect()
+    }
+
+    /// Coefficients `b` of the canonical certificate `B'(x')`, mapped to
+    /// `B(x) = B'(d ∘ x + e)` in the template's basis (f64, rounded once).
+    pub fn to_original(&self, spec: &Spec, problem: &Problem, b: &[f64]) -> Vec<f64> {
+        let template = &spec.templates[problem.template];
+        let map: Vec<(Rational, Rational)> = template
+            .states
+            .iter()
+            .map(|&j| (q(self.map[j].0), self.map[j].1.clone()))
+            .collect();
+        let (_, matrix) = template.affine_change(&spec.states, &map);
+        matrix
+            .iter()
+            .map(|row| row.iter().zip(b).map(|(m, v)| to_f64(m) * v).sum())
+            .collect()
+    }
+}
+
+/// The certified reach set's description for plots: the barrier and region
+/// of each applied step.
+pub fn applied_certificates(run: &PlanRun) -> Vec<(&Expr, &WorkingRegion, HorizonMode)> {
+    run.steps
+        .iter()
+        .filter_map(|s| {
+            let a = s.applied()?;
+            Some((a.barrier.as_ref()?, a.region.as_ref()?, a.mode))
+        })
+        .collect()
+}
+
+/// One layout's outcome in a suite run.
+#[derive(Clone, Debug, Serialize)]
+pub struct SuiteRow {
+    /// Index of the layout in the plan's suite.
+    pub layout: usize,
+    /// Its number of obstacles.
+    pub obstacles: usize,
+    /// Planning steps taken.
+    pub steps: usize,
+    /// Dense re-simulation samples inside an obstacle.
+    pub collisions: usize,
+    /// Whether the target was reached.
+    pub reached_target: bool,
+    /// Whether the run stopped early.
+    pub stopped: bool,
+    /// Why it stopped, if it did.
+    pub stop_reason: Option<String>,
+    /// Median milliseconds per step.
+    pub median_step_ms: f64,
+}
+
+/// The outcome of a plan over the first layouts of its suite.
+#[derive(Clone, Debug, Serialize)]
+pub struct SuiteSummary {
+    /// Layouts run.
+    pub layouts: usize,
+    /// Layouts with at least one collision.
+    pub collisions: usize,
+    /// Layouts whose path reached the target.
+    pub reached_target: usize,
+    /// Layouts that stopped early.
+    pub stopped: usize,
+    /// Planning steps over all layouts.
+    pub steps: usize,
+    /// Median milliseconds per step over all layouts.
+    pub median_step_ms: f64,
+    /// 99th percentile of the milliseconds per step.
+    pub p99_step_ms: f64,
+    /// Applied (certified) steps by horizon mode.
+    pub modes: std::collections::BTreeMap<&'static str, usize>,
+    /// One row per layout.
+    pub runs: Vec<SuiteRow>,
+}
+
+/// Runs the plan on each of `layouts` (one planner per layout, `options`
+/// shared) and summarises; `progress` sees each row as it is done.
+pub fn run_suite(
+    spec: &Spec,
+    plan: &Plan,
+    net: Option<&MetaNet>,
+    layouts: &[Vec<BoxObstacle>],
+    options: &PlanOptions,
+    progress: &mut dyn FnMut(&SuiteRow),
+) -> Result<SuiteSummary, String> {
+    let mut rows = Vec::new();
+    let mut all_ms = Vec::new();
+    let mut modes = std::collections::BTreeMap::<&'static str, usize>::new();
+    for (k, layout) in layouts.iter().enumerate() {
+        let planner = Planner::new(spec, plan, net, Some(layout.as_slice()), options.clone())?;
+        let run = planner.run(&|_| {})?;
+        for s in &run.steps {
+            all_ms.push(s.ms);
+            if let Some(a) = s.applied() {
+                *modes.entry(a.mode.as_str()).or_default() += 1;
+            }
+        }
+        let row = SuiteRow {
+            layout: k,
+            obstacles: layout.len(),
+            steps: run.steps.len(),
+            collisions: run.collisions,
+            reached_target: run.reached_target,
+            stopped: run.stopped.is_some(),
+            stop_reason: run.stopped,
+            median_step_ms: run.median_step_ms,
+        };
+        progress(&row);
+        rows.push(row);
+    }
+    let all_ms = crate::stats::sorted(all_ms);
+    Ok(SuiteSummary {
+        layouts: rows.len(),
+        collisions: rows.iter().filter(|r| r.collisions > 0).count(),
+        reached_target: rows.iter().filter(|r| r.reached_target).count(),
+        stopped: rows.iter().filter(|r| r.stopped).count(),
+        steps: all_ms.len(),
+        median_step_ms: crate::stats::quantile(&all_ms, 0.5),
+        p99_step_ms: crate::stats::quantile(&all_ms, 0.99),
+        modes,
+        runs: rows,
+    })
+}

@@ -1,0 +1,189 @@
+//! The simulation engine (paper section 4.1, figure 3 steps 1-3): simulate
+//! from every vertex of the initial box and seeded random points inside it,
+//! enclose all trajectory points in an octagon (or box), and bloat it.
+
+use crate::exec::function::{CompileError, FunctionSpec, Interpreter, VectorFunction};
+use crate::exec::jit::Jit;
+use crate::ir::{Problem, Spec};
+use crate::model::closed_loop;
+use crate::sim::integrate::{Field, IntegrationError, Method, Trajectory, integrate_many};
+use crate::sim::region::{Bloat, RegionKind, WorkingRegion};
+use crate::symbolic::rational::to_f64;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Which evaluator runs the vector field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Backend {
+    /// Cranelift native code (the default).
+    Jit,
+    /// The reference tree-walking interpreter.
+    Interpreter,
+}
+
+/// The closed-loop vector field of a problem, compiled: `x` are the states,
+/// `p` the inputs left symbolic (held constant, values given at run time).
+pub struct CompiledField {
+    /// The compiled function.
+    pub function: Box<dyn VectorFunction>,
+    /// Names of the `p` inputs, in order.
+    pub inputs: Vec<String>,
+}
+
+impl CompiledField {
+    /// Compiles the closed loop of `problem` with `backend`.
+    pub fn new(
+        spec: &Spec,
+        problem: &Problem,
+        backend: Backend,
+    ) -> Result<CompiledField, CompileError> {
+        let (field, symbolic) = closed_loop(spec, problem);
+        let fs = FunctionSpec {
+            outputs: field,
+            x: spec.states.clone(),
+            p: symbolic.iter().map(|s| s.name.clone()).collect(),
+        };
+        let function: Box<dyn VectorFunction> = match backend {
+            Backend::Jit => Box::new(Jit::compile(&fs)?),
+            Backend::Interpreter => Box::new(Interpreter::new(&fs)?),
+        };
+        Ok(CompiledField {
+            function,
+            inputs: fs.p,
+        })
+    }
+}
+
+/// An axis-aligned box, one `[lo, hi]` per state.
+pub type BoxBounds = Vec<(f64, f64)>;
+
+/// The problem's initial set as a box over every state, or why it is not one.
+pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<BoxBounds, String> {
+    Ok(crate::model::instance::initial_box(spec, problem)?
+        .iter()
+        .map(|(lo, hi)| (to_f64(lo), to_f64(hi)))
+        .collect())
+}
+
+/// Settings of one simulation run.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Random start points inside the box (besides the vertices).
+    pub samples: usize,
+    /// Simulation horizon.
+    pub horizon: f64,
+    /// Seed of the random start points.
+    pub seed: u64,
+    /// Integrator.
+    pub method: Method,
+    /// Octagon or box.
+    pub kind: RegionKind,
+    /// Most box vertices simulated; beyond it a seeded subset is used.
+    pub max_vertices: usize,
+}
+
+impl Settings {
+    /// Defaults for a horizon: 32 samples, seed 0, Dormand-Prince, octagon.
+    pub fn new(horizon: f64) -> Settings {
+        Settings {
+            samples: 32,
+            horizon,
+            seed: 0,
+            method: Method::default_for(horizon),
+            kind: RegionKind::Octagon,
+            max_vertices: 4096,
+        }
+    }
+}
+
+/// Start points: the box's vertices (all of them up to `max_vertices`, else
+/// a seeded subset), then `samples` seeded uniform points inside.
+pub fn start_points(
+    bounds: &[(f64, f64)],
+    samples: usize,
+    seed: u64,
+    max_vertices: usize,
+) -> Vec<Vec<f64>> {
+    let n = bounds.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let vertex = |mask: u64| -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                if (mask >> i) & 1 == 1 {
+                    bounds[i].1
+                } else {
+                    bounds[i].0
+                }
+            })
+            .collect()
+    };
+    let mut out = Vec::new();
+    if n < 63 && (1u64 << n) as usize <= max_vertices {
+        out.extend((0..(1u64 << n)).map(vertex));
+    } else {
+        for _ in 0..max_vertices {
+            let mask: u64 = rng.random();
+            out.push(vertex(mask));
+        }
+    }
+    for _ in 0..samples {
+        out.push(
+            bounds
+                .iter()
+                .map(|&(lo, hi)| {
+                    if lo < hi {
+                        rng.random_range(lo..=hi)
+                    } else {
+                        lo
+                    }
+                })
+                .collect(),
+        );
+    }
+    out
+}
+
+/// Trajectories and the working region they span.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    /// One trajectory per start point.
+    pub trajectories: Vec<Trajectory>,
+    /// The tightest octagon (or box) containing every trajectory point.
+    pub region: WorkingRegion,
+}
+
+impl Simulation {
+    /// Total number of trajectory points.
+    pub fn points(&self) -> usize {
+        self.trajectories.iter().map(Trajectory::len).sum()
+    }
+
+    /// The region bloated by `bloat`.
+    pub fn bloated(&self, bloat: Bloat) -> WorkingRegion {
+        self.region.bloated(bloat)
+    }
+}
+
+/// Runs the simulation engine. The first failing trajectory stops the run
+/// with its error.
+pub fn simulate(
+    field: &Field<'_>,
+    bounds: &[(f64, f64)],
+    settings: &Settings,
+) -> Result<Simulation, IntegrationError> {
+    let starts = start_points(
+        bounds,
+        settings.samples,
+        settings.seed,
+        settings.max_vertices,
+    );
+    let trajectories = integrate_many(field, &starts, settings.horizon, settings.method)?;
+    let points = trajectories
+        .iter()
+        .flat_map(|t| (0..t.len()).map(move |k| t.state(k)));
+    let region = WorkingRegion::enclosing(field.dim(), settings.kind, points);
+    Ok(Simulation {
+        trajectories,
+        region,
+    })
+}

@@ -1,0 +1,1367 @@
+//! Certified barrier synthesis (the role FOSSIL plays in the paper):
+//! simulate, build and bloat the working region, then a CEGIS loop of an LP
+//! learner and the sound verifier, escalating the bloat on failure.
+//!
+//! The learner. The template is linear in its coefficients `a`, so every
+//! sampled condition is a linear constraint on `a`:
+//!
+//! * `B(a, x) <= -m` at samples of X0;
+//! * `B(a, x) >= m` at samples of the unsafe set within Xb and, in closed
+//!   mode, of the boundary of Xb;
+//! * `L(a, x) + μ B(a, x) <= -m` at samples of Xb, for a fixed `μ >= 0`
+//!   (which implies `L < 0` wherever `B = 0`).
+//!
+//! Each row is divided by the norm of its monomial vector, so the margin
+//! `m` is relative. The scale of `a` is free; `|a_i| <= 1` fixes it. Among
+//! feasible `a` the LP maximises the mean of `B` over samples of Xb: the
+//! tightest reach set `{B <= 0} ∩ Xb` the samples allow (without it,
+//! `B ≡ -1` would satisfy working-region mode). A seed (the previous
+//! certificate of a sweep) is tried as is first, then kept close by an L1
+//! penalty. Candidates are checked against a larger sample pool in `f64`
+//! (violations join the LP), then by the sound verifier, whose
+//! counterexamples join the LP too. Only the verifier's proof certifies.
+//!
+//! Alternative not built: gradient descent on hinge losses. The LP decides
+//! the same linear constraints exactly and in milliseconds, which is what
+//! the 2-second budget per instance needs.
+
+use crate::exec::function::{FunctionSpec, Interpreter, VectorFunction};
+use crate::ir::{Mode, Problem, Shape, Spec};
+use crate::model::BarrierModel;
+use crate::model::formula::membership;
+use crate::sim::integrate::Field;
+use crate::sim::region::{Bloat, WorkingRegion};
+use crate::sim::simulate::{self, BoxBounds, CompiledField, Settings, Simulation};
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::verify::{self, Options, Report, SolverChoice, Verdict};
+use microlp::{ComparisonOp, OptimizationDirection};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::{Duration, Instant};
+
+/// Settings of one synthesis.
+#[derive(Clone, Debug)]
+pub struct SynthOptions {
+    /// Total time budget (simulation, learning and verification).
+    pub timeout: Duration,
+    /// Certificate conditions to prove.
+    pub mode: Mode,
+    /// Escalating bloat values.
+    pub bloats: Vec<Bloat>,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// A previous certificate to start from (a sweep's last solution).
+    pub seed_coefficients: Option<Vec<f64>>,
+    /// Simulation settings.
+    pub simulation: Settings,
+    /// Most CEGIS iterations per bloat value.
+    pub max_iterations: usize,
+    /// How far inside the learner's feasible set to move a proved
+    /// certificate (see [`Interior`]): an interior certificate tolerates
+    /// perturbation (a MetaNN's prediction error) better than the tightest
+    /// one.
+    pub interior: Interior,
+    /// Weight of `Σ |a_i - s_i|` against tightness when a seed `s` is
+    /// given (0.5: tightness first; large: the certified certificate
+    /// nearest the seed).
+    pub seed_weight: f64,
+}
+
+/// How far inside the learner's feasible set to move a proved certificate.
+/// After a proof the learner is re-solved on the same sampled constraints
+/// with raised margins, still maximising tightness, and the result is kept
+/// if it is proved too. The fractions and the margin are in `[0, 1]`; zero
+/// (the default) keeps the tightest certificate on the first bloat value
+/// that proves one.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Interior {
+    /// `β`: every row's margin raised to `β` times the largest common
+    /// margin the constraints allow (1: the margin-maximising certificate).
+    pub all: f64,
+    /// `β_f`: the flow margin raised at the proved certificate's zero set,
+    /// where the flow condition is decided: rows `dB/dt <= -δ |l(z)|` at
+    /// its zeros z, with δ `β_f` times the largest the other rows allow at
+    /// their margins (see `interior_learn`). The initial and boundary
+    /// rows often bound the common margin (X0 must fit inside `{B <= 0}`,
+    /// and that inside Xb), and the sampled flow rows are bound near an
+    /// equilibrium, which leaves the flow condition, the one a prediction
+    /// error breaks, with almost none; this raises it alone.
+    pub flow: f64,
+    /// A flow margin to reach by escalating the bloat: a proved
+    /// certificate whose flow margin at its zero set (the least
+    /// coefficient error, unit norm in the learner's scaled basis, that
+    /// could make `dB/dt` vanish at the zero points found along segments
+    /// from X0's centre) is below this is kept only if no larger bloat
+    /// value gives one that reaches it (then the largest margin found
+    /// wins). Where Xb leaves the invariant sets no room, every certificate
+    /// is nearly tangent to the flow, and a little more room makes robust
+    /// ones possible, at the cost of a looser reach set there. 0: the
+    /// first bloat value that proves a certificate, as without it.
+    pub min_flow_margin: f64,
+}
+
+impl Interior {
+    /// No interior step: the tightest certificate.
+    pub const NONE: Interior = Interior {
+        all: 0.0,
+        flow: 0.0,
+        min_flow_margin: 0.0,
+    };
+
+    /// Whether a proved certificate is moved inside.
+    pub fn moves(&self) -> bool {
+        self.all > 0.0 || self.flow > 0.0
+    }
+
+    /// Whether a proved certificate can be replaced (moved inside, or
+    /// passed over for a larger bloat value).
+    pub fn any(&self) -> bool {
+        self.moves() || self.min_flow_margin > 0.0
+    }
+}
+
+/// Time spent per stage, in seconds.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct StageTimes {
+    /// Simulation and working region.
+    pub simulate: f64,
+    /// LP learner (including pool checks).
+    pub learn: f64,
+    /// Sound verification.
+    pub verify: f64,
+}
+
+/// The result of a synthesis.
+#[derive(Clone, Debug)]
+pub struct Synthesis {
+    /// Whether a certificate was proved.
+    pub certified: bool,
+    /// Coefficients (f64, in basis order); exactly these were verified.
+    pub coefficients: Vec<f64>,
+    /// The bloat that succeeded (or the last tried).
+    pub bloat: Bloat,
+    /// The bloated working region the certificate was proved on.
+    pub region: WorkingRegion,
+    /// CEGIS iterations in total.
+    pub iterations: usize,
+    /// Whether the seed was certified as is.
+    pub seeded: bool,
+    /// Per-stage times.
+    pub stages: StageTimes,
+    /// Wall time.
+    pub seconds: f64,
+    /// The simulation (for plots).
+    pub simulation: Simulation,
+    /// The last verification report.
+    pub report: Option<Report>,
+    /// Why it failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// One problem instance: the spec and problem with the initial box and the
+/// held inputs fixed.
+pub fn instance(
+    spec: &Spec,
+    problem: &Problem,
+    initial: &[(Rational, Rational)],
+    inputs: &[(String, Rational)],
+) -> (Spec, Problem) {
+    let bounds = initial
+        .iter()
+        .enumerate()
+        .map(|(i, (lo, hi))| (i, lo.clone(), hi.clone()))
+        .collect();
+    let (s, idx) = verify::with_set(spec, "instance_initial", Shape::Box(bounds));
+    let mut p = problem.clone();
+    p.initial = idx;
+    for (name, v) in inputs {
+        if let Some(i) = s.inputs.iter().position(|n| n == name) {
+            p.input_values[i] = Some(v.clone());
+        }
+    }
+    (s, p)
+}
+
+/// The spec and problem whose conditions the synthesized certificate must
+/// meet on `region`: Xb = the bloated region (unsafe: the problem's own).
+pub fn on_region(
+    spec: &Spec,
+    problem: &Problem,
+    region: &WorkingRegion,
+    mode: Mode,
+) -> (Spec, Problem) {
+    let (s, idx) = verify::with_set(spec, "working_region", region.to_shape());
+    let mut p = problem.clone();
+    p.working_region = Some(idx);
+    p.mode = mode;
+    (s, p)
+}
+
+/// The learner's basis: the template's monomials, in scaled coordinates
+/// `z_j = (x_j - c_j) / s_j` (centre and half-width of the region, rounded
+/// to short binary fractions) for time-augmented problems, whose time axis
+/// and spatial extents differ most, so that every monomial ranges over
+/// about [-1, 1]. The scaled basis spans the same polynomials;
+/// [`Basis::to_original`] maps learned coefficients back. Other problems
+/// learn in the template's basis: on the car's working-region problems
+/// scaling made synthesis slower without raising its success.
+struct Basis<'a> {
+    /// Interpreted monomials and Lie derivatives of this instance...
+    owned: Option<(Interpreter, Interpreter)>,
+    /// ... or a family's compiled ones with this instance's held inputs.
+    shared: Option<(&'a LearnerBasis, Vec<f64>)>,
+    n: usize,
+    /// Column `i`: the scaled monomial `i` in the original basis.
+    matrix: Vec<Vec<f64>>,
+    inverse: Option<nalgebra::DMatrix<f64>>,
+}
+
+/// `v` rounded to a power of two (for scales) or to a multiple of `unit`.
+fn short(v: f64, unit: f64) -> f64 {
+    if unit > 0.0 {
+        (v / unit).round() * unit
+    } else if v > 0.0 {
+        2f64.powi(v.log2().round() as i32)
+    } else {
+        1.0
+    }
+}
+
+/// The template's monomials and their Lie derivatives for a family
+/// problem, JIT-compiled once with the held inputs as arguments, so that a
+/// loop synthesizing many instances of the family (the planner) does not
+/// rebuild and interpret them for each.
+pub struct LearnerBasis {
+    m: crate::exec::jit::Jit,
+    l: crate::exec::jit::Jit,
+    inputs: Vec<String>,
+    template: usize,
+}
+
+impl LearnerBasis {
+    /// Compiles the basis of `problem` (inputs without values stay
+    /// arguments, in the order of [`LearnerBasis::inputs`]).
+    pub fn compile(spec: &Spec, problem: &Problem) -> Result<LearnerBasis, String> {
+        let model = BarrierModel::build(spec, problem);
+        let inputs: Vec<String> = model
+            .symbolic_inputs
+            .iter()
+            .map(|s| s.name.clone())
+            .collect();
+        let fs = |outputs: &Vec<crate::symbolic::Expr>| FunctionSpec {
+            outputs: outputs.clone(),
+            x: model.states.clone(),
+            p: inputs.clone(),
+        };
+        let m = crate::exec::jit::Jit::compile(&fs(&model.basis)).map_err(|e| e.to_string())?;
+        let l = crate::exec::jit::Jit::compile(&fs(&model.lie_basis)).map_err(|e| e.to_string())?;
+        Ok(LearnerBasis {
+            m,
+            l,
+            inputs,
+            template: problem.template,
+        })
+    }
+
+    /// Names of the held inputs the basis takes as arguments.
+    pub fn inputs(&self) -> &[String] {
+        &self.inputs
+    }
+}
+
+impl<'a> Basis<'a> {
+    fn new(
+        model: &BarrierModel,
+        spec: &Spec,
+        problem: &Problem,
+        bbox: &[(f64, f64)],
+        shared: Option<(&'a LearnerBasis, Vec<f64>)>,
+    ) -> Result<Basis<'a>, String> {
+        if let Some((lb, p)) = shared
+            && problem.time.is_none()
+            && lb.template == problem.template
+            && p.len() == lb.inputs.len()
+        {
+            let n = model.basis.len();
+            let identity = (0..n)
+                .map(|k| (0..n).map(|i| if i == k { 1.0 } else { 0.0 }).collect())
+                .collect();
+            return Ok(Basis {
+                owned: None,
+                shared: Some((lb, p)),
+                n,
+                matrix: identity,
+                inverse: Some(nalgebra::DMatrix::identity(n, n)),
+            });
+        }
+        let template = &spec.templates[problem.template];
+        let map: Vec<(Rational, Rational)> = template
+            .states
+            .iter()
+            .map(|&j| {
+                if problem.time.is_none() {
+                    return (
+                        Rational::from_integer(1.into()),
+                        Rational::from_integer(0.into()),
+                    );
+                }
+                let (lo, hi) = bbox[j];
+                let half = short((0.5 * (hi - lo)).max(1e-6), 0.0);
+                let centre = short(0.5 * (lo + hi), half / 16.0);
+                let q = |v: f64| rational_from_f64(v).expect("finite");
+                (q(1.0 / half), q(-centre / half))
+            })
+            .collect();
+        let (monomials, matrix) = template.affine_change(&spec.states, &map);
+        let lies: Vec<crate::symbolic::Expr> = monomials
+            .iter()
+            .map(|m| crate::model::lie_derivative(m, &model.states, &model.field))
+            .collect();
+        let fs = |outputs: &Vec<crate::symbolic::Expr>| FunctionSpec {
+            outputs: outputs.clone(),
+            x: model.states.clone(),
+            p: vec![],
+        };
+        let m = Interpreter::new(&fs(&monomials)).map_err(|e| e.to_string())?;
+        let l = Interpreter::new(&fs(&lies)).map_err(|e| e.to_string())?;
+        let n = monomials.len();
+        let matrix: Vec<Vec<f64>> = matrix
+            .iter()
+            .map(|row| row.iter().map(to_f64).collect())
+            .collect();
+        let inverse = nalgebra::DMatrix::from_fn(n, n, |k, i| matrix[k][i]).try_inverse();
+        Ok(Basis {
+            owned: Some((m, l)),
+            shared: None,
+            n,
+            matrix,
+            inverse,
+        })
+    }
+
+    /// Monomials and Lie derivatives at each point, through the batch
+    /// evaluators (SIMD lanes for a compiled family basis).
+    fn eval_many(&self, pts: &[Vec<f64>]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let count = pts.len();
+        let dim = pts.first().map_or(0, Vec::len);
+        let xs: Vec<f64> = (0..dim)
+            .flat_map(|i| pts.iter().map(move |x| x[i]))
+            .collect();
+        let (mut m, mut l) = (vec![0.0; self.n * count], vec![0.0; self.n * count]);
+        match (&self.shared, &self.owned) {
+            (Some((lb, p)), _) => {
+                lb.m.eval_batch(count, &xs, p, &mut m);
+                lb.l.eval_batch(count, &xs, p, &mut l);
+            }
+            (None, Some((mi, li))) => {
+                mi.eval_batch(count, &xs, &[], &mut m);
+                li.eval_batch(count, &xs, &[], &mut l);
+            }
+            (None, None) => unreachable!("a basis has its functions"),
+        }
+        let column = |v: &[f64], j: usize| (0..self.n).map(|k| v[k * count + j]).collect();
+        (0..count).map(|j| (column(&m, j), column(&l, j))).collect()
+    }
+
+    /// Coefficients in the template's own basis.
+    fn to_original(&self, b: &[f64]) -> Vec<f64> {
+        self.matrix.iter().map(|row| dot(row, b)).collect()
+    }
+
+    /// Coefficients in the scaled basis (for seeds).
+    fn scaled(&self, a: &[f64]) -> Option<Vec<f64>> {
+        let inv = self.inverse.as_ref()?;
+        let v = inv * nalgebra::DVector::from_column_slice(a);
+        Some(v.iter().copied().collect())
+    }
+}
+
+/// A sampled condition: `sense * a·row <= -margin` after normalisation.
+#[derive(Clone)]
+struct Row {
+    coefficients: Vec<f64>,
+}
+
+fn normalised(v: Vec<f64>) -> Row {
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+    Row {
+        coefficients: v.into_iter().map(|x| x / norm).collect(),
+    }
+}
+
+/// Points sampled for each condition: a pool for checking and an active
+/// subset in the LP.
+struct Samples {
+    init: Vec<Vec<f64>>,
+    unsafe_: Vec<Vec<f64>>,
+    boundary: Vec<Vec<f64>>,
+    region: Vec<Vec<f64>>,
+}
+
+fn sample(
+    spec: &Spec,
+    problem: &Problem,
+    initial: &BoxBounds,
+    region: &WorkingRegion,
+    mode: Mode,
+    rng: &mut ChaCha8Rng,
+    count: usize,
+) -> Samples {
+    let n = spec.states.len();
+    let mut init = simulate::start_points(initial, count / 2, rng.random(), 64);
+    init.truncate(count);
+    // The time state of a time-augmented problem is not a row of the
+    // (spatial) region: it ranges over [0, T].
+    let time = problem.time.as_ref().map(|a| (a.state, to_f64(&a.horizon)));
+    let bbox: Vec<(f64, f64)> = (0..n)
+        .map(|i| match time {
+            Some((t, horizon)) if t == i => (0.0, horizon),
+            _ => {
+                let r = region
+                    .rows
+                    .iter()
+                    .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
+                    .expect("regions bound every spatial state");
+                (r.lo, r.hi)
+            }
+        })
+        .collect();
+    let uniform = |rng: &mut ChaCha8Rng| -> Vec<f64> {
+        bbox.iter()
+            .map(|&(l, h)| if l < h { rng.random_range(l..=h) } else { l })
+            .collect()
+    };
+    let mut region_pts = Vec::new();
+    for _ in 0..count * 20 {
+        if region_pts.len() >= count {
+            break;
+        }
+        let x = uniform(rng);
+        if region.contains(&x) {
+            region_pts.push(x);
+        }
+    }
+    let mut unsafe_ = Vec::new();
+    if let Some(u) = problem.unsafe_set {
+        let f = membership(spec, u);
+        // Fewer draws than for the region: the unsafe set often misses the
+        // region altogether (the planner's obstacles), and the verifier's
+        // counterexamples supply unsafe points where the samples miss.
+        for _ in 0..count * 4 {
+            if unsafe_.len() >= count {
+                break;
+            }
+            let x = uniform(rng);
+            if region.contains(&x) && f.holds_at(&x, &spec.states) {
+                unsafe_.push(x);
+            }
+        }
+    }
+    let mut boundary = Vec::new();
+    if mode == Mode::Closed {
+        // Rays from the centre of X0 through random directions, cut at the
+        // region's boundary (the region is convex and contains the centre).
+        let c: Vec<f64> = initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
+        for _ in 0..count {
+            let d: Vec<f64> = (0..n)
+                .map(|i| match time {
+                    Some((t, _)) if t == i => 0.0,
+                    _ => rng.random_range(-1.0..1.0) * (bbox[i].1 - bbox[i].0).max(1e-9),
+                })
+                .collect();
+            let mut t = f64::INFINITY;
+            for r in &region.rows {
+                let nd: f64 = r.terms.iter().map(|(i, s)| s * d[*i]).sum();
+                let nc: f64 = r.terms.iter().map(|(i, s)| s * c[*i]).sum();
+                if nd > 0.0 {
+                    t = t.min((r.hi - nc) / nd);
+                } else if nd < 0.0 {
+                    t = t.min((r.lo - nc) / nd);
+                }
+            }
+            if t.is_finite() && t > 0.0 {
+                let mut p: Vec<f64> = c.iter().zip(&d).map(|(ci, di)| ci + t * di).collect();
+                if let Some((ti, horizon)) = time {
+                    p[ti] = rng.random_range(0.0..=horizon);
+                }
+                boundary.push(p);
+            }
+        }
+    }
+    Samples {
+        init,
+        unsafe_,
+        boundary,
+        region: region_pts,
+    }
+}
+
+/// The LP: returns coefficients or `None` if infeasible.
+fn learn(
+    init: &[Row],
+    pos: &[Row],
+    flow: &[Row],
+    tight: &[f64],
+    seed: Option<(&[f64], f64)>,
+    margins: [f64; 3],
+    deadline: Instant,
+) -> Option<Vec<f64>> {
+    let d = tight.len();
+    let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
+    let a: Vec<microlp::Variable> = (0..d).map(|i| lp.add_var(tight[i], (-1.0, 1.0))).collect();
+    if let Some((s, seed_weight)) = seed {
+        // Stay near the seed: maximise tightness - w * Σ |a_i - s_i|.
+        for i in 0..d {
+            let t = lp.add_var(-seed_weight, (0.0, 2.0));
+            lp.add_constraint([(t, 1.0), (a[i], -1.0)], ComparisonOp::Ge, -s[i]);
+            lp.add_constraint([(t, 1.0), (a[i], 1.0)], ComparisonOp::Ge, s[i]);
+        }
+    }
+    let add = |lp: &mut microlp::Problem, rows: &[Row], op: ComparisonOp, rhs: f64| {
+        for r in rows {
+            let terms: Vec<(microlp::Variable, f64)> = a
+                .iter()
+                .zip(&r.coefficients)
+                .filter(|(_, c)| c.abs() > 1e-15)
+                .map(|(v, c)| (*v, *c))
+                .collect();
+            if !terms.is_empty() {
+                lp.add_constraint(terms, op, rhs);
+            } else if (matches!(op, ComparisonOp::Le) && rhs < 0.0)
+                || (matches!(op, ComparisonOp::Ge) && rhs > 0.0)
+            {
+                lp.add_constraint([(a[0], 0.0)], op, rhs); // infeasible row, kept as such
+            }
+        }
+    };
+    add(&mut lp, init, ComparisonOp::Le, -margins[0]);
+    add(&mut lp, pos, ComparisonOp::Ge, margins[1]);
+    add(&mut lp, flow, ComparisonOp::Le, -margins[2]);
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        return None;
+    }
+    lp.set_time_limit(left);
+    let solution = lp.solve().ok()?.into_solution().ok()?;
+    Some(a.iter().map(|v| solution.var_value(*v)).collect())
+}
+
+/// [`learn`] with pool checks: solves on the `active` rows (init, positive,
+/// flow), with `margins` per kind, adds each pool's worst violations (at
+/// half its margin) to the active rows and solves again, at most 12 times.
+/// `None` if the LP is infeasible or the pools are still violated.
+fn learn_checked(
+    pools: [&[Row]; 3],
+    active: &mut [Vec<Row>; 3],
+    tight: &[f64],
+    seed: Option<(&[f64], f64)>,
+    margins: [f64; 3],
+    deadline: Instant,
+) -> Option<Vec<f64>> {
+    for _ in 0..12 {
+        let [init, pos, flow] = &*active;
+        let a = learn(init, pos, flow, tight, seed, margins, deadline)?;
+        let mut added = 0;
+        for (((pool, rows), sign), margin) in pools
+            .iter()
+            .zip(active.iter_mut())
+            .zip([1.0, -1.0, 1.0])
+            .zip(margins)
+        {
+            let mut bad: Vec<(f64, usize)> = pool
+                .iter()
+                .enumerate()
+                .map(|(k, r)| (sign * dot(&a, &r.coefficients) + margin * 0.5, k))
+                .filter(|(v, _)| *v > 0.0)
+                .collect();
+            bad.sort_by(|x, y| y.0.total_cmp(&x.0));
+            for (_, k) in bad.into_iter().take(40) {
+                rows.push(pool[k].clone());
+                added += 1;
+            }
+        }
+        if added == 0 {
+            return Some(a);
+        }
+    }
+    None
+}
+
+/// The margin-maximising coefficients over row `groups`, each `(rows,
+/// sign, margin)` asking `sign * a·r <= -margin`: max t with the rows of
+/// the groups whose margin is `None` at margin t, `|a_i| <= 1`, ties broken
+/// towards tightness. Returns them with the margin t reached.
+fn robust_learn(
+    groups: &[(&[Row], f64, Option<f64>)],
+    tight: &[f64],
+    deadline: Instant,
+) -> Option<(Vec<f64>, f64)> {
+    let d = tight.len();
+    let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
+    let a: Vec<microlp::Variable> = (0..d)
+        .map(|i| lp.add_var(1e-3 * tight[i], (-1.0, 1.0)))
+        .collect();
+    let t = lp.add_var(1.0, (0.0, 1.0));
+    for &(rows, sign, margin) in groups {
+        for r in rows {
+            let mut terms: Vec<(microlp::Variable, f64)> = a
+                .iter()
+                .zip(&r.coefficients)
+                .filter(|(_, c)| c.abs() > 1e-15)
+                .map(|(v, c)| (*v, sign * c))
+                .collect();
+            match margin {
+                None => {
+                    terms.push((t, 1.0));
+                    lp.add_constraint(terms, ComparisonOp::Le, 0.0);
+                }
+                Some(m) if !terms.is_empty() => {
+                    lp.add_constraint(terms, ComparisonOp::Le, -m);
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        return None;
+    }
+    lp.set_time_limit(left);
+    let solution = lp.solve().ok()?.into_solution().ok()?;
+    let reached = solution.var_value(t);
+    (reached > 0.0).then(|| (a.iter().map(|v| solution.var_value(*v)).collect(), reached))
+}
+
+/// Points of the zero set of `B = a·m(x)` (scaled basis): on each segment
+/// from `centre` (where B < 0) to a point of `targets` where B > 0, the
+/// crossing found by bisection. Segments without a sign change give none.
+fn zero_points(
+    basis: &Basis<'_>,
+    a: &[f64],
+    centre: &[f64],
+    targets: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
+    let value = |pts: &[Vec<f64>]| -> Vec<f64> {
+        basis
+            .eval_many(pts)
+            .iter()
+            .map(|(m, _)| dot(a, m))
+            .collect()
+    };
+    if value(&[centre.to_vec()])[0] >= 0.0 {
+        return Vec::new();
+    }
+    let ends: Vec<Vec<f64>> = targets
+        .iter()
+        .zip(value(targets))
+        .filter(|(_, v)| *v > 0.0)
+        .map(|(p, _)| p.clone())
+        .collect();
+    let point = |p: &[f64], s: f64| -> Vec<f64> {
+        centre.iter().zip(p).map(|(c, x)| c + s * (x - c)).collect()
+    };
+    // Bracket [lo, hi] on each segment, B(lo) < 0 < B(hi), halved 30 times.
+    let mut brackets = vec![(0.0f64, 1.0f64); ends.len()];
+    for _ in 0..30 {
+        let mids: Vec<Vec<f64>> = ends
+            .iter()
+            .zip(&brackets)
+            .map(|(p, (lo, hi))| point(p, 0.5 * (lo + hi)))
+            .collect();
+        for (b, v) in brackets.iter_mut().zip(value(&mids)) {
+            let mid = 0.5 * (b.0 + b.1);
+            if v > 0.0 {
+                b.1 = mid;
+            } else {
+                b.0 = mid;
+            }
+        }
+    }
+    ends.iter()
+        .zip(&brackets)
+        .map(|(p, (lo, hi))| point(p, 0.5 * (lo + hi)))
+        .collect()
+}
+
+/// The flow margin of a certificate at its zero set: the least
+/// `-a·r(z) / |a|` over points z of the zero set ([`zero_points`]), with
+/// `r(z)` the normalised row of the monomials' Lie derivatives and `a`
+/// the coefficients in the learner's scaled basis. A coefficient error of
+/// smaller norm cannot make `dB/dt` vanish at those points. Infinite when
+/// no segment crosses the zero set (nothing to decide there).
+fn zero_set_margin(zero_set: &ZeroSet<'_, '_>, a: &[f64]) -> f64 {
+    let norm = dot(a, a).sqrt();
+    if norm.is_nan() || norm <= 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    let zeros = zero_points(zero_set.basis, a, zero_set.centre, zero_set.targets);
+    zero_set
+        .basis
+        .eval_many(&zeros)
+        .into_iter()
+        .map(|(_, l)| -dot(a, &normalised(l).coefficients) / norm)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// What [`interior_learn`] needs to raise the flow margin at a proved
+/// certificate's zero set: the basis, X0's centre and points of Xb to
+/// aim segments at.
+struct ZeroSet<'a, 'b> {
+    basis: &'a Basis<'b>,
+    centre: &'a [f64],
+    targets: &'a [Vec<f64>],
+}
+
+/// The coefficients [`Interior`] asks for, moved from the proved `proved`
+/// (scaled basis) on the `active` rows and checked against the `pools`:
+/// `None` when the raised margins leave the LP infeasible or time runs out.
+#[allow(clippy::too_many_arguments)]
+fn interior_learn(
+    pools: [&[Row]; 3],
+    active: &[Vec<Row>; 3],
+    tight: &[f64],
+    seed: Option<(&[f64], f64)>,
+    base: f64,
+    interior: Interior,
+    proved: &[f64],
+    zero_set: &ZeroSet<'_, '_>,
+    deadline: Instant,
+) -> Option<Vec<f64>> {
+    fn groups(
+        active: &[Vec<Row>; 3],
+        margins: [Option<f64>; 3],
+    ) -> Vec<(&[Row], f64, Option<f64>)> {
+        active
+            .iter()
+            .zip([1.0, -1.0, 1.0])
+            .zip(margins)
+            .map(|((rows, sign), m)| (&rows[..], sign, m))
+            .collect()
+    }
+    let mut margins = [base; 3];
+    if interior.all > 0.0 {
+        let (b, best) = robust_learn(&groups(active, [None; 3]), tight, deadline)?;
+        if interior.all >= 1.0 && interior.flow <= 0.0 {
+            return Some(b);
+        }
+        margins = [base.max(interior.all * best); 3];
+    }
+    let mut active = active.clone();
+    if interior.flow <= 0.0 {
+        return learn_checked(pools, &mut active, tight, seed, margins, deadline);
+    }
+    // dB/dt <= -delta |l(z)| at the zeros z of the certificate, with delta
+    // raised to β_f times the most the other rows allow. These rows bind
+    // where the flow condition is decided; the sampled flow rows over all
+    // of Xb are bound elsewhere (near an equilibrium, where dB/dt vanishes
+    // whatever B is). The zero set moves with the certificate, so the rows
+    // are gathered again at each new one, a few times.
+    let zero_rows = |a: &[f64]| -> Vec<Row> {
+        let zeros = zero_points(zero_set.basis, a, zero_set.centre, zero_set.targets);
+        zero_set
+            .basis
+            .eval_many(&zeros)
+            .into_iter()
+            .map(|(_, l)| normalised(l))
+            .collect()
+    };
+    let rows = zero_rows(proved);
+    if rows.is_empty() {
+        return None;
+    }
+    let mut all = groups(&active, margins.map(Some));
+    all.push((&rows[..], 1.0, None));
+    let (_, best) = robust_learn(&all, tight, deadline)?;
+    let delta = interior.flow * best;
+    if delta <= margins[2] {
+        return learn_checked(pools, &mut active, tight, seed, margins, deadline);
+    }
+    // A row scaled by margin/delta asks a·r <= -delta at the flow rows'
+    // common margin.
+    let scale = margins[2] / delta;
+    let scaled = |rows: Vec<Row>| {
+        rows.into_iter().map(move |r| Row {
+            coefficients: r.coefficients.iter().map(|c| c * scale).collect(),
+        })
+    };
+    active[2].extend(scaled(rows));
+    let mut b = learn_checked(pools, &mut active, tight, seed, margins, deadline)?;
+    for _ in 0..ZERO_SET_ROUNDS {
+        let rows = zero_rows(&b);
+        let worst = rows
+            .iter()
+            .map(|r| dot(&b, &r.coefficients))
+            .fold(f64::NEG_INFINITY, f64::max);
+        if worst <= -0.5 * delta {
+            break;
+        }
+        active[2].extend(scaled(rows));
+        b = learn_checked(pools, &mut active, tight, seed, margins, deadline)?;
+    }
+    Some(b)
+}
+
+/// How many times [`interior_learn`] gathers flow rows at a moved zero set.
+const ZERO_SET_ROUNDS: usize = 4;
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Synthesizes a certificate for `problem` (held inputs already fixed in
+/// it) from the initial box `initial` (exact bounds).
+pub fn synthesize(
+    spec: &Spec,
+    problem: &Problem,
+    options: &SynthOptions,
+) -> Result<Synthesis, String> {
+    let compiled =
+        CompiledField::new(spec, problem, simulate::Backend::Jit).map_err(|e| e.to_string())?;
+    if !compiled.inputs.is_empty() {
+        return Err(format!(
+            "held input(s) {} need values",
+            compiled.inputs.join(", ")
+        ));
+    }
+    let field = Field::new(compiled.function.as_ref(), vec![]);
+    synthesize_with(spec, problem, &field, options)
+}
+
+/// [`synthesize`] with the closed-loop field already compiled (`field`
+/// must be the problem's closed loop with its held inputs' values), so that
+/// a caller certifying many instances compiles once.
+pub fn synthesize_with(
+    spec: &Spec,
+    problem: &Problem,
+    field: &Field<'_>,
+    options: &SynthOptions,
+) -> Result<Synthesis, String> {
+    let start = Instant::now();
+    let initial = simulate::initial_box(spec, problem)?;
+    let sim =
+        simulate::simulate(field, &initial, &options.simulation).map_err(|e| e.to_string())?;
+    let simulated = start.elapsed().as_secs_f64();
+    let mut r = synthesize_from(spec, problem, sim, options, None)?;
+    r.stages.simulate += simulated;
+    r.seconds += simulated;
+    Ok(r)
+}
+
+/// [`synthesize`] from a simulation already run (of the problem's initial
+/// box, with `options.simulation`), so that a caller that simulated to try
+/// a prediction first does not simulate twice.
+///
+/// `basis`, when given, is the family's compiled basis with this instance's
+/// held-input values (in [`LearnerBasis::inputs`] order).
+pub fn synthesize_from(
+    spec: &Spec,
+    problem: &Problem,
+    mut sim: Simulation,
+    options: &SynthOptions,
+    basis: Option<(&LearnerBasis, Vec<f64>)>,
+) -> Result<Synthesis, String> {
+    let start = Instant::now();
+    let deadline = start + options.timeout;
+    let mut stages = StageTimes::default();
+    let initial = simulate::initial_box(spec, problem)?;
+    if let Some(axis) = &problem.time {
+        sim.region = sim.region.without_state(axis.state);
+    }
+    let model = BarrierModel::build(spec, problem);
+    let scale_box: Vec<(f64, f64)> = (0..spec.states.len())
+        .map(|i| match &problem.time {
+            Some(axis) if axis.state == i => (0.0, to_f64(&axis.horizon)),
+            _ => sim
+                .region
+                .rows
+                .iter()
+                .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
+                .map(|r| (r.lo, r.hi))
+                .unwrap_or((-1.0, 1.0)),
+        })
+        .collect();
+    let basis = Basis::new(&model, spec, problem, &scale_box, basis)?;
+    // The seed at the learner's scale (max |a_i| = 1 in the scaled basis):
+    // every condition is invariant under positive scaling, and a seed of
+    // another scale (a MetaNN trained on unit-norm targets) would otherwise
+    // pull the L1 term towards certificates the bounds |a_i| <= 1 cut off.
+    let seed_scaled = options
+        .seed_coefficients
+        .as_deref()
+        .and_then(|a| basis.scaled(a))
+        .map(|s| {
+            let top = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if top > 0.0 && top.is_finite() {
+                s.iter().map(|v| v / top).collect()
+            } else {
+                s
+            }
+        });
+    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+    let horizon = options.simulation.horizon.max(1e-9);
+    // The flow rows are L + mu B <= -margin: mu > 0 strengthens them where
+    // B > 0. A time-augmented certificate is a tube moving with the flow, so
+    // far from it (B >> 0) dB/dt may well be positive: negative mu relaxes
+    // the rows there.
+    let mus: Vec<f64> = if problem.time.is_some() {
+        [0.0, -0.3, -1.0, -3.0, 0.3, 1.0]
+            .iter()
+            .map(|m| m / horizon)
+            .collect()
+    } else {
+        [0.0, 0.3, 1.0, 3.0].iter().map(|m| m / horizon).collect()
+    };
+    let margin = 1e-3;
+    let mut iterations = 0;
+    let mut last_report = None;
+    let mut last_failure = String::from("no bloat value given");
+    let mut last = (
+        options
+            .bloats
+            .first()
+            .copied()
+            .unwrap_or(Bloat::Absolute(0.0)),
+        sim.region.clone(),
+        vec![0.0; basis.n],
+    );
+    let verify_options = |deadline: Instant| Options {
+        solver: SolverChoice::Auto,
+        timeout: deadline
+            .saturating_duration_since(Instant::now())
+            .clamp(Duration::from_millis(5), Duration::from_millis(800)),
+        ..Options::default()
+    };
+    let exact = |a: &[f64]| -> Vec<Rational> {
+        a.iter()
+            .map(|v| rational_from_f64(*v).expect("finite"))
+            .collect()
+    };
+    let done = |certified: bool,
+                coefficients: Vec<f64>,
+                bloat,
+                region,
+                iterations,
+                seeded,
+                stages: StageTimes,
+                report,
+                failure| Synthesis {
+        certified,
+        coefficients,
+        bloat,
+        region,
+        iterations,
+        seeded,
+        stages,
+        seconds: start.elapsed().as_secs_f64(),
+        simulation: sim.clone(),
+        report,
+        failure,
+    };
+    // The best proved certificate so far, with its flow margin, while the
+    // bloat escalates towards `Interior::min_flow_margin`.
+    let mut best: Option<(f64, Synthesis)> = None;
+    'bloats: for &bloat in &options.bloats {
+        if Instant::now() >= deadline {
+            break;
+        }
+        let region = sim.region.bloated(bloat);
+        let (vspec, vproblem) = on_region(spec, problem, &region, options.mode);
+        // The seed, as is. With an interior step asked for, a proved seed
+        // is moved inside like any other proof (the learner keeps near it)
+        // and returned as is only if that fails.
+        let mut proved_seed = None;
+        if let Some(seed) = &options.seed_coefficients {
+            let t = Instant::now();
+            let r = verify::verify_with(
+                &vspec,
+                &vproblem,
+                &model,
+                &exact(seed),
+                &verify_options(deadline),
+            );
+            stages.verify += t.elapsed().as_secs_f64();
+            if r.verdict == Verdict::Valid {
+                if !options.interior.any() {
+                    return Ok(done(
+                        true,
+                        seed.clone(),
+                        bloat,
+                        region,
+                        0,
+                        true,
+                        stages,
+                        Some(r),
+                        None,
+                    ));
+                }
+                proved_seed = Some((seed.clone(), r));
+            }
+        }
+        let pool = sample(
+            spec,
+            problem,
+            &initial,
+            &region,
+            options.mode,
+            &mut rng,
+            1500,
+        );
+        // Segments from X0's centre to these points of Xb cross the zero
+        // set of a proved certificate (see `Interior::flow`).
+        let centre: Vec<f64> = initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
+        let targets: Vec<Vec<f64>> = pool
+            .region
+            .iter()
+            .step_by((pool.region.len() / 128).max(1))
+            .cloned()
+            .collect();
+        let zero_set = ZeroSet {
+            basis: &basis,
+            centre: &centre,
+            targets: &targets,
+        };
+        let seed_margin = || {
+            seed_scaled
+                .as_deref()
+                .map_or(f64::NEG_INFINITY, |a| zero_set_margin(&zero_set, a))
+        };
+        if !options.interior.moves()
+            && let Some((seed, report)) = proved_seed.take()
+        {
+            let proved = done(
+                true,
+                seed,
+                bloat,
+                region.clone(),
+                0,
+                true,
+                stages.clone(),
+                Some(report),
+                None,
+            );
+            match keep(
+                &mut best,
+                proved,
+                options.interior.min_flow_margin,
+                seed_margin,
+            ) {
+                Some(s) => return Ok(s),
+                None => continue 'bloats,
+            }
+        }
+        // Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and
+        // decay `mu`, from evaluated (monomials, Lie derivatives).
+        let rows_of = |evaluated: &[(Vec<f64>, Vec<f64>)], kind: u8, mu: f64| -> Vec<Row> {
+            evaluated
+                .iter()
+                .map(|(m, l)| match kind {
+                    0 | 1 => normalised(m.clone()),
+                    _ => normalised(l.iter().zip(m).map(|(li, mi)| li + mu * mi).collect()),
+                })
+                .collect()
+        };
+        // The pools are evaluated once, for every mu.
+        let region_eval = basis.eval_many(&pool.region);
+        let init_eval = basis.eval_many(&pool.init);
+        let pos_eval = {
+            let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
+            pos_pts.extend(pool.boundary.iter().cloned());
+            basis.eval_many(&pos_pts)
+        };
+        let tight: Vec<f64> = {
+            let rows = rows_of(&region_eval, 0, 0.0);
+            let mut t = vec![0.0; basis.n];
+            for r in &rows {
+                for (ti, ci) in t.iter_mut().zip(&r.coefficients) {
+                    *ti += ci / rows.len().max(1) as f64;
+                }
+            }
+            t
+        };
+        for &mu in &mus {
+            if Instant::now() >= deadline {
+                break;
+            }
+            let init_pool = rows_of(&init_eval, 0, mu);
+            let pos_pool = rows_of(&pos_eval, 1, mu);
+            let flow_pool = rows_of(&region_eval, 2, mu);
+            // Active sets: the initial box's vertices and a stride of the pools.
+            let stride = |v: &[Row], k: usize| -> Vec<Row> {
+                v.iter().step_by((v.len() / k).max(1)).cloned().collect()
+            };
+            let pools = [&init_pool[..], &pos_pool[..], &flow_pool[..]];
+            let mut active = [
+                stride(&init_pool, 64),
+                stride(&pos_pool, 64),
+                stride(&flow_pool, 128),
+            ];
+            let seed = seed_scaled.as_deref().map(|s| (s, options.seed_weight));
+            for _ in 0..options.max_iterations {
+                if Instant::now() >= deadline {
+                    break;
+                }
+                iterations += 1;
+                let t = Instant::now();
+                let candidate =
+                    learn_checked(pools, &mut active, &tight, seed, [margin; 3], deadline);
+                stages.learn += t.elapsed().as_secs_f64();
+                let Some(proved) = candidate else {
+                    last_failure = format!("the learner found no candidate for mu = {mu}");
+                    break;
+                };
+                let a = basis.to_original(&proved);
+                let t = Instant::now();
+                let report = verify::verify_with(
+                    &vspec,
+                    &vproblem,
+                    &model,
+                    &exact(&a),
+                    &verify_options(deadline),
+                );
+                stages.verify += t.elapsed().as_secs_f64();
+                last = (bloat, region.clone(), a.clone());
+                if report.verdict == Verdict::Valid {
+                    // Prefer an interior certificate when asked, if it is proved too.
+                    let mut chosen = (a, report, proved.clone());
+                    if options.interior.moves()
+                        && let Some(b) = interior_learn(
+                            pools,
+                            &active,
+                            &tight,
+                            seed,
+                            margin,
+                            options.interior,
+                            &proved,
+                            &zero_set,
+                            deadline,
+                        )
+                    {
+                        let scaled = b;
+                        let b = basis.to_original(&scaled);
+                        let t = Instant::now();
+                        let r = verify::verify_with(
+                            &vspec,
+                            &vproblem,
+                            &model,
+                            &exact(&b),
+                            &verify_options(deadline),
+                        );
+                        stages.verify += t.elapsed().as_secs_f64();
+                        if r.verdict == Verdict::Valid {
+                            chosen = (b, r, scaled);
+                        }
+                    }
+                    let (coefficients, report, scaled) = chosen;
+                    let proved = done(
+                        true,
+                        coefficients,
+                        bloat,
+                        region.clone(),
+                        iterations,
+                        false,
+                        stages.clone(),
+                        Some(report),
+                        None,
+                    );
+                    let margin = || zero_set_margin(&zero_set, &scaled);
+                    match keep(&mut best, proved, options.interior.min_flow_margin, margin) {
+                        Some(s) => return Ok(s),
+                        None => continue 'bloats,
+                    }
+                }
+                // Counterexamples join the LP, with a few neighbours.
+                let mut progressed = false;
+                for c in &report.conditions {
+                    let Some(cx) = &c.counterexample else {
+                        continue;
+                    };
+                    let p: Vec<f64> = cx
+                        .point
+                        .iter()
+                        .take(spec.states.len())
+                        .map(|(_, v)| *v)
+                        .collect();
+                    let mut pts = vec![p.clone()];
+                    for _ in 0..4 {
+                        pts.push(
+                            p.iter()
+                                .zip(&initial)
+                                .map(|(v, (lo, hi))| {
+                                    v + 1e-3 * (hi - lo + 1e-3) * rng.random_range(-1.0..1.0)
+                                })
+                                .collect(),
+                        );
+                    }
+                    let kind = match c.name {
+                        "init" => 0,
+                        "unsafe" | "boundary" => 1,
+                        "flow" => 2,
+                        _ => continue,
+                    };
+                    active[kind as usize].extend(rows_of(&basis.eval_many(&pts), kind, mu));
+                    progressed = true;
+                }
+                last_failure = format!("not proved with bloat {bloat:?}: {}", summary(&report));
+                last_report = Some(report);
+                if !progressed {
+                    break; // unknown without counterexamples: try the next mu
+                }
+            }
+        }
+        if let Some((seed, report)) = proved_seed {
+            let proved = done(
+                true,
+                seed,
+                bloat,
+                region.clone(),
+                iterations,
+                true,
+                stages.clone(),
+                Some(report),
+                None,
+            );
+            if let Some(s) = keep(
+                &mut best,
+                proved,
+                options.interior.min_flow_margin,
+                seed_margin,
+            ) {
+                return Ok(s);
+            }
+        }
+    }
+    if let Some((_, mut s)) = best {
+        // Passed over for a larger bloat value that did no better.
+        s.iterations = iterations;
+        s.stages = stages;
+        s.seconds = start.elapsed().as_secs_f64();
+        return Ok(s);
+    }
+    let (bloat, region, a) = last;
+    Ok(done(
+        false,
+        a,
+        bloat,
+        region,
+        iterations,
+        false,
+        stages,
+        last_report,
+        Some(last_failure),
+    ))
+}
+
+/// A proved certificate `proved`: returned when no flow margin is asked
+/// for (`target` 0) or its margin reaches it; otherwise kept in `best` if
+/// its margin beats the best so far, and `None` (try the next bloat).
+fn keep(
+    best: &mut Option<(f64, Synthesis)>,
+    proved: Synthesis,
+    target: f64,
+    margin: impl FnOnce() -> f64,
+) -> Option<Synthesis> {
+    if target <= 0.0 {
+        return Some(proved);
+    }
+    let m = margin();
+    if m >= target {
+        return Some(proved);
+    }
+    if best.as_ref().is_none_or(|(b, _)| m > *b) {
+        *best = Some((m, proved));
+    }
+    None
+}
+
+fn summary(r: &Report) -> String {
+    r.conditions
+        .iter()
+        .filter(|c| c.verdict != Verdict::Valid)
+        .map(|c| format!("{} {:?}", c.name, c.verdict).to_lowercase())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The problem's escalating bloat sequence (`simulation.bloat`), or the
+/// default absolute sequence 0.05, 0.1, 0.2, 0.4.
+pub fn bloats_of(problem: &Problem) -> Vec<Bloat> {
+    match &problem.simulation.bloat {
+        Some(b) => b
+            .epsilons
+            .iter()
+            .map(|e| {
+                if b.relative {
+                    Bloat::Relative(to_f64(e))
+                } else {
+                    Bloat::Absolute(to_f64(e))
+                }
+            })
+            .collect(),
+        None => [0.05, 0.1, 0.2, 0.4]
+            .into_iter()
+            .map(Bloat::Absolute)
+            .collect(),
+    }
+}
+
+/// Exact rational bounds of an `f64` box.
+pub fn exact_box(b: &[(f64, f64)]) -> Vec<(Rational, Rational)> {
+    b.iter()
+        .map(|(l, h)| {
+            (
+                rational_from_f64(*l).unwrap(),
+                rational_from_f64(*h).unwrap(),
+            )
+        })
+        .collect()
+}
+
+/// The `f64` box of exact bounds.
+pub fn float_box(b: &[(Rational, Rational)]) -> BoxBounds {
+    b.iter().map(|(l, h)| (to_f64(l), to_f64(h))).collect()
+}
+
+impl Synthesis {
+    /// The certificate object (`reachbc synth --json`; read back by
+    /// `reachbc verify --certificate`; one dataset record).
+    pub fn to_json(
+        &self,
+        spec: &Spec,
+        problem: &Problem,
+        mode: Mode,
+        initial: &[(Rational, Rational)],
+        inputs: &[(String, Rational)],
+    ) -> serde_json::Value {
+        let model = BarrierModel::build(spec, problem);
+        let exact: Vec<Rational> = self
+            .coefficients
+            .iter()
+            .map(|c| rational_from_f64(*c).expect("finite"))
+            .collect();
+        let (kind, epsilon) = match self.bloat {
+            Bloat::Absolute(e) => ("absolute", e),
+            Bloat::Relative(e) => ("relative", e),
+        };
+        serde_json::json!({
+            "ok": true,
+            "certified": self.certified,
+            "certificate": {
+                "polynomial": model.barrier(&exact).to_string(),
+                "monomials": model.basis.iter().map(|m| m.to_string()).collect::<Vec<_>>(),
+                "coefficients": self.coefficients,
+            },
+            "states": spec.states,
+            "initial": spec.states.iter().zip(initial).map(|(n, (lo, hi))| (n.clone(), serde_json::json!([to_f64(lo), to_f64(hi)]))).collect::<serde_json::Map<_, _>>(),
+            "inputs": inputs.iter().map(|(n, v)| (n.clone(), serde_json::json!(to_f64(v)))).collect::<serde_json::Map<_, _>>(),
+            "epsilon": epsilon,
+            "bloat": kind,
+            "mode": mode,
+            "region": self.region.constraints(),
+            "iterations": self.iterations,
+            "seeded": self.seeded,
+            "seconds": self.seconds,
+            "stages": self.stages,
+            "failure": self.failure,
+        })
+    }
+}

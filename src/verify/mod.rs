@@ -1,0 +1,616 @@
+//! Sound certificate verification (the paper's "Verifier").
+//!
+//! Each condition's negation is refuted by Z3 in process (polynomial
+//! conditions) or by our interval branch-and-prune prover (any condition,
+//! transcendental ones included). A certificate is `valid` only when every
+//! condition, including `contained` (X0 ⊆ Xb, assumed by Theorem 2), is
+//! proved. A condition is `invalid` only with a counterexample that was
+//! re-checked (exactly for Z3 models, in interval arithmetic otherwise).
+//! Anything else, including timeouts, is `unknown`.
+
+pub mod certificate;
+pub mod prover;
+pub mod relax;
+pub mod smt;
+
+use crate::exec::interval::Interval;
+use crate::ir::{Problem, SetDef, Shape, Spec};
+use crate::model::BarrierModel;
+use crate::model::conditions::{self, Condition};
+use crate::model::formula::{self, Formula};
+use crate::symbolic::expr::Expr;
+use crate::symbolic::rational::Rational;
+use prover::{BoxQuery, Budget, Outcome, Witness};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+/// Which prover decides the conditions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolverChoice {
+    /// The interval prover first (the faster on the bundled problems, see
+    /// `reachbc bench verify`); for polynomial
+    /// conditions it gets a quarter of the time limit, and whatever it leaves
+    /// undecided goes to Z3, which is complete for polynomial arithmetic.
+    Auto,
+    /// Z3 only (transcendental conditions are `unknown`).
+    Z3,
+    /// The interval prover only.
+    Interval,
+    /// Z3 only; transcendental conditions through a sound polynomial
+    /// relaxation (see [`relax`]), which can prove but never refute them.
+    Relaxation,
+}
+
+/// Verification settings.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Prover choice.
+    pub solver: SolverChoice,
+    /// Time limit per condition.
+    pub timeout: Duration,
+    /// Interval prover resolution (fraction of the search box per side).
+    pub delta: f64,
+    /// Interval prover box budget per disjunct.
+    pub max_boxes: usize,
+    /// Decide `contained` and `init` (cheap) first and stop if one is not
+    /// proved; the others are then reported `unknown` (skipped). For
+    /// callers that only need a yes, such as checking a prediction.
+    pub early_exit: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            solver: SolverChoice::Auto,
+            timeout: Duration::from_secs(2),
+            delta: 1e-6,
+            max_boxes: 2_000_000,
+            early_exit: false,
+        }
+    }
+}
+
+/// A verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    /// Proved.
+    Valid,
+    /// Disproved by a re-checked counterexample.
+    Invalid,
+    /// Neither (timeout, unsupported, undecided δ-box).
+    Unknown,
+}
+
+/// A counterexample as reported.
+#[derive(Clone, Debug, Serialize)]
+pub struct CounterexampleReport {
+    /// Variable values (states, then symbolic inputs), as a JSON object.
+    #[serde(serialize_with = "ordered_map")]
+    pub point: Vec<(String, f64)>,
+    /// `B` and `dB/dt` at the point (in `f64`, for information).
+    pub barrier: f64,
+    /// `dB/dt` at the point.
+    pub lie: f64,
+    /// How it was confirmed.
+    pub witness: String,
+}
+
+fn ordered_map<S: serde::Serializer>(v: &[(String, f64)], s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(v.len()))?;
+    for (k, x) in v {
+        m.serialize_entry(k, x)?;
+    }
+    m.end()
+}
+
+/// One condition's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct ConditionReport {
+    /// `contained`, `init`, `unsafe`, `boundary` or `flow`.
+    pub name: &'static str,
+    /// Verdict.
+    pub verdict: Verdict,
+    /// A re-checked counterexample when invalid.
+    pub counterexample: Option<CounterexampleReport>,
+    /// Wall time.
+    pub seconds: f64,
+    /// Which prover gave the verdict.
+    pub solver: &'static str,
+    /// Why it is unknown, if it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+}
+
+/// The whole result.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// `valid` only when every condition is valid.
+    pub verdict: Verdict,
+    /// Per condition.
+    pub conditions: Vec<ConditionReport>,
+    /// Wall time.
+    pub seconds: f64,
+}
+
+/// Returns a copy of `spec` with `shape` added as a set, and its index.
+pub fn with_set(spec: &Spec, name: &str, shape: Shape) -> (Spec, usize) {
+    let mut s = spec.clone();
+    let mut unique = name.to_string();
+    while s.sets.iter().any(|x| x.name == unique) {
+        unique.push('_');
+    }
+    s.sets.push(SetDef {
+        name: unique,
+        shape,
+        span: Default::default(),
+    });
+    let i = s.sets.len() - 1;
+    (s, i)
+}
+
+/// The variables of a problem's queries: states, then symbolic inputs.
+fn variables(model: &BarrierModel) -> Vec<String> {
+    let mut v = model.states.clone();
+    v.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
+    v
+}
+
+/// Verifies `coefficients` for `problem` (conditions as the problem's mode
+/// says). The certificate is exact: coefficients are rationals.
+pub fn verify(
+    spec: &Spec,
+    problem: &Problem,
+    coefficients: &[Rational],
+    options: &Options,
+) -> Report {
+    verify_with(
+        spec,
+        problem,
+        &BarrierModel::build(spec, problem),
+        coefficients,
+        options,
+    )
+}
+
+/// [`verify`] with the model already built: `model` must be
+/// `BarrierModel::build` of a problem with the same dynamics, controllers,
+/// inputs and template as `problem` (the sets may differ: the model does
+/// not read them). Online loops build it once for many certificates.
+pub fn verify_with(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    coefficients: &[Rational],
+    options: &Options,
+) -> Report {
+    let start = Instant::now();
+    assert!(
+        model.states == spec.states && model.coefficient_count() == coefficients.len(),
+        "verify_with: the model is not this problem's"
+    );
+    let b = model.barrier(coefficients);
+    let lie = model.lie(coefficients);
+    let conds = conditions::conditions(spec, problem, model, &b, &lie);
+    let vars = variables(model);
+    let cache = prover::AtomCache::default();
+    let decide = |c: &Condition| {
+        if c.kind == conditions::ConditionKind::Contained
+            && let Some(r) = linear_containment(spec, problem, &vars, &b, &lie)
+        {
+            return r;
+        }
+        decide_condition(spec, model, c, &vars, &b, &lie, options, &cache)
+    };
+    let cheap = |c: &Condition| {
+        matches!(
+            c.kind,
+            conditions::ConditionKind::Contained | conditions::ConditionKind::Init
+        )
+    };
+    let results: Vec<ConditionReport> = if options.early_exit {
+        let first: Vec<ConditionReport> = conds.iter().filter(|c| cheap(c)).map(decide).collect();
+        let failed = first.iter().any(|r| r.verdict != Verdict::Valid);
+        let rest: Vec<ConditionReport> = if failed {
+            conds
+                .iter()
+                .filter(|c| !cheap(c))
+                .map(|c| ConditionReport {
+                    name: c.kind.name(),
+                    verdict: Verdict::Unknown,
+                    counterexample: None,
+                    seconds: 0.0,
+                    solver: "none",
+                    detail: Some("skipped: an earlier condition was not proved".into()),
+                })
+                .collect()
+        } else {
+            let rest: Vec<&Condition> = conds.iter().filter(|c| !cheap(c)).collect();
+            rest.par_iter().map(|c| decide(c)).collect()
+        };
+        first.into_iter().chain(rest).collect()
+    } else {
+        conds.par_iter().map(decide).collect()
+    };
+    let verdict = if results.iter().all(|r| r.verdict == Verdict::Valid) {
+        Verdict::Valid
+    } else if results.iter().any(|r| r.verdict == Verdict::Invalid) {
+        Verdict::Invalid
+    } else {
+        Verdict::Unknown
+    };
+    Report {
+        verdict,
+        conditions: results,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+/// A linear constraint `normal · x <= bound` (normal as state, coefficient).
+type LinearRow = (Vec<(usize, Rational)>, Rational);
+
+/// The rows `normal · x <= bound` of a set that is an intersection of
+/// linear constraints (box, octagon, halfspace), or `None`.
+fn linear_rows(spec: &Spec, set: usize) -> Option<Vec<LinearRow>> {
+    let one = || Rational::from_integer(1.into());
+    Some(match &spec.sets[set].shape {
+        Shape::Box(bounds) => bounds
+            .iter()
+            .flat_map(|(i, lo, hi)| [(vec![(*i, one())], hi.clone()), (vec![(*i, -one())], -lo)])
+            .collect(),
+        Shape::Octagon(rows) => rows
+            .iter()
+            .flat_map(|r| {
+                let up: Vec<(usize, Rational)> = r
+                    .terms
+                    .iter()
+                    .map(|(i, s)| (*i, Rational::from_integer((*s as i64).into())))
+                    .collect();
+                let down = up.iter().map(|(i, c)| (*i, -c)).collect();
+                [(up, r.hi.clone()), (down, -&r.lo)]
+            })
+            .collect(),
+        Shape::Halfspace { normal, bound } => vec![(normal.clone(), bound.clone())],
+        Shape::Intersection(children) => {
+            let mut all = Vec::new();
+            for &c in children {
+                all.extend(linear_rows(spec, c)?);
+            }
+            all
+        }
+        _ => return None,
+    })
+}
+
+/// `contained` decided exactly when X0 is a box and Xb an intersection of
+/// linear constraints: a linear form's maximum over a box is attained at a
+/// vertex, `Σ max(c_i lo_i, c_i hi_i)`, computed in exact rationals. A
+/// violated row gives that vertex as an exact counterexample. `None` when
+/// the shapes do not fit (the general provers then decide it).
+fn linear_containment(
+    spec: &Spec,
+    problem: &Problem,
+    vars: &[String],
+    b: &Expr,
+    lie: &Expr,
+) -> Option<ConditionReport> {
+    let start = Instant::now();
+    let Shape::Box(bounds) = &spec.sets[problem.initial].shape else {
+        return None;
+    };
+    let rows = linear_rows(spec, problem.region())?;
+    let side = |i: usize| {
+        bounds
+            .iter()
+            .find(|(j, _, _)| *j == i)
+            .map(|(_, lo, hi)| (lo, hi))
+    };
+    for (normal, bound) in &rows {
+        let mut max = Rational::from_integer(0.into());
+        let mut vertex: Vec<(usize, Rational)> = Vec::new();
+        for (i, c) in normal {
+            if c == &Rational::from_integer(0.into()) {
+                continue;
+            }
+            let (lo, hi) = side(*i)?; // an unbounded state: not decidable here
+            let v = if c > &Rational::from_integer(0.into()) {
+                hi
+            } else {
+                lo
+            };
+            max += c * v;
+            vertex.push((*i, v.clone()));
+        }
+        if &max > bound {
+            let point: Vec<f64> = vars
+                .iter()
+                .enumerate()
+                .map(|(k, _)| {
+                    if let Some((_, v)) = vertex.iter().find(|(i, _)| *i == k) {
+                        return crate::symbolic::rational::to_f64(v);
+                    }
+                    match side(k) {
+                        Some((lo, hi)) => {
+                            0.5 * (crate::symbolic::rational::to_f64(lo)
+                                + crate::symbolic::rational::to_f64(hi))
+                        }
+                        None => 0.0,
+                    }
+                })
+                .collect();
+            let cx = report_point(
+                vars,
+                &point,
+                b,
+                lie,
+                "a vertex of the box X0 violates a linear constraint of Xb (exact rational arithmetic)".into(),
+            );
+            return Some(ConditionReport {
+                name: conditions::ConditionKind::Contained.name(),
+                verdict: Verdict::Invalid,
+                counterexample: Some(cx),
+                seconds: start.elapsed().as_secs_f64(),
+                solver: "exact",
+                detail: None,
+            });
+        }
+    }
+    Some(ConditionReport {
+        name: conditions::ConditionKind::Contained.name(),
+        verdict: Verdict::Valid,
+        counterexample: None,
+        seconds: start.elapsed().as_secs_f64(),
+        solver: "exact",
+        detail: None,
+    })
+}
+
+fn is_polynomial(f: &Formula) -> bool {
+    let mut ok = true;
+    f.for_each_expr(&mut |e| ok &= e.is_polynomial());
+    ok
+}
+
+fn report_point(
+    vars: &[String],
+    p: &[f64],
+    b: &Expr,
+    lie: &Expr,
+    witness: String,
+) -> CounterexampleReport {
+    let env: HashMap<&str, f64> = vars
+        .iter()
+        .map(String::as_str)
+        .zip(p.iter().copied())
+        .collect();
+    let get = |n: &str| env.get(n).copied().unwrap_or(f64::NAN);
+    CounterexampleReport {
+        point: vars.iter().cloned().zip(p.iter().copied()).collect(),
+        barrier: b.eval_f64(&get, &[]),
+        lie: lie.eval_f64(&get, &[]),
+        witness,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn decide_condition(
+    spec: &Spec,
+    model: &BarrierModel,
+    c: &Condition,
+    vars: &[String],
+    b: &Expr,
+    lie: &Expr,
+    options: &Options,
+    cache: &prover::AtomCache,
+) -> ConditionReport {
+    let start = Instant::now();
+    let deadline = start + options.timeout;
+    let polynomial = is_polynomial(&c.query);
+    let done = |verdict, counterexample, solver, detail: Option<String>| ConditionReport {
+        name: c.kind.name(),
+        verdict,
+        counterexample,
+        seconds: start.elapsed().as_secs_f64(),
+        solver,
+        detail,
+    };
+    let mut z3_detail = None;
+    let mut interval_detail = None;
+    if options.solver == SolverChoice::Auto && polynomial {
+        let quick = start + options.timeout / 4;
+        match interval_decide(spec, model, c, vars, options, quick, cache) {
+            Outcome::Proved => return done(Verdict::Valid, None, "interval", None),
+            Outcome::Counterexample(cx) => {
+                return done(
+                    Verdict::Invalid,
+                    Some(interval_report(vars, &cx, b, lie)),
+                    "interval",
+                    None,
+                );
+            }
+            Outcome::Unknown(why, _) => interval_detail = Some(why),
+        }
+    }
+    if polynomial && options.solver != SolverChoice::Interval {
+        let left = deadline
+            .saturating_duration_since(Instant::now())
+            .max(Duration::from_millis(1));
+        match smt::check(&c.query, vars, left) {
+            Some(smt::SmtOutcome::Unsat) => return done(Verdict::Valid, None, "z3", None),
+            Some(smt::SmtOutcome::Sat(values)) => {
+                let exact: Option<HashMap<String, Rational>> = values
+                    .iter()
+                    .map(|(n, q, _)| q.clone().map(|q| (n.clone(), q)))
+                    .collect();
+                let approx: Vec<f64> = values.iter().map(|v| v.2).collect();
+                match exact.map(|pt| smt::holds_exactly(&c.query, &pt)) {
+                    Some(Some(true)) => {
+                        let r = report_point(
+                            vars,
+                            &approx,
+                            b,
+                            lie,
+                            "z3 model, re-checked in exact rational arithmetic".into(),
+                        );
+                        return done(Verdict::Invalid, Some(r), "z3", None);
+                    }
+                    _ => {
+                        z3_detail = Some(
+                            "z3 found a model that could not be re-checked exactly".to_string(),
+                        )
+                    }
+                }
+            }
+            Some(smt::SmtOutcome::Unknown(reason)) => z3_detail = Some(format!("z3: {reason}")),
+            None => {}
+        }
+    }
+    if options.solver == SolverChoice::Relaxation && !polynomial {
+        let domain = search_box(spec, model, c, vars);
+        return match relax::check(&c.query, vars, &domain, options.timeout) {
+            Ok(smt::SmtOutcome::Unsat) => done(Verdict::Valid, None, "relaxation", None),
+            Ok(smt::SmtOutcome::Sat(_)) => done(
+                Verdict::Unknown,
+                None,
+                "relaxation",
+                Some("the polynomial relaxation has a model (not a counterexample)".into()),
+            ),
+            Ok(smt::SmtOutcome::Unknown(r)) => done(
+                Verdict::Unknown,
+                None,
+                "relaxation",
+                Some(format!("z3 on the relaxation: {r}")),
+            ),
+            Err(e) => done(Verdict::Unknown, None, "relaxation", Some(e)),
+        };
+    }
+    if matches!(options.solver, SolverChoice::Z3 | SolverChoice::Relaxation) {
+        let detail = z3_detail.unwrap_or_else(|| {
+            "not polynomial: z3 cannot decide it (use --solver interval or auto)".into()
+        });
+        return done(Verdict::Unknown, None, "z3", Some(detail));
+    }
+    if polynomial && options.solver == SolverChoice::Auto {
+        let detail = [
+            interval_detail.map(|w| format!("interval prover: {w}")),
+            z3_detail,
+        ]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>();
+        return done(Verdict::Unknown, None, "z3", Some(detail.join("; ")));
+    }
+    match interval_decide(spec, model, c, vars, options, deadline, cache) {
+        Outcome::Proved => done(Verdict::Valid, None, "interval", None),
+        Outcome::Counterexample(cx) => done(
+            Verdict::Invalid,
+            Some(interval_report(vars, &cx, b, lie)),
+            "interval",
+            None,
+        ),
+        Outcome::Unknown(why, bx) => {
+            let mut detail = match &z3_detail {
+                Some(z) => format!("{z}; interval prover: {why}"),
+                None => why,
+            };
+            if let Some(bx) = bx {
+                let sides: Vec<String> = vars
+                    .iter()
+                    .zip(&bx)
+                    .map(|(v, i)| format!("{v} in [{}, {}]", i.lo, i.hi))
+                    .collect();
+                detail.push_str(&format!(" (box: {})", sides.join(", ")));
+            }
+            done(Verdict::Unknown, None, "interval", Some(detail))
+        }
+    }
+}
+
+fn interval_report(
+    vars: &[String],
+    cx: &prover::Counterexample,
+    b: &Expr,
+    lie: &Expr,
+) -> CounterexampleReport {
+    let witness = match &cx.witness {
+        Witness::Point => {
+            "every constraint certainly holds at this point (interval arithmetic)".to_string()
+        }
+        Witness::SignChange { from, to } => format!(
+            "B changes sign between {from:?} and {to:?} where every other constraint certainly holds: a root exists on that segment (the point is its approximation)"
+        ),
+    };
+    report_point(vars, &cx.point, b, lie, witness)
+}
+
+/// A box containing every solution of the condition's query: the
+/// intersection of its sets' bounding boxes, and the input ranges.
+fn search_box(spec: &Spec, model: &BarrierModel, c: &Condition, vars: &[String]) -> Vec<Interval> {
+    let mut domain = vec![Interval::ENTIRE; vars.len()];
+    for &set in &c.within {
+        for (i, side) in formula::bounding_box(spec, set).iter().enumerate() {
+            if let Some(x) = domain[i].intersect(&prover::side(side)) {
+                domain[i] = x;
+            }
+        }
+    }
+    for (k, s) in model.symbolic_inputs.iter().enumerate() {
+        if let Some(r) = &s.range {
+            domain[model.states.len() + k] = prover::side(&Some(r.clone()));
+        }
+    }
+    if let Some(axis) = &model.time {
+        let zero = Rational::from_integer(0.into());
+        let t = prover::side(&Some((zero, axis.horizon.clone())));
+        if let Some(x) = domain[axis.state].intersect(&t) {
+            domain[axis.state] = x;
+        }
+    }
+    domain
+}
+
+/// The interval prover on every disjunct of the condition, in parallel.
+fn interval_decide(
+    spec: &Spec,
+    model: &BarrierModel,
+    c: &Condition,
+    vars: &[String],
+    options: &Options,
+    deadline: Instant,
+    cache: &prover::AtomCache,
+) -> Outcome {
+    let Some(disjuncts) = c.query.dnf() else {
+        return Outcome::Unknown(
+            "the condition has too many disjuncts for the interval prover".into(),
+            None,
+        );
+    };
+    let domain = search_box(spec, model, c, vars);
+    let budget = Budget {
+        deadline,
+        max_boxes: options.max_boxes,
+        delta: options.delta,
+    };
+    let outcomes: Vec<Outcome> = disjuncts
+        .par_iter()
+        .map(
+            |atoms| match BoxQuery::with_cache(atoms, vars, domain.clone(), cache) {
+                Ok(q) => q.decide(&budget),
+                Err(e) => Outcome::Unknown(e, None),
+            },
+        )
+        .collect();
+    if let Some(cx) = outcomes
+        .iter()
+        .find(|o| matches!(o, Outcome::Counterexample(_)))
+    {
+        return cx.clone();
+    }
+    outcomes
+        .into_iter()
+        .find(|o| !matches!(o, Outcome::Proved))
+        .unwrap_or(Outcome::Proved)
+}

@@ -1,0 +1,695 @@
+//! Branch-and-prune over boxes: decides whether a conjunction of atoms
+//! `g_k(x) REL 0` has a solution in a box, soundly.
+//!
+//! * A box is discarded only when some atom is *certainly* false on it
+//!   (its outward-rounded enclosure excludes the relation).
+//! * Enclosures are the natural interval extension, intersected with the
+//!   mean-value form `g(c) + ∇g(X)·(X - c)` (symbolic gradient), and
+//!   tightened by monotonicity: where `∂g/∂x_i` has a sign on the box, the
+//!   bounds of `g` are taken on the corresponding face.
+//! * Linear atoms contract the box (a face `x = c` collapses a dimension).
+//! * A counterexample is reported only when proved: either a point at
+//!   which every atom certainly holds, or, for one equality `g_e = 0`, two
+//!   points of a box on which every other atom certainly holds, with `g_e`
+//!   certainly negative at one and positive at the other: by continuity
+//!   `g_e` vanishes on the segment between them (intermediate value
+//!   theorem), so a real counterexample exists there.
+//! * Boxes smaller than δ that are neither discarded nor witnessed are
+//!   reported as `unknown`, never as proved.
+
+use crate::exec::interval::Interval;
+use crate::exec::tape::Tape;
+use crate::model::formula::{Atom, Rel};
+use crate::symbolic::expr::{self as sx};
+use crate::symbolic::poly;
+use crate::symbolic::rational::Rational;
+use std::collections::HashMap;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// A conjunction of atoms over named variables, compiled for boxes.
+#[derive(Clone, Debug)]
+pub struct BoxQuery {
+    /// Variable names (states, then symbolic inputs).
+    pub vars: Vec<String>,
+    rels: Vec<Rel>,
+    /// Whether each atom's expression is continuous wherever our interval
+    /// arithmetic gives it a finite enclosure (false when it contains
+    /// `atan2`, whose branch cut is a jump with a finite derivative). Only
+    /// continuous atoms use the mean-value form, monotonicity and sign
+    /// changes.
+    continuous: Vec<bool>,
+    values: Tape,
+    gradients: Tape,
+    linear: Vec<LinearAtom>,
+    /// The linear atoms alone are infeasible (decided exactly).
+    infeasible: bool,
+    /// The search box.
+    pub domain: Vec<Interval>,
+}
+
+#[derive(Clone, Debug)]
+struct LinearAtom {
+    coefficients: Vec<(usize, Interval)>,
+    constant: Interval,
+    rel: Rel,
+}
+
+/// Why a counterexample is a counterexample.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Witness {
+    /// Every atom certainly holds at `point`.
+    Point,
+    /// Every other atom certainly holds on a box containing the segment
+    /// `from`..`to`, and the equality's left side changes sign along it;
+    /// `point` approximates the root.
+    SignChange {
+        /// Where the equality's expression is certainly negative.
+        from: Vec<f64>,
+        /// Where it is certainly positive.
+        to: Vec<f64>,
+    },
+}
+
+/// A proved counterexample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Counterexample {
+    /// The point (for a sign change, an approximation of the root).
+    pub point: Vec<f64>,
+    /// The proof.
+    pub witness: Witness,
+}
+
+/// The prover's answer for one conjunction.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// No solution: the condition holds on the searched box.
+    Proved,
+    /// A proved solution: the condition fails.
+    Counterexample(Counterexample),
+    /// Neither within the budget; the reason and an undecided box.
+    Unknown(String, Option<Vec<Interval>>),
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Status {
+    True,
+    False,
+    Undecided,
+}
+
+fn status(rel: Rel, g: Interval) -> Status {
+    let (lo, hi) = (g.lo, g.hi);
+    let (t, f) = match rel {
+        Rel::Le => (hi <= 0.0, lo > 0.0),
+        Rel::Lt => (hi < 0.0, lo >= 0.0),
+        Rel::Ge => (lo >= 0.0, hi < 0.0),
+        Rel::Gt => (lo > 0.0, hi <= 0.0),
+        Rel::Eq => (lo == 0.0 && hi == 0.0, lo > 0.0 || hi < 0.0),
+        Rel::Ne => (lo > 0.0 || hi < 0.0, lo == 0.0 && hi == 0.0),
+    };
+    if f {
+        Status::False
+    } else if t {
+        Status::True
+    } else {
+        Status::Undecided
+    }
+}
+
+/// Settings of one search.
+#[derive(Clone, Copy, Debug)]
+pub struct Budget {
+    /// Give up at this instant.
+    pub deadline: Instant,
+    /// Most boxes examined.
+    pub max_boxes: usize,
+    /// Boxes whose every side is below this fraction of the domain's are
+    /// not split further.
+    pub delta: f64,
+}
+
+/// What [`BoxQuery`] derives from one atom `l REL r`, independent of the
+/// other atoms and of the box: `g = l - r` (expanded when it may be
+/// linear), whether it is continuous, its symbolic gradient and, for a
+/// linear `g`, its polynomial.
+#[derive(Debug)]
+struct PreparedAtom {
+    g: sx::Expr,
+    continuous: bool,
+    gradient: Vec<sx::Expr>,
+    linear: Option<poly::Polynomial>,
+}
+
+fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
+    let (l, _, r) = atom;
+    // `l - r`, expanded only when it may be linear: expansion with exact
+    // rationals is costly, the enclosures do not need it, and only the
+    // linear atoms are read as polynomials.
+    let g = match r.as_const() {
+        Some(q) if q == &Rational::from_integer(0.into()) => l.clone(),
+        _ => sx::sub(l.clone(), r.clone()),
+    };
+    let g = if maybe_linear(&g) { sx::expand(&g) } else { g };
+    let mut continuous = true;
+    g.walk(&mut |n| {
+        continuous &= !matches!(n, sx::Expr::Call(crate::symbolic::expr::Func::Atan2, _))
+    });
+    let gradient = vars.iter().map(|v| sx::diff(&g, v)).collect();
+    let names: Vec<&str> = vars.iter().map(String::as_str).collect();
+    let linear = if maybe_linear(&g) {
+        poly::to_polynomial(&g, &names).filter(|p| p.keys().all(|e| e.iter().sum::<u32>() <= 1))
+    } else {
+        None
+    };
+    PreparedAtom {
+        g,
+        continuous,
+        gradient,
+        linear,
+    }
+}
+
+/// Prepared atoms shared by the queries of one verification: the
+/// conditions of a certificate repeat most atoms (the working region's
+/// rows, the barrier itself), and preparing one costs exact rational
+/// arithmetic. Safe to share between threads; a race only prepares an
+/// atom twice.
+#[derive(Debug, Default)]
+pub struct AtomCache {
+    prepared: std::sync::Mutex<PreparedAtoms>,
+}
+
+/// Prepared atoms by atom and variable order.
+type PreparedAtoms = HashMap<(Atom, Vec<String>), Arc<PreparedAtom>>;
+
+impl AtomCache {
+    fn get(&self, atom: &Atom, vars: &[String]) -> Arc<PreparedAtom> {
+        let key = (atom.clone(), vars.to_vec());
+        if let Some(p) = self.lock().get(&key) {
+            return p.clone();
+        }
+        let p = Arc::new(prepare(atom, vars));
+        self.lock().insert(key, p.clone());
+        p
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, PreparedAtoms> {
+        // A panic while holding the lock cannot leave a half-inserted entry.
+        self.prepared
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+impl BoxQuery {
+    /// Compiles a conjunction over `vars` within `domain`.
+    pub fn new(atoms: &[Atom], vars: &[String], domain: Vec<Interval>) -> Result<BoxQuery, String> {
+        BoxQuery::with_cache(atoms, vars, domain, &AtomCache::default())
+    }
+
+    /// [`BoxQuery::new`], taking the atoms' preparation from `cache`.
+    pub fn with_cache(
+        atoms: &[Atom],
+        vars: &[String],
+        domain: Vec<Interval>,
+        cache: &AtomCache,
+    ) -> Result<BoxQuery, String> {
+        let prepared: Vec<Arc<PreparedAtom>> = atoms.iter().map(|a| cache.get(a, vars)).collect();
+        let gs: Vec<sx::Expr> = prepared.iter().map(|p| p.g.clone()).collect();
+        let rels = atoms.iter().map(|a| a.1).collect();
+        let continuous = prepared.iter().map(|p| p.continuous).collect();
+        let values = Tape::new(&gs, vars)?;
+        let grads: Vec<sx::Expr> = prepared
+            .iter()
+            .flat_map(|p| p.gradient.iter().cloned())
+            .collect();
+        let gradients = Tape::new(&grads, vars)?;
+        let polys: Vec<Option<poly::Polynomial>> =
+            prepared.iter().map(|p| p.linear.clone()).collect();
+        let linear = atoms
+            .iter()
+            .zip(&polys)
+            .filter_map(|((_, rel, _), p)| {
+                let p = p.as_ref()?;
+                let mut constant = Interval::point(0.0);
+                let mut coefficients = Vec::new();
+                for (e, c) in p {
+                    match e.iter().position(|&x| x == 1) {
+                        Some(i) => coefficients.push((i, Interval::from_rational(c))),
+                        None => constant = Interval::from_rational(c),
+                    }
+                }
+                Some(LinearAtom {
+                    coefficients,
+                    constant,
+                    rel: *rel,
+                })
+            })
+            .collect();
+        let infeasible = linear_infeasible(&polys, atoms, vars.len());
+        Ok(BoxQuery {
+            vars: vars.to_vec(),
+            rels,
+            continuous,
+            values,
+            gradients,
+            linear,
+            infeasible,
+            domain,
+        })
+    }
+
+    /// Contracts `x` with the linear atoms; `false` if it became empty.
+    fn contract(&self, x: &mut [Interval]) -> bool {
+        for _ in 0..2 {
+            for a in &self.linear {
+                for (k, (i, ci)) in a.coefficients.iter().enumerate() {
+                    // ci * x_i REL -(constant + Σ_{j≠i} c_j x_j)
+                    let mut rest = a.constant;
+                    for (m, (j, cj)) in a.coefficients.iter().enumerate() {
+                        if m != k {
+                            rest = rest.add(cj.mul(x[*j]));
+                        }
+                    }
+                    let bound = rest.neg().div(*ci);
+                    if bound == Interval::ENTIRE {
+                        continue;
+                    }
+                    let positive = ci.lo > 0.0;
+                    let (upper, lower) = match (a.rel, positive) {
+                        (Rel::Le | Rel::Lt, true) | (Rel::Ge | Rel::Gt, false) => {
+                            (Some(bound.hi), None)
+                        }
+                        (Rel::Ge | Rel::Gt, true) | (Rel::Le | Rel::Lt, false) => {
+                            (None, Some(bound.lo))
+                        }
+                        (Rel::Eq, _) => (Some(bound.hi), Some(bound.lo)),
+                        (Rel::Ne, _) => (None, None),
+                    };
+                    let mut v = x[*i];
+                    if let Some(u) = upper {
+                        v.hi = v.hi.min(u);
+                    }
+                    if let Some(l) = lower {
+                        v.lo = v.lo.max(l);
+                    }
+                    if v.lo > v.hi {
+                        return false;
+                    }
+                    x[*i] = v;
+                }
+            }
+        }
+        true
+    }
+
+    /// Point evaluation: every atom's status at `p`.
+    fn statuses_at(&self, p: &[f64], s: &mut Scratch) -> Vec<Status> {
+        let x: Vec<Interval> = p.iter().map(|&v| Interval::point(v)).collect();
+        self.values.eval(&x, &mut s.tape, &mut s.out);
+        self.rels
+            .iter()
+            .zip(&s.out)
+            .map(|(r, g)| status(*r, *g))
+            .collect()
+    }
+
+    /// Enclosures of every atom over `x`, as tight as the three forms allow.
+    fn enclosures(&self, x: &[Interval], s: &mut Scratch) -> Vec<Interval> {
+        self.values.eval(x, &mut s.tape, &mut s.out);
+        let mut g: Vec<Interval> = s.out.clone();
+        if self
+            .rels
+            .iter()
+            .zip(&g)
+            .all(|(r, v)| status(*r, *v) != Status::Undecided)
+        {
+            return g;
+        }
+        let n = x.len();
+        self.gradients.eval(x, &mut s.tape, &mut s.grad);
+        let c: Vec<Interval> = x.iter().map(|v| Interval::point(v.mid())).collect();
+        self.values.eval(&c, &mut s.tape, &mut s.out);
+        let at_centre = s.out.clone();
+        for k in 0..g.len() {
+            if status(self.rels[k], g[k]) != Status::Undecided || !self.continuous[k] {
+                continue;
+            }
+            // Mean-value form.
+            let mut mv = at_centre[k];
+            for i in 0..n {
+                mv = mv.add(s.grad[k * n + i].mul(x[i].sub(c[i])));
+            }
+            if let Some(t) = g[k].intersect(&mv) {
+                g[k] = t;
+            }
+            // Monotonicity: bounds on the faces where the gradient has a sign.
+            let mut low = x.to_vec();
+            let mut high = x.to_vec();
+            let mut any = false;
+            for i in 0..n {
+                let d = s.grad[k * n + i];
+                if d.lo >= 0.0 {
+                    low[i] = Interval::point(x[i].lo);
+                    high[i] = Interval::point(x[i].hi);
+                    any = true;
+                } else if d.hi <= 0.0 {
+                    low[i] = Interval::point(x[i].hi);
+                    high[i] = Interval::point(x[i].lo);
+                    any = true;
+                }
+            }
+            if any {
+                self.values.eval(&low, &mut s.tape, &mut s.out);
+                let lo = s.out[k].lo;
+                self.values.eval(&high, &mut s.tape, &mut s.out);
+                let hi = s.out[k].hi;
+                if let Some(t) = g[k].intersect(&Interval::new(lo, hi)) {
+                    g[k] = t;
+                }
+            }
+        }
+        g
+    }
+
+    /// Searches the domain for a solution.
+    pub fn decide(&self, budget: &Budget) -> Outcome {
+        if self.infeasible {
+            return Outcome::Proved;
+        }
+        let n = self.domain.len();
+        let mut root = self.domain.clone();
+        if !self.contract(&mut root) {
+            return Outcome::Proved;
+        }
+        if let Some(i) = root
+            .iter()
+            .position(|v| !v.lo.is_finite() || !v.hi.is_finite())
+        {
+            return Outcome::Unknown(
+                format!("variable `{}` is unbounded in this query", self.vars[i]),
+                None,
+            );
+        }
+        let scale: Vec<f64> = root.iter().map(|v| v.width().max(1e-300)).collect();
+        let mut s = Scratch::default();
+        let mut stack = vec![root];
+        let mut undecided: Option<Vec<Interval>> = None;
+        let mut boxes = 0usize;
+        while let Some(mut x) = stack.pop() {
+            boxes += 1;
+            if boxes.is_multiple_of(64) && Instant::now() >= budget.deadline {
+                return Outcome::Unknown("timeout".into(), Some(x));
+            }
+            if boxes > budget.max_boxes {
+                return Outcome::Unknown(
+                    format!("box budget of {} exhausted", budget.max_boxes),
+                    Some(x),
+                );
+            }
+            if !self.contract(&mut x) {
+                continue;
+            }
+            let g = self.enclosures(&x, &mut s);
+            let st: Vec<Status> = self
+                .rels
+                .iter()
+                .zip(&g)
+                .map(|(r, v)| status(*r, *v))
+                .collect();
+            if st.contains(&Status::False) {
+                continue;
+            }
+            if st.iter().all(|t| *t == Status::True) {
+                let p: Vec<f64> = x.iter().map(Interval::mid).collect();
+                return Outcome::Counterexample(Counterexample {
+                    point: p,
+                    witness: Witness::Point,
+                });
+            }
+            let small = (0..n).all(|i| x[i].width() <= budget.delta * scale[i]);
+            if let Some(c) = self.witness(&x, &st, small, &mut s) {
+                return Outcome::Counterexample(c);
+            }
+            if small {
+                undecided.get_or_insert(x);
+                continue;
+            }
+            // Bisect the widest side, relative to the domain.
+            let i = (0..n)
+                .max_by(|&a, &b| (x[a].width() / scale[a]).total_cmp(&(x[b].width() / scale[b])))
+                .unwrap();
+            let m = x[i].mid();
+            let (mut left, mut right) = (x.clone(), x);
+            left[i].hi = m;
+            right[i].lo = m;
+            stack.push(right);
+            stack.push(left);
+        }
+        match undecided {
+            None => Outcome::Proved,
+            Some(b) => Outcome::Unknown(
+                "a box below the resolution δ could not be decided".into(),
+                Some(b),
+            ),
+        }
+    }
+
+    /// Tries to prove a counterexample inside `x` from sample points.
+    fn witness(
+        &self,
+        x: &[Interval],
+        st: &[Status],
+        small: bool,
+        s: &mut Scratch,
+    ) -> Option<Counterexample> {
+        let undecided: Vec<usize> = (0..st.len())
+            .filter(|&k| st[k] == Status::Undecided)
+            .collect();
+        let single_equality = undecided.len() == 1 && self.rels[undecided[0]] == Rel::Eq;
+        if !small && !single_equality {
+            return None;
+        }
+        let points = sample_points(x);
+        if small {
+            for p in &points {
+                if self.statuses_at(p, s).iter().all(|t| *t == Status::True) {
+                    return Some(Counterexample {
+                        point: p.clone(),
+                        witness: Witness::Point,
+                    });
+                }
+            }
+        }
+        // An equality: look for a sign change of its left side between two
+        // points whose spanning box keeps every other atom certainly true.
+        let eqs: Vec<usize> = (0..st.len()).filter(|&k| self.rels[k] == Rel::Eq).collect();
+        if eqs.len() != 1 || undecided.iter().any(|&k| k != eqs[0]) {
+            return None;
+        }
+        let e = eqs[0];
+        if !self.continuous[e] {
+            return None;
+        }
+        let mut neg = Vec::new();
+        let mut pos = Vec::new();
+        for p in &points {
+            let xp: Vec<Interval> = p.iter().map(|&v| Interval::point(v)).collect();
+            self.values.eval(&xp, &mut s.tape, &mut s.out);
+            if s.out[e].hi < 0.0 {
+                neg.push(p.clone());
+            } else if s.out[e].lo > 0.0 {
+                pos.push(p.clone());
+            }
+        }
+        for a in &neg {
+            for b in &pos {
+                let span: Vec<Interval> = a
+                    .iter()
+                    .zip(b)
+                    .map(|(u, v)| Interval::new(u.min(*v), u.max(*v)))
+                    .collect();
+                let g = self.enclosures(&span, s);
+                // A finite enclosure of the equality's side on the span rules
+                // out poles and undefined points: it is continuous there.
+                let finite = g[e].lo.is_finite() && g[e].hi.is_finite();
+                let ok = finite
+                    && (0..g.len()).all(|k| k == e || status(self.rels[k], g[k]) == Status::True);
+                if ok {
+                    let root = self.bisect_root(a, b, e, s);
+                    return Some(Counterexample {
+                        point: root,
+                        witness: Witness::SignChange {
+                            from: a.clone(),
+                            to: b.clone(),
+                        },
+                    });
+                }
+            }
+        }
+        None
+    }
+
+    /// Approximates the root of atom `e`'s expression on the segment `a..b`.
+    fn bisect_root(&self, a: &[f64], b: &[f64], e: usize, s: &mut Scratch) -> Vec<f64> {
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        let at = |t: f64| -> Vec<f64> { a.iter().zip(b).map(|(u, v)| u + t * (v - u)).collect() };
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            let xp: Vec<Interval> = at(m).iter().map(|&v| Interval::point(v)).collect();
+            self.values.eval(&xp, &mut s.tape, &mut s.out);
+            if s.out[e].mid() < 0.0 {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        at(0.5 * (lo + hi))
+    }
+}
+
+/// Whether the linear atoms contradict each other, decided exactly: each
+/// linear form (normalised so its first coefficient is 1) gets rational
+/// lower and upper bounds with strictness, and an empty range refutes the
+/// conjunction. This settles queries such as `x < c ∧ x >= c` whatever `c`,
+/// which interval arithmetic cannot when `c` is not a float.
+/// Whether `e` may be affine: no function calls or powers, and products
+/// with at most one non-constant factor (a cheap structural test that
+/// spares the polynomial conversion of the nonlinear atoms).
+fn maybe_linear(e: &sx::Expr) -> bool {
+    match e {
+        sx::Expr::Const(_) | sx::Expr::Var(_) | sx::Expr::Coef(_) => true,
+        sx::Expr::Add(xs) => xs.iter().all(maybe_linear),
+        sx::Expr::Mul(xs) => {
+            let mut varying = xs.iter().filter(|x| x.as_const().is_none());
+            match (varying.next(), varying.next()) {
+                (None, _) => true,
+                (Some(x), None) => maybe_linear(x),
+                _ => false,
+            }
+        }
+        sx::Expr::Pow(_) | sx::Expr::Call(..) => false,
+    }
+}
+
+fn linear_infeasible(polys: &[Option<poly::Polynomial>], atoms: &[Atom], n: usize) -> bool {
+    use std::collections::BTreeMap;
+    type Bound = Option<(Rational, bool)>; // value, strict
+    type Form = Vec<(Vec<u32>, Rational)>; // normalised linear form
+    let mut ranges: BTreeMap<Form, (Bound, Bound)> = BTreeMap::new();
+    for (p, (_, rel, _)) in polys.iter().zip(atoms) {
+        let Some(p) = p.clone() else {
+            continue;
+        };
+        let zero_exp = vec![0u32; n];
+        let constant = p
+            .get(&zero_exp)
+            .cloned()
+            .unwrap_or_else(|| Rational::from_integer(0.into()));
+        let terms: Vec<(Vec<u32>, Rational)> =
+            p.into_iter().filter(|(e, _)| *e != zero_exp).collect();
+        let Some(first) = terms.first().map(|t| t.1.clone()) else {
+            continue;
+        };
+        // g = first * (form + constant / first); dividing by a negative
+        // coefficient flips the relation.
+        let form: Vec<(Vec<u32>, Rational)> =
+            terms.into_iter().map(|(e, c)| (e, c / &first)).collect();
+        let value = -(constant / &first);
+        let flipped = first < Rational::from_integer(0.into());
+        let rel = if flipped {
+            match rel {
+                Rel::Le => Rel::Ge,
+                Rel::Lt => Rel::Gt,
+                Rel::Ge => Rel::Le,
+                Rel::Gt => Rel::Lt,
+                other => *other,
+            }
+        } else {
+            *rel
+        };
+        let entry = ranges.entry(form).or_insert((None, None));
+        let tighten_hi = |b: &mut Bound, v: &Rational, strict: bool| {
+            if b.as_ref()
+                .is_none_or(|(w, s)| v < w || (v == w && strict && !s))
+            {
+                *b = Some((v.clone(), strict));
+            }
+        };
+        let tighten_lo = |b: &mut Bound, v: &Rational, strict: bool| {
+            if b.as_ref()
+                .is_none_or(|(w, s)| v > w || (v == w && strict && !s))
+            {
+                *b = Some((v.clone(), strict));
+            }
+        };
+        // form REL value
+        match rel {
+            Rel::Le => tighten_hi(&mut entry.1, &value, false),
+            Rel::Lt => tighten_hi(&mut entry.1, &value, true),
+            Rel::Ge => tighten_lo(&mut entry.0, &value, false),
+            Rel::Gt => tighten_lo(&mut entry.0, &value, true),
+            Rel::Eq => {
+                tighten_hi(&mut entry.1, &value, false);
+                tighten_lo(&mut entry.0, &value, false);
+            }
+            Rel::Ne => {}
+        }
+    }
+    ranges.values().any(|(lo, hi)| match (lo, hi) {
+        (Some((l, ls)), Some((h, hs))) => l > h || (l == h && (*ls || *hs)),
+        _ => false,
+    })
+}
+
+#[derive(Default)]
+struct Scratch {
+    tape: Vec<Interval>,
+    out: Vec<Interval>,
+    grad: Vec<Interval>,
+}
+
+/// The centre, the corners (all up to 2^6, else a fixed subset) and the
+/// face centres of a box.
+fn sample_points(x: &[Interval]) -> Vec<Vec<f64>> {
+    let n = x.len();
+    let c: Vec<f64> = x.iter().map(Interval::mid).collect();
+    let mut out = vec![c.clone()];
+    let corners = if n <= 6 { 1usize << n } else { 64 };
+    for m in 0..corners {
+        let mask = if n <= 6 {
+            m as u64
+        } else {
+            (m as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        };
+        out.push(
+            (0..n)
+                .map(|i| {
+                    if (mask >> (i % 64)) & 1 == 1 {
+                        x[i].hi
+                    } else {
+                        x[i].lo
+                    }
+                })
+                .collect(),
+        );
+    }
+    for i in 0..n {
+        for end in [x[i].lo, x[i].hi] {
+            let mut p = c.clone();
+            p[i] = end;
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// An interval enclosing the exact rational bounds of a search box side.
+pub fn side(bounds: &Option<(Rational, Rational)>) -> Interval {
+    match bounds {
+        Some((lo, hi)) => Interval::from_rational(lo).hull(&Interval::from_rational(hi)),
+        None => Interval::ENTIRE,
+    }
+}
