@@ -134,19 +134,28 @@ pub fn report(result: Result<Outcome, CliError>, json: bool) -> ExitCode {
     match result {
         Ok(o) => {
             if json {
-                println!("{}", o.value);
+                print_stdout(&format!("{}\n", o.value));
             } else {
-                print!("{}", o.text);
+                print_stdout(&o.text);
             }
             ExitCode::from(o.code)
         }
         Err(e) => {
             if json {
-                println!("{}", e.to_json());
+                print_stdout(&format!("{}\n", e.to_json()));
             } else {
                 eprintln!("{}", e.to_text());
             }
             ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// Writes to standard output. A reader that has gone away (`reachbc ... |
+/// head`) is not an error of ours: the rest of the output is dropped
+/// quietly instead of panicking as `print!` would.
+fn print_stdout(text: &str) {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
 }
