@@ -8,6 +8,7 @@ mod common;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use reachbc::model::instance::Instance;
 use reachbc::plan::{HorizonMode, HorizonProof, PlanOptions, Planner};
 use reachbc::sim::integrate::{Field, Method, integrate};
 use reachbc::sim::simulate::{Backend, CompiledField};
@@ -314,7 +315,10 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
         .iter()
         .map(|v| rational_from_f64(*v).unwrap())
         .collect();
-    let (vs, vp) = synth::on_region(&ts, &tp, &r.region, tp.mode);
+    let (vs, vp) = Instance::of(&ts, &tp)
+        .with_region(r.region.to_shape())
+        .with_mode(tp.mode)
+        .into_parts();
     let again = verify::verify(&vs, &vp, &exact, &verify::Options::default());
     assert_eq!(again.verdict, verify::Verdict::Valid);
     let mut longer = vp.clone();

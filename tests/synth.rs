@@ -4,6 +4,7 @@
 
 mod common;
 
+use reachbc::model::instance::Instance;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -102,7 +103,11 @@ fn synth_reports_failure_for_a_really_unsafe_instance() {
 }
 
 fn records(path: &Path) -> Vec<serde_json::Value> {
-    reachbc::learn::dataset::read_records(path, false).unwrap()
+    reachbc::learn::dataset::read_records(path, false)
+        .unwrap()
+        .iter()
+        .map(|r| serde_json::to_value(r).unwrap())
+        .collect()
 }
 
 fn keyed(path: &Path) -> Vec<(u64, u64, String)> {
@@ -374,12 +379,15 @@ fn flow_robustness(
     draws: usize,
 ) -> usize {
     use rand::{Rng, SeedableRng};
-    use reachbc::{synth, verify};
+    use reachbc::verify;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let c = &synthesis.coefficients;
     let norm = c.iter().map(|v| v * v).sum::<f64>().sqrt();
     let scale = eps * norm / (c.len() as f64).sqrt();
-    let (vs, vp) = synth::on_region(spec, problem, &synthesis.region, problem.mode);
+    let (vs, vp) = Instance::of(spec, problem)
+        .with_region(synthesis.region.to_shape())
+        .with_mode(problem.mode)
+        .into_parts();
     (0..draws)
         .filter(|_| {
             let exact: Vec<_> = c
@@ -416,7 +424,10 @@ fn linear_complex_instance(
         .iter()
         .map(|&(l, h)| (rational_from_f64(l).unwrap(), rational_from_f64(h).unwrap()))
         .collect();
-    let (s, p) = synth::instance(&spec, spec.problem("sweep").unwrap(), &initial, &[]);
+    let (s, p) = Instance::of(&spec, spec.problem("sweep").unwrap())
+        .with_initial(&initial)
+        .with_inputs(&[])
+        .into_parts();
     let options = synth::SynthOptions {
         timeout: Duration::from_secs(20),
         mode: p.mode,
@@ -492,7 +503,10 @@ fn a_minimum_flow_margin_escalates_the_bloat_to_robust_certificates() {
         .iter()
         .map(|v| rational_from_f64(*v).unwrap())
         .collect();
-    let (vs, vp) = synth::on_region(&s, &p, &robust.region, p.mode);
+    let (vs, vp) = Instance::of(&s, &p)
+        .with_region(robust.region.to_shape())
+        .with_mode(p.mode)
+        .into_parts();
     let report = verify::verify(&vs, &vp, &exact, &verify::Options::default());
     assert_eq!(report.verdict, verify::Verdict::Valid);
     let (a, b) = (

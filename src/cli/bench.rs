@@ -498,7 +498,10 @@ pub fn synth(
         let mut times = Vec::new();
         let mut certified = 0;
         for (k, point) in random_instances(&spec, p, n, 7)?.iter().enumerate() {
-            let (ispec, iproblem) = s::instance(&spec, p, &point.initial, &point.inputs);
+            let (ispec, iproblem) = reachbc::model::instance::Instance::of(&spec, p)
+                .with_initial(&point.initial)
+                .with_inputs(&point.inputs)
+                .into_parts();
             let mut sim = reachbc::sim::simulate::Settings::new(horizon);
             sim.seed = k as u64;
             let options = SynthOptions {

@@ -6,7 +6,7 @@ use super::common::{instance, load, pick_problem};
 use super::synth::{NOT_CERTIFIED, plot_certificate};
 use super::{CliError, Outcome};
 use reachbc::learn::metann;
-use reachbc::synth;
+use reachbc::model::instance::Instance;
 use serde_json::json;
 
 /// `reachbc certify`.
@@ -15,7 +15,10 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::Input)?;
     let (initial, inputs) = instance(&spec, problem, &a.instance)?;
-    let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let (ispec, iproblem) = Instance::of(&spec, problem)
+        .with_initial(&initial)
+        .with_inputs(&inputs)
+        .into_parts();
     let features = metann::features(&initial, &inputs, &net.meta.features);
     let options =
         metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::Input)?;
@@ -33,9 +36,10 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
             path,
         )?;
     }
-    let mut value = c
+    let record = c
         .synthesis
-        .to_json(&ispec, &iproblem, options.mode, &initial, &inputs);
+        .to_record(&ispec, &iproblem, options.mode, &initial, &inputs);
+    let mut value = serde_json::to_value(&record).unwrap_or(serde_json::Value::Null);
     value["path"] = json!(c.path);
     value["prediction_failure"] = json!(c.prediction_failure);
     value["prediction"] = json!(c.prediction);

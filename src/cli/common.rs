@@ -7,7 +7,6 @@ use reachbc::ir::{Problem, Spec};
 use reachbc::model::instance::{self, ExactBox};
 use reachbc::symbolic::rational::Rational;
 use reachbc::verify::certificate;
-use serde_json::Value;
 use std::path::Path;
 
 /// Reads and checks a spec; its errors become located diagnostics.
@@ -69,7 +68,8 @@ pub fn assignments(
 
 /// An exact number written on the command line.
 fn exact_number(text: &str, what: &str) -> Result<Rational, CliError> {
-    certificate::exact_number(&Value::String(text.trim().to_string()), what)
+    certificate::Number::Text(text.trim().to_string())
+        .exact(what)
         .map_err(CliError::Input)
 }
 

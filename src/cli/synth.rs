@@ -6,10 +6,12 @@ use super::common::{horizon_of, instance, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::model::BarrierModel;
+use reachbc::model::instance::Instance;
 use reachbc::sim::simulate;
 use reachbc::symbolic::rational::{self, Rational};
 use reachbc::synth;
-use serde_json::json;
+use reachbc::verify::certificate::SoundHorizon;
+use serde_json::Value;
 use std::path::Path;
 
 /// Exit code of an instance left without a certificate.
@@ -20,7 +22,10 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let (initial, inputs) = instance(&spec, problem, &a.instance)?;
-    let (ispec, iproblem) = synth::instance(&spec, problem, &initial, &inputs);
+    let (ispec, iproblem) = Instance::of(&spec, problem)
+        .with_initial(&initial)
+        .with_inputs(&inputs)
+        .into_parts();
     let horizon = horizon_of(problem)?;
     let (ispec, iproblem) = if a.sound_horizon {
         let t = problem.horizon.clone().expect("checked by horizon_of");
@@ -44,14 +49,15 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         seed_weight: 0.5,
     };
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::Input)?;
-    let mut value = result.to_json(&ispec, &iproblem, mode, &initial, &inputs);
+    let mut record = result.to_record(&ispec, &iproblem, mode, &initial, &inputs);
     if a.sound_horizon {
         // The certificate's last state is time; its proof covers [0, T].
-        value["sound_horizon"] = json!({
-            "time_state": ispec.states.last(),
-            "horizon": horizon,
+        record.sound_horizon = Some(SoundHorizon {
+            time_state: ispec.states.last().cloned(),
+            horizon,
         });
     }
+    let value = serde_json::to_value(&record).unwrap_or(Value::Null);
     let mut text = format!(
         "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
         problem.name,

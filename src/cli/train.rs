@@ -98,7 +98,7 @@ pub fn run(a: &TrainArgs) -> Result<Outcome, CliError> {
     text += &format!(
         "trained on {} ({} certified records) in {:.1} s: best validation L1 {:.4} at epoch {} (training {:.4}); wrote {}.bpk and {}.json\n",
         a.dataset.display(),
-        records.iter().filter(|r| r["certified"] == true).count(),
+        records.iter().filter(|r| r.certified).count(),
         start.elapsed().as_secs_f64(),
         m.val_loss,
         m.epochs,

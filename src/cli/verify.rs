@@ -6,7 +6,8 @@ use super::common::{load, pick_problem};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::symbolic::rational::Rational;
-use reachbc::verify::{self, Options, Verdict, certificate};
+use reachbc::verify::certificate::Record;
+use reachbc::verify::{self, Options, Verdict};
 use serde_json::{Value, json};
 use std::path::Path;
 
@@ -24,15 +25,10 @@ pub fn certificate_file(
 ) -> Result<(Spec, Problem, Vec<Rational>), CliError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| {
-        CliError::Input(format!(
-            "{}:{}:{}: invalid JSON: {e}",
-            path.display(),
-            e.line(),
-            e.column()
-        ))
-    })?;
-    certificate::from_json(spec, problem, &v, &path.display().to_string()).map_err(CliError::Input)
+    let what = path.display().to_string();
+    Record::parse(&text, &what)
+        .and_then(|r| r.apply(spec, problem, &what))
+        .map_err(CliError::Input)
 }
 
 fn run_verify_dataset(
@@ -46,12 +42,12 @@ fn run_verify_dataset(
     let (mut valid, mut invalid, mut unknown, mut skipped) = (0usize, 0usize, 0usize, 0usize);
     let mut failures = Vec::new();
     for (line, r) in records.iter().enumerate() {
-        if r["certified"] != true {
+        if !r.certified {
             skipped += 1;
             continue;
         }
         let what = format!("{}:{}", path.display(), line + 1);
-        let (s, p, c) = certificate::from_json(spec, problem, r, &what).map_err(CliError::Input)?;
+        let (s, p, c) = r.apply(spec, problem, &what).map_err(CliError::Input)?;
         match verify::verify(&s, &p, &c, options).verdict {
             Verdict::Valid => valid += 1,
             v => {
@@ -60,7 +56,9 @@ fn run_verify_dataset(
                 } else {
                     unknown += 1
                 }
-                failures.push(json!({"line": line + 1, "index": r["index"], "augment": r["augment"], "verdict": v}));
+                failures.push(
+                    json!({"line": line + 1, "index": r.index, "augment": r.augment, "verdict": v}),
+                );
             }
         }
     }

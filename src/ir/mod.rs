@@ -221,7 +221,7 @@ impl Template {
 }
 
 /// Which certificate conditions a problem asks for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
     /// The paper's Theorem 2: B <= 0 on X0, B > 0 on Xu ∩ Xb, and
@@ -339,5 +339,21 @@ impl Spec {
     /// Looks a problem up by name.
     pub fn problem(&self, name: &str) -> Option<&Problem> {
         self.problems.iter().find(|p| p.name == name)
+    }
+
+    /// Adds `shape` as a set named `name` (made unique with `_` suffixes)
+    /// and returns its index: how instances add their initial boxes,
+    /// working regions and obstacles.
+    pub fn add_set(&mut self, name: &str, shape: Shape) -> usize {
+        let mut unique = name.to_string();
+        while self.sets.iter().any(|x| x.name == unique) {
+            unique.push('_');
+        }
+        self.sets.push(SetDef {
+            name: unique,
+            shape,
+            span: Span::default(),
+        });
+        self.sets.len() - 1
     }
 }

@@ -17,12 +17,13 @@
 
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
+use crate::model::instance::Instance;
 use crate::sim::region::Bloat;
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::synth::{self, SynthOptions};
+use crate::verify::certificate::{Number, Record};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde_json::{Value, json};
 use std::collections::BTreeSet;
 use std::io::{BufRead, Write};
 use std::path::Path;
@@ -236,7 +237,7 @@ pub struct DatasetSummary {
 
 /// Reads a dataset file: complete records only. A partial last line (a
 /// killed writer) is removed from the file when `repair` is set.
-pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Value>, String> {
+pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, String> {
     let Ok(file) = std::fs::File::open(path) else {
         return Ok(Vec::new());
     };
@@ -257,7 +258,7 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Value>, String> {
         if !line.ends_with('\n') {
             break; // partial last line
         }
-        match serde_json::from_str::<Value>(line.trim_end()) {
+        match serde_json::from_str::<Record>(line.trim_end()) {
             Ok(v) => {
                 records.push(v);
                 good_len += n as u64;
@@ -284,15 +285,8 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Value>, String> {
     Ok(records)
 }
 
-fn key(v: &Value) -> (u64, u64) {
-    (
-        v["index"].as_u64().unwrap_or(u64::MAX),
-        v["augment"].as_u64().unwrap_or(0),
-    )
-}
-
 /// Appends one record as a whole line and syncs it to disk.
-fn append(file: &mut std::fs::File, record: &Value) -> Result<(), String> {
+fn append(file: &mut std::fs::File, record: &Record) -> Result<(), String> {
     let mut line = serde_json::to_string(record).map_err(|e| e.to_string())?;
     line.push('\n');
     file.write_all(line.as_bytes()).map_err(|e| e.to_string())?;
@@ -361,23 +355,20 @@ pub fn generate_seeded(
     let (from, to) = (k * options.count / m, (k + 1) * options.count / m);
     let points = &all[from..to];
     let existing = read_records(out, true)?;
-    let done: BTreeSet<(u64, u64)> = existing.iter().map(key).collect();
+    let done: BTreeSet<(u64, u64)> = existing.iter().map(Record::key).collect();
     // The seed for the next search: the last certified record before it.
     let mut seed: Option<Vec<f64>> = None;
-    let last_certified = |records: &[Value], before: usize| -> Option<Vec<f64>> {
+    let last_certified = |records: &[Record], before: usize| -> Option<Vec<f64>> {
         records
             .iter()
             .filter(|r| {
-                r["augment"].as_u64() == Some(0)
-                    && r["certified"] == true
-                    && r["index"].as_u64().is_some_and(|i| (i as usize) < before)
+                r.augment == Some(0)
+                    && r.certified
+                    && r.index.is_some_and(|i| (i as usize) < before)
             })
-            .max_by_key(|r| r["index"].as_u64())
-            .and_then(|r| {
-                r["certificate"]["coefficients"]
-                    .as_array()
-                    .map(|a| a.iter().filter_map(Value::as_f64).collect())
-            })
+            .max_by_key(|r| r.index)
+            .and_then(|r| r.certificate.as_ref())
+            .map(|c| c.coefficients.iter().map(Number::to_f64).collect())
     };
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
@@ -413,15 +404,18 @@ pub fn generate_seeded(
         } else if seed.is_none() || original_done {
             seed = last_certified(&records, point.index).or(seed);
         }
-        let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
+        let (ispec, iproblem) = Instance::of(spec, problem)
+            .with_initial(&point.initial)
+            .with_inputs(&point.inputs)
+            .into_parts();
         let mut rng =
             ChaCha8Rng::seed_from_u64(options.seed ^ (idx.wrapping_mul(0x9E37_79B9_7F4A_7C15)));
         let record = if original_done {
             existing
                 .iter()
-                .find(|r| key(r) == (idx, 0))
+                .find(|r| r.key() == (idx, 0))
                 .cloned()
-                .unwrap_or(Value::Null)
+                .unwrap_or_default()
         } else {
             let mut sim = crate::sim::simulate::Settings::new(horizon);
             sim.samples = options.samples;
@@ -442,7 +436,7 @@ pub fn generate_seeded(
                     if s.certified && seeder.is_none() {
                         seed = Some(s.coefficients.clone());
                     }
-                    s.to_json(
+                    s.to_record(
                         &ispec,
                         &iproblem,
                         options.mode,
@@ -450,22 +444,18 @@ pub fn generate_seeded(
                         &point.inputs,
                     )
                 }
-                Err(e) => json!({"certified": false, "failure": e}),
+                Err(e) => Record::failed(e),
             };
-            record["index"] = json!(idx);
-            record["augment"] = json!(0);
-            record["verifier"] = json!("auto");
+            record.index = Some(idx);
+            record.augment = Some(0);
+            record.verifier = Some("auto".into());
             append(&mut file, &record)?;
             records.push(record.clone());
             record
         };
-        if needs_augment && record["certified"] == true {
-            let base: Vec<f64> = record["certificate"]["coefficients"]
-                .as_array()
-                .map(|a| a.iter().filter_map(Value::as_f64).collect())
-                .unwrap_or_default();
-            let (vspec, vproblem, _) =
-                crate::verify::certificate::from_json(&ispec, &iproblem, &record, "record")?;
+        if needs_augment && record.certified {
+            let base = record.coefficients_f64();
+            let (vspec, vproblem, _) = record.apply(&ispec, &iproblem, "record")?;
             let mut arng = ChaCha8Rng::seed_from_u64(
                 options.seed ^ idx.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ 1,
             );
@@ -489,14 +479,15 @@ pub fn generate_seeded(
                 );
                 if report.verdict == crate::verify::Verdict::Valid {
                     let mut aug = record.clone();
-                    aug["certificate"]["coefficients"] = json!(c);
-                    aug["certificate"]["polynomial"] = json!(
+                    let body = aug.certificate.get_or_insert_with(Default::default);
+                    body.coefficients = c.iter().map(|&v| v.into()).collect();
+                    body.polynomial = Some(
                         BarrierModel::build(&vspec, &vproblem)
                             .barrier(&exact)
-                            .to_string()
+                            .to_string(),
                     );
-                    aug["augment"] = json!(attempt);
-                    aug["seconds"] = json!(report.seconds);
+                    aug.augment = Some(attempt as u64);
+                    aug.seconds = Some(report.seconds);
                     append(&mut file, &aug)?;
                     records.push(aug);
                 }
@@ -507,16 +498,13 @@ pub fn generate_seeded(
     let final_records = read_records(out, false)?;
     summary.certified = final_records
         .iter()
-        .filter(|r| r["augment"] == 0 && r["certified"] == true)
+        .filter(|r| r.augment == Some(0) && r.certified)
         .count();
     summary.failed = final_records
         .iter()
-        .filter(|r| r["augment"] == 0 && r["certified"] != true)
+        .filter(|r| r.augment == Some(0) && !r.certified)
         .count();
-    summary.augmented = final_records
-        .iter()
-        .filter(|r| r["augment"].as_u64().unwrap_or(0) > 0)
-        .count();
+    summary.augmented = final_records.iter().filter(|r| !r.is_original()).count();
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)
 }
@@ -524,15 +512,15 @@ pub fn generate_seeded(
 /// Joins shard files into `out` (atomically: written beside it, then
 /// renamed), ordered by `(index, augment)`, each key once.
 pub fn merge(inputs: &[&Path], out: &Path) -> Result<usize, String> {
-    let mut all: Vec<Value> = Vec::new();
+    let mut all: Vec<Record> = Vec::new();
     for p in inputs {
         if !p.exists() {
             return Err(format!("{}: no such file", p.display()));
         }
         all.extend(read_records(p, false)?);
     }
-    all.sort_by_key(key);
-    all.dedup_by_key(|r| key(r));
+    all.sort_by_key(Record::key);
+    all.dedup_by_key(|r| r.key());
     let tmp = out.with_extension("merge-tmp");
     {
         let mut f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;

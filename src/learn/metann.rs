@@ -11,13 +11,15 @@
 //! model. Saving is atomic: the weights (`.bpk`) and the metadata (`.json`)
 //! are written beside their final names and renamed, metadata last.
 
+use super::certify::{CertifyPolicy, first_failure, prove_prediction};
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
-use crate::sim::region::{Bloat, WorkingRegion};
-use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::model::instance::Instance;
+use crate::sim::region::Bloat;
+use crate::symbolic::rational::{Rational, to_f64};
 use crate::synth::{self, SynthOptions};
-use crate::verify::certificate;
-use crate::verify::{self, Verdict};
+use crate::verify;
+use crate::verify::certificate::{Number, Record};
 use burn::module::Module;
 use burn::nn::loss::{LpLossConfig, Reduction};
 use burn::nn::{Linear, LinearConfig, Relu};
@@ -27,7 +29,6 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -265,33 +266,28 @@ pub fn features(
     out
 }
 
-/// An instance: exact initial box (one interval per state) and the values
-/// of the held inputs.
-pub type Instance = (Vec<(Rational, Rational)>, Vec<(String, Rational)>);
+/// What a record says of its instance: the exact initial box (one interval
+/// per state) and the values of the held inputs.
+pub type InstanceValues = (Vec<(Rational, Rational)>, Vec<(String, Rational)>);
 
-/// A record's instance.
-pub fn record_instance(spec: &Spec, record: &Value) -> Option<Instance> {
-    let init = record.get("initial")?.as_object()?;
+/// A record's instance (None when its initial box does not bound every
+/// state, or a number is not exact).
+pub fn record_instance(spec: &Spec, record: &Record) -> Option<InstanceValues> {
+    let init = record.initial.as_ref()?;
     let initial = spec
         .states
         .iter()
         .map(|s| {
-            let pair = init.get(s)?.as_array()?;
-            Some((
-                certificate::exact_number(&pair[0], "").ok()?,
-                certificate::exact_number(&pair[1], "").ok()?,
-            ))
+            let (lo, hi) = init.get(s)?;
+            Some((lo.exact("").ok()?, hi.exact("").ok()?))
         })
         .collect::<Option<Vec<_>>>()?;
     let inputs = record
-        .get("inputs")
-        .and_then(Value::as_object)
-        .map(|m| {
-            m.iter()
-                .filter_map(|(k, v)| Some((k.clone(), certificate::exact_number(v, "").ok()?)))
-                .collect()
-        })
-        .unwrap_or_default();
+        .inputs
+        .iter()
+        .flatten()
+        .filter_map(|(k, v)| Some((k.clone(), v.exact("").ok()?)))
+        .collect();
     Some((initial, inputs))
 }
 
@@ -446,7 +442,7 @@ fn scalar(t: Tensor<1>) -> f64 {
 pub fn train(
     spec: &Spec,
     problem: &Problem,
-    records: &[Value],
+    records: &[Record],
     options: &TrainOptions,
     progress: &mut dyn FnMut(usize, usize, f64, f64),
 ) -> Result<(MetaNet, Vec<EpochLoss>), String> {
@@ -477,14 +473,14 @@ pub fn train(
     let mut ys = Vec::new();
     let mut hinge_rows: Vec<(Vec<f32>, f32)> = Vec::new();
     let mut flow_rows: Vec<(Vec<f32>, f32)> = Vec::new();
-    for r in records.iter().filter(|r| r["certified"] == true) {
+    for r in records.iter().filter(|r| r.certified) {
         let Some((initial, inputs)) = record_instance(spec, r) else {
             continue;
         };
-        let Some(c) = r["certificate"]["coefficients"].as_array() else {
+        let Some(c) = r.certificate.as_ref() else {
             continue;
         };
-        let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
+        let c: Vec<f64> = c.coefficients.iter().map(Number::to_f64).collect();
         if c.len() != basis.len() {
             return Err(format!(
                 "a record has {} coefficients, but the template has {}",
@@ -701,22 +697,19 @@ pub const FLOW_RAYS: usize = 16;
 
 /// A record's working region as `(normal, bound)` half-spaces
 /// (`normal · x <= bound`); empty if it has none.
-fn record_region(record: &Value, dim: usize) -> Vec<(Vec<f64>, f64)> {
-    record["region"]
-        .as_array()
-        .map(|rows| {
-            rows.iter()
-                .filter_map(|c| {
-                    let n: Vec<f64> = c["normal"]
-                        .as_array()?
-                        .iter()
-                        .filter_map(Value::as_f64)
-                        .collect();
-                    (n.len() == dim).then_some((n, c["bound"].as_f64()?))
-                })
-                .collect()
+fn record_region(record: &Record, dim: usize) -> Vec<(Vec<f64>, f64)> {
+    record
+        .region
+        .iter()
+        .flatten()
+        .filter(|c| c.normal.len() == dim)
+        .map(|c| {
+            (
+                c.normal.iter().map(Number::to_f64).collect(),
+                c.bound.to_f64(),
+            )
         })
-        .unwrap_or_default()
+        .collect()
 }
 
 /// One record's flow-hinge data: the Lie derivative's monomials (held
@@ -963,23 +956,7 @@ impl MetaNet {
     }
 }
 
-/// How a certificate was obtained online.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CertifyPath {
-    /// The prediction verified as is.
-    Predicted,
-    /// The prediction failed; a variant fitted to this instance verified:
-    /// the prediction with its constant term lowered to cover the initial
-    /// box (see [`fit_level`]), or the network's prediction for a wider box
-    /// ([`INFLATIONS`]) at such a level. No search; not counted as
-    /// first-shot.
-    Fitted,
-    /// The prediction failed; CEGIS seeded from it succeeded.
-    Repaired,
-    /// Neither within the budget.
-    Failed,
-}
+pub use super::certify::CertifyPath;
 
 /// The prediction `coefficients` with its constant term lowered so that
 /// `B <= 0` holds, with a margin, at the vertices and centre of the initial
@@ -1150,102 +1127,63 @@ pub fn certify_with(
     times.simulate = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let model = crate::model::BarrierModel::build(spec, problem);
-    // Verifies `coefficients` on each bloat value in turn: the first proof,
-    // or the first condition not proved on the last value tried.
-    let attempt =
-        |coefficients: &[f64]| -> Result<(Bloat, WorkingRegion, verify::Report), Option<String>> {
-            let exact: Vec<Rational> = coefficients
-                .iter()
-                .map(|v| rational_from_f64(*v).expect("finite"))
-                .collect();
-            let mut failure = None;
-            for &bloat in &options.bloats {
-                let region = sim.region.bloated(bloat);
-                let (vspec, vproblem) = synth::on_region(spec, problem, &region, options.mode);
-                let left = (start + options.timeout).saturating_duration_since(Instant::now());
-                let vo = verify::Options {
-                    timeout: left
-                        .min(Duration::from_millis(500))
-                        .max(Duration::from_millis(5)),
-                    early_exit: true,
-                    ..verify::Options::default()
-                };
-                let report = verify::verify_with(&vspec, &vproblem, &model, &exact, &vo);
-                if report.verdict == Verdict::Valid {
-                    return Ok((bloat, region, report));
-                }
-                let first = report
-                    .conditions
-                    .iter()
-                    .find(|c| c.verdict != Verdict::Valid);
-                failure = first
-                    .map(|c| format!("{} {}", c.name, format!("{:?}", c.verdict).to_lowercase()));
-                // The initial condition does not depend on the region: larger
-                // bloat values cannot help.
-                if first.is_some_and(|c| c.name == "init") {
-                    break;
-                }
-            }
-            Err(failure)
-        };
-    let mut candidates = vec![(CertifyPath::Predicted, prediction.clone())];
-    let mut prediction_failure = None;
-    let mut k = 0;
-    while k < candidates.len() {
-        let (path, coefficients) = candidates[k].clone();
-        k += 1;
-        match attempt(&coefficients) {
-            Ok((bloat, region, report)) => {
-                times.verify = t.elapsed().as_secs_f64();
-                let synthesis = synth::Synthesis {
-                    certified: true,
-                    coefficients,
-                    bloat,
-                    region,
-                    iterations: 0,
-                    seeded: true,
-                    stages: synth::StageTimes {
-                        simulate: times.simulate,
-                        learn: 0.0,
-                        verify: times.verify,
-                    },
-                    seconds: start.elapsed().as_secs_f64(),
-                    simulation: sim,
-                    report: Some(report),
-                    failure: None,
-                };
-                return Ok(Certified {
-                    path,
-                    prediction_failure,
-                    prediction,
-                    synthesis,
-                    times,
-                });
-            }
-            Err(failure) => {
-                if path == CertifyPath::Predicted {
-                    // The prediction's level set misses part of X0: try the
-                    // same shape at the level that covers X0's samples.
-                    if failure.as_deref() == Some("init invalid")
-                        && let Some(fitted) = fit_level(&model, &prediction, &initial)
-                    {
-                        candidates.push((CertifyPath::Fitted, fitted));
-                    }
-                    // A certificate for a wider X0 also covers this one
-                    // if its conditions hold here: query the network for
-                    // wider boxes, at the fitted level.
-                    for factor in INFLATIONS {
-                        let wider =
-                            net.predict(&inflated_features(features, &net.meta.features, factor));
-                        if let Some(fitted) = fit_level(&model, &wider, &initial) {
-                            candidates.push((CertifyPath::Fitted, fitted));
-                        }
-                    }
-                    prediction_failure = failure;
-                }
-            }
+    let region = |bloat: Bloat| sim.region.bloated(bloat);
+    let variants = |prediction: &[f64], report: &verify::Report| -> Vec<Vec<f64>> {
+        let mut out = Vec::new();
+        // The prediction's level set misses part of X0: try the same shape
+        // at the level that covers X0's samples.
+        if first_failure(report).as_deref() == Some("init invalid")
+            && let Some(fitted) = fit_level(&model, prediction, &initial)
+        {
+            out.push(fitted);
         }
-    }
+        // A certificate for a wider X0 also covers this one if its
+        // conditions hold here: query the network for wider boxes, at the
+        // fitted level.
+        for factor in INFLATIONS {
+            let wider = net.predict(&inflated_features(features, &net.meta.features, factor));
+            out.extend(fit_level(&model, &wider, &initial));
+        }
+        out
+    };
+    let policy = CertifyPolicy {
+        bloats: &options.bloats,
+        region: &region,
+        mode: options.mode,
+        check_timeout: Duration::from_millis(500),
+        deadline: start + options.timeout,
+        variants: &variants,
+    };
+    let prediction_failure = match prove_prediction(spec, problem, &model, &prediction, &policy) {
+        Ok(p) => {
+            times.verify = t.elapsed().as_secs_f64();
+            let synthesis = synth::Synthesis {
+                certified: true,
+                coefficients: p.coefficients,
+                bloat: p.bloat,
+                region: p.region,
+                iterations: 0,
+                seeded: true,
+                stages: synth::StageTimes {
+                    simulate: times.simulate,
+                    learn: 0.0,
+                    verify: times.verify,
+                },
+                seconds: start.elapsed().as_secs_f64(),
+                simulation: sim,
+                report: Some(p.report),
+                failure: None,
+            };
+            return Ok(Certified {
+                path: p.path,
+                prediction_failure: p.prediction_failure,
+                prediction,
+                synthesis,
+                times,
+            });
+        }
+        Err(not) => not.prediction_failure,
+    };
     times.verify = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let left = (start + options.timeout).saturating_duration_since(Instant::now());
@@ -1338,7 +1276,10 @@ pub fn evaluate(
     let mut failed_instances = Vec::new();
     for test in 0..tests {
         let point = crate::learn::dataset::random_point(spec, problem, &mut rng)?;
-        let (ispec, iproblem) = synth::instance(spec, problem, &point.initial, &point.inputs);
+        let (ispec, iproblem) = Instance::of(spec, problem)
+            .with_initial(&point.initial)
+            .with_inputs(&point.inputs)
+            .into_parts();
         let f = features(&point.initial, &point.inputs, &net.meta.features);
         let mut o = options.clone();
         o.simulation.seed = rng.random();

@@ -2,5 +2,6 @@
 //! and the MetaNN that maps an initial set to certificate coefficients,
 //! with online certification of its predictions.
 
+pub mod certify;
 pub mod dataset;
 pub mod metann;

@@ -1,10 +1,77 @@
-//! An instance of a problem: its exact initial box and the values of the
-//! held inputs it leaves open, resolved against the spec (what `--initial`
-//! and `--input` name on the command line, or a sweep point).
+//! An instance of a problem: its exact initial box, the values of the held
+//! inputs it leaves open (what `--initial` and `--input` name on the
+//! command line, or a sweep point), and the working region and mode its
+//! certificate is checked on.
 
 use super::closed_loop;
-use crate::ir::{Problem, Shape, Spec};
+use crate::ir::{Mode, Problem, Shape, Spec};
 use crate::symbolic::rational::Rational;
+
+/// A problem instance: a copy of the spec with the instance's sets added,
+/// and the problem pointing at them. [`Instance::of`] copies the spec once;
+/// every `with_*` step changes it in place, so an instance with many sets
+/// (region rows, obstacles) costs one copy.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    /// The spec, with the instance's sets appended.
+    pub spec: Spec,
+    /// The problem, with the instance's initial set, inputs, region and mode.
+    pub problem: Problem,
+}
+
+impl Instance {
+    /// The problem as the spec states it.
+    pub fn of(spec: &Spec, problem: &Problem) -> Instance {
+        Instance {
+            spec: spec.clone(),
+            problem: problem.clone(),
+        }
+    }
+
+    /// Replaces the initial set by the box `initial` (one interval per state).
+    pub fn with_initial(mut self, initial: &[(Rational, Rational)]) -> Instance {
+        let bounds = initial
+            .iter()
+            .enumerate()
+            .map(|(i, (lo, hi))| (i, lo.clone(), hi.clone()))
+            .collect();
+        self.problem.initial = self.spec.add_set("instance_initial", Shape::Box(bounds));
+        self
+    }
+
+    /// Holds the named inputs at these values (names the system does not
+    /// have are ignored).
+    pub fn with_inputs(mut self, inputs: &[(String, Rational)]) -> Instance {
+        for (name, v) in inputs {
+            if let Some(i) = self.spec.inputs.iter().position(|n| n == name) {
+                self.problem.input_values[i] = Some(v.clone());
+            }
+        }
+        self
+    }
+
+    /// Replaces the working region by the set `shape`.
+    pub fn with_region(mut self, shape: Shape) -> Instance {
+        self.problem.working_region = Some(self.spec.add_set("working_region", shape));
+        self
+    }
+
+    /// Checks the conditions of `mode`.
+    pub fn with_mode(mut self, mode: Mode) -> Instance {
+        self.problem.mode = mode;
+        self
+    }
+
+    /// Adds a set to the instance's spec (see [`Spec::add_set`]).
+    pub fn add_set(&mut self, name: &str, shape: Shape) -> usize {
+        self.spec.add_set(name, shape)
+    }
+
+    /// The spec and problem, for the engines that take them apart.
+    pub fn into_parts(self) -> (Spec, Problem) {
+        (self.spec, self.problem)
+    }
+}
 
 /// Exact bounds per state, in state order.
 pub type ExactBox = Vec<(Rational, Rational)>;

@@ -22,8 +22,10 @@
 
 use crate::exec::interval::Interval;
 use crate::ir::{Mode, Plan, Problem, Shape, Spec};
+use crate::learn::certify::{CertifyPolicy, prove_prediction};
 use crate::learn::metann::MetaNet;
 use crate::model::formula::{self, Formula};
+use crate::model::instance::Instance;
 use crate::sim::enclosure::{Enclosure, EnclosureOptions, Flow};
 use crate::sim::integrate::{Field, Method, Trajectory, integrate};
 use crate::sim::region::{Bloat, WorkingRegion};
@@ -315,16 +317,12 @@ impl<'a> Planner<'a> {
                 for (k, b) in boxes.iter().enumerate() {
                     let shape =
                         Shape::Box(b.iter().map(|(i, lo, hi)| (*i, q(*lo), q(*hi))).collect());
-                    let (s2, idx) = verify::with_set(&s, &format!("obstacle_{k}"), shape);
-                    s = s2;
-                    children.push(idx);
+                    children.push(s.add_set(&format!("obstacle_{k}"), shape));
                 }
                 if children.is_empty() {
                     (None, Vec::new())
                 } else {
-                    let (s2, idx) =
-                        verify::with_set(&s, "obstacles", Shape::Union(children.clone()));
-                    s = s2;
+                    let idx = s.add_set("obstacles", Shape::Union(children.clone()));
                     (Some(idx), children)
                 }
             }
@@ -620,7 +618,10 @@ impl<'a> Planner<'a> {
             .zip(&u)
             .map(|(name, v)| (name.clone(), q(*v)))
             .collect();
-        let (ispec, mut iproblem) = synth::instance(spec, &self.problem, &exact_initial, &inputs);
+        let (ispec, mut iproblem) = Instance::of(spec, &self.problem)
+            .with_initial(&exact_initial)
+            .with_inputs(&inputs)
+            .into_parts();
         iproblem.unsafe_set = self.obstacles;
         iproblem.mode = Mode::WorkingRegion;
         iproblem.family = None;
@@ -700,53 +701,46 @@ impl<'a> Planner<'a> {
                     // there), stopping at the first condition not proved.
                     // A prediction whose level set misses part of X0 gets one
                     // more check at the level that covers X0's samples.
-                    let mut candidates = vec![("predicted", a.clone())];
-                    let mut k = 0;
-                    while k < candidates.len() {
-                        let (path, a) = candidates[k].clone();
-                        k += 1;
-                        let bloat = bloats[0];
-                        let region = match &enclosure {
-                            Some(Ok(e)) => e.widened(&sim.region.bloated(bloat)),
-                            _ => sim.region.bloated(bloat),
-                        };
-                        let (vspec, vproblem) =
-                            synth::on_region(&ispec, &iproblem, &region, Mode::WorkingRegion);
-                        let left = deadline.saturating_duration_since(Instant::now());
-                        let vo = verify::Options {
-                            timeout: left
-                                .min(Duration::from_millis(100))
-                                .max(Duration::from_millis(5)),
-                            early_exit: true,
-                            ..verify::Options::default()
-                        };
-                        let report =
-                            verify::verify_with(&vspec, &vproblem, &model, &exact(&a), &vo);
-                        if report.verdict == Verdict::Valid {
-                            times.verify = t.elapsed().as_secs_f64();
-                            attempt.barrier = Some(model.barrier(&exact(&a)));
-                            attempt.certified = true;
-                            attempt.path = path;
-                            attempt.epsilon = bloat_value(bloat);
-                            attempt.coefficients = a;
-                            attempt.region = Some(region);
-                            attempt.report = Some(report);
-                            times.total = start.elapsed().as_secs_f64();
-                            attempt.times = times;
-                            return Ok(attempt);
-                        }
+                    let region = |bloat: Bloat| match &enclosure {
+                        Some(Ok(e)) => e.widened(&sim.region.bloated(bloat)),
+                        _ => sim.region.bloated(bloat),
+                    };
+                    let variants = |a: &[f64], report: &verify::Report| -> Vec<Vec<f64>> {
                         let init_failed = report
                             .conditions
                             .iter()
                             .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
-                        if path == "predicted"
-                            && init_failed
-                            && let Some(fitted) =
-                                crate::learn::metann::fit_level(&model, &a, &initial)
-                        {
-                            candidates.push(("fitted", fitted));
+                        if init_failed {
+                            crate::learn::metann::fit_level(&model, a, &initial)
+                                .into_iter()
+                                .collect()
+                        } else {
+                            Vec::new()
                         }
-                        last_report = Some(report);
+                    };
+                    let policy = CertifyPolicy {
+                        bloats: &bloats[..1],
+                        region: &region,
+                        mode: Mode::WorkingRegion,
+                        check_timeout: Duration::from_millis(100),
+                        deadline,
+                        variants: &variants,
+                    };
+                    match prove_prediction(&ispec, &iproblem, &model, &a, &policy) {
+                        Ok(p) => {
+                            times.verify = t.elapsed().as_secs_f64();
+                            attempt.barrier = Some(model.barrier(&exact(&p.coefficients)));
+                            attempt.certified = true;
+                            attempt.path = p.path.as_str();
+                            attempt.epsilon = bloat_value(p.bloat);
+                            attempt.coefficients = p.coefficients;
+                            attempt.region = Some(p.region);
+                            attempt.report = Some(p.report);
+                            times.total = start.elapsed().as_secs_f64();
+                            attempt.times = times;
+                            return Ok(attempt);
+                        }
+                        Err(not) => last_report = not.last_report,
                     }
                     times.verify = t.elapsed().as_secs_f64();
                     seed = Some(a);
@@ -917,7 +911,10 @@ impl<'a> Planner<'a> {
             return Ok(());
         }
         let wider = e.widened(region);
-        let (vspec, vproblem) = synth::on_region(ispec, iproblem, &wider, Mode::WorkingRegion);
+        let (vspec, vproblem) = Instance::of(ispec, iproblem)
+            .with_region(wider.to_shape())
+            .with_mode(Mode::WorkingRegion)
+            .into_parts();
         let left = deadline.saturating_duration_since(Instant::now());
         let vo = verify::Options {
             timeout: left

@@ -26,9 +26,10 @@
 //! the 2-second budget per instance needs.
 
 use crate::exec::function::{FunctionSpec, Interpreter, VectorFunction};
-use crate::ir::{Mode, Problem, Shape, Spec};
+use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::membership;
+use crate::model::instance::Instance;
 use crate::sim::integrate::Field;
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, BoxBounds, CompiledField, Settings, Simulation};
@@ -120,16 +121,8 @@ impl Interior {
     }
 }
 
-/// Time spent per stage, in seconds.
-#[derive(Clone, Debug, Default, serde::Serialize)]
-pub struct StageTimes {
-    /// Simulation and working region.
-    pub simulate: f64,
-    /// LP learner (including pool checks).
-    pub learn: f64,
-    /// Sound verification.
-    pub verify: f64,
-}
+pub use crate::verify::certificate::StageTimes;
+use crate::verify::certificate::{CertificateBody, Number, Record, RegionRow};
 
 /// The result of a synthesis.
 #[derive(Clone, Debug)]
@@ -156,45 +149,6 @@ pub struct Synthesis {
     pub report: Option<Report>,
     /// Why it failed, if it did.
     pub failure: Option<String>,
-}
-
-/// One problem instance: the spec and problem with the initial box and the
-/// held inputs fixed.
-pub fn instance(
-    spec: &Spec,
-    problem: &Problem,
-    initial: &[(Rational, Rational)],
-    inputs: &[(String, Rational)],
-) -> (Spec, Problem) {
-    let bounds = initial
-        .iter()
-        .enumerate()
-        .map(|(i, (lo, hi))| (i, lo.clone(), hi.clone()))
-        .collect();
-    let (s, idx) = verify::with_set(spec, "instance_initial", Shape::Box(bounds));
-    let mut p = problem.clone();
-    p.initial = idx;
-    for (name, v) in inputs {
-        if let Some(i) = s.inputs.iter().position(|n| n == name) {
-            p.input_values[i] = Some(v.clone());
-        }
-    }
-    (s, p)
-}
-
-/// The spec and problem whose conditions the synthesized certificate must
-/// meet on `region`: Xb = the bloated region (unsafe: the problem's own).
-pub fn on_region(
-    spec: &Spec,
-    problem: &Problem,
-    region: &WorkingRegion,
-    mode: Mode,
-) -> (Spec, Problem) {
-    let (s, idx) = verify::with_set(spec, "working_region", region.to_shape());
-    let mut p = problem.clone();
-    p.working_region = Some(idx);
-    p.mode = mode;
-    (s, p)
 }
 
 /// The learner's basis: the template's monomials, in scaled coordinates
@@ -965,7 +919,10 @@ pub fn synthesize_from(
             break;
         }
         let region = sim.region.bloated(bloat);
-        let (vspec, vproblem) = on_region(spec, problem, &region, options.mode);
+        let (vspec, vproblem) = Instance::of(spec, problem)
+            .with_region(region.to_shape())
+            .with_mode(options.mode)
+            .into_parts();
         // The seed, as is. With an interior step asked for, a proved seed
         // is moved inside like any other proof (the learner keeps near it)
         // and returned as is only if that fails.
@@ -1322,16 +1279,16 @@ pub fn float_box(b: &[(Rational, Rational)]) -> BoxBounds {
 }
 
 impl Synthesis {
-    /// The certificate object (`reachbc synth --json`; read back by
+    /// The certificate record (`reachbc synth --json`; read back by
     /// `reachbc verify --certificate`; one dataset record).
-    pub fn to_json(
+    pub fn to_record(
         &self,
         spec: &Spec,
         problem: &Problem,
         mode: Mode,
         initial: &[(Rational, Rational)],
         inputs: &[(String, Rational)],
-    ) -> serde_json::Value {
+    ) -> Record {
         let model = BarrierModel::build(spec, problem);
         let exact: Vec<Rational> = self
             .coefficients
@@ -1342,26 +1299,47 @@ impl Synthesis {
             Bloat::Absolute(e) => ("absolute", e),
             Bloat::Relative(e) => ("relative", e),
         };
-        serde_json::json!({
-            "ok": true,
-            "certified": self.certified,
-            "certificate": {
-                "polynomial": model.barrier(&exact).to_string(),
-                "monomials": model.basis.iter().map(|m| m.to_string()).collect::<Vec<_>>(),
-                "coefficients": self.coefficients,
-            },
-            "states": spec.states,
-            "initial": spec.states.iter().zip(initial).map(|(n, (lo, hi))| (n.clone(), serde_json::json!([to_f64(lo), to_f64(hi)]))).collect::<serde_json::Map<_, _>>(),
-            "inputs": inputs.iter().map(|(n, v)| (n.clone(), serde_json::json!(to_f64(v)))).collect::<serde_json::Map<_, _>>(),
-            "epsilon": epsilon,
-            "bloat": kind,
-            "mode": mode,
-            "region": self.region.constraints(),
-            "iterations": self.iterations,
-            "seeded": self.seeded,
-            "seconds": self.seconds,
-            "stages": self.stages,
-            "failure": self.failure,
-        })
+        Record {
+            ok: Some(true),
+            certified: self.certified,
+            certificate: Some(CertificateBody {
+                polynomial: Some(model.barrier(&exact).to_string()),
+                monomials: Some(model.basis.iter().map(|m| m.to_string()).collect()),
+                coefficients: self.coefficients.iter().map(|&c| c.into()).collect(),
+            }),
+            states: Some(spec.states.clone()),
+            initial: Some(
+                spec.states
+                    .iter()
+                    .zip(initial)
+                    .map(|(n, (lo, hi))| (n.clone(), (to_f64(lo).into(), to_f64(hi).into())))
+                    .collect(),
+            ),
+            inputs: Some(
+                inputs
+                    .iter()
+                    .map(|(n, v)| (n.clone(), to_f64(v).into()))
+                    .collect(),
+            ),
+            epsilon: Some(epsilon),
+            bloat: Some(kind.to_string()),
+            mode: Some(mode),
+            region: Some(
+                self.region
+                    .constraints()
+                    .into_iter()
+                    .map(|c| RegionRow {
+                        bound: c.bound.into(),
+                        normal: c.normal.into_iter().map(Number::from).collect(),
+                    })
+                    .collect(),
+            ),
+            iterations: Some(self.iterations),
+            seeded: Some(self.seeded),
+            seconds: Some(self.seconds),
+            stages: Some(self.stages.clone()),
+            failure: self.failure.clone(),
+            ..Record::default()
+        }
     }
 }

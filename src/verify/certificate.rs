@@ -1,149 +1,304 @@
-//! The certificate object shared by `synth --json`, `verify --certificate`
-//! and dataset records: coefficients plus the instance they were proved on
-//! (initial box, held inputs, working region, mode).
+//! The certificate record: one typed format written by `synth --json`,
+//! dataset lines and certify, and read by `verify --certificate`,
+//! `verify --dataset`, training and resumption. It holds the coefficients
+//! and the instance they were proved on (initial box, held inputs, working
+//! region, mode), plus how they were found.
+//!
+//! Fields are declared in alphabetical order: serialized directly (dataset
+//! lines) or through `serde_json::Value` (command output), a record prints
+//! its keys in the same order, so files stay byte-stable. Every field a
+//! hand-written file may leave out is optional; older files load.
 
 use crate::ir::{Mode, Problem, Shape, Spec};
 use crate::symbolic::rational::{Rational, rational_from_f64};
-use crate::verify::with_set;
-use serde_json::Value;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
-/// A number from JSON: a number is the exact rational of the double it
-/// denotes; a string is parsed exactly in the spec grammar (`"1/3"`, `"0.2"`).
-pub fn exact_number(v: &Value, what: &str) -> Result<Rational, String> {
-    match v {
-        Value::Number(n) => n
-            .as_f64()
-            .and_then(rational_from_f64)
-            .ok_or_else(|| format!("{what}: `{n}` is not a finite number")),
-        Value::String(s) => crate::front::expr::parse_free(s)
-            .ok()
-            .and_then(|e| e.as_const().cloned())
-            .ok_or_else(|| format!("{what}: `{s}` is not an exact number")),
-        other => Err(format!("{what}: expected a number, found {other}")),
+/// A number as a certificate file writes it: a JSON number (exactly the
+/// double it denotes) or a string in the spec grammar (`"1/3"`, `"0.2"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Number {
+    /// A JSON number.
+    Float(f64),
+    /// An exact number in the spec grammar.
+    Text(String),
+}
+
+impl From<f64> for Number {
+    fn from(v: f64) -> Number {
+        Number::Float(v)
     }
 }
 
-/// Parses a mode name.
-pub fn parse_mode(m: &str) -> Result<Mode, String> {
-    match m {
-        "closed" => Ok(Mode::Closed),
-        "working-region" => Ok(Mode::WorkingRegion),
-        other => Err(format!(
-            "unknown mode `{other}` (expected closed or working-region)"
-        )),
+impl Number {
+    /// The exact value; `what` names the source in messages.
+    pub fn exact(&self, what: &str) -> Result<Rational, String> {
+        match self {
+            Number::Float(v) => {
+                rational_from_f64(*v).ok_or_else(|| format!("{what}: `{v}` is not a finite number"))
+            }
+            Number::Text(s) => crate::front::expr::parse_free(s)
+                .ok()
+                .and_then(|e| e.as_const().cloned())
+                .ok_or_else(|| format!("{what}: `{s}` is not an exact number")),
+        }
+    }
+
+    /// The value as a double (NaN for text that is not an exact number).
+    pub fn to_f64(&self) -> f64 {
+        match self {
+            Number::Float(v) => *v,
+            Number::Text(_) => self
+                .exact("")
+                .map(|q| crate::symbolic::rational::to_f64(&q))
+                .unwrap_or(f64::NAN),
+        }
     }
 }
 
-/// Applies a certificate object to a spec and problem: returns the spec and
-/// problem with its initial box, inputs, working region and mode, and the
-/// exact coefficients. `what` names the source in messages.
-pub fn from_json(
-    spec: &Spec,
-    problem: &Problem,
-    v: &Value,
-    what: &str,
-) -> Result<(Spec, Problem, Vec<Rational>), String> {
-    if let Some(states) = v.get("states") {
-        let names: Option<Vec<&str>> = states
-            .as_array()
-            .map(|a| a.iter().filter_map(Value::as_str).collect());
-        let expected: Vec<&str> = spec.states.iter().map(String::as_str).collect();
-        if names.as_deref() != Some(&expected[..]) {
+/// The certificate proper: `B(x) = Σ coefficients[i] · monomials[i]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CertificateBody {
+    /// Coefficients in the template's basis order.
+    pub coefficients: Vec<Number>,
+    /// The basis monomials, printed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monomials: Option<Vec<String>>,
+    /// `B` printed with exact coefficients.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polynomial: Option<String>,
+}
+
+/// One half-space of a working region: `normal · x <= bound`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegionRow {
+    /// The right-hand side.
+    pub bound: Number,
+    /// One coefficient per state, in the spec's state order.
+    pub normal: Vec<Number>,
+}
+
+/// Time spent per stage of a synthesis, in seconds.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes {
+    /// LP learner (including pool checks).
+    pub learn: f64,
+    /// Simulation and working region.
+    pub simulate: f64,
+    /// Sound verification.
+    pub verify: f64,
+}
+
+/// The horizon a time-augmented certificate covers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SoundHorizon {
+    /// The horizon `T`: the proof covers `t` in `[0, T]`.
+    pub horizon: f64,
+    /// The name of the time state (the certificate's last state).
+    pub time_state: Option<String>,
+}
+
+/// A certificate record (see the module documentation).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Dataset lines: 0 for the sweep point's own certificate, `k` for its
+    /// `k`-th verified augmentation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub augment: Option<u64>,
+    /// `absolute` or `relative`: how the working region was bloated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bloat: Option<String>,
+    /// The certificate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub certificate: Option<CertificateBody>,
+    /// Whether the certificate was proved.
+    #[serde(default)]
+    pub certified: bool,
+    /// Coefficients at the top level (`{"coefficients": [...]}`, a
+    /// hand-written file); `certificate.coefficients` is what we write.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coefficients: Option<Vec<Number>>,
+    /// The bloat value.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Why no certificate was proved, if none was.
+    #[serde(default)]
+    pub failure: Option<String>,
+    /// Dataset lines: the sweep point's index.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub index: Option<u64>,
+    /// The initial box, per state name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<BTreeMap<String, (Number, Number)>>,
+    /// Values of the held inputs, per input name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs: Option<BTreeMap<String, Number>>,
+    /// CEGIS iterations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<usize>,
+    /// The conditions proved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<Mode>,
+    /// Always `true` in command output.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ok: Option<bool>,
+    /// The working region the certificate was proved on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region: Option<Vec<RegionRow>>,
+    /// Wall time of the search (or of an augmentation's verification).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
+    /// Whether the search's seed was proved as is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeded: Option<bool>,
+    /// Set for a time-augmented certificate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sound_horizon: Option<SoundHorizon>,
+    /// Per-stage times of the search.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stages: Option<StageTimes>,
+    /// The spec's state names, in order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub states: Option<Vec<String>>,
+    /// Dataset lines: the prover used (`auto`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verifier: Option<String>,
+}
+
+impl Record {
+    /// A record of a search that failed before it produced a certificate.
+    pub fn failed(why: String) -> Record {
+        Record {
+            certified: false,
+            failure: Some(why),
+            ..Record::default()
+        }
+    }
+
+    /// The coefficients, wherever the file put them.
+    pub fn coefficient_list(&self) -> Option<&[Number]> {
+        self.coefficients
+            .as_deref()
+            .or(self.certificate.as_ref().map(|c| c.coefficients.as_slice()))
+    }
+
+    /// The coefficients as doubles (empty when there are none).
+    pub fn coefficients_f64(&self) -> Vec<f64> {
+        self.coefficient_list()
+            .map(|c| c.iter().map(Number::to_f64).collect())
+            .unwrap_or_default()
+    }
+
+    /// The `(index, augment)` key of a dataset line (missing index last).
+    pub fn key(&self) -> (u64, u64) {
+        (self.index.unwrap_or(u64::MAX), self.augment.unwrap_or(0))
+    }
+
+    /// Whether this is a sweep point's own record (not an augmentation).
+    pub fn is_original(&self) -> bool {
+        self.augment.unwrap_or(0) == 0
+    }
+
+    /// Reads a record from JSON text; `what` names the source (a path).
+    pub fn parse(text: &str, what: &str) -> Result<Record, String> {
+        serde_json::from_str(text).map_err(|e| {
+            let kind = match e.classify() {
+                serde_json::error::Category::Data => "not a certificate record",
+                _ => "invalid JSON",
+            };
+            format!("{what}:{}:{}: {kind}: {e}", e.line(), e.column())
+        })
+    }
+}
+
+impl Record {
+    /// Applies the record to a spec and problem: returns the spec and
+    /// problem with its initial box, inputs, working region and mode, and
+    /// the exact coefficients. `what` names the source in messages. The
+    /// spec is copied once, whatever the number of region rows.
+    pub fn apply(
+        &self,
+        spec: &Spec,
+        problem: &Problem,
+        what: &str,
+    ) -> Result<(Spec, Problem, Vec<Rational>), String> {
+        if let Some(states) = &self.states
+            && *states != spec.states
+        {
             return Err(format!(
-                "{what}: `states` {states} do not match the spec's states {:?}",
+                "{what}: `states` {states:?} do not match the spec's states {:?}",
                 spec.states
             ));
         }
-    }
-    let coeffs = v
-        .get("coefficients")
-        .or_else(|| v.get("certificate").and_then(|c| c.get("coefficients")))
-        .and_then(Value::as_array)
-        .ok_or_else(|| format!("{what}: no `coefficients` list (or `certificate.coefficients`)"))?;
-    let basis = spec.templates[problem.template].basis.len();
-    if coeffs.len() != basis {
-        return Err(format!(
-            "{what}: {} coefficients, but the template has {basis}",
-            coeffs.len()
-        ));
-    }
-    let coefficients = coeffs
-        .iter()
-        .map(|c| exact_number(c, what))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut spec = spec.clone();
-    let mut problem = problem.clone();
-    if let Some(init) = v.get("initial") {
-        let obj = init
-            .as_object()
-            .ok_or_else(|| format!("{what}: `initial` must map states to [lo, hi]"))?;
-        let mut bounds = Vec::new();
-        for (name, iv) in obj {
-            let i = spec
-                .states
-                .iter()
-                .position(|s| s == name)
-                .ok_or_else(|| format!("{what}: unknown state `{name}` in `initial`"))?;
-            let pair = iv
-                .as_array()
-                .filter(|a| a.len() == 2)
-                .ok_or_else(|| format!("{what}: `initial.{name}` must be [lo, hi]"))?;
-            let (lo, hi) = (exact_number(&pair[0], what)?, exact_number(&pair[1], what)?);
-            if lo > hi {
-                return Err(format!("{what}: empty interval for `{name}`"));
-            }
-            bounds.push((i, lo, hi));
+        let coeffs = self.coefficient_list().ok_or_else(|| {
+            format!("{what}: no `coefficients` list (or `certificate.coefficients`)")
+        })?;
+        let basis = spec.templates[problem.template].basis.len();
+        if coeffs.len() != basis {
+            return Err(format!(
+                "{what}: {} coefficients, but the template has {basis}",
+                coeffs.len()
+            ));
         }
-        let (s2, idx) = with_set(&spec, "certificate_initial", Shape::Box(bounds));
-        spec = s2;
-        problem.initial = idx;
-    }
-    if let Some(inputs) = v.get("inputs").and_then(Value::as_object) {
-        for (name, value) in inputs {
+        let coefficients = coeffs
+            .iter()
+            .map(|c| c.exact(what))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut spec = spec.clone();
+        let mut problem = problem.clone();
+        if let Some(init) = &self.initial {
+            let mut bounds = Vec::new();
+            for (name, (lo, hi)) in init {
+                let i = spec
+                    .states
+                    .iter()
+                    .position(|s| s == name)
+                    .ok_or_else(|| format!("{what}: unknown state `{name}` in `initial`"))?;
+                let (lo, hi) = (lo.exact(what)?, hi.exact(what)?);
+                if lo > hi {
+                    return Err(format!("{what}: empty interval for `{name}`"));
+                }
+                bounds.push((i, lo, hi));
+            }
+            problem.initial = spec.add_set("certificate_initial", Shape::Box(bounds));
+        }
+        for (name, value) in self.inputs.iter().flatten() {
             let i = spec
                 .inputs
                 .iter()
                 .position(|s| s == name)
                 .ok_or_else(|| format!("{what}: unknown input `{name}`"))?;
-            problem.input_values[i] = Some(exact_number(value, what)?);
+            problem.input_values[i] = Some(value.exact(what)?);
         }
-    }
-    if let Some(region) = v.get("region") {
-        let rows = region
-            .as_array()
-            .ok_or_else(|| format!("{what}: `region` must be a list of {{normal, bound}}"))?;
-        let mut parts = Vec::new();
-        for r in rows {
-            let normal = r
-                .get("normal")
-                .and_then(Value::as_array)
-                .filter(|n| n.len() == spec.states.len());
-            let normal = normal.ok_or_else(|| {
-                format!("{what}: each region row needs `normal` with one entry per state")
-            })?;
-            let normal: Vec<(usize, Rational)> = normal
-                .iter()
-                .enumerate()
-                .map(|(i, c)| exact_number(c, what).map(|q| (i, q)))
-                .collect::<Result<_, _>>()?;
-            let bound = exact_number(r.get("bound").unwrap_or(&Value::Null), what)?;
-            let (s2, idx) = with_set(
-                &spec,
-                "certificate_region_row",
-                Shape::Halfspace { normal, bound },
-            );
-            spec = s2;
-            parts.push(idx);
+        if let Some(rows) = &self.region {
+            let mut parts = Vec::with_capacity(rows.len());
+            for r in rows {
+                if r.normal.len() != spec.states.len() {
+                    return Err(format!(
+                        "{what}: each region row needs `normal` with one entry per state"
+                    ));
+                }
+                let normal: Vec<(usize, Rational)> = r
+                    .normal
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| c.exact(what).map(|q| (i, q)))
+                    .collect::<Result<_, _>>()?;
+                let bound = r.bound.exact(what)?;
+                parts.push(
+                    spec.add_set("certificate_region_row", Shape::Halfspace { normal, bound }),
+                );
+            }
+            if parts.is_empty() {
+                return Err(format!("{what}: `region` is empty"));
+            }
+            problem.working_region =
+                Some(spec.add_set("certificate_region", Shape::Intersection(parts)));
         }
-        if parts.is_empty() {
-            return Err(format!("{what}: `region` is empty"));
+        if let Some(m) = self.mode {
+            problem.mode = m;
         }
-        let (s2, idx) = with_set(&spec, "certificate_region", Shape::Intersection(parts));
-        spec = s2;
-        problem.working_region = Some(idx);
+        Ok((spec, problem, coefficients))
     }
-    if let Some(m) = v.get("mode").and_then(Value::as_str) {
-        problem.mode = parse_mode(m).map_err(|e| format!("{what}: {e}"))?;
-    }
-    Ok((spec, problem, coefficients))
 }

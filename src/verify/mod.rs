@@ -14,7 +14,7 @@ pub mod relax;
 pub mod smt;
 
 use crate::exec::interval::Interval;
-use crate::ir::{Problem, SetDef, Shape, Spec};
+use crate::ir::{Problem, Shape, Spec};
 use crate::model::BarrierModel;
 use crate::model::conditions::{self, Condition};
 use crate::model::formula::{self, Formula};
@@ -134,22 +134,6 @@ pub struct Report {
     pub conditions: Vec<ConditionReport>,
     /// Wall time.
     pub seconds: f64,
-}
-
-/// Returns a copy of `spec` with `shape` added as a set, and its index.
-pub fn with_set(spec: &Spec, name: &str, shape: Shape) -> (Spec, usize) {
-    let mut s = spec.clone();
-    let mut unique = name.to_string();
-    while s.sets.iter().any(|x| x.name == unique) {
-        unique.push('_');
-    }
-    s.sets.push(SetDef {
-        name: unique,
-        shape,
-        span: Default::default(),
-    });
-    let i = s.sets.len() - 1;
-    (s, i)
 }
 
 /// The variables of a problem's queries: states, then symbolic inputs.
