@@ -890,26 +890,19 @@ pub fn synthesize_from(
             .map(|v| rational_from_f64(*v).expect("finite"))
             .collect()
     };
-    let done = |certified: bool,
-                coefficients: Vec<f64>,
-                bloat,
-                region,
-                iterations,
-                seeded,
-                stages: StageTimes,
-                report,
-                failure| Synthesis {
-        certified,
-        coefficients,
-        bloat,
-        region,
+    // A proved certificate as the search's result.
+    let done = |proof: Proof, iterations: usize, stages: StageTimes| Synthesis {
+        certified: true,
+        coefficients: proof.coefficients,
+        bloat: proof.bloat,
+        region: proof.region,
         iterations,
-        seeded,
+        seeded: proof.seeded,
         stages,
         seconds: start.elapsed().as_secs_f64(),
         simulation: sim.clone(),
-        report,
-        failure,
+        report: Some(proof.report),
+        failure: None,
     };
     // The best proved certificate so far, with its flow margin, while the
     // bloat escalates towards `Interior::min_flow_margin`.
@@ -939,17 +932,14 @@ pub fn synthesize_from(
             stages.verify += t.elapsed().as_secs_f64();
             if r.verdict == Verdict::Valid {
                 if !options.interior.any() {
-                    return Ok(done(
-                        true,
-                        seed.clone(),
+                    let proof = Proof {
+                        coefficients: seed.clone(),
                         bloat,
                         region,
-                        0,
-                        true,
-                        stages,
-                        Some(r),
-                        None,
-                    ));
+                        seeded: true,
+                        report: r,
+                    };
+                    return Ok(done(proof, 0, stages));
                 }
                 proved_seed = Some((seed.clone(), r));
             }
@@ -985,17 +975,14 @@ pub fn synthesize_from(
         if !options.interior.moves()
             && let Some((seed, report)) = proved_seed.take()
         {
-            let proved = done(
-                true,
-                seed,
+            let proof = Proof {
+                coefficients: seed,
                 bloat,
-                region.clone(),
-                0,
-                true,
-                stages.clone(),
-                Some(report),
-                None,
-            );
+                region: region.clone(),
+                seeded: true,
+                report,
+            };
+            let proved = done(proof, 0, stages.clone());
             match keep(
                 &mut best,
                 proved,
@@ -1109,17 +1096,14 @@ pub fn synthesize_from(
                         }
                     }
                     let (coefficients, report, scaled) = chosen;
-                    let proved = done(
-                        true,
+                    let proof = Proof {
                         coefficients,
                         bloat,
-                        region.clone(),
-                        iterations,
-                        false,
-                        stages.clone(),
-                        Some(report),
-                        None,
-                    );
+                        region: region.clone(),
+                        seeded: false,
+                        report,
+                    };
+                    let proved = done(proof, iterations, stages.clone());
                     let margin = || zero_set_margin(&zero_set, &scaled);
                     match keep(&mut best, proved, options.interior.min_flow_margin, margin) {
                         Some(s) => return Ok(s),
@@ -1128,33 +1112,9 @@ pub fn synthesize_from(
                 }
                 // Counterexamples join the LP, with a few neighbours.
                 let mut progressed = false;
-                for c in &report.conditions {
-                    let Some(cx) = &c.counterexample else {
-                        continue;
-                    };
-                    let p: Vec<f64> = cx
-                        .point
-                        .iter()
-                        .take(spec.states.len())
-                        .map(|(_, v)| *v)
-                        .collect();
-                    let mut pts = vec![p.clone()];
-                    for _ in 0..4 {
-                        pts.push(
-                            p.iter()
-                                .zip(&initial)
-                                .map(|(v, (lo, hi))| {
-                                    v + 1e-3 * (hi - lo + 1e-3) * rng.random_range(-1.0..1.0)
-                                })
-                                .collect(),
-                        );
-                    }
-                    let kind = match c.name {
-                        "init" => 0,
-                        "unsafe" | "boundary" => 1,
-                        "flow" => 2,
-                        _ => continue,
-                    };
+                for (kind, pts) in
+                    counterexample_rows(&report, spec.states.len(), &initial, &mut rng)
+                {
                     active[kind as usize].extend(rows_of(&basis.eval_many(&pts), kind, mu));
                     progressed = true;
                 }
@@ -1166,17 +1126,14 @@ pub fn synthesize_from(
             }
         }
         if let Some((seed, report)) = proved_seed {
-            let proved = done(
-                true,
-                seed,
+            let proof = Proof {
+                coefficients: seed,
                 bloat,
-                region.clone(),
-                iterations,
-                true,
-                stages.clone(),
-                Some(report),
-                None,
-            );
+                region: region.clone(),
+                seeded: true,
+                report,
+            };
+            let proved = done(proof, iterations, stages.clone());
             if let Some(s) = keep(
                 &mut best,
                 proved,
@@ -1194,18 +1151,69 @@ pub fn synthesize_from(
         s.seconds = start.elapsed().as_secs_f64();
         return Ok(s);
     }
-    let (bloat, region, a) = last;
-    Ok(done(
-        false,
-        a,
+    let (bloat, region, coefficients) = last;
+    Ok(Synthesis {
+        certified: false,
+        coefficients,
         bloat,
         region,
         iterations,
-        false,
+        seeded: false,
         stages,
-        last_report,
-        Some(last_failure),
-    ))
+        seconds: start.elapsed().as_secs_f64(),
+        simulation: sim,
+        report: last_report,
+        failure: Some(last_failure),
+    })
+}
+
+/// The counterexamples of a report, each with 4 random neighbours (within
+/// 1e-3 of X0's widths), grouped by the learner's row kind (0 init, 1
+/// unsafe or boundary, 2 flow); conditions without a row kind are skipped.
+fn counterexample_rows(
+    report: &Report,
+    dim: usize,
+    initial: &[(f64, f64)],
+    rng: &mut ChaCha8Rng,
+) -> Vec<(u8, Vec<Vec<f64>>)> {
+    let mut out = Vec::new();
+    for c in &report.conditions {
+        let Some(cx) = &c.counterexample else {
+            continue;
+        };
+        let p: Vec<f64> = cx.point.iter().take(dim).map(|(_, v)| *v).collect();
+        let mut pts = vec![p.clone()];
+        for _ in 0..4 {
+            pts.push(
+                p.iter()
+                    .zip(initial)
+                    .map(|(v, (lo, hi))| v + 1e-3 * (hi - lo + 1e-3) * rng.random_range(-1.0..1.0))
+                    .collect(),
+            );
+        }
+        let kind = match c.name {
+            "init" => 0,
+            "unsafe" | "boundary" => 1,
+            "flow" => 2,
+            _ => continue,
+        };
+        out.push((kind, pts));
+    }
+    out
+}
+
+/// A certificate the verifier proved during the search.
+struct Proof {
+    /// Its coefficients (exactly these were verified).
+    coefficients: Vec<f64>,
+    /// The bloat value of the region it was proved on.
+    bloat: Bloat,
+    /// That region.
+    region: WorkingRegion,
+    /// Whether it is the search's seed, as given.
+    seeded: bool,
+    /// The verifier's report.
+    report: Report,
 }
 
 /// A proved certificate `proved`: returned when no flow margin is asked
