@@ -138,7 +138,11 @@ pub struct Record {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub iterations: Option<usize>,
     /// The conditions proved.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "mode_name"
+    )]
     pub mode: Option<Mode>,
     /// Always `true` in command output.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -164,6 +168,20 @@ pub struct Record {
     /// Dataset lines: the prover used (`auto`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub verifier: Option<String>,
+}
+
+/// Reads a mode by its name, with the spec's message for an unknown one.
+fn mode_name<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Mode>, D::Error> {
+    let Some(name) = Option::<String>::deserialize(d)? else {
+        return Ok(None);
+    };
+    match name.as_str() {
+        "closed" => Ok(Some(Mode::Closed)),
+        "working-region" => Ok(Some(Mode::WorkingRegion)),
+        other => Err(serde::de::Error::custom(format!(
+            "unknown mode `{other}` (expected closed or working-region)"
+        ))),
+    }
 }
 
 impl Record {
