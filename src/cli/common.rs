@@ -129,11 +129,7 @@ pub fn input_values(
 
 /// The problem's horizon in seconds, or a located hint that it has none.
 pub fn horizon_of(problem: &Problem) -> Result<f64, CliError> {
-    problem
-        .horizon
-        .as_ref()
-        .map(reachbc::symbolic::rational::to_f64)
-        .ok_or_else(|| CliError::Input(format!("problem `{}` has no `horizon`", problem.name)))
+    problem.horizon_seconds().map_err(CliError::Input)
 }
 
 /// The two states a plot shows: `--axes a,b`, else the first two.

@@ -329,6 +329,14 @@ pub struct TimeAxis {
 }
 
 impl Problem {
+    /// The simulation horizon in seconds, or why the problem has none.
+    pub fn horizon_seconds(&self) -> Result<f64, String> {
+        self.horizon
+            .as_ref()
+            .map(crate::symbolic::rational::to_f64)
+            .ok_or_else(|| format!("problem `{}` has no `horizon`", self.name))
+    }
+
     /// The set the flow and unsafe conditions range over.
     pub fn region(&self) -> usize {
         self.working_region.unwrap_or(self.domain)

@@ -9,7 +9,7 @@ use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::instance::Instance;
 use crate::sim::region::{Bloat, WorkingRegion};
-use crate::symbolic::rational::{Rational, rational_from_f64};
+use crate::symbolic::rational::exact_all;
 use crate::verify::{self, Report, Verdict};
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -93,20 +93,18 @@ pub struct NotProved {
     pub last_report: Option<Report>,
 }
 
-/// The first condition of a report that was not proved, as `name verdict`.
-pub fn first_failure(report: &Report) -> Option<String> {
+/// The first condition of a report that was not proved.
+fn first_unproved(report: &Report) -> Option<&verify::ConditionReport> {
     report
         .conditions
         .iter()
         .find(|c| c.verdict != Verdict::Valid)
-        .map(|c| format!("{} {}", c.name, format!("{:?}", c.verdict).to_lowercase()))
 }
 
-fn exact(coefficients: &[f64]) -> Vec<Rational> {
-    coefficients
-        .iter()
-        .map(|v| rational_from_f64(*v).expect("finite"))
-        .collect()
+/// The first condition of a report that was not proved, as `name verdict`.
+pub fn first_failure(report: &Report) -> Option<String> {
+    first_unproved(report)
+        .map(|c| format!("{} {}", c.name, format!("{:?}", c.verdict).to_lowercase()))
 }
 
 /// Verifies `prediction`, then the policy's variants of it, on the
@@ -164,7 +162,7 @@ fn prove_on_bloats(
     coefficients: &[f64],
     policy: &CertifyPolicy<'_>,
 ) -> Result<(Bloat, WorkingRegion, Report), Option<Report>> {
-    let exact = exact(coefficients);
+    let exact = exact_all(coefficients);
     let mut last = None;
     for &bloat in policy.bloats {
         let region = (policy.region)(bloat);
@@ -182,11 +180,7 @@ fn prove_on_bloats(
         if report.verdict == Verdict::Valid {
             return Ok((bloat, region, report));
         }
-        let init_first = report
-            .conditions
-            .iter()
-            .find(|c| c.verdict != Verdict::Valid)
-            .is_some_and(|c| c.name == "init");
+        let init_first = first_unproved(&report).is_some_and(|c| c.name == "init");
         last = Some(report);
         if init_first {
             break;

@@ -19,7 +19,7 @@ use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::instance::Instance;
 use crate::sim::region::Bloat;
-use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::symbolic::rational::{Rational, exact_all, rational_from_f64, to_f64};
 use crate::synth::{self, SynthOptions};
 use crate::verify::certificate::{Number, Record};
 use rand::{Rng, SeedableRng};
@@ -382,11 +382,7 @@ pub fn generate_seeded(
         points: points.len(),
         ..Default::default()
     };
-    let horizon = problem
-        .horizon
-        .as_ref()
-        .map(to_f64)
-        .ok_or_else(|| format!("problem `{}` has no `horizon`", problem.name))?;
+    let horizon = problem.horizon_seconds()?;
     let mut records = existing.clone();
     for (n, point) in points.iter().enumerate() {
         let idx = point.index as u64;
@@ -467,10 +463,7 @@ pub fn generate_seeded(
                 if done.contains(&(idx, attempt as u64)) {
                     continue;
                 }
-                let exact: Vec<Rational> = c
-                    .iter()
-                    .map(|v| rational_from_f64(*v).expect("finite"))
-                    .collect();
+                let exact = exact_all(&c);
                 let report = crate::verify::verify(
                     &vspec,
                     &vproblem,

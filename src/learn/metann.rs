@@ -1070,12 +1070,7 @@ impl CertifyOptions {
     /// The problem's own settings (mode, bloats, horizon, samples, seed)
     /// with a total budget; the problem needs a horizon.
     pub fn for_problem(problem: &Problem, timeout: Duration) -> Result<CertifyOptions, String> {
-        let horizon = problem
-            .horizon
-            .as_ref()
-            .map(crate::symbolic::rational::to_f64)
-            .ok_or_else(|| format!("problem `{}` has no `horizon`", problem.name))?;
-        let mut simulation = crate::sim::simulate::Settings::new(horizon);
+        let mut simulation = crate::sim::simulate::Settings::new(problem.horizon_seconds()?);
         simulation.samples = problem.simulation.samples.unwrap_or(32);
         simulation.seed = problem.simulation.seed.unwrap_or(0);
         Ok(CertifyOptions {

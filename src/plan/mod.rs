@@ -31,7 +31,7 @@ use crate::sim::integrate::{Field, Method, Trajectory, integrate};
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, Backend, CompiledField, Settings};
 use crate::symbolic::expr::Expr;
-use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::symbolic::rational::{Rational, exact_all, rational_from_f64, to_f64};
 use crate::synth::{self, SynthOptions};
 use crate::verify::{self, Verdict};
 use rand::{Rng, SeedableRng};
@@ -729,7 +729,7 @@ impl<'a> Planner<'a> {
                     match prove_prediction(&ispec, &iproblem, &model, &a, &policy) {
                         Ok(p) => {
                             times.verify = t.elapsed().as_secs_f64();
-                            attempt.barrier = Some(model.barrier(&exact(&p.coefficients)));
+                            attempt.barrier = Some(model.barrier(&exact_all(&p.coefficients)));
                             attempt.certified = true;
                             attempt.path = p.path.as_str();
                             attempt.epsilon = bloat_value(p.bloat);
@@ -774,7 +774,7 @@ impl<'a> Planner<'a> {
             };
             attempt.report = r.report.clone().or(last_report.clone());
             if r.certified {
-                attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
+                attempt.barrier = Some(model.barrier(&exact_all(&r.coefficients)));
                 attempt.certified = true;
                 attempt.path = path;
                 attempt.epsilon = bloat_value(r.bloat);
@@ -859,7 +859,7 @@ impl<'a> Planner<'a> {
             attempt.times.repair += t.elapsed().as_secs_f64();
             if r.certified {
                 let model = crate::model::BarrierModel::build(&aspec, &aproblem);
-                attempt.barrier = Some(model.barrier(&exact(&r.coefficients)));
+                attempt.barrier = Some(model.barrier(&exact_all(&r.coefficients)));
                 attempt.certified = true;
                 attempt.mode = HorizonMode::SoundHorizon;
                 attempt.variables = aspec.states.clone();
@@ -923,8 +923,13 @@ impl<'a> Planner<'a> {
             early_exit: true,
             ..verify::Options::default()
         };
-        let report =
-            verify::verify_with(&vspec, &vproblem, model, &exact(&attempt.coefficients), &vo);
+        let report = verify::verify_with(
+            &vspec,
+            &vproblem,
+            model,
+            &exact_all(&attempt.coefficients),
+            &vo,
+        );
         if report.verdict != Verdict::Valid || e.leaves(&wider).is_some() {
             return Err(format!(
                 "the validated enclosure leaves Xb, and the certificate was not proved on Xb widened to contain it ({})",
@@ -957,10 +962,6 @@ fn held_values(names: &[String], inputs: &[String], u: &[f64]) -> Vec<f64> {
         .iter()
         .map(|name| u[inputs.iter().position(|x| x == name).expect("an input")])
         .collect()
-}
-
-fn exact(a: &[f64]) -> Vec<Rational> {
-    a.iter().map(|v| q(*v)).collect()
 }
 
 /// An instance mapped into the trained family by the declared symmetries:

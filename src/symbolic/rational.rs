@@ -94,6 +94,18 @@ pub fn within_spec_magnitude(value: &Rational) -> bool {
     value.abs() <= Rational::from_integer(BigInt::from(MAX_SPEC_MAGNITUDE as i64))
 }
 
+/// The exact rationals denoted by finite `f64` coefficients (those that
+/// enter a proof: learned, predicted or perturbed certificates).
+///
+/// # Panics
+/// On NaN or an infinity: callers check finiteness first.
+pub fn exact_all(values: &[f64]) -> Vec<Rational> {
+    values
+        .iter()
+        .map(|v| rational_from_f64(*v).expect("finite"))
+        .collect()
+}
+
 /// The exact rational denoted by a finite `f64` (every finite double is a
 /// dyadic rational). Returns `None` for NaN and infinities.
 pub fn rational_from_f64(x: f64) -> Option<Rational> {

@@ -33,7 +33,7 @@ use crate::model::instance::Instance;
 use crate::sim::integrate::Field;
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, BoxBounds, CompiledField, Settings, Simulation};
-use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use crate::symbolic::rational::{Rational, exact_all, rational_from_f64, to_f64};
 use crate::verify::{self, Options, Report, SolverChoice, Verdict};
 use microlp::{ComparisonOp, OptimizationDirection};
 use rand::{Rng, SeedableRng};
@@ -885,11 +885,6 @@ pub fn synthesize_from(
             .clamp(Duration::from_millis(5), Duration::from_millis(800)),
         ..Options::default()
     };
-    let exact = |a: &[f64]| -> Vec<Rational> {
-        a.iter()
-            .map(|v| rational_from_f64(*v).expect("finite"))
-            .collect()
-    };
     // A proved certificate as the search's result.
     let done = |proof: Proof, iterations: usize, stages: StageTimes| Synthesis {
         certified: true,
@@ -926,7 +921,7 @@ pub fn synthesize_from(
                 &vspec,
                 &vproblem,
                 &model,
-                &exact(seed),
+                &exact_all(seed),
                 &verify_options(deadline),
             );
             stages.verify += t.elapsed().as_secs_f64();
@@ -1059,7 +1054,7 @@ pub fn synthesize_from(
                     &vspec,
                     &vproblem,
                     &model,
-                    &exact(&a),
+                    &exact_all(&a),
                     &verify_options(deadline),
                 );
                 stages.verify += t.elapsed().as_secs_f64();
@@ -1087,7 +1082,7 @@ pub fn synthesize_from(
                             &vspec,
                             &vproblem,
                             &model,
-                            &exact(&b),
+                            &exact_all(&b),
                             &verify_options(deadline),
                         );
                         stages.verify += t.elapsed().as_secs_f64();
@@ -1298,11 +1293,7 @@ impl Synthesis {
         inputs: &[(String, Rational)],
     ) -> Record {
         let model = BarrierModel::build(spec, problem);
-        let exact: Vec<Rational> = self
-            .coefficients
-            .iter()
-            .map(|c| rational_from_f64(*c).expect("finite"))
-            .collect();
+        let exact = exact_all(&self.coefficients);
         let (kind, epsilon) = match self.bloat {
             Bloat::Absolute(e) => ("absolute", e),
             Bloat::Relative(e) => ("relative", e),
