@@ -465,7 +465,7 @@ fn random_instances(
     seed: u64,
 ) -> Result<Vec<reachbc::learn::dataset::SweepPoint>, String> {
     // A dense sweep, then a seeded random choice of its points.
-    let all = reachbc::learn::dataset::sweep(spec, problem, 20_000)?;
+    let all = reachbc::learn::dataset::sweep(spec, problem, 20_000).map_err(|e| e.to_string())?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     Ok((0..n)
         .map(|_| all[rng.random_range(0..all.len())].clone())
@@ -516,7 +516,7 @@ pub fn synth(
                 seed_weight: 0.5,
             };
             let start = Instant::now();
-            let r = s::synthesize(&ispec, &iproblem, &options)?;
+            let r = s::synthesize(&ispec, &iproblem, &options).map_err(|e| e.to_string())?;
             let t = start.elapsed().as_secs_f64();
             if r.certified && t <= budget {
                 certified += 1;
@@ -562,7 +562,8 @@ pub fn synth(
         seed_weight: 0.5,
         random: false,
     };
-    let summary = reachbc::learn::dataset::generate(&spec, p, &options, &out, &mut |_, _| {})?;
+    let summary = reachbc::learn::dataset::generate(&spec, p, &options, &out, &mut |_, _| {})
+        .map_err(|e| e.to_string())?;
     let _ = std::fs::remove_file(&out);
     let per_s = summary.certified as f64 / summary.seconds;
     let dataset = DatasetFigures {
@@ -650,11 +651,10 @@ pub fn plan(
         .find(|p| p.name == "paper")
         .ok_or("spec/car.yaml has no plan `paper`")?;
     let net = match model {
-        Some(m) => Some(reachbc::learn::metann::MetaNet::load(
-            m,
-            &spec,
-            &spec.problems[the_plan.problem],
-        )?),
+        Some(m) => Some(
+            reachbc::learn::metann::MetaNet::load(m, &spec, &spec.problems[the_plan.problem])
+                .map_err(|e| e.to_string())?,
+        ),
         None => None,
     };
     let layouts = scenario_layouts(&spec, the_plan);
@@ -686,8 +686,9 @@ pub fn plan(
             ..PlanOptions::default()
         };
         for layout in layouts.iter().take(n) {
-            let planner = Planner::new(&spec, the_plan, net, Some(layout), options.clone())?;
-            let run = planner.run(&|_| {})?;
+            let planner = Planner::new(&spec, the_plan, net, Some(layout), options.clone())
+                .map_err(|e| e.to_string())?;
+            let run = planner.run(&|_| {}).map_err(|e| e.to_string())?;
             f.layouts += 1;
             f.collisions += usize::from(run.collisions > 0);
             f.reached += usize::from(run.reached_target);

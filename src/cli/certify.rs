@@ -13,7 +13,7 @@ use serde_json::json;
 pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
-    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::Input)?;
+    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::from)?;
     let (initial, inputs) = instance(&spec, problem, &a.instance)?;
     let (ispec, iproblem) = Instance::of(&spec, problem)
         .with_initial(&initial)
@@ -21,15 +21,13 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
         .into_parts();
     let features = metann::features(&initial, &inputs, &net.meta.features);
     let options =
-        metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::Input)?;
+        metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::from)?;
     let c =
-        metann::certify(&net, &ispec, &iproblem, &features, &options).map_err(CliError::Input)?;
+        metann::certify(&net, &ispec, &iproblem, &features, &options).map_err(CliError::from)?;
     if let Some(path) = &a.plot.plot {
         plot_certificate(
             &spec,
             problem,
-            &ispec,
-            &iproblem,
             &c.synthesis,
             &initial,
             a.plot.axes.as_deref(),
@@ -38,7 +36,7 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
     }
     let record = c
         .synthesis
-        .to_record(&ispec, &iproblem, options.mode, &initial, &inputs);
+        .to_record(&ispec, options.mode, &initial, &inputs);
     let mut value = serde_json::to_value(&record).unwrap_or(serde_json::Value::Null);
     value["path"] = json!(c.path);
     value["prediction_failure"] = json!(c.prediction_failure);

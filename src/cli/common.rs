@@ -70,7 +70,7 @@ pub fn assignments(
 fn exact_number(text: &str, what: &str) -> Result<Rational, CliError> {
     certificate::Number::Text(text.trim().to_string())
         .exact(what)
-        .map_err(CliError::Input)
+        .map_err(CliError::from)
 }
 
 /// The instance the command line names: the problem's initial box with
@@ -108,7 +108,7 @@ pub fn initial_override(
             ));
         }
     }
-    instance::initial_with(spec, problem, &overrides).map_err(CliError::Input)
+    instance::initial_with(spec, problem, &overrides).map_err(CliError::from)
 }
 
 /// Exact values for held inputs left open by the problem (`--input`).
@@ -124,12 +124,12 @@ pub fn input_values(
             given.push((open[i].clone(), exact_number(&v, "--input")?));
         }
     }
-    instance::require_inputs(spec, problem, given).map_err(CliError::Input)
+    instance::require_inputs(spec, problem, given).map_err(CliError::from)
 }
 
 /// The problem's horizon in seconds, or a located hint that it has none.
 pub fn horizon_of(problem: &Problem) -> Result<f64, CliError> {
-    problem.horizon_seconds().map_err(CliError::Input)
+    problem.horizon_seconds().map_err(CliError::from)
 }
 
 /// The two states a plot shows: `--axes a,b`, else the first two.

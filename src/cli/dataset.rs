@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 pub fn run(cmd: &DatasetCmd) -> Result<Outcome, CliError> {
     if let Some(DatasetAction::Merge { out, inputs, .. }) = &cmd.action {
         let paths: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-        let n = dataset::merge(&paths, out).map_err(CliError::Input)?;
+        let n = dataset::merge(&paths, out).map_err(CliError::from)?;
         let text = format!(
             "merged {} file(s) into {}: {n} record(s)\n",
             inputs.len(),
@@ -60,7 +60,7 @@ fn generate(a: &DatasetArgs) -> Result<Outcome, CliError> {
         a.json,
     );
     let net = match &a.seed_model {
-        Some(m) => Some(metann::MetaNet::load(m, &spec, problem).map_err(CliError::Input)?),
+        Some(m) => Some(metann::MetaNet::load(m, &spec, problem).map_err(CliError::from)?),
         None => None,
     };
     let predict = |point: &dataset::SweepPoint| -> Option<Vec<f64>> {
@@ -80,7 +80,7 @@ fn generate(a: &DatasetArgs) -> Result<Outcome, CliError> {
             bar.set_position(done as u64);
         },
     )
-    .map_err(CliError::Input)?;
+    .map_err(CliError::from)?;
     bar.finish_and_clear();
     let text = format!(
         "{}: shard {k}/{m}, {} point(s) ({} resumed): {} certified, {} not certified, {} augmented, in {:.1} s\n",

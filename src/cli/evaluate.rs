@@ -11,11 +11,11 @@ use serde_json::{Value, json};
 pub fn run(a: &EvaluateArgs) -> Result<Outcome, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
-    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::Input)?;
+    let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::from)?;
     let options =
-        metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::Input)?;
+        metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::from)?;
     let e = metann::evaluate(&net, &spec, problem, a.tests as usize, a.seed, &options)
-        .map_err(CliError::Input)?;
+        .map_err(CliError::from)?;
     let text = format!(
         "{} fresh instances of `{}`: first-shot valid {:.1}%, without search {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
         e.tests,

@@ -78,6 +78,37 @@ impl From<reachbc::plot::PlotError> for CliError {
     }
 }
 
+/// Library errors that are the input's fault (the spec, the arguments or
+/// an input file's content): exit code 2.
+macro_rules! input_errors {
+    ($($t:ty),* $(,)?) => {$(
+        impl From<$t> for CliError {
+            fn from(e: $t) -> Self {
+                CliError::Input(e.to_string())
+            }
+        }
+    )*};
+}
+
+input_errors!(
+    reachbc::ir::NoHorizon,
+    reachbc::model::instance::InstanceError,
+    reachbc::exec::function::CompileError,
+    reachbc::sim::integrate::IntegrationError,
+    reachbc::synth::SynthError,
+    reachbc::plan::PlanError,
+    reachbc::verify::certificate::RecordError,
+);
+
+impl From<reachbc::learn::LearnError> for CliError {
+    fn from(e: reachbc::learn::LearnError) -> Self {
+        match e {
+            reachbc::learn::LearnError::Io { .. } => CliError::Io(e.to_string()),
+            _ => CliError::Input(e.to_string()),
+        }
+    }
+}
+
 impl CliError {
     /// The process exit code.
     pub fn exit_code(&self) -> u8 {

@@ -20,7 +20,7 @@ pub fn run(a: &PlanArgs) -> Result<Outcome, CliError> {
     let the_plan = choose_plan(&spec, a)?;
     let problem = &spec.problems[the_plan.problem];
     let net = match &a.model {
-        Some(m) => Some(MetaNet::load(m, &spec, problem).map_err(CliError::Input)?),
+        Some(m) => Some(MetaNet::load(m, &spec, problem).map_err(CliError::from)?),
         None => None,
     };
     let options = PlanOptions {
@@ -77,7 +77,7 @@ fn run_suite(
             "collisions {collided}, reached {reached}, stopped {stopped}"
         ));
     })
-    .map_err(CliError::Input)?;
+    .map_err(CliError::from)?;
     pb.finish_and_clear();
     let s = &summary;
     let text = format!(
@@ -126,7 +126,7 @@ fn run_one(
         None => None,
     };
     let planner = Planner::new(spec, the_plan, net, layout.map(|l| l.as_slice()), options)
-        .map_err(CliError::Input)?;
+        .map_err(CliError::from)?;
     let total =
         (rational::to_f64(&the_plan.horizon) / rational::to_f64(&the_plan.step)).ceil() as usize;
     let pb = bar(total, "step", a);
@@ -135,7 +135,7 @@ fn run_one(
             pb.inc(1);
             pb.set_message(format!("{:.1} ms", s.ms));
         })
-        .map_err(CliError::Input)?;
+        .map_err(CliError::from)?;
     pb.finish_and_clear();
     if let Some(path) = &a.plot.plot {
         plot_plan(

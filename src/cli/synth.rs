@@ -5,7 +5,6 @@ use super::args::SynthArgs;
 use super::common::{horizon_of, instance, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
-use reachbc::model::BarrierModel;
 use reachbc::model::instance::Instance;
 use reachbc::sim::simulate;
 use reachbc::symbolic::rational::{self, Rational};
@@ -29,7 +28,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     let horizon = horizon_of(problem)?;
     let (ispec, iproblem) = if a.sound_horizon {
         let t = problem.horizon.clone().expect("checked by horizon_of");
-        reachbc::model::time_augmented(&ispec, &iproblem, &t).map_err(CliError::Input)?
+        reachbc::model::time_augmented(&ispec, &iproblem, &t).map_err(CliError::from)?
     } else {
         (ispec, iproblem)
     };
@@ -48,8 +47,8 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         interior: synth::Interior::NONE,
         seed_weight: 0.5,
     };
-    let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::Input)?;
-    let mut record = result.to_record(&ispec, &iproblem, mode, &initial, &inputs);
+    let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::from)?;
+    let mut record = result.to_record(&ispec, mode, &initial, &inputs);
     if a.sound_horizon {
         // The certificate's last state is time; its proof covers [0, T].
         record.sound_horizon = Some(SoundHorizon {
@@ -90,8 +89,6 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         plot_certificate(
             &spec,
             problem,
-            &ispec,
-            &iproblem,
             &result,
             &initial,
             a.plot.axes.as_deref(),
@@ -107,25 +104,16 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
 }
 
 /// Plots traces, both octagons and the zero level set of a certificate.
-#[allow(clippy::too_many_arguments)]
 pub fn plot_certificate(
     spec: &Spec,
     problem: &Problem,
-    ispec: &Spec,
-    iproblem: &Problem,
     result: &synth::Synthesis,
     initial: &[(Rational, Rational)],
     axes: Option<&str>,
     path: &Path,
 ) -> Result<(), CliError> {
     let axes = plot_axes(spec, axes)?;
-    let model = BarrierModel::build(ispec, iproblem);
-    let exact: Vec<Rational> = result
-        .coefficients
-        .iter()
-        .map(|c| rational::rational_from_f64(*c).unwrap())
-        .collect();
-    let b = model.barrier(&exact);
+    let b = reachbc::model::combine(&result.basis, &rational::exact_all(&result.coefficients));
     let bounds = synth::float_box(initial);
     let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
     let plot = reachbc::plot::SimulationPlot {

@@ -12,7 +12,7 @@ pub fn run(a: &TrainArgs) -> Result<Outcome, CliError> {
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     check(a)?;
     let records =
-        reachbc::learn::dataset::read_records(&a.dataset, false).map_err(CliError::Input)?;
+        reachbc::learn::dataset::read_records(&a.dataset, false).map_err(CliError::from)?;
     let options = metann::TrainOptions {
         hidden: a.hidden.clone(),
         epochs: a.epochs,
@@ -57,7 +57,7 @@ pub fn run(a: &TrainArgs) -> Result<Outcome, CliError> {
             };
             bar.set_message(format!("{who}train {t:.4}  validation {v:.4}"));
         })
-        .map_err(CliError::Input)?;
+        .map_err(CliError::from)?;
         member_figures.push(json!({"seed": seed, "epochs": net.meta.epochs, "train_loss": net.meta.train_loss, "val_loss": net.meta.val_loss}));
         if k == 0 {
             curve = c;
@@ -65,9 +65,9 @@ pub fn run(a: &TrainArgs) -> Result<Outcome, CliError> {
         nets.push(net);
         seeds.push(seed);
     }
-    let net = metann::MetaNet::ensemble(nets, &seeds).map_err(CliError::Input)?;
+    let net = metann::MetaNet::ensemble(nets, &seeds).map_err(CliError::from)?;
     bar.finish_and_clear();
-    net.save(&a.out).map_err(CliError::Io)?;
+    net.save(&a.out)?;
     if let Some(plot) = &a.plot {
         let t: Vec<(f64, f64)> = curve.iter().map(|c| (c.epoch as f64, c.train)).collect();
         let v: Vec<(f64, f64)> = curve

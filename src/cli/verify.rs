@@ -28,7 +28,7 @@ pub fn certificate_file(
     let what = path.display().to_string();
     Record::parse(&text, &what)
         .and_then(|r| r.apply(spec, problem, &what))
-        .map_err(CliError::Input)
+        .map_err(CliError::from)
 }
 
 fn run_verify_dataset(
@@ -37,7 +37,7 @@ fn run_verify_dataset(
     path: &Path,
     options: &Options,
 ) -> Result<Outcome, CliError> {
-    let records = reachbc::learn::dataset::read_records(path, false).map_err(CliError::Input)?;
+    let records = reachbc::learn::dataset::read_records(path, false).map_err(CliError::from)?;
     let start = std::time::Instant::now();
     let (mut valid, mut invalid, mut unknown, mut skipped) = (0usize, 0usize, 0usize, 0usize);
     let mut failures = Vec::new();
@@ -47,7 +47,7 @@ fn run_verify_dataset(
             continue;
         }
         let what = format!("{}:{}", path.display(), line + 1);
-        let (s, p, c) = r.apply(spec, problem, &what).map_err(CliError::Input)?;
+        let (s, p, c) = r.apply(spec, problem, &what).map_err(CliError::from)?;
         match verify::verify(&s, &p, &c, options).verdict {
             Verdict::Valid => valid += 1,
             v => {

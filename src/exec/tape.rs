@@ -1,6 +1,7 @@
 //! Expressions compiled to a straight-line tape for repeated interval
 //! evaluation over many boxes (common subexpressions evaluated once).
 
+use crate::exec::function::CompileError;
 use crate::exec::interval::Interval;
 use crate::symbolic::expr::{Expr, Func};
 use crate::symbolic::rational::as_small_integer;
@@ -29,7 +30,7 @@ pub struct Tape {
 impl Tape {
     /// Compiles `exprs` over the variables named in `vars` (unknown names
     /// and coefficients are rejected).
-    pub fn new(exprs: &[Expr], vars: &[String]) -> Result<Tape, String> {
+    pub fn new(exprs: &[Expr], vars: &[String]) -> Result<Tape, CompileError> {
         let mut b = Builder {
             ops: Vec::new(),
             memo: HashMap::new(),
@@ -103,7 +104,7 @@ impl Builder<'_> {
         self.ops.len() - 1
     }
 
-    fn node(&mut self, e: &Expr) -> Result<usize, String> {
+    fn node(&mut self, e: &Expr) -> Result<usize, CompileError> {
         if let Some(&k) = self.memo.get(e) {
             return Ok(k);
         }
@@ -114,10 +115,14 @@ impl Builder<'_> {
                     .vars
                     .iter()
                     .position(|n| n == &**v)
-                    .ok_or_else(|| format!("unknown variable `{v}`"))?;
+                    .ok_or_else(|| CompileError(format!("unknown variable `{v}`")))?;
                 self.push(Op::Var(i))
             }
-            Expr::Coef(i) => return Err(format!("coefficient a{i} must be substituted")),
+            Expr::Coef(i) => {
+                return Err(CompileError(format!(
+                    "coefficient a{i} must be substituted"
+                )));
+            }
             Expr::Add(xs) | Expr::Mul(xs) => {
                 let mut acc = self.node(&xs[0])?;
                 for t in &xs[1..] {

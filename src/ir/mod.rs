@@ -328,13 +328,23 @@ pub struct TimeAxis {
     pub horizon: Rational,
 }
 
+/// A problem without the `horizon` that simulation needs.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("problem `{problem}` has no `horizon`")]
+pub struct NoHorizon {
+    /// The problem's name.
+    pub problem: String,
+}
+
 impl Problem {
     /// The simulation horizon in seconds, or why the problem has none.
-    pub fn horizon_seconds(&self) -> Result<f64, String> {
+    pub fn horizon_seconds(&self) -> Result<f64, NoHorizon> {
         self.horizon
             .as_ref()
             .map(crate::symbolic::rational::to_f64)
-            .ok_or_else(|| format!("problem `{}` has no `horizon`", self.name))
+            .ok_or_else(|| NoHorizon {
+                problem: self.name.clone(),
+            })
     }
 
     /// The set the flow and unsafe conditions range over.

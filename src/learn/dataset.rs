@@ -15,6 +15,7 @@
 //! next run with the same command removes before resuming; records are
 //! keyed by `(index, augment)`, so nothing is lost or duplicated.
 
+use super::LearnError;
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::instance::Instance;
@@ -47,11 +48,13 @@ struct Axes {
     inputs: Vec<(String, f64, f64)>,
 }
 
-fn axes(spec: &Spec, problem: &Problem) -> Result<Axes, String> {
-    let family = problem
-        .family
-        .as_ref()
-        .ok_or_else(|| format!("problem `{}` has no `family` to sweep", problem.name))?;
+fn axes(spec: &Spec, problem: &Problem) -> Result<Axes, LearnError> {
+    let family = problem.family.as_ref().ok_or_else(|| {
+        LearnError::Invalid(format!(
+            "problem `{}` has no `family` to sweep",
+            problem.name
+        ))
+    })?;
     let base = crate::sim::simulate::initial_box(spec, problem)?;
     let n = spec.states.len();
     let mut center: Vec<(f64, f64)> = base
@@ -68,10 +71,12 @@ fn axes(spec: &Spec, problem: &Problem) -> Result<Axes, String> {
     let model = BarrierModel::build(spec, problem);
     let mut inputs = Vec::new();
     for s in &model.symbolic_inputs {
-        let (lo, hi) = s
-            .range
-            .as_ref()
-            .ok_or_else(|| format!("held input `{}` has no range in `family.inputs`", s.name))?;
+        let (lo, hi) = s.range.as_ref().ok_or_else(|| {
+            LearnError::Invalid(format!(
+                "held input `{}` has no range in `family.inputs`",
+                s.name
+            ))
+        })?;
         inputs.push((s.name.clone(), to_f64(lo), to_f64(hi)));
     }
     let _ = n;
@@ -84,7 +89,7 @@ fn axes(spec: &Spec, problem: &Problem) -> Result<Axes, String> {
 
 /// The first `count` points of the serpentine sweep (all of them, so that
 /// shards agree on the order).
-pub fn sweep(spec: &Spec, problem: &Problem, count: usize) -> Result<Vec<SweepPoint>, String> {
+pub fn sweep(spec: &Spec, problem: &Problem, count: usize) -> Result<Vec<SweepPoint>, LearnError> {
     let ax = axes(spec, problem)?;
     let mut ranges: Vec<(f64, f64)> = Vec::new();
     ranges.extend(ax.center.iter().copied());
@@ -159,7 +164,7 @@ pub fn random_point(
     spec: &Spec,
     problem: &Problem,
     rng: &mut ChaCha8Rng,
-) -> Result<SweepPoint, String> {
+) -> Result<SweepPoint, LearnError> {
     let ax = axes(spec, problem)?;
     let mut draw = |(lo, hi): (f64, f64)| {
         if lo < hi {
@@ -237,7 +242,7 @@ pub struct DatasetSummary {
 
 /// Reads a dataset file: complete records only. A partial last line (a
 /// killed writer) is removed from the file when `repair` is set.
-pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, String> {
+pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, LearnError> {
     let Ok(file) = std::fs::File::open(path) else {
         return Ok(Vec::new());
     };
@@ -250,7 +255,7 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, String> {
         line.clear();
         let n = reader
             .read_line(&mut line)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(LearnError::io("read", path))?;
         if n == 0 {
             break;
         }
@@ -264,10 +269,11 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, String> {
                 good_len += n as u64;
             }
             Err(e) => {
-                return Err(format!(
-                    "{}:{line_no}: not a dataset record: {e}",
-                    path.display()
-                ));
+                return Err(LearnError::NotADataset {
+                    path: path.to_path_buf(),
+                    line: line_no,
+                    message: e.to_string(),
+                });
             }
         }
     }
@@ -276,21 +282,22 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, String> {
         let f = std::fs::OpenOptions::new()
             .write(true)
             .open(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(LearnError::io("open", path))?;
         f.set_len(good_len)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        f.sync_all()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(LearnError::io("truncate", path))?;
+        f.sync_all().map_err(LearnError::io("sync", path))?;
     }
     Ok(records)
 }
 
 /// Appends one record as a whole line and syncs it to disk.
-fn append(file: &mut std::fs::File, record: &Record) -> Result<(), String> {
-    let mut line = serde_json::to_string(record).map_err(|e| e.to_string())?;
+fn append(file: &mut std::fs::File, path: &Path, record: &Record) -> Result<(), LearnError> {
+    // A record always serializes: its maps have string keys.
+    let mut line = serde_json::to_string(record).expect("a record serializes");
     line.push('\n');
-    file.write_all(line.as_bytes()).map_err(|e| e.to_string())?;
-    file.sync_data().map_err(|e| e.to_string())
+    file.write_all(line.as_bytes())
+        .map_err(LearnError::io("write", path))?;
+    file.sync_data().map_err(LearnError::io("sync", path))
 }
 
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
@@ -306,7 +313,7 @@ pub fn generate(
     options: &DatasetOptions,
     out: &Path,
     progress: &mut dyn FnMut(usize, usize),
-) -> Result<DatasetSummary, String> {
+) -> Result<DatasetSummary, LearnError> {
     generate_seeded(spec, problem, options, out, None, progress)
 }
 
@@ -327,13 +334,13 @@ pub fn generate_seeded(
     out: &Path,
     seeder: Option<Seeder<'_>>,
     progress: &mut dyn FnMut(usize, usize),
-) -> Result<DatasetSummary, String> {
+) -> Result<DatasetSummary, LearnError> {
     let start = Instant::now();
     let (k, m) = options.shard;
     if m == 0 || k >= m {
-        return Err(format!(
+        return Err(LearnError::Invalid(format!(
             "invalid shard {k}/{m}: expected K/M with 0 <= K < M"
-        ));
+        )));
     }
     let all = if options.random {
         // Independent seeded draws from the family (the distribution
@@ -371,13 +378,13 @@ pub fn generate_seeded(
             .map(|c| c.coefficients.iter().map(Number::to_f64).collect())
     };
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        std::fs::create_dir_all(parent).map_err(LearnError::io("create", parent))?;
     }
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(out)
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+        .map_err(LearnError::io("open", out))?;
     let mut summary = DatasetSummary {
         points: points.len(),
         ..Default::default()
@@ -432,20 +439,14 @@ pub fn generate_seeded(
                     if s.certified && seeder.is_none() {
                         seed = Some(s.coefficients.clone());
                     }
-                    s.to_record(
-                        &ispec,
-                        &iproblem,
-                        options.mode,
-                        &point.initial,
-                        &point.inputs,
-                    )
+                    s.to_record(&ispec, options.mode, &point.initial, &point.inputs)
                 }
-                Err(e) => Record::failed(e),
+                Err(e) => Record::failed(e.to_string()),
             };
             record.index = Some(idx);
             record.augment = Some(0);
             record.verifier = Some("auto".into());
-            append(&mut file, &record)?;
+            append(&mut file, out, &record)?;
             records.push(record.clone());
             record
         };
@@ -481,7 +482,7 @@ pub fn generate_seeded(
                     );
                     aug.augment = Some(attempt as u64);
                     aug.seconds = Some(report.seconds);
-                    append(&mut file, &aug)?;
+                    append(&mut file, out, &aug)?;
                     records.push(aug);
                 }
             }
@@ -504,11 +505,15 @@ pub fn generate_seeded(
 
 /// Joins shard files into `out` (atomically: written beside it, then
 /// renamed), ordered by `(index, augment)`, each key once.
-pub fn merge(inputs: &[&Path], out: &Path) -> Result<usize, String> {
+pub fn merge(inputs: &[&Path], out: &Path) -> Result<usize, LearnError> {
     let mut all: Vec<Record> = Vec::new();
     for p in inputs {
         if !p.exists() {
-            return Err(format!("{}: no such file", p.display()));
+            return Err(LearnError::Io {
+                action: "read",
+                path: p.to_path_buf(),
+                source: std::io::ErrorKind::NotFound.into(),
+            });
         }
         all.extend(read_records(p, false)?);
     }
@@ -516,11 +521,11 @@ pub fn merge(inputs: &[&Path], out: &Path) -> Result<usize, String> {
     all.dedup_by_key(|r| r.key());
     let tmp = out.with_extension("merge-tmp");
     {
-        let mut f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        let mut f = std::fs::File::create(&tmp).map_err(LearnError::io("create", &tmp))?;
         for r in &all {
-            append(&mut f, r)?;
+            append(&mut f, &tmp, r)?;
         }
     }
-    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::rename(&tmp, out).map_err(LearnError::io("rename", out))?;
     Ok(all.len())
 }

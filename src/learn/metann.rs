@@ -11,6 +11,7 @@
 //! model. Saving is atomic: the weights (`.bpk`) and the metadata (`.json`)
 //! are written beside their final names and renamed, metadata last.
 
+use super::LearnError;
 use super::certify::{CertifyPolicy, first_failure, prove_prediction};
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
@@ -176,13 +177,17 @@ impl MetaNet {
     /// Joins networks trained for the same problem and layer sizes into an
     /// ensemble whose prediction is the mean of theirs (the first one's
     /// metadata describes the model; its figures are the first member's).
-    pub fn ensemble(nets: Vec<MetaNet>, seeds: &[u64]) -> Result<MetaNet, String> {
+    pub fn ensemble(nets: Vec<MetaNet>, seeds: &[u64]) -> Result<MetaNet, LearnError> {
         let mut nets = nets.into_iter();
-        let mut first = nets.next().ok_or("an ensemble needs a member")?;
+        let mut first = nets
+            .next()
+            .ok_or_else(|| LearnError::Invalid("an ensemble needs a member".into()))?;
         for (k, net) in nets.enumerate() {
             let (a, b) = (&first.meta, &net.meta);
             if a.sizes != b.sizes || a.basis != b.basis || a.features != b.features {
-                return Err("ensemble members differ in layers, basis or features".into());
+                return Err(LearnError::Model(
+                    "ensemble members differ in layers, basis or features".into(),
+                ));
             }
             let m = net.meta;
             first.meta.members.push(MemberMeta {
@@ -335,7 +340,7 @@ impl Accelerator {
     }
 
     /// The burn device, or why this build cannot use it.
-    pub fn device(self) -> Result<Device, String> {
+    pub fn device(self) -> Result<Device, LearnError> {
         match self {
             Accelerator::Cpu => Ok(Device::flex()),
             #[cfg(feature = "gpu")]
@@ -344,10 +349,10 @@ impl Accelerator {
                 Some(n) => burn::tensor::DeviceKind::DiscreteGpu(n),
             })),
             #[cfg(not(feature = "gpu"))]
-            Accelerator::Gpu(_) => Err(
+            Accelerator::Gpu(_) => Err(LearnError::Invalid(
                 "this reachbc was built without GPU support; rebuild with `cargo build --release --features gpu`"
                     .into(),
-            ),
+            )),
         }
     }
 }
@@ -445,7 +450,7 @@ pub fn train(
     records: &[Record],
     options: &TrainOptions,
     progress: &mut dyn FnMut(usize, usize, f64, f64),
-) -> Result<(MetaNet, Vec<EpochLoss>), String> {
+) -> Result<(MetaNet, Vec<EpochLoss>), LearnError> {
     let names = feature_names(spec, problem);
     let basis: Vec<String> = BarrierModel::build(spec, problem)
         .basis
@@ -457,8 +462,7 @@ pub fn train(
         outputs: model_.basis.clone(),
         x: model_.states.clone(),
         p: vec![],
-    })
-    .map_err(|e| e.to_string())?;
+    })?;
     let lie_fn = crate::exec::function::Interpreter::new(&crate::exec::function::FunctionSpec {
         outputs: model_.lie_basis.clone(),
         x: model_.states.clone(),
@@ -467,8 +471,7 @@ pub fn train(
             .iter()
             .map(|s| s.name.clone())
             .collect(),
-    })
-    .map_err(|e| e.to_string())?;
+    })?;
     let mut xs = Vec::new();
     let mut ys = Vec::new();
     let mut hinge_rows: Vec<(Vec<f32>, f32)> = Vec::new();
@@ -482,11 +485,11 @@ pub fn train(
         };
         let c: Vec<f64> = c.coefficients.iter().map(Number::to_f64).collect();
         if c.len() != basis.len() {
-            return Err(format!(
+            return Err(LearnError::Invalid(format!(
                 "a record has {} coefficients, but the template has {}",
                 c.len(),
                 basis.len()
-            ));
+            )));
         }
         xs.push(features(&initial, &inputs, &names));
         // Every condition is invariant under B -> s·B for s > 0, so the
@@ -532,10 +535,10 @@ pub fn train(
         ys.push(c);
     }
     if xs.len() < 4 {
-        return Err(format!(
+        return Err(LearnError::Invalid(format!(
             "the dataset has {} certified records; at least 4 are needed",
             xs.len()
-        ));
+        )));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut order: Vec<usize> = (0..xs.len()).collect();
@@ -635,7 +638,8 @@ pub fn train(
             }
         }
     }
-    let (val_loss, train_loss, epochs, model) = best.ok_or("no epoch ran")?;
+    let (val_loss, train_loss, epochs, model) =
+        best.ok_or_else(|| LearnError::Invalid("no epoch ran".into()))?;
     let meta = ModelMeta {
         spec: spec.name.clone(),
         problem: problem.name.clone(),
@@ -873,78 +877,81 @@ impl MetaNet {
 
     /// Saves atomically: `PATH.bpk` (weights) and `PATH.json` (metadata),
     /// each written under a temporary name and renamed, metadata last.
-    pub fn save(&self, path: &Path) -> Result<(), String> {
+    pub fn save(&self, path: &Path) -> Result<(), LearnError> {
         let (w, j) = (weights(path), sidecar(path));
         if let Some(parent) = w.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+            std::fs::create_dir_all(parent).map_err(LearnError::io("create", parent))?;
         }
-        let put = |mlp: &Mlp, w: &Path| -> Result<(), String> {
+        let put = |mlp: &Mlp, w: &Path| -> Result<(), LearnError> {
             let w_tmp = w.with_extension("tmp.bpk");
-            mlp.clone()
-                .save_file(&w_tmp)
-                .map_err(|e| format!("{}: {e:?}", w_tmp.display()))?;
-            std::fs::rename(&w_tmp, w).map_err(|e| format!("{}: {e}", w.display()))
+            mlp.clone().save_file(&w_tmp).map_err(|e| {
+                LearnError::io("write", &w_tmp)(std::io::Error::other(format!("{e:?}")))
+            })?;
+            std::fs::rename(&w_tmp, w).map_err(LearnError::io("rename", w))
         };
         put(&self.mlp, &w)?;
         for (k, (mlp, _)) in self.members.iter().enumerate() {
             put(mlp, &member_weights(path, k + 1))?;
         }
         let j_tmp = j.with_extension("tmp.json");
-        let text = serde_json::to_string_pretty(&self.meta).map_err(|e| e.to_string())?;
-        std::fs::write(&j_tmp, text).map_err(|e| format!("{}: {e}", j_tmp.display()))?;
-        std::fs::rename(&j_tmp, &j).map_err(|e| format!("{}: {e}", j.display()))
+        // The metadata always serializes: plain numbers, strings and lists.
+        let text = serde_json::to_string_pretty(&self.meta).expect("metadata serializes");
+        std::fs::write(&j_tmp, text).map_err(LearnError::io("write", &j_tmp))?;
+        std::fs::rename(&j_tmp, &j).map_err(LearnError::io("rename", &j))
     }
 
     /// Loads a model saved by [`MetaNet::save`] for use with `problem`;
     /// a model trained for another template or system is an error.
-    pub fn load(path: &Path, spec: &Spec, problem: &Problem) -> Result<MetaNet, String> {
+    pub fn load(path: &Path, spec: &Spec, problem: &Problem) -> Result<MetaNet, LearnError> {
         let (w, j) = (weights(path), sidecar(path));
-        let text =
-            std::fs::read_to_string(&j).map_err(|e| format!("cannot read {}: {e}", j.display()))?;
+        let text = std::fs::read_to_string(&j).map_err(LearnError::io("read", &j))?;
         let meta: ModelMeta = serde_json::from_str(&text)
-            .map_err(|e| format!("{}: not a reachbc model: {e}", j.display()))?;
+            .map_err(|e| LearnError::Model(format!("{}: not a reachbc model: {e}", j.display())))?;
         let basis: Vec<String> = BarrierModel::build(spec, problem)
             .basis
             .iter()
             .map(|m| m.to_string())
             .collect();
         if meta.basis != basis {
-            return Err(format!(
+            return Err(LearnError::Model(format!(
                 "{}: the model was trained for template basis [{}], but problem `{}` has [{}]",
                 j.display(),
                 meta.basis.join(", "),
                 problem.name,
                 basis.join(", ")
-            ));
+            )));
         }
         if meta.fingerprint != fingerprint(spec, problem)
             || meta.features != feature_names(spec, problem)
         {
-            return Err(format!(
+            return Err(LearnError::Model(format!(
                 "{}: the model was trained for `{}`/`{}`, whose states, dynamics or inputs differ from this problem's",
                 j.display(),
                 meta.spec,
                 meta.problem
-            ));
+            )));
         }
         if !w.exists() {
-            return Err(format!("{}: missing weights file", w.display()));
+            return Err(LearnError::Model(format!(
+                "{}: missing weights file",
+                w.display()
+            )));
         }
         let device = Device::flex();
         let get = |w: &Path| {
             Mlp::new(&meta.sizes, &device)
                 .try_load_file(w)
-                .map_err(|e| format!("{}: {e:?}", w.display()))
+                .map_err(|e| LearnError::Model(format!("{}: {e:?}", w.display())))
         };
         let mlp = get(&w)?;
         let mut members = Vec::new();
         for k in 1..=meta.members.len() {
             let w = member_weights(path, k);
             if !w.exists() {
-                return Err(format!(
+                return Err(LearnError::Model(format!(
                     "{}: missing weights of ensemble member {k}",
                     w.display()
-                ));
+                )));
             }
             let m = get(&w)?;
             let d = dense_layers(&m);
@@ -1069,7 +1076,10 @@ pub struct CertifyOptions {
 impl CertifyOptions {
     /// The problem's own settings (mode, bloats, horizon, samples, seed)
     /// with a total budget; the problem needs a horizon.
-    pub fn for_problem(problem: &Problem, timeout: Duration) -> Result<CertifyOptions, String> {
+    pub fn for_problem(
+        problem: &Problem,
+        timeout: Duration,
+    ) -> Result<CertifyOptions, crate::ir::NoHorizon> {
         let mut simulation = crate::sim::simulate::Settings::new(problem.horizon_seconds()?);
         simulation.samples = problem.simulation.samples.unwrap_or(32);
         simulation.seed = problem.simulation.seed.unwrap_or(0);
@@ -1090,10 +1100,12 @@ pub fn certify(
     problem: &Problem,
     features: &[f64],
     options: &CertifyOptions,
-) -> Result<Certified, String> {
-    let compiled =
-        crate::sim::simulate::CompiledField::new(spec, problem, crate::sim::simulate::Backend::Jit)
-            .map_err(|e| e.to_string())?;
+) -> Result<Certified, LearnError> {
+    let compiled = crate::sim::simulate::CompiledField::new(
+        spec,
+        problem,
+        crate::sim::simulate::Backend::Jit,
+    )?;
     let field = crate::sim::integrate::Field::new(compiled.function.as_ref(), vec![]);
     certify_with(net, spec, problem, features, &field, options)
 }
@@ -1107,18 +1119,19 @@ pub fn certify_with(
     features: &[f64],
     field: &crate::sim::integrate::Field<'_>,
     options: &CertifyOptions,
-) -> Result<Certified, String> {
+) -> Result<Certified, LearnError> {
     let start = Instant::now();
     let mut times = CertifyTimes::default();
     let prediction = net.predict(features);
     times.predict = start.elapsed().as_secs_f64();
     if prediction.iter().any(|v| !v.is_finite()) {
-        return Err("the model predicted a non-finite coefficient".into());
+        return Err(LearnError::Model(
+            "the model predicted a non-finite coefficient".into(),
+        ));
     }
     let t = Instant::now();
     let initial = crate::sim::simulate::initial_box(spec, problem)?;
-    let sim = crate::sim::simulate::simulate(field, &initial, &options.simulation)
-        .map_err(|e| e.to_string())?;
+    let sim = crate::sim::simulate::simulate(field, &initial, &options.simulation)?;
     times.simulate = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let model = crate::model::BarrierModel::build(spec, problem);
@@ -1168,6 +1181,7 @@ pub fn certify_with(
                 simulation: sim,
                 report: Some(p.report),
                 failure: None,
+                basis: model.basis.clone(),
             };
             return Ok(Certified {
                 path: p.path,
@@ -1258,12 +1272,14 @@ pub fn evaluate(
     tests: usize,
     seed: u64,
     options: &CertifyOptions,
-) -> Result<Evaluation, String> {
+) -> Result<Evaluation, LearnError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     // The family's field, compiled once: held inputs are its arguments.
-    let compiled =
-        crate::sim::simulate::CompiledField::new(spec, problem, crate::sim::simulate::Backend::Jit)
-            .map_err(|e| e.to_string())?;
+    let compiled = crate::sim::simulate::CompiledField::new(
+        spec,
+        problem,
+        crate::sim::simulate::Backend::Jit,
+    )?;
     let (mut first, mut fitted, mut after) = (0usize, 0usize, 0usize);
     let mut pv = Vec::new();
     let mut with_sim = Vec::new();
@@ -1287,7 +1303,9 @@ pub fn evaluate(
                     .iter()
                     .find(|(n, _)| n == name)
                     .map(|(_, v)| to_f64(v))
-                    .ok_or_else(|| format!("the family gives no value for input `{name}`"))
+                    .ok_or_else(|| {
+                        LearnError::Invalid(format!("the family gives no value for input `{name}`"))
+                    })
             })
             .collect::<Result<_, _>>()?;
         let field = crate::sim::integrate::Field::new(compiled.function.as_ref(), p);

@@ -3,20 +3,24 @@
 //! command line, or a sweep point), and the working region and mode its
 //! certificate is checked on.
 
-use super::closed_loop;
+use super::{BarrierModel, closed_loop};
 use crate::ir::{Mode, Problem, Shape, Spec};
 use crate::symbolic::rational::Rational;
+use std::sync::OnceLock;
 
 /// A problem instance: a copy of the spec with the instance's sets added,
 /// and the problem pointing at them. [`Instance::of`] copies the spec once;
 /// every `with_*` step changes it in place, so an instance with many sets
 /// (region rows, obstacles) costs one copy.
+///
+/// [`Instance::model`] builds the symbolic model once, on first use; it
+/// depends on the dynamics, controllers, template and held inputs only,
+/// so [`Instance::with_inputs`] drops it and the set-changing steps keep it.
 #[derive(Clone, Debug)]
 pub struct Instance {
-    /// The spec, with the instance's sets appended.
-    pub spec: Spec,
-    /// The problem, with the instance's initial set, inputs, region and mode.
-    pub problem: Problem,
+    spec: Spec,
+    problem: Problem,
+    model: OnceLock<BarrierModel>,
 }
 
 impl Instance {
@@ -25,7 +29,24 @@ impl Instance {
         Instance {
             spec: spec.clone(),
             problem: problem.clone(),
+            model: OnceLock::new(),
         }
+    }
+
+    /// The spec, with the instance's sets appended.
+    pub fn spec(&self) -> &Spec {
+        &self.spec
+    }
+
+    /// The problem, with the instance's initial set, inputs, region and mode.
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    /// The instance's symbolic model, built on first use.
+    pub fn model(&self) -> &BarrierModel {
+        self.model
+            .get_or_init(|| BarrierModel::build(&self.spec, &self.problem))
     }
 
     /// Replaces the initial set by the box `initial` (one interval per state).
@@ -45,6 +66,7 @@ impl Instance {
         for (name, v) in inputs {
             if let Some(i) = self.spec.inputs.iter().position(|n| n == name) {
                 self.problem.input_values[i] = Some(v.clone());
+                self.model = OnceLock::new();
             }
         }
         self
@@ -73,18 +95,69 @@ impl Instance {
     }
 }
 
+/// Why an instance cannot be formed from a problem and the values given.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum InstanceError {
+    /// The initial set is not a box (simulation starts from a box).
+    #[error("the initial set `{set}` must be a box to be simulated")]
+    InitialNotBox {
+        /// The set's name.
+        set: String,
+    },
+    /// The initial box leaves a state unbounded.
+    #[error("the initial box `{set}` does not bound state `{state}`")]
+    InitialUnbounded {
+        /// The set's name.
+        set: String,
+        /// The unbounded state.
+        state: String,
+    },
+    /// An `--initial` override with `lo > hi`.
+    #[error("--initial: empty interval for `{state}`")]
+    EmptyInterval {
+        /// The state overridden.
+        state: String,
+    },
+    /// Held inputs left without values.
+    #[error(
+        "problem `{problem}` holds input(s) {} without values: give them with --input (e.g. --input {}=1)",
+        .missing.join(", "),
+        .missing[0]
+    )]
+    InputsWithoutValues {
+        /// The problem's name.
+        problem: String,
+        /// The inputs without values (at least one).
+        missing: Vec<String>,
+    },
+    /// Time augmentation of a problem that already has a time state.
+    #[error("problem `{problem}` is already time-augmented")]
+    AlreadyTimeAugmented {
+        /// The problem's name.
+        problem: String,
+    },
+    /// The sound horizon needs the working region's boundary.
+    #[error("the sound horizon needs a convex working region, but `{set}` is not")]
+    RegionNotConvex {
+        /// The region's name.
+        set: String,
+    },
+    /// The problem has no horizon.
+    #[error(transparent)]
+    NoHorizon(#[from] crate::ir::NoHorizon),
+}
+
 /// Exact bounds per state, in state order.
 pub type ExactBox = Vec<(Rational, Rational)>;
 
 /// The problem's initial box, exactly as the spec states it. The initial
 /// set must be a box that bounds every state.
-pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, String> {
+pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, InstanceError> {
     let set = &spec.sets[problem.initial];
     let Shape::Box(bounds) = &set.shape else {
-        return Err(format!(
-            "the initial set `{}` must be a box to be simulated",
-            set.name
-        ));
+        return Err(InstanceError::InitialNotBox {
+            set: set.name.clone(),
+        });
     };
     let mut out = vec![None; spec.states.len()];
     for (i, lo, hi) in bounds {
@@ -93,11 +166,9 @@ pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, String> {
     out.into_iter()
         .enumerate()
         .map(|(i, b)| {
-            b.ok_or_else(|| {
-                format!(
-                    "the initial box `{}` does not bound state `{}`",
-                    set.name, spec.states[i]
-                )
+            b.ok_or_else(|| InstanceError::InitialUnbounded {
+                set: set.name.clone(),
+                state: spec.states[i].clone(),
             })
         })
         .collect()
@@ -109,14 +180,13 @@ pub fn initial_with(
     spec: &Spec,
     problem: &Problem,
     overrides: &[(usize, Rational, Rational)],
-) -> Result<ExactBox, String> {
+) -> Result<ExactBox, InstanceError> {
     let mut exact = initial_box(spec, problem)?;
     for (i, lo, hi) in overrides {
         if lo > hi {
-            return Err(format!(
-                "--initial: empty interval for `{}`",
-                spec.states[*i]
-            ));
+            return Err(InstanceError::EmptyInterval {
+                state: spec.states[*i].clone(),
+            });
         }
         exact[*i] = (lo.clone(), hi.clone());
     }
@@ -139,19 +209,16 @@ pub fn require_inputs(
     spec: &Spec,
     problem: &Problem,
     given: Vec<(String, Rational)>,
-) -> Result<Vec<(String, Rational)>, String> {
-    let open = open_inputs(spec, problem);
-    let missing: Vec<&str> = open
-        .iter()
-        .filter(|n| !given.iter().any(|(m, _)| m == *n))
-        .map(String::as_str)
+) -> Result<Vec<(String, Rational)>, InstanceError> {
+    let missing: Vec<String> = open_inputs(spec, problem)
+        .into_iter()
+        .filter(|n| !given.iter().any(|(m, _)| m == n))
         .collect();
-    if let Some(first) = missing.first() {
-        return Err(format!(
-            "problem `{}` holds input(s) {} without values: give them with --input (e.g. --input {first}=1)",
-            problem.name,
-            missing.join(", "),
-        ));
+    if !missing.is_empty() {
+        return Err(InstanceError::InputsWithoutValues {
+            problem: problem.name.clone(),
+            missing,
+        });
     }
     Ok(given)
 }

@@ -99,12 +99,11 @@ pub fn time_augmented(
     spec: &Spec,
     problem: &Problem,
     horizon: &Rational,
-) -> Result<(Spec, Problem), String> {
+) -> Result<(Spec, Problem), instance::InstanceError> {
     if problem.time.is_some() {
-        return Err(format!(
-            "problem `{}` is already time-augmented",
-            problem.name
-        ));
+        return Err(instance::InstanceError::AlreadyTimeAugmented {
+            problem: problem.name.clone(),
+        });
     }
     let mut s = spec.clone();
     let mut name = String::from("t");
@@ -118,10 +117,9 @@ pub fn time_augmented(
     s.states.push(name.clone());
     s.dynamics.push(sx::int(1));
     if formula::boundary(&s, problem.region()).is_none() {
-        return Err(format!(
-            "the sound horizon needs a convex working region, but `{}` is not",
-            s.sets[problem.region()].name
-        ));
+        return Err(instance::InstanceError::RegionNotConvex {
+            set: s.sets[problem.region()].name.clone(),
+        });
     }
     let zero = Rational::from_integer(0.into());
     let initial = match &s.sets[problem.initial].shape {
@@ -253,7 +251,9 @@ impl BarrierModel {
     }
 }
 
-fn combine(basis: &[Expr], c: &[Rational]) -> Expr {
+/// `Σ c_i m_i` over `basis`, expanded: the polynomial of coefficients `c`
+/// in a template's monomials (what [`BarrierModel::barrier`] returns).
+pub fn combine(basis: &[Expr], c: &[Rational]) -> Expr {
     sx::expand(&sx::add(
         basis
             .iter()

@@ -20,24 +20,74 @@
 //! time-augmented certificate ([`crate::model::time_augmented`]) and falls
 //! back to the working-region mode, saying so, when none is found in time.
 
+use crate::exec::function::CompileError;
 use crate::exec::interval::Interval;
 use crate::ir::{Mode, Plan, Problem, Shape, Spec};
-use crate::learn::certify::{CertifyPolicy, prove_prediction};
+use crate::learn::certify::{CertifyPolicy, Proved, prove_prediction};
 use crate::learn::metann::MetaNet;
 use crate::model::formula::{self, Formula};
-use crate::model::instance::Instance;
-use crate::sim::enclosure::{Enclosure, EnclosureOptions, Flow};
-use crate::sim::integrate::{Field, Method, Trajectory, integrate};
+use crate::model::instance::{Instance, InstanceError};
+use crate::sim::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow};
+use crate::sim::integrate::{Field, IntegrationError, Method, Trajectory, integrate};
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, Backend, CompiledField, Settings};
 use crate::symbolic::expr::Expr;
 use crate::symbolic::rational::{Rational, exact_all, rational_from_f64, to_f64};
-use crate::synth::{self, SynthOptions};
+use crate::synth::{self, SynthError, SynthOptions};
 use crate::verify::{self, Verdict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use std::time::{Duration, Instant};
+
+/// A prediction that was not proved: the prediction (when the model gave a
+/// finite one) and the last verification report.
+type Unproved = (Option<Vec<f64>>, Option<verify::Report>);
+
+/// One step's instance (see `Planner::step_instance`).
+struct StepInstance {
+    start: Instant,
+    deadline: Instant,
+    canon: Canonical,
+    /// The held inputs, clamped to the family.
+    u: Vec<f64>,
+    /// Their values in the compiled field's argument order.
+    p: Vec<f64>,
+    /// The sensing box around the state.
+    initial: Vec<(f64, f64)>,
+    /// The trajectory of the state under `u` over the step (RK4).
+    centre: Trajectory,
+    ispec: Spec,
+    iproblem: Problem,
+    model: crate::model::BarrierModel,
+    settings: Settings,
+    enclosure: Option<Result<Enclosure, EnclosureError>>,
+    enclose_seconds: f64,
+}
+
+/// Why a plan could not be run (a step that is not certified is not an
+/// error: the run stops and says so).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// A field, basis or enclosure could not be compiled.
+    #[error(transparent)]
+    Compile(#[from] CompileError),
+    /// The plan's problem does not form an instance.
+    #[error(transparent)]
+    Instance(#[from] InstanceError),
+    /// The enclosure field could not be built.
+    #[error(transparent)]
+    Enclosure(#[from] EnclosureError),
+    /// Synthesis could not run.
+    #[error(transparent)]
+    Synth(#[from] SynthError),
+    /// A simulated trajectory failed.
+    #[error(transparent)]
+    Simulation(#[from] IntegrationError),
+    /// The plan, its controllers or its model do not fit together.
+    #[error("{0}")]
+    Invalid(String),
+}
 
 /// How each step's certificate is stated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -308,7 +358,7 @@ impl<'a> Planner<'a> {
         net: Option<&'a MetaNet>,
         obstacles: Option<&[BoxObstacle]>,
         options: PlanOptions,
-    ) -> Result<Planner<'a>, String> {
+    ) -> Result<Planner<'a>, PlanError> {
         let mut s = spec.clone();
         let problem = spec.problems[plan.problem].clone();
         let (obstacle_set, components) = match obstacles {
@@ -347,7 +397,7 @@ impl<'a> Planner<'a> {
                 (formula::membership(&s, c), bounds)
             })
             .collect();
-        let field = CompiledField::new(&s, &problem, Backend::Jit).map_err(|e| e.to_string())?;
+        let field = CompiledField::new(&s, &problem, Backend::Jit)?;
         let basis = synth::LearnerBasis::compile(&s, &problem)?;
         let flow = if options.mode == HorizonMode::SoundHorizon {
             let model = crate::model::BarrierModel::build(&s, &problem);
@@ -362,7 +412,7 @@ impl<'a> Planner<'a> {
                     s.inputs
                         .iter()
                         .position(|x| x == n)
-                        .ok_or(format!("unknown input `{n}`"))
+                        .ok_or_else(|| PlanError::Invalid(format!("unknown input `{n}`")))
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             Some((Flow::new(&model.field, &model.states, &names)?, index))
@@ -371,17 +421,17 @@ impl<'a> Planner<'a> {
         };
         let timed = if options.mode == HorizonMode::SoundHorizon {
             let (ts, tp) = crate::model::time_augmented(&s, &problem, &plan.step)?;
-            Some(CompiledField::new(&ts, &tp, Backend::Jit).map_err(|e| e.to_string())?)
+            Some(CompiledField::new(&ts, &tp, Backend::Jit)?)
         } else {
             None
         };
         if let Some(net) = net
             && net.meta.problem != problem.name
         {
-            return Err(format!(
+            return Err(PlanError::Invalid(format!(
                 "the model was trained for problem `{}`, but plan `{}` uses `{}`",
                 net.meta.problem, plan.name, problem.name
-            ));
+            )));
         }
         Ok(Planner {
             spec: s,
@@ -406,7 +456,7 @@ impl<'a> Planner<'a> {
     }
 
     /// Runs the whole plan.
-    pub fn run(&self, progress: &dyn Fn(&Step)) -> Result<PlanRun, String> {
+    pub fn run(&self, progress: &dyn Fn(&Step)) -> Result<PlanRun, PlanError> {
         let horizon = to_f64(&self.plan.horizon);
         let step = to_f64(&self.plan.step);
         let steps_total = ((horizon / step) - 1e-9).ceil().max(1.0) as usize;
@@ -485,7 +535,7 @@ impl<'a> Planner<'a> {
 
     /// The attempts of one step from centre `state`: base first, then the
     /// safe controllers until one is certified.
-    fn step(&self, state: &[f64], k: usize) -> Result<Vec<Attempt>, String> {
+    fn step(&self, state: &[f64], k: usize) -> Result<Vec<Attempt>, PlanError> {
         let mut attempts: Vec<Attempt> = Vec::new();
         let base = &self.spec.controllers[self.plan.base];
         let u = self.inputs_of(base.parametric.as_slice(), &[], state)?;
@@ -557,12 +607,14 @@ impl<'a> Planner<'a> {
         laws: &[Option<Expr>],
         bind: &[(String, f64)],
         state: &[f64],
-    ) -> Result<Vec<f64>, String> {
+    ) -> Result<Vec<f64>, PlanError> {
         let spec = &self.spec;
         laws.iter()
             .enumerate()
             .map(|(i, law)| {
-                let law = law.as_ref().ok_or("the controller holds an input")?;
+                let law = law
+                    .as_ref()
+                    .ok_or_else(|| PlanError::Invalid("the controller holds an input".into()))?;
                 let v = law.eval_f64(
                     &|n| {
                         if let Some(j) = spec.states.iter().position(|s| s == n) {
@@ -582,28 +634,73 @@ impl<'a> Planner<'a> {
                 if v.is_finite() {
                     Ok(v)
                 } else {
-                    Err(format!(
+                    Err(PlanError::Invalid(format!(
                         "input `{}` is not finite at state {state:?}",
                         spec.inputs[i]
-                    ))
+                    )))
                 }
             })
             .collect()
     }
 
-    /// Certifies holding `u` for one step from the box around `state`.
+    /// Certifies holding `u` for one step from the box around `state`:
+    /// the step's instance, then working-region certification (prediction,
+    /// repair), then in sound-horizon mode the proof of the horizon.
     fn attempt(
         &self,
         controller: &str,
         u: Vec<f64>,
         state: &[f64],
         k: usize,
-    ) -> Result<Attempt, String> {
+    ) -> Result<Attempt, PlanError> {
+        let step = self.step_instance(state, u, k)?;
+        let attempt = Attempt {
+            controller: controller.to_string(),
+            inputs: self
+                .spec
+                .inputs
+                .iter()
+                .cloned()
+                .zip(step.u.iter().copied())
+                .collect(),
+            certified: false,
+            mode: self.options.mode,
+            horizon_proof: None,
+            horizon_note: None,
+            tube: None,
+            path: "failed",
+            reason: None,
+            coefficients: Vec::new(),
+            epsilon: 0.0,
+            times: AttemptTimes::default(),
+            report: None,
+            centre: step.centre.clone(),
+            region: None,
+            barrier: None,
+            variables: self.spec.states.clone(),
+            unsafe_point: None,
+        };
+        let attempt = self.working_region(&step, attempt)?;
+        if self.options.mode != HorizonMode::SoundHorizon {
+            return Ok(attempt);
+        }
+        self.sound_horizon(&step, attempt)
+    }
+
+    /// The instance of one step from `state` holding `u` (clamped to the
+    /// family): the sensing box, the obstacles as unsafe set, the model,
+    /// the simulation settings and, in sound-horizon mode, the validated
+    /// enclosure of the step's trajectories.
+    fn step_instance(
+        &self,
+        state: &[f64],
+        u: Vec<f64>,
+        k: usize,
+    ) -> Result<StepInstance, PlanError> {
         let start = Instant::now();
         let deadline = start + self.options.budget;
         let spec = &self.spec;
         let n = spec.states.len();
-        let times = AttemptTimes::default();
         // The canonical instance, and the inputs clamped to the family.
         let canon = Canonical::of(spec, self.plan, &self.problem, state, &u);
         let u = canon.inputs_original.clone();
@@ -634,10 +731,7 @@ impl<'a> Planner<'a> {
             Method::Rk4 {
                 step: self.options.check_step,
             },
-        )
-        .map_err(|e| e.to_string())?;
-        let named: Vec<(String, f64)> =
-            spec.inputs.iter().cloned().zip(u.iter().copied()).collect();
+        )?;
         let mut settings = Settings::new(to_f64(&self.plan.step));
         // Fixed-step RK4 at the adaptive method's step cap (T_r / 200): on
         // smooth fields it is as accurate there, and all start points
@@ -647,178 +741,211 @@ impl<'a> Planner<'a> {
         };
         settings.samples = self.options.samples;
         settings.seed = self.options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        let attempt = Attempt {
-            controller: controller.to_string(),
-            inputs: named,
-            certified: false,
-            mode: self.options.mode,
-            horizon_proof: None,
-            horizon_note: None,
-            tube: None,
-            path: "failed",
-            reason: None,
-            coefficients: Vec::new(),
-            epsilon: 0.0,
-            times: AttemptTimes::default(),
-            report: None,
-            centre,
-            region: None,
-            barrier: None,
-            variables: spec.states.clone(),
-            unsafe_point: None,
-        };
-        let tb_settings = settings.clone();
         let model = crate::model::BarrierModel::build(&ispec, &iproblem);
         // In sound-horizon mode the validated enclosure comes first: a
         // prediction is then verified on Xb widened to contain it, so that
         // one verification proves both the certificate and the horizon.
         let t = Instant::now();
         let enclosure = match self.options.mode {
-            HorizonMode::SoundHorizon => Some(self.enclose(&initial, &u)),
+            HorizonMode::SoundHorizon => self.enclose(&initial, &u),
             HorizonMode::WorkingRegion => None,
         };
-        let enclose_seconds = t.elapsed().as_secs_f64();
-        let working = |mut attempt: Attempt, mut times: AttemptTimes| -> Result<Attempt, String> {
-            attempt.mode = HorizonMode::WorkingRegion;
-            // Working-region mode: predict, map back, verify, repair.
-            let t = Instant::now();
-            let sim = simulate::simulate(&field, &initial, &settings).map_err(|e| e.to_string())?;
-            times.simulate = t.elapsed().as_secs_f64();
-            let bloats = synth::bloats_of(&self.problem);
-            let mut seed = None;
-            let mut last_report = None;
-            if let Some(net) = self.net {
-                let t = Instant::now();
-                let f = canon.features(spec, &net.meta.features);
-                let b = net.predict(&f);
-                let a = canon.to_original(spec, &self.problem, &b);
-                times.predict = t.elapsed().as_secs_f64();
-                if a.iter().all(|v| v.is_finite()) {
-                    let t = Instant::now();
-                    // A failed prediction costs verification time, so it is
-                    // tried on the first bloat value only (in the collision
-                    // suite every prediction that was proved at all was proved
-                    // there), stopping at the first condition not proved.
-                    // A prediction whose level set misses part of X0 gets one
-                    // more check at the level that covers X0's samples.
-                    let region = |bloat: Bloat| match &enclosure {
-                        Some(Ok(e)) => e.widened(&sim.region.bloated(bloat)),
-                        _ => sim.region.bloated(bloat),
-                    };
-                    let variants = |a: &[f64], report: &verify::Report| -> Vec<Vec<f64>> {
-                        let init_failed = report
-                            .conditions
-                            .iter()
-                            .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
-                        if init_failed {
-                            crate::learn::metann::fit_level(&model, a, &initial)
-                                .into_iter()
-                                .collect()
-                        } else {
-                            Vec::new()
-                        }
-                    };
-                    let policy = CertifyPolicy {
-                        bloats: &bloats[..1],
-                        region: &region,
-                        mode: Mode::WorkingRegion,
-                        check_timeout: Duration::from_millis(100),
-                        deadline,
-                        variants: &variants,
-                    };
-                    match prove_prediction(&ispec, &iproblem, &model, &a, &policy) {
-                        Ok(p) => {
-                            times.verify = t.elapsed().as_secs_f64();
-                            attempt.barrier = Some(model.barrier(&exact_all(&p.coefficients)));
-                            attempt.certified = true;
-                            attempt.path = p.path.as_str();
-                            attempt.epsilon = bloat_value(p.bloat);
-                            attempt.coefficients = p.coefficients;
-                            attempt.region = Some(p.region);
-                            attempt.report = Some(p.report);
-                            times.total = start.elapsed().as_secs_f64();
-                            attempt.times = times;
-                            return Ok(attempt);
-                        }
-                        Err(not) => last_report = not.last_report,
-                    }
-                    times.verify = t.elapsed().as_secs_f64();
-                    seed = Some(a);
-                }
-            }
-            let t = Instant::now();
-            let so = SynthOptions {
-                timeout: deadline
-                    .saturating_duration_since(Instant::now())
-                    .max(Duration::from_millis(1)),
-                mode: Mode::WorkingRegion,
-                bloats,
-                seed: settings.seed,
-                // Unseeded: seeding CEGIS with the failed prediction (its
-                // objective then stays near it) certified fewer plan steps in
-                // the collision suite than a fresh start.
-                seed_coefficients: None,
-                simulation: settings,
-                max_iterations: 30,
-                interior: synth::Interior::NONE,
-                seed_weight: 0.5,
-            };
-            let bp = held_values(self.basis.inputs(), &spec.inputs, &u);
-            let r = synth::synthesize_from(&ispec, &iproblem, sim, &so, Some((&self.basis, bp)))?;
-            times.repair += t.elapsed().as_secs_f64();
-            times.total = start.elapsed().as_secs_f64();
-            let path = if seed.is_some() {
-                "repaired"
-            } else {
-                "synthesized"
-            };
-            attempt.report = r.report.clone().or(last_report.clone());
-            if r.certified {
-                attempt.barrier = Some(model.barrier(&exact_all(&r.coefficients)));
+        Ok(StepInstance {
+            start,
+            deadline,
+            canon,
+            u,
+            p,
+            initial,
+            centre,
+            ispec,
+            iproblem,
+            model,
+            settings,
+            enclosure,
+            enclose_seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Working-region certification of a step: the model's prediction
+    /// (with its fitted level), else CEGIS repair.
+    fn working_region(
+        &self,
+        step: &StepInstance,
+        mut attempt: Attempt,
+    ) -> Result<Attempt, PlanError> {
+        let mut times = AttemptTimes::default();
+        attempt.mode = HorizonMode::WorkingRegion;
+        let field = Field::new(self.field.function.as_ref(), step.p.clone());
+        let t = Instant::now();
+        let sim = simulate::simulate(&field, &step.initial, &step.settings)?;
+        times.simulate = t.elapsed().as_secs_f64();
+        let bloats = synth::bloats_of(&self.problem);
+        let (seed, last_report) = match self.predicted(step, &sim, &bloats, &mut times) {
+            Ok((p, verify_seconds)) => {
+                times.verify = verify_seconds;
+                attempt.barrier = Some(step.model.barrier(&exact_all(&p.coefficients)));
                 attempt.certified = true;
-                attempt.path = path;
-                attempt.epsilon = bloat_value(r.bloat);
-                attempt.coefficients = r.coefficients;
-                attempt.region = Some(r.region);
-            } else {
-                attempt.reason = r.failure.clone();
-                // What the safe controller steers away from: the nearest
-                // obstacle, else a counterexample of the unsafe condition.
-                let report = r.report.as_ref().or(last_report.as_ref());
-                attempt.unsafe_point = self.nearest_obstacle(&attempt.centre).or_else(|| {
-                    report.and_then(|rep| {
-                        rep.conditions
-                            .iter()
-                            .find(|c| c.name == "unsafe")
-                            .and_then(|c| c.counterexample.as_ref())
-                            .map(|cx| cx.point.iter().take(n).map(|(_, v)| *v).collect())
-                    })
-                });
-                attempt.coefficients = r.coefficients;
-                attempt.region = Some(r.region);
+                attempt.path = p.path.as_str();
+                attempt.epsilon = bloat_value(p.bloat);
+                attempt.coefficients = p.coefficients;
+                attempt.region = Some(p.region);
+                attempt.report = Some(p.report);
+                times.total = step.start.elapsed().as_secs_f64();
+                attempt.times = times;
+                return Ok(attempt);
             }
-            attempt.times = times;
-            Ok(attempt)
+            Err(not) => not,
         };
-        let mut attempt = working(attempt, times)?;
-        if self.options.mode != HorizonMode::SoundHorizon {
-            return Ok(attempt);
+        let t = Instant::now();
+        let so = SynthOptions {
+            timeout: step
+                .deadline
+                .saturating_duration_since(Instant::now())
+                .max(Duration::from_millis(1)),
+            mode: Mode::WorkingRegion,
+            bloats,
+            seed: step.settings.seed,
+            // Unseeded: seeding CEGIS with the failed prediction (its
+            // objective then stays near it) certified fewer plan steps in
+            // the collision suite than a fresh start.
+            seed_coefficients: None,
+            simulation: step.settings.clone(),
+            max_iterations: 30,
+            interior: synth::Interior::NONE,
+            seed_weight: 0.5,
+        };
+        let bp = held_values(self.basis.inputs(), &self.spec.inputs, &step.u);
+        let r = synth::synthesize_from(
+            &step.ispec,
+            &step.iproblem,
+            sim,
+            &so,
+            Some((&self.basis, bp)),
+        )?;
+        times.repair += t.elapsed().as_secs_f64();
+        times.total = step.start.elapsed().as_secs_f64();
+        let path = if seed.is_some() {
+            "repaired"
+        } else {
+            "synthesized"
+        };
+        attempt.report = r.report.clone().or(last_report.clone());
+        if r.certified {
+            attempt.barrier = Some(step.model.barrier(&exact_all(&r.coefficients)));
+            attempt.certified = true;
+            attempt.path = path;
+            attempt.epsilon = bloat_value(r.bloat);
+        } else {
+            attempt.reason = r.failure.clone();
+            // What the safe controller steers away from: the nearest
+            // obstacle, else a counterexample of the unsafe condition.
+            let report = r.report.as_ref().or(last_report.as_ref());
+            let n = self.spec.states.len();
+            attempt.unsafe_point = self.nearest_obstacle(&attempt.centre).or_else(|| {
+                report.and_then(|rep| {
+                    rep.conditions
+                        .iter()
+                        .find(|c| c.name == "unsafe")
+                        .and_then(|c| c.counterexample.as_ref())
+                        .map(|cx| cx.point.iter().take(n).map(|(_, v)| *v).collect())
+                })
+            });
         }
-        // Sound horizon: first a validated enclosure of the step's
-        // trajectories inside the proved certificate's Xb, which turns
-        // the paper's conditional guarantee into an unconditional one;
-        // else a time-augmented certificate.
+        attempt.coefficients = r.coefficients;
+        attempt.region = Some(r.region);
+        attempt.times = times;
+        Ok(attempt)
+    }
+
+    /// The model's prediction for the step, proved (with the verification
+    /// time), or the prediction (the seed of repair, when there was a
+    /// finite one) and the last report.
+    ///
+    /// A failed prediction costs verification time, so it is tried on the
+    /// first bloat value only (in the collision suite every prediction that
+    /// was proved at all was proved there), stopping at the first condition
+    /// not proved. A prediction whose level set misses part of X0 gets one
+    /// more check at the level that covers X0's samples.
+    fn predicted(
+        &self,
+        step: &StepInstance,
+        sim: &simulate::Simulation,
+        bloats: &[Bloat],
+        times: &mut AttemptTimes,
+    ) -> Result<(Proved, f64), Unproved> {
+        let Some(net) = self.net else {
+            return Err((None, None));
+        };
+        let t = Instant::now();
+        let f = step.canon.features(&self.spec, &net.meta.features);
+        let b = net.predict(&f);
+        let a = step.canon.to_original(&self.spec, &self.problem, &b);
+        times.predict = t.elapsed().as_secs_f64();
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err((None, None));
+        }
+        let t = Instant::now();
+        let region = |bloat: Bloat| match &step.enclosure {
+            Some(Ok(e)) => e.widened(&sim.region.bloated(bloat)),
+            _ => sim.region.bloated(bloat),
+        };
+        let variants = |a: &[f64], report: &verify::Report| -> Vec<Vec<f64>> {
+            let init_failed = report
+                .conditions
+                .iter()
+                .any(|c| c.name == "init" && c.verdict == Verdict::Invalid);
+            if init_failed {
+                crate::learn::metann::fit_level(&step.model, a, &step.initial)
+                    .into_iter()
+                    .collect()
+            } else {
+                Vec::new()
+            }
+        };
+        let policy = CertifyPolicy {
+            bloats: &bloats[..1],
+            region: &region,
+            mode: Mode::WorkingRegion,
+            check_timeout: Duration::from_millis(100),
+            deadline: step.deadline,
+            variants: &variants,
+        };
+        match prove_prediction(&step.ispec, &step.iproblem, &step.model, &a, &policy) {
+            Ok(p) => Ok((p, t.elapsed().as_secs_f64())),
+            Err(not) => {
+                times.verify = t.elapsed().as_secs_f64();
+                Err((Some(a), not.last_report))
+            }
+        }
+    }
+
+    /// Sound horizon for a step: first a validated enclosure of the step's
+    /// trajectories inside the proved certificate's Xb, which turns the
+    /// paper's conditional guarantee into an unconditional one; else a
+    /// time-augmented certificate.
+    fn sound_horizon(
+        &self,
+        step: &StepInstance,
+        mut attempt: Attempt,
+    ) -> Result<Attempt, PlanError> {
+        let deadline = step.deadline;
         if attempt.certified {
             let t = Instant::now();
-            let proved = match enclosure {
-                Some(Ok(e)) => {
-                    self.enclosure_proof(&e, &mut attempt, &ispec, &iproblem, &model, deadline)
-                }
-                Some(Err(why)) => Err(why),
+            let proved = match &step.enclosure {
+                Some(Ok(e)) => self.enclosure_proof(
+                    e,
+                    &mut attempt,
+                    &step.ispec,
+                    &step.iproblem,
+                    &step.model,
+                    deadline,
+                ),
+                Some(Err(why)) => Err(why.to_string()),
                 None => Err("no enclosure".into()),
             };
-            attempt.times.enclose = enclose_seconds + t.elapsed().as_secs_f64();
-            attempt.times.total = start.elapsed().as_secs_f64();
+            attempt.times.enclose = step.enclose_seconds + t.elapsed().as_secs_f64();
+            attempt.times.total = step.start.elapsed().as_secs_f64();
             match proved {
                 Ok(()) => {
                     attempt.mode = HorizonMode::SoundHorizon;
@@ -837,8 +964,8 @@ impl<'a> Planner<'a> {
             && deadline.saturating_duration_since(Instant::now()) > Duration::from_millis(50)
         {
             let (aspec, aproblem) =
-                crate::model::time_augmented(&ispec, &iproblem, &self.plan.step)?;
-            let tfield = Field::new(tf.function.as_ref(), p.clone());
+                crate::model::time_augmented(&step.ispec, &step.iproblem, &self.plan.step)?;
+            let tfield = Field::new(tf.function.as_ref(), step.p.clone());
             let t = Instant::now();
             let so = SynthOptions {
                 timeout: (deadline.saturating_duration_since(Instant::now()) / 2)
@@ -848,9 +975,9 @@ impl<'a> Planner<'a> {
                     .iter()
                     .map(|e| Bloat::Relative(*e))
                     .collect(),
-                seed: tb_settings.seed,
+                seed: step.settings.seed,
                 seed_coefficients: None,
-                simulation: tb_settings.clone(),
+                simulation: step.settings.clone(),
                 max_iterations: 30,
                 interior: synth::Interior::NONE,
                 seed_weight: 0.5,
@@ -858,8 +985,8 @@ impl<'a> Planner<'a> {
             let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;
             attempt.times.repair += t.elapsed().as_secs_f64();
             if r.certified {
-                let model = crate::model::BarrierModel::build(&aspec, &aproblem);
-                attempt.barrier = Some(model.barrier(&exact_all(&r.coefficients)));
+                attempt.barrier =
+                    Some(crate::model::combine(&r.basis, &exact_all(&r.coefficients)));
                 attempt.certified = true;
                 attempt.mode = HorizonMode::SoundHorizon;
                 attempt.variables = aspec.states.clone();
@@ -869,23 +996,28 @@ impl<'a> Planner<'a> {
                 attempt.region = Some(r.region);
                 attempt.report = r.report;
                 attempt.horizon_proof = Some(HorizonProof::TimeBarrier);
-                attempt.times.total = start.elapsed().as_secs_f64();
+                attempt.times.total = step.start.elapsed().as_secs_f64();
                 return Ok(attempt);
             }
         }
-        attempt.times.total = start.elapsed().as_secs_f64();
+        attempt.times.total = step.start.elapsed().as_secs_f64();
         Ok(attempt)
     }
 
     /// A validated enclosure of every trajectory from the box `initial`
-    /// under the held inputs `u` over the step.
-    fn enclose(&self, initial: &[(f64, f64)], u: &[f64]) -> Result<Enclosure, String> {
-        let (flow, index) = self.flow.as_ref().ok_or("no enclosure field")?;
+    /// under the held inputs `u` over the step (`None` without the
+    /// enclosure field, which only sound-horizon planners compile).
+    fn enclose(
+        &self,
+        initial: &[(f64, f64)],
+        u: &[f64],
+    ) -> Option<Result<Enclosure, EnclosureError>> {
+        let (flow, index) = self.flow.as_ref()?;
         let x0: Vec<Interval> = initial.iter().map(|&(l, h)| Interval::new(l, h)).collect();
         // The held inputs are the exact rationals of these floats.
         let p: Vec<Interval> = index.iter().map(|&i| Interval::point(u[i])).collect();
         let horizon = Interval::from_rational(&self.plan.step).hi;
-        flow.enclose(&x0, &p, horizon, &EnclosureOptions::default())
+        Some(flow.enclose(&x0, &p, horizon, &EnclosureOptions::default()))
     }
 
     /// Proves the horizon of a certified attempt by the validated
@@ -1175,7 +1307,7 @@ pub fn run_suite(
     layouts: &[Vec<BoxObstacle>],
     options: &PlanOptions,
     progress: &mut dyn FnMut(&SuiteRow),
-) -> Result<SuiteSummary, String> {
+) -> Result<SuiteSummary, PlanError> {
     let mut rows = Vec::new();
     let mut all_ms = Vec::new();
     let mut modes = std::collections::BTreeMap::<&'static str, usize>::new();

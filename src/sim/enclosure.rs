@@ -26,6 +26,7 @@
 //! times). Nothing here is sampled: the planner uses the tube boxes to
 //! prove that no trajectory leaves a working region over a step.
 
+use crate::exec::function::CompileError;
 use crate::exec::interval::Interval;
 use crate::exec::tape::Tape;
 use crate::model::lie_derivative;
@@ -165,12 +166,44 @@ fn smooth(field: &[Expr]) -> bool {
     ok
 }
 
+/// Why no validated enclosure was computed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EnclosureError {
+    /// The field could not be compiled to interval tapes.
+    #[error(transparent)]
+    Compile(#[from] CompileError),
+    /// Arguments of the wrong length or value.
+    #[error("{0}")]
+    Arguments(String),
+    /// No a priori enclosure even at the smallest step.
+    #[error("no a priori enclosure for a step of {step:e} from t = {from:.4}")]
+    NoApriori {
+        /// The smallest step tried.
+        step: f64,
+        /// The time it started at.
+        from: f64,
+    },
+    /// The enclosure grew past the width limit.
+    #[error("the enclosure diverges by t = {at:.4}")]
+    Diverges {
+        /// The end of the step where it did.
+        at: f64,
+    },
+}
+
 impl Flow {
     /// Compiles the field `f(x, p)` over `states` then `inputs`.
-    pub fn new(field: &[Expr], states: &[String], inputs: &[String]) -> Result<Flow, String> {
+    pub fn new(
+        field: &[Expr],
+        states: &[String],
+        inputs: &[String],
+    ) -> Result<Flow, EnclosureError> {
         let n = states.len();
         if field.len() != n {
-            return Err(format!("{} field components for {n} states", field.len()));
+            return Err(EnclosureError::Arguments(format!(
+                "{} field components for {n} states",
+                field.len()
+            )));
         }
         let vars: Vec<String> = states.iter().chain(inputs).cloned().collect();
         let tape = Tape::new(field, &vars)?;
@@ -295,12 +328,18 @@ impl Flow {
         p: &[Interval],
         horizon: f64,
         options: &EnclosureOptions,
-    ) -> Result<Enclosure, String> {
+    ) -> Result<Enclosure, EnclosureError> {
         if initial.len() != self.n {
-            return Err(format!("{} bounds for {} states", initial.len(), self.n));
+            return Err(EnclosureError::Arguments(format!(
+                "{} bounds for {} states",
+                initial.len(),
+                self.n
+            )));
         }
         if !(horizon.is_finite() && horizon > 0.0) {
-            return Err(format!("horizon {horizon} is not positive"));
+            return Err(EnclosureError::Arguments(format!(
+                "horizon {horizon} is not positive"
+            )));
         }
         let fine = options.steps.max(1) as f64 * 2f64.powi(options.halvings as i32);
         // The quantum, rounded up: `fine * quantum >= horizon` exactly.
@@ -323,10 +362,10 @@ impl Flow {
                     break (tube, rates, end, h, size);
                 }
                 if level == 0 {
-                    return Err(format!(
-                        "no a priori enclosure for a step of {h:e} from t = {:.4}",
-                        quantum * done as f64
-                    ));
+                    return Err(EnclosureError::NoApriori {
+                        step: h,
+                        from: quantum * done as f64,
+                    });
                 }
                 level -= 1;
             };
@@ -335,10 +374,9 @@ impl Flow {
                 .chain(&tube)
                 .any(|v| v.width().is_nan() || v.width() > options.max_width)
             {
-                return Err(format!(
-                    "the enclosure diverges by t = {:.4}",
-                    quantum * (done + size) as f64
-                ));
+                return Err(EnclosureError::Diverges {
+                    at: quantum * (done + size) as f64,
+                });
             }
             steps.push(TubeStep {
                 from: quantum * done as f64,

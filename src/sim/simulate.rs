@@ -58,7 +58,10 @@ impl CompiledField {
 pub type BoxBounds = Vec<(f64, f64)>;
 
 /// The problem's initial set as a box over every state, or why it is not one.
-pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<BoxBounds, String> {
+pub fn initial_box(
+    spec: &Spec,
+    problem: &Problem,
+) -> Result<BoxBounds, crate::model::instance::InstanceError> {
     Ok(crate::model::instance::initial_box(spec, problem)?
         .iter()
         .map(|(lo, hi)| (to_f64(lo), to_f64(hi)))

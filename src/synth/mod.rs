@@ -25,12 +25,13 @@
 //! the same linear constraints exactly and in milliseconds, which is what
 //! the 2-second budget per instance needs.
 
+use crate::exec::function::CompileError;
 use crate::exec::function::{FunctionSpec, Interpreter, VectorFunction};
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::membership;
-use crate::model::instance::Instance;
-use crate::sim::integrate::Field;
+use crate::model::instance::{Instance, InstanceError};
+use crate::sim::integrate::{Field, IntegrationError};
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, BoxBounds, CompiledField, Settings, Simulation};
 use crate::symbolic::rational::{Rational, exact_all, rational_from_f64, to_f64};
@@ -38,7 +39,23 @@ use crate::verify::{self, Options, Report, SolverChoice, Verdict};
 use microlp::{ComparisonOp, OptimizationDirection};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
+
+/// Why a synthesis could not run (a certificate not found is not an
+/// error: it is a [`Synthesis`] with `certified: false`).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SynthError {
+    /// The instance is not one synthesis can start from.
+    #[error(transparent)]
+    Instance(#[from] InstanceError),
+    /// The field, monomials or Lie derivatives could not be compiled.
+    #[error(transparent)]
+    Compile(#[from] CompileError),
+    /// A simulated trajectory failed (non-finite or blown up).
+    #[error(transparent)]
+    Simulation(#[from] IntegrationError),
+}
 
 /// Settings of one synthesis.
 #[derive(Clone, Debug)]
@@ -149,6 +166,9 @@ pub struct Synthesis {
     pub report: Option<Report>,
     /// Why it failed, if it did.
     pub failure: Option<String>,
+    /// The template's monomials (the basis the coefficients are in), so
+    /// that the record is written without rebuilding the model.
+    pub basis: Vec<crate::symbolic::Expr>,
 }
 
 /// The learner's basis: the template's monomials, in scaled coordinates
@@ -195,7 +215,7 @@ pub struct LearnerBasis {
 impl LearnerBasis {
     /// Compiles the basis of `problem` (inputs without values stay
     /// arguments, in the order of [`LearnerBasis::inputs`]).
-    pub fn compile(spec: &Spec, problem: &Problem) -> Result<LearnerBasis, String> {
+    pub fn compile(spec: &Spec, problem: &Problem) -> Result<LearnerBasis, CompileError> {
         let model = BarrierModel::build(spec, problem);
         let inputs: Vec<String> = model
             .symbolic_inputs
@@ -207,8 +227,8 @@ impl LearnerBasis {
             x: model.states.clone(),
             p: inputs.clone(),
         };
-        let m = crate::exec::jit::Jit::compile(&fs(&model.basis)).map_err(|e| e.to_string())?;
-        let l = crate::exec::jit::Jit::compile(&fs(&model.lie_basis)).map_err(|e| e.to_string())?;
+        let m = crate::exec::jit::Jit::compile(&fs(&model.basis))?;
+        let l = crate::exec::jit::Jit::compile(&fs(&model.lie_basis))?;
         Ok(LearnerBasis {
             m,
             l,
@@ -230,7 +250,7 @@ impl<'a> Basis<'a> {
         problem: &Problem,
         bbox: &[(f64, f64)],
         shared: Option<(&'a LearnerBasis, Vec<f64>)>,
-    ) -> Result<Basis<'a>, String> {
+    ) -> Result<Basis<'a>, CompileError> {
         if let Some((lb, p)) = shared
             && problem.time.is_none()
             && lb.template == problem.template
@@ -276,8 +296,8 @@ impl<'a> Basis<'a> {
             x: model.states.clone(),
             p: vec![],
         };
-        let m = Interpreter::new(&fs(&monomials)).map_err(|e| e.to_string())?;
-        let l = Interpreter::new(&fs(&lies)).map_err(|e| e.to_string())?;
+        let m = Interpreter::new(&fs(&monomials))?;
+        let l = Interpreter::new(&fs(&lies))?;
         let n = monomials.len();
         let matrix: Vec<Vec<f64>> = matrix
             .iter()
@@ -768,14 +788,14 @@ pub fn synthesize(
     spec: &Spec,
     problem: &Problem,
     options: &SynthOptions,
-) -> Result<Synthesis, String> {
-    let compiled =
-        CompiledField::new(spec, problem, simulate::Backend::Jit).map_err(|e| e.to_string())?;
+) -> Result<Synthesis, SynthError> {
+    let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
     if !compiled.inputs.is_empty() {
-        return Err(format!(
-            "held input(s) {} need values",
-            compiled.inputs.join(", ")
-        ));
+        return Err(InstanceError::InputsWithoutValues {
+            problem: problem.name.clone(),
+            missing: compiled.inputs.clone(),
+        }
+        .into());
     }
     let field = Field::new(compiled.function.as_ref(), vec![]);
     synthesize_with(spec, problem, &field, options)
@@ -789,11 +809,10 @@ pub fn synthesize_with(
     problem: &Problem,
     field: &Field<'_>,
     options: &SynthOptions,
-) -> Result<Synthesis, String> {
+) -> Result<Synthesis, SynthError> {
     let start = Instant::now();
     let initial = simulate::initial_box(spec, problem)?;
-    let sim =
-        simulate::simulate(field, &initial, &options.simulation).map_err(|e| e.to_string())?;
+    let sim = simulate::simulate(field, &initial, &options.simulation)?;
     let simulated = start.elapsed().as_secs_f64();
     let mut r = synthesize_from(spec, problem, sim, options, None)?;
     r.stages.simulate += simulated;
@@ -813,144 +832,281 @@ pub fn synthesize_from(
     mut sim: Simulation,
     options: &SynthOptions,
     basis: Option<(&LearnerBasis, Vec<f64>)>,
-) -> Result<Synthesis, String> {
+) -> Result<Synthesis, SynthError> {
     let start = Instant::now();
-    let deadline = start + options.timeout;
-    let mut stages = StageTimes::default();
     let initial = simulate::initial_box(spec, problem)?;
     if let Some(axis) = &problem.time {
         sim.region = sim.region.without_state(axis.state);
     }
     let model = BarrierModel::build(spec, problem);
-    let scale_box: Vec<(f64, f64)> = (0..spec.states.len())
+    let scale = scale_box(spec.states.len(), problem, &sim.region);
+    let basis = Basis::new(&model, spec, problem, &scale, basis)?;
+    let mut progress = Progress {
+        rng: ChaCha8Rng::seed_from_u64(options.seed),
+        iterations: 0,
+        stages: StageTimes::default(),
+        last_report: None,
+        last_failure: String::from("no bloat value given"),
+        last: (
+            options
+                .bloats
+                .first()
+                .copied()
+                .unwrap_or(Bloat::Absolute(0.0)),
+            sim.region.clone(),
+            vec![0.0; basis.n],
+        ),
+        best: None,
+    };
+    let search = Cegis {
+        spec,
+        problem,
+        options,
+        seed_scaled: unit_seed(&basis, options.seed_coefficients.as_deref()),
+        mus: decay_rates(problem, options.simulation.horizon.max(1e-9)),
+        model,
+        basis,
+        initial,
+        sim,
+        start,
+        deadline: start + options.timeout,
+    };
+    for &bloat in &options.bloats {
+        if Instant::now() >= search.deadline {
+            break;
+        }
+        if let Some(s) = search.on_bloat(bloat, &mut progress) {
+            return Ok(s);
+        }
+    }
+    Ok(search.finish(progress))
+}
+
+/// The learner's scaling box: the time axis over `[0, T]`, each state over
+/// the region's bounds on it (or `[-1, 1]` where it has none).
+fn scale_box(n: usize, problem: &Problem, region: &WorkingRegion) -> Vec<(f64, f64)> {
+    (0..n)
         .map(|i| match &problem.time {
             Some(axis) if axis.state == i => (0.0, to_f64(&axis.horizon)),
-            _ => sim
-                .region
+            _ => region
                 .rows
                 .iter()
                 .find(|r| r.terms.len() == 1 && r.terms[0].0 == i)
                 .map(|r| (r.lo, r.hi))
                 .unwrap_or((-1.0, 1.0)),
         })
-        .collect();
-    let basis = Basis::new(&model, spec, problem, &scale_box, basis)?;
-    // The seed at the learner's scale (max |a_i| = 1 in the scaled basis):
-    // every condition is invariant under positive scaling, and a seed of
-    // another scale (a MetaNN trained on unit-norm targets) would otherwise
-    // pull the L1 term towards certificates the bounds |a_i| <= 1 cut off.
-    let seed_scaled = options
-        .seed_coefficients
-        .as_deref()
-        .and_then(|a| basis.scaled(a))
-        .map(|s| {
-            let top = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if top > 0.0 && top.is_finite() {
-                s.iter().map(|v| v / top).collect()
-            } else {
-                s
-            }
-        });
-    let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let horizon = options.simulation.horizon.max(1e-9);
-    // The flow rows are L + mu B <= -margin: mu > 0 strengthens them where
-    // B > 0. A time-augmented certificate is a tube moving with the flow, so
-    // far from it (B >> 0) dB/dt may well be positive: negative mu relaxes
-    // the rows there.
-    let mus: Vec<f64> = if problem.time.is_some() {
-        [0.0, -0.3, -1.0, -3.0, 0.3, 1.0]
-            .iter()
-            .map(|m| m / horizon)
-            .collect()
+        .collect()
+}
+
+/// The seed at the learner's scale (max |a_i| = 1 in the scaled basis):
+/// every condition is invariant under positive scaling, and a seed of
+/// another scale (a MetaNN trained on unit-norm targets) would otherwise
+/// pull the L1 term towards certificates the bounds |a_i| <= 1 cut off.
+fn unit_seed(basis: &Basis<'_>, seed: Option<&[f64]>) -> Option<Vec<f64>> {
+    seed.and_then(|a| basis.scaled(a)).map(|s| {
+        let top = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if top > 0.0 && top.is_finite() {
+            s.iter().map(|v| v / top).collect()
+        } else {
+            s
+        }
+    })
+}
+
+/// The decay rates `mu` tried, per second of the horizon. The flow rows
+/// are L + mu B <= -margin: mu > 0 strengthens them where B > 0. A
+/// time-augmented certificate is a tube moving with the flow, so far from
+/// it (B >> 0) dB/dt may well be positive: negative mu relaxes the rows
+/// there.
+fn decay_rates(problem: &Problem, horizon: f64) -> Vec<f64> {
+    let rates: &[f64] = if problem.time.is_some() {
+        &[0.0, -0.3, -1.0, -3.0, 0.3, 1.0]
     } else {
-        [0.0, 0.3, 1.0, 3.0].iter().map(|m| m / horizon).collect()
+        &[0.0, 0.3, 1.0, 3.0]
     };
-    let margin = 1e-3;
-    let mut iterations = 0;
-    let mut last_report = None;
-    let mut last_failure = String::from("no bloat value given");
-    let mut last = (
-        options
-            .bloats
-            .first()
-            .copied()
-            .unwrap_or(Bloat::Absolute(0.0)),
-        sim.region.clone(),
-        vec![0.0; basis.n],
-    );
-    let verify_options = |deadline: Instant| Options {
+    rates.iter().map(|m| m / horizon).collect()
+}
+
+/// The learner's margin on every row.
+const LEARN_MARGIN: f64 = 1e-3;
+
+/// Verifier settings for one check within the search's `deadline`.
+fn verify_options(deadline: Instant) -> Options {
+    Options {
         solver: SolverChoice::Auto,
         timeout: deadline
             .saturating_duration_since(Instant::now())
             .clamp(Duration::from_millis(5), Duration::from_millis(800)),
         ..Options::default()
-    };
-    // A proved certificate as the search's result.
-    let done = |proof: Proof, iterations: usize, stages: StageTimes| Synthesis {
-        certified: true,
-        coefficients: proof.coefficients,
-        bloat: proof.bloat,
-        region: proof.region,
-        iterations,
-        seeded: proof.seeded,
-        stages,
-        seconds: start.elapsed().as_secs_f64(),
-        simulation: sim.clone(),
-        report: Some(proof.report),
-        failure: None,
-    };
-    // The best proved certificate so far, with its flow margin, while the
-    // bloat escalates towards `Interior::min_flow_margin`.
-    let mut best: Option<(f64, Synthesis)> = None;
-    'bloats: for &bloat in &options.bloats {
-        if Instant::now() >= deadline {
-            break;
+    }
+}
+
+/// Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and decay
+/// `mu`, from evaluated (monomials, Lie derivatives).
+fn rows_of(evaluated: &[(Vec<f64>, Vec<f64>)], kind: u8, mu: f64) -> Vec<Row> {
+    evaluated
+        .iter()
+        .map(|(m, l)| match kind {
+            0 | 1 => normalised(m.clone()),
+            _ => normalised(l.iter().zip(m).map(|(li, mi)| li + mu * mi).collect()),
+        })
+        .collect()
+}
+
+/// What one CEGIS search reads: the instance, its model and learner basis,
+/// the simulation, and the budget.
+struct Cegis<'a> {
+    spec: &'a Spec,
+    problem: &'a Problem,
+    options: &'a SynthOptions,
+    model: BarrierModel,
+    basis: Basis<'a>,
+    initial: BoxBounds,
+    sim: Simulation,
+    seed_scaled: Option<Vec<f64>>,
+    mus: Vec<f64>,
+    start: Instant,
+    deadline: Instant,
+}
+
+/// What one CEGIS search changes as it goes.
+struct Progress {
+    rng: ChaCha8Rng,
+    iterations: usize,
+    stages: StageTimes,
+    last_report: Option<Report>,
+    last_failure: String,
+    /// The last candidate: its bloat, region and coefficients.
+    last: (Bloat, WorkingRegion, Vec<f64>),
+    /// The best proved certificate so far, with its flow margin, while the
+    /// bloat escalates towards `Interior::min_flow_margin`.
+    best: Option<(f64, Synthesis)>,
+}
+
+/// The instance a candidate is checked on: the spec and problem with the
+/// bloated working region.
+struct Target<'a> {
+    spec: &'a Spec,
+    problem: &'a Problem,
+    bloat: Bloat,
+    region: &'a WorkingRegion,
+}
+
+impl Target<'_> {
+    fn proof(&self, coefficients: Vec<f64>, seeded: bool, report: Report) -> Proof {
+        Proof {
+            coefficients,
+            bloat: self.bloat,
+            region: self.region.clone(),
+            seeded,
+            report,
         }
-        let region = sim.region.bloated(bloat);
-        let (vspec, vproblem) = Instance::of(spec, problem)
+    }
+}
+
+/// The sample pools of one region, evaluated once for every `mu`.
+struct Evaluated {
+    region: Vec<(Vec<f64>, Vec<f64>)>,
+    init: Vec<(Vec<f64>, Vec<f64>)>,
+    positive: Vec<(Vec<f64>, Vec<f64>)>,
+    /// The mean of the region's rows (the LP's tightness objective).
+    tight: Vec<f64>,
+}
+
+impl Evaluated {
+    fn of(basis: &Basis<'_>, pool: &Samples) -> Evaluated {
+        let region = basis.eval_many(&pool.region);
+        let init = basis.eval_many(&pool.init);
+        let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
+        pos_pts.extend(pool.boundary.iter().cloned());
+        let positive = basis.eval_many(&pos_pts);
+        let rows = rows_of(&region, 0, 0.0);
+        let mut tight = vec![0.0; basis.n];
+        for r in &rows {
+            for (ti, ci) in tight.iter_mut().zip(&r.coefficients) {
+                *ti += ci / rows.len().max(1) as f64;
+            }
+        }
+        Evaluated {
+            region,
+            init,
+            positive,
+            tight,
+        }
+    }
+}
+
+impl Cegis<'_> {
+    /// A proved certificate as the search's result.
+    fn done(&self, proof: Proof, iterations: usize, stages: StageTimes) -> Synthesis {
+        Synthesis {
+            certified: true,
+            coefficients: proof.coefficients,
+            bloat: proof.bloat,
+            region: proof.region,
+            iterations,
+            seeded: proof.seeded,
+            stages,
+            seconds: self.start.elapsed().as_secs_f64(),
+            simulation: self.sim.clone(),
+            report: Some(proof.report),
+            failure: None,
+            basis: self.model.basis.clone(),
+        }
+    }
+
+    /// Verifies the original-basis coefficients `a` on `target`.
+    fn check(&self, target: &Target<'_>, a: &[f64], progress: &mut Progress) -> Report {
+        let t = Instant::now();
+        let report = verify::verify_with(
+            target.spec,
+            target.problem,
+            &self.model,
+            &exact_all(a),
+            &verify_options(self.deadline),
+        );
+        progress.stages.verify += t.elapsed().as_secs_f64();
+        report
+    }
+
+    /// Searches on the region bloated by `bloat`: the search's result, or
+    /// `None` to go on with the next bloat value.
+    fn on_bloat(&self, bloat: Bloat, progress: &mut Progress) -> Option<Synthesis> {
+        let region = self.sim.region.bloated(bloat);
+        let (vspec, vproblem) = Instance::of(self.spec, self.problem)
             .with_region(region.to_shape())
-            .with_mode(options.mode)
+            .with_mode(self.options.mode)
             .into_parts();
+        let target = Target {
+            spec: &vspec,
+            problem: &vproblem,
+            bloat,
+            region: &region,
+        };
         // The seed, as is. With an interior step asked for, a proved seed
         // is moved inside like any other proof (the learner keeps near it)
         // and returned as is only if that fails.
-        let mut proved_seed = None;
-        if let Some(seed) = &options.seed_coefficients {
-            let t = Instant::now();
-            let r = verify::verify_with(
-                &vspec,
-                &vproblem,
-                &model,
-                &exact_all(seed),
-                &verify_options(deadline),
-            );
-            stages.verify += t.elapsed().as_secs_f64();
-            if r.verdict == Verdict::Valid {
-                if !options.interior.any() {
-                    let proof = Proof {
-                        coefficients: seed.clone(),
-                        bloat,
-                        region,
-                        seeded: true,
-                        report: r,
-                    };
-                    return Ok(done(proof, 0, stages));
-                }
-                proved_seed = Some((seed.clone(), r));
-            }
+        let mut proved_seed = self.options.seed_coefficients.as_ref().and_then(|seed| {
+            let r = self.check(&target, seed, progress);
+            (r.verdict == Verdict::Valid).then(|| (seed.clone(), r))
+        });
+        if !self.options.interior.any()
+            && let Some((seed, report)) = proved_seed.take()
+        {
+            return Some(self.done(target.proof(seed, true, report), 0, progress.stages.clone()));
         }
         let pool = sample(
-            spec,
-            problem,
-            &initial,
+            self.spec,
+            self.problem,
+            &self.initial,
             &region,
-            options.mode,
-            &mut rng,
+            self.options.mode,
+            &mut progress.rng,
             1500,
         );
         // Segments from X0's centre to these points of Xb cross the zero
         // set of a proved certificate (see `Interior::flow`).
-        let centre: Vec<f64> = initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
+        let centre: Vec<f64> = self.initial.iter().map(|&(l, h)| 0.5 * (l + h)).collect();
         let targets: Vec<Vec<f64>> = pool
             .region
             .iter()
@@ -958,208 +1114,176 @@ pub fn synthesize_from(
             .cloned()
             .collect();
         let zero_set = ZeroSet {
-            basis: &basis,
+            basis: &self.basis,
             centre: &centre,
             targets: &targets,
         };
         let seed_margin = || {
-            seed_scaled
+            self.seed_scaled
                 .as_deref()
                 .map_or(f64::NEG_INFINITY, |a| zero_set_margin(&zero_set, a))
         };
-        if !options.interior.moves()
+        let min_margin = self.options.interior.min_flow_margin;
+        if !self.options.interior.moves()
             && let Some((seed, report)) = proved_seed.take()
         {
-            let proof = Proof {
-                coefficients: seed,
-                bloat,
-                region: region.clone(),
-                seeded: true,
-                report,
-            };
-            let proved = done(proof, 0, stages.clone());
-            match keep(
-                &mut best,
-                proved,
-                options.interior.min_flow_margin,
-                seed_margin,
-            ) {
-                Some(s) => return Ok(s),
-                None => continue 'bloats,
-            }
+            let proved = self.done(target.proof(seed, true, report), 0, progress.stages.clone());
+            return keep(&mut progress.best, proved, min_margin, seed_margin);
         }
-        // Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and
-        // decay `mu`, from evaluated (monomials, Lie derivatives).
-        let rows_of = |evaluated: &[(Vec<f64>, Vec<f64>)], kind: u8, mu: f64| -> Vec<Row> {
-            evaluated
-                .iter()
-                .map(|(m, l)| match kind {
-                    0 | 1 => normalised(m.clone()),
-                    _ => normalised(l.iter().zip(m).map(|(li, mi)| li + mu * mi).collect()),
-                })
-                .collect()
-        };
-        // The pools are evaluated once, for every mu.
-        let region_eval = basis.eval_many(&pool.region);
-        let init_eval = basis.eval_many(&pool.init);
-        let pos_eval = {
-            let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
-            pos_pts.extend(pool.boundary.iter().cloned());
-            basis.eval_many(&pos_pts)
-        };
-        let tight: Vec<f64> = {
-            let rows = rows_of(&region_eval, 0, 0.0);
-            let mut t = vec![0.0; basis.n];
-            for r in &rows {
-                for (ti, ci) in t.iter_mut().zip(&r.coefficients) {
-                    *ti += ci / rows.len().max(1) as f64;
-                }
-            }
-            t
-        };
-        for &mu in &mus {
-            if Instant::now() >= deadline {
+        let evaluated = Evaluated::of(&self.basis, &pool);
+        for &mu in &self.mus {
+            if Instant::now() >= self.deadline {
                 break;
             }
-            let init_pool = rows_of(&init_eval, 0, mu);
-            let pos_pool = rows_of(&pos_eval, 1, mu);
-            let flow_pool = rows_of(&region_eval, 2, mu);
-            // Active sets: the initial box's vertices and a stride of the pools.
-            let stride = |v: &[Row], k: usize| -> Vec<Row> {
-                v.iter().step_by((v.len() / k).max(1)).cloned().collect()
+            if let ControlFlow::Break(found) =
+                self.at_rate(mu, &target, &evaluated, &zero_set, progress)
+            {
+                return found;
+            }
+        }
+        let (seed, report) = proved_seed?;
+        let proved = self.done(
+            target.proof(seed, true, report),
+            progress.iterations,
+            progress.stages.clone(),
+        );
+        keep(&mut progress.best, proved, min_margin, seed_margin)
+    }
+
+    /// CEGIS iterations at decay rate `mu`: `Break` with the search's
+    /// result (or `None` for the next bloat value) once a candidate is
+    /// proved; `Continue` to try the next rate.
+    fn at_rate(
+        &self,
+        mu: f64,
+        target: &Target<'_>,
+        evaluated: &Evaluated,
+        zero_set: &ZeroSet<'_, '_>,
+        progress: &mut Progress,
+    ) -> ControlFlow<Option<Synthesis>> {
+        let init_pool = rows_of(&evaluated.init, 0, mu);
+        let pos_pool = rows_of(&evaluated.positive, 1, mu);
+        let flow_pool = rows_of(&evaluated.region, 2, mu);
+        // Active sets: the initial box's vertices and a stride of the pools.
+        let stride = |v: &[Row], k: usize| -> Vec<Row> {
+            v.iter().step_by((v.len() / k).max(1)).cloned().collect()
+        };
+        let pools = [&init_pool[..], &pos_pool[..], &flow_pool[..]];
+        let mut active = [
+            stride(&init_pool, 64),
+            stride(&pos_pool, 64),
+            stride(&flow_pool, 128),
+        ];
+        let seed = self
+            .seed_scaled
+            .as_deref()
+            .map(|s| (s, self.options.seed_weight));
+        let tight = &evaluated.tight;
+        for _ in 0..self.options.max_iterations {
+            if Instant::now() >= self.deadline {
+                break;
+            }
+            progress.iterations += 1;
+            let t = Instant::now();
+            let candidate = learn_checked(
+                pools,
+                &mut active,
+                tight,
+                seed,
+                [LEARN_MARGIN; 3],
+                self.deadline,
+            );
+            progress.stages.learn += t.elapsed().as_secs_f64();
+            let Some(proved) = candidate else {
+                progress.last_failure = format!("the learner found no candidate for mu = {mu}");
+                break;
             };
-            let pools = [&init_pool[..], &pos_pool[..], &flow_pool[..]];
-            let mut active = [
-                stride(&init_pool, 64),
-                stride(&pos_pool, 64),
-                stride(&flow_pool, 128),
-            ];
-            let seed = seed_scaled.as_deref().map(|s| (s, options.seed_weight));
-            for _ in 0..options.max_iterations {
-                if Instant::now() >= deadline {
-                    break;
-                }
-                iterations += 1;
-                let t = Instant::now();
-                let candidate =
-                    learn_checked(pools, &mut active, &tight, seed, [margin; 3], deadline);
-                stages.learn += t.elapsed().as_secs_f64();
-                let Some(proved) = candidate else {
-                    last_failure = format!("the learner found no candidate for mu = {mu}");
-                    break;
+            let a = self.basis.to_original(&proved);
+            let report = self.check(target, &a, progress);
+            progress.last = (target.bloat, target.region.clone(), a.clone());
+            if report.verdict == Verdict::Valid {
+                // Prefer an interior certificate when asked, if it is proved too.
+                let moved = if self.options.interior.moves() {
+                    interior_learn(
+                        pools,
+                        &active,
+                        tight,
+                        seed,
+                        LEARN_MARGIN,
+                        self.options.interior,
+                        &proved,
+                        zero_set,
+                        self.deadline,
+                    )
+                } else {
+                    None
                 };
-                let a = basis.to_original(&proved);
-                let t = Instant::now();
-                let report = verify::verify_with(
-                    &vspec,
-                    &vproblem,
-                    &model,
-                    &exact_all(&a),
-                    &verify_options(deadline),
+                let (coefficients, report, scaled) = moved
+                    .and_then(|scaled| {
+                        let b = self.basis.to_original(&scaled);
+                        let r = self.check(target, &b, progress);
+                        (r.verdict == Verdict::Valid).then_some((b, r, scaled))
+                    })
+                    .unwrap_or((a, report, proved));
+                let proved = self.done(
+                    target.proof(coefficients, false, report),
+                    progress.iterations,
+                    progress.stages.clone(),
                 );
-                stages.verify += t.elapsed().as_secs_f64();
-                last = (bloat, region.clone(), a.clone());
-                if report.verdict == Verdict::Valid {
-                    // Prefer an interior certificate when asked, if it is proved too.
-                    let mut chosen = (a, report, proved.clone());
-                    if options.interior.moves()
-                        && let Some(b) = interior_learn(
-                            pools,
-                            &active,
-                            &tight,
-                            seed,
-                            margin,
-                            options.interior,
-                            &proved,
-                            &zero_set,
-                            deadline,
-                        )
-                    {
-                        let scaled = b;
-                        let b = basis.to_original(&scaled);
-                        let t = Instant::now();
-                        let r = verify::verify_with(
-                            &vspec,
-                            &vproblem,
-                            &model,
-                            &exact_all(&b),
-                            &verify_options(deadline),
-                        );
-                        stages.verify += t.elapsed().as_secs_f64();
-                        if r.verdict == Verdict::Valid {
-                            chosen = (b, r, scaled);
-                        }
-                    }
-                    let (coefficients, report, scaled) = chosen;
-                    let proof = Proof {
-                        coefficients,
-                        bloat,
-                        region: region.clone(),
-                        seeded: false,
-                        report,
-                    };
-                    let proved = done(proof, iterations, stages.clone());
-                    let margin = || zero_set_margin(&zero_set, &scaled);
-                    match keep(&mut best, proved, options.interior.min_flow_margin, margin) {
-                        Some(s) => return Ok(s),
-                        None => continue 'bloats,
-                    }
-                }
-                // Counterexamples join the LP, with a few neighbours.
-                let mut progressed = false;
-                for (kind, pts) in
-                    counterexample_rows(&report, spec.states.len(), &initial, &mut rng)
-                {
-                    active[kind as usize].extend(rows_of(&basis.eval_many(&pts), kind, mu));
-                    progressed = true;
-                }
-                last_failure = format!("not proved with bloat {bloat:?}: {}", summary(&report));
-                last_report = Some(report);
-                if !progressed {
-                    break; // unknown without counterexamples: try the next mu
-                }
+                let margin = || zero_set_margin(zero_set, &scaled);
+                let min_margin = self.options.interior.min_flow_margin;
+                return ControlFlow::Break(keep(&mut progress.best, proved, min_margin, margin));
             }
-        }
-        if let Some((seed, report)) = proved_seed {
-            let proof = Proof {
-                coefficients: seed,
-                bloat,
-                region: region.clone(),
-                seeded: true,
-                report,
-            };
-            let proved = done(proof, iterations, stages.clone());
-            if let Some(s) = keep(
-                &mut best,
-                proved,
-                options.interior.min_flow_margin,
-                seed_margin,
+            // Counterexamples join the LP, with a few neighbours.
+            let mut progressed = false;
+            for (kind, pts) in counterexample_rows(
+                &report,
+                self.spec.states.len(),
+                &self.initial,
+                &mut progress.rng,
             ) {
-                return Ok(s);
+                active[kind as usize].extend(rows_of(&self.basis.eval_many(&pts), kind, mu));
+                progressed = true;
+            }
+            progress.last_failure = format!(
+                "not proved with bloat {:?}: {}",
+                target.bloat,
+                summary(&report)
+            );
+            progress.last_report = Some(report);
+            if !progressed {
+                break; // unknown without counterexamples: try the next mu
             }
         }
+        ControlFlow::Continue(())
     }
-    if let Some((_, mut s)) = best {
-        // Passed over for a larger bloat value that did no better.
-        s.iterations = iterations;
-        s.stages = stages;
-        s.seconds = start.elapsed().as_secs_f64();
-        return Ok(s);
+
+    /// The search's result when no bloat value returned one: the best
+    /// proved certificate passed over for a larger bloat, or the last
+    /// candidate, not certified.
+    fn finish(self, progress: Progress) -> Synthesis {
+        if let Some((_, mut s)) = progress.best {
+            s.iterations = progress.iterations;
+            s.stages = progress.stages;
+            s.seconds = self.start.elapsed().as_secs_f64();
+            return s;
+        }
+        let (bloat, region, coefficients) = progress.last;
+        Synthesis {
+            certified: false,
+            coefficients,
+            bloat,
+            region,
+            iterations: progress.iterations,
+            seeded: false,
+            stages: progress.stages,
+            seconds: self.start.elapsed().as_secs_f64(),
+            simulation: self.sim,
+            report: progress.last_report,
+            failure: Some(progress.last_failure),
+            basis: self.model.basis,
+        }
     }
-    let (bloat, region, coefficients) = last;
-    Ok(Synthesis {
-        certified: false,
-        coefficients,
-        bloat,
-        region,
-        iterations,
-        seeded: false,
-        stages,
-        seconds: start.elapsed().as_secs_f64(),
-        simulation: sim,
-        report: last_report,
-        failure: Some(last_failure),
-    })
 }
 
 /// The counterexamples of a report, each with 4 random neighbours (within
@@ -1287,12 +1411,10 @@ impl Synthesis {
     pub fn to_record(
         &self,
         spec: &Spec,
-        problem: &Problem,
         mode: Mode,
         initial: &[(Rational, Rational)],
         inputs: &[(String, Rational)],
     ) -> Record {
-        let model = BarrierModel::build(spec, problem);
         let exact = exact_all(&self.coefficients);
         let (kind, epsilon) = match self.bloat {
             Bloat::Absolute(e) => ("absolute", e),
@@ -1302,8 +1424,8 @@ impl Synthesis {
             ok: Some(true),
             certified: self.certified,
             certificate: Some(CertificateBody {
-                polynomial: Some(model.barrier(&exact).to_string()),
-                monomials: Some(model.basis.iter().map(|m| m.to_string()).collect()),
+                polynomial: Some(crate::model::combine(&self.basis, &exact).to_string()),
+                monomials: Some(self.basis.iter().map(|m| m.to_string()).collect()),
                 coefficients: self.coefficients.iter().map(|&c| c.into()).collect(),
             }),
             states: Some(spec.states.clone()),

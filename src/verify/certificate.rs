@@ -31,17 +31,48 @@ impl From<f64> for Number {
     }
 }
 
+/// Why a certificate record was refused.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RecordError {
+    /// Not JSON, or JSON that is not a record: located in the text.
+    #[error("{what}:{line}:{column}: {message}")]
+    Syntax {
+        /// The source (a path).
+        what: String,
+        /// Line, from 1.
+        line: usize,
+        /// Column, from 1.
+        column: usize,
+        /// What is wrong there.
+        message: String,
+    },
+    /// A record that does not fit the spec's problem.
+    #[error("{what}: {message}")]
+    Content {
+        /// The source (a path).
+        what: String,
+        /// What does not fit.
+        message: String,
+    },
+}
+
+fn bad(what: &str, message: impl Into<String>) -> RecordError {
+    RecordError::Content {
+        what: what.to_string(),
+        message: message.into(),
+    }
+}
+
 impl Number {
     /// The exact value; `what` names the source in messages.
-    pub fn exact(&self, what: &str) -> Result<Rational, String> {
+    pub fn exact(&self, what: &str) -> Result<Rational, RecordError> {
         match self {
-            Number::Float(v) => {
-                rational_from_f64(*v).ok_or_else(|| format!("{what}: `{v}` is not a finite number"))
-            }
+            Number::Float(v) => rational_from_f64(*v)
+                .ok_or_else(|| bad(what, format!("`{v}` is not a finite number"))),
             Number::Text(s) => crate::front::expr::parse_free(s)
                 .ok()
                 .and_then(|e| e.as_const().cloned())
-                .ok_or_else(|| format!("{what}: `{s}` is not an exact number")),
+                .ok_or_else(|| bad(what, format!("`{s}` is not an exact number"))),
         }
     }
 
@@ -219,13 +250,18 @@ impl Record {
     }
 
     /// Reads a record from JSON text; `what` names the source (a path).
-    pub fn parse(text: &str, what: &str) -> Result<Record, String> {
+    pub fn parse(text: &str, what: &str) -> Result<Record, RecordError> {
         serde_json::from_str(text).map_err(|e| {
             let kind = match e.classify() {
                 serde_json::error::Category::Data => "not a certificate record",
                 _ => "invalid JSON",
             };
-            format!("{what}:{}:{}: {kind}: {e}", e.line(), e.column())
+            RecordError::Syntax {
+                what: what.to_string(),
+                line: e.line(),
+                column: e.column(),
+                message: format!("{kind}: {e}"),
+            }
         })
     }
 }
@@ -240,23 +276,32 @@ impl Record {
         spec: &Spec,
         problem: &Problem,
         what: &str,
-    ) -> Result<(Spec, Problem, Vec<Rational>), String> {
+    ) -> Result<(Spec, Problem, Vec<Rational>), RecordError> {
         if let Some(states) = &self.states
             && *states != spec.states
         {
-            return Err(format!(
-                "{what}: `states` {states:?} do not match the spec's states {:?}",
-                spec.states
+            return Err(bad(
+                what,
+                format!(
+                    "`states` {states:?} do not match the spec's states {:?}",
+                    spec.states
+                ),
             ));
         }
         let coeffs = self.coefficient_list().ok_or_else(|| {
-            format!("{what}: no `coefficients` list (or `certificate.coefficients`)")
+            bad(
+                what,
+                "no `coefficients` list (or `certificate.coefficients`)",
+            )
         })?;
         let basis = spec.templates[problem.template].basis.len();
         if coeffs.len() != basis {
-            return Err(format!(
-                "{what}: {} coefficients, but the template has {basis}",
-                coeffs.len()
+            return Err(bad(
+                what,
+                format!(
+                    "{} coefficients, but the template has {basis}",
+                    coeffs.len()
+                ),
             ));
         }
         let coefficients = coeffs
@@ -272,10 +317,10 @@ impl Record {
                     .states
                     .iter()
                     .position(|s| s == name)
-                    .ok_or_else(|| format!("{what}: unknown state `{name}` in `initial`"))?;
+                    .ok_or_else(|| bad(what, format!("unknown state `{name}` in `initial`")))?;
                 let (lo, hi) = (lo.exact(what)?, hi.exact(what)?);
                 if lo > hi {
-                    return Err(format!("{what}: empty interval for `{name}`"));
+                    return Err(bad(what, format!("empty interval for `{name}`")));
                 }
                 bounds.push((i, lo, hi));
             }
@@ -286,15 +331,16 @@ impl Record {
                 .inputs
                 .iter()
                 .position(|s| s == name)
-                .ok_or_else(|| format!("{what}: unknown input `{name}`"))?;
+                .ok_or_else(|| bad(what, format!("unknown input `{name}`")))?;
             problem.input_values[i] = Some(value.exact(what)?);
         }
         if let Some(rows) = &self.region {
             let mut parts = Vec::with_capacity(rows.len());
             for r in rows {
                 if r.normal.len() != spec.states.len() {
-                    return Err(format!(
-                        "{what}: each region row needs `normal` with one entry per state"
+                    return Err(bad(
+                        what,
+                        "each region row needs `normal` with one entry per state",
                     ));
                 }
                 let normal: Vec<(usize, Rational)> = r
@@ -309,7 +355,7 @@ impl Record {
                 );
             }
             if parts.is_empty() {
-                return Err(format!("{what}: `region` is empty"));
+                return Err(bad(what, "`region` is empty"));
             }
             problem.working_region =
                 Some(spec.add_set("certificate_region", Shape::Intersection(parts)));

@@ -468,7 +468,7 @@ fn decide_condition(
                 "relaxation",
                 Some(format!("z3 on the relaxation: {r}")),
             ),
-            Err(e) => done(Verdict::Unknown, None, "relaxation", Some(e)),
+            Err(e) => done(Verdict::Unknown, None, "relaxation", Some(e.to_string())),
         };
     }
     if matches!(options.solver, SolverChoice::Z3 | SolverChoice::Relaxation) {
@@ -583,7 +583,7 @@ fn interval_decide(
         .map(
             |atoms| match BoxQuery::with_cache(atoms, vars, domain.clone(), cache) {
                 Ok(q) => q.decide(&budget),
-                Err(e) => Outcome::Unknown(e, None),
+                Err(e) => Outcome::Unknown(e.to_string(), None),
             },
         )
         .collect();

@@ -17,6 +17,7 @@
 //! * Boxes smaller than δ that are neither discarded nor witnessed are
 //!   reported as `unknown`, never as proved.
 
+use crate::exec::function::CompileError;
 use crate::exec::interval::Interval;
 use crate::exec::tape::Tape;
 use crate::model::formula::{Atom, Rel};
@@ -205,7 +206,11 @@ impl AtomCache {
 
 impl BoxQuery {
     /// Compiles a conjunction over `vars` within `domain`.
-    pub fn new(atoms: &[Atom], vars: &[String], domain: Vec<Interval>) -> Result<BoxQuery, String> {
+    pub fn new(
+        atoms: &[Atom],
+        vars: &[String],
+        domain: Vec<Interval>,
+    ) -> Result<BoxQuery, CompileError> {
         BoxQuery::with_cache(atoms, vars, domain, &AtomCache::default())
     }
 
@@ -215,7 +220,7 @@ impl BoxQuery {
         vars: &[String],
         domain: Vec<Interval>,
         cache: &AtomCache,
-    ) -> Result<BoxQuery, String> {
+    ) -> Result<BoxQuery, CompileError> {
         let prepared: Vec<Arc<PreparedAtom>> = atoms.iter().map(|a| cache.get(a, vars)).collect();
         let gs: Vec<sx::Expr> = prepared.iter().map(|p| p.g.clone()).collect();
         let rels = atoms.iter().map(|a| a.1).collect();

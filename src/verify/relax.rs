@@ -18,6 +18,7 @@
 //! reported as unknown.
 
 use super::smt::{self, SmtOutcome};
+use crate::exec::function::CompileError;
 use crate::exec::interval::Interval;
 use crate::exec::tape::Tape;
 use crate::model::formula::{Formula, Rel};
@@ -56,13 +57,24 @@ fn within(t: Expr, iv: Interval) -> Vec<Formula> {
     out
 }
 
+/// Why the relaxation could not be posed (the condition stays unknown).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RelaxError {
+    /// A function argument could not be compiled for its enclosure.
+    #[error(transparent)]
+    Compile(#[from] CompileError),
+    /// Some atom stays non-polynomial after abstraction.
+    #[error("the relaxation is not polynomial")]
+    NotPolynomial,
+}
+
 /// Decides the polynomial relaxation of `query` over `vars` within `domain`.
 pub fn check(
     query: &Formula,
     vars: &[String],
     domain: &[Interval],
     timeout: Duration,
-) -> Result<SmtOutcome, String> {
+) -> Result<SmtOutcome, RelaxError> {
     let mut found = Vec::new();
     let relaxed = query.map_exprs(&mut |e| abstract_calls(e, &mut found));
     let mut facts = vec![relaxed];
@@ -157,6 +169,5 @@ pub fn check(
     }
     let mut all_vars = vars.to_vec();
     all_vars.extend(found.iter().map(|(_, n)| n.clone()));
-    smt::check(&Formula::and(facts), &all_vars, timeout)
-        .ok_or_else(|| "the relaxation is not polynomial".to_string())
+    smt::check(&Formula::and(facts), &all_vars, timeout).ok_or(RelaxError::NotPolynomial)
 }
