@@ -162,6 +162,9 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    // Long by design: draws the picture's layers in painting order (sets, traces,
+    // regions, level set, legend) on the one chart context plotters lends for the whole
+    // drawing.
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| format!("plot failed: {x}");
     let (i, j) = plot.axes;
     let region = plot.region.polygon(i, j);
@@ -472,6 +475,8 @@ fn draw_plan<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    // Long by design: draws the picture's layers in painting order (obstacles, reach
+    // sets, paths, legend) on the one chart context plotters lends for the whole drawing.
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| format!("plot failed: {x}");
     let (i, j) = plot.axes;
     let mut b = (

@@ -330,6 +330,8 @@ impl Renderer<'_> {
     }
 
     fn function(&mut self, f: Func, args: Vec<String>) -> String {
+        // Long by design: one arm per function of the expression language, each with its
+        // dialect's rule.
         use Dialect::*;
         let u = args[0].clone();
         match (self.dialect, f) {

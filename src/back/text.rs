@@ -76,6 +76,8 @@ pub fn describe_shape(spec: &Spec, shape: &Shape) -> String {
 /// The whole dump: system, controllers, sets, templates, and per problem the
 /// closed-loop field, `B(a, x)`, its Lie derivative and the basis derivatives.
 pub fn model_dump(spec: &Spec, models: &[BarrierModel]) -> String {
+    // Long by design: writes the dump's sections in the order the file shows them; each
+    // section is a few lines appending to one text.
     let mut o = String::new();
     let _ = writeln!(o, "reachbc symbolic model of `{}`", spec.name);
     let _ = writeln!(

@@ -347,9 +347,7 @@ pub fn verify(root: &std::path::Path, runs: usize) -> Result<Vec<VerifyFigures>,
     ];
     let mut out = Vec::new();
     for (name, problem) in cases {
-        let path = root.join(format!("spec/{name}.yaml"));
-        let (spec, _) = reachbc::load_spec(&path)
-            .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+        let spec = bundled(root, name)?;
         let p = spec.problem(problem).ok_or("bundled problem missing")?;
         let cert = p
             .certificates
@@ -478,6 +476,8 @@ pub fn synth(
     root: &std::path::Path,
     n: usize,
 ) -> Result<(Vec<SynthFigures>, DatasetFigures), String> {
+    // Long by design: one benchmark table: every row measured in the same process, in the
+    // order printed.
     use reachbc::synth::{self as s, SynthOptions};
     let mut rows = Vec::new();
     for (name, problem, budget) in [
@@ -485,9 +485,7 @@ pub fn synth(
         ("linear_real", "reach_hull", 0.5),
         ("linear_complex", "sweep", 0.5),
     ] {
-        let path = root.join(format!("spec/{name}.yaml"));
-        let (spec, _) = reachbc::load_spec(&path)
-            .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+        let spec = bundled(root, name)?;
         let p = spec.problem(problem).ok_or("bundled problem missing")?;
         let horizon = p
             .horizon
@@ -505,15 +503,8 @@ pub fn synth(
             let mut sim = reachbc::sim::simulate::Settings::new(horizon);
             sim.seed = k as u64;
             let options = SynthOptions {
-                timeout: Duration::from_secs_f64(budget),
-                mode: p.mode,
-                bloats: bloats.clone(),
                 seed: k as u64,
-                seed_coefficients: None,
-                simulation: sim,
-                max_iterations: 30,
-                interior: reachbc::synth::Interior::NONE,
-                seed_weight: 0.5,
+                ..SynthOptions::new(Duration::from_secs_f64(budget), p.mode, bloats.clone(), sim)
             };
             let start = Instant::now();
             let r = s::synthesize(&ispec, &iproblem, &options).map_err(|e| e.to_string())?;
@@ -538,9 +529,7 @@ pub fn synth(
         });
     }
     // Dataset throughput on the car sweep.
-    let path = root.join("spec/car.yaml");
-    let (spec, _) = reachbc::load_spec(&path)
-        .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+    let spec = bundled(root, "car")?;
     let p = spec.problem("sweep").ok_or("bundled problem missing")?;
     let out = std::env::temp_dir().join(format!(
         "reachbc-bench-dataset-{}.jsonl",
@@ -643,8 +632,7 @@ pub fn plan(
     model: Option<&std::path::Path>,
 ) -> Result<Vec<PlanFigures>, String> {
     use reachbc::plan::{HorizonMode, PlanOptions, Planner, scenario_layouts};
-    let (spec, _) = reachbc::load_spec(&root.join("spec/car.yaml"))
-        .map_err(|_| "cannot read spec/car.yaml".to_string())?;
+    let spec = bundled(root, "car")?;
     let the_plan = spec
         .plans
         .iter()
@@ -744,6 +732,14 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
         ));
     }
     o
+}
+
+/// The bundled spec `spec/NAME.yaml` under `root`.
+fn bundled(root: &std::path::Path, name: &str) -> Result<reachbc::ir::Spec, String> {
+    let path = root.join(format!("spec/{name}.yaml"));
+    reachbc::load_spec(&path)
+        .map(|(spec, _)| spec)
+        .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))
 }
 
 /// `reachbc bench`.

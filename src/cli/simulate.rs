@@ -37,6 +37,8 @@ pub fn region_lines(spec: &Spec, r: &WorkingRegion) -> String {
 
 /// `reachbc simulate`.
 pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
+    // Long by design: formats the report (text and JSON) of the whole `simulate` command
+    // and its optional plot.
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let bounds = reachbc::synth::float_box(&initial_override(

@@ -36,17 +36,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     let mut sim = simulate::Settings::new(horizon);
     sim.samples = problem.simulation.samples.unwrap_or(32);
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
-    let options = synth::SynthOptions {
-        timeout: a.timeout,
-        mode,
-        bloats: synth::bloats_of(problem),
-        seed: sim.seed,
-        seed_coefficients: None,
-        simulation: sim,
-        max_iterations: 30,
-        interior: synth::Interior::NONE,
-        seed_weight: 0.5,
-    };
+    let options = synth::SynthOptions::new(a.timeout, mode, synth::bloats_of(problem), sim);
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::from)?;
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);
     if a.sound_horizon {

@@ -8,6 +8,8 @@ use serde_json::json;
 
 /// `reachbc train`.
 pub fn run(a: &TrainArgs) -> Result<Outcome, CliError> {
+    // Long by design: formats the report (text and JSON) of the whole `train` command and
+    // its optional plot.
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     check(a)?;

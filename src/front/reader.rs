@@ -451,6 +451,8 @@ impl Reader {
     }
 
     fn spec(&mut self, root: &Node) -> Option<Spec> {
+        // Long by design: reads the top-level sections in dependency order (parameters
+        // before dynamics, sets before problems), each a call of its own.
         let top = self.fields(root, "the spec", TOP_KEYS)?;
         let system = self.required(&top, "system", "the spec");
         let system = system.and_then(|s| self.fields(s, "`system`", SYSTEM_KEYS));
@@ -796,6 +798,8 @@ impl Reader {
         states: &[String],
         names: &[&str],
     ) -> Option<Shape> {
+        // Long by design: one arm per set kind of the spec language; each arm is short
+        // and reads that kind's fields.
         let what = format!("set `{name}`");
         let f = self.entries(node, &what)?;
         if f.entries.is_empty() {
@@ -1035,6 +1039,8 @@ impl Reader {
         sets: &[SetDef],
         templates: &[Template],
     ) -> Vec<Problem> {
+        // Long by design: reads every field of a problem in source order, each with its
+        // own located diagnostic; later fields are checked against earlier ones.
         let Some(pf) = self.entries(node, "`problems`") else {
             return Vec::new();
         };

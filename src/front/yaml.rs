@@ -170,6 +170,7 @@ impl<'a> Builder<'a> {
         event: Event<'a>,
         span: saphyr_parser::Span,
     ) -> Result<Node, Box<Diagnostic>> {
+        // Long by design: one arm per YAML event of the event-driven reader.
         let here = span_of(&span);
         self.depth += 1;
         if self.depth > MAX_DEPTH {

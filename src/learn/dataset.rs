@@ -335,6 +335,8 @@ pub fn generate_seeded(
     seeder: Option<Seeder<'_>>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<DatasetSummary, LearnError> {
+    // Long by design: the resumable sweep loop: resume state, the seed chain, each
+    // point's record and its augmentations share the open file and the chain.
     let start = Instant::now();
     let (k, m) = options.shard;
     if m == 0 || k >= m {
@@ -424,15 +426,11 @@ pub fn generate_seeded(
             sim.samples = options.samples;
             sim.seed = rng.random();
             let so = SynthOptions {
-                timeout: options.timeout,
-                mode: options.mode,
-                bloats: options.bloats.clone(),
                 seed: rng.random(),
                 seed_coefficients: seed.clone(),
-                simulation: sim,
-                max_iterations: 30,
                 interior: options.interior,
                 seed_weight: options.seed_weight,
+                ..SynthOptions::new(options.timeout, options.mode, options.bloats.clone(), sim)
             };
             let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
                 Ok(s) => {

@@ -442,22 +442,36 @@ fn scalar(t: Tensor<1>) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// Trains on the certified original records of a dataset. `progress` gets
-/// (epoch, epochs, train loss, validation loss).
-pub fn train(
+/// `c / |c|` (`c` itself when its norm is zero or not finite).
+fn unit_norm(c: Vec<f64>) -> Vec<f64> {
+    let n = c.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if n > 0.0 && n.is_finite() {
+        c.iter().map(|v| v / n).collect()
+    } else {
+        c
+    }
+}
+
+/// The training set of the certified records: features, targets (unit
+/// norm when asked) and the hinge rows of the init and flow losses.
+struct TrainingSet {
+    names: Vec<String>,
+    basis: Vec<String>,
+    xs: Vec<Vec<f64>>,
+    ys: Vec<Vec<f64>>,
+    hinge_rows: Vec<(Vec<f32>, f32)>,
+    flow_rows: Vec<(Vec<f32>, f32)>,
+}
+
+fn training_set(
     spec: &Spec,
     problem: &Problem,
     records: &[Record],
     options: &TrainOptions,
-    progress: &mut dyn FnMut(usize, usize, f64, f64),
-) -> Result<(MetaNet, Vec<EpochLoss>), LearnError> {
+) -> Result<TrainingSet, LearnError> {
     let names = feature_names(spec, problem);
-    let basis: Vec<String> = BarrierModel::build(spec, problem)
-        .basis
-        .iter()
-        .map(|m| m.to_string())
-        .collect();
     let model_ = BarrierModel::build(spec, problem);
+    let basis: Vec<String> = model_.basis.iter().map(|m| m.to_string()).collect();
     let basis_fn = crate::exec::function::Interpreter::new(&crate::exec::function::FunctionSpec {
         outputs: model_.basis.clone(),
         x: model_.states.clone(),
@@ -496,28 +510,15 @@ pub fn train(
         // target's scale is free. The learner's |a_i| <= 1 fixes it at a
         // vertex of the LP, which jumps between neighbouring instances:
         // unit norm gives the network one smooth function to learn.
-        let c = if options.unit_scale {
-            let n = c.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if n > 0.0 && n.is_finite() {
-                c.iter().map(|v| v / n).collect()
-            } else {
-                c
-            }
-        } else {
-            c
-        };
+        let c = if options.unit_scale { unit_norm(c) } else { c };
+        let box_: Vec<(f64, f64)> = initial
+            .iter()
+            .map(|(l, h)| (to_f64(l), to_f64(h)))
+            .collect();
         if options.init_hinge > 0.0 {
-            let box_: Vec<(f64, f64)> = initial
-                .iter()
-                .map(|(l, h)| (to_f64(l), to_f64(h)))
-                .collect();
             hinge_rows.push(init_hinge_rows(&basis_fn, &box_, &c));
         }
         if options.flow_hinge > 0.0 {
-            let box_: Vec<(f64, f64)> = initial
-                .iter()
-                .map(|(l, h)| (to_f64(l), to_f64(h)))
-                .collect();
             let p: Vec<f64> = model_
                 .symbolic_inputs
                 .iter()
@@ -540,6 +541,35 @@ pub fn train(
             xs.len()
         )));
     }
+    Ok(TrainingSet {
+        names,
+        basis,
+        xs,
+        ys,
+        hinge_rows,
+        flow_rows,
+    })
+}
+
+/// Trains on the certified original records of a dataset. `progress` gets
+/// (epoch, epochs, train loss, validation loss).
+pub fn train(
+    spec: &Spec,
+    problem: &Problem,
+    records: &[Record],
+    options: &TrainOptions,
+    progress: &mut dyn FnMut(usize, usize, f64, f64),
+) -> Result<(MetaNet, Vec<EpochLoss>), LearnError> {
+    // Long by design: one training loop: the split, the network, the optimizer and the
+    // best epoch are state shared by every epoch.
+    let TrainingSet {
+        names,
+        basis,
+        xs,
+        ys,
+        hinge_rows,
+        flow_rows,
+    } = training_set(spec, problem, records, options)?;
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut order: Vec<usize> = (0..xs.len()).collect();
     order.shuffle(&mut rng);
@@ -561,6 +591,15 @@ pub fn train(
     let loss_fn = LpLossConfig::l1();
     let xv = tensor(&x_val, &x_mean, &x_std, &device);
     let yv = tensor(&y_val, &y_mean, &y_std, &device);
+    // The hinge loss of a batch's output over the hinge rows of `rows`.
+    let hinge_term = |out: Tensor<2>, hinge: &[(Vec<f32>, f32)], rows: &[usize]| {
+        let rows: Vec<&(Vec<f32>, f32)> = rows.iter().map(|&i| &hinge[i]).collect();
+        init_hinge_loss(out, &rows, &y_mean, &y_std, options.hinge_margin, &device)
+    };
+    let hinges = [
+        (options.init_hinge, &hinge_rows[..]),
+        (options.flow_hinge, &flow_rows[..]),
+    ];
     let mut curve = Vec::new();
     let mut best: Option<(f64, f64, usize, Mlp)> = None;
     let mut since_best = 0;
@@ -574,26 +613,11 @@ pub fn train(
             let yb = tensor(&pick(&y_train, chunk), &y_mean, &y_std, &device);
             let out = model.forward(xb);
             let mut loss = loss_fn.forward(out.clone(), yb, Reduction::Mean);
-            if options.init_hinge > 0.0 {
-                let rows: Vec<&(Vec<f32>, f32)> =
-                    chunk.iter().map(|&i| &hinge_rows[train_idx[i]]).collect();
-                loss = loss
-                    + init_hinge_loss(
-                        out.clone(),
-                        &rows,
-                        &y_mean,
-                        &y_std,
-                        options.hinge_margin,
-                        &device,
-                    )
-                    .mul_scalar(options.init_hinge);
-            }
-            if options.flow_hinge > 0.0 {
-                let rows: Vec<&(Vec<f32>, f32)> =
-                    chunk.iter().map(|&i| &flow_rows[train_idx[i]]).collect();
-                loss = loss
-                    + init_hinge_loss(out, &rows, &y_mean, &y_std, options.hinge_margin, &device)
-                        .mul_scalar(options.flow_hinge);
+            let rows: Vec<usize> = chunk.iter().map(|&i| train_idx[i]).collect();
+            for (weight, hinge) in hinges {
+                if weight > 0.0 {
+                    loss = loss + hinge_term(out.clone(), hinge, &rows).mul_scalar(weight);
+                }
             }
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             total += scalar(loss);
@@ -604,21 +628,9 @@ pub fn train(
         let val_out = model.forward(xv.clone());
         let mut val_loss = scalar(loss_fn.forward(val_out.clone(), yv.clone(), Reduction::Mean));
         if options.stop_on_total {
-            for (weight, rows) in [
-                (options.init_hinge, &hinge_rows),
-                (options.flow_hinge, &flow_rows),
-            ] {
+            for (weight, hinge) in hinges {
                 if weight > 0.0 {
-                    let rows: Vec<&(Vec<f32>, f32)> = val_idx.iter().map(|&i| &rows[i]).collect();
-                    val_loss += weight
-                        * scalar(init_hinge_loss(
-                            val_out.clone(),
-                            &rows,
-                            &y_mean,
-                            &y_std,
-                            options.hinge_margin,
-                            &device,
-                        ));
+                    val_loss += weight * scalar(hinge_term(val_out.clone(), hinge, val_idx));
                 }
             }
         }
@@ -1120,6 +1132,8 @@ pub fn certify_with(
     field: &crate::sim::integrate::Field<'_>,
     options: &CertifyOptions,
 ) -> Result<Certified, LearnError> {
+    // Long by design: the online path in order (predict, simulate, prove the prediction
+    // and its variants, else repair), each stage timing into one `CertifyTimes`.
     let start = Instant::now();
     let mut times = CertifyTimes::default();
     let prediction = net.predict(features);
@@ -1197,15 +1211,13 @@ pub fn certify_with(
     let t = Instant::now();
     let left = (start + options.timeout).saturating_duration_since(Instant::now());
     let so = SynthOptions {
-        timeout: left.max(Duration::from_millis(1)),
-        mode: options.mode,
-        bloats: options.bloats.clone(),
-        seed: options.simulation.seed,
         seed_coefficients: Some(prediction.clone()),
-        simulation: options.simulation.clone(),
-        max_iterations: 30,
-        interior: synth::Interior::NONE,
-        seed_weight: 0.5,
+        ..SynthOptions::new(
+            left.max(Duration::from_millis(1)),
+            options.mode,
+            options.bloats.clone(),
+            options.simulation.clone(),
+        )
     };
     let synthesis = synth::synthesize_with(spec, problem, field, &so)?;
     times.repair = t.elapsed().as_secs_f64();

@@ -71,6 +71,8 @@ pub fn conditions(
     b: &Expr,
     lie: &Expr,
 ) -> Vec<Condition> {
+    // Long by design: one block per condition of the mode (init, unsafe, flow, boundary,
+    // contained) over the problem's sets.
     let region = problem.region();
     let zero = sx::int(0);
     // Symbolic inputs range over their family interval: unsat then proves

@@ -359,6 +359,8 @@ impl<'a> Planner<'a> {
         obstacles: Option<&[BoxObstacle]>,
         options: PlanOptions,
     ) -> Result<Planner<'a>, PlanError> {
+        // Long by design: compiles once everything a plan needs (field, learner basis,
+        // obstacles, enclosure field, time-augmented field) and checks they fit.
         let mut s = spec.clone();
         let problem = spec.problems[plan.problem].clone();
         let (obstacle_set, components) = match obstacles {
@@ -798,23 +800,17 @@ impl<'a> Planner<'a> {
             Err(not) => not,
         };
         let t = Instant::now();
-        let so = SynthOptions {
-            timeout: step
-                .deadline
+        // Unseeded: seeding CEGIS with the failed prediction (its objective
+        // then stays near it) certified fewer plan steps in the collision
+        // suite than a fresh start.
+        let so = SynthOptions::new(
+            step.deadline
                 .saturating_duration_since(Instant::now())
                 .max(Duration::from_millis(1)),
-            mode: Mode::WorkingRegion,
+            Mode::WorkingRegion,
             bloats,
-            seed: step.settings.seed,
-            // Unseeded: seeding CEGIS with the failed prediction (its
-            // objective then stays near it) certified fewer plan steps in
-            // the collision suite than a fresh start.
-            seed_coefficients: None,
-            simulation: step.settings.clone(),
-            max_iterations: 30,
-            interior: synth::Interior::NONE,
-            seed_weight: 0.5,
-        };
+            step.settings.clone(),
+        );
         let bp = held_values(self.basis.inputs(), &self.spec.inputs, &step.u);
         let r = synth::synthesize_from(
             &step.ispec,
@@ -967,21 +963,16 @@ impl<'a> Planner<'a> {
                 crate::model::time_augmented(&step.ispec, &step.iproblem, &self.plan.step)?;
             let tfield = Field::new(tf.function.as_ref(), step.p.clone());
             let t = Instant::now();
-            let so = SynthOptions {
-                timeout: (deadline.saturating_duration_since(Instant::now()) / 2)
+            let so = SynthOptions::new(
+                (deadline.saturating_duration_since(Instant::now()) / 2)
                     .max(Duration::from_millis(1)),
-                mode: Mode::Closed,
-                bloats: [0.1, 0.2, 0.4, 0.8]
+                Mode::Closed,
+                [0.1, 0.2, 0.4, 0.8]
                     .iter()
                     .map(|e| Bloat::Relative(*e))
                     .collect(),
-                seed: step.settings.seed,
-                seed_coefficients: None,
-                simulation: step.settings.clone(),
-                max_iterations: 30,
-                interior: synth::Interior::NONE,
-                seed_weight: 0.5,
-            };
+                step.settings.clone(),
+            );
             let r = synth::synthesize_with(&aspec, &aproblem, &tfield, &so)?;
             attempt.times.repair += t.elapsed().as_secs_f64();
             if r.certified {

@@ -404,6 +404,8 @@ fn dopri5(
     max_steps: usize,
     traj: &mut Trajectory,
 ) -> Result<(), IntegrationError> {
+    // Long by design: the Dormand-Prince tableau and its step-size control written out,
+    // so that the tableau can be read against the literature.
     let n = x0.len();
     let mut k: Vec<Vec<f64>> = vec![vec![0.0; n]; 7];
     let mut x = x0.to_vec();

@@ -85,6 +85,25 @@ pub struct SynthOptions {
     pub seed_weight: f64,
 }
 
+impl SynthOptions {
+    /// A search within `timeout` for `mode` over `bloats`, simulating with
+    /// `simulation` and seeded by its seed: no seed certificate, 30
+    /// iterations per bloat value, no interior step.
+    pub fn new(timeout: Duration, mode: Mode, bloats: Vec<Bloat>, simulation: Settings) -> Self {
+        SynthOptions {
+            timeout,
+            mode,
+            bloats,
+            seed: simulation.seed,
+            seed_coefficients: None,
+            simulation,
+            max_iterations: 30,
+            interior: Interior::NONE,
+            seed_weight: 0.5,
+        }
+    }
+}
+
 /// How far inside the learner's feasible set to move a proved certificate.
 /// After a proof the learner is re-solved on the same sampled constraints
 /// with raised margins, still maximising tightness, and the result is kept
@@ -381,6 +400,8 @@ fn sample(
     rng: &mut ChaCha8Rng,
     count: usize,
 ) -> Samples {
+    // Long by design: draws the pools of every condition from one RNG in a fixed order,
+    // which keeps datasets byte-stable.
     let n = spec.states.len();
     let mut init = simulate::start_points(initial, count / 2, rng.random(), 64);
     init.truncate(count);
@@ -1161,6 +1182,8 @@ impl Cegis<'_> {
         zero_set: &ZeroSet<'_, '_>,
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
+        // Long by design: one CEGIS loop at one decay rate (learn, verify, move inside,
+        // add counterexamples); the active rows are its state.
         let init_pool = rows_of(&evaluated.init, 0, mu);
         let pos_pool = rows_of(&evaluated.positive, 1, mu);
         let flow_pool = rows_of(&evaluated.region, 2, mu);

@@ -277,6 +277,8 @@ impl Record {
         problem: &Problem,
         what: &str,
     ) -> Result<(Spec, Problem, Vec<Rational>), RecordError> {
+        // Long by design: applies each optional field of a record (states, coefficients,
+        // initial set, inputs, region, mode), each with its own located error.
         if let Some(states) = &self.states
             && *states != spec.states
         {

@@ -75,6 +75,8 @@ pub fn check(
     domain: &[Interval],
     timeout: Duration,
 ) -> Result<SmtOutcome, RelaxError> {
+    // Long by design: builds the relaxation in one pass: every abstracted call gets
+    // enclosure facts whose form depends on its function.
     let mut found = Vec::new();
     let relaxed = query.map_exprs(&mut |e| abstract_calls(e, &mut found));
     let mut facts = vec![relaxed];

@@ -40,6 +40,10 @@ impl Reader {
         sets: &[SetDef],
         problems: &[Problem],
     ) -> Vec<Plan> {
+        // Long by design: reads every field of a `plans:` entry in source order, each
+        // with its own located diagnostic, and checks the fields against each other
+        // (sensing against the states, the family against the inputs), so they are read
+        // in one place.
         let Some(pf) = self.entries(node, "`plans`") else {
             return Vec::new();
         };
