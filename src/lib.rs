@@ -39,13 +39,33 @@ pub mod symbolic;
 pub mod synth;
 pub mod verify;
 
+/// Largest spec file read (64 MiB): far past any real spec, and a bound
+/// that keeps `reachbc check /dev/zero` from reading until memory runs out.
+pub const MAX_SPEC_BYTES: u64 = 64 << 20;
+
+/// Reads at most `limit` bytes of UTF-8 text from `path`.
+pub fn read_bounded(path: &std::path::Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read as _;
+    let mut text = String::new();
+    std::fs::File::open(path)?
+        .take(limit + 1)
+        .read_to_string(&mut text)?;
+    if text.len() as u64 > limit {
+        return Err(std::io::Error::other(format!(
+            "the file is larger than {} MiB",
+            limit >> 20
+        )));
+    }
+    Ok(text)
+}
+
 /// Reads a spec file, returning the source text too (for rendering
 /// diagnostics). I/O failures become a single diagnostic at 1:1.
 pub fn load_spec(
     path: &std::path::Path,
 ) -> Result<(ir::Spec, String), (Vec<front::Diagnostic>, String)> {
     let file = path.display().to_string();
-    let source = match std::fs::read_to_string(path) {
+    let source = match read_bounded(path, MAX_SPEC_BYTES) {
         Ok(s) => s,
         Err(e) => {
             let d = front::Diagnostic::error(

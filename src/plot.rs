@@ -112,6 +112,9 @@ pub enum PlotError {
     /// The file name asks for a format we do not draw (a user error).
     #[error("cannot plot to {}: use a .svg or .png file name", .0.display())]
     Format(std::path::PathBuf),
+    /// The file cannot be written.
+    #[error("cannot write {}: {}", .0.display(), .1)]
+    Write(std::path::PathBuf, std::io::Error),
     /// Drawing or writing the file failed.
     #[error("{0}")]
     Draw(String),
@@ -123,17 +126,26 @@ enum Format {
     Png,
 }
 
-/// The format a file name asks for, from its extension.
+/// The format a file name asks for, from its extension, once the file is
+/// known to be writable (the drawing backends report a failure to open it
+/// as a debug dump).
 fn format_of(path: &Path) -> Result<Format, PlotError> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("svg") => Ok(Format::Svg),
-        Some("png") => Ok(Format::Png),
-        _ => Err(PlotError::Format(path.to_path_buf())),
-    }
+    let format = match ext.as_deref() {
+        Some("svg") => Format::Svg,
+        Some("png") => Format::Png,
+        _ => return Err(PlotError::Format(path.to_path_buf())),
+    };
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| PlotError::Write(path.to_path_buf(), e))?;
+    Ok(format)
 }
 
 /// Writes the plot to `path` (`.svg` or `.png`).

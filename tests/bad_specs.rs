@@ -120,12 +120,13 @@ fn cli_reports_bad_specs_with_exit_code_2() {
 }
 
 #[test]
-fn missing_file_is_a_user_error() {
+fn missing_file_is_an_io_error() {
     let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
         .args(["check", "no/such/spec.yaml", "--json"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    // I/O failures exit 1; mistakes in the spec exit 2.
+    assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(
         v["diagnostics"][0]["message"]

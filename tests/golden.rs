@@ -24,10 +24,14 @@ fn generated_files_match_the_compiler() {
         let dir = root.join("generated").join(&stem);
         if update {
             let _ = std::fs::remove_dir_all(&dir);
-            reachbc::back::write_files(&dir, &files).unwrap();
+            reachbc::back::write_tree(&dir, &files).unwrap();
             continue;
         }
-        let on_disk = common::list_files(&dir);
+        // The manifest of what compile wrote is checked below, by name.
+        let on_disk: Vec<String> = common::list_files(&dir)
+            .into_iter()
+            .filter(|p| p != reachbc::back::MANIFEST)
+            .collect();
         let mut expected: Vec<String> = files.iter().map(|f| f.path.clone()).collect();
         expected.sort();
         for missing in expected.iter().filter(|p| !on_disk.contains(p)) {
@@ -36,6 +40,13 @@ fn generated_files_match_the_compiler() {
         for extra in on_disk.iter().filter(|p| !expected.contains(p)) {
             problems.push(format!(
                 "generated/{stem}/{extra}: not produced by the compiler"
+            ));
+        }
+        let listed = std::fs::read_to_string(dir.join(reachbc::back::MANIFEST)).unwrap_or_default();
+        if listed.lines().collect::<Vec<_>>() != expected {
+            problems.push(format!(
+                "generated/{stem}/{}: does not list exactly the compiled files",
+                reachbc::back::MANIFEST
             ));
         }
         for f in &files {
@@ -81,7 +92,9 @@ fn cli_compile_writes_what_it_reports() {
     let v: serde_json::Value = serde_json::from_slice(&cmd.stdout).unwrap();
     assert_eq!(v["ok"], true);
     let files = v["files"].as_array().unwrap();
-    assert_eq!(files.len(), common::list_files(&out).len());
+    // Every file it reports, and the manifest of them.
+    assert_eq!(files.len() + 1, common::list_files(&out).len());
+    assert!(out.join(reachbc::back::MANIFEST).is_file());
     for f in files {
         assert!(Path::new(f.as_str().unwrap()).is_file());
     }
@@ -107,8 +120,32 @@ fn cli_compile_writes_what_it_reports() {
     assert!(
         common::list_files(&only)
             .iter()
-            .all(|p| p == "model.txt" || p.starts_with("dreal/"))
+            .all(|p| p == "model.txt" || p == reachbc::back::MANIFEST || p.starts_with("dreal/"))
     );
+    // Compiling again into the same tree, for another dialect, leaves no
+    // file of the first behind.
+    let again = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["compile", "spec/car.yaml", "--dialect", "z3", "--out"])
+        .arg(&only)
+        .output()
+        .unwrap();
+    assert!(again.status.success());
+    let left = common::list_files(&only);
+    assert!(left.iter().any(|p| p.starts_with("z3/")));
+    assert!(!left.iter().any(|p| p.starts_with("dreal/")), "{left:?}");
+    // A directory that compile did not write is refused, untouched.
+    let foreign = common::temp_dir("cli-compile-foreign");
+    std::fs::write(foreign.join("notes.txt"), "mine").unwrap();
+    let refused = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["compile", "spec/car.yaml", "--out"])
+        .arg(&foreign)
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("not written by `reachbc compile`"));
+    assert_eq!(common::list_files(&foreign), ["notes.txt"]);
     let bad = Command::new(env!("CARGO_BIN_EXE_reachbc"))
         .args(["compile", "spec/car.yaml", "--dialect", "yices", "--out"])
         .arg(&only)

@@ -106,6 +106,86 @@ pub fn emit(spec: &Spec, models: &[BarrierModel], options: &SmtOptions) -> Vec<O
     files
 }
 
+/// The file in an output directory listing what `reachbc compile` wrote
+/// there, one relative path per line: the next compile into the directory
+/// removes exactly these before writing, so no stale file survives, and a
+/// directory without it is not ours to change.
+pub const MANIFEST: &str = ".reachbc-files";
+
+/// Why an output tree was not written.
+#[derive(Debug, thiserror::Error)]
+pub enum TreeError {
+    /// The directory holds files that no compile wrote.
+    #[error(
+        "{} is not empty and was not written by `reachbc compile` (it has no {MANIFEST}): give a new or empty directory",
+        .0.display()
+    )]
+    NotOurs(PathBuf),
+    /// Reading, removing or writing failed.
+    #[error("cannot write to {}: {}", .0.display(), .1)]
+    Io(PathBuf, std::io::Error),
+}
+
+/// Writes `files` under `dir` as a fresh tree: the files a previous compile
+/// listed in [`MANIFEST`] are removed first (with the directories they leave
+/// empty), then every file is written atomically, the manifest last. A
+/// non-empty `dir` without a manifest is refused.
+pub fn write_tree(dir: &Path, files: &[OutputFile]) -> Result<Vec<PathBuf>, TreeError> {
+    let io = |e: std::io::Error| TreeError::Io(dir.to_path_buf(), e);
+    let manifest = dir.join(MANIFEST);
+    if dir.is_dir() {
+        match std::fs::read_to_string(&manifest) {
+            Ok(listed) => {
+                for rel in listed.lines().filter(|l| is_relative_inside(l)) {
+                    let path = dir.join(rel);
+                    match std::fs::remove_file(&path) {
+                        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(e)),
+                        _ => {}
+                    }
+                    // Directories it leaves empty go too (never `dir` itself).
+                    let mut parent = path.parent();
+                    while let Some(p) = parent.filter(|p| *p != dir) {
+                        if std::fs::remove_dir(p).is_err() {
+                            break;
+                        }
+                        parent = p.parent();
+                    }
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                if std::fs::read_dir(dir).map_err(io)?.next().is_some() {
+                    return Err(TreeError::NotOurs(dir.to_path_buf()));
+                }
+            }
+            Err(e) => return Err(io(e)),
+        }
+    }
+    let written = write_files(dir, files).map_err(io)?;
+    let mut listing: Vec<&str> = files.iter().map(|f| f.path.as_str()).collect();
+    listing.sort_unstable();
+    let mut text = listing.join("\n");
+    text.push('\n');
+    write_files(
+        dir,
+        &[OutputFile {
+            path: MANIFEST.to_string(),
+            contents: text,
+        }],
+    )
+    .map_err(io)?;
+    Ok(written)
+}
+
+/// Whether a manifest line names a file inside the directory (a hand-edited
+/// manifest must not make compile delete anything outside it).
+fn is_relative_inside(line: &str) -> bool {
+    let p = Path::new(line);
+    !line.is_empty()
+        && p.is_relative()
+        && p.components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)))
+}
+
 /// Writes `files` under `dir`, each atomically (written to a temporary file
 /// beside it, then renamed), creating directories as needed. Returns the
 /// paths written.

@@ -223,16 +223,22 @@ pub struct SimulateArgs {
 pub struct VerifyArgs {
     #[command(flatten)]
     pub target: ProblemArgs,
-    /// A certificate of the problem by name, or a certificate JSON file
-    /// (`{"coefficients": [...]}`, optionally `region`, `initial`, `mode`,
-    /// `states`; the object `reachbc synth --json` prints).
+    /// A certificate of the problem by name; a value that names none of
+    /// the problem's certificates is read as a certificate file (see
+    /// `--certificate-file`).
     #[arg(
         long,
         short,
-        required_unless_present = "dataset",
-        conflicts_with = "dataset"
+        required_unless_present_any = ["dataset", "certificate_file"],
+        conflicts_with_all = ["dataset", "certificate_file"]
     )]
     pub certificate: Option<String>,
+    /// A certificate JSON file (`{"coefficients": [...]}`, optionally
+    /// `region`, `initial`, `inputs`, `mode`, `states`; the object
+    /// `reachbc synth --json` prints). Its instance replaces the problem's,
+    /// and the report says so.
+    #[arg(long, value_name = "PATH", conflicts_with = "dataset")]
+    pub certificate_file: Option<PathBuf>,
     /// Re-verify every record of a dataset (JSON Lines) independently.
     #[arg(long)]
     pub dataset: Option<PathBuf>,

@@ -11,17 +11,30 @@ use std::path::Path;
 
 /// Reads and checks a spec; its errors become located diagnostics.
 pub fn load(path: &Path) -> Result<Spec, CliError> {
-    reachbc::load_spec(path)
-        .map(|(s, _)| s)
-        .map_err(|(diagnostics, source)| CliError::Spec {
-            rendered: format!(
-                "{}\n{} error(s) in {}",
-                reachbc::front::render_diagnostics(&diagnostics, &source).trim_end(),
-                diagnostics.len(),
-                path.display()
-            ),
+    let file = path.display().to_string();
+    let render = |diagnostics: &[reachbc::front::Diagnostic], source: &str| {
+        format!(
+            "{}\n{} error(s) in {}",
+            reachbc::front::render_diagnostics(diagnostics, source).trim_end(),
+            diagnostics.len(),
+            path.display()
+        )
+    };
+    let source = reachbc::read_bounded(path, reachbc::MAX_SPEC_BYTES).map_err(|e| {
+        let diagnostics = vec![reachbc::front::Diagnostic::error(
+            &file,
+            reachbc::front::Span::at(1, 1, 1),
+            format!("cannot read spec: {e}"),
+        )];
+        CliError::Unreadable {
+            rendered: render(&diagnostics, ""),
             diagnostics,
-        })
+        }
+    })?;
+    reachbc::front::parse_spec(&source, &file).map_err(|diagnostics| CliError::Spec {
+        rendered: render(&diagnostics, &source),
+        diagnostics,
+    })
 }
 
 /// The problem named on the command line, or the only one.

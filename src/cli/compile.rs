@@ -23,8 +23,10 @@ pub fn run(a: &CompileArgs) -> Result<Outcome, CliError> {
                     .any(|d| f.path.starts_with(&format!("{}/", d.name())))
         })
         .collect();
-    let written = back::write_files(&a.out, &files)
-        .map_err(|e| CliError::Io(format!("cannot write to {}: {e}", a.out.display())))?;
+    let written = back::write_tree(&a.out, &files).map_err(|e| match e {
+        back::TreeError::NotOurs(_) => CliError::Input(e.to_string()),
+        back::TreeError::Io(..) => CliError::Io(e.to_string()),
+    })?;
     let paths: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     let text = format!(
         "{}: wrote {} file(s) under {}\n",

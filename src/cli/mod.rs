@@ -61,6 +61,14 @@ pub enum CliError {
         /// Their rendering with carets, and a count.
         rendered: String,
     },
+    /// The spec file cannot be read (exit code 1): one diagnostic at 1:1.
+    #[error("{rendered}")]
+    Unreadable {
+        /// The diagnostic.
+        diagnostics: Vec<Diagnostic>,
+        /// Its rendering.
+        rendered: String,
+    },
     /// A mistake in the arguments or in an input file (exit code 2).
     #[error("{0}")]
     Input(String),
@@ -73,7 +81,9 @@ impl From<reachbc::plot::PlotError> for CliError {
     fn from(e: reachbc::plot::PlotError) -> Self {
         match e {
             reachbc::plot::PlotError::Format(_) => CliError::Input(e.to_string()),
-            reachbc::plot::PlotError::Draw(_) => CliError::Io(e.to_string()),
+            reachbc::plot::PlotError::Draw(_) | reachbc::plot::PlotError::Write(..) => {
+                CliError::Io(e.to_string())
+            }
         }
     }
 }
@@ -114,7 +124,7 @@ impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Spec { .. } | CliError::Input(_) => USER_ERROR,
-            CliError::Io(_) => ENV_ERROR,
+            CliError::Unreadable { .. } | CliError::Io(_) => ENV_ERROR,
         }
     }
 
@@ -122,7 +132,9 @@ impl CliError {
     /// for errors that are not located in the spec).
     pub fn to_json(&self) -> Value {
         match self {
-            CliError::Spec { diagnostics, .. } => json!({"ok": false, "diagnostics": diagnostics}),
+            CliError::Spec { diagnostics, .. } | CliError::Unreadable { diagnostics, .. } => {
+                json!({"ok": false, "diagnostics": diagnostics})
+            }
             CliError::Input(m) | CliError::Io(m) => {
                 json!({"ok": false, "error": m, "diagnostics": []})
             }
@@ -132,7 +144,9 @@ impl CliError {
     /// The text printed on standard error.
     pub fn to_text(&self) -> String {
         match self {
-            CliError::Spec { rendered, .. } => rendered.clone(),
+            CliError::Spec { rendered, .. } | CliError::Unreadable { rendered, .. } => {
+                rendered.clone()
+            }
             CliError::Input(m) | CliError::Io(m) => format!("error: {m}"),
         }
     }

@@ -9,7 +9,7 @@ use reachbc::symbolic::rational::Rational;
 use reachbc::verify::certificate::Record;
 use reachbc::verify::{self, Options, Verdict};
 use serde_json::{Value, json};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Exit code of a certificate refuted by a counterexample.
 const INVALID: u8 = 3;
@@ -17,18 +17,99 @@ const INVALID: u8 = 3;
 const UNKNOWN: u8 = 4;
 
 /// Reads a certificate file into coefficients and a spec/problem with the
-/// file's instance applied.
+/// file's instance applied, and the record (what it overrides).
 pub fn certificate_file(
     spec: &Spec,
     problem: &Problem,
     path: &Path,
-) -> Result<(Spec, Problem, Vec<Rational>), CliError> {
+) -> Result<(Spec, Problem, Vec<Rational>, Record), CliError> {
     let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::Input(format!("cannot read {}: {e}", path.display())))?;
+        .map_err(|e| CliError::Io(format!("cannot read {}: {e}", path.display())))?;
     let what = path.display().to_string();
-    Record::parse(&text, &what)
-        .and_then(|r| r.apply(spec, problem, &what))
-        .map_err(CliError::from)
+    let record = Record::parse(&text, &what)?;
+    let (s, p, c) = record.apply(spec, problem, &what)?;
+    Ok((s, p, c, record))
+}
+
+/// What a certificate file changes of the problem's instance, as a text
+/// line and a JSON object: the fields it overrides and their values, with
+/// the spec's where they differ.
+fn instance_override(
+    spec: &Spec,
+    problem: &Problem,
+    record: &Record,
+    path: &Path,
+) -> (String, Value) {
+    let mut parts = Vec::new();
+    let mut overrides = Vec::new();
+    if let Some(init) = &record.initial {
+        overrides.push("initial");
+        let b: Vec<String> = init
+            .iter()
+            .map(|(n, (lo, hi))| format!("{n} in [{}, {}]", show(lo), show(hi)))
+            .collect();
+        parts.push(format!("initial {}", b.join(", ")));
+    }
+    if let Some(inputs) = record.inputs.as_ref().filter(|m| !m.is_empty()) {
+        overrides.push("inputs");
+        let v: Vec<String> = inputs
+            .iter()
+            .map(|(n, v)| {
+                let held = spec
+                    .inputs
+                    .iter()
+                    .position(|s| s == n)
+                    .and_then(|i| problem.input_values[i].as_ref());
+                match held {
+                    Some(q) if v.exact("").ok().as_ref() != Some(q) => {
+                        format!("{n} = {} (the spec holds {q})", show(v))
+                    }
+                    _ => format!("{n} = {}", show(v)),
+                }
+            })
+            .collect();
+        parts.push(format!("inputs {}", v.join(", ")));
+    }
+    if let Some(rows) = &record.region {
+        overrides.push("region");
+        parts.push(format!("working region of {} rows", rows.len()));
+    }
+    if let Some(m) = record.mode.filter(|m| *m != problem.mode) {
+        overrides.push("mode");
+        parts.push(format!(
+            "mode {} (the spec says {})",
+            m.as_str(),
+            problem.mode.as_str()
+        ));
+    }
+    let text = if parts.is_empty() {
+        format!(
+            "  instance: the problem's own ({} overrides nothing)\n",
+            path.display()
+        )
+    } else {
+        format!(
+            "  instance from {} (not the spec's): {}\n",
+            path.display(),
+            parts.join("; ")
+        )
+    };
+    let value = json!({
+        "source": path.display().to_string(),
+        "overrides": overrides,
+        "initial": record.initial,
+        "inputs": record.inputs,
+        "region_rows": record.region.as_ref().map(Vec::len),
+    });
+    (text, value)
+}
+
+/// A number as written in the file (an exact string as is).
+fn show(n: &reachbc::verify::certificate::Number) -> String {
+    match n {
+        reachbc::verify::certificate::Number::Float(v) => format!("{v}"),
+        reachbc::verify::certificate::Number::Text(t) => t.clone(),
+    }
 }
 
 fn run_verify_dataset(
@@ -100,27 +181,49 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
             },
         );
     }
-    let certificate = a.certificate.clone().unwrap_or_default();
-    let is_file = certificate.ends_with(".json") || Path::new(&certificate).is_file();
-    let (spec, mut problem, coefficients, label) = if is_file {
-        let (s, p, c) = certificate_file(&spec, problem, Path::new(&certificate))?;
-        (s, p, c, certificate.clone())
-    } else {
-        let cert = problem.certificates.iter().find(|c| c.name == certificate).ok_or_else(|| {
-            let known: Vec<&str> = problem.certificates.iter().map(|c| c.name.as_str()).collect();
-            CliError::Input(format!(
-                "problem `{}` has no certificate `{}` and no such file exists (certificates: {})",
-                problem.name,
-                certificate,
-                known.join(", ")
-            ))
-        })?;
-        (
+    // A name of the problem's certificates first; anything else is a file.
+    let named = a
+        .certificate
+        .as_ref()
+        .and_then(|n| problem.certificates.iter().find(|c| &c.name == n));
+    let file = match (&a.certificate_file, named, &a.certificate) {
+        (Some(path), _, _) => Some(path.clone()),
+        (None, None, Some(name)) => {
+            let path = PathBuf::from(name);
+            if !path.is_file() {
+                let known: Vec<&str> = problem
+                    .certificates
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect();
+                return Err(CliError::Input(format!(
+                    "problem `{}` has no certificate `{name}` and no such file exists (certificates: {})",
+                    problem.name,
+                    known.join(", ")
+                )));
+            }
+            Some(path)
+        }
+        _ => None,
+    };
+    let mut instance = None;
+    let (spec, mut problem, coefficients, label) = match (file, named) {
+        (Some(path), _) => {
+            let (s, p, c, record) = certificate_file(&spec, problem, &path)?;
+            instance = Some(instance_override(&spec, problem, &record, &path));
+            (s, p, c, path.display().to_string())
+        }
+        (None, Some(cert)) => (
             spec.clone(),
             problem.clone(),
             cert.coefficients.clone(),
             format!("`{}`", cert.name),
-        )
+        ),
+        (None, None) => {
+            return Err(CliError::Input(
+                "give --certificate NAME, --certificate-file PATH or --dataset PATH".into(),
+            ));
+        }
     };
     if let Some(m) = a.mode {
         problem.mode = m.into();
@@ -141,7 +244,10 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         ..Options::default()
     };
     let report = verify::verify(&spec, &problem, &coefficients, &options);
-    let text = report_text(&problem, &label, &report);
+    let mut text = report_text(&problem, &label, &report);
+    if let Some((line, _)) = &instance {
+        text.push_str(line);
+    }
     let code = match report.verdict {
         Verdict::Valid => 0,
         Verdict::Invalid => INVALID,
@@ -152,6 +258,9 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         m.insert("ok".into(), json!(true));
         m.insert("problem".into(), json!(problem.name));
         m.insert("mode".into(), json!(problem.mode));
+        if let Some((_, v)) = instance {
+            m.insert("instance".into(), v);
+        }
     }
     Ok(Outcome { text, value, code })
 }

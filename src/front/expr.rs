@@ -103,6 +103,50 @@ static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
         .op(Op::infix(Rule::pow, Assoc::Right))
 });
 
+/// Where the expression's nesting first exceeds [`MAX_NESTING`], counting
+/// open parentheses and, at every level, the length of the `^` chain in
+/// progress (`^` is right-associative: `a^b^c` is `a^(b^c)`, one level per
+/// `^`). A binary `+ - * /` or `,` ends a chain; a sign after an operator
+/// does not. Every later stage recurses over the expression, so this bound
+/// is what keeps them on the stack.
+fn deepest_operator_nesting(text: &str) -> Option<usize> {
+    // One chain length per open parenthesis level; the sum is the depth.
+    let mut chains: Vec<usize> = vec![0];
+    let mut prev: Option<char> = None;
+    for (i, c) in text.chars().enumerate() {
+        match c {
+            '(' => chains.push(0),
+            ')' if chains.len() > 1 => {
+                chains.pop();
+            }
+            '^' => {
+                if let Some(last) = chains.last_mut() {
+                    *last += 1;
+                }
+            }
+            '+' | '-' => {
+                let unary = prev.is_none_or(|p| "^*/+-(,".contains(p) || p == 'e' || p == 'E');
+                if !unary && let Some(last) = chains.last_mut() {
+                    *last = 0;
+                }
+            }
+            '*' | '/' | ',' => {
+                if let Some(last) = chains.last_mut() {
+                    *last = 0;
+                }
+            }
+            _ => {}
+        }
+        if chains.len() - 1 + chains.iter().sum::<usize>() > MAX_NESTING {
+            return Some(i);
+        }
+        if !c.is_whitespace() {
+            prev = Some(c);
+        }
+    }
+    None
+}
+
 /// Parses an expression. Never panics, whatever the input.
 pub fn parse(text: &str) -> Result<Ast, ExprError> {
     let chars = text.chars().count();
@@ -129,6 +173,14 @@ pub fn parse(text: &str) -> Result<Ast, ExprError> {
             ')' => depth = depth.saturating_sub(1),
             _ => {}
         }
+    }
+    if let Some(i) = deepest_operator_nesting(text) {
+        return Err(ExprError {
+            message: format!("operators nested deeper than {MAX_NESTING}"),
+            help: Some("a chain `a^b^c^...` nests to the right, like parentheses".into()),
+            start: i,
+            end: i + 1,
+        });
     }
     // Runs of prefix operators also recurse in the Pratt parser.
     let mut run = 0usize;

@@ -106,6 +106,7 @@ pub fn parse(source: &str, file: &str) -> Result<Node, Box<Diagnostic>> {
         source,
         file,
         anchors: HashMap::new(),
+        nodes: 0,
         depth: 0,
     };
     let mut root: Option<Node> = None;
@@ -136,11 +137,19 @@ pub fn parse(source: &str, file: &str) -> Result<Node, Box<Diagnostic>> {
 /// input from overflowing the stack.
 const MAX_DEPTH: usize = 64;
 
+/// Most nodes a document may hold once its aliases are expanded: far more
+/// than any spec needs, and a bound keeps an alias bomb (a few hundred bytes
+/// that expand to billions of nodes) from exhausting memory.
+pub const MAX_NODES: usize = 1_000_000;
+
 struct Builder<'a> {
     source: &'a str,
     file: &'a str,
-    anchors: HashMap<usize, Node>,
+    /// Anchored nodes, with their size in nodes.
+    anchors: HashMap<usize, (Node, usize)>,
     depth: usize,
+    /// Nodes built so far, aliases counted at their expanded size.
+    nodes: usize,
 }
 
 type Ev<'a> = (Event<'a>, saphyr_parser::Span);
@@ -180,6 +189,8 @@ impl<'a> Builder<'a> {
                 format!("YAML nested deeper than {MAX_DEPTH} levels"),
             ));
         }
+        let first = self.nodes;
+        self.grow(1, here)?;
         let node = match event {
             Event::Scalar(text, style, anchor, _tag) => {
                 let style = match style {
@@ -195,7 +206,8 @@ impl<'a> Builder<'a> {
                     text_origin: origin,
                 };
                 if anchor > 0 {
-                    self.anchors.insert(anchor, node.clone());
+                    self.anchors
+                        .insert(anchor, (node.clone(), self.nodes - first));
                 }
                 node
             }
@@ -214,7 +226,8 @@ impl<'a> Builder<'a> {
                     text_origin: None,
                 };
                 if anchor > 0 {
-                    self.anchors.insert(anchor, node.clone());
+                    self.anchors
+                        .insert(anchor, (node.clone(), self.nodes - first));
                 }
                 node
             }
@@ -236,15 +249,17 @@ impl<'a> Builder<'a> {
                     text_origin: None,
                 };
                 if anchor > 0 {
-                    self.anchors.insert(anchor, node.clone());
+                    self.anchors
+                        .insert(anchor, (node.clone(), self.nodes - first));
                 }
                 node
             }
-            Event::Alias(id) => match self.anchors.get(&id) {
-                Some(n) => Node {
-                    span: here,
-                    ..n.clone()
-                },
+            Event::Alias(id) => match self.anchors.get(&id).cloned() {
+                Some((n, size)) => {
+                    // The alias itself was counted as one node above.
+                    self.grow(size.saturating_sub(1), here)?;
+                    Node { span: here, ..n }
+                }
                 None => {
                     return Err(boxed(self.file, here, "YAML alias to an unknown anchor"));
                 }
@@ -255,6 +270,21 @@ impl<'a> Builder<'a> {
         };
         self.depth -= 1;
         Ok(node)
+    }
+
+    /// Counts `n` more nodes, refusing a document past [`MAX_NODES`].
+    fn grow(&mut self, n: usize, here: Span) -> Result<(), Box<Diagnostic>> {
+        self.nodes = self.nodes.saturating_add(n);
+        if self.nodes > MAX_NODES {
+            return Err(boxed(
+                self.file,
+                here,
+                format!(
+                    "the YAML document expands to more than {MAX_NODES} nodes (through its aliases?)"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     fn expect_more(

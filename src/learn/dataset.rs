@@ -240,17 +240,26 @@ pub struct DatasetSummary {
     pub seconds: f64,
 }
 
-/// Reads a dataset file: complete records only. A partial last line (a
-/// killed writer) is removed from the file when `repair` is set.
+/// Reads a dataset file: complete records only.
+///
+/// With `repair` (a writer resuming the file) a missing file is an empty
+/// dataset, and a torn last line (a killed writer) is cut off; a last line
+/// that is a whole record without its newline is kept and completed. A file
+/// whose first line is not a record is never changed: it is not a dataset
+/// (say a config file given as `--out` by mistake). Without `repair` a
+/// missing file is an error.
 pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, LearnError> {
-    let Ok(file) = std::fs::File::open(path) else {
-        return Ok(Vec::new());
+    let file = match std::fs::File::open(path) {
+        Ok(f) => f,
+        Err(e) if repair && e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(LearnError::io("read", path)(e)),
     };
     let mut records = Vec::new();
     let mut good_len = 0u64;
     let mut reader = std::io::BufReader::new(file);
     let mut line = String::new();
     let mut line_no = 0;
+    let mut unterminated = false;
     loop {
         line.clear();
         let n = reader
@@ -260,13 +269,23 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, LearnError
             break;
         }
         line_no += 1;
-        if !line.ends_with('\n') {
-            break; // partial last line
-        }
+        let complete = line.ends_with('\n');
         match serde_json::from_str::<Record>(line.trim_end()) {
-            Ok(v) => {
+            Ok(v) if complete || v.index.is_some() => {
                 records.push(v);
                 good_len += n as u64;
+                unterminated = !complete;
+            }
+            // A torn tail: what a killed writer leaves (a prefix of a record
+            // line; when it is the only line, it must end early to be one).
+            Err(e) if !complete && e.classify() == serde_json::error::Category::Eof => break,
+            _ if !complete && line_no > 1 => break,
+            Ok(_) => {
+                return Err(LearnError::NotADataset {
+                    path: path.to_path_buf(),
+                    line: line_no,
+                    message: "a record without an `index`".into(),
+                });
             }
             Err(e) => {
                 return Err(LearnError::NotADataset {
@@ -278,16 +297,73 @@ pub fn read_records(path: &Path, repair: bool) -> Result<Vec<Record>, LearnError
         }
     }
     let actual = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    if repair && actual != good_len {
-        let f = std::fs::OpenOptions::new()
+    if repair && (actual != good_len || unterminated) {
+        let mut f = std::fs::OpenOptions::new()
             .write(true)
             .open(path)
             .map_err(LearnError::io("open", path))?;
         f.set_len(good_len)
             .map_err(LearnError::io("truncate", path))?;
+        if unterminated {
+            use std::io::Seek as _;
+            f.seek(std::io::SeekFrom::End(0))
+                .map_err(LearnError::io("write", path))?;
+            f.write_all(b"\n").map_err(LearnError::io("write", path))?;
+        }
         f.sync_all().map_err(LearnError::io("sync", path))?;
     }
     Ok(records)
+}
+
+/// The certified original records by index, for the seed chain.
+#[derive(Default)]
+struct SeedChain(std::collections::BTreeMap<u64, Vec<f64>>);
+
+impl SeedChain {
+    fn note(&mut self, r: &Record) {
+        if r.augment == Some(0)
+            && r.certified
+            && let (Some(i), Some(c)) = (r.index, r.certificate.as_ref())
+        {
+            self.0
+                .insert(i, c.coefficients.iter().map(Number::to_f64).collect());
+        }
+    }
+
+    /// The coefficients of the last certified record before `index`.
+    fn before(&self, index: u64) -> Option<Vec<f64>> {
+        self.0.range(..index).next_back().map(|(_, c)| c.clone())
+    }
+}
+
+/// The side file of a dataset's timings (`OUT.times`): one line per record,
+/// `{"index", "augment", "seconds", "stages"}`. The dataset itself holds no
+/// timing, so that the same seed gives byte-identical datasets.
+pub fn times_path(out: &Path) -> std::path::PathBuf {
+    let mut name = out.as_os_str().to_owned();
+    name.push(".times");
+    std::path::PathBuf::from(name)
+}
+
+/// Appends `record` to the dataset without its timings, and the timings to
+/// the side file.
+fn append_timed(
+    file: &mut std::fs::File,
+    out: &Path,
+    times: &mut std::fs::File,
+    record: &mut Record,
+) -> Result<(), LearnError> {
+    let (seconds, stages) = (record.seconds.take(), record.stages.take());
+    append(file, out, record)?;
+    let line = serde_json::json!({
+        "index": record.index,
+        "augment": record.augment,
+        "seconds": seconds,
+        "stages": stages,
+    });
+    times
+        .write_all(format!("{line}\n").as_bytes())
+        .map_err(LearnError::io("write", &times_path(out)))
 }
 
 /// Appends one record as a whole line and syncs it to disk.
@@ -363,22 +439,6 @@ pub fn generate_seeded(
     };
     let (from, to) = (k * options.count / m, (k + 1) * options.count / m);
     let points = &all[from..to];
-    let existing = read_records(out, true)?;
-    let done: BTreeSet<(u64, u64)> = existing.iter().map(Record::key).collect();
-    // The seed for the next search: the last certified record before it.
-    let mut seed: Option<Vec<f64>> = None;
-    let last_certified = |records: &[Record], before: usize| -> Option<Vec<f64>> {
-        records
-            .iter()
-            .filter(|r| {
-                r.augment == Some(0)
-                    && r.certified
-                    && r.index.is_some_and(|i| (i as usize) < before)
-            })
-            .max_by_key(|r| r.index)
-            .and_then(|r| r.certificate.as_ref())
-            .map(|c| c.coefficients.iter().map(Number::to_f64).collect())
-    };
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(LearnError::io("create", parent))?;
     }
@@ -387,12 +447,32 @@ pub fn generate_seeded(
         .append(true)
         .open(out)
         .map_err(LearnError::io("open", out))?;
+    // One writer per file: a second run on it would write every record twice.
+    file.try_lock().map_err(|e| match e {
+        std::fs::TryLockError::WouldBlock => LearnError::Io {
+            action: "lock",
+            path: out.to_path_buf(),
+            source: std::io::Error::other("another reachbc run is writing this dataset"),
+        },
+        std::fs::TryLockError::Error(e) => LearnError::io("lock", out)(e),
+    })?;
+    let existing = read_records(out, true)?;
+    let done: BTreeSet<(u64, u64)> = existing.iter().map(Record::key).collect();
+    // The seed chain: every certified original record by index; a point is
+    // seeded by the last one before it, whether this run or an earlier one
+    // (the run that was cut) computed it.
+    let mut chain = SeedChain::default();
+    existing.iter().for_each(|r| chain.note(r));
+    let mut times = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(times_path(out))
+        .map_err(LearnError::io("open", &times_path(out)))?;
     let mut summary = DatasetSummary {
         points: points.len(),
         ..Default::default()
     };
     let horizon = problem.horizon_seconds()?;
-    let mut records = existing.clone();
     for (n, point) in points.iter().enumerate() {
         let idx = point.index as u64;
         let original_done = done.contains(&(idx, 0));
@@ -404,11 +484,10 @@ pub fn generate_seeded(
             progress(n + 1, points.len());
             continue;
         }
-        if let Some(f) = seeder {
-            seed = f(point);
-        } else if seed.is_none() || original_done {
-            seed = last_certified(&records, point.index).or(seed);
-        }
+        let seed = match seeder {
+            Some(f) => f(point),
+            None => chain.before(idx),
+        };
         let (ispec, iproblem) = Instance::of(spec, problem)
             .with_initial(&point.initial)
             .with_inputs(&point.inputs)
@@ -427,25 +506,20 @@ pub fn generate_seeded(
             sim.seed = rng.random();
             let so = SynthOptions {
                 seed: rng.random(),
-                seed_coefficients: seed.clone(),
+                seed_coefficients: seed,
                 interior: options.interior,
                 seed_weight: options.seed_weight,
                 ..SynthOptions::new(options.timeout, options.mode, options.bloats.clone(), sim)
             };
             let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
-                Ok(s) => {
-                    if s.certified && seeder.is_none() {
-                        seed = Some(s.coefficients.clone());
-                    }
-                    s.to_record(&ispec, options.mode, &point.initial, &point.inputs)
-                }
+                Ok(s) => s.to_record(&ispec, options.mode, &point.initial, &point.inputs),
                 Err(e) => Record::failed(e.to_string()),
             };
             record.index = Some(idx);
             record.augment = Some(0);
             record.verifier = Some("auto".into());
-            append(&mut file, out, &record)?;
-            records.push(record.clone());
+            append_timed(&mut file, out, &mut times, &mut record)?;
+            chain.note(&record);
             record
         };
         if needs_augment && record.certified {
@@ -480,8 +554,8 @@ pub fn generate_seeded(
                     );
                     aug.augment = Some(attempt as u64);
                     aug.seconds = Some(report.seconds);
-                    append(&mut file, out, &aug)?;
-                    records.push(aug);
+                    aug.stages = None;
+                    append_timed(&mut file, out, &mut times, &mut aug)?;
                 }
             }
         }

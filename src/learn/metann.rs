@@ -98,6 +98,44 @@ pub struct ModelMeta {
     pub members: Vec<MemberMeta>,
 }
 
+impl ModelMeta {
+    /// Checks that the layer sizes and every normalisation vector fit the
+    /// feature and basis lists (a damaged or hand-edited sidecar would
+    /// otherwise index out of bounds at prediction).
+    fn check_shapes(&self) -> Result<(), String> {
+        let (f, b) = (self.features.len(), self.basis.len());
+        if self.sizes.len() < 2 || self.sizes.contains(&0) {
+            return Err(format!("layer sizes {:?} are not a network", self.sizes));
+        }
+        if self.sizes[0] != f || self.sizes[self.sizes.len() - 1] != b {
+            return Err(format!(
+                "layer sizes {:?} do not match {f} features and {b} basis monomials",
+                self.sizes
+            ));
+        }
+        let norms = std::iter::once((&self.x_mean, &self.x_std, &self.y_mean, &self.y_std)).chain(
+            self.members
+                .iter()
+                .map(|m| (&m.x_mean, &m.x_std, &m.y_mean, &m.y_std)),
+        );
+        for (k, (xm, xs, ym, ys)) in norms.enumerate() {
+            let fits = xm.len() == f && xs.len() == f && ym.len() == b && ys.len() == b;
+            let finite = xm
+                .iter()
+                .chain(xs)
+                .chain(ym)
+                .chain(ys)
+                .all(|v| v.is_finite());
+            if !fits || !finite {
+                return Err(format!(
+                    "the normalisation of member {k} does not fit {f} features and {b} basis monomials (or is not finite)"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One further member of an ensemble: the same layer sizes, its own
 /// training seed, normalisation and figures.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -919,6 +957,8 @@ impl MetaNet {
         let text = std::fs::read_to_string(&j).map_err(LearnError::io("read", &j))?;
         let meta: ModelMeta = serde_json::from_str(&text)
             .map_err(|e| LearnError::Model(format!("{}: not a reachbc model: {e}", j.display())))?;
+        meta.check_shapes()
+            .map_err(|m| LearnError::Model(format!("{}: damaged model: {m}", j.display())))?;
         let basis: Vec<String> = BarrierModel::build(spec, problem)
             .basis
             .iter()

@@ -1456,13 +1456,13 @@ impl Synthesis {
                 spec.states
                     .iter()
                     .zip(initial)
-                    .map(|(n, (lo, hi))| (n.clone(), (to_f64(lo).into(), to_f64(hi).into())))
+                    .map(|(n, (lo, hi))| (n.clone(), (Number::exact_of(lo), Number::exact_of(hi))))
                     .collect(),
             ),
             inputs: Some(
                 inputs
                     .iter()
-                    .map(|(n, v)| (n.clone(), to_f64(v).into()))
+                    .map(|(n, v)| (n.clone(), Number::exact_of(v)))
                     .collect(),
             ),
             epsilon: Some(epsilon),

@@ -64,6 +64,17 @@ fn bad(what: &str, message: impl Into<String>) -> RecordError {
 }
 
 impl Number {
+    /// `q` written exactly: a JSON number when `q` is a double (every
+    /// double prints and reads back as itself), else its exact text
+    /// (`"3/5"`), so that no bound of a set is rounded.
+    pub fn exact_of(q: &Rational) -> Number {
+        let v = crate::symbolic::rational::to_f64(q);
+        match rational_from_f64(v) {
+            Some(r) if &r == q => Number::Float(v),
+            _ => Number::Text(q.to_string()),
+        }
+    }
+
     /// The exact value; `what` names the source in messages.
     pub fn exact(&self, what: &str) -> Result<Rational, RecordError> {
         match self {
@@ -90,6 +101,7 @@ impl Number {
 
 /// The certificate proper: `B(x) = Σ coefficients[i] · monomials[i]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CertificateBody {
     /// Coefficients in the template's basis order.
     pub coefficients: Vec<Number>,
@@ -103,6 +115,7 @@ pub struct CertificateBody {
 
 /// One half-space of a working region: `normal · x <= bound`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RegionRow {
     /// The right-hand side.
     pub bound: Number,
@@ -112,6 +125,7 @@ pub struct RegionRow {
 
 /// Time spent per stage of a synthesis, in seconds.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StageTimes {
     /// LP learner (including pool checks).
     pub learn: f64,
@@ -123,6 +137,7 @@ pub struct StageTimes {
 
 /// The horizon a time-augmented certificate covers.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SoundHorizon {
     /// The horizon `T`: the proof covers `t` in `[0, T]`.
     pub horizon: f64,
@@ -132,6 +147,7 @@ pub struct SoundHorizon {
 
 /// A certificate record (see the module documentation).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Record {
     /// Dataset lines: 0 for the sweep point's own certificate, `k` for its
     /// `k`-th verified augmentation.
@@ -159,11 +175,19 @@ pub struct Record {
     /// Dataset lines: the sweep point's index.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub index: Option<u64>,
-    /// The initial box, per state name.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// The initial box, per state name (each name once).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "unique_keys"
+    )]
     pub initial: Option<BTreeMap<String, (Number, Number)>>,
-    /// Values of the held inputs, per input name.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Values of the held inputs, per input name (each name once).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "unique_keys"
+    )]
     pub inputs: Option<BTreeMap<String, Number>>,
     /// CEGIS iterations.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -199,6 +223,58 @@ pub struct Record {
     /// Dataset lines: the prover used (`auto`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub verifier: Option<String>,
+    /// `reachbc certify`: the path that certified (`predicted`, `fitted`,
+    /// `repaired`, `failed`). Informational: not read by verification.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+    /// `reachbc certify`: the MetaNN's prediction (informational).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prediction: Option<Vec<f64>>,
+    /// `reachbc certify`: why the prediction was not proved (informational).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub prediction_failure: Option<String>,
+    /// `reachbc certify`: seconds per stage (informational).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub times: Option<BTreeMap<String, f64>>,
+}
+
+/// A map read with every key at most once: a repeated key is an error
+/// (JSON objects allow it, and the last value would silently win).
+fn unique_keys<'de, D, V>(d: D) -> Result<Option<BTreeMap<String, V>>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    V: Deserialize<'de>,
+{
+    struct Unique<V>(std::marker::PhantomData<V>);
+    impl<'de, V: Deserialize<'de>> serde::de::Visitor<'de> for Unique<V> {
+        type Value = Option<BTreeMap<String, V>>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("an object with each name once, or null")
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_none<E: serde::de::Error>(self) -> Result<Self::Value, E> {
+            Ok(None)
+        }
+        fn visit_some<D2: serde::Deserializer<'de>>(self, d: D2) -> Result<Self::Value, D2::Error> {
+            d.deserialize_map(self)
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut m: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            while let Some((k, v)) = m.next_entry::<String, V>()? {
+                if out.contains_key(&k) {
+                    return Err(serde::de::Error::custom(format!("duplicate key `{k}`")));
+                }
+                out.insert(k, v);
+            }
+            Ok(Some(out))
+        }
+    }
+    d.deserialize_option(Unique(std::marker::PhantomData))
 }
 
 /// Reads a mode by its name, with the spec's message for an unknown one.
