@@ -89,6 +89,20 @@ pub fn parse_decimal(text: &str) -> Result<Rational, NumberError> {
     Ok(value)
 }
 
+/// The exact value of a plain decimal `digits[.digits]` of any length (a
+/// solver's numeral), without the spec grammar's magnitude limits; `None`
+/// for anything else.
+pub fn parse_plain_decimal(text: &str) -> Option<Rational> {
+    let (int_part, frac_part) = text.split_once('.').unwrap_or((text, ""));
+    let all_digits = |s: &str| s.bytes().all(|b| b.is_ascii_digit());
+    if int_part.is_empty() || !all_digits(int_part) || !all_digits(frac_part) {
+        return None;
+    }
+    let numer: BigInt = format!("{int_part}{frac_part}").parse().ok()?;
+    let denom = num_traits::pow(BigInt::from(10u32), frac_part.len());
+    Some(Rational::new(numer, denom))
+}
+
 /// Whether the magnitude of `value` is at most [`MAX_SPEC_MAGNITUDE`].
 pub fn within_spec_magnitude(value: &Rational) -> bool {
     value.abs() <= Rational::from_integer(BigInt::from(MAX_SPEC_MAGNITUDE as i64))

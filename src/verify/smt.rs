@@ -5,7 +5,7 @@
 
 use crate::model::formula::{Formula, Rel};
 use crate::symbolic::expr::Expr;
-use crate::symbolic::rational::{Rational, as_small_integer, parse_decimal};
+use crate::symbolic::rational::{Rational, as_small_integer};
 use std::collections::HashMap;
 use std::time::Duration;
 use z3::ast::{Bool, Real};
@@ -100,7 +100,9 @@ fn parse_numeral(s: &str) -> Option<Rational> {
         let (a, b) = (parse_numeral(a)?, parse_numeral(b)?);
         return (b != Rational::from_integer(0.into())).then(|| a / b);
     }
-    parse_decimal(s).ok()
+    // Z3 prints plain decimals (`43234556422756761.0`), of any size: the
+    // spec grammar's magnitude limit is not the solver's.
+    crate::symbolic::rational::parse_plain_decimal(s)
 }
 
 /// Splits `a b` at the top-level space (arguments may be parenthesised).

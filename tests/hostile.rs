@@ -1,0 +1,402 @@
+//! Hostile input: the reproducers of issue 18, each with the behaviour it
+//! must now have (a located error and the right exit code, never a panic,
+//! an abort or a silently different result).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn reachbc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)))
+}
+
+/// A copy of `spec/linear_real.yaml` with `from` replaced by `to`.
+fn linear_real_with(dir: &Path, from: &str, to: &str) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("spec/linear_real.yaml")).unwrap();
+    assert!(text.contains(from));
+    let path = dir.join("spec.yaml");
+    std::fs::write(&path, text.replace(from, to)).unwrap();
+    path
+}
+
+fn no_crash(o: &Output) {
+    let code = o.status.code();
+    assert!(
+        code.is_some() && code != Some(101) && code != Some(134),
+        "{code:?}: {}",
+        stderr(o)
+    );
+}
+
+#[test]
+fn a_deep_power_chain_is_refused_where_it_starts_to_nest() {
+    let dir = common::temp_dir("hostile-pow");
+    let chain = format!("-x + 0*{}x", "x^".repeat(3000));
+    let spec = linear_real_with(&dir, "x: -x\n", &format!("x: \"{chain}\"\n"));
+    for sub in ["check", "compile", "verify"] {
+        let mut args = vec![sub, spec.to_str().unwrap()];
+        match sub {
+            "compile" => args.extend(["--out", dir.to_str().unwrap()]),
+            "verify" => args.extend(["-p", "reach_closed", "-c", "valid"]),
+            _ => {}
+        }
+        let o = reachbc(&args);
+        no_crash(&o);
+        assert_eq!(o.status.code(), Some(2), "{sub}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("operators nested deeper than 100"),
+            "{sub}: {}",
+            stderr(&o)
+        );
+        assert!(stderr(&o).contains("spec.yaml:7:"), "{}", stderr(&o));
+    }
+}
+
+#[test]
+fn a_yaml_alias_bomb_is_refused_without_expanding() {
+    let dir = common::temp_dir("hostile-alias");
+    let mut text = String::from(
+        "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n",
+    );
+    for (prev, name) in ["a", "b", "c", "d", "e", "f", "g", "h"]
+        .iter()
+        .zip(["b", "c", "d", "e", "f", "g", "h", "i"])
+    {
+        let refs = vec![format!("*{prev}"); 9].join(",");
+        text.push_str(&format!("{name}: &{name} [{refs}]\n"));
+    }
+    let path = dir.join("bomb.yaml");
+    std::fs::write(&path, text).unwrap();
+    let o = reachbc(&["check", path.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("expands to more than"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn an_endless_input_is_not_read_to_the_end() {
+    let o = reachbc(&["check", "/dev/zero", "--json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v = json(&o);
+    assert!(
+        v["diagnostics"][0]["message"]
+            .as_str()
+            .unwrap()
+            .contains("larger than")
+    );
+}
+
+#[test]
+fn a_damaged_model_sidecar_is_refused_on_load() {
+    let dir = common::temp_dir("hostile-model");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for f in [
+        "car_plan_step.bpk",
+        "car_plan_step.m1.bpk",
+        "car_plan_step.m2.bpk",
+        "car_plan_step.m3.bpk",
+    ] {
+        std::fs::copy(root.join("models").join(f), dir.join(f)).unwrap();
+    }
+    let mut meta: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root.join("models/car_plan_step.json")).unwrap(),
+    )
+    .unwrap();
+    meta["x_std"] = serde_json::json!([1.0]);
+    std::fs::write(dir.join("car_plan_step.json"), meta.to_string()).unwrap();
+    let model = dir.join("car_plan_step");
+    let o = reachbc(&[
+        "plan",
+        "spec/car.yaml",
+        "--model",
+        model.to_str().unwrap(),
+        "--layout",
+        "1",
+    ]);
+    no_crash(&o);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("damaged model"), "{}", stderr(&o));
+}
+
+fn dataset_args(out: &Path) -> Vec<String> {
+    [
+        "dataset",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--count",
+        "6",
+        "--augment",
+        "2",
+        "--seed",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+fn run_dataset(out: &Path) -> Output {
+    let args = dataset_args(out);
+    reachbc(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// Resume equals an uninterrupted run, byte for byte, whatever record
+/// boundary the first run was cut at (augmentations included), and the same
+/// seed gives the same bytes.
+#[test]
+fn a_dataset_resumed_at_any_record_boundary_equals_an_uninterrupted_run() {
+    let dir = common::temp_dir("hostile-resume");
+    let full = dir.join("full.jsonl");
+    assert!(run_dataset(&full).status.success());
+    let again = dir.join("again.jsonl");
+    assert!(run_dataset(&again).status.success());
+    let bytes = std::fs::read(&full).unwrap();
+    assert_eq!(
+        bytes,
+        std::fs::read(&again).unwrap(),
+        "same seed, other bytes"
+    );
+    let lines: Vec<&[u8]> = bytes.split_inclusive(|b| *b == b'\n').collect();
+    assert!(lines.len() > 8, "too few records to test: {}", lines.len());
+    assert!(
+        String::from_utf8_lossy(&bytes).contains("\"augment\":1"),
+        "no augmentation to test"
+    );
+    let cut = dir.join("cut.jsonl");
+    for k in 0..lines.len() {
+        std::fs::write(&cut, lines[..k].concat()).unwrap();
+        let o = run_dataset(&cut);
+        assert!(o.status.success(), "cut at {k}: {}", stderr(&o));
+        assert_eq!(std::fs::read(&cut).unwrap(), bytes, "cut at record {k}");
+    }
+}
+
+#[test]
+fn a_second_writer_is_refused_while_the_first_holds_the_file() {
+    let dir = common::temp_dir("hostile-lock");
+    let out = dir.join("d.jsonl");
+    let held = std::fs::File::create(&out).unwrap();
+    held.try_lock().unwrap();
+    let o = run_dataset(&out);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("another reachbc run"), "{}", stderr(&o));
+    drop(held);
+    assert!(run_dataset(&out).status.success());
+}
+
+#[test]
+fn a_file_that_is_not_a_dataset_is_never_truncated() {
+    let dir = common::temp_dir("hostile-notdata");
+    let config = dir.join("config.json");
+    std::fs::write(&config, r#"{"threads": 2}"#).unwrap();
+    let o = run_dataset(&config);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("not a dataset record"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&config).unwrap(),
+        r#"{"threads": 2}"#
+    );
+}
+
+#[test]
+fn a_whole_last_record_without_its_newline_is_kept() {
+    let dir = common::temp_dir("hostile-newline");
+    let full = dir.join("full.jsonl");
+    assert!(run_dataset(&full).status.success());
+    let text = std::fs::read_to_string(&full).unwrap();
+    let first = text.lines().next().unwrap();
+    let cut = dir.join("cut.jsonl");
+    std::fs::write(&cut, first).unwrap();
+    let o = run_dataset(&cut);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&cut).unwrap(), text);
+}
+
+fn verify_file(spec: &str, problem: &str, body: &str, dir: &Path, name: &str) -> Output {
+    let path = dir.join(name);
+    std::fs::write(&path, body).unwrap();
+    reachbc(&[
+        "verify",
+        spec,
+        "-p",
+        problem,
+        "--certificate-file",
+        path.to_str().unwrap(),
+        "--json",
+    ])
+}
+
+#[test]
+fn certificate_files_with_unknown_or_repeated_keys_are_refused() {
+    let dir = common::temp_dir("hostile-cert");
+    for (name, body, says) in [
+        (
+            "typo",
+            r#"{"coefficients": [-1.1, 0, 0, 1, 0, 1], "intial": {"x": [0, 1]}}"#,
+            "unknown field `intial`",
+        ),
+        (
+            "dup",
+            r#"{"coefficients": [-1.1, 0, 0, 1, 0, 1], "initial": {"x": [0.5, 1], "x": [0, 0.1], "y": [0, 0.1]}}"#,
+            "duplicate key `x`",
+        ),
+        (
+            "states",
+            r#"{"coefficients": [-1.1, 0, 0, 1, 0, 1], "states": [1, "y"]}"#,
+            "invalid type",
+        ),
+        (
+            "inputs",
+            r#"{"coefficients": [-1.1, 0, 0, 1, 0, 1], "inputs": [1, 2]}"#,
+            "invalid type",
+        ),
+    ] {
+        let o = verify_file("spec/linear_real.yaml", "reach_closed", body, &dir, name);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let v = json(&o);
+        let msg = v["error"].as_str().unwrap();
+        assert!(msg.contains(says), "{name}: {msg}");
+        assert!(
+            msg.contains(&format!("{name}:1:")),
+            "{name}: not located: {msg}"
+        );
+    }
+}
+
+#[test]
+fn a_certificate_name_is_not_shadowed_by_a_file_of_that_name() {
+    let dir = common::temp_dir("hostile-name");
+    std::fs::write(dir.join("valid"), "not json").unwrap();
+    let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_real.yaml");
+    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(&dir)
+        .args([
+            "verify",
+            spec.to_str().unwrap(),
+            "-p",
+            "reach_closed",
+            "-c",
+            "valid",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(json(&o).get("instance").is_none());
+}
+
+#[test]
+fn verify_says_which_instance_a_certificate_file_replaced() {
+    let dir = common::temp_dir("hostile-instance");
+    let o = verify_file(
+        "spec/linear_real.yaml",
+        "reach_closed",
+        r#"{"coefficients": [-1.1, 0, 0, 1, 0, 1], "initial": {"x": ["1/2", "3/5"], "y": [0, 0.125]}}"#,
+        &dir,
+        "cert.json",
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["instance"]["overrides"], serde_json::json!(["initial"]));
+    assert_eq!(
+        v["instance"]["initial"]["x"],
+        serde_json::json!(["1/2", "3/5"])
+    );
+    let path = dir.join("cert.json");
+    let text = reachbc(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        path.to_str().unwrap(),
+    ]);
+    assert!(
+        String::from_utf8_lossy(&text.stdout).contains("(not the spec's): initial x in [1/2, 3/5]"),
+        "{}",
+        String::from_utf8_lossy(&text.stdout)
+    );
+}
+
+/// `0.6` as a double is below 3/5: a certificate checked on the rounded
+/// box could be valid there and invalid on the spec's set. Bounds are
+/// written and read exactly.
+#[test]
+fn initial_bounds_are_written_and_checked_exactly() {
+    let dir = common::temp_dir("hostile-exact");
+    let spec = linear_real_with(
+        &dir,
+        "x: [0.5, 1], y: [-0.25, 0.25]",
+        "x: [0.5, 0.6], y: [-0.25, 0.25]",
+    );
+    let o = reachbc(&[
+        "synth",
+        spec.to_str().unwrap(),
+        "-p",
+        "reach_hull",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["initial"]["x"], serde_json::json!([0.5, "3/5"]));
+    // x - c with 2·f64(0.3) = f64(0.6) < c < 3/5: B <= 0 on the rounded box,
+    // not on the exact one (at x = 3/5).
+    let crafted = r#"{"coefficients": ["-0.59999999999999999", 1, 0, 0, 0, 0], "initial": {"x": [0.5, "3/5"], "y": [-0.25, 0.25]}}"#;
+    let o = verify_file(
+        spec.to_str().unwrap(),
+        "reach_hull",
+        crafted,
+        &dir,
+        "crafted.json",
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let v = json(&o);
+    let init = v["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "init")
+        .unwrap();
+    assert_eq!(init["verdict"], "invalid", "{v}");
+}
+
+#[test]
+fn an_unwritable_plot_is_an_io_error_with_a_plain_message() {
+    let o = reachbc(&[
+        "synth",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--plot",
+        "/nonexistent/dir/x.png",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("cannot write /nonexistent/dir/x.png"), "{e}");
+    assert!(!e.contains("Os {"), "{e}");
+}
