@@ -400,3 +400,85 @@ fn an_unwritable_plot_is_an_io_error_with_a_plain_message() {
     assert!(e.contains("cannot write /nonexistent/dir/x.png"), "{e}");
     assert!(!e.contains("Os {"), "{e}");
 }
+
+fn verdicts(o: &Output) -> (String, serde_json::Value) {
+    let v = json(o);
+    let defined = v["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "defined")
+        .cloned()
+        .unwrap_or(serde_json::Value::Null);
+    (v["verdict"].as_str().unwrap().to_string(), defined)
+}
+
+/// Where the field is undefined in the working region, no certificate is
+/// valid, even when simplification cancelled the undefined operation.
+#[test]
+fn a_field_undefined_in_the_region_is_never_valid() {
+    let dir = common::temp_dir("hostile-defined");
+    let singular = linear_real_with(&dir, "x: -x\n", "x: -x + 0.0001/x\n");
+    let o = reachbc(&[
+        "verify",
+        singular.to_str().unwrap(),
+        "-p",
+        "reach_closed",
+        "-c",
+        "valid",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let (verdict, defined) = verdicts(&o);
+    assert_eq!(verdict, "invalid");
+    assert_eq!(defined["verdict"], "invalid", "{defined}");
+
+    let cancelled = dir.join("cancelled");
+    std::fs::create_dir_all(&cancelled).unwrap();
+    let cancelled = linear_real_with(
+        &cancelled,
+        "x: -x\n",
+        "x: \"-x + 0*(1/(sin(x)^2 + cos(x)^2 - 1))\"\n",
+    );
+    let o = reachbc(&[
+        "verify",
+        cancelled.to_str().unwrap(),
+        "-p",
+        "reach_closed",
+        "-c",
+        "valid",
+        "--timeout",
+        "1s",
+        "--json",
+    ]);
+    let (verdict, defined) = verdicts(&o);
+    assert_ne!(verdict, "valid", "{}", String::from_utf8_lossy(&o.stdout));
+    assert_ne!(defined["verdict"], "valid");
+
+    // Defined everywhere: the condition is proved and the verdict stands.
+    let fine = dir.join("fine");
+    std::fs::create_dir_all(&fine).unwrap();
+    let fine = linear_real_with(&fine, "x: -x\n", "x: -x/(1 + y^2)\n");
+    let o = reachbc(&[
+        "verify",
+        fine.to_str().unwrap(),
+        "-p",
+        "reach_closed",
+        "-c",
+        "valid",
+        "--json",
+    ]);
+    let (verdict, defined) = verdicts(&o);
+    assert_eq!(defined["verdict"], "valid", "{defined}");
+    assert_eq!(verdict, "valid", "{}", String::from_utf8_lossy(&o.stdout));
+}
+
+#[test]
+fn an_identically_zero_denominator_is_refused_by_check() {
+    let dir = common::temp_dir("hostile-zero-denominator");
+    let spec = linear_real_with(&dir, "x: -x\n", "x: \"-x + 1/((x+1)^2 - x^2 - 2*x - 1)\"\n");
+    let o = reachbc(&["check", spec.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("identically zero"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("spec.yaml:7:"), "{}", stderr(&o));
+}

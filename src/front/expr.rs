@@ -1,6 +1,7 @@
 //! Expressions of the spec language: the pest grammar (`grammar.pest`), a
 //! located syntax tree, and its lowering to the symbolic core.
 
+use crate::ir::{Guard, GuardRel};
 use crate::symbolic::expr::{self as sx, Expr, Func};
 use crate::symbolic::rational::{NumberError, Rational, as_small_integer, parse_decimal};
 use pest::Parser as _;
@@ -332,12 +333,27 @@ pub type Resolver<'a> = dyn Fn(&str) -> Result<Expr, String> + 'a;
 /// through `resolve` and checking functions, arities, division by constant
 /// zero and exponent sizes.
 pub fn lower(ast: &Ast, resolve: &Resolver<'_>) -> Result<Expr, ExprError> {
+    lower_guarded(ast, resolve, &mut Vec::new())
+}
+
+/// [`lower`], collecting in `guards` where every operation is defined
+/// (denominators non-zero, `log` arguments positive, ...), from the
+/// operands as written: simplification may cancel the operation itself.
+/// A guard on a constant that fails is an error here.
+pub fn lower_guarded(
+    ast: &Ast,
+    resolve: &Resolver<'_>,
+    guards: &mut Vec<Guard>,
+) -> Result<Expr, ExprError> {
     match &ast.kind {
         AstKind::Number(q) => Ok(sx::constant(q.clone())),
         AstKind::Name(n) => resolve(n).map_err(|m| ExprError::new(m, ast.start, ast.end)),
-        AstKind::Neg(a) => Ok(sx::neg(lower(a, resolve)?)),
+        AstKind::Neg(a) => Ok(sx::neg(lower_guarded(a, resolve, guards)?)),
         AstKind::Binary(op, a, b) => {
-            let (l, r) = (lower(a, resolve)?, lower(b, resolve)?);
+            let (l, r) = (
+                lower_guarded(a, resolve, guards)?,
+                lower_guarded(b, resolve, guards)?,
+            );
             Ok(match op {
                 BinOp::Add => sx::add([l, r]),
                 BinOp::Sub => sx::sub(l, r),
@@ -346,6 +362,14 @@ pub fn lower(ast: &Ast, resolve: &Resolver<'_>) -> Result<Expr, ExprError> {
                     if r.is_zero() {
                         return Err(ExprError::new("division by zero", b.start, b.end));
                     }
+                    if vanishes_identically(&r) {
+                        return Err(ExprError::new(
+                            "division by an expression that is identically zero",
+                            b.start,
+                            b.end,
+                        ));
+                    }
+                    add_guard(guards, ast, &r, GuardRel::NonZero, "division by zero")?;
                     sx::div(l, r)
                 }
                 BinOp::Pow => {
@@ -377,6 +401,32 @@ pub fn lower(ast: &Ast, resolve: &Resolver<'_>) -> Result<Expr, ExprError> {
                                 ast.end,
                             ));
                         }
+                        let negative = crate::symbolic::rational::sign(q) < 0;
+                        if !crate::symbolic::rational::is_integer(q) {
+                            let rel = if negative {
+                                GuardRel::Positive
+                            } else {
+                                GuardRel::NonNegative
+                            };
+                            add_guard(
+                                guards,
+                                ast,
+                                &l,
+                                rel,
+                                "a fractional power of a negative number",
+                            )?;
+                        } else if negative {
+                            add_guard(guards, ast, &l, GuardRel::NonZero, "division by zero")?;
+                        }
+                    } else {
+                        // `a^b` with a variable exponent is `exp(b log a)`.
+                        add_guard(
+                            guards,
+                            ast,
+                            &l,
+                            GuardRel::Positive,
+                            "a variable power of a non-positive number",
+                        )?;
                     }
                     sx::pow(l, r)
                 }
@@ -410,10 +460,99 @@ pub fn lower(ast: &Ast, resolve: &Resolver<'_>) -> Result<Expr, ExprError> {
             }
             let lowered = args
                 .iter()
-                .map(|a| lower(a, resolve))
+                .map(|a| lower_guarded(a, resolve, guards))
                 .collect::<Result<Vec<_>, _>>()?;
+            match f {
+                Func::Log => add_guard(
+                    guards,
+                    ast,
+                    &lowered[0],
+                    GuardRel::Positive,
+                    "`log` of a non-positive number",
+                )?,
+                Func::Sqrt => add_guard(
+                    guards,
+                    ast,
+                    &lowered[0],
+                    GuardRel::NonNegative,
+                    "`sqrt` of a negative number",
+                )?,
+                Func::Tan => add_guard(
+                    guards,
+                    ast,
+                    &sx::call(Func::Cos, vec![lowered[0].clone()]),
+                    GuardRel::NonZero,
+                    "`tan` where the cosine is zero",
+                )?,
+                Func::Atan2 => add_guard(
+                    guards,
+                    ast,
+                    &sx::add([
+                        sx::pow(lowered[0].clone(), sx::int(2)),
+                        sx::pow(lowered[1].clone(), sx::int(2)),
+                    ]),
+                    GuardRel::NonZero,
+                    "`atan2(0, 0)`",
+                )?,
+                _ => {}
+            }
             Ok(sx::call(f, lowered))
         }
+    }
+}
+
+/// Whether the polynomial `e` is identically zero although not written as
+/// 0 (say `(x+1)^2 - x^2 - 2*x - 1`): it vanishes at two fixed rational
+/// points of general position (a non-zero polynomial almost never does),
+/// and its expansion then confirms it. Non-polynomials are not tested here;
+/// the verifier's `defined` condition covers every denominator.
+fn vanishes_identically(e: &Expr) -> bool {
+    if !e.is_polynomial() {
+        return false;
+    }
+    let at = |k: i64| {
+        e.eval_rational(&|name: &str| {
+            let h = name
+                .bytes()
+                .fold(k, |h, b| h.wrapping_mul(31).wrapping_add(b as i64))
+                .rem_euclid(1000);
+            Some(Rational::new((h + 17).into(), (h % 89 + 101).into()))
+        })
+    };
+    at(7).is_some_and(|v| v == Rational::from_integer(0.into()))
+        && at(13).is_some_and(|v| v == Rational::from_integer(0.into()))
+        && sx::expand(e).is_zero()
+}
+
+/// Records that `expr rel 0` must hold where `ast` is evaluated; a constant
+/// that fails it is the error `what`.
+fn add_guard(
+    guards: &mut Vec<Guard>,
+    ast: &Ast,
+    expr: &Expr,
+    rel: GuardRel,
+    what: &str,
+) -> Result<(), ExprError> {
+    let Some(q) = expr.as_const() else {
+        let g = Guard {
+            expr: expr.clone(),
+            rel,
+        };
+        if !guards.contains(&g) {
+            guards.push(g);
+        }
+        return Ok(());
+    };
+    let sign = crate::symbolic::rational::sign(q);
+    let holds = match rel {
+        GuardRel::NonZero => sign != 0,
+        GuardRel::Positive => sign > 0,
+        GuardRel::NonNegative => sign >= 0,
+    };
+    if holds {
+        Ok(())
+    } else {
+        Err(ExprError::new(what.to_string(), ast.start, ast.end))
     }
 }
 

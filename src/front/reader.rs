@@ -28,6 +28,7 @@ pub fn parse_spec(source: &str, file: &str) -> Result<Spec, Vec<Diagnostic>> {
         names: HashMap::new(),
         params: HashMap::new(),
         keep_parameters: false,
+        guards: Vec::new(),
     };
     let spec = r.spec(&root);
     match spec {
@@ -53,6 +54,9 @@ struct Reader {
     params: HashMap<String, Rational>,
     /// Lower parameters to variables instead of their values.
     keep_parameters: bool,
+    /// Guards collected while lowering expressions (see `ir::Guard`); the
+    /// dynamics and the controllers take theirs.
+    guards: Vec<Guard>,
 }
 
 /// The keys of a mapping, checked for duplicates (and optionally against a
@@ -262,6 +266,7 @@ impl Reader {
     /// Parses and lowers an expression scalar with `allowed` name kinds.
     fn expression(&mut self, node: &Node, what: &str, allowed: &[NameKind]) -> Option<Expr> {
         let text = self.scalar(node, what)?.to_string();
+        let mut guards = Vec::new();
         let lowered = ex::parse(&text).and_then(|ast| {
             let resolve = |n: &str| -> Result<Expr, String> {
                 match self.names.get(n) {
@@ -294,8 +299,15 @@ impl Reader {
                     None => Err(format!("unknown variable `{n}`")),
                 }
             };
-            ex::lower(&ast, &resolve)
+            ex::lower_guarded(&ast, &resolve, &mut guards)
         });
+        if !self.keep_parameters {
+            for g in guards {
+                if !self.guards.contains(&g) {
+                    self.guards.push(g);
+                }
+            }
+        }
         match lowered {
             Ok(e) => Some(e),
             Err(e) => {
@@ -502,6 +514,7 @@ impl Reader {
         }
 
         // Dynamics: one expression per state.
+        self.guards.clear();
         let mut dynamics: Vec<Option<Expr>> = vec![None; states.len()];
         let dynamics_key = system.key("dynamics").map(|k| k.span);
         if let Some(df) = self
@@ -534,6 +547,7 @@ impl Reader {
             .into_iter()
             .map(|d| d.unwrap_or_else(|| sx::int(0)))
             .collect();
+        let guards = std::mem::take(&mut self.guards);
 
         let controllers = match top.get("controllers") {
             Some(n) => self.controllers(n, &inputs),
@@ -570,6 +584,7 @@ impl Reader {
             inputs,
             parameters,
             dynamics,
+            guards,
             controllers,
             sets,
             templates,
@@ -591,6 +606,7 @@ impl Reader {
                 continue;
             };
             let mut laws: Vec<Option<InputLaw>> = vec![None; inputs.len()];
+            self.guards.clear();
             let mut parametric: Vec<Option<Expr>> = vec![None; inputs.len()];
             let mut assign = |r: &mut Reader, input: &str, span: Span, law: InputLaw| match inputs
                 .iter()
@@ -658,6 +674,7 @@ impl Reader {
                 name,
                 laws: laws.into_iter().map(Option::unwrap).collect(),
                 parametric,
+                guards: std::mem::take(&mut self.guards),
             });
         }
         out

@@ -32,6 +32,8 @@ pub struct Spec {
     pub parameters: Vec<(String, Rational)>,
     /// Open-loop dynamics per state (parameters substituted, inputs symbolic).
     pub dynamics: Vec<Expr>,
+    /// Where the dynamics are defined (see [`Guard`]).
+    pub guards: Vec<Guard>,
     /// Controllers by name, in file order.
     pub controllers: Vec<Controller>,
     /// Sets by name, in file order.
@@ -42,6 +44,28 @@ pub struct Spec {
     pub problems: Vec<Problem>,
     /// Online planning scenarios by name, in file order.
     pub plans: Vec<Plan>,
+}
+
+/// Where an operation of the spec is defined: `expr rel 0` must hold
+/// (collected from the expression as written, before simplification could
+/// cancel it: `x/x` becomes 1, `0*f` becomes 0).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guard {
+    /// The expression (a denominator, a `log` argument, ...).
+    pub expr: Expr,
+    /// What it must satisfy.
+    pub rel: GuardRel,
+}
+
+/// The relation a [`Guard`] asks of its expression.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuardRel {
+    /// `expr != 0` (a denominator; `cos` under `tan`; `x^2 + y^2` under `atan2`).
+    NonZero,
+    /// `expr > 0` (`log`; the base of a non-integer negative power).
+    Positive,
+    /// `expr >= 0` (`sqrt`; the base of a non-integer power).
+    NonNegative,
 }
 
 /// How a controller sets each input.
@@ -65,6 +89,8 @@ pub struct Controller {
     /// held inputs), so that a planner can rebind a parameter such as a
     /// reference point at run time.
     pub parametric: Vec<Option<Expr>>,
+    /// Where the feedback laws are defined.
+    pub guards: Vec<Guard>,
 }
 
 /// A linear form with ±1 coefficients over at most two states, and its

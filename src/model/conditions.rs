@@ -3,7 +3,7 @@
 
 use super::BarrierModel;
 use super::formula::{self, Formula, Rel};
-use crate::ir::{Mode, Problem, Spec};
+use crate::ir::{GuardRel, Mode, Problem, Spec};
 use crate::symbolic::expr::{self as sx, Expr};
 
 /// Which condition a query states.
@@ -20,6 +20,11 @@ pub enum ConditionKind {
     Boundary,
     /// `∇B·f < 0` wherever `B(x) = 0` in Xb.
     Flow,
+    /// The vector field is defined on all of Xb: every denominator is
+    /// non-zero, every `log` argument positive, ... (only for fields with
+    /// such operations). Without it the other conditions speak of a field
+    /// that does not exist somewhere.
+    Defined,
 }
 
 impl ConditionKind {
@@ -31,6 +36,7 @@ impl ConditionKind {
             ConditionKind::Unsafe => "unsafe",
             ConditionKind::Boundary => "boundary",
             ConditionKind::Flow => "flow",
+            ConditionKind::Defined => "defined",
         }
     }
 
@@ -46,6 +52,9 @@ impl ConditionKind {
                 "B(x) > 0 for every x on the boundary of the working region Xb"
             }
             ConditionKind::Flow => "dB/dt = grad B . f < 0 for every x in Xb with B(x) = 0",
+            ConditionKind::Defined => {
+                "the vector field is defined at every x in Xb (no division by zero, log of a non-positive number, ...)"
+            }
         }
     }
 }
@@ -146,6 +155,28 @@ pub fn conditions(
                 formula::membership(spec, region),
                 faces,
                 Formula::atom(b.clone(), Rel::Le, zero.clone()),
+            ]),
+            within: vec![region],
+        });
+    }
+    if !model.guards.is_empty() {
+        let undefined: Vec<Formula> = model
+            .guards
+            .iter()
+            .map(|g| {
+                let rel = match g.rel {
+                    GuardRel::NonZero => Rel::Eq,
+                    GuardRel::Positive => Rel::Le,
+                    GuardRel::NonNegative => Rel::Lt,
+                };
+                Formula::atom(g.expr.clone(), rel, zero.clone())
+            })
+            .collect();
+        out.push(Condition {
+            kind: ConditionKind::Defined,
+            query: with_bounds(vec![
+                formula::membership(spec, region),
+                Formula::or(undefined),
             ]),
             within: vec![region],
         });

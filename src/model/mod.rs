@@ -7,7 +7,7 @@ pub mod conditions;
 pub mod formula;
 pub mod instance;
 
-use crate::ir::{InputLaw, Mode, Problem, SetDef, Shape, Spec, Template, TimeAxis};
+use crate::ir::{Guard, InputLaw, Mode, Problem, SetDef, Shape, Spec, Template, TimeAxis};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
@@ -41,12 +41,51 @@ pub struct BarrierModel {
     pub lie_basis: Vec<Expr>,
     /// The time axis of a time-augmented problem.
     pub time: Option<TimeAxis>,
+    /// Where the closed-loop field is defined (see [`closed_loop_guards`]).
+    pub guards: Vec<Guard>,
 }
 
 /// The closed-loop vector field of a problem: the dynamics with each input
 /// replaced by its controller's feedback law, by the problem's value for a
 /// held input, or left symbolic.
 pub fn closed_loop(spec: &Spec, problem: &Problem) -> (Vec<Expr>, Vec<SymbolicInput>) {
+    let (replacement, symbolic) = input_replacements(spec, problem);
+    let sub = |name: &str| -> Option<Expr> {
+        let i = spec.inputs.iter().position(|x| x == name)?;
+        replacement[i].clone()
+    };
+    (
+        spec.dynamics.iter().map(|f| f.substitute(&sub)).collect(),
+        symbolic,
+    )
+}
+
+/// Where the closed-loop field is defined: the dynamics' guards with the
+/// inputs replaced as in [`closed_loop`], and the guards of the problem's
+/// controller (its laws read states and parameters only).
+pub fn closed_loop_guards(spec: &Spec, problem: &Problem) -> Vec<Guard> {
+    let (replacement, _) = input_replacements(spec, problem);
+    let sub = |name: &str| -> Option<Expr> {
+        let i = spec.inputs.iter().position(|x| x == name)?;
+        replacement[i].clone()
+    };
+    let mut out: Vec<Guard> = spec
+        .guards
+        .iter()
+        .map(|g| Guard {
+            expr: g.expr.substitute(&sub),
+            rel: g.rel,
+        })
+        .collect();
+    if let Some(c) = problem.controller {
+        out.extend(spec.controllers[c].guards.iter().cloned());
+    }
+    out
+}
+
+/// What each input becomes in the closed loop (`None`: it stays symbolic),
+/// and the symbolic ones with their family ranges.
+fn input_replacements(spec: &Spec, problem: &Problem) -> (Vec<Option<Expr>>, Vec<SymbolicInput>) {
     let mut replacement: Vec<Option<Expr>> = vec![None; spec.inputs.len()];
     let mut symbolic = Vec::new();
     if let Some(c) = problem.controller {
@@ -69,14 +108,7 @@ pub fn closed_loop(spec: &Spec, problem: &Problem) -> (Vec<Expr>, Vec<SymbolicIn
             };
         }
     }
-    let sub = |name: &str| -> Option<Expr> {
-        let i = spec.inputs.iter().position(|x| x == name)?;
-        replacement[i].clone()
-    };
-    (
-        spec.dynamics.iter().map(|f| f.substitute(&sub)).collect(),
-        symbolic,
-    )
+    (replacement, symbolic)
 }
 
 /// The time-augmented version of `problem` over `[0, horizon]` (the sound
@@ -205,6 +237,7 @@ impl BarrierModel {
             basis,
             lie_basis,
             time: problem.time.clone(),
+            guards: closed_loop_guards(spec, problem),
         }
     }
 
