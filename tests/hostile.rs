@@ -482,3 +482,31 @@ fn an_identically_zero_denominator_is_refused_by_check() {
     assert!(stderr(&o).contains("identically zero"), "{}", stderr(&o));
     assert!(stderr(&o).contains("spec.yaml:7:"), "{}", stderr(&o));
 }
+
+/// A spec with tens of thousands of states and parameters is read (the
+/// reader is linear in the source; `reachbc bench reader` measures it).
+#[test]
+fn a_large_spec_is_read_whole() {
+    let dir = common::temp_dir("hostile-large");
+    let n = 20_000;
+    let mut text = String::from("system:\n  name: big\n  states: [");
+    text.push_str(
+        &(0..n)
+            .map(|i| format!("x{i}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
+    text.push_str("]\n  parameters:\n");
+    for i in 0..n {
+        text.push_str(&format!("    k{i}: {}\n", i % 7 + 1));
+    }
+    text.push_str("  dynamics:\n");
+    for i in 0..n {
+        text.push_str(&format!("    x{i}: -k{i}*x{i}\n"));
+    }
+    let path = dir.join("big.yaml");
+    std::fs::write(&path, text).unwrap();
+    let o = reachbc(&["check", path.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(json(&o)["spec"]["states"].as_array().unwrap().len(), n);
+}

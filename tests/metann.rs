@@ -246,8 +246,9 @@ fn tiny_model_trains_certifies_and_evaluates() {
         "--out",
         "/tmp/x",
     ]);
-    assert_eq!(code, Some(2));
-    assert!(err.contains("certified records"), "{err}");
+    // A dataset that cannot be read is an I/O failure (exit 1), said as such.
+    assert_eq!(code, Some(1));
+    assert!(err.contains("cannot read /nonexistent.jsonl"), "{err}");
     // A device this build cannot use is a user error, not a panic.
     let (code, _, err) = cli(&[
         "train",

@@ -66,6 +66,13 @@ impl Diagnostic {
     ///    |             ^
     /// ```
     pub fn render(&self, source: &str) -> String {
+        self.render_line(source.lines().nth(self.line.saturating_sub(1)))
+    }
+
+    /// [`Diagnostic::render`] given the text of the diagnostic's line. A
+    /// line longer than [`RENDER_WIDTH`] characters is shown as a window
+    /// around the caret.
+    pub fn render_line(&self, line: Option<&str>) -> String {
         let kind = match self.severity {
             Severity::Error => "error",
             Severity::Warning => "warning",
@@ -74,8 +81,9 @@ impl Diagnostic {
         let number = self.line.to_string();
         let pad = " ".repeat(number.len());
         let _ = writeln!(out, "{pad}--> {}:{}:{}", self.file, self.line, self.column);
-        if let Some(text) = source.lines().nth(self.line.saturating_sub(1)) {
-            let width = text.chars().count();
+        if let Some(text) = line {
+            let chars: Vec<char> = text.chars().collect();
+            let width = chars.len();
             let start = self.column.saturating_sub(1).min(width);
             let end = if self.span.end_line == self.span.line {
                 self.span.end_column.saturating_sub(1)
@@ -83,9 +91,23 @@ impl Diagnostic {
                 width
             };
             let len = end.saturating_sub(start).max(1);
+            // A window of the line around the caret, marked where cut.
+            let from = start.saturating_sub(RENDER_WIDTH / 2).min(width);
+            let to = (from + RENDER_WIDTH).min(width);
+            let shown: String = chars[from..to].iter().collect();
+            let (lead, tail) = (
+                if from > 0 { "..." } else { "" },
+                if to < width { "..." } else { "" },
+            );
+            let caret_len = len.min(to.saturating_sub(start).max(1));
             let _ = writeln!(out, "{pad} |");
-            let _ = writeln!(out, "{number} | {text}");
-            let _ = writeln!(out, "{pad} | {}{}", " ".repeat(start), "^".repeat(len));
+            let _ = writeln!(out, "{number} | {lead}{shown}{tail}");
+            let _ = writeln!(
+                out,
+                "{pad} | {}{}",
+                " ".repeat(lead.len() + start - from),
+                "^".repeat(caret_len)
+            );
         }
         if let Some(help) = &self.help {
             let _ = writeln!(out, "{pad} = help: {help}");
@@ -93,6 +115,9 @@ impl Diagnostic {
         out
     }
 }
+
+/// Widest source excerpt shown under a diagnostic, in characters.
+pub const RENDER_WIDTH: usize = 120;
 
 /// Collects diagnostics while a spec is checked, so that one run reports as
 /// many independent problems as it can find.

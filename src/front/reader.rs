@@ -29,6 +29,7 @@ pub fn parse_spec(source: &str, file: &str) -> Result<Spec, Vec<Diagnostic>> {
         params: HashMap::new(),
         keep_parameters: false,
         guards: Vec::new(),
+        state_positions: HashMap::new(),
     };
     let spec = r.spec(&root);
     match spec {
@@ -57,6 +58,8 @@ struct Reader {
     /// Guards collected while lowering expressions (see `ir::Guard`); the
     /// dynamics and the controllers take theirs.
     guards: Vec<Guard>,
+    /// Each state's index, for [`Reader::state_index`].
+    state_positions: HashMap<String, usize>,
 }
 
 /// The keys of a mapping, checked for duplicates (and optionally against a
@@ -376,7 +379,24 @@ impl Reader {
     }
 
     fn state_index(&mut self, states: &[String], key: &str, span: Span) -> Option<usize> {
-        let i = states.iter().position(|s| s == key);
+        // Indexed once per list, so that reading n states' entries is linear.
+        if self.state_positions.len() != states.len()
+            || states
+                .first()
+                .is_some_and(|s| self.state_positions.get(s) != Some(&0))
+        {
+            self.state_positions = states
+                .iter()
+                .enumerate()
+                .map(|(i, s)| (s.clone(), i))
+                .collect();
+        }
+        let i = self
+            .state_positions
+            .get(key)
+            .copied()
+            .filter(|&i| states.get(i).is_some_and(|s| s == key))
+            .or_else(|| states.iter().position(|s| s == key));
         if i.is_none() {
             let opts: Vec<&str> = states.iter().map(String::as_str).collect();
             match closest(key, &opts) {
@@ -534,8 +554,9 @@ impl Reader {
                     dynamics[i] = Some(sx::int(0)); // already reported; avoid a second "missing" error
                 }
             }
+            let given: HashSet<&str> = df.entries.iter().map(|e| e.0).collect();
             for (i, s) in states.iter().enumerate() {
-                if dynamics[i].is_none() && !df.entries.iter().any(|e| e.0 == s) {
+                if dynamics[i].is_none() && !given.contains(s.as_str()) {
                     self.err(
                         dynamics_key.unwrap_or(df.span),
                         format!("state `{s}` has no dynamics"),
@@ -1437,9 +1458,11 @@ fn reaches(sets: &[SetDef], from: usize, target: usize, seen: &mut Vec<bool>) ->
 
 /// Renders diagnostics against the source text, one after another.
 pub fn render_diagnostics(diagnostics: &[Diagnostic], source: &str) -> String {
+    // The source's lines once, not once per diagnostic.
+    let lines: Vec<&str> = source.lines().collect();
     diagnostics
         .iter()
-        .map(|d| d.render(source))
+        .map(|d| d.render_line(lines.get(d.line.saturating_sub(1)).copied()))
         .collect::<Vec<_>>()
         .join("\n")
 }

@@ -108,6 +108,15 @@ pub fn parse(source: &str, file: &str) -> Result<Node, Box<Diagnostic>> {
         anchors: HashMap::new(),
         nodes: 0,
         depth: 0,
+        // The parser counts characters; slicing needs bytes. ASCII sources
+        // (nearly all) need no table.
+        char_bytes: (!source.is_ascii()).then(|| {
+            source
+                .char_indices()
+                .map(|(b, _)| b)
+                .chain([source.len()])
+                .collect()
+        }),
     };
     let mut root: Option<Node> = None;
     while let Some((event, span)) = builder.next(&mut parser)? {
@@ -150,6 +159,10 @@ struct Builder<'a> {
     depth: usize,
     /// Nodes built so far, aliases counted at their expanded size.
     nodes: usize,
+    /// Byte offset of every character (and of the end), for non-ASCII
+    /// sources: a character index becomes a byte index in constant time,
+    /// so reading stays linear in the source.
+    char_bytes: Option<Vec<usize>>,
 }
 
 type Ev<'a> = (Event<'a>, saphyr_parser::Span);
@@ -305,12 +318,11 @@ impl<'a> Builder<'a> {
         style: Style,
     ) -> Option<(usize, usize)> {
         let (start, end) = (span.start.index(), span.end.index());
-        let raw: String = self
-            .source
-            .chars()
-            .skip(start)
-            .take(end.saturating_sub(start))
-            .collect();
+        let byte = |c: usize| match &self.char_bytes {
+            None => Some(c.min(self.source.len())),
+            Some(table) => table.get(c).copied(),
+        };
+        let raw = self.source.get(byte(start)?..byte(end.max(start))?)?;
         let (line, col) = (span.start.line(), span.start.col() + 1);
         match style {
             Style::Plain if raw == text => Some((line, col)),
