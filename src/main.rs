@@ -17,17 +17,35 @@ fn main() -> std::process::ExitCode {
     let _ = rayon::ThreadPoolBuilder::new()
         .stack_size(STACK_BYTES)
         .build_global();
+    let json = args.command.json();
+    let limit = cli::wall_limit(&args.command);
+    let (send, receive) = std::sync::mpsc::channel();
     let run = std::thread::Builder::new()
         .name("reachbc".into())
         .stack_size(STACK_BYTES)
-        .spawn(move || cli::report(cli::run(&args.command), args.command.json()));
-    match run.map(|t| t.join()) {
-        Ok(Ok(code)) => code,
-        // A panic has printed its message; exit as Rust does for one.
-        Ok(Err(_)) => std::process::ExitCode::from(101),
-        Err(e) => {
-            eprintln!("error: cannot start the worker thread: {e}");
-            std::process::ExitCode::from(1)
-        }
+        .spawn(move || {
+            // The receiver is gone only once main has reported a timeout.
+            let _ = send.send(cli::run(&args.command));
+        });
+    if let Err(e) = run {
+        eprintln!("error: cannot start the worker thread: {e}");
+        return std::process::ExitCode::from(1);
     }
+    let result = match limit {
+        Some((limit, on_timeout)) => match receive.recv_timeout(limit) {
+            Ok(result) => result,
+            // The subcommand is still running: report, and let the process
+            // end with it unfinished.
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(on_timeout),
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                return std::process::ExitCode::from(101);
+            }
+        },
+        // A panic drops the sender after printing its message.
+        None => match receive.recv() {
+            Ok(result) => result,
+            Err(_) => return std::process::ExitCode::from(101),
+        },
+    };
+    cli::report(result, json)
 }

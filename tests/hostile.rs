@@ -510,3 +510,113 @@ fn a_large_spec_is_read_whole() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_eq!(json(&o)["spec"]["states"].as_array().unwrap().len(), n);
 }
+
+/// Every subcommand with a time limit ends by it (10% and 50 ms over at
+/// most), whatever the input costs: here a field whose model takes far
+/// longer to build than the limit, and a solver left without an answer.
+#[test]
+fn time_limits_hold_end_to_end() {
+    let dir = common::temp_dir("hostile-deadline");
+    let heavy = linear_real_with(&dir, "x: -x\n", "x: \"-(x + y + 1)^64\"\n");
+    let chain = dir.join("chain4.yaml");
+    std::fs::write(
+        &chain,
+        "system:
+  name: chain4
+  states: [a, b, c, d]
+  dynamics:
+    a: -a + b - a^3
+    b: -b + c + a*d
+    c: -c + d - b*c^2
+    d: -d - a*b + c^3
+sets:
+  domain:
+    box: {a: [-2, 2], b: [-2, 2], c: [-2, 2], d: [-2, 2]}
+  init:
+    box: {a: [0.1, 0.3], b: [0.1, 0.3], c: [0.1, 0.3], d: [0.1, 0.3]}
+  region:
+    box: {a: [-1.5, 1.5], b: [-1.5, 1.5], c: [-1.5, 1.5], d: [-1.5, 1.5]}
+templates:
+  quartic:
+    states: [a, b, c, d]
+    degree: 4
+problems:
+  reach:
+    domain: domain
+    initial: init
+    working_region: region
+    template: quartic
+    mode: working-region
+    horizon: 5
+    certificates:
+      guess: \"a^4 + b^4 + c^4 + d^4 + 0.37*a*b*c*d - 0.9*a^2*b^2 + 0.3*c^3*d - 1.3\"
+",
+    )
+    .unwrap();
+    let (heavy, chain) = (heavy.to_str().unwrap(), chain.to_str().unwrap());
+    let runs: [(&[&str], u64); 4] = [
+        (
+            &[
+                "verify",
+                heavy,
+                "-p",
+                "reach_closed",
+                "-c",
+                "valid",
+                "--timeout",
+                "1s",
+            ],
+            1000,
+        ),
+        (
+            &[
+                "verify",
+                chain,
+                "-p",
+                "reach",
+                "-c",
+                "guess",
+                "--solver",
+                "z3",
+                "--timeout",
+                "1s",
+            ],
+            1000,
+        ),
+        (&["synth", chain, "-p", "reach", "--timeout", "700ms"], 700),
+        (
+            &[
+                "certify",
+                "spec/car.yaml",
+                "-p",
+                "plan_step",
+                "--model",
+                "models/car_plan_step",
+                "--input",
+                "v=2,omega=0.1",
+                "--timeout",
+                "50ms",
+            ],
+            50,
+        ),
+    ];
+    for (args, limit_ms) in runs {
+        let start = std::time::Instant::now();
+        let o = reachbc(args);
+        let wall = start.elapsed();
+        no_crash(&o);
+        // Proved, unknown or not certified: never an error, never late.
+        assert!(
+            matches!(o.status.code(), Some(0 | 4 | 5)),
+            "{args:?}: {:?}: {}",
+            o.status.code(),
+            stderr(&o)
+        );
+        let bound = std::time::Duration::from_millis(limit_ms + limit_ms / 10 + 50);
+        assert!(
+            wall <= bound,
+            "{args:?}: {wall:?} > {bound:?}: {}",
+            stderr(&o)
+        );
+    }
+}

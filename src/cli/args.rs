@@ -250,7 +250,8 @@ pub struct VerifyArgs {
     /// transcendental conditions through a sound polynomial relaxation).
     #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
     pub solver: SolverArg,
-    /// Time limit per condition, e.g. `2s`, `500ms`.
+    /// Time limit, e.g. `2s`, `500ms`: of the whole verification of one
+    /// certificate; with `--dataset`, of each condition of each record.
     #[arg(long, default_value = "2s", value_parser = parse_duration)]
     pub timeout: Duration,
     #[command(flatten)]

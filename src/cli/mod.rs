@@ -152,6 +152,42 @@ impl CliError {
     }
 }
 
+/// The wall-clock limit of a subcommand that has one (`verify` of one
+/// certificate, `synth`, `certify`: their `--timeout`, with 5% and 30 ms for
+/// starting and printing), and the outcome reported when it is reached
+/// first. The limit is enforced by `main`, which stops waiting for the
+/// subcommand: whatever it was doing (building a model, a solver call that
+/// ignores its own timer), the process ends on time and says so.
+pub fn wall_limit(command: &Command) -> Option<(std::time::Duration, Outcome)> {
+    let (limit, what, code) = match command {
+        Command::Verify(a) if a.dataset.is_none() => (a.timeout, "verification", verify::UNKNOWN),
+        Command::Synth(a) => (a.timeout, "synthesis", synth::NOT_CERTIFIED),
+        Command::Certify(a) => (a.timeout, "certification", synth::NOT_CERTIFIED),
+        _ => return None,
+    };
+    let seconds = limit.as_secs_f64();
+    let message = format!("the time limit of {seconds} s was reached before the {what} finished");
+    let value = if code == verify::UNKNOWN {
+        json!({"ok": true, "verdict": "unknown", "timed_out": true, "limit_seconds": seconds, "failure": message})
+    } else {
+        json!({"ok": true, "certified": false, "timed_out": true, "limit_seconds": seconds, "failure": message})
+    };
+    let word = if code == verify::UNKNOWN {
+        "UNKNOWN"
+    } else {
+        "NOT CERTIFIED"
+    };
+    let outcome = Outcome {
+        text: format!("{word}: {message}\n"),
+        value,
+        code,
+    };
+    Some((
+        limit + limit / 20 + std::time::Duration::from_millis(30),
+        outcome,
+    ))
+}
+
 /// Runs one subcommand.
 pub fn run(command: &Command) -> Result<Outcome, CliError> {
     match command {

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 /// Exit code of a certificate refuted by a counterexample.
 const INVALID: u8 = 3;
 /// Exit code of a certificate neither proved nor refuted.
-const UNKNOWN: u8 = 4;
+pub const UNKNOWN: u8 = 4;
 
 /// Reads a certificate file into coefficients and a spec/problem with the
 /// file's instance applied, and the record (what it overrides).
@@ -165,6 +165,9 @@ fn run_verify_dataset(
 
 /// `reachbc verify`.
 pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
+    // One certificate's verification, model building included, ends by
+    // the limit (see `cli::wall_limit` for what guards the rest).
+    let deadline = std::time::Instant::now() + a.timeout;
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let solver = a.solver.into();
@@ -241,6 +244,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     let options = Options {
         solver,
         timeout,
+        deadline: Some(deadline),
         ..Options::default()
     };
     let report = verify::verify(&spec, &problem, &coefficients, &options);

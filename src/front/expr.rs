@@ -524,6 +524,103 @@ fn vanishes_identically(e: &Expr) -> bool {
         && sx::expand(e).is_zero()
 }
 
+/// Largest total degree of a polynomial part of a spec expression.
+pub const MAX_DEGREE: u64 = 64;
+/// Most monomials the expansion of a spec expression may have (an upper
+/// bound computed without expanding): the model is built by expanding, and
+/// `(x + y + z + 1)^64` alone has 47,905 terms.
+pub const MAX_TERMS: u128 = 20_000;
+
+/// Why an expression is too large to build a model of: its degree or its
+/// expanded size, bounded from above without expanding it. Function calls
+/// are not expanded; their arguments are measured on their own.
+pub fn size_limit_error(e: &Expr) -> Option<String> {
+    let (degree, terms) = expansion_bound(e);
+    if degree > MAX_DEGREE {
+        return Some(format!(
+            "the expression has degree up to {degree}; the limit is {MAX_DEGREE}"
+        ));
+    }
+    if terms > MAX_TERMS {
+        return Some(format!(
+            "the expression expands to up to {terms} terms; the limit is {MAX_TERMS}"
+        ));
+    }
+    None
+}
+
+/// Upper bounds on the total degree and on the number of terms of the
+/// expansion of `e`, and the largest of these over its call arguments.
+fn expansion_bound(e: &Expr) -> (u64, u128) {
+    fn vars(e: &Expr, out: &mut std::collections::BTreeSet<String>) {
+        match e {
+            Expr::Var(v) => {
+                out.insert(v.to_string());
+            }
+            Expr::Add(xs) | Expr::Mul(xs) | Expr::Call(_, xs) => {
+                xs.iter().for_each(|x| vars(x, out))
+            }
+            Expr::Pow(p) => {
+                vars(&p.0, out);
+                vars(&p.1, out);
+            }
+            Expr::Const(_) | Expr::Coef(_) => {}
+        }
+    }
+    // C(n + d, n): the monomials of degree <= d in n variables.
+    fn monomials(n: u64, d: u64) -> u128 {
+        let mut c: u128 = 1;
+        for i in 1..=n.min(d) as u128 {
+            c = c.saturating_mul(n.max(d) as u128 + i) / i;
+            if c > MAX_TERMS * 1000 {
+                return c;
+            }
+        }
+        c
+    }
+    match e {
+        Expr::Const(_) | Expr::Coef(_) => (0, 1),
+        Expr::Var(_) => (1, 1),
+        Expr::Add(xs) => xs
+            .iter()
+            .map(expansion_bound)
+            .fold((0, 0), |(d, t), (dx, tx)| (d.max(dx), t.saturating_add(tx))),
+        Expr::Mul(xs) => xs
+            .iter()
+            .map(expansion_bound)
+            .fold((0, 1), |(d, t), (dx, tx)| {
+                (d.saturating_add(dx), t.saturating_mul(tx))
+            }),
+        Expr::Pow(p) => {
+            let (bd, bt) = expansion_bound(&p.0);
+            match p.1.as_const().and_then(as_small_integer) {
+                Some(k) if k >= 0 => {
+                    let k = k as u64;
+                    let mut set = std::collections::BTreeSet::new();
+                    vars(&p.0, &mut set);
+                    let degree = bd.saturating_mul(k);
+                    let by_power = bt.checked_pow(k as u32).unwrap_or(u128::MAX);
+                    (degree, by_power.min(monomials(set.len() as u64, degree)))
+                }
+                // Negative or non-integer powers are not expanded.
+                _ => (bd, bt),
+            }
+        }
+        Expr::Call(_, args) => {
+            let (d, t) = args
+                .iter()
+                .map(expansion_bound)
+                .fold((0, 0), |(d, t), (dx, tx)| (d.max(dx), t.max(tx)));
+            // The call is one opaque factor of degree 0; an argument over
+            // a limit is passed up so that it is reported.
+            (
+                if d > MAX_DEGREE { d } else { 0 },
+                if t > MAX_TERMS { t } else { 1 },
+            )
+        }
+    }
+}
+
 /// Records that `expr rel 0` must hold where `ast` is evaluated; a constant
 /// that fails it is the error `what`.
 fn add_guard(

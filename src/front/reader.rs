@@ -312,7 +312,13 @@ impl Reader {
             }
         }
         match lowered {
-            Ok(e) => Some(e),
+            Ok(e) => match ex::size_limit_error(&e) {
+                None => Some(e),
+                Some(message) => {
+                    self.err(node.span, message);
+                    None
+                }
+            },
             Err(e) => {
                 self.expr_error(node, e);
                 None

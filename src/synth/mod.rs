@@ -810,6 +810,7 @@ pub fn synthesize(
     problem: &Problem,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
+    let start = Instant::now();
     let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
     if !compiled.inputs.is_empty() {
         return Err(InstanceError::InputsWithoutValues {
@@ -819,7 +820,7 @@ pub fn synthesize(
         .into());
     }
     let field = Field::new(compiled.function.as_ref(), vec![]);
-    synthesize_with(spec, problem, &field, options)
+    simulate_then_search(spec, problem, &field, options, start)
 }
 
 /// [`synthesize`] with the closed-loop field already compiled (`field`
@@ -831,13 +832,29 @@ pub fn synthesize_with(
     field: &Field<'_>,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
-    let start = Instant::now();
+    simulate_then_search(spec, problem, field, options, Instant::now())
+}
+
+/// Simulates, then searches with what is left of `options.timeout` since
+/// `start`: the budget covers compiling and simulating too.
+fn simulate_then_search(
+    spec: &Spec,
+    problem: &Problem,
+    field: &Field<'_>,
+    options: &SynthOptions,
+    start: Instant,
+) -> Result<Synthesis, SynthError> {
     let initial = simulate::initial_box(spec, problem)?;
+    let t = Instant::now();
     let sim = simulate::simulate(field, &initial, &options.simulation)?;
-    let simulated = start.elapsed().as_secs_f64();
-    let mut r = synthesize_from(spec, problem, sim, options, None)?;
+    let simulated = t.elapsed().as_secs_f64();
+    let left = SynthOptions {
+        timeout: options.timeout.saturating_sub(start.elapsed()),
+        ..options.clone()
+    };
+    let mut r = synthesize_from(spec, problem, sim, &left, None)?;
     r.stages.simulate += simulated;
-    r.seconds += simulated;
+    r.seconds = start.elapsed().as_secs_f64();
     Ok(r)
 }
 

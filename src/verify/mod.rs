@@ -12,6 +12,7 @@ pub mod certificate;
 pub mod prover;
 pub mod relax;
 pub mod smt;
+mod watchdog;
 
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Shape, Spec};
@@ -58,6 +59,9 @@ pub struct Options {
     /// proved; the others are then reported `unknown` (skipped). For
     /// callers that only need a yes, such as checking a prediction.
     pub early_exit: bool,
+    /// An overall deadline: no condition runs past it, whatever
+    /// `timeout` leaves (the CLI's `--timeout` bounds the whole command).
+    pub deadline: Option<Instant>,
 }
 
 impl Default for Options {
@@ -68,6 +72,7 @@ impl Default for Options {
             delta: 1e-6,
             max_boxes: 2_000_000,
             early_exit: false,
+            deadline: None,
         }
     }
 }
@@ -394,7 +399,9 @@ fn decide_condition(
     // in the order it is tried; each step falls through to the next with the reasons
     // gathered so far.
     let start = Instant::now();
-    let deadline = start + options.timeout;
+    let deadline = options
+        .deadline
+        .map_or(start + options.timeout, |d| d.min(start + options.timeout));
     let polynomial = is_polynomial(&c.query);
     let done = |verdict, counterexample, solver, detail: Option<String>| ConditionReport {
         name: c.kind.name(),

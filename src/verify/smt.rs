@@ -137,6 +137,11 @@ pub fn check(formula: &Formula, vars: &[String], timeout: Duration) -> Option<Sm
     );
     solver.set_params(&params);
     solver.assert(&f);
+    // Z3's timer first; the watchdog interrupts a call that runs past it.
+    let _watch = super::watchdog::watch(
+        solver.get_context().get_z3_context(),
+        std::time::Instant::now() + timeout + timeout / 10 + Duration::from_millis(20),
+    );
     Some(match solver.check() {
         SatResult::Unsat => SmtOutcome::Unsat,
         SatResult::Unknown => SmtOutcome::Unknown(
