@@ -18,7 +18,8 @@
 //!   [`synth`] (CEGIS synthesis) → [`learn`] (datasets, MetaNN) → [`plan`]
 //!   (online safe planning);
 //! * [`plot`]: pictures of all of the above; [`stats`]: quantiles of
-//!   measured samples.
+//!   measured samples; [`fuzz`]: seeded robustness runs of mutated specs
+//!   through every stage.
 //!
 //! `docs/architecture.md` draws the same pipeline with the types that flow
 //! between the stages.
@@ -28,6 +29,7 @@
 pub mod back;
 pub mod exec;
 pub mod front;
+pub mod fuzz;
 pub mod ir;
 pub mod learn;
 pub mod model;

@@ -21,6 +21,7 @@ const STAGES: &[(&str, u32)] = &[
     ("learn", 8),
     ("plan", 9),
     ("plot", 10),
+    ("fuzz", 11),
 ];
 
 fn rank(stage: &str) -> Option<u32> {

@@ -620,3 +620,36 @@ problems:
         );
     }
 }
+
+/// A seeded fuzz run: mutated bundled specs through check and compile, the
+/// first that read also through simulate, verify and synth. No stage
+/// panics, and every refusal is located. (`reachbc bench fuzz` runs more.)
+#[test]
+fn mutated_specs_never_panic_and_every_refusal_is_located() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sources: Vec<(String, String)> = common::bundled_specs()
+        .iter()
+        .map(|p| {
+            (
+                p.display().to_string(),
+                std::fs::read_to_string(root.join(p)).unwrap(),
+            )
+        })
+        .collect();
+    let f = reachbc::fuzz::run(
+        &sources,
+        300,
+        12,
+        18,
+        std::time::Duration::from_millis(50),
+        &mut |_| {},
+    );
+    assert_eq!(f.mutants, 300);
+    assert!(f.refused > 50 && f.accepted > 12, "{f:?}");
+    assert_eq!(f.panic_count, 0, "{:#?}", f.panics);
+    assert_eq!(f.unlocated, 0);
+    assert!(
+        f.simulated > 0 && f.verified > 0 && f.synthesized > 0,
+        "{f:?}"
+    );
+}

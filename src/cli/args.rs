@@ -535,7 +535,8 @@ pub struct BenchArgs {
     #[arg(value_enum)]
     pub which: Benchmark,
     /// Evaluations per measurement (`verify`: runs = evals / 10000;
-    /// `synth`: instances = evals / 20000; `plan`: layouts = evals / 20000).
+    /// `synth`: instances = evals / 20000; `plan`: layouts = evals / 20000;
+    /// `fuzz`: mutants = evals / 20).
     #[arg(long, default_value_t = 2_000_000)]
     pub evals: usize,
     #[command(flatten)]
@@ -554,6 +555,9 @@ pub enum Benchmark {
     /// The car's planning loop over the suite's layouts: CEGIS, MetaNN, and
     /// MetaNN in sound-horizon mode.
     Plan,
+    /// Mutated bundled specs (evals / 20 of them) through check, compile,
+    /// simulate, verify and synth: panics and unlocated diagnostics found.
+    Fuzz,
 }
 
 /// `--method`.

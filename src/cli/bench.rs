@@ -742,6 +742,25 @@ fn bundled(root: &std::path::Path, name: &str) -> Result<reachbc::ir::Spec, Stri
         .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))
 }
 
+fn fuzz_report(f: &reachbc::fuzz::FuzzSummary, seconds: f64) -> String {
+    let mut o = format!(
+        "{} mutants in {seconds:.1} s: {} refused with diagnostics ({} unlocated), {} read; {} compiled, {} simulated, {} verified, {} synthesized; {} panic(s)\n",
+        f.mutants,
+        f.refused,
+        f.unlocated,
+        f.accepted,
+        f.compiled,
+        f.simulated,
+        f.verified,
+        f.synthesized,
+        f.panic_count
+    );
+    for p in &f.panics {
+        o.push_str(&format!("  panic: {p}\n"));
+    }
+    o
+}
+
 /// `reachbc bench`.
 pub fn run(a: &BenchArgs) -> Result<Outcome, CliError> {
     let evals = a.evals;
@@ -777,6 +796,34 @@ pub fn run(a: &BenchArgs) -> Result<Outcome, CliError> {
                 .then_some(model.as_path());
             let rows = plan(&root, n, model).map_err(in_root)?;
             (plan_report(&rows), json!({"ok": true, "rows": rows}))
+        }
+        Benchmark::Fuzz => {
+            let root = root()?;
+            let sources: Vec<(String, String)> = ["car", "linear_complex", "linear_real"]
+                .iter()
+                .map(|name| {
+                    let path = format!("spec/{name}.yaml");
+                    std::fs::read_to_string(root.join(&path))
+                        .map(|text| (path, text))
+                        .map_err(|e| in_root(e.to_string()))
+                })
+                .collect::<Result<_, _>>()?;
+            let n = (evals / 20).max(1);
+            let bar = super::common::progress(
+                n as u64,
+                "fuzz {bar:40} {pos}/{len} mutants ({per_sec}, ETA {eta})",
+                a.output.json,
+            );
+            let start = Instant::now();
+            let f = reachbc::fuzz::run(&sources, n, n, 0, Duration::from_millis(50), &mut |k| {
+                bar.set_position(k as u64)
+            });
+            bar.finish_and_clear();
+            let seconds = start.elapsed().as_secs_f64();
+            (
+                fuzz_report(&f, seconds),
+                json!({"ok": true, "summary": f, "seconds": seconds}),
+            )
         }
     };
     Ok(Outcome::ok(text, value))
