@@ -77,3 +77,63 @@ fn certificate_files_with_mistyped_fields_are_refused() {
         );
     }
 }
+
+fn linear_real_variant(tag: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = std::env::temp_dir().join(format!("reachbc-why-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("spec/linear_real.yaml")).unwrap();
+    let path = dir.join("spec.yaml");
+    std::fs::write(&path, edit(text)).unwrap();
+    path
+}
+
+fn synth_stderr_stdout(spec: &std::path::Path, problem: &str) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .args(["synth", spec.to_str().unwrap(), "-p", problem])
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.code(), text)
+}
+
+/// Failures say why: a trajectory that really enters the unsafe set, a
+/// problem without a horizon, an initial set that is not a box.
+#[test]
+fn failures_say_why() {
+    let blocked = linear_real_variant("blocked", |s| {
+        s.replace(
+            "  outside:\n",
+            "  blocker:\n    ball: {center: {x: 0.3, y: 0}, radius: 0.1}\n  outside:\n",
+        )
+        .replace(
+            "    initial: init\n    working_region: hull\n",
+            "    initial: init\n    unsafe: blocker\n    working_region: hull\n",
+        )
+    });
+    let (code, text) = synth_stderr_stdout(&blocked, "reach_hull");
+    assert_eq!(code, Some(5), "{text}");
+    assert!(text.contains("enters the unsafe set `blocker`"), "{text}");
+
+    let no_horizon = linear_real_variant("horizon", |s| s.replacen("    horizon: 5\n", "", 1));
+    let (code, text) = synth_stderr_stdout(&no_horizon, "reach_closed");
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("has no `horizon`"), "{text}");
+    assert!(text.contains("spec line 37"), "{text}");
+    assert!(text.contains("add `horizon: T`"), "{text}");
+
+    let ball = linear_real_variant("ball", |s| {
+        s.replace(
+            "  init:\n    box: {x: [0.5, 1], y: [-0.25, 0.25]}\n",
+            "  init:\n    ball: {center: {x: 0.75, y: 0}, radius: 0.2}\n",
+        )
+    });
+    let (code, text) = synth_stderr_stdout(&ball, "reach_hull");
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("must be a box to be simulated"), "{text}");
+    assert!(text.contains("spec line 13"), "{text}");
+}

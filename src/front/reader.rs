@@ -1241,6 +1241,7 @@ impl Reader {
             }
             out.push(Problem {
                 name,
+                span: k.span,
                 controller,
                 input_values,
                 domain,

@@ -316,6 +316,8 @@ pub struct Certificate {
 pub struct Problem {
     /// Its name.
     pub name: String,
+    /// Where it is named in the spec.
+    pub span: Span,
     /// The controller closing the loop, if the system has inputs.
     pub controller: Option<usize>,
     /// A fixed value for each input held constant (None: symbolic).
@@ -356,10 +358,16 @@ pub struct TimeAxis {
 
 /// A problem without the `horizon` that simulation needs.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("problem `{problem}` has no `horizon`")]
+#[error(
+    "problem `{problem}` (spec line {}, column {}) has no `horizon`: simulating, synthesizing and sweeping need one; add `horizon: T` (seconds) to it",
+    .at.line,
+    .at.column
+)]
 pub struct NoHorizon {
     /// The problem's name.
     pub problem: String,
+    /// Where the problem is named in the spec.
+    pub at: Span,
 }
 
 impl Problem {
@@ -370,6 +378,7 @@ impl Problem {
             .map(crate::symbolic::rational::to_f64)
             .ok_or_else(|| NoHorizon {
                 problem: self.name.clone(),
+                at: self.span,
             })
     }
 

@@ -99,10 +99,16 @@ impl Instance {
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum InstanceError {
     /// The initial set is not a box (simulation starts from a box).
-    #[error("the initial set `{set}` must be a box to be simulated")]
+    #[error(
+        "the initial set `{set}` (spec line {}, column {}) must be a box to be simulated: simulation starts from a box's vertices and samples, so give it as `box:` (or a box around it); verifying a given certificate works on any set",
+        .at.line,
+        .at.column
+    )]
     InitialNotBox {
         /// The set's name.
         set: String,
+        /// Where it is defined.
+        at: crate::ir::Span,
     },
     /// The initial box leaves a state unbounded.
     #[error("the initial box `{set}` does not bound state `{state}`")]
@@ -157,6 +163,7 @@ pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, InstanceE
     let Shape::Box(bounds) = &set.shape else {
         return Err(InstanceError::InitialNotBox {
             set: set.name.clone(),
+            at: set.span,
         });
     };
     let mut out = vec![None; spec.states.len()];

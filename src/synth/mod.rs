@@ -1309,6 +1309,11 @@ impl Cegis<'_> {
             return s;
         }
         let (bloat, region, coefficients) = progress.last;
+        // Why no certificate can exist, when the simulation shows it.
+        let failure = match entering_unsafe(self.spec, self.problem, &self.sim) {
+            Some(why) => why,
+            None => progress.last_failure,
+        };
         Synthesis {
             certified: false,
             coefficients,
@@ -1320,10 +1325,47 @@ impl Cegis<'_> {
             seconds: self.start.elapsed().as_secs_f64(),
             simulation: self.sim,
             report: progress.last_report,
-            failure: Some(progress.last_failure),
+            failure: Some(failure),
             basis: self.model.basis,
         }
     }
+}
+
+/// A simulated trajectory that enters the unsafe set, said as the reason no
+/// certificate exists: `B <= 0` holds along every trajectory from X0 while it
+/// stays in Xb (and the region is built around the trajectories), and
+/// `B > 0` on the unsafe set. (Only used to explain a failed search: a
+/// numerical point near the set's edge is not a proof.)
+fn entering_unsafe(spec: &Spec, problem: &Problem, sim: &Simulation) -> Option<String> {
+    let unsafe_set = problem.unsafe_set?;
+    let inside = membership(spec, unsafe_set);
+    for tr in &sim.trajectories {
+        for k in 0..tr.len() {
+            let x = tr.state(k);
+            if inside.holds_at(x, &spec.states) {
+                let start: Vec<String> = spec
+                    .states
+                    .iter()
+                    .zip(tr.state(0))
+                    .map(|(n, v)| format!("{n} = {v:.4}"))
+                    .collect();
+                let at: Vec<String> = spec
+                    .states
+                    .iter()
+                    .zip(x)
+                    .map(|(n, v)| format!("{n} = {v:.4}"))
+                    .collect();
+                return Some(format!(
+                    "no certificate can exist: the simulated trajectory from ({}) enters the unsafe set `{}` at t = {:.4}, at ({}); the initial set or the horizon must change",
+                    start.join(", "),
+                    spec.sets[unsafe_set].name,
+                    tr.times[k],
+                    at.join(", ")
+                ));
+            }
+        }
+    }
+    None
 }
 
 /// The counterexamples of a report, each with 4 random neighbours (within
