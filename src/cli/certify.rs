@@ -34,15 +34,22 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
             path,
         )?;
     }
-    let record = c
+    let mut record = c
         .synthesis
         .to_record(&ispec, options.mode, &initial, &inputs);
+    record.guarantee = reachbc::synth::guarantee::of_synthesis(
+        &ispec,
+        &iproblem,
+        options.mode,
+        &c.synthesis,
+        &initial,
+    );
     let mut value = serde_json::to_value(&record).unwrap_or(serde_json::Value::Null);
     value["path"] = json!(c.path);
     value["prediction_failure"] = json!(c.prediction_failure);
     value["prediction"] = json!(c.prediction);
     value["times"] = json!(c.times);
-    let text = format!(
+    let mut text = format!(
         "problem `{}`: {:?} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}\n",
         problem.name,
         c.path,
@@ -53,6 +60,9 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
         1e3 * c.times.repair,
         value["certificate"]["polynomial"].as_str().unwrap_or("")
     );
+    if let Some(g) = &record.guarantee {
+        text.push_str(&format!("  {}\n", reachbc::synth::guarantee::describe(g)));
+    }
     Ok(Outcome {
         text,
         value,

@@ -39,6 +39,13 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     let options = synth::SynthOptions::new(a.timeout, mode, synth::bloats_of(problem), sim);
     let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::from)?;
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);
+    record.guarantee = synth::guarantee::of_synthesis(
+        &ispec,
+        &iproblem,
+        mode,
+        &result,
+        &initial_of(&ispec, &iproblem, &initial),
+    );
     if a.sound_horizon {
         // The certificate's last state is time; its proof covers [0, T].
         record.sound_horizon = Some(SoundHorizon {
@@ -72,6 +79,9 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
             "  sound horizon: B(x, t) over t in [0, {horizon}]; a proof shows no trajectory from X0 leaves Xb before then\n"
         ));
     }
+    if let Some(g) = &record.guarantee {
+        text.push_str(&format!("  {}\n", synth::guarantee::describe(g)));
+    }
     if let Some(f) = &result.failure {
         text.push_str(&format!("  {f}\n"));
     }
@@ -91,6 +101,16 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         value,
         code: if result.certified { 0 } else { NOT_CERTIFIED },
     })
+}
+
+/// The instance's initial box, exactly (the time-augmented one adds
+/// `t in [0, 0]` to the spec's box).
+fn initial_of(
+    ispec: &Spec,
+    iproblem: &Problem,
+    initial: &[(Rational, Rational)],
+) -> Vec<(Rational, Rational)> {
+    reachbc::model::instance::initial_box(ispec, iproblem).unwrap_or_else(|_| initial.to_vec())
 }
 
 /// Plots traces, both octagons and the zero level set of a certificate.

@@ -248,7 +248,17 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         ..Options::default()
     };
     let report = verify::verify(&spec, &problem, &coefficients, &options);
+    // What the proof shows, for a valid certificate of a box X0 (the
+    // enclosure starts from a box).
+    let guarantee = (report.verdict == Verdict::Valid).then(|| {
+        let model = reachbc::model::BarrierModel::build(&spec, &problem);
+        let initial = reachbc::model::instance::initial_box(&spec, &problem).ok();
+        reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref())
+    });
     let mut text = report_text(&problem, &label, &report);
+    if let Some(g) = &guarantee {
+        text.push_str(&format!("  {}\n", reachbc::synth::guarantee::describe(g)));
+    }
     if let Some((line, _)) = &instance {
         text.push_str(line);
     }
@@ -264,6 +274,9 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         m.insert("mode".into(), json!(problem.mode));
         if let Some((_, v)) = instance {
             m.insert("instance".into(), v);
+        }
+        if let Some(g) = guarantee {
+            m.insert("guarantee".into(), json!(g));
         }
     }
     Ok(Outcome { text, value, code })

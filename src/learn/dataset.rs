@@ -512,7 +512,17 @@ pub fn generate_seeded(
                 ..SynthOptions::new(options.timeout, options.mode, options.bloats.clone(), sim)
             };
             let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
-                Ok(s) => s.to_record(&ispec, options.mode, &point.initial, &point.inputs),
+                Ok(s) => {
+                    let mut r = s.to_record(&ispec, options.mode, &point.initial, &point.inputs);
+                    r.guarantee = synth::guarantee::of_synthesis(
+                        &ispec,
+                        &iproblem,
+                        options.mode,
+                        &s,
+                        &point.initial,
+                    );
+                    r
+                }
                 Err(e) => Record::failed(e.to_string()),
             };
             record.index = Some(idx);

@@ -25,6 +25,8 @@
 //! the same linear constraints exactly and in milliseconds, which is what
 //! the 2-second budget per instance needs.
 
+pub mod guarantee;
+
 use crate::exec::function::CompileError;
 use crate::exec::function::{FunctionSpec, Interpreter, VectorFunction};
 use crate::ir::{Mode, Problem, Spec};

@@ -135,6 +135,27 @@ pub struct StageTimes {
     pub verify: f64,
 }
 
+/// What a proved certificate shows about the reach set, in the strongest
+/// form that was proved.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Guarantee {
+    /// `all-time` (closed mode: `{B <= 0} ∩ Xb` is invariant), `horizon`
+    /// (every trajectory from X0 stays in `{B <= 0} ∩ Xb` over `[0, T]`,
+    /// nothing assumed) or `until-exit` (Theorem 2: while it stays in Xb).
+    pub kind: String,
+    /// `T` of a `horizon` guarantee.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<f64>,
+    /// How the horizon was proved: `enclosure` (a validated enclosure of
+    /// every trajectory from X0 inside Xb) or `time-augmented` (a
+    /// certificate `B(x, t)`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub proof: Option<String>,
+    /// The statement in words.
+    pub statement: String,
+}
+
 /// The horizon a time-augmented certificate covers.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -233,6 +254,9 @@ pub struct Record {
     /// `reachbc certify`: why the prediction was not proved (informational).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub prediction_failure: Option<String>,
+    /// What the certificate proves (see [`Guarantee`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guarantee: Option<Guarantee>,
     /// `reachbc certify`: seconds per stage (informational).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub times: Option<BTreeMap<String, f64>>,

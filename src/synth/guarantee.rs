@@ -1,0 +1,192 @@
+//! What a proved certificate guarantees, in the strongest form proved.
+//!
+//! * Closed mode: `{B <= 0} ∩ Xb` is invariant, so it contains every
+//!   trajectory from X0 for all time ("all-time").
+//! * A time-augmented certificate `B(x, t)` proves that no trajectory from
+//!   X0 leaves Xb or meets the unsafe set before `T` ("horizon").
+//! * Working-region mode (Theorem 2) proves `B <= 0` along every trajectory
+//!   from X0 while it stays in Xb ("until-exit"). When a validated
+//!   enclosure of every trajectory from X0 over `[0, T]` lies inside Xb,
+//!   the condition is discharged and the guarantee becomes "horizon".
+
+use crate::exec::interval::Interval;
+use crate::exec::tape::Tape;
+use crate::ir::{Mode, Problem, Spec};
+use crate::model::BarrierModel;
+use crate::model::formula::{self, Rel};
+use crate::sim::enclosure::{EnclosureOptions, Flow};
+use crate::symbolic::expr::{self as sx};
+use crate::symbolic::rational::{Rational, to_f64};
+use crate::verify::certificate::Guarantee;
+
+/// The guarantee of a certificate proved for `problem` (its mode, working
+/// region and, for working-region mode, its horizon), with `model` the
+/// problem's model and `initial` its exact initial box (`None` when X0 is
+/// not a box: no enclosure is tried then).
+pub fn guarantee(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: Option<&[(Rational, Rational)]>,
+) -> Guarantee {
+    if let Some(axis) = &problem.time {
+        let t = to_f64(&axis.horizon);
+        return Guarantee {
+            kind: "horizon".into(),
+            horizon: Some(t),
+            proof: Some("time-augmented".into()),
+            statement: format!(
+                "for t in [0, {t}] every trajectory from X0 stays in {{B(x, t) <= 0}} ∩ Xb, and none meets the unsafe set"
+            ),
+        };
+    }
+    if problem.mode == Mode::Closed {
+        return Guarantee {
+            kind: "all-time".into(),
+            horizon: None,
+            proof: None,
+            statement: "{B <= 0} ∩ Xb is invariant: it contains every trajectory from X0 for all t >= 0, and none meets the unsafe set".into(),
+        };
+    }
+    let until_exit = |why: String| Guarantee {
+        kind: "until-exit".into(),
+        horizon: None,
+        proof: None,
+        statement: format!(
+            "every trajectory from X0 stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
+        ),
+    };
+    let Some(horizon) = problem.horizon.as_ref().map(to_f64) else {
+        return until_exit("the problem has no horizon to enclose".into());
+    };
+    let Some(initial) = initial else {
+        return until_exit("X0 is not a box, and enclosures start from boxes".into());
+    };
+    match stays_inside(spec, problem, model, initial, horizon) {
+        Ok(()) => Guarantee {
+            kind: "horizon".into(),
+            horizon: Some(horizon),
+            proof: Some("enclosure".into()),
+            statement: format!(
+                "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure keeps it in Xb), and none meets the unsafe set"
+            ),
+        },
+        Err(why) => until_exit(why),
+    }
+}
+
+/// The enclosure's settings: fine steps, since each step's tube holds the
+/// whole motion over the step and the bloated Xb hugs the trajectories.
+const GUARANTEE_ENCLOSURE: EnclosureOptions = EnclosureOptions {
+    steps: 1024,
+    halvings: 4,
+    max_width: 1e6,
+};
+
+/// Whether a validated enclosure of every trajectory from the box `initial`
+/// over `[0, horizon]` lies inside the problem's working region, or why not.
+fn stays_inside(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+) -> Result<(), String> {
+    let inputs: Vec<String> = model
+        .symbolic_inputs
+        .iter()
+        .map(|s| s.name.clone())
+        .collect();
+    // Held inputs without a value range over their family interval.
+    let p: Vec<Interval> = model
+        .symbolic_inputs
+        .iter()
+        .map(|s| match &s.range {
+            Some((lo, hi)) => Ok(Interval::from_rational(lo).hull(&Interval::from_rational(hi))),
+            None => Err(format!("input `{}` has no range", s.name)),
+        })
+        .collect::<Result<_, _>>()?;
+    let flow = Flow::new(&model.field, &model.states, &inputs).map_err(|e| e.to_string())?;
+    // The exact box, enclosed outward.
+    let x0: Vec<Interval> = initial
+        .iter()
+        .map(|(l, h)| Interval::from_rational(l).hull(&Interval::from_rational(h)))
+        .collect();
+    let enclosure = flow
+        .enclose(&x0, &p, horizon, &GUARANTEE_ENCLOSURE)
+        .map_err(|e| format!("no enclosure: {e}"))?;
+    let region = formula::membership(spec, problem.region());
+    let disjuncts = region
+        .dnf()
+        .ok_or_else(|| "the region's formula is too large".to_string())?;
+    let mut scratch = Vec::new();
+    let mut out = Vec::new();
+    // Each disjunct's atoms as `g rel 0`, compiled once.
+    let compiled: Vec<(Tape, Vec<Rel>)> = disjuncts
+        .iter()
+        .map(|atoms| {
+            let gs: Vec<_> = atoms
+                .iter()
+                .map(|(l, _, r)| sx::sub(l.clone(), r.clone()))
+                .collect();
+            let rels = atoms.iter().map(|a| a.1).collect();
+            Tape::new(&gs, &spec.states).map(|t| (t, rels))
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    for step in &enclosure.steps {
+        let inside = compiled.iter().any(|(tape, rels)| {
+            tape.eval(&step.tube, &mut scratch, &mut out);
+            out.iter().zip(rels).all(|(g, rel)| match rel {
+                Rel::Le => g.hi <= 0.0,
+                Rel::Lt => g.hi < 0.0,
+                Rel::Ge => g.lo >= 0.0,
+                Rel::Gt => g.lo > 0.0,
+                Rel::Eq => g.lo == 0.0 && g.hi == 0.0,
+                Rel::Ne => g.lo > 0.0 || g.hi < 0.0,
+            })
+        });
+        if !inside {
+            return Err(format!(
+                "the validated enclosure leaves Xb by t = {:.4}",
+                step.to
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The guarantee of a certified synthesis for the instance `spec`/`problem`
+/// (with initial box `initial`): proved in `mode` on the synthesis's bloated
+/// working region. `None` when the synthesis is not certified.
+pub fn of_synthesis(
+    spec: &Spec,
+    problem: &Problem,
+    mode: Mode,
+    result: &super::Synthesis,
+    initial: &[(Rational, Rational)],
+) -> Option<Guarantee> {
+    if !result.certified {
+        return None;
+    }
+    let instance = crate::model::instance::Instance::of(spec, problem)
+        .with_region(result.region.to_shape())
+        .with_mode(mode);
+    Some(guarantee(
+        instance.spec(),
+        instance.problem(),
+        instance.model(),
+        Some(initial),
+    ))
+}
+
+/// One line of text for `g`: `guarantee: horizon [0, T] (enclosure): ...`.
+pub fn describe(g: &Guarantee) -> String {
+    let span = g.horizon.map(|t| format!(" [0, {t}]")).unwrap_or_default();
+    let proof = g
+        .proof
+        .as_ref()
+        .map(|p| format!(" ({p})"))
+        .unwrap_or_default();
+    format!("guarantee: {}{span}{proof}: {}", g.kind, g.statement)
+}

@@ -1,0 +1,103 @@
+//! Every result says what it proves: all time (closed mode), a horizon
+//! (a time-augmented certificate, or a validated enclosure that keeps every
+//! trajectory from X0 in Xb), or only until the trajectories leave Xb.
+
+use std::process::Command;
+
+fn reachbc(args: &[&str]) -> (Option<i32>, serde_json::Value) {
+    let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let v = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{args:?}: {e}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    (out.status.code(), v)
+}
+
+#[test]
+fn closed_mode_certificates_hold_for_all_time() {
+    let (code, v) = reachbc(&["synth", "spec/linear_real.yaml", "-p", "reach_closed"]);
+    assert_eq!(code, Some(0), "{v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    let (code, v) = reachbc(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        "valid",
+    ]);
+    assert_eq!(code, Some(0));
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+}
+
+#[test]
+fn an_enclosure_inside_xb_makes_a_working_region_certificate_horizon_sound() {
+    for args in [
+        &["synth", "spec/linear_real.yaml", "-p", "reach_hull"][..],
+        &[
+            "verify",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            "-c",
+            "valid",
+        ][..],
+    ] {
+        let (code, v) = reachbc(args);
+        assert_eq!(code, Some(0), "{args:?}: {v}");
+        let g = &v["guarantee"];
+        assert_eq!(g["kind"], "horizon", "{args:?}: {g}");
+        assert_eq!(g["proof"], "enclosure", "{g}");
+        assert_eq!(g["horizon"], 5.0, "{g}");
+    }
+}
+
+#[test]
+fn a_time_augmented_certificate_holds_over_its_horizon() {
+    let (code, v) = reachbc(&[
+        "synth",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--sound-horizon",
+    ]);
+    assert_eq!(code, Some(0), "{v}");
+    assert_eq!(v["guarantee"]["kind"], "horizon");
+    assert_eq!(v["guarantee"]["proof"], "time-augmented");
+}
+
+/// Where the enclosure leaves Xb, the result says it holds only while the
+/// trajectories stay in Xb, and why the horizon was not shown.
+#[test]
+fn otherwise_the_guarantee_is_until_exit_and_says_why() {
+    let (code, v) = reachbc(&["verify", "spec/car.yaml", "-p", "step", "-c", "valid"]);
+    assert_eq!(code, Some(0), "{v}");
+    let g = &v["guarantee"];
+    assert_eq!(g["kind"], "until-exit", "{g}");
+    assert!(
+        g["statement"]
+            .as_str()
+            .unwrap()
+            .contains("leaves Xb by t ="),
+        "{g}"
+    );
+    // No guarantee for a certificate that is not proved.
+    let (code, v) = reachbc(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "-c",
+        "leaky",
+    ]);
+    assert_ne!(code, Some(0));
+    assert!(v.get("guarantee").is_none(), "{v}");
+}
