@@ -101,3 +101,48 @@ fn otherwise_the_guarantee_is_until_exit_and_says_why() {
     assert_ne!(code, Some(0));
     assert!(v.get("guarantee").is_none(), "{v}");
 }
+
+/// `--region declared` certifies on the spec's own working region (here
+/// the box [-1.25, 1.25]²), not on a hull of the simulation, and the record
+/// it writes verifies.
+#[test]
+fn a_declared_working_region_is_used_as_it_is() {
+    let (code, v) = reachbc(&[
+        "synth",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "--region",
+        "declared",
+    ]);
+    assert_eq!(code, Some(0), "{v}");
+    let rows = v["region"].as_array().unwrap();
+    assert_eq!(rows.len(), 4, "{v}");
+    for r in rows {
+        assert_eq!(r["bound"], 1.25, "{r}");
+    }
+    assert_eq!(v["guarantee"]["kind"], "all-time");
+    let dir = std::env::temp_dir().join(format!("reachbc-declared-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("cert.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let (code, w) = reachbc(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "--certificate-file",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{w}");
+    // An ellipsoid, say, is not a region synthesis can sample.
+    let (code, _) = reachbc(&[
+        "synth",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--region",
+        "declared",
+    ]);
+    assert_eq!(code, Some(0));
+}

@@ -274,6 +274,12 @@ pub struct SynthArgs {
     /// horizon, which working-region mode assumes.
     #[arg(long, conflicts_with = "mode")]
     pub sound_horizon: bool,
+    /// The working region Xb to certify on: `simulated` (the default: the
+    /// bloated octagon, or box, around simulated trajectories, escalating
+    /// the bloat) or `declared` (the problem's `working_region`, a box or
+    /// an octagon, as it is).
+    #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
+    pub region: RegionArg,
     /// Total time budget, e.g. `2s`.
     #[arg(long, default_value = "2s", value_parser = parse_duration)]
     pub timeout: Duration,
@@ -558,6 +564,15 @@ pub enum Benchmark {
     /// Mutated bundled specs (evals / 20 of them) through check, compile,
     /// simulate, verify and synth: panics and unlocated diagnostics found.
     Fuzz,
+}
+
+/// `--region`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RegionArg {
+    /// Built from simulated trajectories, bloated.
+    Simulated,
+    /// The spec's `working_region`.
+    Declared,
 }
 
 /// `--method`.

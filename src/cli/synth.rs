@@ -1,11 +1,12 @@
 //! `reachbc synth`: one certified certificate for an instance of a
 //! problem (CEGIS), its certificate object and an optional picture.
 
-use super::args::SynthArgs;
+use super::args::{RegionArg, SynthArgs};
 use super::common::{horizon_of, instance, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::model::instance::Instance;
+use reachbc::sim::region::WorkingRegion;
 use reachbc::sim::simulate;
 use reachbc::symbolic::rational::{self, Rational};
 use reachbc::synth;
@@ -35,9 +36,24 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     let mode = a.mode.map_or(iproblem.mode, Into::into);
     let mut sim = simulate::Settings::new(horizon);
     sim.samples = problem.simulation.samples.unwrap_or(32);
+    if problem.simulation.box_region {
+        sim.kind = reachbc::sim::region::RegionKind::Box;
+    }
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
     let options = synth::SynthOptions::new(a.timeout, mode, synth::bloats_of(problem), sim);
-    let result = synth::synthesize(&ispec, &iproblem, &options).map_err(CliError::from)?;
+    let result = match a.region {
+        RegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
+        RegionArg::Declared => {
+            let set = &ispec.sets[iproblem.region()];
+            let region = WorkingRegion::from_shape(&set.shape, ispec.states.len()).ok_or_else(|| {
+                CliError::Input(format!(
+                    "--region declared: the working region `{}` must be a box or an octagon that bounds every state",
+                    set.name
+                ))
+            })?;
+            synth::synthesize_in(&ispec, &iproblem, region, &options)?
+        }
+    };
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);
     record.guarantee = synth::guarantee::of_synthesis(
         &ispec,
@@ -69,10 +85,21 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         result.stages.learn,
         result.stages.verify
     );
+    let region = match (a.region, result.bloat) {
+        (RegionArg::Declared, _) => format!(
+            "the declared `{}`, as given",
+            ispec.sets[iproblem.region()].name
+        ),
+        (RegionArg::Simulated, reachbc::sim::region::Bloat::Absolute(e)) => {
+            format!("the simulated hull, bloated by {e}")
+        }
+        (RegionArg::Simulated, reachbc::sim::region::Bloat::Relative(e)) => {
+            format!("the simulated hull, bloated by {e} of its widths")
+        }
+    };
     text.push_str(&format!(
-        "  B(x) = {}\n  bloat: {:?}\n",
+        "  B(x) = {}\n  working region Xb: {region}\n",
         value["certificate"]["polynomial"].as_str().unwrap_or(""),
-        result.bloat
     ));
     if a.sound_horizon {
         text.push_str(&format!(

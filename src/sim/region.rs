@@ -7,6 +7,7 @@
 //! points of the set itself, so the octagon of the hull equals the octagon
 //! of the points: no explicit hull is needed in any dimension.
 
+use crate::exec::interval::Interval;
 use crate::ir::{OctagonRow, Shape};
 use crate::symbolic::rational::{Rational, rational_from_f64};
 use serde::Serialize;
@@ -87,6 +88,53 @@ fn forms(dim: usize, kind: RegionKind) -> Vec<Vec<(usize, f64)>> {
 }
 
 impl WorkingRegion {
+    /// A declared box or octagon as a working region over `dim` states,
+    /// each bound rounded outward to a double (so the region contains the
+    /// declared set); `None` for other shapes and for one that leaves a
+    /// state unbounded.
+    pub fn from_shape(shape: &Shape, dim: usize) -> Option<WorkingRegion> {
+        // A bound that is a double stays itself; others round outward.
+        let exact = |q: &Rational| {
+            let v = crate::symbolic::rational::to_f64(q);
+            (rational_from_f64(v).as_ref() == Some(q)).then_some(v)
+        };
+        let down = |q: &Rational| exact(q).unwrap_or_else(|| Interval::from_rational(q).lo);
+        let up = |q: &Rational| exact(q).unwrap_or_else(|| Interval::from_rational(q).hi);
+        let (kind, rows): (RegionKind, Vec<Row>) = match shape {
+            Shape::Box(bounds) => (
+                RegionKind::Box,
+                bounds
+                    .iter()
+                    .map(|(i, lo, hi)| Row {
+                        terms: vec![(*i, 1.0)],
+                        lo: down(lo),
+                        hi: up(hi),
+                    })
+                    .collect(),
+            ),
+            Shape::Octagon(rows) => (
+                RegionKind::Octagon,
+                rows.iter()
+                    .map(|r| Row {
+                        terms: r.terms.iter().map(|&(i, s)| (i, f64::from(s))).collect(),
+                        lo: down(&r.lo),
+                        hi: up(&r.hi),
+                    })
+                    .collect(),
+            ),
+            _ => return None,
+        };
+        // Sampling needs every state bounded.
+        let bounded = (0..dim).all(|i| {
+            let on = |s: f64| {
+                rows.iter()
+                    .any(|r: &Row| r.terms == [(i, s)] && r.lo.is_finite() && r.hi.is_finite())
+            };
+            on(1.0) || on(-1.0)
+        });
+        bounded.then_some(WorkingRegion { dim, kind, rows })
+    }
+
     /// The tightest region of `kind` containing every point (and hence
     /// their convex hull). Panics if `points` is empty.
     pub fn enclosing<'p>(
@@ -118,6 +166,10 @@ impl WorkingRegion {
     /// The region bloated by `bloat`. Bounds are rounded outward so that the
     /// result contains the exact bloated region.
     pub fn bloated(&self, bloat: Bloat) -> WorkingRegion {
+        // Zero bloat is the region itself (a declared one, used as given).
+        if matches!(bloat, Bloat::Absolute(e) | Bloat::Relative(e) if e == 0.0) {
+            return self.clone();
+        }
         let rows = self
             .rows
             .iter()

@@ -825,6 +825,42 @@ pub fn synthesize(
     simulate_then_search(spec, problem, &field, options, start)
 }
 
+/// [`synthesize`] on a given working region `region` (the spec's declared
+/// one, say) instead of the bloated hull of the simulation: the search runs
+/// once, on `region` as it is. The simulation still runs, for plots and to
+/// explain a failure.
+pub fn synthesize_in(
+    spec: &Spec,
+    problem: &Problem,
+    region: WorkingRegion,
+    options: &SynthOptions,
+) -> Result<Synthesis, SynthError> {
+    let start = Instant::now();
+    let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
+    if !compiled.inputs.is_empty() {
+        return Err(InstanceError::InputsWithoutValues {
+            problem: problem.name.clone(),
+            missing: compiled.inputs.clone(),
+        }
+        .into());
+    }
+    let field = Field::new(compiled.function.as_ref(), vec![]);
+    let initial = simulate::initial_box(spec, problem)?;
+    let t = Instant::now();
+    let mut sim = simulate::simulate(&field, &initial, &options.simulation)?;
+    let simulated = t.elapsed().as_secs_f64();
+    sim.region = region;
+    let on_region = SynthOptions {
+        timeout: options.timeout.saturating_sub(start.elapsed()),
+        bloats: vec![Bloat::Absolute(0.0)],
+        ..options.clone()
+    };
+    let mut r = synthesize_from(spec, problem, sim, &on_region, None)?;
+    r.stages.simulate += simulated;
+    r.seconds = start.elapsed().as_secs_f64();
+    Ok(r)
+}
+
 /// [`synthesize`] with the closed-loop field already compiled (`field`
 /// must be the problem's closed loop with its held inputs' values), so that
 /// a caller certifying many instances compiles once.
