@@ -50,8 +50,14 @@ pub struct SimulationPlot<'a> {
     pub region: &'a WorkingRegion,
     /// The bloated region, if any.
     pub bloated: Option<&'a WorkingRegion>,
-    /// A barrier whose zero level set is drawn, if any.
+    /// A barrier whose zero level set is drawn, if any; with a bloated
+    /// region, `{B <= 0} ∩ Xb` (the certified reach set's bound) is shaded.
     pub level_set: Option<LevelSet<'a>>,
+    /// The unsafe set, shaded where it meets the plot plane (other states
+    /// fixed as for the level set, or at the centre of X0).
+    pub unsafe_set: Option<&'a crate::model::formula::Formula>,
+    /// State names, in order (for `unsafe_set`).
+    pub states: &'a [String],
 }
 
 /// The zero level set of an expression, drawn in the plot plane with the
@@ -158,6 +164,45 @@ pub fn write(path: &Path, plot: &SimulationPlot<'_>) -> Result<(), PlotError> {
     .map_err(PlotError::Draw)
 }
 
+/// A tick label: a few significant digits, and `0` rather than `-0.0`.
+fn tick(v: &f64) -> String {
+    let v = if v.abs() < 1e-12 { 0.0 } else { *v };
+    let text = format!("{v:.3}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    if text == "-0" { "0".into() } else { text.to_string() }
+}
+
+/// Cells per side of the grids shaded for sets.
+const SHADE_GRID: usize = 150;
+
+/// The cells of an `n × n` grid over `xr × yr` where `inside` holds at the
+/// cell's centre, merged along each grid row into rectangles.
+fn shade(
+    inside: &dyn Fn(f64, f64) -> bool,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    n: usize,
+) -> Vec<[(f64, f64); 2]> {
+    let (dx, dy) = ((xr.1 - xr.0) / n as f64, (yr.1 - yr.0) / n as f64);
+    let mut out = Vec::new();
+    for row in 0..n {
+        let (y0, y1) = (yr.0 + row as f64 * dy, yr.0 + (row + 1) as f64 * dy);
+        let mut run: Option<usize> = None;
+        for col in 0..=n {
+            let on = col < n && inside(xr.0 + (col as f64 + 0.5) * dx, 0.5 * (y0 + y1));
+            match (on, run) {
+                (true, None) => run = Some(col),
+                (false, Some(start)) => {
+                    out.push([(xr.0 + start as f64 * dx, y0), (xr.0 + col as f64 * dx, y1)]);
+                    run = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
 fn polygon_bounds(poly: &[(f64, f64)], acc: &mut (f64, f64, f64, f64)) {
     for &(u, v) in poly {
         acc.0 = acc.0.min(u);
@@ -201,6 +246,8 @@ where
         (lo - 0.06 * w, hi + 0.06 * w)
     };
     let (xr, yr) = (pad(b.0, b.1), pad(b.2, b.3));
+    // Room on the right for the legend, so that it covers no data.
+    let xr = (xr.0, xr.1 + 0.5 * (xr.1 - xr.0));
     root.fill(&WHITE).map_err(e)?;
     let text = fonts_available();
     let mut builder = ChartBuilder::on(&root);
@@ -219,18 +266,28 @@ where
             .configure_mesh()
             .x_desc(&plot.axis_names.0)
             .y_desc(&plot.axis_names.1)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(e)?;
     }
     let grey = RGBColor(150, 150, 150);
     if let Some(p) = &bloated {
-        chart
+        let s = chart
             .draw_series(std::iter::once(Polygon::new(
                 p.clone(),
                 RGBColor(215, 218, 213).mix(0.6).filled(),
             )))
             .map_err(e)?;
+        if text {
+            s.label("working region Xb (bloated)").legend(|(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 20, y + 5)],
+                    RGBColor(215, 218, 213).filled(),
+                )
+            });
+        }
         let mut closed = p.clone();
         closed.push(p[0]);
         chart
@@ -259,6 +316,55 @@ where
     if text {
         s.label("octagon of the traces")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    }
+    // The plane's points: the plotted states vary, the others stay fixed.
+    let fixed: Vec<f64> = match &plot.level_set {
+        Some(ls) => ls.fixed.clone(),
+        None => plot.initial.iter().map(|(l, h)| 0.5 * (l + h)).collect(),
+    };
+    let point = |u: f64, v: f64| {
+        let mut x = fixed.clone();
+        x[i] = u;
+        x[j] = v;
+        x
+    };
+    if let Some(unsafe_set) = plot.unsafe_set {
+        let inside = |u: f64, v: f64| unsafe_set.holds_at(&point(u, v), plot.states);
+        let color = RGBColor(214, 39, 40).mix(0.3);
+        let cells = shade(&inside, xr, yr, SHADE_GRID);
+        let s = chart
+            .draw_series(cells.into_iter().map(|r| Rectangle::new(r, color.filled())))
+            .map_err(e)?;
+        if text {
+            s.label("unsafe set Xu").legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled())
+            });
+        }
+    }
+    if let (Some(ls), Some(xb)) = (&plot.level_set, plot.bloated) {
+        let reach = |u: f64, v: f64| {
+            let x = point(u, v);
+            xb.contains(&x)
+                && ls.expr.eval_f64(
+                    &|n| {
+                        ls.states
+                            .iter()
+                            .position(|s| s == n)
+                            .map(|k| x[k])
+                            .unwrap_or(f64::NAN)
+                    },
+                    &[],
+                ) <= 0.0
+        };
+        let color = RGBColor(31, 119, 180).mix(0.3);
+        let cells = shade(&reach, xr, yr, SHADE_GRID);
+        let s = chart
+            .draw_series(cells.into_iter().map(|r| Rectangle::new(r, color.filled())))
+            .map_err(e)?;
+        if text {
+            s.label("certified reach set bound {B <= 0} ∩ Xb")
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled()));
+        }
     }
     let s = chart
         .draw_series(std::iter::once(Rectangle::new(
@@ -538,6 +644,8 @@ where
             .configure_mesh()
             .x_desc(&plot.axis_names.0)
             .y_desc(&plot.axis_names.1)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(e)?;

@@ -99,6 +99,9 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     ));
     if let Some(path) = &a.plot.plot {
         let axes = plot_axes(&spec, a.plot.axes.as_deref())?;
+        let unsafe_set = problem
+            .unsafe_set
+            .map(|u| reachbc::model::formula::membership(&spec, u));
         let plot = reachbc::plot::SimulationPlot {
             title: format!(
                 "{} / {}: traces, X0, octagon and bloated octagon",
@@ -111,6 +114,8 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
             region: &sim.region,
             bloated: Some(&bloated),
             level_set: None,
+            unsafe_set: unsafe_set.as_ref(),
+            states: &spec.states,
         };
         reachbc::plot::write(path, &plot)?;
         text.push_str(&format!("plot written to {}\n", path.display()));

@@ -152,6 +152,9 @@ pub fn plot_certificate(
     let axes = plot_axes(spec, axes)?;
     let b = reachbc::model::combine(&result.basis, &rational::exact_all(&result.coefficients));
     let bounds = synth::float_box(initial);
+    let unsafe_set = problem
+        .unsafe_set
+        .map(|u| reachbc::model::formula::membership(spec, u));
     let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
     let plot = reachbc::plot::SimulationPlot {
         title: if spec.states.len() > 2 {
@@ -176,6 +179,8 @@ pub fn plot_certificate(
             states: &spec.states,
             fixed: centre,
         }),
+        unsafe_set: unsafe_set.as_ref(),
+        states: &spec.states,
     };
     Ok(reachbc::plot::write(path, &plot)?)
 }
