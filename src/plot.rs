@@ -169,7 +169,11 @@ fn tick(v: &f64) -> String {
     let v = if v.abs() < 1e-12 { 0.0 } else { *v };
     let text = format!("{v:.3}");
     let text = text.trim_end_matches('0').trim_end_matches('.');
-    if text == "-0" { "0".into() } else { text.to_string() }
+    if text == "-0" {
+        "0".into()
+    } else {
+        text.to_string()
+    }
 }
 
 /// Cells per side of the grids shaded for sets.
@@ -363,7 +367,9 @@ where
             .map_err(e)?;
         if text {
             s.label("certified reach set bound {B <= 0} ∩ Xb")
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled())
+                });
         }
     }
     let s = chart

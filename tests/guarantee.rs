@@ -118,8 +118,10 @@ fn a_declared_working_region_is_used_as_it_is() {
     assert_eq!(code, Some(0), "{v}");
     let rows = v["region"].as_array().unwrap();
     assert_eq!(rows.len(), 4, "{v}");
+    // The declared bounds, rounded outward by at most an ulp.
     for r in rows {
-        assert_eq!(r["bound"], 1.25, "{r}");
+        let b = r["bound"].as_f64().unwrap();
+        assert!((1.25..=1.25 + 1e-12).contains(&b), "{r}");
     }
     assert_eq!(v["guarantee"]["kind"], "all-time");
     let dir = std::env::temp_dir().join(format!("reachbc-declared-{}", std::process::id()));

@@ -277,7 +277,7 @@ pub struct SynthArgs {
     /// The working region Xb to certify on: `simulated` (the default: the
     /// bloated octagon, or box, around simulated trajectories, escalating
     /// the bloat) or `declared` (the problem's `working_region`, a box or
-    /// an octagon, as it is).
+    /// an octagon, with its bounds rounded outward to doubles).
     #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
     pub region: RegionArg,
     /// Total time budget, e.g. `2s`.

@@ -87,7 +87,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     );
     let region = match (a.region, result.bloat) {
         (RegionArg::Declared, _) => format!(
-            "the declared `{}`, as given",
+            "the declared `{}` (its bounds rounded outward to doubles)",
             ispec.sets[iproblem.region()].name
         ),
         (RegionArg::Simulated, reachbc::sim::region::Bloat::Absolute(e)) => {

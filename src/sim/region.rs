@@ -166,10 +166,6 @@ impl WorkingRegion {
     /// The region bloated by `bloat`. Bounds are rounded outward so that the
     /// result contains the exact bloated region.
     pub fn bloated(&self, bloat: Bloat) -> WorkingRegion {
-        // Zero bloat is the region itself (a declared one, used as given).
-        if matches!(bloat, Bloat::Absolute(e) | Bloat::Relative(e) if e == 0.0) {
-            return self.clone();
-        }
         let rows = self
             .rows
             .iter()

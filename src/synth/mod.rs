@@ -827,8 +827,9 @@ pub fn synthesize(
 
 /// [`synthesize`] on a given working region `region` (the spec's declared
 /// one, say) instead of the bloated hull of the simulation: the search runs
-/// once, on `region` as it is. The simulation still runs, for plots and to
-/// explain a failure.
+/// once, on `region` (with zero bloat: each bound moves outward by an ulp,
+/// so the region proved on contains `region`). The simulation still runs,
+/// for plots and to explain a failure.
 pub fn synthesize_in(
     spec: &Spec,
     problem: &Problem,
