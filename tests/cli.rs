@@ -137,3 +137,48 @@ fn failures_say_why() {
     assert!(text.contains("must be a box to be simulated"), "{text}");
     assert!(text.contains("spec line 13"), "{text}");
 }
+
+/// `reach` on every bundled spec: a certified reach set, its guarantee,
+/// and a picture.
+#[test]
+fn reach_gives_a_certified_reach_set_for_every_bundled_spec() {
+    let dir = std::env::temp_dir().join(format!("reachbc-reach-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (spec, problem) in [
+        ("spec/car.yaml", "step"),
+        ("spec/linear_complex.yaml", "reach"),
+        ("spec/linear_real.yaml", "reach_closed"),
+        ("spec/linear_real.yaml", "reach_hull"),
+    ] {
+        let picture = dir.join(format!("{problem}.svg"));
+        let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["reach", spec, "-p", problem, "--plot"])
+            .arg(&picture)
+            .arg("--json")
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{spec} {problem}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["certified"], true);
+        assert_eq!(v["reach_set"], "{B <= 0} ∩ Xb");
+        assert!(v["guarantee"]["kind"].is_string(), "{v}");
+        let svg = std::fs::read_to_string(&picture).unwrap();
+        assert!(svg.contains("<svg"), "{spec} {problem}: not a picture");
+        let text = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["reach", spec, "-p", problem])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&text.stdout);
+        assert!(
+            text.contains(": certified") && text.contains("B = "),
+            "{text}"
+        );
+    }
+}

@@ -75,6 +75,12 @@ pub enum Command {
     /// octagonal working region, escalate the bloat on failure.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
     Synth(SynthArgs),
+    /// The reach set of a problem, said plainly: synthesize a certificate
+    /// and print the proved over-approximation {B <= 0} ∩ Xb, what it
+    /// guarantees (for all time, on [0, T], or while in Xb), and with
+    /// `--plot` a picture of it. The flags are `synth`'s.
+    /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
+    Reach(SynthArgs),
     /// Generate (or resume) a dataset of certified certificates over the
     /// problem's family; `dataset merge` joins shard files.
     Dataset(DatasetCmd),
@@ -105,7 +111,7 @@ impl Command {
             Command::Compile(a) => a.output.json,
             Command::Simulate(a) => a.output.json,
             Command::Verify(a) => a.output.json,
-            Command::Synth(a) => a.output.json,
+            Command::Synth(a) | Command::Reach(a) => a.output.json,
             Command::Dataset(c) => {
                 c.generate.as_ref().is_some_and(|g| g.json)
                     || matches!(&c.action, Some(DatasetAction::Merge { output, .. }) if output.json)

@@ -12,6 +12,7 @@ mod dataset;
 mod evaluate;
 mod lie;
 mod plan;
+mod reach;
 mod simulate;
 mod synth;
 mod train;
@@ -161,7 +162,7 @@ impl CliError {
 pub fn wall_limit(command: &Command) -> Option<(std::time::Duration, Outcome)> {
     let (limit, what, code) = match command {
         Command::Verify(a) if a.dataset.is_none() => (a.timeout, "verification", verify::UNKNOWN),
-        Command::Synth(a) => (a.timeout, "synthesis", synth::NOT_CERTIFIED),
+        Command::Synth(a) | Command::Reach(a) => (a.timeout, "synthesis", synth::NOT_CERTIFIED),
         Command::Certify(a) => (a.timeout, "certification", synth::NOT_CERTIFIED),
         _ => return None,
     };
@@ -201,6 +202,7 @@ pub fn run(command: &Command) -> Result<Outcome, CliError> {
         Command::Simulate(a) => simulate::run(a),
         Command::Verify(a) => verify::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Reach(a) => reach::run(a),
         Command::Dataset(c) => dataset::run(c),
         Command::Train(a) => train::run(a),
         Command::Certify(a) => certify::run(a),

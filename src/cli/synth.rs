@@ -17,8 +17,31 @@ use std::path::Path;
 /// Exit code of an instance left without a certificate.
 pub const NOT_CERTIFIED: u8 = 5;
 
-/// `reachbc synth`.
-pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
+/// A synthesis run from the command line: the instance, the result and
+/// its record (what `synth` and `reach` print).
+pub struct Run {
+    /// The spec as loaded.
+    pub spec: reachbc::ir::Spec,
+    /// The problem's index in it.
+    pub problem: usize,
+    /// The instance's spec and problem (time-augmented for `--sound-horizon`).
+    pub ispec: reachbc::ir::Spec,
+    /// See `ispec`.
+    pub iproblem: reachbc::ir::Problem,
+    /// The conditions proved.
+    pub mode: reachbc::ir::Mode,
+    /// The exact initial box.
+    pub initial: Vec<(Rational, Rational)>,
+    /// The synthesis.
+    pub result: synth::Synthesis,
+    /// Its record, with the guarantee.
+    pub record: reachbc::verify::certificate::Record,
+    /// The horizon simulated.
+    pub horizon: f64,
+}
+
+/// Loads, forms the instance and synthesizes, as `synth` and `reach` do.
+pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let (initial, inputs) = instance(&spec, problem, &a.instance)?;
@@ -69,6 +92,54 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
             horizon,
         });
     }
+    let problem = spec
+        .problems
+        .iter()
+        .position(|p| p.name == problem.name)
+        .expect("picked from the spec");
+    Ok(Run {
+        spec,
+        problem,
+        ispec,
+        iproblem,
+        mode,
+        initial,
+        result,
+        record,
+        horizon,
+    })
+}
+
+/// The working region a run certified on, in words.
+pub fn region_words(a: &SynthArgs, run: &Run) -> String {
+    match (a.region, run.result.bloat) {
+        (RegionArg::Declared, _) => format!(
+            "the declared `{}` (its bounds rounded outward to doubles)",
+            run.ispec.sets[run.iproblem.region()].name
+        ),
+        (RegionArg::Simulated, reachbc::sim::region::Bloat::Absolute(e)) => {
+            format!("the simulated hull, bloated by {e}")
+        }
+        (RegionArg::Simulated, reachbc::sim::region::Bloat::Relative(e)) => {
+            format!("the simulated hull, bloated by {e} of its widths")
+        }
+    }
+}
+
+/// `reachbc synth`.
+pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
+    let run = synthesize(a)?;
+    let Run {
+        spec,
+        problem,
+        mode,
+        initial,
+        result,
+        record,
+        horizon,
+        ..
+    } = &run;
+    let problem = &spec.problems[*problem];
     let value = serde_json::to_value(&record).unwrap_or(Value::Null);
     let mut text = format!(
         "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
@@ -85,18 +156,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         result.stages.learn,
         result.stages.verify
     );
-    let region = match (a.region, result.bloat) {
-        (RegionArg::Declared, _) => format!(
-            "the declared `{}` (its bounds rounded outward to doubles)",
-            ispec.sets[iproblem.region()].name
-        ),
-        (RegionArg::Simulated, reachbc::sim::region::Bloat::Absolute(e)) => {
-            format!("the simulated hull, bloated by {e}")
-        }
-        (RegionArg::Simulated, reachbc::sim::region::Bloat::Relative(e)) => {
-            format!("the simulated hull, bloated by {e} of its widths")
-        }
-    };
+    let region = region_words(a, &run);
     text.push_str(&format!(
         "  B(x) = {}\n  working region Xb: {region}\n",
         value["certificate"]["polynomial"].as_str().unwrap_or(""),
@@ -113,14 +173,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         text.push_str(&format!("  {f}\n"));
     }
     if let Some(path) = &a.plot.plot {
-        plot_certificate(
-            &spec,
-            problem,
-            &result,
-            &initial,
-            a.plot.axes.as_deref(),
-            path,
-        )?;
+        plot_certificate(spec, problem, result, initial, a.plot.axes.as_deref(), path)?;
         text.push_str(&format!("  plot written to {}\n", path.display()));
     }
     Ok(Outcome {

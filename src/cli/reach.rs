@@ -1,0 +1,116 @@
+//! `reachbc reach`: a certified over-approximation of where the system can
+//! go, said plainly: the set `{B <= 0} ∩ Xb`, the certificate with rounded
+//! coefficients (exact in `--json`), what the proof guarantees, and a
+//! picture.
+
+use super::args::SynthArgs;
+use super::synth::{NOT_CERTIFIED, plot_certificate, region_words, synthesize};
+use super::{CliError, Outcome};
+use reachbc::synth;
+use serde_json::{Value, json};
+
+/// `reachbc reach`.
+pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
+    let run = synthesize(a)?;
+    let spec = &run.spec;
+    let problem = &spec.problems[run.problem];
+    let mut value = serde_json::to_value(&run.record).unwrap_or(Value::Null);
+    let mut text = String::new();
+    if run.result.certified {
+        let states = run.ispec.states.join(", ");
+        let set = format!("{{({states}) : B <= 0}}");
+        let claim = match run
+            .record
+            .guarantee
+            .as_ref()
+            .map(|g| (g.kind.as_str(), g.horizon))
+        {
+            Some(("all-time", _)) => {
+                format!("every trajectory from X0 stays in {set} ∩ Xb for all time")
+            }
+            Some(("horizon", Some(t))) => {
+                format!("every trajectory from X0 stays in {set} ∩ Xb for t in [0, {t}]")
+            }
+            _ => format!(
+                "every trajectory from X0 stays in {set} while it stays in Xb (that it stays in Xb is not shown)"
+            ),
+        };
+        text.push_str(&format!(
+            "reach set of `{}` / `{}`: certified\n  {claim}, with\n    B = {}\n    Xb = {}\n",
+            spec.name,
+            problem.name,
+            rounded_polynomial(&run.record),
+            region_words(a, &run),
+        ));
+        if let Some(g) = &run.record.guarantee {
+            text.push_str(&format!("  proof: {}\n", synth::guarantee::describe(g)));
+        }
+        text.push_str("  (coefficients rounded to 4 significant digits here; exact in --json)\n");
+        if let Value::Object(m) = &mut value {
+            m.insert("reach_set".into(), json!("{B <= 0} ∩ Xb"));
+        }
+    } else {
+        text.push_str(&format!(
+            "reach set of `{}` / `{}`: no certificate found ({})\n",
+            spec.name,
+            problem.name,
+            run.result.failure.as_deref().unwrap_or("unknown reason")
+        ));
+    }
+    if let Some(path) = &a.plot.plot {
+        plot_certificate(
+            spec,
+            problem,
+            &run.result,
+            &run.initial,
+            a.plot.axes.as_deref(),
+            path,
+        )?;
+        text.push_str(&format!("  picture: {}\n", path.display()));
+    }
+    Ok(Outcome {
+        text,
+        value,
+        code: if run.result.certified {
+            0
+        } else {
+            NOT_CERTIFIED
+        },
+    })
+}
+
+/// The certificate's polynomial with each coefficient rounded to four
+/// significant digits, for reading (the proof is of the exact one).
+fn rounded_polynomial(record: &reachbc::verify::certificate::Record) -> String {
+    let Some(body) = &record.certificate else {
+        return String::new();
+    };
+    let monomials = body.monomials.clone().unwrap_or_default();
+    let mut terms = Vec::new();
+    for (c, m) in body.coefficients.iter().map(|c| c.to_f64()).zip(&monomials) {
+        if c == 0.0 || !c.is_finite() {
+            continue;
+        }
+        let digits = (3 - c.abs().log10().floor() as i32).max(0) as usize;
+        let magnitude = format!("{:.digits$}", c.abs());
+        let term = match (
+            m.as_str(),
+            magnitude.trim_end_matches('0').trim_end_matches('.'),
+        ) {
+            ("1", _) => magnitude,
+            (_, "1") => m.clone(),
+            _ => format!("{magnitude}*{m}"),
+        };
+        let sign = if c < 0.0 { "-" } else { "+" };
+        terms.push((sign, term));
+    }
+    let mut out = String::new();
+    for (k, (sign, term)) in terms.iter().enumerate() {
+        match (k, *sign) {
+            (0, "-") => out.push_str(&format!("-{term}")),
+            (0, _) => out.push_str(term),
+            (_, s) => out.push_str(&format!(" {s} {term}")),
+        }
+    }
+    if out.is_empty() { "0".into() } else { out }
+}
