@@ -140,7 +140,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         ..
     } = &run;
     let problem = &spec.problems[*problem];
-    let value = serde_json::to_value(&record).unwrap_or(Value::Null);
+    let value = serde_json::to_value(record).unwrap_or(Value::Null);
     let mut text = format!(
         "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
         problem.name,
