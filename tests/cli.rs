@@ -102,7 +102,7 @@ fn synth_stderr_stdout(spec: &std::path::Path, problem: &str) -> (Option<i32>, S
 }
 
 /// Failures say why: a trajectory that really enters the unsafe set, a
-/// problem without a horizon, an initial set that is not a box.
+/// problem without a horizon, an initial set that cannot be simulated.
 #[test]
 fn failures_say_why() {
     let blocked = linear_real_variant("blocked", |s| {
@@ -132,10 +132,20 @@ fn failures_say_why() {
             "  init:\n    ball: {center: {x: 0.75, y: 0}, radius: 0.2}\n",
         )
     });
-    let (code, text) = synth_stderr_stdout(&ball, "reach_hull");
+    // A ball is simulated from inside it, and certified.
+    let (code, text) = synth_stderr_stdout(&ball, "reach_closed");
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("CERTIFIED"), "{text}");
+    // An unbounded initial set cannot be simulated, and says where it is.
+    let half = linear_real_variant("halfspace", |s| {
+        s.replace(
+            "  init:\n    box: {x: [0.5, 1], y: [-0.25, 0.25]}\n",
+            "  init:\n    halfspace: {normal: {x: 1}, bound: 1}\n",
+        )
+    });
+    let (code, text) = synth_stderr_stdout(&half, "reach_hull");
     assert_eq!(code, Some(2), "{text}");
-    assert!(text.contains("must be a box to be simulated"), "{text}");
-    assert!(text.contains("spec line 13"), "{text}");
+    assert!(text.contains("does not bound state"), "{text}");
 }
 
 /// `reach` on every bundled spec: a certified reach set, its guarantee,

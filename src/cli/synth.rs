@@ -2,7 +2,7 @@
 //! problem (CEGIS), its certificate object and an optional picture.
 
 use super::args::{RegionArg, SynthArgs};
-use super::common::{horizon_of, instance, load, pick_problem, plot_axes};
+use super::common::{horizon_of, input_values, instance, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::model::instance::Instance;
@@ -44,11 +44,22 @@ pub struct Run {
 pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
-    let (initial, inputs) = instance(&spec, problem, &a.instance)?;
-    let (ispec, iproblem) = Instance::of(&spec, problem)
-        .with_initial(&initial)
-        .with_inputs(&inputs)
-        .into_parts();
+    // A set that is not a box stays the spec's own (simulation starts
+    // inside it); `--initial` replaces it by a box.
+    let keep_set =
+        !reachbc::model::instance::initial_is_box(&spec, problem) && a.instance.initial.is_none();
+    let (initial, inputs) = if keep_set {
+        let hull = reachbc::model::instance::initial_hull(&spec, problem)?;
+        (hull, input_values(&spec, problem, a.instance.input.as_deref())?)
+    } else {
+        instance(&spec, problem, &a.instance)?
+    };
+    let base = Instance::of(&spec, problem).with_inputs(&inputs);
+    let (ispec, iproblem) = if keep_set {
+        base.into_parts()
+    } else {
+        base.with_initial(&initial).into_parts()
+    };
     let horizon = horizon_of(problem)?;
     let (ispec, iproblem) = if a.sound_horizon {
         let t = problem.horizon.clone().expect("checked by horizon_of");
@@ -78,6 +89,10 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
         }
     };
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);
+    if keep_set {
+        // The record's instance is the spec's own initial set.
+        record.initial = None;
+    }
     record.guarantee = synth::guarantee::of_synthesis(
         &ispec,
         &iproblem,

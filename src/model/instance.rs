@@ -181,14 +181,40 @@ pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, InstanceE
         .collect()
 }
 
-/// The problem's initial box with the bounds of some states replaced:
+/// The problem's initial set's bounding box, exactly: the set itself when
+/// it is a box, else the box its shape bounds (a ball's, an ellipsoid's, a
+/// polytope's with bounded coordinates). Unbounded sets are an error.
+pub fn initial_hull(spec: &Spec, problem: &Problem) -> Result<ExactBox, InstanceError> {
+    let set = &spec.sets[problem.initial];
+    if let Shape::Box(_) = &set.shape {
+        return initial_box(spec, problem);
+    }
+    super::formula::bounding_box(spec, problem.initial)
+        .into_iter()
+        .enumerate()
+        .map(|(i, b)| {
+            b.ok_or_else(|| InstanceError::InitialUnbounded {
+                set: set.name.clone(),
+                state: spec.states[i].clone(),
+            })
+        })
+        .collect()
+}
+
+/// Whether the problem's initial set is a box.
+pub fn initial_is_box(spec: &Spec, problem: &Problem) -> bool {
+    matches!(spec.sets[problem.initial].shape, Shape::Box(_))
+}
+
+/// The problem's initial box (a set that is not a box: its bounding box)
+/// with the bounds of some states replaced:
 /// `(state index, lo, hi)`, each with `lo <= hi`.
 pub fn initial_with(
     spec: &Spec,
     problem: &Problem,
     overrides: &[(usize, Rational, Rational)],
 ) -> Result<ExactBox, InstanceError> {
-    let mut exact = initial_box(spec, problem)?;
+    let mut exact = initial_hull(spec, problem)?;
     for (i, lo, hi) in overrides {
         if lo > hi {
             return Err(InstanceError::EmptyInterval {

@@ -57,12 +57,14 @@ impl CompiledField {
 /// An axis-aligned box, one `[lo, hi]` per state.
 pub type BoxBounds = Vec<(f64, f64)>;
 
-/// The problem's initial set as a box over every state, or why it is not one.
+/// The box simulation starts from: the problem's initial set when it is a
+/// box, else its bounding box (see [`simulate_initial`], which keeps only
+/// the start points inside the set).
 pub fn initial_box(
     spec: &Spec,
     problem: &Problem,
 ) -> Result<BoxBounds, crate::model::instance::InstanceError> {
-    Ok(crate::model::instance::initial_box(spec, problem)?
+    Ok(crate::model::instance::initial_hull(spec, problem)?
         .iter()
         .map(|(lo, hi)| (to_f64(lo), to_f64(hi)))
         .collect())
@@ -180,7 +182,47 @@ pub fn simulate(
         settings.seed,
         settings.max_vertices,
     );
-    let trajectories = integrate_many(field, &starts, settings.horizon, settings.method)?;
+    simulate_from(field, &starts, settings)
+}
+
+/// Simulates from the problem's initial set: from its box as
+/// [`simulate`] does, or, for another shape, from the start points of its
+/// bounding box `bounds` that lie in the set (topped up with further seeded
+/// samples; the box's centre if none falls inside).
+pub fn simulate_initial(
+    field: &Field<'_>,
+    spec: &Spec,
+    problem: &Problem,
+    bounds: &[(f64, f64)],
+    settings: &Settings,
+) -> Result<Simulation, IntegrationError> {
+    if crate::model::instance::initial_is_box(spec, problem) {
+        return simulate(field, bounds, settings);
+    }
+    let inside = crate::model::formula::membership(spec, problem.initial);
+    let mut starts: Vec<Vec<f64>> = start_points(
+        bounds,
+        settings.samples * 8,
+        settings.seed,
+        settings.max_vertices,
+    )
+    .into_iter()
+    .filter(|x| inside.holds_at(x, &spec.states))
+    .take(settings.samples.max(1) + bounds.len())
+    .collect();
+    if starts.is_empty() {
+        starts.push(bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect());
+    }
+    simulate_from(field, &starts, settings)
+}
+
+/// Simulates from the given start points.
+pub fn simulate_from(
+    field: &Field<'_>,
+    starts: &[Vec<f64>],
+    settings: &Settings,
+) -> Result<Simulation, IntegrationError> {
+    let trajectories = integrate_many(field, starts, settings.horizon, settings.method)?;
     let points = trajectories
         .iter()
         .flat_map(|t| (0..t.len()).map(move |k| t.state(k)));

@@ -407,6 +407,11 @@ fn sample(
     let n = spec.states.len();
     let mut init = simulate::start_points(initial, count / 2, rng.random(), 64);
     init.truncate(count);
+    // `initial` bounds a set that is not a box: rows only at its points.
+    if !crate::model::instance::initial_is_box(spec, problem) {
+        let inside = membership(spec, problem.initial);
+        init.retain(|x| inside.holds_at(x, &spec.states));
+    }
     // The time state of a time-augmented problem is not a row of the
     // (spatial) region: it ranges over [0, T].
     let time = problem.time.as_ref().map(|a| (a.state, to_f64(&a.horizon)));
@@ -848,7 +853,8 @@ pub fn synthesize_in(
     let field = Field::new(compiled.function.as_ref(), vec![]);
     let initial = simulate::initial_box(spec, problem)?;
     let t = Instant::now();
-    let mut sim = simulate::simulate(&field, &initial, &options.simulation)?;
+    let mut sim =
+        simulate::simulate_initial(&field, spec, problem, &initial, &options.simulation)?;
     let simulated = t.elapsed().as_secs_f64();
     sim.region = region;
     let on_region = SynthOptions {
@@ -885,7 +891,7 @@ fn simulate_then_search(
 ) -> Result<Synthesis, SynthError> {
     let initial = simulate::initial_box(spec, problem)?;
     let t = Instant::now();
-    let sim = simulate::simulate(field, &initial, &options.simulation)?;
+    let sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
     let simulated = t.elapsed().as_secs_f64();
     let left = SynthOptions {
         timeout: options.timeout.saturating_sub(start.elapsed()),
