@@ -148,3 +148,44 @@ fn a_declared_working_region_is_used_as_it_is() {
     ]);
     assert_eq!(code, Some(0));
 }
+
+/// A certificate can be true and say little: the result says so when
+/// `{B <= 0}` covers (nearly) all of Xb, or the unsafe set misses Xb.
+#[test]
+fn vacuous_looking_results_say_so() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("spec/linear_real.yaml")).unwrap();
+    let far = text
+        .replace(
+            "  outside:\n",
+            "  far:\n    box: {x: [1.8, 2], y: [1.8, 2]}\n  outside:\n",
+        )
+        .replace(
+            "    initial: init\n    working_region: hull\n",
+            "    initial: init\n    unsafe: far\n    working_region: hull\n",
+        );
+    let dir = std::env::temp_dir().join(format!("reachbc-vacuity-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("far.yaml");
+    std::fs::write(&path, far).unwrap();
+    let (code, v) = reachbc(&["synth", path.to_str().unwrap(), "-p", "reach_hull"]);
+    assert_eq!(code, Some(0), "{v}");
+    let notes: Vec<&str> = v["guarantee"]["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    assert!(
+        notes.iter().any(|n| n.contains("(nearly) Xb itself")),
+        "{notes:?}"
+    );
+    // The horizon is proved here: trajectories stay in Xb, so an unsafe set
+    // outside it is never reached, and no note says otherwise.
+    assert_eq!(v["guarantee"]["kind"], "horizon");
+    assert!(!notes.iter().any(|n| n.contains("meets none")), "{notes:?}");
+    // The same in closed mode (all time).
+    let (_, w) = reachbc(&["synth", "spec/linear_complex.yaml", "-p", "reach"]);
+    assert_eq!(w["guarantee"]["kind"], "all-time");
+    assert!(w["guarantee"].get("notes").is_none(), "{w}");
+}

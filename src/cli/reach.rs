@@ -43,7 +43,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
             region_words(a, &run),
         ));
         if let Some(g) = &run.record.guarantee {
-            text.push_str(&format!("  proof: {}\n", synth::guarantee::describe(g)));
+            text.push_str(&format!("  {}\n", synth::guarantee::describe(g)));
         }
         text.push_str("  (coefficients rounded to 4 significant digits here; exact in --json)\n");
         if let Value::Object(m) = &mut value {

@@ -50,7 +50,10 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
         !reachbc::model::instance::initial_is_box(&spec, problem) && a.instance.initial.is_none();
     let (initial, inputs) = if keep_set {
         let hull = reachbc::model::instance::initial_hull(&spec, problem)?;
-        (hull, input_values(&spec, problem, a.instance.input.as_deref())?)
+        (
+            hull,
+            input_values(&spec, problem, a.instance.input.as_deref())?,
+        )
     } else {
         instance(&spec, problem, &a.instance)?
     };

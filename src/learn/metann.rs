@@ -1185,8 +1185,13 @@ pub fn certify_with(
     }
     let t = Instant::now();
     let initial = crate::sim::simulate::initial_box(spec, problem)?;
-    let sim =
-        crate::sim::simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
+    let sim = crate::sim::simulate::simulate_initial(
+        field,
+        spec,
+        problem,
+        &initial,
+        &options.simulation,
+    )?;
     times.simulate = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let model = crate::model::BarrierModel::build(spec, problem);

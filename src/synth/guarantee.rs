@@ -38,6 +38,7 @@ pub fn guarantee(
             statement: format!(
                 "for t in [0, {t}] every trajectory from X0 stays in {{B(x, t) <= 0}} ∩ Xb, and none meets the unsafe set"
             ),
+            notes: Vec::new(),
         };
     }
     if problem.mode == Mode::Closed {
@@ -46,6 +47,7 @@ pub fn guarantee(
             horizon: None,
             proof: None,
             statement: "{B <= 0} ∩ Xb is invariant: it contains every trajectory from X0 for all t >= 0, and none meets the unsafe set".into(),
+            notes: Vec::new(),
         };
     }
     let until_exit = |why: String| Guarantee {
@@ -55,6 +57,7 @@ pub fn guarantee(
         statement: format!(
             "every trajectory from X0 stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
         ),
+        notes: Vec::new(),
     };
     let Some(horizon) = problem.horizon.as_ref().map(to_f64) else {
         return until_exit("the problem has no horizon to enclose".into());
@@ -70,6 +73,7 @@ pub fn guarantee(
             statement: format!(
                 "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure keeps it in Xb), and none meets the unsafe set"
             ),
+            notes: Vec::new(),
         },
         Err(why) => until_exit(why),
     }
@@ -172,12 +176,91 @@ pub fn of_synthesis(
     let instance = crate::model::instance::Instance::of(spec, problem)
         .with_region(result.region.to_shape())
         .with_mode(mode);
-    Some(guarantee(
+    let mut g = guarantee(
         instance.spec(),
         instance.problem(),
         instance.model(),
         Some(initial),
-    ))
+    );
+    g.notes = vacuity_notes(spec, problem, result, g.kind == "until-exit");
+    Some(g)
+}
+
+/// Samples of the region drawn for [`vacuity_notes`].
+const VACUITY_SAMPLES: usize = 4000;
+
+/// What the certified statement may fail to say, seen at seeded samples of
+/// the synthesis's working region: `{B <= 0}` covering nearly all of it (the
+/// bound is then Xb itself), or, when `until_exit` (nothing keeps the
+/// trajectories in Xb), an unsafe set that no sample reaches (the
+/// certificate then shows nothing about it beyond Xb; with an all-time or
+/// horizon guarantee the trajectories stay in Xb, so they never reach it).
+pub fn vacuity_notes(
+    spec: &Spec,
+    problem: &Problem,
+    result: &super::Synthesis,
+    until_exit: bool,
+) -> Vec<String> {
+    use rand::{Rng, SeedableRng};
+    let region = &result.region;
+    let n = spec.states.len();
+    // The region's bounding box (rows on single states; the time axis and
+    // unbounded states have none and are skipped).
+    let bounds: Vec<Option<(f64, f64)>> = (0..n)
+        .map(|i| {
+            region
+                .rows
+                .iter()
+                .find(|r| r.terms == [(i, 1.0)])
+                .map(|r| (r.lo, r.hi))
+        })
+        .collect();
+    if bounds.iter().any(Option::is_none) || problem.time.is_some() {
+        return Vec::new();
+    }
+    let exact = crate::symbolic::rational::exact_all(&result.coefficients);
+    let b = crate::model::combine(&result.basis, &exact);
+    let unsafe_set = problem.unsafe_set.map(|u| formula::membership(spec, u));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+    let (mut inside, mut below, mut in_unsafe) = (0usize, 0usize, 0usize);
+    for _ in 0..VACUITY_SAMPLES {
+        let x: Vec<f64> = bounds
+            .iter()
+            .map(|b| {
+                let (lo, hi) = b.expect("checked above");
+                lo + (hi - lo) * rng.random::<f64>()
+            })
+            .collect();
+        if !region.contains(&x) {
+            continue;
+        }
+        inside += 1;
+        let v = b.eval_f64(
+            &|name| {
+                spec.states
+                    .iter()
+                    .position(|s| s == name)
+                    .map_or(f64::NAN, |k| x[k])
+            },
+            &[],
+        );
+        below += usize::from(v <= 0.0);
+        if let Some(u) = &unsafe_set {
+            in_unsafe += usize::from(u.holds_at(&x, &spec.states));
+        }
+    }
+    let mut notes = Vec::new();
+    if inside > 0 && below * 100 >= inside * 99 {
+        notes.push(format!(
+            "B <= 0 at {below} of {inside} samples of Xb: the reach-set bound is (nearly) Xb itself"
+        ));
+    }
+    if until_exit && unsafe_set.is_some() && inside > 0 && in_unsafe == 0 {
+        notes.push(format!(
+            "the unsafe set meets none of {inside} samples of Xb: the certificate says nothing of it beyond Xb"
+        ));
+    }
+    notes
 }
 
 /// One line of text for `g`: `guarantee: horizon [0, T] (enclosure): ...`.
@@ -188,5 +271,9 @@ pub fn describe(g: &Guarantee) -> String {
         .as_ref()
         .map(|p| format!(" ({p})"))
         .unwrap_or_default();
-    format!("guarantee: {}{span}{proof}: {}", g.kind, g.statement)
+    let mut text = format!("guarantee: {}{span}{proof}: {}", g.kind, g.statement);
+    for n in &g.notes {
+        text.push_str(&format!("\n  note: {n}"));
+    }
+    text
 }

@@ -853,8 +853,7 @@ pub fn synthesize_in(
     let field = Field::new(compiled.function.as_ref(), vec![]);
     let initial = simulate::initial_box(spec, problem)?;
     let t = Instant::now();
-    let mut sim =
-        simulate::simulate_initial(&field, spec, problem, &initial, &options.simulation)?;
+    let mut sim = simulate::simulate_initial(&field, spec, problem, &initial, &options.simulation)?;
     let simulated = t.elapsed().as_secs_f64();
     sim.region = region;
     let on_region = SynthOptions {

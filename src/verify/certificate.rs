@@ -154,6 +154,11 @@ pub struct Guarantee {
     pub proof: Option<String>,
     /// The statement in words.
     pub statement: String,
+    /// What the statement may fail to say, seen at samples of Xb (not
+    /// proofs): a bound that covers nearly all of Xb, an unsafe set that
+    /// misses Xb.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub notes: Vec<String>,
 }
 
 /// The horizon a time-augmented certificate covers.
