@@ -46,6 +46,9 @@ pub fn describe_shape(spec: &Spec, shape: &Shape) -> String {
             );
             format!("halfspace {form} <= {}", q(bound))
         }
+        Shape::Where { expr, strict } => {
+            format!("where {expr} {} 0", if *strict { "<" } else { "<=" })
+        }
         Shape::Octagon(rows) => {
             let parts: Vec<String> = rows
                 .iter()

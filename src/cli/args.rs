@@ -570,6 +570,10 @@ pub enum Benchmark {
     /// Mutated bundled specs (evals / 20 of them) through check, compile,
     /// simulate, verify and synth: panics and unlocated diagnostics found.
     Fuzz,
+    /// Every problem of `spec/benchmarks/` (published barrier and ARCH-COMP
+    /// benchmarks), synthesized on the simulated and on the declared
+    /// working region: certified, guarantee, time, degree, per row.
+    Suite,
 }
 
 /// `--region`.

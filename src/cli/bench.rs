@@ -742,6 +742,110 @@ fn bundled(root: &std::path::Path, name: &str) -> Result<reachbc::ir::Spec, Stri
         .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))
 }
 
+/// One row of `reachbc bench suite`.
+#[derive(serde::Serialize)]
+struct SuiteRow {
+    spec: String,
+    problem: String,
+    region: &'static str,
+    states: usize,
+    degree: u32,
+    certified: bool,
+    guarantee: Option<String>,
+    seconds: f64,
+    failure: Option<String>,
+}
+
+/// Time budget of each suite row.
+const SUITE_BUDGET: Duration = Duration::from_secs(10);
+
+fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
+    use reachbc::sim::region::WorkingRegion;
+    use reachbc::synth::{self as s, SynthOptions};
+    let dir = root.join("spec/benchmarks");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+        .collect();
+    files.sort();
+    let mut rows = Vec::new();
+    for path in files {
+        let (spec, _) = reachbc::load_spec(&path)
+            .map_err(|(d, _)| format!("{}: {}", path.display(), d[0].message))?;
+        for p in &spec.problems {
+            let horizon = p.horizon_seconds().map_err(|e| e.to_string())?;
+            let mut sim = reachbc::sim::simulate::Settings::new(horizon);
+            sim.domain = reachbc::sim::simulate::domain_box(&spec, p);
+            let options = SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim);
+            let declared =
+                WorkingRegion::from_shape(&spec.sets[p.region()].shape, spec.states.len());
+            let mut runs: Vec<(&'static str, Option<WorkingRegion>)> = vec![("simulated", None)];
+            if let Some(r) = declared {
+                runs.push(("declared", Some(r)));
+            }
+            for (region, declared) in runs {
+                let start = Instant::now();
+                let r = match declared {
+                    None => s::synthesize(&spec, p, &options),
+                    Some(d) => s::synthesize_in(&spec, p, d, &options),
+                };
+                let seconds = start.elapsed().as_secs_f64();
+                let (certified, guarantee, failure) = match &r {
+                    Ok(r) => {
+                        let initial =
+                            reachbc::model::instance::initial_hull(&spec, p).unwrap_or_default();
+                        let g = s::guarantee::of_synthesis(&spec, p, p.mode, r, &initial);
+                        (r.certified, g.map(|g| g.kind), r.failure.clone())
+                    }
+                    Err(e) => (false, None, Some(e.to_string())),
+                };
+                rows.push(SuiteRow {
+                    spec: spec.name.clone(),
+                    problem: p.name.clone(),
+                    region,
+                    states: spec.states.len(),
+                    degree: spec.templates[p.template].degree,
+                    certified,
+                    guarantee,
+                    seconds,
+                    failure,
+                });
+            }
+        }
+    }
+    Ok(rows)
+}
+
+fn suite_report(rows: &[SuiteRow]) -> String {
+    let mut o = format!(
+        "{:<14} {:<16} {:<10} {:>3} {:>3} {:<10} {:<11} {:>7}  why not\n",
+        "spec", "problem", "Xb", "n", "deg", "certified", "guarantee", "s"
+    );
+    for r in rows {
+        let why: String = r
+            .failure
+            .as_deref()
+            .unwrap_or("")
+            .chars()
+            .take(60)
+            .collect();
+        o.push_str(&format!(
+            "{:<14} {:<16} {:<10} {:>3} {:>3} {:<10} {:<11} {:>7.2}  {}\n",
+            r.spec,
+            r.problem,
+            r.region,
+            r.states,
+            r.degree,
+            if r.certified { "yes" } else { "no" },
+            r.guarantee.as_deref().unwrap_or("-"),
+            r.seconds,
+            if r.certified { "" } else { why.as_str() }
+        ));
+    }
+    o
+}
+
 fn fuzz_report(f: &reachbc::fuzz::FuzzSummary, seconds: f64) -> String {
     let mut o = format!(
         "{} mutants in {seconds:.1} s: {} refused with diagnostics ({} unlocated), {} read; {} compiled, {} simulated, {} verified, {} synthesized; {} panic(s)\n",
@@ -796,6 +900,10 @@ pub fn run(a: &BenchArgs) -> Result<Outcome, CliError> {
                 .then_some(model.as_path());
             let rows = plan(&root, n, model).map_err(in_root)?;
             (plan_report(&rows), json!({"ok": true, "rows": rows}))
+        }
+        Benchmark::Suite => {
+            let rows = suite(&root()?).map_err(in_root)?;
+            (suite_report(&rows), json!({"ok": true, "rows": rows}))
         }
         Benchmark::Fuzz => {
             let root = root()?;

@@ -64,7 +64,8 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
                 .unwrap_or(f64::NAN)
         })
         .collect();
-    let (settings, bloat) = settings(a, problem)?;
+    let (mut settings, bloat) = settings(a, problem)?;
+    settings.domain = simulate::domain_box(&spec, problem);
     let horizon = settings.horizon;
     let (epsilon, relative) = match bloat {
         Bloat::Absolute(e) => (e, false),
@@ -74,6 +75,15 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     let sim = simulate::simulate(&field, &bounds, &settings)
         .map_err(|e| CliError::Input(e.to_string()))?;
     let bloated = sim.bloated(bloat);
+    let left = sim
+        .trajectories
+        .iter()
+        .filter(|t| {
+            t.times
+                .last()
+                .is_some_and(|&end| end < horizon * (1.0 - 1e-12))
+        })
+        .count();
 
     let mut text = format!(
         "simulated {} trajectories of problem `{}` over [0, {horizon}] ({} samples + vertices, seed {}), {} points\n",
@@ -83,6 +93,13 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
         settings.seed,
         sim.points()
     );
+    if left > 0 {
+        text.push_str(&format!(
+            "{left} trajector{} left the domain `{}` and end there\n",
+            if left == 1 { "y" } else { "ies" },
+            spec.sets[problem.domain].name
+        ));
+    }
     let kind = if settings.kind == RegionKind::Box {
         "box"
     } else {

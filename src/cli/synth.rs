@@ -77,6 +77,8 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
         sim.kind = reachbc::sim::region::RegionKind::Box;
     }
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
+    // Trajectories end where they leave the domain.
+    sim.domain = simulate::domain_box(&ispec, &iproblem);
     let options = synth::SynthOptions::new(a.timeout, mode, synth::bloats_of(problem), sim);
     let result = match a.region {
         RegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,

@@ -120,6 +120,7 @@ const SET_KINDS: &[&str] = &[
     "ellipsoid",
     "halfspace",
     "octagon",
+    "where",
     "union",
     "intersection",
     "difference",
@@ -324,6 +325,58 @@ impl Reader {
                 None
             }
         }
+    }
+
+    /// A set given by one inequality, `lhs <= rhs` (or `<`, `>=`, `>`), over
+    /// states and parameters, normalised to `expr <= 0` (or `< 0`).
+    fn inequality(&mut self, node: &Node) -> Option<Shape> {
+        let text = self.scalar(node, "an inequality")?.to_string();
+        let ops: Vec<(usize, &str)> = ["<=", ">=", "<", ">"]
+            .iter()
+            .flat_map(|op| text.match_indices(op).collect::<Vec<_>>())
+            .collect();
+        // `<=` also matches `<` at the same place: keep the longest there.
+        let mut at: Vec<(usize, &str)> = Vec::new();
+        for (i, op) in ops {
+            if !at
+                .iter()
+                .any(|(j, o)| *j == i || (o.len() == 2 && *j + 1 == i))
+            {
+                at.push((i, op));
+            }
+        }
+        let [(i, op)] = at[..] else {
+            self.d.error_help(
+                node.span,
+                format!("`{text}` is not one inequality"),
+                "write `lhs <= rhs` (or <, >=, >), e.g. `x + y^2 <= 0`",
+            );
+            return None;
+        };
+        let side = |from: usize, to: usize| {
+            let chars_before = text[..from].chars().count();
+            Node {
+                kind: yaml::Kind::Scalar(text[from..to].to_string(), yaml::Style::Plain),
+                span: node.span,
+                text_origin: node
+                    .text_origin
+                    .map(|(line, col)| (line, col + chars_before)),
+            }
+        };
+        let allowed = [NameKind::State, NameKind::Parameter];
+        let lhs = self.expression(&side(0, i), "an inequality", &allowed);
+        let rhs = self.expression(&side(i + op.len(), text.len()), "an inequality", &allowed);
+        let (lhs, rhs) = (lhs?, rhs?);
+        let (expr, strict) = match op {
+            "<=" => (sx::sub(lhs, rhs), false),
+            "<" => (sx::sub(lhs, rhs), true),
+            ">=" => (sx::sub(rhs, lhs), false),
+            _ => (sx::sub(rhs, lhs), true),
+        };
+        Some(Shape::Where {
+            expr: sx::expand(&expr),
+            strict,
+        })
     }
 
     /// An exact constant: a number or a constant expression over parameters.
@@ -958,6 +1011,7 @@ impl Reader {
                     bound: bound?,
                 })
             }
+            "where" => self.inequality(body),
             "octagon" => {
                 let of = self.entries(body, "an octagon")?;
                 let mut rows = Vec::new();

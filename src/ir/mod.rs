@@ -134,6 +134,15 @@ pub enum Shape {
     },
     /// Bounds on `±x_i` and `±x_i ± x_j`.
     Octagon(Vec<OctagonRow>),
+    /// `expr <= 0` (`expr < 0` when strict): a set given by an inequality
+    /// (`where: "x + y^2 <= 0"`, normalised).
+    Where {
+        /// The left-hand side minus the right-hand side (sides swapped for
+        /// `>=` and `>`).
+        expr: Expr,
+        /// `<` rather than `<=`.
+        strict: bool,
+    },
     /// Union of other sets.
     Union(Vec<usize>),
     /// Intersection of other sets.
@@ -153,7 +162,8 @@ impl Shape {
             | Shape::Halfspace { .. }
             | Shape::Octagon(_) => true,
             Shape::Intersection(xs) => xs.iter().all(|&i| sets[i].shape.is_basic_convex(sets)),
-            Shape::Union(_) | Shape::Difference(..) => false,
+            // Convexity of an inequality's set is not known.
+            Shape::Union(_) | Shape::Difference(..) | Shape::Where { .. } => false,
         }
     }
 }

@@ -504,6 +504,7 @@ pub fn generate_seeded(
             let mut sim = crate::sim::simulate::Settings::new(horizon);
             sim.samples = options.samples;
             sim.seed = rng.random();
+            sim.domain = crate::sim::simulate::domain_box(&ispec, &iproblem);
             let so = SynthOptions {
                 seed: rng.random(),
                 seed_coefficients: seed,

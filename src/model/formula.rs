@@ -282,6 +282,11 @@ pub fn membership(spec: &Spec, set: usize) -> Formula {
                 .flat_map(|r| within(&r.lo, row_form(spec, r), &r.hi))
                 .collect(),
         ),
+        Shape::Where { expr, strict } => Formula::atom(
+            expr.clone(),
+            if *strict { Rel::Lt } else { Rel::Le },
+            sx::int(0),
+        ),
         Shape::Union(xs) => Formula::or(xs.iter().map(|&i| membership(spec, i)).collect()),
         Shape::Intersection(xs) => Formula::and(xs.iter().map(|&i| membership(spec, i)).collect()),
         Shape::Difference(a, b) => Formula::and(vec![
@@ -333,7 +338,7 @@ pub fn boundary(spec: &Spec, set: usize) -> Option<Formula> {
                 .map(|&i| boundary(spec, i))
                 .collect::<Option<Vec<_>>>()?,
         ),
-        Shape::Union(_) | Shape::Difference(..) => return None,
+        Shape::Union(_) | Shape::Difference(..) | Shape::Where { .. } => return None,
     })
 }
 
@@ -373,7 +378,7 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
             }
             out
         }
-        Shape::Halfspace { .. } => vec![None; n],
+        Shape::Halfspace { .. } | Shape::Where { .. } => vec![None; n],
         Shape::Octagon(rows) => {
             let mut out = vec![None; n];
             for r in rows.iter().filter(|r| r.terms.len() == 1) {

@@ -87,6 +87,9 @@ pub enum StopReason {
     StepCap,
     /// The adaptive step fell below the representable resolution.
     StepTooSmall,
+    /// The state left the domain: the trajectory ends at its last point
+    /// inside (not an error of [`integrate_in`]).
+    LeftDomain,
 }
 
 /// Magnitude beyond which a state counts as blown up.
@@ -112,6 +115,7 @@ impl std::fmt::Display for IntegrationError {
             StopReason::StepTooSmall => {
                 "the step size underflowed (stiff or singular dynamics)".to_string()
             }
+            StopReason::LeftDomain => "the state left the domain".to_string(),
         };
         let start: Vec<String> = self.start.iter().map(|v| format!("{v}")).collect();
         write!(
@@ -159,6 +163,26 @@ impl Trajectory {
 }
 
 fn check(x: &[f64], start: &[f64], t: f64) -> Result<(), IntegrationError> {
+    check_in(x, start, t, None)
+}
+
+/// [`check`], and that `x` lies in the box `domain` when one is given.
+fn check_in(
+    x: &[f64],
+    start: &[f64],
+    t: f64,
+    domain: Option<&[(f64, f64)]>,
+) -> Result<(), IntegrationError> {
+    if let Some(d) = domain
+        && x.iter().zip(d).any(|(v, (lo, hi))| !(lo <= v && v <= hi))
+        && x.iter().all(|v| v.is_finite())
+    {
+        return Err(IntegrationError {
+            reason: StopReason::LeftDomain,
+            start: start.to_vec(),
+            time: t,
+        });
+    }
     for v in x {
         if !v.is_finite() {
             return Err(IntegrationError {
@@ -185,6 +209,19 @@ pub fn integrate(
     horizon: f64,
     method: Method,
 ) -> Result<Trajectory, IntegrationError> {
+    integrate_in(field, x0, horizon, method, None)
+}
+
+/// [`integrate`], ending the trajectory (without an error) at its last
+/// point inside the box `domain`, when one is given: a field may blow up
+/// outside the domain the spec states, and what happens there is not asked.
+pub fn integrate_in(
+    field: &Field<'_>,
+    x0: &[f64],
+    horizon: f64,
+    method: Method,
+    domain: Option<&[(f64, f64)]>,
+) -> Result<Trajectory, IntegrationError> {
     let n = field.dim();
     assert_eq!(x0.len(), n);
     let mut traj = Trajectory {
@@ -193,18 +230,22 @@ pub fn integrate(
         dim: n,
     };
     check(x0, x0, 0.0)?;
-    match method {
-        Method::Rk4 { step } => rk4(field, x0, horizon, step, &mut traj)?,
+    let run = match method {
+        Method::Rk4 { step } => rk4(field, x0, horizon, step, &mut traj, domain),
         Method::DormandPrince {
             atol,
             rtol,
             max_step,
             max_steps,
         } => dopri5(
-            field, x0, horizon, atol, rtol, max_step, max_steps, &mut traj,
-        )?,
+            field, x0, horizon, atol, rtol, max_step, max_steps, &mut traj, domain,
+        ),
+    };
+    match run {
+        Err(e) if e.reason == StopReason::LeftDomain => Ok(traj),
+        Err(e) => Err(e),
+        Ok(()) => Ok(traj),
     }
-    Ok(traj)
 }
 
 /// [`integrate`] from each start, in order; the first failing trajectory's
@@ -219,6 +260,24 @@ pub fn integrate_many(
     horizon: f64,
     method: Method,
 ) -> Result<Vec<Trajectory>, IntegrationError> {
+    integrate_many_in(field, starts, horizon, method, None)
+}
+
+/// [`integrate_many`], each trajectory ending where it leaves `domain` (see
+/// [`integrate_in`]).
+pub fn integrate_many_in(
+    field: &Field<'_>,
+    starts: &[Vec<f64>],
+    horizon: f64,
+    method: Method,
+    domain: Option<&[(f64, f64)]>,
+) -> Result<Vec<Trajectory>, IntegrationError> {
+    if domain.is_some() {
+        return starts
+            .iter()
+            .map(|x0| integrate_in(field, x0, horizon, method, domain))
+            .collect();
+    }
     if let Method::Rk4 { step } = method
         && let Some(trajectories) = rk4_ensemble(field, starts, horizon, step)
     {
@@ -322,6 +381,7 @@ fn rk4(
     horizon: f64,
     step: f64,
     traj: &mut Trajectory,
+    domain: Option<&[(f64, f64)]>,
 ) -> Result<(), IntegrationError> {
     assert!(step > 0.0 && step.is_finite());
     let n = x0.len();
@@ -333,7 +393,7 @@ fn rk4(
     for s in 1..=steps {
         rk4_step(field, &x, h, &mut next, &mut k);
         let t = s as f64 * h;
-        check(&next, x0, t)?;
+        check_in(&next, x0, t, domain)?;
         std::mem::swap(&mut x, &mut next);
         traj.times.push(t);
         traj.states.extend_from_slice(&x);
@@ -403,6 +463,7 @@ fn dopri5(
     max_step: f64,
     max_steps: usize,
     traj: &mut Trajectory,
+    domain: Option<&[(f64, f64)]>,
 ) -> Result<(), IntegrationError> {
     // Long by design: the Dormand-Prince tableau and its step-size control written out,
     // so that the tableau can be read against the literature.
@@ -475,7 +536,7 @@ fn dopri5(
         }
         if err <= 1.0 {
             t = if last { horizon } else { t + h };
-            check(&x5, x0, t)?;
+            check_in(&x5, x0, t, domain)?;
             x.copy_from_slice(&x5);
             traj.times.push(t);
             traj.states.extend_from_slice(&x);

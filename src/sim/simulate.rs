@@ -6,7 +6,7 @@ use crate::exec::function::{CompileError, FunctionSpec, Interpreter, VectorFunct
 use crate::exec::jit::Jit;
 use crate::ir::{Problem, Spec};
 use crate::model::closed_loop;
-use crate::sim::integrate::{Field, IntegrationError, Method, Trajectory, integrate_many};
+use crate::sim::integrate::{Field, IntegrationError, Method, Trajectory};
 use crate::sim::region::{Bloat, RegionKind, WorkingRegion};
 use crate::symbolic::rational::to_f64;
 use rand::{Rng, SeedableRng};
@@ -85,6 +85,9 @@ pub struct Settings {
     pub kind: RegionKind,
     /// Most box vertices simulated; beyond it a seeded subset is used.
     pub max_vertices: usize,
+    /// A box the trajectories end at (the problem's domain, say): a
+    /// trajectory stops, without an error, at its last point inside.
+    pub domain: Option<BoxBounds>,
 }
 
 impl Settings {
@@ -97,8 +100,18 @@ impl Settings {
             method: Method::default_for(horizon),
             kind: RegionKind::Octagon,
             max_vertices: 4096,
+            domain: None,
         }
     }
+}
+
+/// The problem's domain as a box (its bounding box), when it bounds every
+/// state: where simulation stops.
+pub fn domain_box(spec: &Spec, problem: &Problem) -> Option<BoxBounds> {
+    crate::model::formula::bounding_box(spec, problem.domain)
+        .into_iter()
+        .map(|b| b.map(|(lo, hi)| (to_f64(&lo), to_f64(&hi))))
+        .collect()
 }
 
 /// Start points: the box's vertices (all of them up to `max_vertices`, else
@@ -222,7 +235,13 @@ pub fn simulate_from(
     starts: &[Vec<f64>],
     settings: &Settings,
 ) -> Result<Simulation, IntegrationError> {
-    let trajectories = integrate_many(field, starts, settings.horizon, settings.method)?;
+    let trajectories = crate::sim::integrate::integrate_many_in(
+        field,
+        starts,
+        settings.horizon,
+        settings.method,
+        settings.domain.as_deref(),
+    )?;
     let points = trajectories
         .iter()
         .flat_map(|t| (0..t.len()).map(move |k| t.state(k)));

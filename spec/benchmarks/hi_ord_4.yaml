@@ -1,0 +1,33 @@
+# FOSSIL's hi_ord_4: a linear chain of order 4, with the sets as FOSSIL
+# publishes them: XD, X0 and Xu are balls (X0 around (1, ..., 1), Xu
+# around (-2, ..., -2)). FOSSIL certifies it with an affine B.
+system:
+  name: hi_ord_4
+  states: [x0, x1, x2, x3]
+  dynamics:
+    x0: x1
+    x1: x2
+    x2: x3
+    x3: -3980*x3 - 4180*x2 - 2400*x1 - 576*x0
+sets:
+  domain:
+    ball: {center: {x0: 0, x1: 0, x2: 0, x3: 0}, radius: 2}
+  init:
+    ball: {center: {x0: 1, x1: 1, x2: 1, x3: 1}, radius: 0.5}
+  unsafe:
+    ball: {center: {x0: -2, x1: -2, x2: -2, x3: -2}, radius: 0.4}
+templates:
+  affine:
+    degree: 1
+  quadratic:
+    degree: 2
+problems:
+  fossil:
+    description: FOSSIL's statement (flow condition on the domain), an affine template.
+    domain: domain
+    initial: init
+    unsafe: unsafe
+    working_region: domain
+    template: affine
+    mode: working-region
+    horizon: 2
