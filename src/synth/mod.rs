@@ -922,6 +922,9 @@ pub fn synthesize_from(
     }
     let model = BarrierModel::build(spec, problem);
     let scale = scale_box(spec.states.len(), problem, &sim.region);
+    // A family-shared basis is the planner's: its step budget is better
+    // left to the safe controllers than to the zero-set search.
+    let zero_set_search = basis.is_none();
     let basis = Basis::new(&model, spec, problem, &scale, basis)?;
     let mut progress = Progress {
         rng: ChaCha8Rng::seed_from_u64(options.seed),
@@ -952,12 +955,14 @@ pub fn synthesize_from(
         sim,
         start,
         deadline: start + options.timeout,
+        zero_set_search,
     };
-    for &bloat in &options.bloats {
+    for (k, &bloat) in options.bloats.iter().enumerate() {
         if Instant::now() >= search.deadline {
             break;
         }
-        if let Some(s) = search.on_bloat(bloat, &mut progress) {
+        let last = k + 1 == options.bloats.len();
+        if let Some(s) = search.on_bloat(bloat, last, &mut progress) {
             return Ok(s);
         }
     }
@@ -1049,6 +1054,8 @@ struct Cegis<'a> {
     mus: Vec<f64>,
     start: Instant,
     deadline: Instant,
+    /// Whether [`Cegis::at_zero_set`] is tried when the decay rows fail.
+    zero_set_search: bool,
 }
 
 /// What one CEGIS search changes as it goes.
@@ -1151,9 +1158,9 @@ impl Cegis<'_> {
         report
     }
 
-    /// Searches on the region bloated by `bloat`: the search's result, or
-    /// `None` to go on with the next bloat value.
-    fn on_bloat(&self, bloat: Bloat, progress: &mut Progress) -> Option<Synthesis> {
+    /// Searches on the region bloated by `bloat` (`last`: the last bloat
+    /// value): the search's result, or `None` to go on with the next one.
+    fn on_bloat(&self, bloat: Bloat, last: bool, progress: &mut Progress) -> Option<Synthesis> {
         let region = self.sim.region.bloated(bloat);
         let (vspec, vproblem) = Instance::of(self.spec, self.problem)
             .with_region(region.to_shape())
@@ -1223,6 +1230,18 @@ impl Cegis<'_> {
                 return found;
             }
         }
+        // Last resort on the last region: flow rows only where the theorem
+        // asks for them, at the candidate's zero set.
+        if last
+            && self.zero_set_search
+            && proved_seed.is_none()
+            && progress.best.is_none()
+            && Instant::now() < self.deadline
+            && let ControlFlow::Break(found) =
+                self.at_zero_set(&target, &evaluated, &zero_set, progress)
+        {
+            return found;
+        }
         let (seed, report) = proved_seed?;
         let proved = self.done(
             target.proof(seed, true, report),
@@ -1230,6 +1249,100 @@ impl Cegis<'_> {
             progress.stages.clone(),
         );
         keep(&mut progress.best, proved, min_margin, seed_margin)
+    }
+
+    /// CEGIS with flow rows only at the zero set of each candidate (and at
+    /// the verifier's flow counterexamples): what the flow condition asks
+    /// (`∇B·f < 0` where `B = 0`), not the decay rows of [`Cegis::at_rate`]
+    /// at every sample of Xb, which cannot hold where an equilibrium lies
+    /// in `{B >= 0}`. The zero set is found on segments from X0's centre.
+    /// Results as for [`Cegis::at_rate`].
+    fn at_zero_set(
+        &self,
+        target: &Target<'_>,
+        evaluated: &Evaluated,
+        zero_set: &ZeroSet<'_, '_>,
+        progress: &mut Progress,
+    ) -> ControlFlow<Option<Synthesis>> {
+        let init_pool = rows_of(&evaluated.init, 0, 0.0);
+        let pos_pool = rows_of(&evaluated.positive, 1, 0.0);
+        let mut flow_pool: Vec<Row> = Vec::new();
+        let stride = |v: &[Row], k: usize| -> Vec<Row> {
+            v.iter().step_by((v.len() / k).max(1)).cloned().collect()
+        };
+        let mut active = [stride(&init_pool, 64), stride(&pos_pool, 64), Vec::new()];
+        let seed = self
+            .seed_scaled
+            .as_deref()
+            .map(|s| (s, self.options.seed_weight));
+        for _ in 0..self.options.max_iterations {
+            if Instant::now() >= self.deadline {
+                break;
+            }
+            progress.iterations += 1;
+            let t = Instant::now();
+            let candidate = learn_checked(
+                [&init_pool[..], &pos_pool[..], &flow_pool[..]],
+                &mut active,
+                &evaluated.tight,
+                seed,
+                [LEARN_MARGIN; 3],
+                self.deadline,
+            );
+            progress.stages.learn += t.elapsed().as_secs_f64();
+            let Some(candidate) = candidate else {
+                progress.last_failure =
+                    "the learner found no candidate, with flow rows at the zero set either".into();
+                break;
+            };
+            let a = self.basis.to_original(&candidate);
+            let report = self.check(target, &a, progress);
+            progress.last = (target.bloat, target.region.clone(), a.clone());
+            if report.verdict == Verdict::Valid {
+                let proved = self.done(
+                    target.proof(a, false, report),
+                    progress.iterations,
+                    progress.stages.clone(),
+                );
+                let margin = || zero_set_margin(zero_set, &candidate);
+                let min_margin = self.options.interior.min_flow_margin;
+                return ControlFlow::Break(keep(&mut progress.best, proved, min_margin, margin));
+            }
+            // The flow condition where this candidate is zero.
+            let zeros = zero_points(
+                zero_set.basis,
+                &candidate,
+                zero_set.centre,
+                zero_set.targets,
+            );
+            let at_zeros = rows_of(&self.basis.eval_many(&zeros), 2, 0.0);
+            let mut progressed = !at_zeros.is_empty();
+            flow_pool.extend(at_zeros.iter().cloned());
+            active[2].extend(at_zeros);
+            for (kind, pts) in counterexample_rows(
+                &report,
+                self.spec.states.len(),
+                &self.initial,
+                &mut progress.rng,
+            ) {
+                let rows = rows_of(&self.basis.eval_many(&pts), kind, 0.0);
+                if kind == 2 {
+                    flow_pool.extend(rows.iter().cloned());
+                }
+                active[kind as usize].extend(rows);
+                progressed = true;
+            }
+            progress.last_failure = format!(
+                "not proved with bloat {:?}: {}",
+                target.bloat,
+                summary(&report)
+            );
+            progress.last_report = Some(report);
+            if !progressed {
+                break;
+            }
+        }
+        ControlFlow::Continue(())
     }
 
     /// CEGIS iterations at decay rate `mu`: `Break` with the search's
