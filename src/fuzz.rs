@@ -67,6 +67,8 @@ const TOKENS: &[&str] = &[
     "octagon:",
     "mode: closed",
     "samples: 0",
+    "where: \"x + y^2 <= 0\"",
+    "where:",
     "é",
     "\u{0}",
 ];

@@ -907,10 +907,24 @@ pub fn run(a: &BenchArgs) -> Result<Outcome, CliError> {
         }
         Benchmark::Fuzz => {
             let root = root()?;
-            let sources: Vec<(String, String)> = ["car", "linear_complex", "linear_real"]
+            // The bundled specs and the benchmarks (balls, unions, `where:`).
+            let mut paths: Vec<String> = ["car", "linear_complex", "linear_real"]
                 .iter()
-                .map(|name| {
-                    let path = format!("spec/{name}.yaml");
+                .map(|name| format!("spec/{name}.yaml"))
+                .collect();
+            if let Ok(entries) = std::fs::read_dir(root.join("spec/benchmarks")) {
+                let mut more: Vec<String> = entries
+                    .filter_map(|e| e.ok())
+                    .map(|e| e.path())
+                    .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+                    .filter_map(|p| p.strip_prefix(&root).ok().map(|p| p.display().to_string()))
+                    .collect();
+                more.sort();
+                paths.extend(more);
+            }
+            let sources: Vec<(String, String)> = paths
+                .into_iter()
+                .map(|path| {
                     std::fs::read_to_string(root.join(&path))
                         .map(|text| (path, text))
                         .map_err(|e| in_root(e.to_string()))

@@ -9,7 +9,7 @@ use crate::symbolic::rational::{Rational, as_small_integer};
 use std::collections::HashMap;
 use std::time::Duration;
 use z3::ast::{Bool, Real};
-use z3::{Params, SatResult, Solver};
+use z3::{SatResult, Solver};
 
 /// Z3's answer.
 #[derive(Clone, Debug, PartialEq)]
@@ -130,24 +130,24 @@ pub fn check(formula: &Formula, vars: &[String], timeout: Duration) -> Option<Sm
     };
     let f = terms.formula(formula)?;
     let solver = Solver::new_for_logic("QF_NRA").unwrap_or_default();
-    let mut params = Params::new();
-    params.set_u32(
-        "timeout",
-        timeout.as_millis().clamp(1, u32::MAX as u128) as u32,
-    );
-    solver.set_params(&params);
     solver.assert(&f);
-    // Z3's timer first; the watchdog interrupts a call that runs past it.
+    // No `timeout` parameter: Z3 4.8's timer (`scoped_timer`) deadlocks when
+    // several threads run solvers at once (seen in fuzz runs: two workers
+    // blocked on its mutexes, at 0% CPU, for good). The watchdog interrupts
+    // the call at the deadline instead.
     let _watch = super::watchdog::watch(
         solver.get_context().get_z3_context(),
-        std::time::Instant::now() + timeout + timeout / 10 + Duration::from_millis(20),
+        std::time::Instant::now() + timeout,
     );
     Some(match solver.check() {
         SatResult::Unsat => SmtOutcome::Unsat,
         SatResult::Unknown => SmtOutcome::Unknown(
-            solver
-                .get_reason_unknown()
-                .unwrap_or_else(|| "unknown".into()),
+            match solver.get_reason_unknown().as_deref() {
+                // The watchdog's interrupt at the deadline.
+                Some("interrupted" | "canceled") => "timeout".into(),
+                Some(r) => r.to_string(),
+                None => "unknown".into(),
+            },
         ),
         SatResult::Sat => {
             let Some(model) = solver.get_model() else {

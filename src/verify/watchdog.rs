@@ -1,8 +1,8 @@
-//! A watchdog that interrupts Z3 at a deadline. Z3's own `timeout`
-//! parameter is checked by a timer inside the solver, and a solver call has
-//! been seen to run past it (and, once, to wedge in that timer); the
-//! watchdog calls `Z3_interrupt` on the call's context from another thread
-//! when the deadline passes, which makes the call return `unknown`.
+//! A watchdog that interrupts Z3 at a deadline: it calls `Z3_interrupt` on
+//! the call's context from another thread when the deadline passes, which
+//! makes the call return `unknown` ("canceled"). It replaces Z3's own
+//! `timeout` parameter, whose timer has been seen to run past its limit and,
+//! with several solvers in several threads, to deadlock.
 
 use std::collections::BTreeMap;
 use std::sync::{Condvar, Mutex, OnceLock};
