@@ -141,14 +141,12 @@ pub fn check(formula: &Formula, vars: &[String], timeout: Duration) -> Option<Sm
     );
     Some(match solver.check() {
         SatResult::Unsat => SmtOutcome::Unsat,
-        SatResult::Unknown => SmtOutcome::Unknown(
-            match solver.get_reason_unknown().as_deref() {
-                // The watchdog's interrupt at the deadline.
-                Some("interrupted" | "canceled") => "timeout".into(),
-                Some(r) => r.to_string(),
-                None => "unknown".into(),
-            },
-        ),
+        SatResult::Unknown => SmtOutcome::Unknown(match solver.get_reason_unknown().as_deref() {
+            // The watchdog's interrupt at the deadline.
+            Some("interrupted" | "canceled") => "timeout".into(),
+            Some(r) => r.to_string(),
+            None => "unknown".into(),
+        }),
         SatResult::Sat => {
             let Some(model) = solver.get_model() else {
                 return Some(SmtOutcome::Unknown("no model".into()));
