@@ -71,6 +71,26 @@ pub struct LevelSet<'a> {
     pub fixed: Vec<f64>,
 }
 
+impl LevelSet<'_> {
+    /// The expression at the point of the plot plane with state `i` at
+    /// `u`, state `j` at `v` and the others at `fixed`.
+    fn value_at(&self, i: usize, j: usize, u: f64, v: f64) -> f64 {
+        let mut x = self.fixed.clone();
+        x[i] = u;
+        x[j] = v;
+        self.expr.eval_f64(
+            &|n| {
+                self.states
+                    .iter()
+                    .position(|s| s == n)
+                    .map(|k| x[k])
+                    .unwrap_or(f64::NAN)
+            },
+            &[],
+        )
+    }
+}
+
 /// Segments of `{f = 0}` on a grid over `[x0, x1] × [y0, y1]` (marching squares).
 fn zero_contour(
     f: &dyn Fn(f64, f64) -> f64,
@@ -346,20 +366,7 @@ where
         }
     }
     if let (Some(ls), Some(xb)) = (&plot.level_set, plot.bloated) {
-        let reach = |u: f64, v: f64| {
-            let x = point(u, v);
-            xb.contains(&x)
-                && ls.expr.eval_f64(
-                    &|n| {
-                        ls.states
-                            .iter()
-                            .position(|s| s == n)
-                            .map(|k| x[k])
-                            .unwrap_or(f64::NAN)
-                    },
-                    &[],
-                ) <= 0.0
-        };
+        let reach = |u: f64, v: f64| xb.contains(&point(u, v)) && ls.value_at(i, j, u, v) <= 0.0;
         let color = RGBColor(31, 119, 180).mix(0.3);
         let cells = shade(&reach, xr, yr, SHADE_GRID);
         let s = chart
@@ -399,21 +406,7 @@ where
         }
     }
     if let Some(ls) = &plot.level_set {
-        let f = |u: f64, v: f64| {
-            let mut x = ls.fixed.clone();
-            x[i] = u;
-            x[j] = v;
-            ls.expr.eval_f64(
-                &|n| {
-                    ls.states
-                        .iter()
-                        .position(|s| s == n)
-                        .map(|k| x[k])
-                        .unwrap_or(f64::NAN)
-                },
-                &[],
-            )
-        };
+        let f = |u: f64, v: f64| ls.value_at(i, j, u, v);
         let segments = zero_contour(&f, xr, yr, 160);
         let mut first = true;
         for seg in segments {

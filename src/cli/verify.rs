@@ -247,11 +247,11 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         deadline: Some(deadline),
         ..Options::default()
     };
-    let report = verify::verify(&spec, &problem, &coefficients, &options);
-    // What the proof shows, for a valid certificate of a box X0 (the
-    // enclosure starts from a box).
+    // One model for the proof and for the guarantee's enclosure.
+    let model = reachbc::model::BarrierModel::build(&spec, &problem);
+    let report = verify::verify_with(&spec, &problem, &model, &coefficients, &options);
+    // What the proof shows (the enclosure starts from a box X0).
     let guarantee = (report.verdict == Verdict::Valid).then(|| {
-        let model = reachbc::model::BarrierModel::build(&spec, &problem);
         let initial = reachbc::model::instance::initial_box(&spec, &problem).ok();
         reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref())
     });

@@ -817,17 +817,7 @@ pub fn synthesize(
     problem: &Problem,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
-    let start = Instant::now();
-    let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
-    if !compiled.inputs.is_empty() {
-        return Err(InstanceError::InputsWithoutValues {
-            problem: problem.name.clone(),
-            missing: compiled.inputs.clone(),
-        }
-        .into());
-    }
-    let field = Field::new(compiled.function.as_ref(), vec![]);
-    simulate_then_search(spec, problem, &field, options, start)
+    compile_then_search(spec, problem, options, None)
 }
 
 /// [`synthesize`] on a given working region `region` (the spec's declared
@@ -841,6 +831,17 @@ pub fn synthesize_in(
     region: WorkingRegion,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
+    compile_then_search(spec, problem, options, Some(region))
+}
+
+/// [`synthesize_with`] with the closed loop compiled here (inputs held at
+/// the problem's values), on `region` when one is given.
+fn compile_then_search(
+    spec: &Spec,
+    problem: &Problem,
+    options: &SynthOptions,
+    region: Option<WorkingRegion>,
+) -> Result<Synthesis, SynthError> {
     let start = Instant::now();
     let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
     if !compiled.inputs.is_empty() {
@@ -851,20 +852,7 @@ pub fn synthesize_in(
         .into());
     }
     let field = Field::new(compiled.function.as_ref(), vec![]);
-    let initial = simulate::initial_box(spec, problem)?;
-    let t = Instant::now();
-    let mut sim = simulate::simulate_initial(&field, spec, problem, &initial, &options.simulation)?;
-    let simulated = t.elapsed().as_secs_f64();
-    sim.region = region;
-    let on_region = SynthOptions {
-        timeout: options.timeout.saturating_sub(start.elapsed()),
-        bloats: vec![Bloat::Absolute(0.0)],
-        ..options.clone()
-    };
-    let mut r = synthesize_from(spec, problem, sim, &on_region, None)?;
-    r.stages.simulate += simulated;
-    r.seconds = start.elapsed().as_secs_f64();
-    Ok(r)
+    simulate_then_search(spec, problem, &field, options, start, region)
 }
 
 /// [`synthesize`] with the closed-loop field already compiled (`field`
@@ -876,26 +864,32 @@ pub fn synthesize_with(
     field: &Field<'_>,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
-    simulate_then_search(spec, problem, field, options, Instant::now())
+    simulate_then_search(spec, problem, field, options, Instant::now(), None)
 }
 
 /// Simulates, then searches with what is left of `options.timeout` since
-/// `start`: the budget covers compiling and simulating too.
+/// `start` (the budget covers compiling and simulating too): on the
+/// simulation's bloated hull, or once on `region` when one is given.
 fn simulate_then_search(
     spec: &Spec,
     problem: &Problem,
     field: &Field<'_>,
     options: &SynthOptions,
     start: Instant,
+    region: Option<WorkingRegion>,
 ) -> Result<Synthesis, SynthError> {
     let initial = simulate::initial_box(spec, problem)?;
     let t = Instant::now();
-    let sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
+    let mut sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
     let simulated = t.elapsed().as_secs_f64();
-    let left = SynthOptions {
+    let mut left = SynthOptions {
         timeout: options.timeout.saturating_sub(start.elapsed()),
         ..options.clone()
     };
+    if let Some(region) = region {
+        sim.region = region;
+        left.bloats = vec![Bloat::Absolute(0.0)];
+    }
     let mut r = synthesize_from(spec, problem, sim, &left, None)?;
     r.stages.simulate += simulated;
     r.seconds = start.elapsed().as_secs_f64();
@@ -1026,6 +1020,14 @@ fn verify_options(deadline: Instant) -> Options {
             .clamp(Duration::from_millis(5), Duration::from_millis(800)),
         ..Options::default()
     }
+}
+
+/// About `k` rows of `rows`, evenly strided: the learner's first active set.
+fn stride(rows: &[Row], k: usize) -> Vec<Row> {
+    rows.iter()
+        .step_by((rows.len() / k).max(1))
+        .cloned()
+        .collect()
 }
 
 /// Rows for condition `kind` (0 init, 1 unsafe/boundary, 2 flow) and decay
@@ -1267,9 +1269,6 @@ impl Cegis<'_> {
         let init_pool = rows_of(&evaluated.init, 0, 0.0);
         let pos_pool = rows_of(&evaluated.positive, 1, 0.0);
         let mut flow_pool: Vec<Row> = Vec::new();
-        let stride = |v: &[Row], k: usize| -> Vec<Row> {
-            v.iter().step_by((v.len() / k).max(1)).cloned().collect()
-        };
         let mut active = [stride(&init_pool, 64), stride(&pos_pool, 64), Vec::new()];
         let seed = self
             .seed_scaled
@@ -1362,9 +1361,6 @@ impl Cegis<'_> {
         let pos_pool = rows_of(&evaluated.positive, 1, mu);
         let flow_pool = rows_of(&evaluated.region, 2, mu);
         // Active sets: the initial box's vertices and a stride of the pools.
-        let stride = |v: &[Row], k: usize| -> Vec<Row> {
-            v.iter().step_by((v.len() / k).max(1)).cloned().collect()
-        };
         let pools = [&init_pool[..], &pos_pool[..], &flow_pool[..]];
         let mut active = [
             stride(&init_pool, 64),
