@@ -41,6 +41,35 @@ pub mod symbolic;
 pub mod synth;
 pub mod verify;
 
+/// The SMT-LIB files (every dialect, every condition) and the model dump
+/// of one certificate of `problem` that is not in the spec (a synthesized
+/// one, read from a certificate file and applied to the problem with
+/// [`verify::certificate::Record::apply`]): the files `compile` writes for
+/// a spec certificate, under `<dialect>/<problem>/<name>/`, for the
+/// instance the problem now carries. The spec's other problems and plans
+/// are left out.
+pub fn compile_certificate(
+    spec: &ir::Spec,
+    problem: &ir::Problem,
+    name: &str,
+    coefficients: &[symbolic::rational::Rational],
+    options: &back::smtlib::SmtOptions,
+) -> Vec<back::OutputFile> {
+    let mut only = problem.clone();
+    only.certificates = vec![ir::Certificate {
+        name: name.to_string(),
+        coefficients: coefficients.to_vec(),
+    }];
+    let mut single = spec.clone();
+    single.problems = vec![only];
+    single.plans.clear();
+    let template = format!("/{}/", back::TEMPLATE_DIR);
+    compile(&single, options)
+        .into_iter()
+        .filter(|f| !f.path.contains(&template))
+        .collect()
+}
+
 /// Largest spec file read (64 MiB): far past any real spec, and a bound
 /// that keeps `reachbc check /dev/zero` from reading until memory runs out.
 pub const MAX_SPEC_BYTES: u64 = 64 << 20;

@@ -192,3 +192,82 @@ fn reach_gives_a_certified_reach_set_for_every_bundled_spec() {
         );
     }
 }
+
+/// `reach --out DIR`: the picture, the report, a certificate file that
+/// `verify --certificate-file` proves, and the SMT-LIB of each condition;
+/// a second run replaces the tree, and a directory reachbc did not write is
+/// refused (exit 2) and left as it was.
+#[test]
+fn reach_writes_its_results_to_a_directory_it_owns() {
+    let dir = std::env::temp_dir().join(format!("reachbc-reach-out-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.join("lc");
+    let run = |target: &std::path::Path| {
+        Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["reach", "spec/linear_complex.yaml", "-p", "reach", "--out"])
+            .arg(target)
+            .arg("--json")
+            .output()
+            .unwrap()
+    };
+    for _ in 0..2 {
+        let o = run(&out);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["files"].as_array().unwrap().len(), 19, "{v}");
+    }
+    assert!(
+        std::fs::read_to_string(out.join("reach.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+    assert!(
+        std::fs::read_to_string(out.join("reach.txt"))
+            .unwrap()
+            .contains("for all time")
+    );
+    for condition in ["contained", "init", "unsafe", "boundary", "flow"] {
+        for dialect in ["z3", "cvc5", "dreal"] {
+            let smt = out.join(format!("{dialect}/reach/certificate/{condition}.smt2"));
+            assert!(
+                std::fs::read_to_string(&smt)
+                    .unwrap()
+                    .contains("(check-sat)")
+            );
+        }
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "verify",
+            "spec/linear_complex.yaml",
+            "-p",
+            "reach",
+            "--certificate-file",
+        ])
+        .arg(out.join("certificate.json"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let foreign = dir.join("foreign");
+    std::fs::create_dir_all(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "mine").unwrap();
+    let o = run(&foreign);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        std::fs::read_to_string(foreign.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1);
+}

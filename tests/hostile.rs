@@ -621,6 +621,125 @@ problems:
     }
 }
 
+/// The subcommands whose limit is per item (a dataset record, an evaluated
+/// instance, a planning step's certification attempt) keep it for every
+/// item (10% and 50 ms over at most), here with limits far below what the
+/// items would take unbounded.
+#[test]
+fn per_item_budgets_hold() {
+    let dir = common::temp_dir("hostile-budgets");
+    let spec = dir.join("chain4.yaml");
+    std::fs::write(
+        &spec,
+        "system:
+  name: chain4
+  states: [a, b, c, d]
+  dynamics:
+    a: -a + b - a^3
+    b: -b + c + a*d
+    c: -c + d - b*c^2
+    d: -d - a*b + c^3
+sets:
+  domain:
+    box: {a: [-2, 2], b: [-2, 2], c: [-2, 2], d: [-2, 2]}
+  init:
+    box: {a: [0.1, 0.3], b: [0.1, 0.3], c: [0.1, 0.3], d: [0.1, 0.3]}
+  region:
+    box: {a: [-1.5, 1.5], b: [-1.5, 1.5], c: [-1.5, 1.5], d: [-1.5, 1.5]}
+templates:
+  quartic:
+    states: [a, b, c, d]
+    degree: 4
+problems:
+  reach:
+    domain: domain
+    initial: init
+    working_region: region
+    template: quartic
+    mode: working-region
+    horizon: 5
+    family:
+      center: {a: [0, 0.5], b: [0, 0.5]}
+      width: {a: [0.05, 0.2]}
+",
+    )
+    .unwrap();
+    let within = |seconds: f64, limit_ms: f64, what: &str| {
+        let bound = (limit_ms * 1.1 + 50.0) / 1e3;
+        assert!(seconds <= bound, "{what}: {seconds} s > {bound} s");
+    };
+    // Dataset records, augmentations included, each within the limit.
+    let out = dir.join("chain.jsonl");
+    let o = reachbc(&[
+        "dataset",
+        spec.to_str().unwrap(),
+        "-p",
+        "reach",
+        "--count",
+        "3",
+        "--augment",
+        "1",
+        "--timeout",
+        "200ms",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    no_crash(&o);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let times = std::fs::read_to_string(dir.join("chain.jsonl.times")).unwrap();
+    assert_eq!(times.lines().count(), 3, "{times}");
+    for line in times.lines() {
+        let t: serde_json::Value = serde_json::from_str(line).unwrap();
+        within(t["seconds"].as_f64().unwrap(), 200.0, line);
+    }
+    // Evaluated instances, prediction to the end of repair.
+    let o = reachbc(&[
+        "evaluate",
+        "spec/car.yaml",
+        "-p",
+        "plan_step",
+        "--model",
+        "models/car_plan_step",
+        "--tests",
+        "30",
+        "--timeout",
+        "20ms",
+        "--json",
+    ]);
+    no_crash(&o);
+    let e = json(&o);
+    within(
+        e["max_instance_ms"].as_f64().unwrap() / 1e3,
+        20.0,
+        "evaluate",
+    );
+    // Every certification attempt of a plan, in both modes.
+    for mode in ["working-region", "sound-horizon"] {
+        let o = reachbc(&[
+            "plan",
+            "spec/car.yaml",
+            "--budget",
+            "30ms",
+            "--mode",
+            mode,
+            "--json",
+        ]);
+        no_crash(&o);
+        let plan = json(&o);
+        let steps = plan["steps"].as_array().unwrap();
+        assert!(!steps.is_empty());
+        for step in steps {
+            for attempt in step["attempts"].as_array().unwrap() {
+                within(
+                    attempt["times"]["total"].as_f64().unwrap(),
+                    30.0,
+                    &format!("plan ({mode}) attempt {attempt}"),
+                );
+            }
+        }
+    }
+}
+
 /// A seeded fuzz run: mutated bundled specs through check and compile, the
 /// first that read also through simulate, verify and synth. No stage
 /// panics, and every refusal is located. (`reachbc bench fuzz` runs more.)

@@ -204,3 +204,71 @@ fn transcendental_files_parse_in_every_solver() {
     }
     assert!(count > 0);
 }
+
+/// The round trip of the design card: a synthesized certificate file,
+/// compiled to SMT-LIB (`compile --certificate-file`), is proved by both
+/// external solvers condition by condition; the same file with its constant
+/// coefficient moved far enough to break the `init` condition is refuted by
+/// z3 there.
+#[test]
+fn a_synthesized_certificate_compiles_to_files_the_solvers_prove() {
+    if skip() {
+        return;
+    }
+    let dir = common::temp_dir("solvers-roundtrip");
+    let (code, record, err) = common::cli(&[
+        "synth",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_closed",
+        "--region",
+        "declared",
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(record["certified"], true);
+    let good = dir.join("synthesized.json");
+    std::fs::write(&good, record.to_string()).unwrap();
+    let mut broken = record.clone();
+    // B's constant term up by 10: B > 0 on all of X0.
+    let constant = &mut broken["certificate"]["coefficients"][0];
+    *constant = serde_json::json!(constant.as_f64().unwrap() + 10.0);
+    let bad = dir.join("broken.json");
+    std::fs::write(&bad, broken.to_string()).unwrap();
+    for (file, valid) in [(&good, true), (&bad, false)] {
+        let out = dir.join(file.file_stem().unwrap());
+        let (code, value, err) = common::cli(&[
+            "compile",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_closed",
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+        let name = file.file_stem().unwrap().to_str().unwrap();
+        let files = value["files"].as_array().unwrap();
+        for solver in ["z3", "cvc5"] {
+            let conditions: Vec<_> = files
+                .iter()
+                .map(|f| Path::new(f.as_str().unwrap()).to_path_buf())
+                .filter(|p| p.starts_with(out.join(solver).join("reach_closed").join(name)))
+                .collect();
+            assert_eq!(conditions.len(), 5, "{solver}: {files:?}");
+            for c in &conditions {
+                let answer = run(solver, c);
+                let init = c.file_stem().unwrap() == "init";
+                match (valid, solver, init) {
+                    (true, _, _) => assert_eq!(answer, Answer::Unsat, "{}", c.display()),
+                    (false, "z3", true) => assert_eq!(answer, Answer::Sat, "{}", c.display()),
+                    _ => {}
+                }
+            }
+        }
+    }
+}

@@ -78,9 +78,11 @@ pub enum Command {
     /// The reach set of a problem, said plainly: synthesize a certificate
     /// and print the proved over-approximation {B <= 0} ∩ Xb, what it
     /// guarantees (for all time, on [0, T], or while in Xb), and with
-    /// `--plot` a picture of it. The flags are `synth`'s.
+    /// `--plot` a picture of it; `--out DIR` writes the picture, the
+    /// certificate, the report and its SMT-LIB files. The other flags are
+    /// `synth`'s.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
-    Reach(SynthArgs),
+    Reach(ReachArgs),
     /// Generate (or resume) a dataset of certified certificates over the
     /// problem's family; `dataset merge` joins shard files.
     Dataset(DatasetCmd),
@@ -111,7 +113,8 @@ impl Command {
             Command::Compile(a) => a.output.json,
             Command::Simulate(a) => a.output.json,
             Command::Verify(a) => a.output.json,
-            Command::Synth(a) | Command::Reach(a) => a.output.json,
+            Command::Synth(a) => a.output.json,
+            Command::Reach(a) => a.synth.output.json,
             Command::Dataset(c) => {
                 c.generate.as_ref().is_some_and(|g| g.json)
                     || matches!(&c.action, Some(DatasetAction::Merge { output, .. }) if output.json)
@@ -166,6 +169,20 @@ pub struct PlotArgs {
     pub axes: Option<String>,
 }
 
+/// `reachbc reach`.
+#[derive(Args)]
+pub struct ReachArgs {
+    #[command(flatten)]
+    pub synth: SynthArgs,
+    /// Write the results to this directory (new, empty, or written by
+    /// reachbc before): `reach.svg` (the picture), `reach.txt` (the
+    /// report), `certificate.json` (for `verify --certificate-file`),
+    /// `model.txt` and the certificate's SMT-LIB files for z3, cvc5 and
+    /// dReal (`<dialect>/<problem>/certificate/<condition>.smt2`).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
 /// `reachbc compile`.
 #[derive(Args)]
 pub struct CompileArgs {
@@ -180,6 +197,19 @@ pub struct CompileArgs {
     /// dReal's precision δ, written as (set-option :precision δ).
     #[arg(long, default_value = "0.001", value_parser = parse_precision)]
     pub dreal_precision: Rational,
+    /// Compile a certificate file (`synth --json`'s output, or any file
+    /// `verify --certificate-file` reads) instead of the spec's
+    /// certificates: its SMT-LIB files for the instance it carries, under
+    /// `OUT/<dialect>/<problem>/<NAME>/`.
+    #[arg(long, value_name = "FILE")]
+    pub certificate_file: Option<PathBuf>,
+    /// The problem the certificate file belongs to (default: the only one).
+    #[arg(long, short, requires = "certificate_file")]
+    pub problem: Option<String>,
+    /// The directory name of the certificate file's SMT-LIB files
+    /// (default: the file's name without its extension).
+    #[arg(long, requires = "certificate_file")]
+    pub name: Option<String>,
     #[command(flatten)]
     pub output: OutputArgs,
 }

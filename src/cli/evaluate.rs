@@ -17,7 +17,7 @@ pub fn run(a: &EvaluateArgs) -> Result<Outcome, CliError> {
     let e = metann::evaluate(&net, &spec, problem, a.tests as usize, a.seed, &options)
         .map_err(CliError::from)?;
     let text = format!(
-        "{} fresh instances of `{}`: first-shot valid {:.1}%, without search {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms)\n",
+        "{} fresh instances of `{}`: first-shot valid {:.1}%, without search {:.1}%, valid after repair {:.1}%, predict+verify median {:.2} ms, p99 {:.2} ms (median with simulation {:.2} ms; longest instance {:.2} ms)\n",
         e.tests,
         problem.name,
         100.0 * e.first_shot_valid,
@@ -25,7 +25,8 @@ pub fn run(a: &EvaluateArgs) -> Result<Outcome, CliError> {
         100.0 * e.valid_after_repair,
         e.median_ms,
         e.p99_ms,
-        e.median_with_simulation_ms
+        e.median_with_simulation_ms,
+        e.max_instance_ms
     );
     let mut text = text;
     for (why, count) in &e.first_shot_failures {

@@ -3,14 +3,16 @@
 //! coefficients (exact in `--json`), what the proof guarantees, and a
 //! picture.
 
-use super::args::SynthArgs;
-use super::synth::{NOT_CERTIFIED, plot_certificate, region_words, synthesize};
+use super::args::{ReachArgs, SynthArgs};
+use super::synth::{NOT_CERTIFIED, Run, plot_certificate, region_words, synthesize};
 use super::{CliError, Outcome};
+use reachbc::back::OutputFile;
 use reachbc::synth;
 use serde_json::{Value, json};
 
 /// `reachbc reach`.
-pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
+pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
+    let a = &args.synth;
     let run = synthesize(a)?;
     let spec = &run.spec;
     let problem = &spec.problems[run.problem];
@@ -68,6 +70,24 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         )?;
         text.push_str(&format!("  picture: {}\n", path.display()));
     }
+    if let Some(dir) = &args.out {
+        let files = output_files(a, &run, &text)?;
+        let written = super::compile::write_owned_tree(dir, &files)?;
+        text.push_str(&format!(
+            "  wrote {} file(s) under {}: reach.svg (the picture), reach.txt (this report){}\n",
+            written.len(),
+            dir.display(),
+            if run.result.certified {
+                ", certificate.json (for `verify --certificate-file`), model.txt and the SMT-LIB files of each condition for z3, cvc5 and dReal"
+            } else {
+                ""
+            }
+        ));
+        if let Value::Object(m) = &mut value {
+            m.insert("out".into(), json!(dir.display().to_string()));
+            m.insert("files".into(), json!(written));
+        }
+    }
     Ok(Outcome {
         text,
         value,
@@ -113,4 +133,54 @@ fn rounded_polynomial(record: &reachbc::verify::certificate::Record) -> String {
         }
     }
     if out.is_empty() { "0".into() } else { out }
+}
+
+/// What `reach --out` writes: the picture, the report, and for a
+/// certificate the record and the SMT-LIB files of its conditions, built
+/// from the record as `verify --certificate-file` would read it back.
+fn output_files(a: &SynthArgs, run: &Run, report: &str) -> Result<Vec<OutputFile>, CliError> {
+    let spec = &run.spec;
+    let problem = &spec.problems[run.problem];
+    let picture = std::env::temp_dir().join(format!("reachbc-reach-{}.svg", std::process::id()));
+    let drawn = plot_certificate(
+        spec,
+        problem,
+        &run.result,
+        &run.initial,
+        a.plot.axes.as_deref(),
+        &picture,
+    )
+    .and_then(|()| {
+        std::fs::read_to_string(&picture)
+            .map_err(|e| CliError::Io(format!("cannot read back {}: {e}", picture.display())))
+    });
+    let _ = std::fs::remove_file(&picture);
+    let mut files = vec![
+        OutputFile {
+            path: "reach.svg".into(),
+            contents: drawn?,
+        },
+        OutputFile {
+            path: "reach.txt".into(),
+            contents: report.to_string(),
+        },
+    ];
+    if run.result.certified {
+        let record = serde_json::to_string_pretty(&run.record).unwrap_or_default() + "\n";
+        let what = "the synthesized certificate";
+        let parsed = reachbc::verify::certificate::Record::parse(&record, what)?;
+        let (s, p, c) = parsed.apply(&run.ispec, &run.iproblem, what)?;
+        files.extend(reachbc::compile_certificate(
+            &s,
+            &p,
+            "certificate",
+            &c,
+            &reachbc::back::smtlib::SmtOptions::default(),
+        ));
+        files.push(OutputFile {
+            path: "certificate.json".into(),
+            contents: record,
+        });
+    }
+    Ok(files)
 }

@@ -1299,6 +1299,9 @@ pub struct Evaluation {
     pub p99_ms: f64,
     /// Median milliseconds including simulation.
     pub median_with_simulation_ms: f64,
+    /// The longest instance, from prediction to the end of any repair, in
+    /// milliseconds: the per-instance budget bounds it.
+    pub max_instance_ms: f64,
     /// Failed predictions by the first condition not proved and its
     /// verdict (see [`Certified::prediction_failure`]).
     pub first_shot_failures: std::collections::BTreeMap<String, usize>,
@@ -1343,6 +1346,7 @@ pub fn evaluate(
     let mut with_sim = Vec::new();
     let mut failures = std::collections::BTreeMap::new();
     let mut failed_instances = Vec::new();
+    let mut max_instance_ms = 0.0;
     for test in 0..tests {
         let point = crate::learn::dataset::random_point(spec, problem, &mut rng)?;
         let (ispec, iproblem) = Instance::of(spec, problem)
@@ -1367,7 +1371,9 @@ pub fn evaluate(
             })
             .collect::<Result<_, _>>()?;
         let field = crate::sim::integrate::Field::new(compiled.function.as_ref(), p);
+        let started = std::time::Instant::now();
         let c = certify_with(net, &ispec, &iproblem, &f, &field, &o)?;
+        max_instance_ms = f64::max(max_instance_ms, 1e3 * started.elapsed().as_secs_f64());
         if let Some(why) = &c.prediction_failure {
             *failures.entry(why.clone()).or_insert(0) += 1;
             failed_instances.push(FailedInstance {
@@ -1409,6 +1415,7 @@ pub fn evaluate(
         median_ms: q(&pv, 0.5),
         p99_ms: q(&pv, 0.99),
         median_with_simulation_ms: q(&with_sim, 0.5),
+        max_instance_ms,
         first_shot_failures: failures,
         failed_instances,
     })
