@@ -53,6 +53,10 @@ work=${WORK:-target/experiments-data}
 [ $quick = 1 ] && work=${WORK:-target/experiments-quick-data}
 out=${OUT:-$out}
 mkdir -p "$work" "$out"
+# Progress on stderr: each stage as it starts, with the time since the start.
+started=$(date +%s)
+say() { echo "[$(( $(date +%s) - started )) s] $*" >&2; }
+[ $report = 1 ] || say "data and models go to $work, the table and plots to $out"
 rows=()
 # Per case: spec, problem, plot axes, the paper's first-shot figure, and
 # the dataset's `--interior`, `--interior-flow` and `--min-flow-margin`.
@@ -86,8 +90,10 @@ for case in "linear_real reach_hull x,y 99.3 0 0 0" "linear_complex sweep x,y 99
   [ -n "${ONLY:-}" ] && [ "$ONLY" != "$spec" ] && continue
   union="$work/$spec.union.jsonl"
   final() {
+    say "$spec: training the final model ($members networks, at most $epochs epochs)"
     $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs \
       --members $members --stop-on $stop_on --hidden $hidden --plot "$out/metann_${spec}_loss.png" --json > "$work/$spec.train.json"
+    say "$spec: evaluating on $tests fresh instances"
     $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
     if [ "$spec" = car ]; then extra="--input v=6,omega=0.1"; else extra=""; fi
     $bin certify "spec/$spec.yaml" --problem "$problem" --model "$model" $extra --axes "$axes" --plot "$out/metann_${spec}_reach.png" --json > "$work/$spec.certify.json" || true
@@ -98,13 +104,16 @@ for case in "linear_real reach_hull x,y 99.3 0 0 0" "linear_complex sweep x,y 99
     continue
   fi
   rm -f "$data"
+  say "$spec: dataset of $count points ($augment augmentations each)"
   $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$data" --json > "$work/$spec.dataset.json"
+  say "$spec: training the first model"
   $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json > "$work/$spec.train0.json"
   $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval0.json"
   cp "$data" "$union"
   for r in $(seq 1 $rounds); do
     more="$work/$spec.refine$r.jsonl"
     rm -f "$more"
+    say "$spec: refinement round $r of $rounds ($refine points seeded by the model)"
     $bin dataset "spec/$spec.yaml" --problem "$problem" --count $refine --augment $augment --random --seed $((100 + r)) \
       --seed-model "$model" --seed-weight 5 --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$more" --json > "$work/$spec.refine$r.json"
     cat "$more" >> "$union"
@@ -163,3 +172,5 @@ lines += ["", "Loss curves and reach sets (`metann_<spec>_loss.png`, `metann_<sp
 open(f"{out}/experiments.md", "w").write("\n".join(lines))
 print("\n".join(lines))
 PY
+say "done: the table is $out/experiments.md (plots beside it), data and models in $work"
+

@@ -4,6 +4,8 @@
 
 use std::process::Command;
 
+mod common;
+
 fn reachbc(args: &[&str]) -> (Option<i32>, serde_json::Value) {
     let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -188,4 +190,62 @@ fn vacuous_looking_results_say_so() {
     let (_, w) = reachbc(&["synth", "spec/linear_complex.yaml", "-p", "reach"]);
     assert_eq!(w["guarantee"]["kind"], "all-time");
     assert!(w["guarantee"].get("notes").is_none(), "{w}");
+}
+
+/// A `--sound-horizon` certificate file round-trips: `verify` rebuilds the
+/// time-augmented problem it was proved for and proves it again (guarantee
+/// `horizon`), refutes it with its constant term raised, and `compile`
+/// writes its SMT-LIB files.
+#[test]
+fn a_sound_horizon_certificate_file_is_re_proved() {
+    let dir = common::temp_dir("guarantee-sound-horizon");
+    let (code, record, err) = common::cli(&[
+        "synth",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--sound-horizon",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(record["states"], serde_json::json!(["x", "y", "t"]));
+    let good = dir.join("horizon.json");
+    std::fs::write(&good, record.to_string()).unwrap();
+    let verify = |file: &std::path::Path| {
+        common::cli(&[
+            "verify",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--json",
+        ])
+    };
+    let (code, v, err) = verify(&good);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
+    let mut broken = record.clone();
+    let c = &mut broken["certificate"]["coefficients"][0];
+    *c = serde_json::json!(c.as_f64().unwrap() + 10.0);
+    let bad = dir.join("broken.json");
+    std::fs::write(&bad, broken.to_string()).unwrap();
+    let (code, v, _) = verify(&bad);
+    assert_eq!(code, Some(3), "{v}");
+    let out = dir.join("smt");
+    let (code, v, err) = common::cli(&[
+        "compile",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--certificate-file",
+        good.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let flow = out.join("z3/reach_hull/horizon/flow.smt2");
+    let text = std::fs::read_to_string(&flow).unwrap_or_else(|e| panic!("{e}: {v}"));
+    assert!(text.contains("(declare-fun t () Real)"), "{text}");
 }

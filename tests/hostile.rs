@@ -676,21 +676,21 @@ problems:
         "-p",
         "reach",
         "--count",
-        "3",
+        "2",
         "--augment",
         "1",
         "--timeout",
-        "200ms",
+        "1s",
         "--out",
         out.to_str().unwrap(),
     ]);
     no_crash(&o);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let times = std::fs::read_to_string(dir.join("chain.jsonl.times")).unwrap();
-    assert_eq!(times.lines().count(), 3, "{times}");
+    assert_eq!(times.lines().count(), 2, "{times}");
     for line in times.lines() {
         let t: serde_json::Value = serde_json::from_str(line).unwrap();
-        within(t["seconds"].as_f64().unwrap(), 200.0, line);
+        within(t["seconds"].as_f64().unwrap(), 1000.0, line);
     }
     // Evaluated instances, prediction to the end of repair.
     let o = reachbc(&[

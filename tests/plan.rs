@@ -253,7 +253,7 @@ fn plan_cli_runs_a_smoke_sized_collision_suite_and_writes_the_plot() {
     assert_eq!(runs.len(), 8);
     assert!(runs.iter().all(|r| r["collisions"] == 0));
     // Errors in the arguments are user errors.
-    let (code, _, _) = common::cli(&["plan", "spec/car.yaml", "--scenario", "nope", "--json"]);
+    let (code, _, _) = common::cli(&["plan", "spec/car.yaml", "--plan", "nope", "--json"]);
     assert_eq!(code, Some(2));
     let (code, _, _) = common::cli(&["plan", "spec/car.yaml", "--mode", "bogus", "--json"]);
     assert_eq!(code, Some(2));

@@ -13,23 +13,22 @@ use std::time::Duration;
 #[command(
     name = "reachbc",
     version,
-    about = "Safe reach sets via barrier certificates: compile a YAML model spec, simulate, verify and synthesize certificates soundly.",
-    long_about = "reachbc reads a YAML spec describing a dynamical system (states, inputs, dynamics), its \
-controllers, named sets (initial, unsafe, domain, working region), polynomial certificate templates and \
-barrier problems. It builds the exact symbolic model (closed-loop vector field, template \
-B(a,x) = sum a_i m_i(x) and its Lie derivative), emits SMT-LIB for Z3, cvc5 and dReal, simulates \
-with a Cranelift JIT to build octagonal working regions, verifies certificates soundly (Z3 in process, \
-an outward-rounded interval prover) and synthesizes certified certificates and datasets.\n\n\
-A certificate is reported valid only after a sound proof; every SMT-LIB file asserts the NEGATION of \
-one condition, so `unsat` proves it.\n\n\
-Examples:\n  reachbc check spec/car.yaml\n  reachbc compile spec/linear_real.yaml --out generated/linear_real\n  \
-reachbc simulate spec/linear_real.yaml --problem reach_hull --plot out.png\n  \
+    about = "Proved reach sets of dynamical systems, via barrier certificates. Start with `reachbc reach SPEC --out DIR`.",
+    long_about = "reachbc reads a YAML spec of a dynamical system (states, inputs, dynamics, controllers), \
+its sets (initial, unsafe, domain, working region) and a polynomial certificate template. It finds a \
+barrier certificate B and proves it: every trajectory from the initial set stays in {B <= 0} within the \
+working region Xb, which meets no unsafe point. Each result says what it proves: for all time, on [0, T], \
+or only while trajectories stay in Xb.\n\n\
+A certificate is reported valid only after a sound proof (exact arithmetic or outward-rounded \
+intervals); every SMT-LIB file asserts the NEGATION of one condition, so `unsat` proves it.\n\n\
+Examples:\n  reachbc check spec/car.yaml\n  \
+reachbc reach spec/linear_complex.yaml --problem reach --out out/linear_complex\n  \
 reachbc verify spec/linear_complex.yaml --problem reach --certificate valid\n  \
-reachbc synth spec/car.yaml --problem step --json\n  \
-reachbc dataset spec/car.yaml --problem sweep --count 1000 --out car.jsonl\n  \
+reachbc compile spec/linear_real.yaml --out out/linear_real\n  \
+reachbc simulate spec/linear_real.yaml --problem reach_hull --plot out.png\n  \
 reachbc plan spec/car.yaml --model models/car_plan_step --plot plan.png\n\n\
 Exit codes: 0 success, 2 error in the spec or the arguments (located diagnostics), 1 I/O failure; \
-verify: 3 invalid, 4 unknown; synth and certify: 5 not certified; plan: 6 a collision.\n\
+verify: 3 invalid, 4 unknown; synth, reach and certify: 5 not certified; plan: 6 a collision.\n\
 The spec language is documented in spec/README.md."
 )]
 pub struct Cli {
@@ -48,11 +47,17 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
-    /// Build the symbolic model and write model.txt plus SMT-LIB files
-    /// (DIR/<dialect>/<problem>/<certificate or template>/<condition>.smt2).
+    /// Write the model dump and SMT-LIB files for z3, cvc5 and dReal.
+    ///
+    /// `OUT/model.txt` and `OUT/<dialect>/<problem>/<certificate or
+    /// template>/<condition>.smt2`, each asserting a condition's negation
+    /// (`unsat` proves it); with `--certificate-file`, one synthesized
+    /// certificate's files.
     Compile(CompileArgs),
-    /// Print the Lie derivative dB/dt = grad B . f of a problem's template
-    /// (symbolic coefficients a_i) or of one of its certificates.
+    /// Print the Lie derivative dB/dt of a template or a certificate.
+    ///
+    /// dB/dt = grad B . f, exact, for the problem's template (symbolic
+    /// coefficients a_i) or one of its certificates.
     Lie {
         #[command(flatten)]
         target: ProblemArgs,
@@ -62,43 +67,56 @@ pub enum Command {
         #[command(flatten)]
         output: OutputArgs,
     },
-    /// Simulate a problem from its initial box (every vertex plus seeded
-    /// random points), print the octagonal working region X_b and its
-    /// bloating, and optionally plot traces, X0 and both octagons.
+    /// Simulate from the initial set and print the working region Xb.
+    ///
+    /// Integrates from every vertex of the initial box and seeded random
+    /// points, encloses the trajectories in an octagon (or a box), bloats
+    /// it, and with `--plot` draws traces, X0 and both regions.
     Simulate(SimulateArgs),
-    /// Verify a certificate soundly: each condition is proved (valid),
-    /// disproved by a re-checked counterexample (invalid), or unknown.
+    /// Prove or refute a certificate, condition by condition.
+    ///
+    /// Each condition is proved (valid), disproved by a re-checked
+    /// counterexample (invalid), or unknown.
     /// Exit code: 0 valid, 3 invalid, 4 unknown (2 for errors in the input).
     Verify(VerifyArgs),
-    /// Synthesize a certified barrier certificate (CEGIS: LP learner + sound
-    /// verifier) for a problem's initial box: simulate, build and bloat the
-    /// octagonal working region, escalate the bloat on failure.
+    /// Synthesize a certified barrier certificate (the full record).
+    ///
+    /// CEGIS: an LP learner and the sound verifier, on the bloated working
+    /// region around simulated trajectories (escalating the bloat on
+    /// failure) or on the declared one.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
     Synth(SynthArgs),
-    /// The reach set of a problem, said plainly: synthesize a certificate
-    /// and print the proved over-approximation {B <= 0} ∩ Xb, what it
-    /// guarantees (for all time, on [0, T], or while in Xb), and with
-    /// `--plot` a picture of it; `--out DIR` writes the picture, the
-    /// certificate, the report and its SMT-LIB files. The other flags are
+    /// A proved reach set, its guarantee and a picture: start here.
+    ///
+    /// Synthesizes a certificate and prints the proved over-approximation
+    /// {B <= 0} ∩ Xb and what it guarantees (for all time, on [0, T], or
+    /// while in Xb); `--plot` draws it, `--out DIR` writes the picture, the
+    /// report, the certificate and its SMT-LIB files. The other flags are
     /// `synth`'s.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
     Reach(ReachArgs),
-    /// Generate (or resume) a dataset of certified certificates over the
-    /// problem's family; `dataset merge` joins shard files.
+    /// Certified certificates over a problem's family (resumable).
+    ///
+    /// Sweeps the problem's `family` of initial sets and held inputs;
+    /// `dataset merge` joins shard files.
     Dataset(DatasetCmd),
-    /// Train a MetaNN (ReLU MLP, L1 loss) on a dataset: initial set and held
-    /// inputs -> certificate coefficients.
+    /// Train a MetaNN: initial set and inputs -> certificate.
+    ///
+    /// A ReLU MLP with the L1 loss (burn), on a dataset's certified records.
     Train(TrainArgs),
-    /// Certify one initial set online with a trained MetaNN: predict, verify,
-    /// repair if needed. Exit code: 0 certified, 5 not certified.
+    /// Certify one initial set with a MetaNN: predict, prove, repair.
+    ///
+    /// Exit code: 0 certified, 5 not certified.
     Certify(CertifyArgs),
-    /// Evaluate a MetaNN on fresh random instances: first-shot validity,
-    /// validity after repair, and predict+verify times.
+    /// A MetaNN's first-shot validity on fresh random instances.
+    ///
+    /// Also validity after repair, and predict+verify times.
     Evaluate(EvaluateArgs),
-    /// Run a plan of the spec (`plans:`): online safe planning, certifying
-    /// every step before applying it (the paper's figure 2). With `--suite`,
-    /// run the plan's seeded random obstacle layouts and report collisions
-    /// (re-simulated densely), target reached and stops.
+    /// Online safe planning: every step certified before it is applied.
+    ///
+    /// Runs a plan of the spec's `plans:` (the paper's figure 2). With
+    /// `--suite`, the plan's seeded random obstacle layouts, reporting
+    /// collisions (re-simulated densely), target reached and stops.
     /// Exit code: 0 no collision, 6 a collision (2 for errors in the input).
     Plan(PlanArgs),
     /// Run a benchmark and print its figures (nothing is asserted).
@@ -174,11 +192,12 @@ pub struct PlotArgs {
 pub struct ReachArgs {
     #[command(flatten)]
     pub synth: SynthArgs,
-    /// Write the results to this directory (new, empty, or written by
-    /// reachbc before): `reach.svg` (the picture), `reach.txt` (the
-    /// report), `certificate.json` (for `verify --certificate-file`),
-    /// `model.txt` and the certificate's SMT-LIB files for z3, cvc5 and
-    /// dReal (`<dialect>/<problem>/certificate/<condition>.smt2`).
+    /// Write the picture, report, certificate and SMT-LIB files here.
+    ///
+    /// A new or empty directory, or one reachbc wrote before: `reach.svg`,
+    /// `reach.txt`, `certificate.json` (for `verify --certificate-file`),
+    /// `model.txt` and `<dialect>/<problem>/certificate/<condition>.smt2`
+    /// for z3, cvc5 and dReal.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
 }
@@ -197,9 +216,10 @@ pub struct CompileArgs {
     /// dReal's precision δ, written as (set-option :precision δ).
     #[arg(long, default_value = "0.001", value_parser = parse_precision)]
     pub dreal_precision: Rational,
-    /// Compile a certificate file (`synth --json`'s output, or any file
-    /// `verify --certificate-file` reads) instead of the spec's
-    /// certificates: its SMT-LIB files for the instance it carries, under
+    /// Compile a certificate file instead of the spec's certificates.
+    ///
+    /// `synth --json`'s output, or any file `verify --certificate-file`
+    /// reads: its SMT-LIB files for the instance it carries, under
     /// `OUT/<dialect>/<problem>/<NAME>/`.
     #[arg(long, value_name = "FILE")]
     pub certificate_file: Option<PathBuf>,
@@ -259,9 +279,10 @@ pub struct SimulateArgs {
 pub struct VerifyArgs {
     #[command(flatten)]
     pub target: ProblemArgs,
-    /// A certificate of the problem by name; a value that names none of
-    /// the problem's certificates is read as a certificate file (see
-    /// `--certificate-file`).
+    /// A certificate of the problem, by name.
+    ///
+    /// A value that names none of the problem's certificates is read as a
+    /// certificate file (see `--certificate-file`).
     #[arg(
         long,
         short,
@@ -269,10 +290,11 @@ pub struct VerifyArgs {
         conflicts_with_all = ["dataset", "certificate_file"]
     )]
     pub certificate: Option<String>,
-    /// A certificate JSON file (`{"coefficients": [...]}`, optionally
-    /// `region`, `initial`, `inputs`, `mode`, `states`; the object
-    /// `reachbc synth --json` prints). Its instance replaces the problem's,
-    /// and the report says so.
+    /// A certificate file, such as the object `synth --json` prints.
+    ///
+    /// `{"coefficients": [...]}`, optionally with `region`, `initial`,
+    /// `inputs`, `mode` and `states`. Its instance replaces the problem's,
+    /// and the report says which fields it replaced.
     #[arg(long, value_name = "PATH", conflicts_with = "dataset")]
     pub certificate_file: Option<PathBuf>,
     /// Re-verify every record of a dataset (JSON Lines) independently.
@@ -281,13 +303,17 @@ pub struct VerifyArgs {
     /// Override the problem's mode.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
-    /// Prover: `auto` (the interval prover first; Z3 for what it leaves of
+    /// Prover.
+    ///
+    /// `auto` (the interval prover first, then Z3 for what it leaves of
     /// polynomial conditions), `z3`, `interval`, or `relaxation` (Z3, with
     /// transcendental conditions through a sound polynomial relaxation).
     #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
     pub solver: SolverArg,
-    /// Time limit, e.g. `2s`, `500ms`: of the whole verification of one
-    /// certificate; with `--dataset`, of each condition of each record.
+    /// Time limit, e.g. `2s`, `500ms`.
+    ///
+    /// Of the whole verification of one certificate; with `--dataset`, of
+    /// each condition of each record.
     #[arg(long, default_value = "2s", value_parser = parse_duration)]
     pub timeout: Duration,
     #[command(flatten)]
@@ -304,16 +330,19 @@ pub struct SynthArgs {
     /// Override the problem's mode.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
-    /// Synthesize a time-augmented certificate B(x, t) over the problem's
-    /// horizon instead (closed mode, the state gains `t' = 1`): its proof
-    /// shows that no trajectory from X0 leaves the working region before the
-    /// horizon, which working-region mode assumes.
+    /// Synthesize B(x, t) over the horizon, proving trajectories stay in Xb.
+    ///
+    /// A time-augmented certificate (closed mode, the state gains `t' = 1`):
+    /// its proof shows that no trajectory from X0 leaves the working region
+    /// before the horizon, which working-region mode assumes.
     #[arg(long, conflicts_with = "mode")]
     pub sound_horizon: bool,
-    /// The working region Xb to certify on: `simulated` (the default: the
-    /// bloated octagon, or box, around simulated trajectories, escalating
-    /// the bloat) or `declared` (the problem's `working_region`, a box or
-    /// an octagon, with its bounds rounded outward to doubles).
+    /// The working region Xb to certify on.
+    ///
+    /// `simulated` (the bloated octagon, or box, around simulated
+    /// trajectories, escalating the bloat) or `declared` (the problem's
+    /// `working_region`, a box or an octagon, with its bounds rounded
+    /// outward to doubles).
     #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
     pub region: RegionArg,
     /// Total time budget, e.g. `2s`.
@@ -388,33 +417,42 @@ pub struct DatasetArgs {
     /// Override the problem's mode.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
-    /// Store interior certificates: after a proof, re-solve the learner with
-    /// its margin raised to BETA (0 to 1) times the largest its samples
-    /// allow, and keep the result if it is proved too (0: the tightest).
+    /// Store interior certificates, with margin BETA (0 to 1).
+    ///
+    /// After a proof, re-solve the learner with its margin raised to BETA
+    /// times the largest its samples allow, and keep the result if it is
+    /// proved too (0: the tightest).
     #[arg(long, default_value_t = 0.0, value_name = "BETA", value_parser = parse_fraction)]
     pub interior: f64,
-    /// Raise the flow margin at the certificate's zero set: after a proof,
-    /// add rows dB/dt <= -delta|l(z)| at points z where B = 0, delta BETA
-    /// (0 to 1) times the largest the other rows allow, and keep the
-    /// result if it is proved too (docs/design.md).
+    /// Raise the flow margin at the zero set, by BETA (0 to 1).
+    ///
+    /// After a proof, add rows dB/dt <= -delta|l(z)| at points z where
+    /// B = 0, delta BETA times the largest the other rows allow, and keep
+    /// the result if it is proved too (docs/design.md).
     #[arg(long, default_value_t = 0.0, value_name = "BETA", value_parser = parse_fraction)]
     pub interior_flow: f64,
-    /// Escalate the bloat past the first value that proves a certificate
-    /// while its flow margin at the zero set is below M (0 to 1); keep the
-    /// first that reaches M, else the one with the largest margin (0: the
-    /// first bloat value that proves one).
+    /// Escalate the bloat until the flow margin reaches M (0 to 1).
+    ///
+    /// Past the first bloat value that proves a certificate while its flow
+    /// margin at the zero set is below M: keep the first that reaches M,
+    /// else the one with the largest margin (0: the first that proves one).
     #[arg(long, default_value_t = 0.0, value_name = "M", value_parser = parse_fraction)]
     pub min_flow_margin: f64,
-    /// Start each search from this trained model's prediction (as given to
-    /// `train --out`) instead of the previous sweep point's certificate.
+    /// Seed each search with this trained model's prediction.
+    ///
+    /// The model as given to `train --out`; without it, each search starts
+    /// from the previous sweep point's certificate.
     #[arg(long)]
     pub seed_model: Option<PathBuf>,
-    /// Weight of the distance to the seed against tightness in the learner
-    /// (0.5: tightness first; large: the certificate nearest the seed).
+    /// Weight of the distance to the seed against tightness.
+    ///
+    /// 0.5: tightness first; large: the certificate nearest the seed.
     #[arg(long, default_value_t = 0.5)]
     pub seed_weight: f64,
-    /// Draw the points at random from the family (seeded) instead of the
-    /// serpentine sweep (the distribution `evaluate` tests on).
+    /// Draw the points at random from the family (seeded).
+    ///
+    /// Instead of the serpentine sweep: the distribution `evaluate` tests
+    /// on.
     #[arg(long)]
     pub random: bool,
     /// Print one JSON summary instead of text (and no progress bar).
@@ -451,35 +489,43 @@ pub struct TrainArgs {
     /// Stop after this many epochs without a better validation loss.
     #[arg(long, default_value_t = 200)]
     pub patience: usize,
-    /// How to scale the target certificates: `unit` (unit norm; every
-    /// condition is invariant under positive scaling) or `raw` (as stored).
+    /// How to scale the target certificates.
+    ///
+    /// `unit` (unit norm: every condition is invariant under positive
+    /// scaling) or `raw` (as stored).
     #[arg(long, value_enum, default_value_t = TargetScale::Unit)]
     pub target_scale: TargetScale,
-    /// Weight of the certificate-aware term: a hinge that asks B <= -margin
-    /// (relative to the record's own |B| there) at X0's vertices and centre
+    /// Weight of the hinge asking B <= -margin on X0.
+    ///
+    /// Relative to the record's own |B| there, at X0's vertices and centre
     /// (0: the L1 loss alone).
     #[arg(long, default_value_t = 1.0)]
     pub init_hinge: f64,
-    /// Weight of the certificate-aware flow term: a hinge that asks
-    /// dB/dt <= -margin (relative) at points of each record's own zero level
-    /// set inside its working region (0: off).
+    /// Weight of the hinge asking dB/dt <= -margin on the zero set.
+    ///
+    /// Relative, at points of each record's own zero level set inside its
+    /// working region (0: off).
     #[arg(long, default_value_t = 0.0)]
     pub flow_hinge: f64,
     /// The relative margin of `--init-hinge` and `--flow-hinge`.
     #[arg(long, default_value_t = 0.05)]
     pub hinge_margin: f64,
-    /// The validation loss that early stopping watches (and that picks the
-    /// model kept): `l1` (the L1 term alone) or `total` (the same terms as
-    /// training, hinges included).
+    /// The validation loss that early stopping watches.
+    ///
+    /// It also picks the model kept: `l1` (the L1 term alone) or `total`
+    /// (the same terms as training, hinges included).
     #[arg(long, value_enum, default_value_t = StopOn::L1)]
     pub stop_on: StopOn,
-    /// Train an ensemble of N networks (seeds SEED, SEED+1, ...) whose
-    /// prediction is the mean of theirs: still one candidate per instance.
-    /// Weights of member k >= 1 go to OUT.m<k>.bpk.
+    /// Train an ensemble of N networks; it predicts their mean.
+    ///
+    /// Seeds SEED, SEED+1, ...; still one candidate per instance. Weights
+    /// of member k >= 1 go to OUT.m<k>.bpk.
     #[arg(long, default_value_t = 1)]
     pub members: usize,
-    /// Where to train: `cpu` (burn's flex backend) or `gpu[:N]` (burn's
-    /// wgpu backend; needs a build with `--features gpu`).
+    /// Where to train: `cpu` or `gpu[:N]`.
+    ///
+    /// `cpu` is burn's flex backend; `gpu[:N]` burn's wgpu backend (needs a
+    /// build with `--features gpu`).
     #[arg(long, default_value = "cpu", value_parser = parse_device)]
     pub device: Accelerator,
     /// Write the loss curve (`.svg` or `.png`).
@@ -534,23 +580,27 @@ pub struct EvaluateArgs {
 pub struct PlanArgs {
     /// The YAML spec file.
     pub spec: PathBuf,
-    /// Plan name (default: the only plan, if there is one).
-    #[arg(long, alias = "plan")]
-    pub scenario: Option<String>,
-    /// A trained MetaNN for the plan's problem; without it every step's
-    /// certificate is synthesized by CEGIS.
+    /// Which plan of the spec's `plans:` (default: the only one).
+    #[arg(long = "plan", alias = "scenario", value_name = "NAME")]
+    pub plan: Option<String>,
+    /// A trained MetaNN for the plan's problem.
+    ///
+    /// Without it every step's certificate is synthesized by CEGIS.
     #[arg(long, short)]
     pub model: Option<PathBuf>,
-    /// Use random obstacle layout K of the plan's suite instead of its
-    /// declared obstacles.
-    #[arg(long)]
+    /// Drive among the suite's random obstacle layout K.
+    ///
+    /// Instead of the plan's declared obstacles.
+    #[arg(long, value_name = "K")]
     pub layout: Option<usize>,
     /// Run the first N layouts of the suite (default: all of them).
-    #[arg(long, num_args = 0..=1, default_missing_value = "0")]
+    #[arg(long, num_args = 0..=1, default_missing_value = "0", value_name = "N")]
     pub suite: Option<usize>,
-    /// `working-region` (the paper's guarantee, conditional on staying in
-    /// Xb) or `sound-horizon` (also prove that the trajectories stay in Xb
-    /// for the whole step: by a validated interval enclosure of every
+    /// What each step proves: `working-region` or `sound-horizon`.
+    ///
+    /// `working-region` is the paper's guarantee, conditional on staying
+    /// in Xb; `sound-horizon` also proves that the trajectories stay in Xb
+    /// for the whole step (by a validated interval enclosure of every
     /// trajectory from X0 inside Xb, else by a time-augmented certificate;
     /// a step with neither falls back to working-region and says so).
     #[arg(long, value_enum, default_value_t = HorizonModeArg::WorkingRegion)]
@@ -576,9 +626,10 @@ pub struct BenchArgs {
     /// repository root: they read the bundled specs).
     #[arg(value_enum)]
     pub which: Benchmark,
-    /// Evaluations per measurement (`verify`: runs = evals / 10000;
-    /// `synth`: instances = evals / 20000; `plan`: layouts = evals / 20000;
-    /// `fuzz`: mutants = evals / 20).
+    /// Evaluations per measurement.
+    ///
+    /// `verify`: runs = evals / 10000; `synth`: instances = evals / 20000;
+    /// `plan`: layouts = evals / 20000; `fuzz`: mutants = evals / 20.
     #[arg(long, default_value_t = 2_000_000)]
     pub evals: usize,
     #[command(flatten)]
@@ -594,15 +645,20 @@ pub enum Benchmark {
     Verify,
     /// Success within the budget and times on random instances, and dataset throughput.
     Synth,
-    /// The car's planning loop over the suite's layouts: CEGIS, MetaNN, and
-    /// MetaNN in sound-horizon mode.
+    /// The car's planning loop over the suite's layouts.
+    ///
+    /// CEGIS, MetaNN, and MetaNN in sound-horizon mode.
     Plan,
-    /// Mutated bundled specs (evals / 20 of them) through check, compile,
-    /// simulate, verify and synth: panics and unlocated diagnostics found.
+    /// Mutated specs through every stage: panics and unlocated errors.
+    ///
+    /// evals / 20 mutants of the bundled specs through check, compile,
+    /// simulate, verify and synth.
     Fuzz,
-    /// Every problem of `spec/benchmarks/` (published barrier and ARCH-COMP
-    /// benchmarks), synthesized on the simulated and on the declared
-    /// working region: certified, guarantee, time, degree, per row.
+    /// Every problem of `spec/benchmarks/`, one row per region.
+    ///
+    /// Published barrier and ARCH-COMP benchmarks, synthesized on the
+    /// simulated and on the declared working region: certified, guarantee,
+    /// time, degree.
     Suite,
 }
 

@@ -50,15 +50,15 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
     value["prediction"] = json!(c.prediction);
     value["times"] = json!(c.times);
     let mut text = format!(
-        "problem `{}`: {:?} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}\n",
+        "problem `{}`: {} in {:.2} ms (predict {:.3} ms, simulate {:.3} ms, verify {:.3} ms, repair {:.3} ms)\n  B(x) = {}   (coefficients to 4 digits; exact in --json)\n",
         problem.name,
-        c.path,
+        c.path.describe(),
         1e3 * c.synthesis.seconds,
         1e3 * c.times.predict,
         1e3 * c.times.simulate,
         1e3 * c.times.verify,
         1e3 * c.times.repair,
-        value["certificate"]["polynomial"].as_str().unwrap_or("")
+        super::common::rounded_polynomial(&record)
     );
     if let Some(g) = &record.guarantee {
         text.push_str(&format!("  {}\n", reachbc::synth::guarantee::describe(g)));

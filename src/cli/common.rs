@@ -182,3 +182,39 @@ pub fn progress(len: u64, template: &str, json: bool) -> indicatif::ProgressBar 
     );
     b
 }
+
+/// The certificate's polynomial with each coefficient rounded to four
+/// significant digits, for reading (the proof is of the exact one).
+pub fn rounded_polynomial(record: &reachbc::verify::certificate::Record) -> String {
+    let Some(body) = &record.certificate else {
+        return String::new();
+    };
+    let monomials = body.monomials.clone().unwrap_or_default();
+    let mut terms = Vec::new();
+    for (c, m) in body.coefficients.iter().map(|c| c.to_f64()).zip(&monomials) {
+        if c == 0.0 || !c.is_finite() {
+            continue;
+        }
+        let digits = (3 - c.abs().log10().floor() as i32).max(0) as usize;
+        let magnitude = format!("{:.digits$}", c.abs());
+        let term = match (
+            m.as_str(),
+            magnitude.trim_end_matches('0').trim_end_matches('.'),
+        ) {
+            ("1", _) => magnitude,
+            (_, "1") => m.clone(),
+            _ => format!("{magnitude}*{m}"),
+        };
+        let sign = if c < 0.0 { "-" } else { "+" };
+        terms.push((sign, term));
+    }
+    let mut out = String::new();
+    for (k, (sign, term)) in terms.iter().enumerate() {
+        match (k, *sign) {
+            (0, "-") => out.push_str(&format!("-{term}")),
+            (0, _) => out.push_str(term),
+            (_, s) => out.push_str(&format!(" {s} {term}")),
+        }
+    }
+    if out.is_empty() { "0".into() } else { out }
+}

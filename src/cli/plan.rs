@@ -197,9 +197,9 @@ fn run_one(
     })
 }
 
-/// The plan named by `--scenario`, or the only one.
+/// The plan named by `--plan`, or the only one.
 fn choose_plan<'s>(spec: &'s Spec, a: &PlanArgs) -> Result<&'s Plan, CliError> {
-    Ok(match &a.scenario {
+    Ok(match &a.plan {
         Some(name) => spec.plans.iter().find(|p| &p.name == name).ok_or_else(|| {
             CliError::Input(format!(
                 "no plan `{name}` in {} (plans: {})",
@@ -221,7 +221,7 @@ fn choose_plan<'s>(spec: &'s Spec, a: &PlanArgs) -> Result<&'s Plan, CliError> {
             }
             many => {
                 return Err(CliError::Input(format!(
-                    "{} declares several plans; pick one with --scenario ({})",
+                    "{} declares several plans; pick one with --plan ({})",
                     a.spec.display(),
                     many.iter()
                         .map(|p| p.name.as_str())

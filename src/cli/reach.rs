@@ -41,7 +41,7 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             "reach set of `{}` / `{}`: certified\n  {claim}, with\n    B = {}\n    Xb = {}\n",
             spec.name,
             problem.name,
-            rounded_polynomial(&run.record),
+            super::common::rounded_polynomial(&run.record),
             region_words(a, &run),
         ));
         if let Some(g) = &run.record.guarantee {
@@ -97,42 +97,6 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             NOT_CERTIFIED
         },
     })
-}
-
-/// The certificate's polynomial with each coefficient rounded to four
-/// significant digits, for reading (the proof is of the exact one).
-fn rounded_polynomial(record: &reachbc::verify::certificate::Record) -> String {
-    let Some(body) = &record.certificate else {
-        return String::new();
-    };
-    let monomials = body.monomials.clone().unwrap_or_default();
-    let mut terms = Vec::new();
-    for (c, m) in body.coefficients.iter().map(|c| c.to_f64()).zip(&monomials) {
-        if c == 0.0 || !c.is_finite() {
-            continue;
-        }
-        let digits = (3 - c.abs().log10().floor() as i32).max(0) as usize;
-        let magnitude = format!("{:.digits$}", c.abs());
-        let term = match (
-            m.as_str(),
-            magnitude.trim_end_matches('0').trim_end_matches('.'),
-        ) {
-            ("1", _) => magnitude,
-            (_, "1") => m.clone(),
-            _ => format!("{magnitude}*{m}"),
-        };
-        let sign = if c < 0.0 { "-" } else { "+" };
-        terms.push((sign, term));
-    }
-    let mut out = String::new();
-    for (k, (sign, term)) in terms.iter().enumerate() {
-        match (k, *sign) {
-            (0, "-") => out.push_str(&format!("-{term}")),
-            (0, _) => out.push_str(term),
-            (_, s) => out.push_str(&format!(" {s} {term}")),
-        }
-    }
-    if out.is_empty() { "0".into() } else { out }
 }
 
 /// What `reach --out` writes: the picture, the report, and for a

@@ -178,8 +178,8 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     );
     let region = region_words(a, &run);
     text.push_str(&format!(
-        "  B(x) = {}\n  working region Xb: {region}\n",
-        value["certificate"]["polynomial"].as_str().unwrap_or(""),
+        "  B(x) = {}   (coefficients to 4 digits; exact in --json)\n  working region Xb: {region}\n",
+        super::common::rounded_polynomial(record),
     ));
     if a.sound_horizon {
         text.push_str(&format!(

@@ -108,6 +108,12 @@ pub fn run(a: &TrainArgs) -> Result<Outcome, CliError> {
         a.out.display(),
         a.out.display()
     );
+    if let Some(plot) = &a.plot {
+        text += &format!(
+            "  loss curves (training and validation): {}\n",
+            plot.display()
+        );
+    }
     Ok(Outcome::ok(
         text,
         json!({"ok": true, "model": a.out.display().to_string(), "epochs": m.epochs, "train_loss": m.train_loss, "val_loss": m.val_loss, "members": member_figures, "seconds": start.elapsed().as_secs_f64(), "curve": curve}),

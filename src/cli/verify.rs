@@ -6,7 +6,7 @@ use super::common::{load, pick_problem};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::symbolic::rational::Rational;
-use reachbc::verify::certificate::Record;
+use reachbc::verify::certificate::{Number, Record};
 use reachbc::verify::{self, Options, Verdict};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -42,7 +42,21 @@ fn instance_override(
 ) -> (String, Value) {
     let mut parts = Vec::new();
     let mut overrides = Vec::new();
-    if let Some(init) = &record.initial {
+    // A file's initial box equal to the spec's (every `synth` record
+    // carries one) replaces nothing.
+    let spec_box = reachbc::model::instance::initial_box(spec, problem).ok();
+    let same_initial = |init: &std::collections::BTreeMap<String, (Number, Number)>| {
+        spec_box.as_ref().is_some_and(|b| {
+            init.len() == spec.states.len()
+                && spec.states.iter().zip(b).all(|(name, (lo, hi))| {
+                    init.get(name).is_some_and(|(l, h)| {
+                        l.exact("").ok().as_ref() == Some(lo)
+                            && h.exact("").ok().as_ref() == Some(hi)
+                    })
+                })
+        })
+    };
+    if let Some(init) = record.initial.as_ref().filter(|i| !same_initial(i)) {
         overrides.push("initial");
         let b: Vec<String> = init
             .iter()
@@ -69,6 +83,13 @@ fn instance_override(
             })
             .collect();
         parts.push(format!("inputs {}", v.join(", ")));
+    }
+    if let Some(h) = &record.sound_horizon {
+        overrides.push("sound_horizon");
+        parts.push(format!(
+            "time-augmented over t in [0, {}] (a sound-horizon certificate)",
+            h.horizon
+        ));
     }
     if let Some(rows) = &record.region {
         overrides.push("region");
@@ -105,10 +126,10 @@ fn instance_override(
 }
 
 /// A number as written in the file (an exact string as is).
-fn show(n: &reachbc::verify::certificate::Number) -> String {
+fn show(n: &Number) -> String {
     match n {
-        reachbc::verify::certificate::Number::Float(v) => format!("{v}"),
-        reachbc::verify::certificate::Number::Text(t) => t.clone(),
+        Number::Float(v) => format!("{v}"),
+        Number::Text(t) => t.clone(),
     }
 }
 

@@ -33,6 +33,18 @@ pub enum CertifyPath {
 }
 
 impl CertifyPath {
+    /// How the certificate came about, as a phrase for messages.
+    pub fn describe(self) -> &'static str {
+        match self {
+            CertifyPath::Predicted => "proved as predicted",
+            CertifyPath::Fitted => "proved after fitting the prediction to the instance",
+            CertifyPath::Repaired => "proved after repairing the prediction by a seeded search",
+            CertifyPath::Failed => "not certified",
+        }
+    }
+}
+
+impl CertifyPath {
     /// The spelling used in JSON.
     pub fn as_str(self) -> &'static str {
         match self {

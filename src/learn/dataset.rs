@@ -539,6 +539,8 @@ pub fn generate_seeded(
             let mut arng = ChaCha8Rng::seed_from_u64(
                 options.seed ^ idx.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ 1,
             );
+            // Built once for the record's augmentations: their polynomials.
+            let vmodel = BarrierModel::build(&vspec, &vproblem);
             for attempt in 1..=options.augment {
                 let c: Vec<f64> = base
                     .iter()
@@ -548,21 +550,23 @@ pub fn generate_seeded(
                     continue;
                 }
                 let exact = exact_all(&c);
+                // Each augmentation is a record of its own, with the
+                // per-record budget.
                 let report = crate::verify::verify(
                     &vspec,
                     &vproblem,
                     &exact,
-                    &crate::verify::Options::default(),
+                    &crate::verify::Options {
+                        timeout: options.timeout,
+                        deadline: Some(std::time::Instant::now() + options.timeout),
+                        ..crate::verify::Options::default()
+                    },
                 );
                 if report.verdict == crate::verify::Verdict::Valid {
                     let mut aug = record.clone();
                     let body = aug.certificate.get_or_insert_with(Default::default);
                     body.coefficients = c.iter().map(|&v| v.into()).collect();
-                    body.polynomial = Some(
-                        BarrierModel::build(&vspec, &vproblem)
-                            .barrier(&exact)
-                            .to_string(),
-                    );
+                    body.polynomial = Some(vmodel.barrier(&exact).to_string());
                     aug.augment = Some(attempt as u64);
                     aug.seconds = Some(report.seconds);
                     aug.stages = None;

@@ -63,6 +63,16 @@ pub enum Bloat {
     Relative(f64),
 }
 
+impl std::fmt::Display for Bloat {
+    /// `0.05` (absolute) or `5% relative`, for messages.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Bloat::Absolute(e) => write!(f, "{e}"),
+            Bloat::Relative(e) => write!(f, "{}% relative", 100.0 * e),
+        }
+    }
+}
+
 /// A working region in the state space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WorkingRegion {

@@ -1332,7 +1332,7 @@ impl Cegis<'_> {
                 progressed = true;
             }
             progress.last_failure = format!(
-                "not proved with bloat {:?}: {}",
+                "not proved with bloat {}: {}",
                 target.bloat,
                 summary(&report)
             );
@@ -1439,7 +1439,7 @@ impl Cegis<'_> {
                 progressed = true;
             }
             progress.last_failure = format!(
-                "not proved with bloat {:?}: {}",
+                "not proved with bloat {}: {}",
                 target.bloat,
                 summary(&report)
             );

@@ -372,6 +372,47 @@ impl Record {
 }
 
 impl Record {
+    /// The time-augmented spec and problem a sound-horizon record was
+    /// proved for ([`crate::model::time_augmented`]), over the problem's own
+    /// exact horizon when the record's equals it as a double, else over the
+    /// exact value of the record's double.
+    fn time_augmented(
+        &self,
+        spec: &Spec,
+        problem: &Problem,
+        h: &SoundHorizon,
+        what: &str,
+    ) -> Result<(Spec, Problem), RecordError> {
+        let horizon = match &problem.horizon {
+            Some(t) if crate::symbolic::rational::to_f64(t) == h.horizon => t.clone(),
+            _ => rational_from_f64(h.horizon)
+                .filter(|t| t > &Rational::from_integer(0.into()))
+                .ok_or_else(|| {
+                    bad(
+                        what,
+                        format!(
+                            "`sound_horizon.horizon` {} is not a positive number",
+                            h.horizon
+                        ),
+                    )
+                })?,
+        };
+        let (s, p) = crate::model::time_augmented(spec, problem, &horizon)
+            .map_err(|e| bad(what, format!("a sound-horizon certificate: {e}")))?;
+        if let Some(name) = &h.time_state
+            && s.states.last() != Some(name)
+        {
+            return Err(bad(
+                what,
+                format!(
+                    "`sound_horizon.time_state` `{name}` is not the time state `{}` of the time-augmented problem",
+                    s.states.last().map(String::as_str).unwrap_or("")
+                ),
+            ));
+        }
+        Ok((s, p))
+    }
+
     /// Applies the record to a spec and problem: returns the spec and
     /// problem with its initial box, inputs, working region and mode, and
     /// the exact coefficients. `what` names the source in messages. The
@@ -384,6 +425,16 @@ impl Record {
     ) -> Result<(Spec, Problem, Vec<Rational>), RecordError> {
         // Long by design: applies each optional field of a record (states, coefficients,
         // initial set, inputs, region, mode), each with its own located error.
+        // A sound-horizon record is a certificate of the time-augmented
+        // problem (`synth --sound-horizon`): rebuild that problem first.
+        let augmented;
+        let (spec, problem) = match &self.sound_horizon {
+            Some(h) if problem.time.is_none() => {
+                augmented = self.time_augmented(spec, problem, h, what)?;
+                (&augmented.0, &augmented.1)
+            }
+            _ => (spec, problem),
+        };
         if let Some(states) = &self.states
             && *states != spec.states
         {
@@ -430,6 +481,14 @@ impl Record {
                     return Err(bad(what, format!("empty interval for `{name}`")));
                 }
                 bounds.push((i, lo, hi));
+            }
+            // A time-augmented problem starts at t = 0 unless the record
+            // says otherwise.
+            if let Some(axis) = &problem.time
+                && !bounds.iter().any(|b| b.0 == axis.state)
+            {
+                let zero = Rational::from_integer(0.into());
+                bounds.push((axis.state, zero.clone(), zero));
             }
             problem.initial = spec.add_set("certificate_initial", Shape::Box(bounds));
         }
