@@ -180,3 +180,41 @@ plans:
       size: [0.5, 1.5]
       region: {x: [1, 9], y: [1, 9]}
       clearance: 1.5
+  # The same scenario with obstacle-aware proposals: the base controller
+  # tracks a route planned around the obstacles, a fan of constant inputs
+  # is ranked by progress, clearance and smoothness, and a step is applied
+  # only when a next step from its end is certified too.
+  routed:
+    problem: plan_step
+    base: drive
+    safe:
+      - controller: evade
+        reference: {xu: x, yu: y}
+    start: {x: 0, y: 0, theta: 0.8}
+    sensing: {x: 0.05, y: 0.05, theta: 0.01}
+    horizon: 20
+    step: 2
+    obstacles: obstacles
+    target: target
+    symmetries:
+      shift: [x, y]
+      reflect: [y, theta, omega]
+      period: {theta: 6.283185307179586}
+    proposals:
+      inputs: {v: [1, 2, 3, 4], omega: [-0.5, -0.25, 0, 0.25, 0.5]}
+      route:
+        states: [x, y]
+        clearance: 0.6
+        cell: 0.25
+        ahead: 2.5
+        reference: {xr: x, yr: y}
+      cost: {progress: 1, clearance: 0.5, smoothness: 0.1}
+      lookahead: true
+      attempts: 4
+    scenarios:
+      count: 100
+      seed: 1
+      obstacles: 3
+      size: [0.5, 1.5]
+      region: {x: [1, 9], y: [1, 9]}
+      clearance: 1.5

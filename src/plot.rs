@@ -573,6 +573,65 @@ pub struct PlanPlot<'a> {
     pub rejected: Vec<&'a Trajectory>,
     /// Each certified step: region outline and zero level set of B.
     pub steps: Vec<PlanStepPlot<'a>>,
+    /// The global reference route, in the plot plane, if any.
+    pub route: Option<Vec<(f64, f64)>>,
+}
+
+/// Grid cells per side of a plan step's shaded reach set.
+const PLAN_SHADE_GRID: usize = 64;
+
+/// Most sampled values of the states a plan plot does not show.
+const PROJECTION_SAMPLES: usize = 16;
+
+/// Points of a step's variables with the two plotted ones left to fill in:
+/// the states not plotted on a grid over the region's bounds on them (at
+/// most [`PROJECTION_SAMPLES`] points), times the certificate's plotted
+/// times, if any; a state without bounds keeps its `fixed` value.
+fn projection_samples(step: &PlanStepPlot<'_>, plotted: (usize, usize)) -> Vec<Vec<f64>> {
+    let free: Vec<(usize, f64, f64)> = (0..step.region.dim)
+        .filter(|&k| k != plotted.0 && k != plotted.1)
+        .filter_map(|k| {
+            step.region
+                .rows
+                .iter()
+                .find(|r| r.terms.len() == 1 && r.terms[0].0 == k)
+                .map(|r| (k, r.lo, r.hi))
+        })
+        .collect();
+    let per = if free.is_empty() {
+        1
+    } else {
+        ((PROJECTION_SAMPLES as f64)
+            .powf(1.0 / free.len() as f64)
+            .floor() as usize)
+            .max(2)
+    };
+    let mut points = vec![step.fixed.clone()];
+    for &(k, lo, hi) in &free {
+        points = points
+            .iter()
+            .flat_map(|p| {
+                (0..per).map(move |n| {
+                    let mut q = p.clone();
+                    q[k] = lo + (hi - lo) * n as f64 / (per - 1) as f64;
+                    q
+                })
+            })
+            .collect();
+    }
+    if let Some((ti, ts)) = &step.times {
+        points = points
+            .iter()
+            .flat_map(|p| {
+                ts.iter().map(move |&t| {
+                    let mut q = p.clone();
+                    q[*ti] = t;
+                    q
+                })
+            })
+            .collect();
+    }
+    points
 }
 
 /// Writes a plan plot (`.svg` or `.png`).
@@ -610,6 +669,9 @@ where
             .map(|n| (t.state(n)[i], t.state(n)[j]))
             .collect();
         polygon_bounds(&pts, &mut b);
+    }
+    if let Some(route) = &plot.route {
+        polygon_bounds(route, &mut b);
     }
     let polygons: Vec<Vec<(f64, f64)>> =
         plot.steps.iter().map(|s| s.region.polygon(i, j)).collect();
@@ -676,6 +738,8 @@ where
         }
     }
     let grey = RGBColor(150, 150, 150);
+    let reach_blue = RGBColor(90, 140, 200);
+    let mut reach_labelled = false;
     for (k, (p, step)) in polygons.iter().zip(&plot.steps).enumerate() {
         let mut closed = p.clone();
         if let Some(first) = p.first() {
@@ -704,41 +768,42 @@ where
         if !pb.0.is_finite() {
             continue;
         }
-        let times = match &step.times {
-            Some((ti, ts)) => ts.iter().map(|t| Some((*ti, *t))).collect(),
-            None => vec![None],
-        };
-        for time in times {
-            let f = |u: f64, v: f64| {
-                let mut x = step.fixed.clone();
+        // The step's certified reach set, projected on the plot plane: a
+        // cell is shaded when {B <= 0} ∩ Xb holds at some sampled value of
+        // the states not plotted (and of t, for a time-augmented B).
+        let others = projection_samples(step, (i, j));
+        let inside = |u: f64, v: f64| {
+            others.iter().any(|x0| {
+                let mut x = x0.clone();
                 x[i] = u;
                 x[j] = v;
-                if let Some((ti, t)) = time {
-                    x[ti] = t;
-                }
-                let inside = step.region.contains(&x[..step.region.dim]);
-                if !inside {
-                    return f64::NAN;
-                }
-                step.barrier.eval_f64(
-                    &|n| {
-                        step.variables
-                            .iter()
-                            .position(|s| s == n)
-                            .map(|k| x[k])
-                            .unwrap_or(f64::NAN)
-                    },
-                    &[],
-                )
-            };
-            for seg in zero_contour(&f, (pb.0, pb.1), (pb.2, pb.3), 90) {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        seg.to_vec(),
-                        BLACK.stroke_width(2),
-                    )))
-                    .map_err(e)?;
-            }
+                step.region.contains(&x[..step.region.dim])
+                    && step.barrier.eval_f64(
+                        &|n| {
+                            step.variables
+                                .iter()
+                                .position(|s| s == n)
+                                .map(|k| x[k])
+                                .unwrap_or(f64::NAN)
+                        },
+                        &[],
+                    ) <= 0.0
+            })
+        };
+        let cells = shade(&inside, (pb.0, pb.1), (pb.2, pb.3), PLAN_SHADE_GRID);
+        let s = chart
+            .draw_series(
+                cells
+                    .into_iter()
+                    .map(|r| Rectangle::new(r, reach_blue.mix(0.35).filled())),
+            )
+            .map_err(e)?;
+        if text && !reach_labelled {
+            reach_labelled = true;
+            s.label("certified reach sets {B <= 0} ∩ Xb (projected)")
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], reach_blue.mix(0.35).filled())
+                });
         }
     }
     let blue = RGBColor(70, 110, 220);
@@ -761,6 +826,21 @@ where
                 });
         }
     }
+    if let Some(route) = &plot.route {
+        let purple = RGBColor(140, 60, 170);
+        let s = chart
+            .draw_series(DashedLineSeries::new(
+                route.iter().copied(),
+                6,
+                4,
+                purple.stroke_width(2),
+            ))
+            .map_err(e)?;
+        if text {
+            s.label("global reference (route)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], purple));
+        }
+    }
     for (k, t) in plot.rejected.iter().enumerate() {
         let pts: Vec<(f64, f64)> = (0..t.len())
             .map(|n| (t.state(n)[i], t.state(n)[j]))
@@ -769,7 +849,7 @@ where
             .draw_series(LineSeries::new(pts, RED.stroke_width(2)))
             .map_err(e)?;
         if text && k == 0 {
-            s.label("uncertified candidate (not applied)")
+            s.label("candidates not applied")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
         }
     }

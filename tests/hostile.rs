@@ -680,7 +680,7 @@ problems:
         "--augment",
         "1",
         "--timeout",
-        "1s",
+        "2s",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -690,7 +690,7 @@ problems:
     assert_eq!(times.lines().count(), 2, "{times}");
     for line in times.lines() {
         let t: serde_json::Value = serde_json::from_str(line).unwrap();
-        within(t["seconds"].as_f64().unwrap(), 1000.0, line);
+        within(t["seconds"].as_f64().unwrap(), 2000.0, line);
     }
     // Evaluated instances, prediction to the end of repair.
     let o = reachbc(&[
@@ -718,6 +718,8 @@ problems:
         let o = reachbc(&[
             "plan",
             "spec/car.yaml",
+            "--plan",
+            "paper",
             "--budget",
             "30ms",
             "--mode",

@@ -295,6 +295,51 @@ pub fn model_dump(spec: &Spec, models: &[BarrierModel]) -> String {
                 sc.count, sc.obstacles, sc.seed
             );
         }
+        if let Some(p) = &plan.proposals {
+            let fan: Vec<String> = p
+                .fan
+                .iter()
+                .map(|(i, vs)| {
+                    let vs: Vec<String> = vs.iter().map(q).collect();
+                    format!("{} in {{{}}}", spec.inputs[*i], vs.join(", "))
+                })
+                .collect();
+            let _ = writeln!(
+                o,
+                "  proposals: base and the fan {}; cost progress {} + clearance {} + smoothness {}; lookahead {}; at most {} attempts",
+                if fan.is_empty() {
+                    "(none)".to_string()
+                } else {
+                    fan.join(" x ")
+                },
+                q(&p.cost.progress),
+                q(&p.cost.clearance),
+                q(&p.cost.smoothness),
+                p.lookahead,
+                p.attempts
+            );
+            if let Some(r) = &p.route {
+                let bind: Vec<String> = r
+                    .reference
+                    .iter()
+                    .map(|(name, i)| format!("{name} <- waypoint {}", spec.states[*i]))
+                    .collect();
+                let _ = writeln!(
+                    o,
+                    "  route in ({}, {}): clearance {}, cell {}, waypoint {} ahead{}",
+                    spec.states[r.states.0],
+                    spec.states[r.states.1],
+                    q(&r.clearance),
+                    q(&r.cell),
+                    q(&r.ahead),
+                    if bind.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", bind.join(", "))
+                    }
+                );
+            }
+        }
     }
     o
 }

@@ -580,7 +580,7 @@ pub struct EvaluateArgs {
 pub struct PlanArgs {
     /// The YAML spec file.
     pub spec: PathBuf,
-    /// Which plan of the spec's `plans:` (default: the only one).
+    /// Which plan of the spec's `plans:` (default: the first declared).
     #[arg(long = "plan", alias = "scenario", value_name = "NAME")]
     pub plan: Option<String>,
     /// A trained MetaNN for the plan's problem.
@@ -596,6 +596,10 @@ pub struct PlanArgs {
     /// Run the first N layouts of the suite (default: all of them).
     #[arg(long, num_args = 0..=1, default_missing_value = "0", value_name = "N")]
     pub suite: Option<usize>,
+    /// Draw the suite's layouts with N obstacles each instead of the
+    /// plan's `scenarios.obstacles`.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=64))]
+    pub obstacles: Option<u64>,
     /// What each step proves: `working-region` or `sound-horizon`.
     ///
     /// `working-region` is the paper's guarantee, conditional on staying

@@ -598,6 +598,15 @@ pub struct PlanFigures {
     /// `cegis` (every step synthesized) or `metann` (predicted, repaired
     /// when the prediction fails).
     pub certificates: String,
+    /// The plan run (`paper`: base, then safe controllers; `routed`: the
+    /// obstacle-aware proposals).
+    pub plan: String,
+    /// Obstacles per layout.
+    pub obstacles: usize,
+    /// Applied steps by how they were certified: the prediction as is,
+    /// after the level fit, by repair or synthesis, and by a safe
+    /// controller.
+    pub by_path: std::collections::BTreeMap<String, usize>,
     /// Layouts run.
     pub layouts: usize,
     /// Planning iterations (steps) run.
@@ -632,30 +641,60 @@ pub fn plan(
     model: Option<&std::path::Path>,
 ) -> Result<Vec<PlanFigures>, String> {
     use reachbc::plan::{HorizonMode, PlanOptions, Planner, scenario_layouts};
+    // Long by design: one table row per configuration, each a loop over
+    // the layouts that tallies every column of the row.
     let spec = bundled(root, "car")?;
-    let the_plan = spec
-        .plans
-        .iter()
-        .find(|p| p.name == "paper")
-        .ok_or("spec/car.yaml has no plan `paper`")?;
+    let find = |name: &str| {
+        spec.plans
+            .iter()
+            .find(|p| p.name == name)
+            .ok_or(format!("spec/car.yaml has no plan `{name}`"))
+    };
+    let (paper, routed) = (find("paper")?, find("routed")?);
     let net = match model {
         Some(m) => Some(
-            reachbc::learn::metann::MetaNet::load(m, &spec, &spec.problems[the_plan.problem])
+            reachbc::learn::metann::MetaNet::load(m, &spec, &spec.problems[paper.problem])
                 .map_err(|e| e.to_string())?,
         ),
         None => None,
     };
-    let layouts = scenario_layouts(&spec, the_plan);
     let mut out = Vec::new();
-    // CEGIS only, then (with a model) the MetaNN in both horizon modes.
-    let mut configs = vec![(None, HorizonMode::WorkingRegion, "cegis")];
+    // The paper's loop (CEGIS, then with a model the MetaNN in both
+    // horizon modes), then the routed proposals on 3, 6 and 10 obstacles.
+    let wr = HorizonMode::WorkingRegion;
+    let mut configs = vec![(paper, None, wr, "cegis", 3)];
     if let Some(net) = net.as_ref() {
-        configs.push((Some(net), HorizonMode::WorkingRegion, "metann"));
-        configs.push((Some(net), HorizonMode::SoundHorizon, "metann+sound-horizon"));
+        configs.push((paper, Some(net), wr, "metann", 3));
+        configs.push((
+            paper,
+            Some(net),
+            HorizonMode::SoundHorizon,
+            "metann+sound-horizon",
+            3,
+        ));
+        for k in [3, 6, 10] {
+            configs.push((routed, Some(net), wr, "metann", k));
+        }
+        configs.push((
+            routed,
+            Some(net),
+            HorizonMode::SoundHorizon,
+            "metann+sound-horizon",
+            3,
+        ));
     }
-    for (net, mode, name) in configs {
+    for (declared, net, mode, name, obstacles) in configs {
+        let mut the_plan = declared.clone();
+        if let Some(sc) = the_plan.scenarios.as_mut() {
+            sc.obstacles = obstacles;
+        }
+        let the_plan = &the_plan;
+        let layouts = scenario_layouts(&spec, the_plan);
         let mut ms = Vec::new();
         let mut f = PlanFigures {
+            plan: the_plan.name.clone(),
+            obstacles,
+            by_path: Default::default(),
             certificates: name.into(),
             layouts: 0,
             steps: 0,
@@ -692,6 +731,12 @@ pub fn plan(
                 if let Some(a) = s.applied() {
                     f.applied += 1;
                     f.sound += usize::from(a.mode == HorizonMode::SoundHorizon);
+                    let how = if a.controller == "base" || a.controller == "fan" {
+                        a.path.to_string()
+                    } else {
+                        "safe controller".to_string()
+                    };
+                    *f.by_path.entry(how).or_insert(0) += 1;
                 }
             }
         }
@@ -710,12 +755,14 @@ pub fn plan(
 /// and the 5 ms target.
 pub fn plan_report(rows: &[PlanFigures]) -> String {
     let mut o = String::from(
-        "car plan `paper`, suite layouts (paper: about 30 ms per iteration on a laptop; target 5 ms)\n",
+        "car plans over suite layouts (paper: about 30 ms per iteration on a laptop; target 5 ms)\n",
     );
     for r in rows {
         o.push_str(&format!(
-            "  {:<7} {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; base step predicted as is {}, level-fitted {}; horizon proved on {} of {} applied steps; collisions {}, reached {}, stopped {}\n",
+            "  {:<7} {:<21} {:>2} obstacles, {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; first attempt predicted as is {}, level-fitted {}; applied steps by path {}; horizon proved on {} of {} applied steps; collisions {}, reached {}, stopped {}\n",
+            r.plan,
             r.certificates,
+            r.obstacles,
             r.layouts,
             r.steps,
             r.median_ms,
@@ -724,6 +771,11 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
             r.p99_ms,
             r.predicted,
             r.fitted,
+            r.by_path
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", "),
             r.sound,
             r.applied,
             r.collisions,

@@ -17,7 +17,19 @@ const COLLISION: u8 = 6;
 /// `reachbc plan`.
 pub fn run(a: &PlanArgs) -> Result<Outcome, CliError> {
     let spec = load(&a.spec)?;
-    let the_plan = choose_plan(&spec, a)?;
+    let mut the_plan = choose_plan(&spec, a)?.clone();
+    if let Some(n) = a.obstacles {
+        match the_plan.scenarios.as_mut() {
+            Some(sc) => sc.obstacles = n as usize,
+            None => {
+                return Err(CliError::Input(format!(
+                    "--obstacles: plan `{}` declares no `scenarios`",
+                    the_plan.name
+                )));
+            }
+        }
+    }
+    let the_plan = &the_plan;
     let problem = &spec.problems[the_plan.problem];
     let net = match &a.model {
         Some(m) => Some(MetaNet::load(m, &spec, problem).map_err(CliError::from)?),
@@ -143,6 +155,7 @@ fn run_one(
             the_plan,
             layout.map(|l| l.as_slice()),
             &run,
+            planner.route(),
             a.plot.axes.as_deref(),
             path,
         )?;
@@ -197,7 +210,7 @@ fn run_one(
     })
 }
 
-/// The plan named by `--plan`, or the only one.
+/// The plan named by `--plan`, or the spec's first.
 fn choose_plan<'s>(spec: &'s Spec, a: &PlanArgs) -> Result<&'s Plan, CliError> {
     Ok(match &a.plan {
         Some(name) => spec.plans.iter().find(|p| &p.name == name).ok_or_else(|| {
@@ -211,22 +224,12 @@ fn choose_plan<'s>(spec: &'s Spec, a: &PlanArgs) -> Result<&'s Plan, CliError> {
                     .join(", ")
             ))
         })?,
-        None => match spec.plans.as_slice() {
-            [only] => only,
-            [] => {
+        None => match spec.plans.first() {
+            Some(first) => first,
+            None => {
                 return Err(CliError::Input(format!(
                     "{} declares no plans",
                     a.spec.display()
-                )));
-            }
-            many => {
-                return Err(CliError::Input(format!(
-                    "{} declares several plans; pick one with --plan ({})",
-                    a.spec.display(),
-                    many.iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
                 )));
             }
         },
@@ -268,6 +271,7 @@ fn plot_plan(
     the_plan: &Plan,
     layout: Option<&[BoxObstacle]>,
     run: &plan::PlanRun,
+    route: Option<&plan::route::Route>,
     axes: Option<&str>,
     path: &Path,
 ) -> Result<(), CliError> {
@@ -311,8 +315,9 @@ fn plot_plan(
     let step_len = rational::to_f64(&the_plan.step);
     let mut steps = Vec::new();
     for s in &run.steps {
+        let used = s.applied().map(|a| a as *const plan::Attempt);
         for at in &s.attempts {
-            if at.certified {
+            if Some(at as *const plan::Attempt) == used {
                 applied.push(&at.centre);
             } else {
                 rejected.push(&at.centre);
@@ -348,6 +353,11 @@ fn plot_plan(
         applied,
         rejected,
         steps,
+        // The route is drawn when it lies in the plotted plane.
+        route: route
+            .zip(the_plan.proposals.as_ref().and_then(|p| p.route.as_ref()))
+            .filter(|(_, r)| r.states == axes)
+            .map(|(route, _)| route.points.clone()),
     };
     Ok(reachbc::plot::write_plan(path, &plot)?)
 }

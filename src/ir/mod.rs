@@ -6,7 +6,9 @@
 mod plan;
 mod span;
 
-pub use plan::{Plan, Reflection, SafeController, ScenarioSpec, Symmetries};
+pub use plan::{
+    CostWeights, Plan, Proposals, Reflection, RouteSpec, SafeController, ScenarioSpec, Symmetries,
+};
 pub use span::Span;
 
 use crate::symbolic::expr::Expr;

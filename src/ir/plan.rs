@@ -60,6 +60,58 @@ pub struct ScenarioSpec {
     pub clearance: Rational,
 }
 
+/// A global reference for a plan's proposals: a shortest grid route in
+/// the plane of two states, around the obstacles inflated by a clearance,
+/// from the start to the target's centre, computed once per layout.
+#[derive(Clone, Debug)]
+pub struct RouteSpec {
+    /// The two states of the plane (e.g. `x`, `y`).
+    pub states: (usize, usize),
+    /// How far the route keeps from every obstacle.
+    pub clearance: Rational,
+    /// The grid's cell side.
+    pub cell: Rational,
+    /// The waypoint a step aims for: this far along the route beyond the
+    /// route point nearest to the state.
+    pub ahead: Rational,
+    /// Parameters of the base controller rebound to the waypoint's
+    /// coordinates, so that the base controller tracks the route:
+    /// `(parameter name, state index)`.
+    pub reference: Vec<(String, usize)>,
+}
+
+/// Weights of the cost that ranks a step's candidate inputs (lower first).
+#[derive(Clone, Debug)]
+pub struct CostWeights {
+    /// Distance from the step's end to the waypoint (or the target).
+    pub progress: Rational,
+    /// The inverse of the step's least distance to an obstacle.
+    pub clearance: Rational,
+    /// The change of the inputs from the last applied ones, each scaled by
+    /// its range.
+    pub smoothness: Rational,
+}
+
+/// Obstacle-aware proposals: besides the base controller's inputs, a fan
+/// of constant inputs is tried at every step, ranked by a cost; the
+/// certificate layer still decides what is applied.
+#[derive(Clone, Debug)]
+pub struct Proposals {
+    /// Values tried per input (input index, values): their product is the
+    /// fan.
+    pub fan: Vec<(usize, Vec<Rational>)>,
+    /// The global reference, if any.
+    pub route: Option<RouteSpec>,
+    /// The ranking cost.
+    pub cost: CostWeights,
+    /// Apply a step only when a candidate of the next step, from the end
+    /// of this one, is certified too.
+    pub lookahead: bool,
+    /// At most this many candidates are certified per step (in rank
+    /// order), and per lookahead.
+    pub attempts: usize,
+}
+
 /// One online planning scenario.
 #[derive(Clone, Debug)]
 pub struct Plan {
@@ -87,6 +139,9 @@ pub struct Plan {
     pub symmetries: Symmetries,
     /// The random scenario suite, if declared.
     pub scenarios: Option<ScenarioSpec>,
+    /// Obstacle-aware proposals, if declared (else the base controller,
+    /// then the safe controllers, as in the paper).
+    pub proposals: Option<Proposals>,
     /// Where it is declared.
     pub span: Span,
 }

@@ -20,6 +20,8 @@
 //! time-augmented certificate ([`crate::model::time_augmented`]) and falls
 //! back to the working-region mode, saying so, when none is found in time.
 
+pub mod route;
+
 use crate::exec::function::CompileError;
 use crate::exec::interval::Interval;
 use crate::ir::{Mode, Plan, Problem, Shape, Spec};
@@ -214,6 +216,11 @@ pub struct Attempt {
     /// or the nearest obstacle's centre.
     #[serde(skip)]
     pub unsafe_point: Option<Vec<f64>>,
+    /// With proposals and lookahead: whether a candidate of the next step,
+    /// from this step's end, was certified too (`None`: not checked).
+    pub recoverable: Option<bool>,
+    /// With proposals: the candidate's ranking cost (lower first).
+    pub cost: Option<f64>,
 }
 
 /// One planning step.
@@ -256,6 +263,10 @@ pub struct PlanRun {
     pub final_state: Vec<f64>,
 }
 
+/// An attempt made by a lookahead: the state it started from, its inputs
+/// and the attempt.
+type LookedAhead = (Vec<f64>, Vec<f64>, Attempt);
+
 /// A box obstacle: `(state, lo, hi)` bounds.
 pub type BoxObstacle = Vec<(usize, f64, f64)>;
 
@@ -281,6 +292,15 @@ pub struct Planner<'a> {
     /// Obstacle components: membership formula and bounding box.
     components: Vec<Component>,
     options: PlanOptions,
+    /// The global reference of the proposals, when declared and found.
+    route: Option<route::Route>,
+    /// The target's membership formula.
+    target: Option<Formula>,
+    /// The target's bounding box, per state (for ranking).
+    target_box: Option<Vec<Option<(f64, f64)>>>,
+    /// Attempts made by the last lookahead, by state and inputs, so that
+    /// the next step does not certify them again.
+    looked_ahead: std::cell::RefCell<Vec<LookedAhead>>,
 }
 
 fn q(v: f64) -> Rational {
@@ -389,7 +409,7 @@ impl<'a> Planner<'a> {
                 None => (None, Vec::new()),
             },
         };
-        let components = components
+        let components: Vec<Component> = components
             .iter()
             .map(|&c| {
                 let bounds = formula::bounding_box(&s, c)
@@ -435,6 +455,18 @@ impl<'a> Planner<'a> {
                 net.meta.problem, plan.name, problem.name
             )));
         }
+        let route = plan
+            .proposals
+            .as_ref()
+            .and_then(|p| p.route.as_ref())
+            .and_then(|r| global_route(&s, plan, &problem, r, &components));
+        let target = plan.target.map(|t| formula::membership(&s, t));
+        let target_box = plan.target.map(|t| {
+            formula::bounding_box(&s, t)
+                .iter()
+                .map(|side| side.as_ref().map(|(l, h)| (to_f64(l), to_f64(h))))
+                .collect()
+        });
         Ok(Planner {
             spec: s,
             plan,
@@ -447,6 +479,10 @@ impl<'a> Planner<'a> {
             obstacles: obstacle_set,
             components,
             options,
+            route,
+            target,
+            target_box,
+            looked_ahead: std::cell::RefCell::new(Vec::new()),
         })
     }
 
@@ -479,7 +515,17 @@ impl<'a> Planner<'a> {
                 break;
             }
             let t0 = Instant::now();
-            let attempts = self.step(&state, k)?;
+            let last_inputs = steps
+                .last()
+                .and_then(Step::applied)
+                .map(|a: &Attempt| a.inputs.iter().map(|(_, v)| *v).collect::<Vec<f64>>());
+            let attempts = match &self.plan.proposals {
+                Some(props) => {
+                    let last = k + 1 == steps_total;
+                    self.proposal_step(&state, k, last_inputs.as_deref(), props, last)?
+                }
+                None => self.step(&state, k)?,
+            };
             let mut done = Step {
                 index: k,
                 time: k as f64 * step,
@@ -547,6 +593,18 @@ impl<'a> Planner<'a> {
         if certified {
             return Ok(attempts);
         }
+        self.safe_controllers(state, k, &mut attempts)?;
+        Ok(attempts)
+    }
+
+    /// The safe controllers, in order until one is certified, each steering
+    /// from the unsafe point of the latest failed attempt.
+    fn safe_controllers(
+        &self,
+        state: &[f64],
+        k: usize,
+        attempts: &mut Vec<Attempt>,
+    ) -> Result<(), PlanError> {
         for safe in &self.plan.safe {
             let point = attempts.iter().rev().find_map(|a| a.unsafe_point.clone());
             let Some(point) = point else {
@@ -566,7 +624,331 @@ impl<'a> Planner<'a> {
                 break;
             }
         }
+        Ok(())
+    }
+
+    /// The global reference, if the plan declares one and a route was found.
+    pub fn route(&self) -> Option<&route::Route> {
+        self.route.as_ref()
+    }
+
+    /// One step with proposals: the candidates in rank order (at most
+    /// `attempts` of them) until one is certified and, with lookahead, has
+    /// a certified candidate of the next step from its end; else the safe
+    /// controllers; else the best certified candidate whose next step
+    /// could not be certified (applying it risks a later stop, never a
+    /// collision: every applied step is certified).
+    fn proposal_step(
+        &self,
+        state: &[f64],
+        k: usize,
+        last_inputs: Option<&[f64]>,
+        props: &crate::ir::Proposals,
+        last_step: bool,
+    ) -> Result<Vec<Attempt>, PlanError> {
+        let cached = std::mem::take(&mut *self.looked_ahead.borrow_mut());
+        let mut attempts: Vec<Attempt> = Vec::new();
+        let ranked = self.ranked(state, last_inputs, props)?;
+        // First the predictions alone, in rank order; then the best
+        // candidate again with repair.
+        let passes = ranked
+            .iter()
+            .take(props.attempts)
+            .map(|c| (c, false))
+            .chain(ranked.first().map(|c| (c, true)));
+        for ((name, u, cost), repair) in passes {
+            let mut a = match cached.iter().find(|(s, v, _)| s == state && v == u) {
+                Some((_, _, a)) if !repair || a.certified => a.clone(),
+                _ => self.attempt_with(name, u.clone(), state, k, repair)?,
+            };
+            a.cost = Some(*cost);
+            if a.certified && props.lookahead && !last_step && !self.reaches_target(&a.centre) {
+                let end = a.centre.last().to_vec();
+                let inputs: Vec<f64> = a.inputs.iter().map(|(_, v)| *v).collect();
+                a.recoverable = Some(self.next_is_certified(&end, k + 1, &inputs, props)?);
+            }
+            let done = a.certified && a.recoverable != Some(false);
+            attempts.push(a);
+            if done {
+                return Ok(attempts);
+            }
+        }
+        self.looked_ahead.borrow_mut().clear();
+        self.safe_controllers(state, k, &mut attempts)?;
+        if attempts.last().is_some_and(|a| a.certified) {
+            return Ok(attempts);
+        }
+        if let Some(i) = attempts.iter().position(|a| a.certified) {
+            let a = attempts.remove(i);
+            attempts.push(a);
+        }
         Ok(attempts)
+    }
+
+    /// Whether some candidate of step `k` from `state` is certified (in
+    /// rank order, at most `attempts` of them); the attempts are kept for
+    /// the next step.
+    fn next_is_certified(
+        &self,
+        state: &[f64],
+        k: usize,
+        last_inputs: &[f64],
+        props: &crate::ir::Proposals,
+    ) -> Result<bool, PlanError> {
+        for (name, u, _) in self
+            .ranked(state, Some(last_inputs), props)?
+            .into_iter()
+            .take(props.attempts)
+        {
+            let a = self.attempt_with(&name, u.clone(), state, k, false)?;
+            let certified = a.certified;
+            self.looked_ahead.borrow_mut().push((state.to_vec(), u, a));
+            if certified {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// Whether a trajectory enters the target.
+    fn reaches_target(&self, path: &Trajectory) -> bool {
+        self.target.as_ref().is_some_and(|target| {
+            (0..path.len()).any(|n| target.holds_at(path.state(n), &self.spec.states))
+        })
+    }
+
+    /// The candidate inputs of a step from `state`, clamped to the family,
+    /// without duplicates and without those whose centre trajectory meets
+    /// an obstacle, with their costs, cheapest first: the base controller's
+    /// (tracking the route's waypoint when there is one) and the fan.
+    fn ranked(
+        &self,
+        state: &[f64],
+        last_inputs: Option<&[f64]>,
+        props: &crate::ir::Proposals,
+    ) -> Result<Vec<(String, Vec<f64>, f64)>, PlanError> {
+        let here = props
+            .route
+            .as_ref()
+            .map(|r| (state[r.states.0], state[r.states.1]));
+        let (goal, bind) = match (&self.route, &props.route, here) {
+            (Some(route), Some(r), Some(p)) => {
+                let w = route.waypoint(p, to_f64(&r.ahead));
+                let bind: Vec<(String, f64)> = r
+                    .reference
+                    .iter()
+                    .map(|(name, i)| (name.clone(), if *i == r.states.0 { w.0 } else { w.1 }))
+                    .collect();
+                (Some((r.states, w)), bind)
+            }
+            _ => (None, Vec::new()),
+        };
+        let base = &self.spec.controllers[self.plan.base];
+        let u_base = self.inputs_of(base.parametric.as_slice(), &bind, state)?;
+        let mut candidates = vec![("base".to_string(), u_base.clone())];
+        let mut fan: Vec<Vec<f64>> = vec![u_base.clone()];
+        for (i, values) in &props.fan {
+            fan = fan
+                .iter()
+                .flat_map(|u| {
+                    values.iter().map(move |v| {
+                        let mut w = u.clone();
+                        w[*i] = to_f64(v);
+                        w
+                    })
+                })
+                .collect();
+        }
+        if !props.fan.is_empty() {
+            candidates.extend(fan.into_iter().map(|u| ("fan".to_string(), u)));
+        }
+        let ranges = self.input_ranges();
+        let target_centre = self.target_centre();
+        // The distance to go from a state: along the route, else straight to
+        // the target's centre (0 without a target).
+        let to_go = |x: &[f64]| -> f64 {
+            match (&goal, &self.route, &target_centre) {
+                (Some(((a, b), _)), Some(route), _) => route.to_go((x[*a], x[*b])),
+                (_, _, Some(c)) => x
+                    .iter()
+                    .zip(c)
+                    .filter_map(|(v, c)| c.map(|c| (v - c).powi(2)))
+                    .sum::<f64>()
+                    .sqrt(),
+                _ => 0.0,
+            }
+        };
+        // Clamped to the family (as an attempt would), without duplicates.
+        let mut clamped: Vec<(String, Vec<f64>)> = Vec::new();
+        for (name, u) in candidates {
+            let u = Canonical::of(&self.spec, self.plan, &self.problem, state, &u)
+                .inputs_original
+                .clone();
+            if !clamped.iter().any(|(_, v)| *v == u) {
+                clamped.push((name, u));
+            }
+        }
+        let fan_inputs: Vec<Vec<f64>> = clamped.iter().map(|(_, u)| u.clone()).collect();
+        let w = &props.cost;
+        let (wp, wc, ws) = (
+            to_f64(&w.progress),
+            to_f64(&w.clearance),
+            to_f64(&w.smoothness),
+        );
+        let mut out: Vec<(String, Vec<f64>, f64)> = Vec::new();
+        for (name, u) in clamped {
+            let p = held_values(&self.field.inputs, &self.spec.inputs, &u);
+            let field = Field::new(self.field.function.as_ref(), p);
+            // A coarse centre (a 100th of the step) ranks; the attempt
+            // simulates the applied one densely.
+            let centre = integrate(
+                &field,
+                state,
+                to_f64(&self.plan.step),
+                Method::Rk4 {
+                    step: to_f64(&self.plan.step) / 100.0,
+                },
+            )?;
+            if (0..centre.len()).any(|n| self.near_obstacle(centre.state(n))) {
+                continue;
+            }
+            // Progress: the least distance to go after this step and one
+            // more from the fan (coarse rollouts), so that a step that
+            // overshoots the goal or ends facing away from it ranks low.
+            let progress = if self.near_target(&centre) {
+                0.0
+            } else {
+                self.two_step_to_go(centre.last(), &fan_inputs, &to_go)?
+            };
+            let clearance = (0..centre.len())
+                .map(|n| self.obstacle_distance(centre.state(n)))
+                .fold(f64::INFINITY, f64::min);
+            let smooth = last_inputs.map_or(0.0, |prev| {
+                u.iter()
+                    .zip(prev)
+                    .zip(&ranges)
+                    .map(|((a, b), r)| (a - b).abs() / r)
+                    .sum()
+            });
+            let cost = wp * progress + wc / clearance.max(0.05) + ws * smooth;
+            out.push((name, u, cost));
+        }
+        out.sort_by(|a, b| a.2.total_cmp(&b.2));
+        Ok(out)
+    }
+
+    /// The least distance to go after one more step from `state` under one
+    /// of `inputs` (already clamped to the family), each simulated coarsely (RK4 at
+    /// a 40th of the step) and dropped when it meets an obstacle; 0.5 for
+    /// one that enters the target. Without a safe next step, the distance
+    /// from `state` plus a penalty of 10: a dead end.
+    fn two_step_to_go(
+        &self,
+        state: &[f64],
+        inputs: &[Vec<f64>],
+        to_go: &dyn Fn(&[f64]) -> f64,
+    ) -> Result<f64, PlanError> {
+        let step = to_f64(&self.plan.step);
+        let mut best = f64::INFINITY;
+        for u in inputs {
+            let p = held_values(&self.field.inputs, &self.spec.inputs, u);
+            let field = Field::new(self.field.function.as_ref(), p);
+            let path = integrate(&field, state, step, Method::Rk4 { step: step / 40.0 })?;
+            if (0..path.len()).any(|n| self.near_obstacle(path.state(n))) {
+                continue;
+            }
+            let d = if self.near_target(&path) {
+                0.5
+            } else {
+                to_go(path.last())
+            };
+            best = best.min(d);
+        }
+        Ok(if best.is_finite() {
+            best
+        } else {
+            to_go(state) + 10.0
+        })
+    }
+
+    /// Whether `x` is in an obstacle component's bounding box: the ranking's
+    /// fast test (exact for box obstacles, and never the safety check).
+    fn near_obstacle(&self, x: &[f64]) -> bool {
+        self.components.iter().any(|(_, bounds)| {
+            x.iter().zip(bounds).all(|(v, b)| match b {
+                Some((lo, hi)) => lo <= v && v <= hi,
+                None => true,
+            })
+        })
+    }
+
+    /// Whether a trajectory enters the target's bounding box (for ranking).
+    fn near_target(&self, path: &Trajectory) -> bool {
+        let Some(bounds) = &self.target_box else {
+            return false;
+        };
+        (0..path.len()).any(|n| {
+            path.state(n).iter().zip(bounds).all(|(v, b)| match b {
+                Some((lo, hi)) => lo <= v && v <= hi,
+                None => true,
+            })
+        })
+    }
+
+    /// The least distance from `x` to an obstacle component's bounding
+    /// box (over the states it bounds); infinite without obstacles.
+    fn obstacle_distance(&self, x: &[f64]) -> f64 {
+        self.components
+            .iter()
+            .map(|(_, bounds)| {
+                x.iter()
+                    .zip(bounds)
+                    .map(|(v, b)| match b {
+                        Some((lo, hi)) => (lo - v).max(v - hi).max(0.0).powi(2),
+                        None => 0.0,
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The width of each input's family range after reflection (1 where
+    /// none is declared), for the smoothness cost.
+    fn input_ranges(&self) -> Vec<f64> {
+        let reflected = self.plan.symmetries.reflect.as_ref();
+        (0..self.spec.inputs.len())
+            .map(|i| {
+                let r = self.problem.family.as_ref().and_then(|f| {
+                    f.inputs
+                        .iter()
+                        .find(|(j, _, _)| *j == i)
+                        .map(|(_, lo, hi)| (to_f64(lo), to_f64(hi)))
+                });
+                match r {
+                    Some((lo, hi)) => {
+                        let mirrored = reflected.is_some_and(|m| m.inputs.contains(&i));
+                        let w = if mirrored {
+                            2.0 * hi.abs().max(lo.abs())
+                        } else {
+                            hi - lo
+                        };
+                        if w > 0.0 { w } else { 1.0 }
+                    }
+                    None => 1.0,
+                }
+            })
+            .collect()
+    }
+
+    /// The target's bounding-box centre, per state (`None` where unbounded).
+    fn target_centre(&self) -> Option<Vec<Option<f64>>> {
+        self.plan.target.map(|t| {
+            formula::bounding_box(&self.spec, t)
+                .iter()
+                .map(|s| s.as_ref().map(|(l, h)| 0.5 * (to_f64(l) + to_f64(h))))
+                .collect()
+        })
     }
 
     /// The centre of the obstacle component nearest to the path (by the
@@ -655,6 +1037,19 @@ impl<'a> Planner<'a> {
         state: &[f64],
         k: usize,
     ) -> Result<Attempt, PlanError> {
+        self.attempt_with(controller, u, state, k, true)
+    }
+
+    /// [`Self::attempt`], with CEGIS repair of a failed prediction only when
+    /// `repair` (or when there is no MetaNN: then search is the only path).
+    fn attempt_with(
+        &self,
+        controller: &str,
+        u: Vec<f64>,
+        state: &[f64],
+        k: usize,
+        repair: bool,
+    ) -> Result<Attempt, PlanError> {
         let step = self.step_instance(state, u, k)?;
         let attempt = Attempt {
             controller: controller.to_string(),
@@ -681,8 +1076,10 @@ impl<'a> Planner<'a> {
             barrier: None,
             variables: self.spec.states.clone(),
             unsafe_point: None,
+            recoverable: None,
+            cost: None,
         };
-        let attempt = self.working_region(&step, attempt)?;
+        let attempt = self.working_region(&step, attempt, repair || self.net.is_none())?;
         if self.options.mode != HorizonMode::SoundHorizon {
             return Ok(attempt);
         }
@@ -775,6 +1172,7 @@ impl<'a> Planner<'a> {
         &self,
         step: &StepInstance,
         mut attempt: Attempt,
+        repair: bool,
     ) -> Result<Attempt, PlanError> {
         let mut times = AttemptTimes::default();
         attempt.mode = HorizonMode::WorkingRegion;
@@ -799,6 +1197,13 @@ impl<'a> Planner<'a> {
             }
             Err(not) => not,
         };
+        if !repair {
+            attempt.reason = Some("the prediction was not proved (no repair on this pass)".into());
+            attempt.report = last_report;
+            attempt.times = times;
+            attempt.times.total = step.start.elapsed().as_secs_f64();
+            return Ok(attempt);
+        }
         let t = Instant::now();
         // Unseeded: seeding CEGIS with the failed prediction (its objective
         // then stays near it) certified fewer plan steps in the collision
@@ -1070,6 +1475,48 @@ impl<'a> Planner<'a> {
         attempt.tube = Some(tube());
         Ok(())
     }
+}
+
+/// The plan's global route (see [`route`]) over the domain's bounds in the
+/// route's plane, around the obstacle components' bounding boxes, from the
+/// start to the target's centre; `None` without a target, without finite
+/// domain bounds in that plane, or when no route exists.
+fn global_route(
+    spec: &Spec,
+    plan: &Plan,
+    problem: &Problem,
+    r: &crate::ir::RouteSpec,
+    components: &[Component],
+) -> Option<route::Route> {
+    let (a, b) = r.states;
+    let side = |set: usize, i: usize| -> Option<(f64, f64)> {
+        formula::bounding_box(spec, set)
+            .get(i)
+            .cloned()
+            .flatten()
+            .map(|(l, h)| (to_f64(&l), to_f64(&h)))
+    };
+    let (xa, xb) = (side(problem.domain, a)?, side(problem.domain, b)?);
+    let target = plan.target?;
+    let (ta, tb) = (side(target, a)?, side(target, b)?);
+    let obstacles: Vec<route::Rect> = components
+        .iter()
+        .filter_map(|(_, bounds)| {
+            let (pa, pb) = (
+                bounds.get(a).copied().flatten()?,
+                bounds.get(b).copied().flatten()?,
+            );
+            Some([(pa.0, pb.0), (pa.1, pb.1)])
+        })
+        .collect();
+    route::plan_route(
+        &[(xa.0, xb.0), (xa.1, xb.1)],
+        &obstacles,
+        to_f64(&r.clearance),
+        to_f64(&r.cell),
+        (to_f64(&plan.start[a]), to_f64(&plan.start[b])),
+        (0.5 * (ta.0 + ta.1), 0.5 * (tb.0 + tb.1)),
+    )
 }
 
 fn bloat_value(b: Bloat) -> f64 {

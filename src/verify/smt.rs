@@ -119,9 +119,84 @@ fn split_top(s: &str) -> Option<(&str, &str)> {
     None
 }
 
+/// How long past a query's deadline its caller waits for Z3 to honour the
+/// watchdog's interrupt before abandoning the query.
+const ABANDON_GRACE: Duration = Duration::from_millis(50);
+
+/// A query for a Z3 worker thread, with where to send its outcome.
+struct Job {
+    formula: Formula,
+    vars: Vec<String>,
+    timeout: Duration,
+    reply: std::sync::mpsc::Sender<Option<SmtOutcome>>,
+}
+
+/// Idle Z3 worker threads (each keeps its Z3 context between queries).
+fn idle_workers() -> &'static std::sync::Mutex<Vec<std::sync::mpsc::Sender<Job>>> {
+    static IDLE: std::sync::OnceLock<std::sync::Mutex<Vec<std::sync::mpsc::Sender<Job>>>> =
+        std::sync::OnceLock::new();
+    IDLE.get_or_init(Default::default)
+}
+
+/// A worker thread that runs queries until its channel closes.
+fn spawn_worker() -> Option<std::sync::mpsc::Sender<Job>> {
+    let (tx, rx) = std::sync::mpsc::channel::<Job>();
+    std::thread::Builder::new()
+        .name("z3-query".into())
+        .stack_size(256 << 20)
+        .spawn(move || {
+            for job in rx {
+                let _ = job
+                    .reply
+                    .send(check_here(&job.formula, &job.vars, job.timeout));
+            }
+        })
+        .ok()?;
+    Some(tx)
+}
+
 /// Decides `formula` (polynomial) over the real variables `vars`.
 /// Returns `None` if the formula is not polynomial.
+///
+/// The query runs on a worker thread, and the caller waits at most the
+/// timeout and a short grace: Z3 4.8 has been seen (in a fuzz run) to
+/// ignore the watchdog's interrupt inside a call for more than half an
+/// hour, so a call that does not return in time is abandoned and reported
+/// `unknown`; its worker is not reused, and ends when Z3 returns.
 pub fn check(formula: &Formula, vars: &[String], timeout: Duration) -> Option<SmtOutcome> {
+    let idle = idle_workers()
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .pop();
+    let Some(worker) = idle.or_else(spawn_worker) else {
+        return check_here(formula, vars, timeout);
+    };
+    let (reply, answer) = std::sync::mpsc::channel();
+    let job = Job {
+        formula: formula.clone(),
+        vars: vars.to_vec(),
+        timeout,
+        reply,
+    };
+    if worker.send(job).is_err() {
+        return check_here(formula, vars, timeout);
+    }
+    match answer.recv_timeout(timeout + ABANDON_GRACE) {
+        Ok(outcome) => {
+            idle_workers()
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .push(worker);
+            outcome
+        }
+        Err(_) => Some(SmtOutcome::Unknown(
+            "timeout (Z3 did not stop at its interrupt; the query was abandoned)".into(),
+        )),
+    }
+}
+
+/// [`check`] on the calling thread.
+fn check_here(formula: &Formula, vars: &[String], timeout: Duration) -> Option<SmtOutcome> {
     let terms = Terms {
         vars: vars
             .iter()

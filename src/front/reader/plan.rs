@@ -5,8 +5,8 @@
 
 use super::{Node, Reader};
 use crate::ir::{
-    Controller, InputLaw, Plan, Problem, Reflection, SafeController, ScenarioSpec, SetDef,
-    Symmetries,
+    Controller, CostWeights, InputLaw, Plan, Problem, Proposals, Reflection, RouteSpec,
+    SafeController, ScenarioSpec, SetDef, Symmetries,
 };
 use crate::symbolic::rational::{Rational, sign};
 
@@ -23,10 +23,14 @@ const PLAN_KEYS: &[&str] = &[
     "target",
     "symmetries",
     "scenarios",
+    "proposals",
 ];
 const SAFE_KEYS: &[&str] = &["controller", "reference"];
 const SYMMETRY_KEYS: &[&str] = &["shift", "reflect", "period"];
 const SCENARIO_KEYS: &[&str] = &["count", "seed", "obstacles", "size", "region", "clearance"];
+const PROPOSAL_KEYS: &[&str] = &["inputs", "route", "cost", "lookahead", "attempts"];
+const ROUTE_KEYS: &[&str] = &["states", "clearance", "cell", "ahead", "reference"];
+const COST_KEYS: &[&str] = &["progress", "clearance", "smoothness"];
 
 impl Reader {
     #[allow(clippy::too_many_arguments)]
@@ -221,6 +225,10 @@ impl Reader {
                 Some(n) => self.scenario_spec(n, states).map(Some),
                 None => Some(None),
             };
+            let proposals = match f.get("proposals") {
+                Some(n) => self.proposals(n, states, inputs, parameters).map(Some),
+                None => Some(None),
+            };
             if let (
                 Some(problem),
                 Some(base),
@@ -233,9 +241,10 @@ impl Reader {
                 Ok(target),
                 Some(symmetries),
                 Some(scenarios),
+                Some(proposals),
             ) = (
                 problem, base, safe_ok, start, sensing, horizon, step, obstacles, target,
-                symmetries, scenarios,
+                symmetries, scenarios, proposals,
             ) {
                 out.push(Plan {
                     name,
@@ -250,6 +259,7 @@ impl Reader {
                     target,
                     symmetries,
                     scenarios,
+                    proposals,
                     span: k.span,
                 });
             }
@@ -360,6 +370,156 @@ impl Reader {
             size: size?,
             region: region?,
             clearance: clearance?,
+        })
+    }
+
+    /// `proposals:`: the fan of candidate inputs, the route, the cost and
+    /// the lookahead, each with its default.
+    fn proposals(
+        &mut self,
+        node: &Node,
+        states: &[String],
+        inputs: &[String],
+        parameters: &[(String, Rational)],
+    ) -> Option<Proposals> {
+        let f = self.fields(node, "`proposals`", PROPOSAL_KEYS)?;
+        let mut fan = Vec::new();
+        if let Some(n) = f.get("inputs") {
+            let e = self.entries(n, "`proposals.inputs`")?;
+            for (name, k, v) in &e.entries {
+                let Some(i) = inputs.iter().position(|x| x == name) else {
+                    self.err(k.span, format!("`{name}` is not an input"));
+                    return None;
+                };
+                let mut values = Vec::new();
+                for item in self.list(v, "the values of an input")? {
+                    values.push(self.number(item, "an input value")?);
+                }
+                if values.is_empty() {
+                    self.err(v.span, format!("no values for `{name}`"));
+                    return None;
+                }
+                fan.push((i, values));
+            }
+        }
+        let non_negative = |r: &mut Reader, f: &super::Fields<'_>, key: &str, default: i64| {
+            let Some(n) = f.get(key) else {
+                return Some(Rational::from_integer(default.into()));
+            };
+            let q = r.number(n, &format!("`{key}`"))?;
+            if sign(&q) < 0 {
+                r.err(n.span, format!("`{key}` must not be negative, found {q}"));
+                return None;
+            }
+            Some(q)
+        };
+        let route = match f.get("route") {
+            None => None,
+            Some(n) => {
+                let rf = self.fields(n, "`route`", ROUTE_KEYS)?;
+                let sn = self.required(&rf, "states", "`route`")?;
+                let names = self.list(sn, "`route.states`")?;
+                if names.len() != 2 {
+                    self.err(
+                        sn.span,
+                        "`route.states` names two states (the plane of the route)",
+                    );
+                    return None;
+                }
+                let mut idx = Vec::new();
+                for item in names {
+                    let s = self.scalar(item, "a state name")?;
+                    idx.push(self.state_index(states, s, item.span)?);
+                }
+                let clearance = non_negative(self, &rf, "clearance", 0)?;
+                let positive = |r: &mut Reader, key: &str, default: (i64, i64)| {
+                    let Some(n) = rf.get(key) else {
+                        return Some(Rational::new(default.0.into(), default.1.into()));
+                    };
+                    let q = r.number(n, &format!("`{key}`"))?;
+                    if sign(&q) <= 0 {
+                        r.err(n.span, format!("`{key}` must be positive, found {q}"));
+                        return None;
+                    }
+                    Some(q)
+                };
+                let cell = positive(self, "cell", (1, 4))?;
+                let ahead = positive(self, "ahead", (2, 1))?;
+                let mut reference = Vec::new();
+                if let Some(rn) = rf.get("reference") {
+                    let e = self.entries(rn, "`route.reference`")?;
+                    for (pname, pk, pv) in &e.entries {
+                        if !parameters.iter().any(|(q, _)| q == pname) {
+                            self.err(pk.span, format!("`{pname}` is not a parameter"));
+                            return None;
+                        }
+                        let st = self.scalar(pv, "a state name")?;
+                        reference.push((pname.to_string(), self.state_index(states, st, pv.span)?));
+                    }
+                }
+                Some(RouteSpec {
+                    states: (idx[0], idx[1]),
+                    clearance,
+                    cell,
+                    ahead,
+                    reference,
+                })
+            }
+        };
+        let cost = match f.get("cost") {
+            None => CostWeights {
+                progress: Rational::from_integer(1.into()),
+                clearance: Rational::from_integer(1.into()),
+                smoothness: Rational::new(1.into(), 10.into()),
+            },
+            Some(n) => {
+                let cf = self.fields(n, "`cost`", COST_KEYS)?;
+                CostWeights {
+                    progress: non_negative(self, &cf, "progress", 1)?,
+                    clearance: non_negative(self, &cf, "clearance", 1)?,
+                    smoothness: match cf.get("smoothness") {
+                        Some(_) => non_negative(self, &cf, "smoothness", 0)?,
+                        None => Rational::new(1.into(), 10.into()),
+                    },
+                }
+            }
+        };
+        let lookahead = match f.get("lookahead") {
+            None => true,
+            Some(n) => match self.scalar(n, "`lookahead`")? {
+                "true" => true,
+                "false" => false,
+                other => {
+                    self.err(
+                        n.span,
+                        format!("`lookahead` is `true` or `false`, found `{other}`"),
+                    );
+                    return None;
+                }
+            },
+        };
+        let attempts = match f.get("attempts") {
+            None => 4,
+            Some(n) => {
+                let q = self.number(n, "`attempts`")?;
+                match crate::symbolic::rational::as_small_integer(&q) {
+                    Some(v) if (1..=64).contains(&v) => v as usize,
+                    _ => {
+                        self.err(
+                            n.span,
+                            format!("`attempts` must be an integer from 1 to 64, found {q}"),
+                        );
+                        return None;
+                    }
+                }
+            }
+        };
+        Some(Proposals {
+            fan,
+            route,
+            cost,
+            lookahead,
+            attempts,
         })
     }
 }
