@@ -10,6 +10,8 @@
 #   scripts/plan_model.sh              # 4 rounds
 #   ROUNDS=2 OUT=/tmp/pm scripts/plan_model.sh
 #   MEMBERS=1 INTERIOR=0 scripts/plan_model.sh   # one network, tightest certificates
+#   SPEC=spec/double_integrator.yaml NAME=double_integrator_plan_step COUNT=800 REFINE=800 ROUNDS=1 MEMBERS=2 \
+#     OUT=target/di-model scripts/plan_model.sh   # another spec's `plan_step` family
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ -n "${REACHBC_BIN:-}" ]; then
@@ -24,18 +26,21 @@ members=${MEMBERS:-4}
 interior=${INTERIOR:-0.3}
 out=${OUT:-target/plan-model}
 mkdir -p "$out"
-spec=spec/car.yaml
+spec=${SPEC:-spec/car.yaml}
+name=${NAME:-car_plan_step}
+count=${COUNT:-1500}
+refine=${REFINE:-2000}
 rm -f "$out/data.jsonl"
-$bin dataset $spec -p plan_step --count 1500 --augment 1 --interior $interior --out "$out/data.jsonl" --json > "$out/dataset.json"
-$bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --json > "$out/train0.json"
+$bin dataset $spec -p plan_step --count $count --augment 1 --interior $interior --out "$out/data.jsonl" --json > "$out/dataset.json"
+$bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/$name" --json > "$out/train0.json"
 for r in $(seq 1 "$rounds"); do
   rm -f "$out/refine$r.jsonl"
-  $bin dataset $spec -p plan_step --count 2000 --random --seed $((200 + r)) \
-    --seed-model "$out/car_plan_step" --seed-weight 5 --interior $interior --out "$out/refine$r.jsonl" --json > "$out/refine$r.json"
+  $bin dataset $spec -p plan_step --count $refine --random --seed $((200 + r)) \
+    --seed-model "$out/$name" --seed-weight 5 --interior $interior --out "$out/refine$r.jsonl" --json > "$out/refine$r.json"
   cat "$out/refine$r.jsonl" >> "$out/data.jsonl"
   m=1
   [ "$r" = "$rounds" ] && m=$members
-  $bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/car_plan_step" --members $m --stop-on total \
+  $bin train $spec -p plan_step --dataset "$out/data.jsonl" --out "$out/$name" --members $m --stop-on total \
     --json > "$out/train$r.json"
 done
-$bin evaluate $spec -p plan_step --model "$out/car_plan_step" --tests 300 --seed 1 --json | tee "$out/evaluate.json"
+$bin evaluate $spec -p plan_step --model "$out/$name" --tests 300 --seed 1 --json | tee "$out/evaluate.json"

@@ -218,3 +218,42 @@ plans:
       size: [0.5, 1.5]
       region: {x: [1, 9], y: [1, 9]}
       clearance: 1.5
+  passages:
+    problem: plan_step
+    base: drive
+    safe:
+      - controller: evade
+        reference: {xu: x, yu: y}
+    start: {x: 0, y: 0, theta: 0.8}
+    sensing: {x: 0.05, y: 0.05, theta: 0.01}
+    horizon: 20
+    step: 2
+    obstacles: obstacles
+    target: target
+    symmetries:
+      shift: [x, y]
+      reflect: [y, theta, omega]
+      period: {theta: 6.283185307179586}
+    proposals:
+      inputs: {v: [1, 2, 3, 4], omega: [-0.5, -0.25, 0, 0.25, 0.5]}
+      route:
+        states: [x, y]
+        clearance: 0.6
+        cell: 0.25
+        ahead: 2.5
+        reference: {xr: x, yr: y}
+      cost: {progress: 1, clearance: 0.5, smoothness: 0.1}
+      lookahead: true
+      attempts: 4
+    # Narrow passages: two walls across the plane, each with one gap of
+    # 1.5 to 2 turning radii (the family's least radius is 2: v = 1,
+    # omega = 0.5).
+    scenarios:
+      count: 100
+      seed: 2
+      obstacles: 0
+      walls: 2
+      gap: [3, 4]
+      thickness: 0.5
+      region: {x: [2, 8], y: [2, 8]}
+      clearance: 1.5

@@ -1,6 +1,7 @@
-# A second vehicle for the planner (issue 17): a point mass accelerated in
-# the plane. Its `routed` plan uses the same obstacle-aware proposals as
-# the car's, with CEGIS certificates (no MetaNN is bundled for it).
+# A second vehicle for the planner: a point mass accelerated in the plane.
+# Its `routed` plan uses the same obstacle-aware proposals as the car's; its
+# MetaNN is models/double_integrator_plan_step (made by
+# scripts/plan_model.sh, see its header).
 system:
   name: double_integrator
   description: A point mass in the plane, accelerated by two inputs.

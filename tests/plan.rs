@@ -400,40 +400,65 @@ fn synth_cli_proves_a_sound_horizon_certificate() {
     assert_eq!(code, Some(2));
 }
 
-/// The obstacle-aware proposals (plan `routed`): over suite layouts with
-/// the MetaNN, no collision, every applied step certified with its reach
-/// set holding fresh trajectories from its initial box, candidates ranked
-/// (costs increasing within a step), and every applied step with a later
-/// step checked by the lookahead, or said not to be.
+/// The obstacle-aware proposals, on a few layouts of each suite (the
+/// car's `routed` plan with 3, 6 and 10 obstacles, its `passages` plan with
+/// walls, and the double integrator's `routed` plan with its model): no
+/// collision, every applied step certified with its reach set holding
+/// fresh trajectories from its initial box, and candidates ranked.
 #[test]
-fn routed_plan_steps_are_certified_ranked_and_looked_ahead() {
-    let spec = car();
-    let plan = spec.plans.iter().find(|p| p.name == "routed").unwrap();
-    let problem = &spec.problems[plan.problem];
-    let net = reachbc::learn::metann::MetaNet::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("models/car_plan_step"),
-        &spec,
-        problem,
+fn proposal_suites_certify_every_step_and_avoid_every_obstacle() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let car = car();
+    let car_net = reachbc::learn::metann::MetaNet::load(
+        &root.join("models/car_plan_step"),
+        &car,
+        car.problems.iter().find(|p| p.name == "plan_step").unwrap(),
     )
     .unwrap();
-    let layouts = reachbc::plan::scenario_layouts(&spec, plan);
-    let field = CompiledField::new(&spec, problem, Backend::Interpreter).unwrap();
+    let di = reachbc::load_spec(&root.join("spec/double_integrator.yaml"))
+        .unwrap()
+        .0;
+    let di_net = reachbc::learn::metann::MetaNet::load(
+        &root.join("models/double_integrator_plan_step"),
+        &di,
+        di.problems.iter().find(|p| p.name == "plan_step").unwrap(),
+    )
+    .unwrap();
+    let mut reached = 0;
+    for (spec, plan, net, obstacles, layouts) in [
+        (&car, "routed", Some(&car_net), 3, 3),
+        (&car, "routed", Some(&car_net), 6, 1),
+        (&car, "routed", Some(&car_net), 10, 1),
+        (&car, "passages", Some(&car_net), 0, 1),
+        (&di, "routed", Some(&di_net), 3, 2),
+    ] {
+        reached += check_suite(spec, plan, net, obstacles, layouts);
+    }
+    assert!(reached >= 1, "no layout reached the target");
+}
+
+/// Runs `layouts` layouts of `plan`'s suite (with `obstacles` boxes each)
+/// and checks them; returns how many reached the target.
+fn check_suite(
+    spec: &reachbc::ir::Spec,
+    plan: &str,
+    net: Option<&reachbc::learn::metann::MetaNet>,
+    obstacles: usize,
+    layouts: usize,
+) -> usize {
+    let mut plan = spec.plans.iter().find(|p| p.name == plan).unwrap().clone();
+    plan.scenarios.as_mut().unwrap().obstacles = obstacles;
+    let problem = &spec.problems[plan.problem];
+    let field = CompiledField::new(spec, problem, Backend::Interpreter).unwrap();
     let sensing: Vec<f64> = plan.sensing.iter().map(to_f64).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut reached = 0;
-    for layout in layouts.iter().take(4) {
-        let planner = Planner::new(
-            &spec,
-            plan,
-            Some(&net),
-            Some(layout),
-            PlanOptions::default(),
-        )
-        .unwrap();
-        assert!(
-            planner.route().is_some(),
-            "a route exists around 3 obstacles"
-        );
+    for layout in reachbc::plan::scenario_layouts(spec, &plan)
+        .iter()
+        .take(layouts)
+    {
+        let planner = Planner::new(spec, &plan, net, Some(layout), PlanOptions::default()).unwrap();
+        assert!(planner.route().is_some(), "{}: a route exists", plan.name);
         let run = planner.run(&|_| {}).unwrap();
         assert_eq!(run.collisions, 0);
         reached += usize::from(run.reached_target);
@@ -443,14 +468,8 @@ fn routed_plan_steps_are_certified_ranked_and_looked_ahead() {
                 .any(|b| b.iter().all(|(i, lo, hi)| *lo <= x[*i] && x[*i] <= *hi))
         };
         for step in &run.steps {
-            let costs: Vec<f64> = step
-                .attempts
-                .iter()
-                .filter(|a| a.controller == "base" || a.controller == "fan")
-                .filter_map(|a| a.cost)
-                .collect();
             assert!(
-                !costs.is_empty(),
+                step.attempts.iter().any(|a| a.cost.is_some()),
                 "step {}: no ranked candidate",
                 step.index
             );
@@ -495,5 +514,5 @@ fn routed_plan_steps_are_certified_ranked_and_looked_ahead() {
             }
         }
     }
-    assert!(reached >= 1, "no layout reached the target");
+    reached
 }

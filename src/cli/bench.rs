@@ -650,7 +650,20 @@ pub fn plan(
             .find(|p| p.name == name)
             .ok_or(format!("spec/car.yaml has no plan `{name}`"))
     };
-    let (paper, routed) = (find("paper")?, find("routed")?);
+    let (paper, routed, passages) = (find("paper")?, find("routed")?, find("passages")?);
+    // The second vehicle, with its own model when bundled.
+    let di = bundled(root, "double_integrator")?;
+    let di_routed = di
+        .plans
+        .iter()
+        .find(|p| p.name == "routed")
+        .ok_or("spec/double_integrator.yaml has no plan `routed`")?;
+    let di_net = reachbc::learn::metann::MetaNet::load(
+        &root.join("models/double_integrator_plan_step"),
+        &di,
+        &di.problems[di_routed.problem],
+    )
+    .ok();
     let net = match model {
         Some(m) => Some(
             reachbc::learn::metann::MetaNet::load(m, &spec, &spec.problems[paper.problem])
@@ -662,37 +675,30 @@ pub fn plan(
     // The paper's loop (CEGIS, then with a model the MetaNN in both
     // horizon modes), then the routed proposals on 3, 6 and 10 obstacles.
     let wr = HorizonMode::WorkingRegion;
-    let mut configs = vec![(paper, None, wr, "cegis", 3)];
+    let sh = HorizonMode::SoundHorizon;
+    let mut configs = vec![(&spec, paper, None, wr, "cegis", 3)];
     if let Some(net) = net.as_ref() {
-        configs.push((paper, Some(net), wr, "metann", 3));
-        configs.push((
-            paper,
-            Some(net),
-            HorizonMode::SoundHorizon,
-            "metann+sound-horizon",
-            3,
-        ));
+        configs.push((&spec, paper, Some(net), wr, "metann", 3));
+        configs.push((&spec, paper, Some(net), sh, "metann+sound-horizon", 3));
         for k in [3, 6, 10] {
-            configs.push((routed, Some(net), wr, "metann", k));
+            configs.push((&spec, routed, Some(net), wr, "metann", k));
         }
-        configs.push((
-            routed,
-            Some(net),
-            HorizonMode::SoundHorizon,
-            "metann+sound-horizon",
-            3,
-        ));
+        configs.push((&spec, routed, Some(net), sh, "metann+sound-horizon", 3));
+        configs.push((&spec, passages, Some(net), wr, "metann", 0));
     }
-    for (declared, net, mode, name, obstacles) in configs {
+    if let Some(net) = di_net.as_ref() {
+        configs.push((&di, di_routed, Some(net), wr, "metann", 3));
+    }
+    for (spec, declared, net, mode, name, obstacles) in configs {
         let mut the_plan = declared.clone();
         if let Some(sc) = the_plan.scenarios.as_mut() {
             sc.obstacles = obstacles;
         }
         let the_plan = &the_plan;
-        let layouts = scenario_layouts(&spec, the_plan);
+        let layouts = scenario_layouts(spec, the_plan);
         let mut ms = Vec::new();
         let mut f = PlanFigures {
-            plan: the_plan.name.clone(),
+            plan: format!("{}/{}", spec.name, the_plan.name),
             obstacles,
             by_path: Default::default(),
             certificates: name.into(),
@@ -713,7 +719,7 @@ pub fn plan(
             ..PlanOptions::default()
         };
         for layout in layouts.iter().take(n) {
-            let planner = Planner::new(&spec, the_plan, net, Some(layout), options.clone())
+            let planner = Planner::new(spec, the_plan, net, Some(layout), options.clone())
                 .map_err(|e| e.to_string())?;
             let run = planner.run(&|_| {}).map_err(|e| e.to_string())?;
             f.layouts += 1;
@@ -759,7 +765,7 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
     );
     for r in rows {
         o.push_str(&format!(
-            "  {:<7} {:<21} {:>2} obstacles, {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; first attempt predicted as is {}, level-fitted {}; applied steps by path {}; horizon proved on {} of {} applied steps; collisions {}, reached {}, stopped {}\n",
+            "  {:<24} {:<21} {:>2} obstacles, {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; first attempt predicted as is {}, level-fitted {}; applied steps by path {}; horizon proved on {} of {} applied steps; collisions {}, reached {}, stopped {}\n",
             r.plan,
             r.certificates,
             r.obstacles,

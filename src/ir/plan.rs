@@ -58,6 +58,14 @@ pub struct ScenarioSpec {
     /// Least distance from an obstacle to the start and to the target's
     /// centre (so that a layout is not trivially blocked).
     pub clearance: Rational,
+    /// Walls per layout (besides the box obstacles), one after the other
+    /// across the region's first state, each spanning the problem's domain
+    /// in the second state but for one gap.
+    pub walls: usize,
+    /// The range of each wall's gap width.
+    pub gap: (Rational, Rational),
+    /// Each wall's thickness.
+    pub thickness: Rational,
 }
 
 /// A global reference for a plan's proposals: a shortest grid route in

@@ -364,9 +364,83 @@ pub fn scenario_layouts(spec: &Spec, plan: &Plan) -> Vec<Vec<BoxObstacle>> {
                 layout.push(b);
             }
         }
+        layout.extend(walls(
+            spec,
+            plan,
+            sc,
+            &mut rng,
+            &start,
+            target_centre.as_deref(),
+        ));
         layouts.push(layout);
     }
     layouts
+}
+
+/// A layout's walls (`scenarios.walls`), one after the other: wall `k`
+/// lies across the region's first state at a position drawn in the `k`-th
+/// of as many equal slices of its range (kept `clearance` from the start
+/// and the target's centre), spans the problem's domain in the second
+/// state except for one gap drawn inside the region, and is made of the two
+/// boxes on either side of the gap.
+fn walls(
+    spec: &Spec,
+    plan: &Plan,
+    sc: &crate::ir::ScenarioSpec,
+    rng: &mut ChaCha8Rng,
+    start: &[f64],
+    target: Option<&[Option<f64>]>,
+) -> Vec<BoxObstacle> {
+    let mut out = Vec::new();
+    if sc.walls == 0 || sc.region.len() < 2 {
+        return out;
+    }
+    let domain = formula::bounding_box(spec, spec.problems[plan.problem].domain);
+    let f = |(lo, hi): &(Rational, Rational)| (to_f64(lo), to_f64(hi));
+    let (gmin, gmax) = f(&sc.gap);
+    let half = 0.5 * to_f64(&sc.thickness);
+    let clearance = to_f64(&sc.clearance);
+    let (across, along) = (&sc.region[0], &sc.region[1]);
+    let (a, b) = (across.0, along.0);
+    let slice = (to_f64(&across.2) - to_f64(&across.1)) / sc.walls as f64;
+    for k in 0..sc.walls {
+        let alo = to_f64(&across.1) + k as f64 * slice;
+        let ahi = alo + slice;
+        let (blo, bhi) = (to_f64(&along.1), to_f64(&along.2));
+        let Some((dlo, dhi)) = domain.get(b).cloned().flatten().map(|d| f(&d)) else {
+            continue;
+        };
+        let mut c = 0.5 * (alo + ahi);
+        for _ in 0..100 {
+            c = if alo < ahi {
+                rng.random_range(alo..=ahi)
+            } else {
+                alo
+            };
+            let far = |p: f64| (p - c).abs() - half >= clearance;
+            if far(start[a]) && target.is_none_or(|t| t[a].is_none_or(far)) {
+                break;
+            }
+        }
+        let w = if gmin < gmax {
+            rng.random_range(gmin..=gmax)
+        } else {
+            gmin
+        };
+        let g0 = if blo < bhi - w {
+            rng.random_range(blo..=bhi - w)
+        } else {
+            blo
+        };
+        let side = |lo: f64, hi: f64| vec![(a, c - half, c + half), (b, lo, hi)];
+        if g0 > dlo {
+            out.push(side(dlo, g0));
+        }
+        if g0 + w < dhi {
+            out.push(side(g0 + w, dhi));
+        }
+    }
+    out
 }
 
 impl<'a> Planner<'a> {

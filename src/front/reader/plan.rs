@@ -27,7 +27,17 @@ const PLAN_KEYS: &[&str] = &[
 ];
 const SAFE_KEYS: &[&str] = &["controller", "reference"];
 const SYMMETRY_KEYS: &[&str] = &["shift", "reflect", "period"];
-const SCENARIO_KEYS: &[&str] = &["count", "seed", "obstacles", "size", "region", "clearance"];
+const SCENARIO_KEYS: &[&str] = &[
+    "count",
+    "seed",
+    "obstacles",
+    "size",
+    "region",
+    "clearance",
+    "walls",
+    "gap",
+    "thickness",
+];
 const PROPOSAL_KEYS: &[&str] = &["inputs", "route", "cost", "lookahead", "attempts"];
 const ROUTE_KEYS: &[&str] = &["states", "clearance", "cell", "ahead", "reference"];
 const COST_KEYS: &[&str] = &["progress", "clearance", "smoothness"];
@@ -363,12 +373,52 @@ impl Reader {
             }
             None => Some(Rational::from_integer(0.into())),
         };
+        let walls = count(self, "walls", 0, 16);
+        let positive_interval = |r: &mut Reader, key: &str| -> Option<(Rational, Rational)> {
+            match f.get(key) {
+                Some(n) => {
+                    let iv = r.interval(n, &format!("`{key}`"))?;
+                    if sign(&iv.0) <= 0 {
+                        r.err(n.span, format!("`{key}` must be positive"));
+                        return None;
+                    }
+                    Some(iv)
+                }
+                None => Some((
+                    Rational::from_integer(4.into()),
+                    Rational::from_integer(4.into()),
+                )),
+            }
+        };
+        let gap = positive_interval(self, "gap");
+        let thickness = match f.get("thickness") {
+            Some(n) => {
+                let q = self.number(n, "`thickness`")?;
+                if sign(&q) <= 0 {
+                    self.err(n.span, "`thickness` must be positive");
+                    return None;
+                }
+                Some(q)
+            }
+            None => Some(Rational::new(1.into(), 2.into())),
+        };
+        let region = region?;
+        if walls.is_some_and(|w| w > 0) && region.len() < 2 {
+            self.err(
+                node.span,
+                "walls need a `region` over two states (across the first, spanning the second)",
+            );
+            return None;
+        }
         Some(ScenarioSpec {
+            walls: walls? as usize,
+            gap: gap?,
+            thickness: thickness?,
             count: n_count? as usize,
             seed: seed?,
             obstacles: obstacles? as usize,
             size: size?,
-            region: region?,
+            region,
             clearance: clearance?,
         })
     }
