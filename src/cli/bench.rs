@@ -631,6 +631,76 @@ pub struct PlanFigures {
     pub reached: usize,
     /// Layouts that stopped.
     pub stopped: usize,
+    /// For the simulation-judged reference: applied steps from whose
+    /// sensing box one of 1000 fresh trajectories meets an obstacle (the
+    /// collisions that judging by simulation lets through).
+    pub unsafe_steps: Option<usize>,
+}
+
+/// The name of the simulation-judged reference rows.
+const SIMULATED: &str = "simulation only (unsound)";
+
+/// Applied steps of `run` from whose sensing box one of 1000 seeded fresh
+/// trajectories (RK4 at 0.01) meets one of the layout's obstacles.
+fn resimulated_collisions(
+    spec: &reachbc::ir::Spec,
+    plan: &reachbc::ir::Plan,
+    layout: &[reachbc::plan::BoxObstacle],
+    run: &reachbc::plan::PlanRun,
+) -> Result<usize, String> {
+    use rand::{Rng, SeedableRng};
+    use reachbc::sim::integrate::{Field, Method, integrate};
+    let problem = &spec.problems[plan.problem];
+    let compiled = reachbc::sim::simulate::CompiledField::new(
+        spec,
+        problem,
+        reachbc::sim::simulate::Backend::Jit,
+    )
+    .map_err(|e| e.to_string())?;
+    let sensing: Vec<f64> = plan
+        .sensing
+        .iter()
+        .map(reachbc::symbolic::rational::to_f64)
+        .collect();
+    let step = reachbc::symbolic::rational::to_f64(&plan.step);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1000);
+    let hits = |x: &[f64]| {
+        layout
+            .iter()
+            .any(|b| b.iter().all(|(i, lo, hi)| *lo <= x[*i] && x[*i] <= *hi))
+    };
+    let mut unsafe_steps = 0;
+    for s in &run.steps {
+        let Some(a) = s.applied() else { continue };
+        let p: Vec<f64> = compiled
+            .inputs
+            .iter()
+            .map(|n| {
+                a.inputs
+                    .iter()
+                    .find(|(m, _)| m == n)
+                    .map_or(0.0, |(_, v)| *v)
+            })
+            .collect();
+        let field = Field::new(compiled.function.as_ref(), p);
+        let mut hit = false;
+        for _ in 0..1000 {
+            let x0: Vec<f64> = s
+                .state
+                .iter()
+                .zip(&sensing)
+                .map(|(c, w)| c + w * rng.random_range(-1.0..=1.0))
+                .collect();
+            let path = integrate(&field, &x0, step, Method::Rk4 { step: 0.01 })
+                .map_err(|e| e.to_string())?;
+            if (0..path.len()).any(|n| hits(path.state(n))) {
+                hit = true;
+                break;
+            }
+        }
+        unsafe_steps += usize::from(hit);
+    }
+    Ok(unsafe_steps)
 }
 
 /// Runs the car's `paper` plan over `n` suite layouts, with CEGIS
@@ -640,7 +710,7 @@ pub fn plan(
     n: usize,
     model: Option<&std::path::Path>,
 ) -> Result<Vec<PlanFigures>, String> {
-    use reachbc::plan::{HorizonMode, PlanOptions, Planner, scenario_layouts};
+    use reachbc::plan::{HorizonMode, Judge, PlanOptions, Planner, scenario_layouts};
     // Long by design: one table row per configuration, each a loop over
     // the layouts that tallies every column of the row.
     let spec = bundled(root, "car")?;
@@ -686,6 +756,13 @@ pub fn plan(
         configs.push((&spec, routed, Some(net), sh, "metann+sound-horizon", 3));
         configs.push((&spec, passages, Some(net), wr, "metann", 0));
     }
+    // Reference (b): the same proposals accepted by simulation alone (an
+    // upper bound on what they can reach; unsound by construction).
+    for k in [3, 6, 10] {
+        configs.push((&spec, routed, None, wr, SIMULATED, k));
+    }
+    configs.push((&spec, passages, None, wr, SIMULATED, 0));
+    configs.push((&di, di_routed, None, wr, SIMULATED, 3));
     if let Some(net) = di_net.as_ref() {
         configs.push((&di, di_routed, Some(net), wr, "metann", 3));
     }
@@ -713,9 +790,15 @@ pub fn plan(
             collisions: 0,
             reached: 0,
             stopped: 0,
+            unsafe_steps: None,
         };
         let options = PlanOptions {
             mode,
+            judge: if name == SIMULATED {
+                Judge::Simulation(64)
+            } else {
+                Judge::Certificates
+            },
             ..PlanOptions::default()
         };
         for layout in layouts.iter().take(n) {
@@ -726,6 +809,10 @@ pub fn plan(
             f.collisions += usize::from(run.collisions > 0);
             f.reached += usize::from(run.reached_target);
             f.stopped += usize::from(run.stopped.is_some());
+            if options.judge != Judge::Certificates {
+                *f.unsafe_steps.get_or_insert(0) +=
+                    resimulated_collisions(spec, the_plan, layout, &run)?;
+            }
             for s in &run.steps {
                 ms.push(s.ms);
                 if s.attempts.first().is_some_and(|a| a.path == "predicted") {
@@ -765,7 +852,7 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
     );
     for r in rows {
         o.push_str(&format!(
-            "  {:<24} {:<21} {:>2} obstacles, {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; first attempt predicted as is {}, level-fitted {}; applied steps by path {}; horizon proved on {} of {} applied steps; collisions {}, reached {}, stopped {}\n",
+            "  {:<24} {:<21} {:>2} obstacles, {} layouts, {} iterations: median {:.2} ms (paper/ours {:.1}x, target/ours {:.2}x), p99 {:.2} ms; first attempt predicted as is {}, level-fitted {}; applied steps by path {}; horizon proved on {} of {} applied steps; collisions {}{}, reached {}, stopped {}\n",
             r.plan,
             r.certificates,
             r.obstacles,
@@ -785,6 +872,9 @@ pub fn plan_report(rows: &[PlanFigures]) -> String {
             r.sound,
             r.applied,
             r.collisions,
+            r.unsafe_steps
+                .map(|u| format!(" (steps that 1000 fresh trajectories show unsafe: {u})"))
+                .unwrap_or_default(),
             r.reached,
             r.stopped
         ));

@@ -137,6 +137,21 @@ pub struct PlanOptions {
     pub samples: usize,
     /// Step of the dense re-simulation used for the collision check.
     pub check_step: f64,
+    /// What accepts a step: certificates (always, for `reachbc plan`), or,
+    /// as a reference for benchmarks only, simulation.
+    pub judge: Judge,
+}
+
+/// What accepts a planning step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Judge {
+    /// A proved certificate: the planner's only sound judge.
+    Certificates,
+    /// No trajectory from this many seeded points of the sensing box meets
+    /// an obstacle. Unsound by construction (a trajectory between the
+    /// points may): `reachbc bench plan` uses it to bound what the
+    /// proposals could reach, and counts the collisions it lets through.
+    Simulation(usize),
 }
 
 impl Default for PlanOptions {
@@ -147,6 +162,7 @@ impl Default for PlanOptions {
             seed: 0,
             samples: 16,
             check_step: 0.005,
+            judge: Judge::Certificates,
         }
     }
 }
@@ -1124,15 +1140,29 @@ impl<'a> Planner<'a> {
         k: usize,
         repair: bool,
     ) -> Result<Attempt, PlanError> {
+        if let Judge::Simulation(points) = self.options.judge {
+            return self.simulated_attempt(controller, u, state, k, points);
+        }
         let step = self.step_instance(state, u, k)?;
-        let attempt = Attempt {
+        let attempt = self.blank_attempt(controller, &step.u, step.centre.clone());
+        let attempt = self.working_region(&step, attempt, repair || self.net.is_none())?;
+        if self.options.mode != HorizonMode::SoundHorizon {
+            return Ok(attempt);
+        }
+        self.sound_horizon(&step, attempt)
+    }
+
+    /// An attempt with inputs `u` and centre trajectory `centre`, not (yet)
+    /// certified.
+    fn blank_attempt(&self, controller: &str, u: &[f64], centre: Trajectory) -> Attempt {
+        Attempt {
             controller: controller.to_string(),
             inputs: self
                 .spec
                 .inputs
                 .iter()
                 .cloned()
-                .zip(step.u.iter().copied())
+                .zip(u.iter().copied())
                 .collect(),
             certified: false,
             mode: self.options.mode,
@@ -1145,19 +1175,66 @@ impl<'a> Planner<'a> {
             epsilon: 0.0,
             times: AttemptTimes::default(),
             report: None,
-            centre: step.centre.clone(),
+            centre,
             region: None,
             barrier: None,
             variables: self.spec.states.clone(),
             unsafe_point: None,
             recoverable: None,
             cost: None,
-        };
-        let attempt = self.working_region(&step, attempt, repair || self.net.is_none())?;
-        if self.options.mode != HorizonMode::SoundHorizon {
-            return Ok(attempt);
         }
-        self.sound_horizon(&step, attempt)
+    }
+
+    /// [`Judge::Simulation`]'s attempt: accepted when no trajectory from
+    /// `points` seeded points of the sensing box (its vertices' worth of
+    /// randomness, no proof) meets an obstacle over the step.
+    fn simulated_attempt(
+        &self,
+        controller: &str,
+        u: Vec<f64>,
+        state: &[f64],
+        k: usize,
+        points: usize,
+    ) -> Result<Attempt, PlanError> {
+        let start = Instant::now();
+        let u = Canonical::of(&self.spec, self.plan, &self.problem, state, &u)
+            .inputs_original
+            .clone();
+        let p = held_values(&self.field.inputs, &self.spec.inputs, &u);
+        let field = Field::new(self.field.function.as_ref(), p);
+        let step = to_f64(&self.plan.step);
+        let method = Method::Rk4 {
+            step: self.options.check_step,
+        };
+        let centre = integrate(&field, state, step, method)?;
+        let sensing: Vec<f64> = self.plan.sensing.iter().map(to_f64).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            self.options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        );
+        let mut clear = (0..centre.len()).all(|n| !self.in_obstacle(centre.state(n)));
+        for _ in 0..points {
+            if !clear {
+                break;
+            }
+            let x0: Vec<f64> = state
+                .iter()
+                .zip(&sensing)
+                .map(|(c, s)| c + s * rng.random_range(-1.0..=1.0))
+                .collect();
+            let path = integrate(&field, &x0, step, method)?;
+            clear = (0..path.len()).all(|n| !self.in_obstacle(path.state(n)));
+        }
+        let mut a = self.blank_attempt(controller, &u, centre);
+        a.certified = clear;
+        a.mode = HorizonMode::WorkingRegion;
+        a.path = if clear { "simulated" } else { "failed" };
+        if !clear {
+            a.reason = Some("a simulated trajectory meets an obstacle".into());
+            a.unsafe_point = self.nearest_obstacle(&a.centre);
+        }
+        a.times.simulate = start.elapsed().as_secs_f64();
+        a.times.total = a.times.simulate;
+        Ok(a)
     }
 
     /// The instance of one step from `state` holding `u` (clamped to the
