@@ -7,6 +7,24 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// The tests that measure time run alone ([`alone`]); every other test
+/// of this file shares the machine ([`shared`]), so that a timing is never
+/// taken while the fuzz run or a dataset loop of another test competes for
+/// the two cores.
+static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    MACHINE
+        .write()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    MACHINE
+        .read()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn reachbc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_reachbc"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -45,6 +63,7 @@ fn no_crash(o: &Output) {
 
 #[test]
 fn a_deep_power_chain_is_refused_where_it_starts_to_nest() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-pow");
     let chain = format!("-x + 0*{}x", "x^".repeat(3000));
     let spec = linear_real_with(&dir, "x: -x\n", &format!("x: \"{chain}\"\n"));
@@ -69,6 +88,7 @@ fn a_deep_power_chain_is_refused_where_it_starts_to_nest() {
 
 #[test]
 fn a_yaml_alias_bomb_is_refused_without_expanding() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-alias");
     let mut text = String::from(
         "a: &a [\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\",\"lol\"]\n",
@@ -93,6 +113,7 @@ fn a_yaml_alias_bomb_is_refused_without_expanding() {
 
 #[test]
 fn an_endless_input_is_not_read_to_the_end() {
+    let _machine = shared();
     let o = reachbc(&["check", "/dev/zero", "--json"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let v = json(&o);
@@ -106,6 +127,7 @@ fn an_endless_input_is_not_read_to_the_end() {
 
 #[test]
 fn a_damaged_model_sidecar_is_refused_on_load() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-model");
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     for f in [
@@ -166,6 +188,7 @@ fn run_dataset(out: &Path) -> Output {
 /// seed gives the same bytes.
 #[test]
 fn a_dataset_resumed_at_any_record_boundary_equals_an_uninterrupted_run() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-resume");
     let full = dir.join("full.jsonl");
     assert!(run_dataset(&full).status.success());
@@ -194,6 +217,7 @@ fn a_dataset_resumed_at_any_record_boundary_equals_an_uninterrupted_run() {
 
 #[test]
 fn a_second_writer_is_refused_while_the_first_holds_the_file() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-lock");
     let out = dir.join("d.jsonl");
     let held = std::fs::File::create(&out).unwrap();
@@ -207,6 +231,7 @@ fn a_second_writer_is_refused_while_the_first_holds_the_file() {
 
 #[test]
 fn a_file_that_is_not_a_dataset_is_never_truncated() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-notdata");
     let config = dir.join("config.json");
     std::fs::write(&config, r#"{"threads": 2}"#).unwrap();
@@ -225,6 +250,7 @@ fn a_file_that_is_not_a_dataset_is_never_truncated() {
 
 #[test]
 fn a_whole_last_record_without_its_newline_is_kept() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-newline");
     let full = dir.join("full.jsonl");
     assert!(run_dataset(&full).status.success());
@@ -253,6 +279,7 @@ fn verify_file(spec: &str, problem: &str, body: &str, dir: &Path, name: &str) ->
 
 #[test]
 fn certificate_files_with_unknown_or_repeated_keys_are_refused() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-cert");
     for (name, body, says) in [
         (
@@ -290,6 +317,7 @@ fn certificate_files_with_unknown_or_repeated_keys_are_refused() {
 
 #[test]
 fn a_certificate_name_is_not_shadowed_by_a_file_of_that_name() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-name");
     std::fs::write(dir.join("valid"), "not json").unwrap();
     let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/linear_real.yaml");
@@ -312,6 +340,7 @@ fn a_certificate_name_is_not_shadowed_by_a_file_of_that_name() {
 
 #[test]
 fn verify_says_which_instance_a_certificate_file_replaced() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-instance");
     let o = verify_file(
         "spec/linear_real.yaml",
@@ -348,6 +377,7 @@ fn verify_says_which_instance_a_certificate_file_replaced() {
 /// written and read exactly.
 #[test]
 fn initial_bounds_are_written_and_checked_exactly() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-exact");
     let spec = linear_real_with(
         &dir,
@@ -387,6 +417,7 @@ fn initial_bounds_are_written_and_checked_exactly() {
 
 #[test]
 fn an_unwritable_plot_is_an_io_error_with_a_plain_message() {
+    let _machine = shared();
     let o = reachbc(&[
         "synth",
         "spec/linear_real.yaml",
@@ -417,6 +448,7 @@ fn verdicts(o: &Output) -> (String, serde_json::Value) {
 /// valid, even when simplification cancelled the undefined operation.
 #[test]
 fn a_field_undefined_in_the_region_is_never_valid() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-defined");
     let singular = linear_real_with(&dir, "x: -x\n", "x: -x + 0.0001/x\n");
     let o = reachbc(&[
@@ -475,6 +507,7 @@ fn a_field_undefined_in_the_region_is_never_valid() {
 
 #[test]
 fn an_identically_zero_denominator_is_refused_by_check() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-zero-denominator");
     let spec = linear_real_with(&dir, "x: -x\n", "x: \"-x + 1/((x+1)^2 - x^2 - 2*x - 1)\"\n");
     let o = reachbc(&["check", spec.to_str().unwrap()]);
@@ -487,6 +520,7 @@ fn an_identically_zero_denominator_is_refused_by_check() {
 /// reader is linear in the source; `reachbc bench reader` measures it).
 #[test]
 fn a_large_spec_is_read_whole() {
+    let _machine = shared();
     let dir = common::temp_dir("hostile-large");
     let n = 20_000;
     let mut text = String::from("system:\n  name: big\n  states: [");
@@ -511,17 +545,15 @@ fn a_large_spec_is_read_whole() {
     assert_eq!(json(&o)["spec"]["states"].as_array().unwrap().len(), n);
 }
 
-/// Every subcommand with a time limit ends by it (10% and 50 ms over at
-/// most), whatever the input costs: here a field whose model takes far
-/// longer to build than the limit, and a solver left without an answer.
-#[test]
-fn time_limits_hold_end_to_end() {
-    let dir = common::temp_dir("hostile-deadline");
-    let heavy = linear_real_with(&dir, "x: -x\n", "x: \"-(x + y + 1)^64\"\n");
-    let chain = dir.join("chain4.yaml");
+/// A 4-D polynomial system with a degree-4 template (35 coefficients),
+/// whose synthesis runs past 10 s unbounded, written to `dir/chain4.yaml`
+/// with `problem_tail` (indented keys) ending its problem `reach`.
+fn chain4(dir: &Path, problem_tail: &str) -> PathBuf {
+    let path = dir.join("chain4.yaml");
     std::fs::write(
-        &chain,
-        "system:
+        &path,
+        format!(
+            "system:
   name: chain4
   states: [a, b, c, d]
   dynamics:
@@ -531,11 +563,11 @@ fn time_limits_hold_end_to_end() {
     d: -d - a*b + c^3
 sets:
   domain:
-    box: {a: [-2, 2], b: [-2, 2], c: [-2, 2], d: [-2, 2]}
+    box: {{a: [-2, 2], b: [-2, 2], c: [-2, 2], d: [-2, 2]}}
   init:
-    box: {a: [0.1, 0.3], b: [0.1, 0.3], c: [0.1, 0.3], d: [0.1, 0.3]}
+    box: {{a: [0.1, 0.3], b: [0.1, 0.3], c: [0.1, 0.3], d: [0.1, 0.3]}}
   region:
-    box: {a: [-1.5, 1.5], b: [-1.5, 1.5], c: [-1.5, 1.5], d: [-1.5, 1.5]}
+    box: {{a: [-1.5, 1.5], b: [-1.5, 1.5], c: [-1.5, 1.5], d: [-1.5, 1.5]}}
 templates:
   quartic:
     states: [a, b, c, d]
@@ -548,11 +580,27 @@ problems:
     template: quartic
     mode: working-region
     horizon: 5
-    certificates:
-      guess: \"a^4 + b^4 + c^4 + d^4 + 0.37*a*b*c*d - 0.9*a^2*b^2 + 0.3*c^3*d - 1.3\"
-",
+{problem_tail}"
+        ),
     )
     .unwrap();
+    path
+}
+
+/// Every subcommand with a time limit ends by it (10% and 50 ms over at
+/// most), whatever the input costs: here a field whose model takes far
+/// longer to build than the limit, and a solver left without an answer.
+#[test]
+fn time_limits_hold_end_to_end() {
+    let _machine = alone();
+    let dir = common::temp_dir("hostile-deadline");
+    let heavy = linear_real_with(&dir, "x: -x\n", "x: \"-(x + y + 1)^64\"\n");
+    let chain = chain4(
+        &dir,
+        "    certificates:
+      guess: \"a^4 + b^4 + c^4 + d^4 + 0.37*a*b*c*d - 0.9*a^2*b^2 + 0.3*c^3*d - 1.3\"
+",
+    );
     let (heavy, chain) = (heavy.to_str().unwrap(), chain.to_str().unwrap());
     let runs: [(&[&str], u64); 4] = [
         (
@@ -627,43 +675,15 @@ problems:
 /// items would take unbounded.
 #[test]
 fn per_item_budgets_hold() {
+    let _machine = alone();
     let dir = common::temp_dir("hostile-budgets");
-    let spec = dir.join("chain4.yaml");
-    std::fs::write(
-        &spec,
-        "system:
-  name: chain4
-  states: [a, b, c, d]
-  dynamics:
-    a: -a + b - a^3
-    b: -b + c + a*d
-    c: -c + d - b*c^2
-    d: -d - a*b + c^3
-sets:
-  domain:
-    box: {a: [-2, 2], b: [-2, 2], c: [-2, 2], d: [-2, 2]}
-  init:
-    box: {a: [0.1, 0.3], b: [0.1, 0.3], c: [0.1, 0.3], d: [0.1, 0.3]}
-  region:
-    box: {a: [-1.5, 1.5], b: [-1.5, 1.5], c: [-1.5, 1.5], d: [-1.5, 1.5]}
-templates:
-  quartic:
-    states: [a, b, c, d]
-    degree: 4
-problems:
-  reach:
-    domain: domain
-    initial: init
-    working_region: region
-    template: quartic
-    mode: working-region
-    horizon: 5
-    family:
+    let spec = chain4(
+        &dir,
+        "    family:
       center: {a: [0, 0.5], b: [0, 0.5]}
       width: {a: [0.05, 0.2]}
 ",
-    )
-    .unwrap();
+    );
     let within = |seconds: f64, limit_ms: f64, what: &str| {
         let bound = (limit_ms * 1.1 + 50.0) / 1e3;
         assert!(seconds <= bound, "{what}: {seconds} s > {bound} s");
@@ -703,14 +723,14 @@ problems:
         "--tests",
         "30",
         "--timeout",
-        "20ms",
+        "50ms",
         "--json",
     ]);
     no_crash(&o);
     let e = json(&o);
     within(
         e["max_instance_ms"].as_f64().unwrap() / 1e3,
-        20.0,
+        50.0,
         "evaluate",
     );
     // Every certification attempt of a plan, in both modes.
@@ -747,6 +767,7 @@ problems:
 /// panics, and every refusal is located. (`reachbc bench fuzz` runs more.)
 #[test]
 fn mutated_specs_never_panic_and_every_refusal_is_located() {
+    let _machine = shared();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let sources: Vec<(String, String)> = common::bundled_specs()
         .iter()

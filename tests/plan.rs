@@ -44,52 +44,22 @@ fn paper_plan_steps_are_certified_and_their_reach_sets_hold_fresh_trajectories()
     let field = CompiledField::new(&spec, problem, Backend::Interpreter).unwrap();
     let obstacles = reachbc::model::formula::membership(&spec, plan.obstacles.unwrap());
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let sensing: Vec<f64> = plan.sensing.iter().map(to_f64).collect();
     let mut applied = 0;
     for step in &run.steps {
         let Some(a) = step.applied() else { continue };
         applied += 1;
         assert_eq!(a.mode, HorizonMode::WorkingRegion);
-        let b = a.barrier.as_ref().unwrap();
-        let region = a.region.as_ref().unwrap();
-        let p: Vec<f64> = field
-            .inputs
-            .iter()
-            .map(|n| a.inputs.iter().find(|(m, _)| m == n).unwrap().1)
-            .collect();
-        let f = Field::new(field.function.as_ref(), p);
-        for _ in 0..40 {
-            let x0: Vec<f64> = step
-                .state
-                .iter()
-                .zip(&sensing)
-                .map(|(c, s)| c + s * rng.random_range(-1.0..=1.0))
-                .collect();
-            let traj = integrate(&f, &x0, to_f64(&plan.step), Method::Rk4 { step: 0.01 }).unwrap();
-            for k in 0..traj.len() {
-                let x = traj.state(k);
-                let get = |n: &str| {
-                    spec.states
-                        .iter()
-                        .position(|s| s == n)
-                        .map(|i| x[i])
-                        .unwrap_or(f64::NAN)
-                };
-                assert!(
-                    !obstacles.holds_f64(&get),
-                    "step {}: a trajectory from X0 enters an obstacle",
-                    step.index
-                );
-                if !region.contains(x) {
-                    break; // Theorem 2 speaks of the trajectory while it stays in Xb
-                }
-                assert!(
-                    b.eval_f64(&get, &[]) <= 1e-9,
-                    "step {}: the certified reach set misses {x:?}",
-                    step.index
-                );
-            }
-        }
+        let hits = |x: &[f64]| {
+            let get = |n: &str| {
+                spec.states
+                    .iter()
+                    .position(|s| s == n)
+                    .map(|i| x[i])
+                    .unwrap_or(f64::NAN)
+            };
+            obstacles.holds_f64(&get)
+        };
+        fresh_trajectories_hold(&spec, plan, &field, step, a, &hits, 40, &mut rng);
     }
     assert!(applied >= 2);
 }
@@ -450,7 +420,6 @@ fn check_suite(
     plan.scenarios.as_mut().unwrap().obstacles = obstacles;
     let problem = &spec.problems[plan.problem];
     let field = CompiledField::new(spec, problem, Backend::Interpreter).unwrap();
-    let sensing: Vec<f64> = plan.sensing.iter().map(to_f64).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let mut reached = 0;
     for layout in reachbc::plan::scenario_layouts(spec, &plan)
@@ -475,44 +444,66 @@ fn check_suite(
             );
             let Some(a) = step.applied() else { continue };
             assert!(a.certified);
-            let p: Vec<f64> = field
-                .inputs
-                .iter()
-                .map(|n| a.inputs.iter().find(|(m, _)| m == n).unwrap().1)
-                .collect();
-            let f = Field::new(field.function.as_ref(), p);
-            let b = a.barrier.as_ref().unwrap();
-            let region = a.region.as_ref().unwrap();
-            for _ in 0..20 {
-                let x0: Vec<f64> = step
-                    .state
-                    .iter()
-                    .zip(&sensing)
-                    .map(|(c, s)| c + s * rng.random_range(-1.0..=1.0))
-                    .collect();
-                let traj =
-                    integrate(&f, &x0, to_f64(&plan.step), Method::Rk4 { step: 0.01 }).unwrap();
-                for k in 0..traj.len() {
-                    let x = traj.state(k);
-                    assert!(
-                        !inside(x),
-                        "step {}: a trajectory enters an obstacle",
-                        step.index
-                    );
-                    if !region.contains(x) {
-                        break;
-                    }
-                    let get = |n: &str| {
-                        spec.states
-                            .iter()
-                            .position(|s| s == n)
-                            .map(|i| x[i])
-                            .unwrap_or(f64::NAN)
-                    };
-                    assert!(b.eval_f64(&get, &[]) <= 1e-9, "step {}", step.index);
-                }
-            }
+            fresh_trajectories_hold(spec, &plan, &field, step, a, &inside, 20, &mut rng);
         }
     }
     reached
+}
+
+/// `count` fresh trajectories from random points of an applied step's
+/// sensing box, under its inputs: none meets an obstacle (`hits`), and
+/// each stays in the certified reach set `{B <= 0}` while it stays in Xb
+/// (Theorem 2 speaks of the trajectory while it stays in Xb).
+#[allow(clippy::too_many_arguments)]
+fn fresh_trajectories_hold(
+    spec: &reachbc::ir::Spec,
+    plan: &reachbc::ir::Plan,
+    field: &CompiledField,
+    step: &reachbc::plan::Step,
+    a: &reachbc::plan::Attempt,
+    hits: &dyn Fn(&[f64]) -> bool,
+    count: usize,
+    rng: &mut ChaCha8Rng,
+) {
+    let sensing: Vec<f64> = plan.sensing.iter().map(to_f64).collect();
+    let p: Vec<f64> = field
+        .inputs
+        .iter()
+        .map(|n| a.inputs.iter().find(|(m, _)| m == n).unwrap().1)
+        .collect();
+    let f = Field::new(field.function.as_ref(), p);
+    let b = a.barrier.as_ref().unwrap();
+    let region = a.region.as_ref().unwrap();
+    for _ in 0..count {
+        let x0: Vec<f64> = step
+            .state
+            .iter()
+            .zip(&sensing)
+            .map(|(c, s)| c + s * rng.random_range(-1.0..=1.0))
+            .collect();
+        let traj = integrate(&f, &x0, to_f64(&plan.step), Method::Rk4 { step: 0.01 }).unwrap();
+        for k in 0..traj.len() {
+            let x = traj.state(k);
+            assert!(
+                !hits(x),
+                "step {}: a trajectory from X0 enters an obstacle",
+                step.index
+            );
+            if !region.contains(x) {
+                break;
+            }
+            let get = |n: &str| {
+                spec.states
+                    .iter()
+                    .position(|s| s == n)
+                    .map(|i| x[i])
+                    .unwrap_or(f64::NAN)
+            };
+            assert!(
+                b.eval_f64(&get, &[]) <= 1e-9,
+                "step {}: the certified reach set misses {x:?}",
+                step.index
+            );
+        }
+    }
 }
