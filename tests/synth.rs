@@ -516,3 +516,71 @@ fn a_minimum_flow_margin_escalates_the_bloat_to_robust_certificates() {
     eprintln!("flow proved under 2% noise: escalated {a}, first bloat {b} of 24");
     assert!(a > b, "escalated {a} vs first bloat {b} of 24");
 }
+
+/// `dataset --region declared` certifies every record on the problem's
+/// declared working region (the octagon `hull` of `reach_hull`): each
+/// record carries that region (those whose initial box lies outside it
+/// cannot be certified), and `verify --dataset` proves the others again.
+#[test]
+fn a_dataset_on_the_declared_region_is_certified_there() {
+    let dir = std::env::temp_dir().join(format!("reachbc-dataset-declared-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("declared.jsonl");
+    let _ = std::fs::remove_file(&out);
+    let out_s = out.to_str().unwrap();
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[
+        "dataset",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--count",
+        "20",
+        "--region",
+        "declared",
+        "--timeout",
+        "500ms",
+        "--out",
+        out_s,
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let records: Vec<serde_json::Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(records.len(), 20);
+    let certified = records.iter().filter(|r| r["certified"] == true).count();
+    assert!(certified >= 1, "no record certified on the declared region");
+    for r in &records {
+        // The octagon's 8 rows (x, y, x + y, x - y, each two-sided).
+        assert_eq!(r["region"].as_array().map(Vec::len), Some(8), "{r}");
+        if r["certified"] != true {
+            assert!(r["failure"].is_string(), "{r}");
+        }
+    }
+    let o = run(&[
+        "verify",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--dataset",
+        out_s,
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["valid"].as_u64(), Some(certified as u64), "{v}");
+}

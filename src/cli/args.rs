@@ -399,6 +399,13 @@ pub struct DatasetArgs {
     /// Output file (JSON Lines; appended to, resumed if present).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// The working region each record is certified on.
+    ///
+    /// `simulated` (each instance's bloated hull of simulated trajectories,
+    /// escalating the bloat) or `declared` (the problem's `working_region`,
+    /// a box or an octagon, the same for every record).
+    #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
+    pub region: RegionArg,
     /// Base seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -550,6 +550,7 @@ pub fn synth(
         interior: reachbc::synth::Interior::NONE,
         seed_weight: 0.5,
         random: false,
+        region: None,
     };
     let summary = reachbc::learn::dataset::generate(&spec, p, &options, &out, &mut |_, _| {})
         .map_err(|e| e.to_string())?;

@@ -1,7 +1,7 @@
 //! `reachbc dataset`: certified certificates over a problem's family,
 //! sharded and resumable; `dataset merge` joins shards.
 
-use super::args::{DatasetAction, DatasetArgs, DatasetCmd};
+use super::args::{DatasetAction, DatasetArgs, DatasetCmd, RegionArg};
 use super::common::{load, pick_problem, progress};
 use super::{CliError, Outcome};
 use reachbc::learn::{dataset, metann};
@@ -53,6 +53,10 @@ fn generate(a: &DatasetArgs) -> Result<Outcome, CliError> {
         },
         seed_weight: a.seed_weight,
         random: a.random,
+        region: match a.region {
+            RegionArg::Simulated => None,
+            RegionArg::Declared => Some(super::synth::declared_region(&spec, problem)?),
+        },
     };
     let bar = progress(
         0,

@@ -83,13 +83,7 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
     let result = match a.region {
         RegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
         RegionArg::Declared => {
-            let set = &ispec.sets[iproblem.region()];
-            let region = WorkingRegion::from_shape(&set.shape, ispec.states.len()).ok_or_else(|| {
-                CliError::Input(format!(
-                    "--region declared: the working region `{}` must be a box or an octagon that bounds every state",
-                    set.name
-                ))
-            })?;
+            let region = declared_region(&ispec, &iproblem)?;
             synth::synthesize_in(&ispec, &iproblem, region, &options)?
         }
     };
@@ -131,6 +125,21 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
 }
 
 /// The working region a run certified on, in words.
+/// The problem's declared working region as the region certified on
+/// (`--region declared`), or why it cannot be one.
+pub fn declared_region(
+    spec: &reachbc::ir::Spec,
+    problem: &reachbc::ir::Problem,
+) -> Result<WorkingRegion, CliError> {
+    let set = &spec.sets[problem.region()];
+    WorkingRegion::from_shape(&set.shape, spec.states.len()).ok_or_else(|| {
+        CliError::Input(format!(
+            "--region declared: the working region `{}` must be a box or an octagon that bounds every state",
+            set.name
+        ))
+    })
+}
+
 pub fn region_words(a: &SynthArgs, run: &Run) -> String {
     match (a.region, run.result.bloat) {
         (RegionArg::Declared, _) => format!(

@@ -221,6 +221,9 @@ pub struct DatasetOptions {
     pub seed_weight: f64,
     /// Draw the points at random from the family instead of sweeping it.
     pub random: bool,
+    /// Certify every record on this working region (the problem's declared
+    /// one) instead of each instance's simulated hull.
+    pub region: Option<crate::sim::region::WorkingRegion>,
 }
 
 /// What a run did.
@@ -512,7 +515,11 @@ pub fn generate_seeded(
                 seed_weight: options.seed_weight,
                 ..SynthOptions::new(options.timeout, options.mode, options.bloats.clone(), sim)
             };
-            let mut record = match synth::synthesize(&ispec, &iproblem, &so) {
+            let searched = match &options.region {
+                Some(region) => synth::synthesize_in(&ispec, &iproblem, region.clone(), &so),
+                None => synth::synthesize(&ispec, &iproblem, &so),
+            };
+            let mut record = match searched {
                 Ok(s) => {
                     let mut r = s.to_record(&ispec, options.mode, &point.initial, &point.inputs);
                     r.guarantee = synth::guarantee::of_synthesis(
