@@ -61,7 +61,7 @@ struct StepInstance {
     centre: Trajectory,
     ispec: Spec,
     iproblem: Problem,
-    model: crate::model::BarrierModel,
+    model: std::rc::Rc<crate::model::BarrierModel>,
     settings: Settings,
     enclosure: Option<Result<Enclosure, EnclosureError>>,
     enclose_seconds: f64,
@@ -283,6 +283,10 @@ pub struct PlanRun {
 /// and the attempt.
 type LookedAhead = (Vec<f64>, Vec<f64>, Attempt);
 
+/// Most step models a planner keeps (a fan's inputs repeat at every step;
+/// the base controller's do not).
+const MODEL_CACHE: usize = 256;
+
 /// A box obstacle: `(state, lo, hi)` bounds.
 pub type BoxObstacle = Vec<(usize, f64, f64)>;
 
@@ -312,6 +316,10 @@ pub struct Planner<'a> {
     route: Option<route::Route>,
     /// The target's membership formula.
     target: Option<Formula>,
+    /// Step models by held inputs (see `step_instance`).
+    models: std::cell::RefCell<
+        std::collections::HashMap<Vec<u64>, std::rc::Rc<crate::model::BarrierModel>>,
+    >,
     /// The target's bounding box, per state (for ranking).
     target_box: Option<Vec<Option<(f64, f64)>>>,
     /// Attempts made by the last lookahead, by state and inputs, so that
@@ -572,6 +580,7 @@ impl<'a> Planner<'a> {
             route,
             target,
             target_box,
+            models: Default::default(),
             looked_ahead: std::cell::RefCell::new(Vec::new()),
         })
     }
@@ -1291,7 +1300,22 @@ impl<'a> Planner<'a> {
         };
         settings.samples = self.options.samples;
         settings.seed = self.options.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        let model = crate::model::BarrierModel::build(&ispec, &iproblem);
+        // The model depends on the held inputs only (the sets enter the
+        // conditions, not the model): built once per distinct `u`.
+        let key: Vec<u64> = u.iter().map(|v| v.to_bits()).collect();
+        let cached = self.models.borrow().get(&key).cloned();
+        let model = match cached {
+            Some(m) => m,
+            None => {
+                let m = std::rc::Rc::new(crate::model::BarrierModel::build(&ispec, &iproblem));
+                let mut models = self.models.borrow_mut();
+                if models.len() >= MODEL_CACHE {
+                    models.clear();
+                }
+                models.insert(key, m.clone());
+                m
+            }
+        };
         // In sound-horizon mode the validated enclosure comes first: a
         // prediction is then verified on Xb widened to contain it, so that
         // one verification proves both the certificate and the horizon.
