@@ -271,3 +271,76 @@ fn reach_writes_its_results_to_a_directory_it_owns() {
     );
     assert_eq!(std::fs::read_dir(&foreign).unwrap().count(), 1);
 }
+
+/// `certify --region declared` proves the MetaNN's certificate (or its
+/// repair) on the problem's declared working region, here the double
+/// integrator's domain box, and the record re-verifies from its file.
+#[test]
+fn certify_on_the_declared_region_is_re_proved_from_its_file() {
+    let dir = std::env::temp_dir().join(format!("reachbc-certify-declared-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[
+        "certify",
+        "spec/double_integrator.yaml",
+        "-p",
+        "plan_step",
+        "--model",
+        "models/double_integrator_plan_step",
+        "--input",
+        "ax=0.5,ay=0",
+        "--region",
+        "declared",
+        "--timeout",
+        "20s",
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["certified"], true, "{v}");
+    // The domain box: |x|, |y| <= 20 and |vx|, |vy| <= 5, each bound an ulp out.
+    let bounds: Vec<f64> = v["region"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["bound"].as_f64().unwrap())
+        .collect();
+    assert_eq!(bounds.len(), 8, "{v}");
+    assert!(
+        bounds
+            .iter()
+            .all(|b| (b - 20.0).abs() < 1e-9 || (b - 5.0).abs() < 1e-9),
+        "{bounds:?}"
+    );
+    let record = dir.join("declared.json");
+    let mut body = v.clone();
+    for key in ["ok", "path", "prediction_failure", "prediction", "times"] {
+        body.as_object_mut().unwrap().remove(key);
+    }
+    std::fs::write(&record, body.to_string()).unwrap();
+    let o = run(&[
+        "verify",
+        "spec/double_integrator.yaml",
+        "-p",
+        "plan_step",
+        "--certificate-file",
+        record.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+}

@@ -552,6 +552,13 @@ pub struct CertifyArgs {
     pub model: PathBuf,
     #[command(flatten)]
     pub instance: InstanceArgs,
+    /// The working region Xb to certify on.
+    ///
+    /// `simulated` (the bloated hull of simulated trajectories, escalating
+    /// the bloat) or `declared` (the problem's `working_region`, a box or
+    /// an octagon).
+    #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
+    pub region: RegionArg,
     /// Total time budget.
     #[arg(long, default_value = "2s", value_parser = parse_duration)]
     pub timeout: Duration,

@@ -1,7 +1,7 @@
 //! `reachbc certify`: one instance certified online by a trained MetaNN
 //! (predict, verify, repair).
 
-use super::args::CertifyArgs;
+use super::args::{CertifyArgs, RegionArg};
 use super::common::{instance, load, pick_problem};
 use super::synth::{NOT_CERTIFIED, plot_certificate};
 use super::{CliError, Outcome};
@@ -20,8 +20,11 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
         .with_inputs(&inputs)
         .into_parts();
     let features = metann::features(&initial, &inputs, &net.meta.features);
-    let options =
+    let mut options =
         metann::CertifyOptions::for_problem(problem, a.timeout).map_err(CliError::from)?;
+    if a.region == RegionArg::Declared {
+        options.region = Some(super::synth::declared_region(&ispec, &iproblem)?);
+    }
     let c =
         metann::certify(&net, &ispec, &iproblem, &features, &options).map_err(CliError::from)?;
     if let Some(path) = &a.plot.plot {

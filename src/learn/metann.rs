@@ -1123,6 +1123,9 @@ pub struct CertifyOptions {
     pub bloats: Vec<Bloat>,
     /// Simulation settings.
     pub simulation: crate::sim::simulate::Settings,
+    /// Certify on this working region (the problem's declared one) instead
+    /// of the bloated hull of the simulation.
+    pub region: Option<crate::sim::region::WorkingRegion>,
 }
 
 impl CertifyOptions {
@@ -1140,6 +1143,7 @@ impl CertifyOptions {
             mode: problem.mode,
             bloats: crate::synth::bloats_of(problem),
             simulation,
+            region: None,
         })
     }
 }
@@ -1195,7 +1199,16 @@ pub fn certify_with(
     times.simulate = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let model = crate::model::BarrierModel::build(spec, problem);
-    let region = |bloat: Bloat| sim.region.bloated(bloat);
+    // A declared region is used as it is (bloat 0: each bound an ulp out).
+    let declared_bloats = [Bloat::Absolute(0.0)];
+    let bloats: &[Bloat] = match &options.region {
+        Some(_) => &declared_bloats,
+        None => &options.bloats,
+    };
+    let region = |bloat: Bloat| match &options.region {
+        Some(r) => r.bloated(bloat),
+        None => sim.region.bloated(bloat),
+    };
     let variants = |prediction: &[f64], report: &verify::Report| -> Vec<Vec<f64>> {
         let mut out = Vec::new();
         // The prediction's level set misses part of X0: try the same shape
@@ -1215,7 +1228,7 @@ pub fn certify_with(
         out
     };
     let policy = CertifyPolicy {
-        bloats: &options.bloats,
+        bloats,
         region: &region,
         mode: options.mode,
         check_timeout: Duration::from_millis(500),
@@ -1265,7 +1278,10 @@ pub fn certify_with(
             options.simulation.clone(),
         )
     };
-    let synthesis = synth::synthesize_with(spec, problem, field, &so)?;
+    let synthesis = match &options.region {
+        Some(r) => synth::synthesize_with_in(spec, problem, field, r.clone(), &so)?,
+        None => synth::synthesize_with(spec, problem, field, &so)?,
+    };
     times.repair = t.elapsed().as_secs_f64();
     let path = if synthesis.certified {
         CertifyPath::Repaired

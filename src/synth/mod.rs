@@ -867,6 +867,18 @@ pub fn synthesize_with(
     simulate_then_search(spec, problem, field, options, Instant::now(), None)
 }
 
+/// [`synthesize_with`] on a given working region `region` (see
+/// [`synthesize_in`]).
+pub fn synthesize_with_in(
+    spec: &Spec,
+    problem: &Problem,
+    field: &Field<'_>,
+    region: WorkingRegion,
+    options: &SynthOptions,
+) -> Result<Synthesis, SynthError> {
+    simulate_then_search(spec, problem, field, options, Instant::now(), Some(region))
+}
+
 /// Simulates, then searches with what is left of `options.timeout` since
 /// `start` (the budget covers compiling and simulating too): on the
 /// simulation's bloated hull, or once on `region` when one is given.
