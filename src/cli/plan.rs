@@ -275,17 +275,10 @@ fn plot_plan(
     axes: Option<&str>,
     path: &Path,
 ) -> Result<(), CliError> {
-    use reachbc::model::formula::bounding_box;
     let axes = plot_axes(spec, axes)?;
     let rect = |sides: &[Option<(f64, f64)>]| -> Option<[(f64, f64); 2]> {
         let (a, b) = (sides[axes.0]?, sides[axes.1]?);
         Some([(a.0, b.0), (a.1, b.1)])
-    };
-    let f64_box = |set: usize| -> Vec<Option<(f64, f64)>> {
-        bounding_box(spec, set)
-            .into_iter()
-            .map(|s| s.map(|(l, h)| (rational::to_f64(&l), rational::to_f64(&h))))
-            .collect()
     };
     let obstacles: Vec<[(f64, f64); 2]> = match layout {
         Some(boxes) => boxes
@@ -304,12 +297,17 @@ fn plot_plan(
                     reachbc::ir::Shape::Union(xs) => xs.clone(),
                     _ => vec![o],
                 };
-                parts.iter().filter_map(|&c| rect(&f64_box(c))).collect()
+                parts
+                    .iter()
+                    .filter_map(|&c| rect(&plan::approximate_box(spec, c)))
+                    .collect()
             }
             None => Vec::new(),
         },
     };
-    let target = the_plan.target.and_then(|t| rect(&f64_box(t)));
+    let target = the_plan
+        .target
+        .and_then(|t| rect(&plan::approximate_box(spec, t)));
     let mut applied = Vec::new();
     let mut rejected = Vec::new();
     let step_len = rational::to_f64(&the_plan.step);

@@ -170,11 +170,22 @@ pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, InstanceE
     for (i, lo, hi) in bounds {
         out[*i] = Some((lo.clone(), hi.clone()));
     }
-    out.into_iter()
+    every_state_bounded(spec, &set.name, out)
+}
+
+/// The box `sides` of the initial set `set`, or the first state it leaves
+/// unbounded.
+fn every_state_bounded(
+    spec: &Spec,
+    set: &str,
+    sides: Vec<Option<(Rational, Rational)>>,
+) -> Result<ExactBox, InstanceError> {
+    sides
+        .into_iter()
         .enumerate()
         .map(|(i, b)| {
             b.ok_or_else(|| InstanceError::InitialUnbounded {
-                set: set.name.clone(),
+                set: set.to_string(),
                 state: spec.states[i].clone(),
             })
         })
@@ -189,16 +200,11 @@ pub fn initial_hull(spec: &Spec, problem: &Problem) -> Result<ExactBox, Instance
     if let Shape::Box(_) = &set.shape {
         return initial_box(spec, problem);
     }
-    super::formula::bounding_box(spec, problem.initial)
-        .into_iter()
-        .enumerate()
-        .map(|(i, b)| {
-            b.ok_or_else(|| InstanceError::InitialUnbounded {
-                set: set.name.clone(),
-                state: spec.states[i].clone(),
-            })
-        })
-        .collect()
+    every_state_bounded(
+        spec,
+        &set.name,
+        super::formula::bounding_box(spec, problem.initial),
+    )
 }
 
 /// Whether the problem's initial set is a box.

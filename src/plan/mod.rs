@@ -338,12 +338,7 @@ pub fn scenario_layouts(spec: &Spec, plan: &Plan) -> Vec<Vec<BoxObstacle>> {
     };
     let mut rng = ChaCha8Rng::seed_from_u64(sc.seed);
     let start: Vec<f64> = plan.start.iter().map(to_f64).collect();
-    let target_centre = plan.target.map(|t| {
-        formula::bounding_box(spec, t)
-            .iter()
-            .map(|s| s.as_ref().map(|(l, h)| 0.5 * (to_f64(l) + to_f64(h))))
-            .collect::<Vec<_>>()
-    });
+    let target_centre = plan.target.map(|t| centre_of(&approximate_box(spec, t)));
     let clearance = to_f64(&sc.clearance);
     let (smin, smax) = (to_f64(&sc.size.0), to_f64(&sc.size.1));
     let mut layouts = Vec::with_capacity(sc.count);
@@ -509,13 +504,7 @@ impl<'a> Planner<'a> {
         };
         let components: Vec<Component> = components
             .iter()
-            .map(|&c| {
-                let bounds = formula::bounding_box(&s, c)
-                    .iter()
-                    .map(|side| side.as_ref().map(|(l, h)| (to_f64(l), to_f64(h))))
-                    .collect();
-                (formula::membership(&s, c), bounds)
-            })
+            .map(|&c| (formula::membership(&s, c), approximate_box(&s, c)))
             .collect();
         let field = CompiledField::new(&s, &problem, Backend::Jit)?;
         let basis = synth::LearnerBasis::compile(&s, &problem)?;
@@ -553,18 +542,14 @@ impl<'a> Planner<'a> {
                 net.meta.problem, plan.name, problem.name
             )));
         }
+        let target = plan.target.map(|t| formula::membership(&s, t));
+        let target_box = plan.target.map(|t| approximate_box(&s, t));
         let route = plan
             .proposals
             .as_ref()
             .and_then(|p| p.route.as_ref())
-            .and_then(|r| global_route(&s, plan, &problem, r, &components));
-        let target = plan.target.map(|t| formula::membership(&s, t));
-        let target_box = plan.target.map(|t| {
-            formula::bounding_box(&s, t)
-                .iter()
-                .map(|side| side.as_ref().map(|(l, h)| (to_f64(l), to_f64(h))))
-                .collect()
-        });
+            .zip(target_box.as_deref())
+            .and_then(|(r, tb)| global_route(&s, plan, &problem, r, &components, tb));
         Ok(Planner {
             spec: s,
             plan,
@@ -862,7 +847,7 @@ impl<'a> Planner<'a> {
             candidates.extend(fan.into_iter().map(|u| ("fan".to_string(), u)));
         }
         let ranges = self.input_ranges();
-        let target_centre = self.target_centre();
+        let target_centre = self.target_box.as_deref().map(centre_of);
         // The distance to go from a state: along the route, else straight to
         // the target's centre (0 without a target).
         let to_go = |x: &[f64]| -> f64 {
@@ -973,12 +958,9 @@ impl<'a> Planner<'a> {
     /// Whether `x` is in an obstacle component's bounding box: the ranking's
     /// fast test (exact for box obstacles, and never the safety check).
     fn near_obstacle(&self, x: &[f64]) -> bool {
-        self.components.iter().any(|(_, bounds)| {
-            x.iter().zip(bounds).all(|(v, b)| match b {
-                Some((lo, hi)) => lo <= v && v <= hi,
-                None => true,
-            })
-        })
+        self.components
+            .iter()
+            .any(|(_, bounds)| distance_sq_to_box(x, bounds) == 0.0)
     }
 
     /// Whether a trajectory enters the target's bounding box (for ranking).
@@ -986,12 +968,7 @@ impl<'a> Planner<'a> {
         let Some(bounds) = &self.target_box else {
             return false;
         };
-        (0..path.len()).any(|n| {
-            path.state(n).iter().zip(bounds).all(|(v, b)| match b {
-                Some((lo, hi)) => lo <= v && v <= hi,
-                None => true,
-            })
-        })
+        (0..path.len()).any(|n| distance_sq_to_box(path.state(n), bounds) == 0.0)
     }
 
     /// The least distance from `x` to an obstacle component's bounding
@@ -999,16 +976,7 @@ impl<'a> Planner<'a> {
     fn obstacle_distance(&self, x: &[f64]) -> f64 {
         self.components
             .iter()
-            .map(|(_, bounds)| {
-                x.iter()
-                    .zip(bounds)
-                    .map(|(v, b)| match b {
-                        Some((lo, hi)) => (lo - v).max(v - hi).max(0.0).powi(2),
-                        None => 0.0,
-                    })
-                    .sum::<f64>()
-                    .sqrt()
-            })
+            .map(|(_, bounds)| distance_sq_to_box(x, bounds).sqrt())
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -1040,16 +1008,6 @@ impl<'a> Planner<'a> {
             .collect()
     }
 
-    /// The target's bounding-box centre, per state (`None` where unbounded).
-    fn target_centre(&self) -> Option<Vec<Option<f64>>> {
-        self.plan.target.map(|t| {
-            formula::bounding_box(&self.spec, t)
-                .iter()
-                .map(|s| s.as_ref().map(|(l, h)| 0.5 * (to_f64(l) + to_f64(h))))
-                .collect()
-        })
-    }
-
     /// The centre of the obstacle component nearest to the path (by the
     /// components' bounding boxes), over the states the box bounds; other
     /// states are the path's. The centre, not the nearest point, tells an
@@ -1060,14 +1018,7 @@ impl<'a> Planner<'a> {
         for (_, bounds) in &self.components {
             for k in 0..path.len() {
                 let x = path.state(k);
-                let d: f64 = x
-                    .iter()
-                    .zip(bounds)
-                    .map(|(v, b)| match b {
-                        Some((lo, hi)) => (v - v.clamp(*lo, *hi)).powi(2),
-                        None => 0.0,
-                    })
-                    .sum();
+                let d = distance_sq_to_box(x, bounds);
                 if best.as_ref().is_none_or(|(e, _)| d < *e) {
                     let centre = x
                         .iter()
@@ -1654,26 +1605,20 @@ impl<'a> Planner<'a> {
 
 /// The plan's global route (see [`route`]) over the domain's bounds in the
 /// route's plane, around the obstacle components' bounding boxes, from the
-/// start to the target's centre; `None` without a target, without finite
-/// domain bounds in that plane, or when no route exists.
+/// start to the centre of the target (`target_box`); `None` without finite
+/// bounds of both in that plane, or when no route exists.
 fn global_route(
     spec: &Spec,
     plan: &Plan,
     problem: &Problem,
     r: &crate::ir::RouteSpec,
     components: &[Component],
+    target_box: &[Option<(f64, f64)>],
 ) -> Option<route::Route> {
     let (a, b) = r.states;
-    let side = |set: usize, i: usize| -> Option<(f64, f64)> {
-        formula::bounding_box(spec, set)
-            .get(i)
-            .cloned()
-            .flatten()
-            .map(|(l, h)| (to_f64(&l), to_f64(&h)))
-    };
-    let (xa, xb) = (side(problem.domain, a)?, side(problem.domain, b)?);
-    let target = plan.target?;
-    let (ta, tb) = (side(target, a)?, side(target, b)?);
+    let domain = approximate_box(spec, problem.domain);
+    let (xa, xb) = (domain.get(a).copied()??, domain.get(b).copied()??);
+    let (ta, tb) = (target_box.get(a).copied()??, target_box.get(b).copied()??);
     let obstacles: Vec<route::Rect> = components
         .iter()
         .filter_map(|(_, bounds)| {
@@ -1692,6 +1637,33 @@ fn global_route(
         (to_f64(&plan.start[a]), to_f64(&plan.start[b])),
         (0.5 * (ta.0 + ta.1), 0.5 * (tb.0 + tb.1)),
     )
+}
+
+/// A set's bounding box, per state, rounded to the nearest doubles (`None`
+/// where unbounded): for pictures and the planner's heuristics (layouts,
+/// routes, ranking), never for a proof.
+pub fn approximate_box(spec: &Spec, set: usize) -> Vec<Option<(f64, f64)>> {
+    formula::bounding_box(spec, set)
+        .iter()
+        .map(|side| side.as_ref().map(|(l, h)| (to_f64(l), to_f64(h))))
+        .collect()
+}
+
+/// The squared distance from `x` to a box given per state (`None`: no
+/// bound on that state); 0 inside the box or on its boundary.
+fn distance_sq_to_box(x: &[f64], bounds: &[Option<(f64, f64)>]) -> f64 {
+    x.iter()
+        .zip(bounds)
+        .map(|(v, b)| match b {
+            Some((lo, hi)) => (lo - v).max(v - hi).max(0.0).powi(2),
+            None => 0.0,
+        })
+        .sum()
+}
+
+/// The centre of a box, per state (`None` where unbounded).
+fn centre_of(b: &[Option<(f64, f64)>]) -> Vec<Option<f64>> {
+    b.iter().map(|s| s.map(|(l, h)| 0.5 * (l + h))).collect()
 }
 
 fn bloat_value(b: Bloat) -> f64 {

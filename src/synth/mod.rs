@@ -1086,6 +1086,14 @@ struct Progress {
     best: Option<(f64, Synthesis)>,
 }
 
+impl Progress {
+    /// Records a candidate that `report` did not prove with `bloat`.
+    fn not_proved(&mut self, bloat: Bloat, report: Report) {
+        self.last_failure = format!("not proved with bloat {bloat}: {}", summary(&report));
+        self.last_report = Some(report);
+    }
+}
+
 /// The instance a candidate is checked on: the spec and problem with the
 /// bloated working region.
 struct Target<'a> {
@@ -1343,12 +1351,7 @@ impl Cegis<'_> {
                 active[kind as usize].extend(rows);
                 progressed = true;
             }
-            progress.last_failure = format!(
-                "not proved with bloat {}: {}",
-                target.bloat,
-                summary(&report)
-            );
-            progress.last_report = Some(report);
+            progress.not_proved(target.bloat, report);
             if !progressed {
                 break;
             }
@@ -1450,12 +1453,7 @@ impl Cegis<'_> {
                 active[kind as usize].extend(rows_of(&self.basis.eval_many(&pts), kind, mu));
                 progressed = true;
             }
-            progress.last_failure = format!(
-                "not proved with bloat {}: {}",
-                target.bloat,
-                summary(&report)
-            );
-            progress.last_report = Some(report);
+            progress.not_proved(target.bloat, report);
             if !progressed {
                 break; // unknown without counterexamples: try the next mu
             }
