@@ -266,6 +266,7 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
         max_iterations: 30,
         interior: synth::Interior::NONE,
         seed_weight: 0.5,
+        learner: synth::Learner::Lp,
     };
     let r = synth::synthesize(&ts, &tp, &options).unwrap();
     assert!(r.certified, "{:?}", r.failure);

@@ -438,6 +438,7 @@ fn linear_complex_instance(
         max_iterations: 30,
         interior,
         seed_weight: 0.5,
+        learner: synth::Learner::Lp,
     };
     let r = synth::synthesize(&s, &p, &options).unwrap();
     assert!(r.certified, "{bounds:?} {interior:?}: {:?}", r.failure);

@@ -345,9 +345,27 @@ pub struct SynthArgs {
     /// outward to doubles).
     #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
     pub region: RegionArg,
-    /// Total time budget, e.g. `2s`.
-    #[arg(long, default_value = "2s", value_parser = parse_duration)]
-    pub timeout: Duration,
+    /// Which learner proposes candidates.
+    ///
+    /// `lp` (sampled linear program in a CEGIS loop), `sos` (one
+    /// sum-of-squares program per decay rate, polynomial problems only) or
+    /// `auto` (SOS first where it applies, then the LP). The verifier
+    /// proves every candidate, whichever learner found it.
+    #[arg(long, value_enum, default_value_t = LearnerArg::Auto)]
+    pub learner: LearnerArg,
+    /// The template's total degree, in place of the spec's.
+    ///
+    /// The graded basis of this degree over the template's states. `reach`
+    /// without it tries the spec's degree, then two and four more (up to
+    /// 6), each with the full `--timeout`, until one is certified.
+    #[arg(long, value_name = "N")]
+    pub degree: Option<u32>,
+    /// Total time budget of the command, e.g. `2s`.
+    ///
+    /// Default 2 s for `synth`; 10 s for `reach`, whose first degree gets
+    /// half of it and each further degree an equal share of what is left.
+    #[arg(long, value_parser = parse_duration)]
+    pub timeout: Option<Duration>,
     /// Seed of the simulation and the samples.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -687,6 +705,27 @@ pub enum RegionArg {
     Simulated,
     /// The spec's `working_region`.
     Declared,
+}
+
+/// `--learner`.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LearnerArg {
+    /// The sampled LP, in a CEGIS loop.
+    Lp,
+    /// The sum-of-squares program (polynomial problems).
+    Sos,
+    /// SOS where it applies, then the LP.
+    Auto,
+}
+
+impl From<LearnerArg> for reachbc::synth::Learner {
+    fn from(l: LearnerArg) -> Self {
+        match l {
+            LearnerArg::Lp => reachbc::synth::Learner::Lp,
+            LearnerArg::Sos => reachbc::synth::Learner::Sos,
+            LearnerArg::Auto => reachbc::synth::Learner::Auto,
+        }
+    }
 }
 
 /// `--method`.

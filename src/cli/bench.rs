@@ -897,6 +897,7 @@ struct SuiteRow {
     spec: String,
     problem: String,
     region: &'static str,
+    learner: &'static str,
     states: usize,
     degree: u32,
     certified: bool,
@@ -926,18 +927,26 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
             let horizon = p.horizon_seconds().map_err(|e| e.to_string())?;
             let mut sim = reachbc::sim::simulate::Settings::new(horizon);
             sim.domain = reachbc::sim::simulate::domain_box(&spec, p);
-            let options = SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim);
+            let base = SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim);
             let declared =
                 WorkingRegion::from_shape(&spec.sets[p.region()].shape, spec.states.len());
             let mut runs: Vec<(&'static str, Option<WorkingRegion>)> = vec![("simulated", None)];
             if let Some(r) = declared {
                 runs.push(("declared", Some(r)));
             }
-            for (region, declared) in runs {
+            let learners = [s::Learner::Lp, s::Learner::Sos, s::Learner::Auto];
+            for ((region, declared), learner) in runs
+                .iter()
+                .flat_map(|r| learners.iter().map(move |l| (r, *l)))
+            {
+                let options = SynthOptions {
+                    learner,
+                    ..base.clone()
+                };
                 let start = Instant::now();
                 let r = match declared {
                     None => s::synthesize(&spec, p, &options),
-                    Some(d) => s::synthesize_in(&spec, p, d, &options),
+                    Some(d) => s::synthesize_in(&spec, p, d.clone(), &options),
                 };
                 let seconds = start.elapsed().as_secs_f64();
                 let (certified, guarantee, failure) = match &r {
@@ -953,6 +962,7 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
                     spec: spec.name.clone(),
                     problem: p.name.clone(),
                     region,
+                    learner: learner.name(),
                     states: spec.states.len(),
                     degree: spec.templates[p.template].degree,
                     certified,
@@ -968,8 +978,8 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
 
 fn suite_report(rows: &[SuiteRow]) -> String {
     let mut o = format!(
-        "{:<14} {:<16} {:<10} {:>3} {:>3} {:<10} {:<11} {:>7}  why not\n",
-        "spec", "problem", "Xb", "n", "deg", "certified", "guarantee", "s"
+        "{:<14} {:<16} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7}  why not\n",
+        "spec", "problem", "Xb", "learner", "n", "deg", "certified", "guarantee", "s"
     );
     for r in rows {
         let why: String = r
@@ -980,10 +990,11 @@ fn suite_report(rows: &[SuiteRow]) -> String {
             .take(60)
             .collect();
         o.push_str(&format!(
-            "{:<14} {:<16} {:<10} {:>3} {:>3} {:<10} {:<11} {:>7.2}  {}\n",
+            "{:<14} {:<16} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7.2}  {}\n",
             r.spec,
             r.problem,
             r.region,
+            r.learner,
             r.states,
             r.degree,
             if r.certified { "yes" } else { "no" },

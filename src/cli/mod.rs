@@ -162,8 +162,16 @@ impl CliError {
 pub fn wall_limit(command: &Command) -> Option<(std::time::Duration, Outcome)> {
     let (limit, what, code) = match command {
         Command::Verify(a) if a.dataset.is_none() => (a.timeout, "verification", verify::UNKNOWN),
-        Command::Synth(a) => (a.timeout, "synthesis", synth::NOT_CERTIFIED),
-        Command::Reach(a) => (a.synth.timeout, "synthesis", synth::NOT_CERTIFIED),
+        Command::Synth(a) => (
+            a.timeout.unwrap_or(synth::TIMEOUT),
+            "synthesis",
+            synth::NOT_CERTIFIED,
+        ),
+        Command::Reach(a) => (
+            a.synth.timeout.unwrap_or(reach::TIMEOUT),
+            "synthesis",
+            synth::NOT_CERTIFIED,
+        ),
         Command::Certify(a) => (a.timeout, "certification", synth::NOT_CERTIFIED),
         _ => return None,
     };

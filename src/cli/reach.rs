@@ -4,7 +4,7 @@
 //! picture.
 
 use super::args::{ReachArgs, SynthArgs};
-use super::synth::{NOT_CERTIFIED, Run, plot_certificate, region_words, synthesize};
+use super::synth::{NOT_CERTIFIED, Run, plot_certificate, region_words, synthesize_at};
 use super::{CliError, Outcome};
 use reachbc::back::OutputFile;
 use reachbc::synth;
@@ -13,11 +13,36 @@ use serde_json::{Value, json};
 /// `reachbc reach`.
 pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
     let a = &args.synth;
-    let run = synthesize(a)?;
+    let (run, attempts) = escalate(a)?;
     let spec = &run.spec;
     let problem = &spec.problems[run.problem];
     let mut value = serde_json::to_value(&run.record).unwrap_or(Value::Null);
     let mut text = String::new();
+    if attempts.len() > 1 {
+        text.push_str("template degrees tried:\n");
+        for t in &attempts {
+            text.push_str(&format!(
+                "  degree {}: {} in {:.2} s{}\n",
+                t.degree,
+                if t.certified {
+                    "certified"
+                } else {
+                    "not certified"
+                },
+                t.seconds,
+                t.failure
+                    .as_deref()
+                    .map(|f| format!(" ({f})"))
+                    .unwrap_or_default()
+            ));
+        }
+    }
+    if let Value::Object(m) = &mut value {
+        m.insert(
+            "attempts".into(),
+            serde_json::to_value(&attempts).unwrap_or(Value::Null),
+        );
+    }
     if run.result.certified {
         let states = run.ispec.states.join(", ");
         let set = format!("{{({states}) : B <= 0}}");
@@ -97,6 +122,70 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             NOT_CERTIFIED
         },
     })
+}
+
+/// `reach`'s time budget without `--timeout`: longer than `synth`'s, as
+/// it is shared by the degrees it tries.
+pub const TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Highest template degree `reach` escalates to.
+const MAX_ESCALATED_DEGREE: u32 = 6;
+
+/// One template degree `reach` tried.
+#[derive(serde::Serialize)]
+struct Attempt {
+    degree: u32,
+    certified: bool,
+    seconds: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    failure: Option<String>,
+}
+
+/// Synthesizes at the spec's degree (or `--degree`) and, without
+/// `--degree`, at two and four more (up to [`MAX_ESCALATED_DEGREE`] and
+/// the template size limit) until one is certified: the last run and
+/// every attempt.
+fn escalate(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
+    let total = a.timeout.unwrap_or(TIMEOUT);
+    let start = std::time::Instant::now();
+    // Half the budget for the first degree when others may follow.
+    let first_budget = if a.degree.is_some() { total } else { total / 2 };
+    let mut run = synthesize_at(a, a.degree, first_budget)?;
+    let degree_of = |r: &Run| r.spec.templates[r.spec.problems[r.problem].template].degree;
+    let attempt = |r: &Run, degree: u32| Attempt {
+        degree,
+        certified: r.result.certified,
+        seconds: r.result.seconds,
+        failure: r.result.failure.clone(),
+    };
+    let first = a.degree.unwrap_or_else(|| degree_of(&run));
+    let mut attempts = vec![attempt(&run, first)];
+    if a.degree.is_some() || run.result.certified {
+        return Ok((run, attempts));
+    }
+    let template = &run.spec.templates[run.spec.problems[run.problem].template];
+    let states = template.states.len();
+    let degrees: Vec<u32> = (first + 2..=MAX_ESCALATED_DEGREE)
+        .step_by(2)
+        .take_while(|&d| {
+            reachbc::symbolic::poly::basis_size(states, d) <= reachbc::ir::MAX_TEMPLATE_TERMS
+        })
+        .collect();
+    for (k, &d) in degrees.iter().enumerate() {
+        let left = total.saturating_sub(start.elapsed());
+        let share = left / (degrees.len() - k) as u32;
+        if share.is_zero() {
+            break;
+        }
+        let next = synthesize_at(a, Some(d), share)?;
+        attempts.push(attempt(&next, d));
+        let done = next.result.certified;
+        run = next;
+        if done {
+            break;
+        }
+    }
+    Ok((run, attempts))
 }
 
 /// What `reach --out` writes: the picture, the report, and for a

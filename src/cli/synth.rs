@@ -17,6 +17,9 @@ use std::path::Path;
 /// Exit code of an instance left without a certificate.
 pub const NOT_CERTIFIED: u8 = 5;
 
+/// `synth`'s time budget without `--timeout`.
+pub const TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// A synthesis run from the command line: the instance, the result and
 /// its record (what `synth` and `reach` print).
 pub struct Run {
@@ -40,10 +43,33 @@ pub struct Run {
     pub horizon: f64,
 }
 
-/// Loads, forms the instance and synthesizes, as `synth` and `reach` do.
+/// Loads, forms the instance and synthesizes, as `synth` does.
 pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
+    synthesize_at(a, a.degree, a.timeout.unwrap_or(TIMEOUT))
+}
+
+/// [`synthesize`] with the template of total degree `degree` (the spec's
+/// when `None`) within `budget`.
+pub fn synthesize_at(
+    a: &SynthArgs,
+    degree: Option<u32>,
+    budget: std::time::Duration,
+) -> Result<Run, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
+    let template = &spec.templates[problem.template];
+    if let Some(d) = degree {
+        let terms = reachbc::symbolic::poly::basis_size(template.states.len(), d);
+        if terms > reachbc::ir::MAX_TEMPLATE_TERMS {
+            return Err(CliError::Input(format!(
+                "--degree {d}: template `{}` over {} state(s) would have {terms} monomials, more than {}",
+                template.name,
+                template.states.len(),
+                reachbc::ir::MAX_TEMPLATE_TERMS
+            )));
+        }
+    }
+    let degree = degree.filter(|&d| d != template.degree);
     // A set that is not a box stays the spec's own (simulation starts
     // inside it); `--initial` replaces it by a box.
     let keep_set =
@@ -58,6 +84,10 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
         instance(&spec, problem, &a.instance)?
     };
     let base = Instance::of(&spec, problem).with_inputs(&inputs);
+    let base = match degree {
+        Some(d) => base.with_degree(d),
+        None => base,
+    };
     let (ispec, iproblem) = if keep_set {
         base.into_parts()
     } else {
@@ -79,7 +109,10 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
     // Trajectories end where they leave the domain.
     sim.domain = simulate::domain_box(&ispec, &iproblem);
-    let options = synth::SynthOptions::new(a.timeout, mode, synth::bloats_of(problem), sim);
+    let options = synth::SynthOptions {
+        learner: a.learner.into(),
+        ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
+    };
     let result = match a.region {
         RegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
         RegionArg::Declared => {
@@ -92,6 +125,7 @@ pub fn synthesize(a: &SynthArgs) -> Result<Run, CliError> {
         // The record's instance is the spec's own initial set.
         record.initial = None;
     }
+    record.degree = degree;
     record.guarantee = synth::guarantee::of_synthesis(
         &ispec,
         &iproblem,
@@ -170,8 +204,12 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     } = &run;
     let problem = &spec.problems[*problem];
     let value = serde_json::to_value(record).unwrap_or(Value::Null);
+    let found_by = match result.learner {
+        Some(l) => format!(", found by the {} learner", l.name().to_uppercase()),
+        None => String::new(),
+    };
     let mut text = format!(
-        "problem `{}` ({} mode): {} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
+        "problem `{}` ({} mode): {}{found_by} in {:.3} s after {} iteration(s) (simulate {:.3} s, learn {:.3} s, verify {:.3} s)\n",
         problem.name,
         mode.as_str(),
         if result.certified {

@@ -421,4 +421,21 @@ impl Spec {
         });
         self.sets.len() - 1
     }
+
+    /// The index of a template over the same states as template `of` with
+    /// total degree `degree`: `of` itself at its own degree, else a new
+    /// graded template (`<name>_degree_<d>`), added once.
+    pub fn template_of_degree(&mut self, of: usize, degree: u32) -> usize {
+        let base = &self.templates[of];
+        if base.degree == degree {
+            return of;
+        }
+        let name = format!("{}_degree_{degree}", base.name);
+        if let Some(i) = self.templates.iter().position(|t| t.name == name) {
+            return i;
+        }
+        let t = Template::new(&name, base.states.clone(), degree);
+        self.templates.push(t);
+        self.templates.len() - 1
+    }
 }

@@ -1255,6 +1255,7 @@ pub fn certify_with(
                 report: Some(p.report),
                 failure: None,
                 basis: model.basis.clone(),
+                learner: None,
             };
             return Ok(Certified {
                 path: p.path,

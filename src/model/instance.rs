@@ -78,6 +78,17 @@ impl Instance {
         self
     }
 
+    /// Replaces the template by one of total degree `degree` over the same
+    /// states (see [`Spec::template_of_degree`]).
+    pub fn with_degree(mut self, degree: u32) -> Instance {
+        let t = self.spec.template_of_degree(self.problem.template, degree);
+        if t != self.problem.template {
+            self.problem.template = t;
+            self.model = OnceLock::new();
+        }
+        self
+    }
+
     /// Checks the conditions of `mode`.
     pub fn with_mode(mut self, mode: Mode) -> Instance {
         self.problem.mode = mode;

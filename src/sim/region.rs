@@ -173,6 +173,33 @@ impl WorkingRegion {
         WorkingRegion { dim, kind, rows }
     }
 
+    /// The region widened to contain the box `bounds` (one `(lo, hi)` per
+    /// state): each row's bounds reach the form's range over the box,
+    /// rounded outward. A hull of sampled points of a ball misses part of
+    /// the ball (in eight dimensions, most of it), and a box's vertices are
+    /// simulated only up to a cap; this makes X0 ⊆ Xb hold by construction
+    /// for any initial set inside `bounds`.
+    pub fn covering_box(mut self, bounds: &[(f64, f64)]) -> WorkingRegion {
+        for r in &mut self.rows {
+            let (mut lo, mut hi) = (0.0f64, 0.0f64);
+            for &(i, s) in &r.terms {
+                let (a, b) = (s * bounds[i].0, s * bounds[i].1);
+                lo += a.min(b);
+                hi += a.max(b);
+            }
+            // Two terms at most: two ulps each way cover the sum's rounding.
+            // A row that already covers the box (its vertices were
+            // simulated) keeps its bounds.
+            if lo < r.lo {
+                r.lo = lo.next_down().next_down();
+            }
+            if hi > r.hi {
+                r.hi = hi.next_up().next_up();
+            }
+        }
+        self
+    }
+
     /// The region bloated by `bloat`. Bounds are rounded outward so that the
     /// result contains the exact bloated region.
     pub fn bloated(&self, bloat: Bloat) -> WorkingRegion {

@@ -195,7 +195,11 @@ pub fn simulate(
         settings.seed,
         settings.max_vertices,
     );
-    simulate_from(field, &starts, settings)
+    let mut sim = simulate_from(field, &starts, settings)?;
+    // Past the vertex cap the starts do not span the box: the region
+    // takes it whole.
+    sim.region = sim.region.covering_box(bounds);
+    Ok(sim)
 }
 
 /// Simulates from the problem's initial set: from its box as
@@ -226,7 +230,10 @@ pub fn simulate_initial(
     if starts.is_empty() {
         starts.push(bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect());
     }
-    simulate_from(field, &starts, settings)
+    let mut sim = simulate_from(field, &starts, settings)?;
+    // Sampled starts do not span the set: the region takes its bounding box.
+    sim.region = sim.region.covering_box(bounds);
+    Ok(sim)
 }
 
 /// Simulates from the given start points.

@@ -26,6 +26,8 @@
 //! the 2-second budget per instance needs.
 
 pub mod guarantee;
+#[cfg(feature = "sos")]
+pub mod sos;
 
 use crate::exec::function::CompileError;
 use crate::exec::function::{FunctionSpec, Interpreter, VectorFunction};
@@ -85,6 +87,33 @@ pub struct SynthOptions {
     /// given (0.5: tightness first; large: the certified certificate
     /// nearest the seed).
     pub seed_weight: f64,
+    /// Which learner proposes candidates.
+    pub learner: Learner,
+}
+
+/// Which learner proposes candidates; the sound verifier judges every one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Learner {
+    /// The sampled LP described above, in a CEGIS loop.
+    Lp,
+    /// The sum-of-squares program (see `synth/sos.rs`), for polynomial
+    /// problems: one semidefinite program per decay rate, no sampling.
+    Sos,
+    /// The SOS program first where it applies (polynomial problems, when
+    /// built with it), then the LP.
+    Auto,
+}
+
+impl Learner {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Learner::Lp => "lp",
+            Learner::Sos => "sos",
+            Learner::Auto => "auto",
+        }
+    }
 }
 
 impl SynthOptions {
@@ -102,6 +131,7 @@ impl SynthOptions {
             max_iterations: 30,
             interior: Interior::NONE,
             seed_weight: 0.5,
+            learner: Learner::Lp,
         }
     }
 }
@@ -190,6 +220,9 @@ pub struct Synthesis {
     /// The template's monomials (the basis the coefficients are in), so
     /// that the record is written without rebuilding the model.
     pub basis: Vec<crate::symbolic::Expr>,
+    /// The learner whose candidate was proved (`None`: not certified, or
+    /// the seed proved as is).
+    pub learner: Option<Learner>,
 }
 
 /// The learner's basis: the template's monomials, in scaled coordinates
@@ -1020,6 +1053,12 @@ fn decay_rates(problem: &Problem, horizon: f64) -> Vec<f64> {
     rates.iter().map(|m| m / horizon).collect()
 }
 
+/// The SOS learner's decay rates per second of the horizon: the flow
+/// identity is `-(∇B·f + μB) - t` SOS on Xb, a constant multiplier of
+/// `B = 0`, so either sign may be what a certificate needs (negative where
+/// an equilibrium lies in `{B > 0}`, as in the unsafe set).
+const SOS_RATES: [f64; 7] = [0.0, 1.0, -1.0, 0.3, -0.3, 3.0, -3.0];
+
 /// The learner's margin on every row.
 const LEARN_MARGIN: f64 = 1e-3;
 
@@ -1163,6 +1202,7 @@ impl Cegis<'_> {
             report: Some(proof.report),
             failure: None,
             basis: self.model.basis.clone(),
+            learner: (!proof.seeded).then_some(Learner::Lp),
         }
     }
 
@@ -1241,6 +1281,14 @@ impl Cegis<'_> {
             let proved = self.done(target.proof(seed, true, report), 0, progress.stages.clone());
             return keep(&mut progress.best, proved, min_margin, seed_margin);
         }
+        if self.options.learner != Learner::Lp {
+            if let ControlFlow::Break(found) = self.by_sos(&target, &zero_set, progress) {
+                return found;
+            }
+            if self.options.learner == Learner::Sos {
+                return None;
+            }
+        }
         let evaluated = Evaluated::of(&self.basis, &pool);
         for &mu in &self.mus {
             if Instant::now() >= self.deadline {
@@ -1271,6 +1319,80 @@ impl Cegis<'_> {
             progress.stages.clone(),
         );
         keep(&mut progress.best, proved, min_margin, seed_margin)
+    }
+
+    /// The SOS learner's candidates on `target`, one per decay rate, each
+    /// checked by the verifier: `Break` as [`Cegis::at_rate`] once one is
+    /// proved, `Continue` (with the reason in `progress`) otherwise.
+    #[cfg(feature = "sos")]
+    fn by_sos(
+        &self,
+        target: &Target<'_>,
+        zero_set: &ZeroSet<'_, '_>,
+        progress: &mut Progress,
+    ) -> ControlFlow<Option<Synthesis>> {
+        let t = Instant::now();
+        let program = sos::SosProgram::new(target.spec, target.problem, &self.model);
+        progress.stages.learn += t.elapsed().as_secs_f64();
+        let program = match program {
+            Ok(p) => p,
+            Err(why) => {
+                if self.options.learner == Learner::Sos {
+                    progress.last_failure = why.to_string();
+                }
+                return ControlFlow::Continue(());
+            }
+        };
+        let horizon = self.options.simulation.horizon.max(1e-9);
+        for rate in SOS_RATES {
+            if Instant::now() >= self.deadline {
+                break;
+            }
+            let mu = rate / horizon;
+            progress.iterations += 1;
+            let t = Instant::now();
+            let solved = program.solve(mu, self.deadline);
+            progress.stages.learn += t.elapsed().as_secs_f64();
+            let a = match solved {
+                Ok((a, _margin)) => a,
+                Err(why) => {
+                    progress.last_failure = format!("{why} (mu = {mu})");
+                    continue;
+                }
+            };
+            let report = self.check(target, &a, progress);
+            progress.last = (target.bloat, target.region.clone(), a.clone());
+            if report.verdict == Verdict::Valid {
+                let scaled = self.basis.scaled(&a);
+                let mut proved = self.done(
+                    target.proof(a, false, report),
+                    progress.iterations,
+                    progress.stages.clone(),
+                );
+                proved.learner = Some(Learner::Sos);
+                let margin = || scaled.map_or(f64::NEG_INFINITY, |s| zero_set_margin(zero_set, &s));
+                let min_margin = self.options.interior.min_flow_margin;
+                return ControlFlow::Break(keep(&mut progress.best, proved, min_margin, margin));
+            }
+            progress.not_proved(target.bloat, report);
+        }
+        ControlFlow::Continue(())
+    }
+
+    /// Without the SOS learner built in: `--learner sos` has nothing to
+    /// offer, `auto` goes on with the LP.
+    #[cfg(not(feature = "sos"))]
+    fn by_sos(
+        &self,
+        _target: &Target<'_>,
+        _zero_set: &ZeroSet<'_, '_>,
+        progress: &mut Progress,
+    ) -> ControlFlow<Option<Synthesis>> {
+        if self.options.learner == Learner::Sos {
+            progress.last_failure =
+                "this build has no SOS learner (built without the `sos` feature)".into();
+        }
+        ControlFlow::Continue(())
     }
 
     /// CEGIS with flow rows only at the zero set of each candidate (and at
@@ -1489,6 +1611,7 @@ impl Cegis<'_> {
             simulation: self.sim,
             report: progress.last_report,
             failure: Some(failure),
+            learner: None,
             basis: self.model.basis,
         }
     }
@@ -1701,6 +1824,7 @@ impl Synthesis {
                     .collect(),
             ),
             iterations: Some(self.iterations),
+            learner: self.learner.map(|l| l.name().to_string()),
             seeded: Some(self.seeded),
             seconds: Some(self.seconds),
             stages: Some(self.stages.clone()),

@@ -218,6 +218,14 @@ pub struct Record {
     /// CEGIS iterations.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub iterations: Option<usize>,
+    /// The template's total degree, when it is not the spec's (`synth
+    /// --degree`, or `reach` escalating): the certificate is in the graded
+    /// basis of this degree over the template's states.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub degree: Option<u32>,
+    /// The learner whose candidate was proved (`lp` or `sos`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub learner: Option<String>,
     /// The conditions proved.
     #[serde(
         default,
@@ -452,6 +460,22 @@ impl Record {
                 "no `coefficients` list (or `certificate.coefficients`)",
             )
         })?;
+        let mut spec = spec.clone();
+        let mut problem = problem.clone();
+        if let Some(d) = self.degree {
+            let terms =
+                crate::symbolic::poly::basis_size(spec.templates[problem.template].states.len(), d);
+            if terms > crate::ir::MAX_TEMPLATE_TERMS {
+                return Err(bad(
+                    what,
+                    format!(
+                        "`degree` {d} gives {terms} monomials, more than {}",
+                        crate::ir::MAX_TEMPLATE_TERMS
+                    ),
+                ));
+            }
+            problem.template = spec.template_of_degree(problem.template, d);
+        }
         let basis = spec.templates[problem.template].basis.len();
         if coeffs.len() != basis {
             return Err(bad(
@@ -466,8 +490,6 @@ impl Record {
             .iter()
             .map(|c| c.exact(what))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut spec = spec.clone();
-        let mut problem = problem.clone();
         if let Some(init) = &self.initial {
             let mut bounds = Vec::new();
             for (name, (lo, hi)) in init {

@@ -1,0 +1,662 @@
+//! The sum-of-squares learner: for a polynomial problem, one semidefinite
+//! program per decay rate `μ` whose solution is a candidate certificate,
+//! solved by the interior-point solver Clarabel.
+//!
+//! Every certificate condition is "a semialgebraic set is empty": the
+//! disjuncts of its negation (see [`crate::model::conditions`]), each a
+//! conjunction of set constraints `g_k(x) >= 0`, `e_j(x) = 0` and one
+//! condition on `B`. Emptiness follows from a Putinar-style identity
+//!
+//! ```text
+//! q(x) - t = s_0(x) + Σ σ_k(x) g_k(x) + Σ λ_j(x) e_j(x),   s_0, σ_k SOS, t > 0,
+//! ```
+//!
+//! with `q = -B` (init), `q = B` (unsafe, boundary) or `q = -(∇B·f + μB)`
+//! (flow: where `B = 0` this is `-∇B·f`, so a constant multiplier `μ` of
+//! the equality `B = 0` keeps the program linear in `B`'s coefficients).
+//! Strict set constraints are read as non-strict and `≠` constraints are
+//! dropped: both enlarge the set, so an identity for the enlarged set still
+//! shows the original one empty.
+//!
+//! Two solves per rate: the largest common margin `t`, then, keeping a
+//! quarter of it, the largest mean of `B` over the region's bounding box
+//! (the tightest reach set `{B <= 0}`, as the LP learner's objective), with
+//! `|b_i| <= 1` on the coefficients in scaled coordinates (`y = (x - c) / h`,
+//! every variable over about `[-1, 1]`). Its answer is floating point and
+//! nothing of it is trusted: the caller hands the coefficients to the sound
+//! verifier like any other candidate.
+
+use crate::ir::{Problem, Spec};
+use crate::model::BarrierModel;
+use crate::model::conditions::conditions;
+use crate::model::formula::{Atom, Rel, bounding_box};
+use crate::symbolic::expr::{self as sx, Expr};
+use crate::symbolic::poly::{graded_lex_basis, to_polynomial};
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use std::collections::{BTreeMap, HashMap};
+use std::time::Instant;
+
+/// The fraction of the largest margin the second solve keeps while it
+/// maximises the mean of `B` (the tightest reach set).
+const KEPT_MARGIN: f64 = 0.25;
+
+/// Smallest margin accepted as a candidate: below it the identity is
+/// within the solver's tolerances of failing.
+const MIN_MARGIN: f64 = 1e-6;
+
+/// Why the SOS learner offers no candidate.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SosFailure {
+    /// The problem is outside the route (a condition that is not
+    /// polynomial, a condition form it does not handle).
+    NotApplicable(String),
+    /// The program was solved and has no positive margin, or the solver
+    /// stopped (its status is given).
+    NoCandidate(String),
+}
+
+impl std::fmt::Display for SosFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SosFailure::NotApplicable(why) => write!(f, "the SOS route does not apply: {why}"),
+            SosFailure::NoCandidate(why) => write!(f, "the SOS program has no candidate: {why}"),
+        }
+    }
+}
+
+/// A polynomial in the scaled variables with `f64` coefficients.
+type Poly = Vec<(Vec<u32>, f64)>;
+
+/// What a disjunct asks of the unknown barrier.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Target {
+    /// `-B >= t` on the set.
+    NegB,
+    /// `B >= t` on the set.
+    PosB,
+    /// `-(∇B·f + μB) >= t` on the set (the set lies in `B = 0`).
+    Flow,
+    /// `-∇B·f >= t` on the set.
+    NegL,
+}
+
+/// One disjunct: set constraints and what it asks of `B`.
+struct Piece {
+    target: Target,
+    inequalities: Vec<Poly>,
+    equalities: Vec<Poly>,
+}
+
+/// The SOS program of one problem on one working region, built once and
+/// solved for each decay rate.
+pub struct SosProgram {
+    /// Number of variables (states, then symbolic inputs).
+    vars: usize,
+    /// Template monomials over all variables (the scaled basis).
+    basis: Vec<Vec<u32>>,
+    /// Lie derivative of each scaled basis monomial, in scaled variables.
+    lie: Vec<Poly>,
+    pieces: Vec<Piece>,
+    /// Mean of each scaled basis monomial over `[-1, 1]^n`.
+    means: Vec<f64>,
+    /// Column `i`: scaled monomial `i` in the template's own basis.
+    to_original: Vec<Vec<f64>>,
+}
+
+/// Placeholder names of `B` and `∇B·f` in the condition formulas (not
+/// names a spec can declare).
+const B_NAME: &str = "\u{1}B";
+const L_NAME: &str = "\u{1}L";
+
+impl SosProgram {
+    /// The program of `problem` (its region, sets and mode as given: the
+    /// problem the verifier will be asked about) for the model `model`.
+    pub fn new(spec: &Spec, problem: &Problem, model: &BarrierModel) -> Result<Self, SosFailure> {
+        if !model.is_polynomial() {
+            return Err(SosFailure::NotApplicable(
+                "the vector field is not polynomial".into(),
+            ));
+        }
+        let mut names: Vec<String> = spec.states.clone();
+        names.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
+        let n = names.len();
+        let scale = scaling(spec, problem, model);
+        let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+        let to_scaled = |e: &Expr| -> Option<Poly> {
+            let e = e.substitute(&|name| {
+                let i = names.iter().position(|v| v == name)?;
+                let (c, h) = &scale[i];
+                Some(sx::add([
+                    sx::constant(c.clone()),
+                    sx::mul([sx::constant(h.clone()), sx::var(name)]),
+                ]))
+            });
+            to_polynomial(&e, &vars).map(|p| {
+                p.into_iter()
+                    .map(|(k, v)| (k, to_f64(&v)))
+                    .filter(|(_, v)| *v != 0.0)
+                    .collect()
+            })
+        };
+        // The scaled basis: m_k((x - c) / h), which spans the template's
+        // polynomials (templates are graded bases, closed under affine maps).
+        let template = &spec.templates[problem.template];
+        let map: Vec<(Rational, Rational)> = template
+            .states
+            .iter()
+            .map(|&j| {
+                let (c, h) = &scale[j];
+                let inv = Rational::from_integer(1.into()) / h;
+                (inv.clone(), -(c * &inv))
+            })
+            .collect();
+        let (monomials, matrix) = template.affine_change(&spec.states, &map);
+        let basis: Vec<Vec<u32>> = template
+            .basis
+            .iter()
+            .map(|e| {
+                let mut full = vec![0u32; n];
+                for (k, &j) in template.states.iter().enumerate() {
+                    full[j] = e[k];
+                }
+                full
+            })
+            .collect();
+        let lie = monomials
+            .iter()
+            .map(|m| {
+                let l = crate::model::lie_derivative(m, &model.states, &model.field);
+                to_scaled(&l)
+            })
+            .collect::<Option<Vec<Poly>>>()
+            .ok_or_else(|| {
+                SosFailure::NotApplicable("a Lie derivative is not polynomial".into())
+            })?;
+        let b = sx::var(B_NAME);
+        let l = sx::var(L_NAME);
+        let mut pieces = Vec::new();
+        for condition in conditions(spec, problem, model, &b, &l) {
+            let Some(dnf) = condition.query.dnf() else {
+                return Err(SosFailure::NotApplicable(format!(
+                    "the {} condition has too many cases",
+                    condition.kind.name()
+                )));
+            };
+            for atoms in dnf {
+                if let Some(piece) = piece_of(&atoms, &to_scaled).map_err(|why| {
+                    SosFailure::NotApplicable(format!("{} condition: {why}", condition.kind.name()))
+                })? {
+                    pieces.push(piece);
+                }
+            }
+        }
+        let means = basis.iter().map(|e| box_mean(e)).collect();
+        let to_original = matrix
+            .iter()
+            .map(|row| row.iter().map(to_f64).collect())
+            .collect();
+        Ok(SosProgram {
+            vars: n,
+            basis,
+            lie,
+            pieces,
+            means,
+            to_original,
+        })
+    }
+
+    /// The program's constraints at decay rate `mu`: one identity per
+    /// disjunct, `|b_i| <= 1` and `t <= 1` (column `nb` is `t`).
+    fn program(&self, mu: f64) -> Builder {
+        let nb = self.basis.len();
+        let mut p = Builder::new(nb + 1);
+        let t = nb;
+        let b_poly: Vec<(Vec<u32>, Lin)> = self
+            .basis
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (e.clone(), vec![(i, 1.0)]))
+            .collect();
+        let l_poly = |scale: f64| -> Vec<(Vec<u32>, Lin)> {
+            let mut acc: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
+            for (i, li) in self.lie.iter().enumerate() {
+                for (e, c) in li {
+                    acc.entry(e.clone()).or_default().push((i, scale * c));
+                }
+            }
+            acc.into_iter().collect()
+        };
+        for piece in &self.pieces {
+            // q(y) with coefficients linear in b.
+            let mut q: Vec<(Vec<u32>, Lin)> = match piece.target {
+                Target::NegB => negate(&b_poly),
+                Target::PosB => b_poly.clone(),
+                Target::NegL => l_poly(-1.0),
+                Target::Flow => {
+                    let mut q = l_poly(-1.0);
+                    q.extend(b_poly.iter().map(|(e, lin)| {
+                        (e.clone(), lin.iter().map(|&(i, c)| (i, -mu * c)).collect())
+                    }));
+                    q
+                }
+            };
+            q.push((vec![0; self.vars], vec![(t, -1.0)]));
+            p.identity(self.vars, q, &piece.inequalities, &piece.equalities);
+        }
+        for i in 0..nb {
+            p.nonnegative(vec![(i, -1.0)], 1.0);
+            p.nonnegative(vec![(i, 1.0)], 1.0);
+        }
+        p.nonnegative(vec![(t, -1.0)], 1.0);
+        p
+    }
+
+    /// Solves the program with decay rate `mu` (per unit of time, as in
+    /// the LP learner's flow rows) by `deadline`: the candidate's
+    /// coefficients in the template's own basis and its margin.
+    pub fn solve(&self, mu: f64, deadline: Instant) -> Result<(Vec<f64>, f64), SosFailure> {
+        let left = deadline
+            .saturating_duration_since(Instant::now())
+            .as_secs_f64();
+        if left <= 0.0 {
+            return Err(SosFailure::NoCandidate("out of time".into()));
+        }
+        let nb = self.basis.len();
+        let t = nb;
+        // First the largest margin, then the tightest reach set that keeps
+        // a quarter of it.
+        let mut p = self.program(mu);
+        let mut objective = vec![0.0; p.columns];
+        objective[t] = -1.0;
+        let widest = p.solve(objective, left)?;
+        let margin = widest[t];
+        if margin.is_nan() || margin <= MIN_MARGIN {
+            return Err(SosFailure::NoCandidate(format!(
+                "the best margin is {margin:.2e}"
+            )));
+        }
+        p = self.program(mu);
+        p.nonnegative(vec![(t, 1.0)], -KEPT_MARGIN * margin);
+        let mut objective = vec![0.0; p.columns];
+        for (i, m) in self.means.iter().enumerate() {
+            objective[i] = -m;
+        }
+        let left = deadline
+            .saturating_duration_since(Instant::now())
+            .as_secs_f64();
+        let x = match p.solve(objective, left) {
+            Ok(x) if x[t] >= 0.5 * KEPT_MARGIN * margin => x,
+            _ => widest,
+        };
+        let margin = x[t];
+        let b = &x[..nb];
+        let a: Vec<f64> = self
+            .to_original
+            .iter()
+            .map(|row| row.iter().zip(b).map(|(m, v)| m * v).sum())
+            .collect();
+        Ok((short_coefficients(&a), margin))
+    }
+}
+
+/// Bits kept below the largest coefficient by [`short_coefficients`].
+const COEFFICIENT_BITS: i32 = 30;
+
+/// `a` scaled to `max |a_i| = 1` (every condition is invariant under a
+/// positive scale) and rounded to multiples of `2^-30`: the solver's noise
+/// (`1e-17` where the answer is zero) becomes an exact zero, and every
+/// coefficient is a short binary fraction, printable in the spec grammar.
+/// The margin `t` of the program leaves room for the rounding; the verifier
+/// decides either way.
+fn short_coefficients(a: &[f64]) -> Vec<f64> {
+    let top = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(top.is_finite() && top > 0.0) {
+        return a.to_vec();
+    }
+    let unit = 2f64.powi(-COEFFICIENT_BITS);
+    a.iter().map(|v| (v / top / unit).round() * unit).collect()
+}
+
+/// Centre and half-width per variable (exact short binary fractions): the
+/// region's bounding box for states, `[0, T]` for a time axis, the family
+/// interval for a symbolic input; `[-1, 1]` where none is known.
+fn scaling(spec: &Spec, problem: &Problem, model: &BarrierModel) -> Vec<(Rational, Rational)> {
+    let bbox = bounding_box(spec, problem.region());
+    let mut ranges: Vec<Option<(f64, f64)>> = bbox
+        .iter()
+        .map(|b| b.as_ref().map(|(lo, hi)| (to_f64(lo), to_f64(hi))))
+        .collect();
+    if let Some(axis) = &problem.time {
+        ranges[axis.state] = Some((0.0, to_f64(&axis.horizon)));
+    }
+    ranges.extend(
+        model
+            .symbolic_inputs
+            .iter()
+            .map(|s| s.range.as_ref().map(|(lo, hi)| (to_f64(lo), to_f64(hi)))),
+    );
+    ranges
+        .into_iter()
+        .map(|r| {
+            let (lo, hi) = r
+                .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && hi > lo)
+                .unwrap_or((-1.0, 1.0));
+            let half = 2f64.powi((0.5 * (hi - lo)).log2().round() as i32);
+            let centre = (0.5 * (lo + hi) / (half / 16.0)).round() * (half / 16.0);
+            let q = |v: f64| rational_from_f64(v).expect("finite");
+            (q(centre), q(half))
+        })
+        .collect()
+}
+
+/// The mean of the monomial `y^e` over `[-1, 1]^n`.
+fn box_mean(e: &[u32]) -> f64 {
+    e.iter()
+        .map(|&k| {
+            if k % 2 == 0 {
+                1.0 / (k as f64 + 1.0)
+            } else {
+                0.0
+            }
+        })
+        .product()
+}
+
+/// A disjunct as a [`Piece`], `None` for one that asks nothing of `B`
+/// (X0 ⊆ Xb, the field defined: the verifier checks those), or why it is
+/// outside the route.
+fn piece_of(
+    atoms: &[Atom],
+    to_scaled: &dyn Fn(&Expr) -> Option<Poly>,
+) -> Result<Option<Piece>, String> {
+    let mut on_b: Option<Rel> = None;
+    let mut on_l: Option<Rel> = None;
+    let mut inequalities = Vec::new();
+    let mut equalities = Vec::new();
+    for (lhs, rel, rhs) in atoms {
+        let placeholder = |name: &str| lhs.depends_on(name) || rhs.depends_on(name);
+        if placeholder(B_NAME) {
+            on_b = Some(*rel);
+            continue;
+        }
+        if placeholder(L_NAME) {
+            on_l = Some(*rel);
+            continue;
+        }
+        let d = sx::sub(lhs.clone(), rhs.clone());
+        let p = to_scaled(&d).ok_or("a set constraint is not polynomial")?;
+        match rel {
+            Rel::Le | Rel::Lt => inequalities.push(p.into_iter().map(|(e, c)| (e, -c)).collect()),
+            Rel::Ge | Rel::Gt => inequalities.push(p),
+            Rel::Eq => equalities.push(p),
+            Rel::Ne => {}
+        }
+    }
+    let target = match (on_b, on_l) {
+        (None, None) => return Ok(None),
+        (Some(Rel::Gt | Rel::Ge), None) => Target::NegB,
+        (Some(Rel::Le | Rel::Lt), None) => Target::PosB,
+        (Some(Rel::Eq), Some(Rel::Ge | Rel::Gt)) => Target::Flow,
+        (None, Some(Rel::Ge | Rel::Gt)) => Target::NegL,
+        (b, l) => return Err(format!("unexpected form (B {b:?}, L {l:?})")),
+    };
+    Ok(Some(Piece {
+        target,
+        inequalities,
+        equalities,
+    }))
+}
+
+/// A linear form over the program's columns.
+type Lin = Vec<(usize, f64)>;
+
+fn negate(p: &[(Vec<u32>, Lin)]) -> Vec<(Vec<u32>, Lin)> {
+    p.iter()
+        .map(|(e, lin)| (e.clone(), lin.iter().map(|&(i, c)| (i, -c)).collect()))
+        .collect()
+}
+
+fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
+    p.iter().map(|(e, _)| e.iter().sum()).max().unwrap_or(0)
+}
+
+fn add_exps(a: &[u32], b: &[u32]) -> Vec<u32> {
+    a.iter().zip(b).map(|(x, y)| x + y).collect()
+}
+
+/// The conic program in Clarabel's form `A x + s = b`, `s ∈ K`, built row
+/// by row: equality rows, then non-negative rows, then one PSD block per
+/// SOS multiplier.
+struct Builder {
+    columns: usize,
+    /// Rows `Σ c_i x_i + constant = 0`.
+    zero: Vec<(Lin, f64)>,
+    /// Rows `Σ c_i x_i + constant >= 0`.
+    nonneg: Vec<(Lin, f64)>,
+    /// PSD blocks: size and first column (upper triangle, column-wise).
+    psd: Vec<(usize, usize)>,
+}
+
+impl Builder {
+    fn new(columns: usize) -> Builder {
+        Builder {
+            columns,
+            zero: Vec::new(),
+            nonneg: Vec::new(),
+            psd: Vec::new(),
+        }
+    }
+
+    fn nonnegative(&mut self, lin: Lin, constant: f64) {
+        self.nonneg.push((lin, constant));
+    }
+
+    /// A new SOS polynomial `z^T Q z` over the monomials of degree at most
+    /// `half` in `n` variables: its coefficients as linear forms in `Q`.
+    fn sos(&mut self, n: usize, half: u32) -> Vec<(Vec<u32>, Lin)> {
+        let z = graded_lex_basis(n, half);
+        let size = z.len();
+        let first = self.columns;
+        self.columns += size * (size + 1) / 2;
+        self.psd.push((size, first));
+        let mut acc: HashMap<Vec<u32>, Lin> = HashMap::new();
+        let mut k = first;
+        for j in 0..size {
+            for i in 0..=j {
+                let w = if i == j { 1.0 } else { 2.0 };
+                acc.entry(add_exps(&z[i], &z[j])).or_default().push((k, w));
+                k += 1;
+            }
+        }
+        acc.into_iter().collect()
+    }
+
+    /// A free polynomial of degree at most `deg` in `n` variables.
+    fn free(&mut self, n: usize, deg: u32) -> Vec<(Vec<u32>, Lin)> {
+        let monomials = graded_lex_basis(n, deg);
+        let first = self.columns;
+        self.columns += monomials.len();
+        monomials
+            .into_iter()
+            .enumerate()
+            .map(|(k, e)| (e, vec![(first + k, 1.0)]))
+            .collect()
+    }
+
+    /// Rows of `q = s_0 + Σ σ_k g_k + Σ λ_j e_j` with new SOS `s_0`, `σ_k`
+    /// and free `λ_j` of degrees that keep every product within `q`'s
+    /// (even) degree.
+    fn identity(&mut self, n: usize, q: Vec<(Vec<u32>, Lin)>, ineq: &[Poly], eq: &[Poly]) {
+        let q_degree = q
+            .iter()
+            .filter(|(_, lin)| !lin.is_empty())
+            .map(|(e, _)| e.iter().sum::<u32>())
+            .max()
+            .unwrap_or(0);
+        let top = q_degree.max(ineq.iter().chain(eq).map(|g| degree(g)).max().unwrap_or(0));
+        let top = top + top % 2;
+        let mut rows: HashMap<Vec<u32>, Lin> = HashMap::new();
+        for (e, lin) in q {
+            rows.entry(e).or_default().extend(lin);
+        }
+        for (e, lin) in self.sos(n, top / 2) {
+            subtract(&mut rows, e, &lin, 1.0);
+        }
+        for g in ineq {
+            let dg = degree(g);
+            let sigma = self.sos(n, (top - dg.min(top)) / 2);
+            for (e, lin) in &sigma {
+                for (ge, gc) in g {
+                    subtract(&mut rows, add_exps(e, ge), lin, *gc);
+                }
+            }
+        }
+        for g in eq {
+            let dg = degree(g);
+            let lambda = self.free(n, top - dg.min(top));
+            for (e, lin) in &lambda {
+                for (ge, gc) in g {
+                    subtract(&mut rows, add_exps(e, ge), lin, *gc);
+                }
+            }
+        }
+        let mut rows: Vec<(Vec<u32>, Lin)> = rows.into_iter().collect();
+        rows.sort_by(|a, b| a.0.cmp(&b.0));
+        for (_, lin) in rows {
+            self.zero.push((merge(lin), 0.0));
+        }
+    }
+
+    /// Solves `min objective·x` within `seconds`: the solution, or why
+    /// there is none.
+    fn solve(self, objective: Vec<f64>, seconds: f64) -> Result<Vec<f64>, SosFailure> {
+        let mut triplets: Vec<(usize, usize, f64)> = Vec::new();
+        let mut b = Vec::new();
+        let mut row = 0;
+        // Clarabel's rows are `s = b - A x`: a row `lin·x + c ∈ K` has
+        // `A = -lin` and `b = c`.
+        for (lin, c) in self.zero.iter().chain(&self.nonneg) {
+            for &(col, v) in lin {
+                triplets.push((row, col, -v));
+            }
+            b.push(*c);
+            row += 1;
+        }
+        let sqrt2 = std::f64::consts::SQRT_2;
+        for &(size, first) in &self.psd {
+            let mut k = first;
+            for j in 0..size {
+                for i in 0..=j {
+                    triplets.push((row, k, if i == j { -1.0 } else { -sqrt2 }));
+                    b.push(0.0);
+                    row += 1;
+                    k += 1;
+                }
+            }
+        }
+        let mut cones: Vec<SupportedConeT<f64>> = vec![
+            SupportedConeT::ZeroConeT(self.zero.len()),
+            SupportedConeT::NonnegativeConeT(self.nonneg.len()),
+        ];
+        cones.extend(
+            self.psd
+                .iter()
+                .map(|&(size, _)| SupportedConeT::PSDTriangleConeT(size)),
+        );
+        let a = csc(row, self.columns, triplets);
+        let p = CscMatrix::<f64>::zeros((self.columns, self.columns));
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .time_limit(seconds)
+            .build()
+            .map_err(|e| SosFailure::NoCandidate(format!("solver settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(&p, &objective, &a, &b, &cones, settings)
+            .map_err(|e| SosFailure::NoCandidate(format!("solver setup: {e:?}")))?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
+            status => Err(SosFailure::NoCandidate(format!("solver status {status:?}"))),
+        }
+    }
+}
+
+/// `rows[e] -= c · lin`.
+fn subtract(rows: &mut HashMap<Vec<u32>, Lin>, e: Vec<u32>, lin: &Lin, c: f64) {
+    rows.entry(e)
+        .or_default()
+        .extend(lin.iter().map(|&(i, w)| (i, -w * c)));
+}
+
+/// Sums repeated columns of a linear form.
+fn merge(mut lin: Lin) -> Lin {
+    lin.sort_by_key(|&(i, _)| i);
+    let mut out: Lin = Vec::with_capacity(lin.len());
+    for (i, c) in lin {
+        match out.last_mut() {
+            Some((j, d)) if *j == i => *d += c,
+            _ => out.push((i, c)),
+        }
+    }
+    out.retain(|&(_, c)| c != 0.0);
+    out
+}
+
+/// A compressed-column matrix from `(row, column, value)` triplets
+/// (repeated entries summed).
+fn csc(m: usize, n: usize, mut triplets: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
+    triplets.sort_by_key(|&(r, c, _)| (c, r));
+    let mut colptr = vec![0usize; n + 1];
+    let mut rowval = Vec::with_capacity(triplets.len());
+    let mut nzval: Vec<f64> = Vec::with_capacity(triplets.len());
+    let mut last: Option<(usize, usize)> = None;
+    for (r, c, v) in triplets {
+        if last == Some((r, c)) {
+            *nzval.last_mut().expect("a previous entry") += v;
+            continue;
+        }
+        last = Some((r, c));
+        rowval.push(r);
+        nzval.push(v);
+        colptr[c + 1] += 1;
+    }
+    for c in 0..n {
+        colptr[c + 1] += colptr[c];
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triplets_sum_into_compressed_columns() {
+        let m = csc(
+            2,
+            3,
+            vec![(1, 2, 1.0), (0, 0, 2.0), (1, 2, 0.5), (0, 2, -1.0)],
+        );
+        assert_eq!(m.colptr, vec![0, 1, 1, 3]);
+        assert_eq!(m.rowval, vec![0, 0, 1]);
+        assert_eq!(m.nzval, vec![2.0, -1.0, 1.5]);
+    }
+
+    #[test]
+    fn coefficients_are_normalised_and_shortened() {
+        let a = short_coefficients(&[-4.0, 1e-17, 2.0 + 1e-12]);
+        assert_eq!(a, vec![-1.0, 0.0, 0.5]);
+        assert_eq!(short_coefficients(&[0.0, 0.0]), vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn monomial_means_over_the_unit_box() {
+        assert_eq!(box_mean(&[0, 0]), 1.0);
+        assert_eq!(box_mean(&[2, 0]), 1.0 / 3.0);
+        assert_eq!(box_mean(&[1, 2]), 0.0);
+        assert_eq!(box_mean(&[2, 4]), 1.0 / 15.0);
+    }
+}

@@ -1,0 +1,271 @@
+//! The sum-of-squares learner (`--learner sos`): its candidates are proved
+//! by our own interval prover as well as by the default verifier, mutated
+//! ones are refuted, the `z3` binary agrees on the SMT-LIB emitted for one,
+//! and a problem outside the route says why.
+#![cfg(feature = "sos")]
+
+mod common;
+
+use reachbc::ir::{Problem, Spec};
+use reachbc::model::BarrierModel;
+use reachbc::model::instance::Instance;
+use reachbc::sim::region::WorkingRegion;
+use reachbc::sim::simulate::{self, Settings};
+use reachbc::symbolic::rational::exact_all;
+use reachbc::synth::{self, Learner, SynthOptions, Synthesis};
+use reachbc::verify::{self, Options, SolverChoice, Verdict};
+use std::process::Command;
+use std::time::Duration;
+
+fn load(path: &str) -> Spec {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    reachbc::load_spec(&root.join(path)).unwrap().0
+}
+
+fn problem<'a>(spec: &'a Spec, name: &str) -> &'a Problem {
+    spec.problems.iter().find(|p| p.name == name).unwrap()
+}
+
+/// Synthesizes with the SOS learner alone, on the declared region when
+/// `declared`.
+fn by_sos(spec: &Spec, p: &Problem, declared: bool) -> Synthesis {
+    let mut sim = Settings::new(p.horizon_seconds().unwrap());
+    sim.domain = simulate::domain_box(spec, p);
+    let options = SynthOptions {
+        learner: Learner::Sos,
+        ..SynthOptions::new(Duration::from_secs(20), p.mode, synth::bloats_of(p), sim)
+    };
+    let r = if declared {
+        let region =
+            WorkingRegion::from_shape(&spec.sets[p.region()].shape, spec.states.len()).unwrap();
+        synth::synthesize_in(spec, p, region, &options).unwrap()
+    } else {
+        synth::synthesize(spec, p, &options).unwrap()
+    };
+    assert!(r.certified, "{}: {:?}", p.name, r.failure);
+    assert_eq!(r.learner, Some(Learner::Sos));
+    r
+}
+
+/// The verdicts of coefficients `a` on the region `r` was proved on.
+fn verdict(spec: &Spec, p: &Problem, r: &Synthesis, a: &[f64], solver: SolverChoice) -> Verdict {
+    let (vspec, vproblem) = Instance::of(spec, p)
+        .with_region(r.region.to_shape())
+        .into_parts();
+    let model = BarrierModel::build(&vspec, &vproblem);
+    let options = Options {
+        solver,
+        timeout: Duration::from_secs(30),
+        ..Options::default()
+    };
+    verify::verify_with(&vspec, &vproblem, &model, &exact_all(a), &options).verdict
+}
+
+#[test]
+fn sos_certificates_are_proved_by_the_interval_prover_and_mutants_refuted() {
+    // FOSSIL's barr_1 at degree 4 on its domain (the LP learner's
+    // candidates fail there), and the 4-D chain hi_ord_4 with an affine B.
+    let barr_1 = load("spec/benchmarks/barr_1.yaml");
+    let hi_ord_4 = load("spec/benchmarks/hi_ord_4.yaml");
+    let cases = [
+        (&barr_1, problem(&barr_1, "fossil_quartic"), true),
+        (&hi_ord_4, problem(&hi_ord_4, "fossil"), false),
+    ];
+    for (spec, p, declared) in cases {
+        let r = by_sos(spec, p, declared);
+        let a = &r.coefficients;
+        assert_eq!(
+            verdict(spec, p, &r, a, SolverChoice::Interval),
+            Verdict::Valid,
+            "{}: the interval prover alone",
+            spec.name
+        );
+        // B raised by a constant larger than it is anywhere on X0 or Xb:
+        // positive on X0, so the init condition fails.
+        let top = a.iter().map(|c| c.abs()).sum::<f64>() * 1e3;
+        let mut raised = a.clone();
+        raised[0] += top;
+        assert_eq!(
+            verdict(spec, p, &r, &raised, SolverChoice::Auto),
+            Verdict::Invalid,
+            "{}: raised",
+            spec.name
+        );
+        // -B: positive on X0 where B was negative.
+        let negated: Vec<f64> = a.iter().map(|c| -c).collect();
+        assert_eq!(
+            verdict(spec, p, &r, &negated, SolverChoice::Auto),
+            Verdict::Invalid,
+            "{}: negated",
+            spec.name
+        );
+    }
+}
+
+#[test]
+fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
+    // hi_ord_8: 8 states, an affine B, found by one SOS program.
+    let dir = common::temp_dir("sos-z3");
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[
+        "synth",
+        "spec/benchmarks/hi_ord_8.yaml",
+        "--learner",
+        "sos",
+        "--timeout",
+        "20s",
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["certified"], true, "{v}");
+    assert_eq!(v["learner"], "sos", "{v}");
+    let file = dir.join("cert.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let out = dir.join("smt");
+    let o = run(&[
+        "compile",
+        "spec/benchmarks/hi_ord_8.yaml",
+        "--certificate-file",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // The conditions on B. `contained` (X0 ⊆ Xb: a ball inside an octagon,
+    // nothing of B) is left to our interval prover, which proved it: the
+    // z3 binary does not decide it in 8 dimensions within a minute.
+    let files: Vec<String> = common::list_files(&out)
+        .into_iter()
+        .filter(|f| f.starts_with("z3/") && f.ends_with(".smt2"))
+        .filter(|f| !f.ends_with("/contained.smt2"))
+        .collect();
+    assert_eq!(files.len(), 3, "{files:?}");
+    for f in files {
+        let z3 = Command::new("z3")
+            .arg("-T:60")
+            .arg(out.join(&f))
+            .output()
+            .expect("the z3 binary (installed by .ci/run)");
+        let answer = String::from_utf8_lossy(&z3.stdout);
+        assert_eq!(answer.trim(), "unsat", "{f}");
+    }
+}
+
+#[test]
+fn the_sos_route_says_why_it_does_not_apply() {
+    // The car's field has sin and cos.
+    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["synth", "spec/car.yaml", "-p", "step", "--learner", "sos"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("NOT CERTIFIED"), "{text}");
+    assert!(
+        text.contains("the SOS route does not apply: the vector field is not polynomial"),
+        "{text}"
+    );
+    // `auto` goes on with the LP learner and certifies.
+    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["synth", "spec/car.yaml", "-p", "step", "--learner", "auto"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("CERTIFIED, found by the LP learner"),
+        "{text}"
+    );
+}
+
+/// `reach` escalates the template degree when the spec's fails: FOSSIL's
+/// barr_3 on its domain with a quadratic template is not certified, the
+/// quartic is; the certificate file records the degree, so `verify` re-proves
+/// it against the spec's quadratic template, and `synth --degree` past the
+/// template size limit is a user error.
+#[test]
+fn reach_escalates_the_degree_and_the_certificate_records_it() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("spec/benchmarks/barr_3.yaml")).unwrap();
+    let quadratic = text.replace("    template: quartic\n", "    template: quadratic\n");
+    assert_ne!(quadratic, text);
+    let dir = common::temp_dir("sos-degree");
+    let spec = dir.join("barr_3_quadratic.yaml");
+    std::fs::write(&spec, quadratic).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_reachbc"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let s = spec.to_str().unwrap();
+    let out = dir.join("out");
+    let o = run(&[
+        "reach",
+        s,
+        "--region",
+        "declared",
+        "--timeout",
+        "30s",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts[0]["degree"], 2, "{v}");
+    assert_eq!(attempts[0]["certified"], false, "{v}");
+    let last = attempts.last().unwrap();
+    assert_eq!(last["certified"], true, "{v}");
+    assert!(last["degree"].as_u64().unwrap() >= 4, "{v}");
+    assert_eq!(v["degree"], last["degree"], "{v}");
+    assert_eq!(v["certified"], true);
+    // The certificate file `reach --out` writes.
+    let file = out.join("certificate.json");
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    assert_eq!(record["degree"], last["degree"]);
+    let o = run(&["verify", s, "--certificate-file", file.to_str().unwrap()]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    // Its constant term raised: refuted.
+    let file = dir.join("raised.json");
+    let mut raised = record.clone();
+    let c = &mut raised["certificate"]["coefficients"][0];
+    *c = serde_json::json!(c.as_f64().unwrap() + 1e6);
+    std::fs::write(&file, raised.to_string()).unwrap();
+    let o = run(&["verify", s, "--certificate-file", file.to_str().unwrap()]);
+    assert_ne!(o.status.code(), Some(0));
+    // 2 states at degree 70: 2556 monomials.
+    let o = run(&["synth", s, "--degree", "70"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("more than 2000"));
+}
