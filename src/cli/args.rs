@@ -356,8 +356,8 @@ pub struct SynthArgs {
     /// The template's total degree, in place of the spec's.
     ///
     /// The graded basis of this degree over the template's states. `reach`
-    /// without it tries the spec's degree, then two and four more (up to
-    /// 6), each with the full `--timeout`, until one is certified.
+    /// without it tries the spec's degree, then each even degree above it
+    /// up to 6, within `--timeout`, until one is certified.
     #[arg(long, value_name = "N")]
     pub degree: Option<u32>,
     /// Total time budget of the command, e.g. `2s`.
@@ -696,6 +696,12 @@ pub enum Benchmark {
     /// simulated and on the declared working region: certified, guarantee,
     /// time, degree.
     Suite,
+    /// How synthesis time grows with dimension and degree, per learner.
+    ///
+    /// A generated polynomial system in 2 to 8 states (a stable cyclic
+    /// chain with cubic damping), degrees 2 to 6, the LP and SOS learners,
+    /// 10 s each: certified, seconds, and the learner's and verifier's shares.
+    Scale,
 }
 
 /// `--region`.

@@ -976,6 +976,133 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
     Ok(rows)
 }
 
+/// One row of `reachbc bench scale`.
+#[derive(serde::Serialize)]
+struct ScaleRow {
+    states: usize,
+    degree: u32,
+    coefficients: usize,
+    learner: &'static str,
+    certified: bool,
+    seconds: f64,
+    learn: f64,
+    verify: f64,
+    failure: Option<String>,
+}
+
+/// The generated system of `bench scale` in `n` states: `x_i' = -x_i +
+/// 0.5 x_{i+1} - 0.2 x_i^3` (indices cyclic; stable: the linear part's
+/// eigenvalues are `-1 + 0.5 ω` with `|ω| = 1`), X0 a small box, the unsafe
+/// set `x_1 >= 1.5` within the domain `[-2, 2]^n`, a template of `degree`
+/// over every state, working-region mode on the simulated hull.
+fn scale_spec(n: usize, degree: u32) -> String {
+    let names: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
+    let dynamics: String = (0..n)
+        .map(|i| {
+            let (x, next) = (&names[i], &names[(i + 1) % n]);
+            format!("    {x}: -{x} + 0.5*{next} - 0.2*{x}^3\n")
+        })
+        .collect();
+    let boxed = |f: &dyn Fn(usize) -> &'static str| -> String {
+        let parts: Vec<String> = (0..n).map(|i| format!("{}: {}", names[i], f(i))).collect();
+        format!("{{{}}}", parts.join(", "))
+    };
+    format!(
+        "system:\n  name: scale_{n}\n  states: [{}]\n  dynamics:\n{dynamics}sets:\n  domain:\n    box: {}\n  init:\n    box: {}\n  unsafe:\n    box: {}\ntemplates:\n  t:\n    degree: {degree}\nproblems:\n  p:\n    domain: domain\n    initial: init\n    unsafe: unsafe\n    template: t\n    mode: working-region\n    horizon: 5\n",
+        names.join(", "),
+        boxed(&|_| "[-2, 2]"),
+        boxed(&|_| "[0.4, 0.6]"),
+        boxed(&|i| if i == 0 { "[1.5, 2]" } else { "[-2, 2]" }),
+    )
+}
+
+fn scale() -> Result<Vec<ScaleRow>, CliError> {
+    use reachbc::synth::{self as s, Learner, SynthOptions};
+    let mut rows = Vec::new();
+    for n in [2usize, 3, 4, 6, 8] {
+        for degree in [2u32, 4, 6] {
+            let terms = reachbc::symbolic::poly::basis_size(n, degree);
+            // Past a few hundred coefficients each run is the 10 s limit.
+            if terms > 300 {
+                continue;
+            }
+            let text = scale_spec(n, degree);
+            let spec = reachbc::front::parse_spec(&text, "scale.yaml").map_err(|d| {
+                CliError::Input(format!(
+                    "the generated spec does not read: {}",
+                    d[0].message
+                ))
+            })?;
+            let p = &spec.problems[0];
+            for learner in [Learner::Lp, Learner::Sos] {
+                let mut sim = reachbc::sim::simulate::Settings::new(5.0);
+                sim.domain = reachbc::sim::simulate::domain_box(&spec, p);
+                let options = SynthOptions {
+                    learner,
+                    ..SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim)
+                };
+                let start = Instant::now();
+                let r = s::synthesize(&spec, p, &options);
+                let seconds = start.elapsed().as_secs_f64();
+                rows.push(match r {
+                    Ok(r) => ScaleRow {
+                        states: n,
+                        degree,
+                        coefficients: terms,
+                        learner: learner.name(),
+                        certified: r.certified,
+                        seconds,
+                        learn: r.stages.learn,
+                        verify: r.stages.verify,
+                        failure: r.failure,
+                    },
+                    Err(e) => ScaleRow {
+                        states: n,
+                        degree,
+                        coefficients: terms,
+                        learner: learner.name(),
+                        certified: false,
+                        seconds,
+                        learn: 0.0,
+                        verify: 0.0,
+                        failure: Some(e.to_string()),
+                    },
+                });
+            }
+        }
+    }
+    Ok(rows)
+}
+
+fn scale_report(rows: &[ScaleRow]) -> String {
+    let mut o = format!(
+        "{:>2} {:>3} {:>6} {:<7} {:<9} {:>7} {:>7} {:>7}  why not\n",
+        "n", "deg", "coefs", "learner", "certified", "s", "learn", "verify"
+    );
+    for r in rows {
+        let why: String = r
+            .failure
+            .as_deref()
+            .unwrap_or("")
+            .chars()
+            .take(60)
+            .collect();
+        o.push_str(&format!(
+            "{:>2} {:>3} {:>6} {:<7} {:<9} {:>7.2} {:>7.2} {:>7.2}  {}\n",
+            r.states,
+            r.degree,
+            r.coefficients,
+            r.learner,
+            if r.certified { "yes" } else { "no" },
+            r.seconds,
+            r.learn,
+            r.verify,
+            if r.certified { "" } else { why.as_str() }
+        ));
+    }
+    o
+}
+
 fn suite_report(rows: &[SuiteRow]) -> String {
     let mut o = format!(
         "{:<14} {:<16} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7}  why not\n",
@@ -1064,6 +1191,10 @@ pub fn run(a: &BenchArgs) -> Result<Outcome, CliError> {
         Benchmark::Suite => {
             let rows = suite(&root()?).map_err(in_root)?;
             (suite_report(&rows), json!({"ok": true, "rows": rows}))
+        }
+        Benchmark::Scale => {
+            let rows = scale()?;
+            (scale_report(&rows), json!({"ok": true, "rows": rows}))
         }
         Benchmark::Fuzz => {
             let root = root()?;

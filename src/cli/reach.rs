@@ -142,8 +142,8 @@ struct Attempt {
 }
 
 /// Synthesizes at the spec's degree (or `--degree`) and, without
-/// `--degree`, at two and four more (up to [`MAX_ESCALATED_DEGREE`] and
-/// the template size limit) until one is certified: the last run and
+/// `--degree`, at each even degree above it (up to [`MAX_ESCALATED_DEGREE`]
+/// and the template size limit) until one is certified: the last run and
 /// every attempt.
 fn escalate(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     let total = a.timeout.unwrap_or(TIMEOUT);
@@ -165,8 +165,10 @@ fn escalate(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     }
     let template = &run.spec.templates[run.spec.problems[run.problem].template];
     let states = template.states.len();
-    let degrees: Vec<u32> = (first + 2..=MAX_ESCALATED_DEGREE)
-        .step_by(2)
+    // Even degrees: an odd template's top terms change sign, so an odd
+    // `B` cannot be positive on every far face (no closed-mode certificate).
+    let degrees: Vec<u32> = (first + 1..=MAX_ESCALATED_DEGREE)
+        .filter(|d| d % 2 == 0)
         .take_while(|&d| {
             reachbc::symbolic::poly::basis_size(states, d) <= reachbc::ir::MAX_TEMPLATE_TERMS
         })

@@ -1355,6 +1355,10 @@ impl Cegis<'_> {
             progress.stages.learn += t.elapsed().as_secs_f64();
             let a = match solved {
                 Ok((a, _margin)) => a,
+                Err(why @ (sos::SosFailure::TooLarge(_) | sos::SosFailure::TooSlow(..))) => {
+                    progress.last_failure = why.to_string();
+                    break;
+                }
                 Err(why) => {
                     progress.last_failure = format!("{why} (mu = {mu})");
                     continue;

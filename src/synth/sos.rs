@@ -44,6 +44,11 @@ use std::time::Instant;
 /// maximises the mean of `B` (the tightest reach set).
 const KEPT_MARGIN: f64 = 0.25;
 
+/// Largest program solved, in unknowns: past it the solver's setup alone
+/// (before its time limit applies) runs for seconds. The boundary
+/// conditions of a closed-mode octagon in 4-D at degree 5 ask for 157,000.
+const MAX_COLUMNS: usize = 40_000;
+
 /// Smallest margin accepted as a candidate: below it the identity is
 /// within the solver's tolerances of failing.
 const MIN_MARGIN: f64 = 1e-6;
@@ -57,6 +62,11 @@ pub enum SosFailure {
     /// The program was solved and has no positive margin, or the solver
     /// stopped (its status is given).
     NoCandidate(String),
+    /// The program is larger than the solver is given (at every rate).
+    TooLarge(usize),
+    /// The solve would not end within the time left: its estimate and the
+    /// seconds left.
+    TooSlow(f64, f64),
 }
 
 impl std::fmt::Display for SosFailure {
@@ -64,6 +74,14 @@ impl std::fmt::Display for SosFailure {
         match self {
             SosFailure::NotApplicable(why) => write!(f, "the SOS route does not apply: {why}"),
             SosFailure::NoCandidate(why) => write!(f, "the SOS program has no candidate: {why}"),
+            SosFailure::TooSlow(estimate, left) => write!(
+                f,
+                "the SOS program would take about {estimate:.0} s, and {left:.1} s are left (a lower degree or fewer states keep it smaller)"
+            ),
+            SosFailure::TooLarge(n) => write!(
+                f,
+                "the SOS program has {n} unknowns, more than {MAX_COLUMNS} (a lower degree keeps it smaller)"
+            ),
         }
     }
 }
@@ -475,6 +493,14 @@ impl Builder {
         acc.into_iter().collect()
     }
 
+    /// A non-negative constant multiplier: one new column, `>= 0`.
+    fn scalar(&mut self, n: usize) -> Vec<(Vec<u32>, Lin)> {
+        let k = self.columns;
+        self.columns += 1;
+        self.nonneg.push((vec![(k, 1.0)], 0.0));
+        vec![(vec![0; n], vec![(k, 1.0)])]
+    }
+
     /// A free polynomial of degree at most `deg` in `n` variables.
     fn free(&mut self, n: usize, deg: u32) -> Vec<(Vec<u32>, Lin)> {
         let monomials = graded_lex_basis(n, deg);
@@ -506,9 +532,21 @@ impl Builder {
         for (e, lin) in self.sos(n, top / 2) {
             subtract(&mut rows, e, &lin, 1.0);
         }
+        // Many constraints (an octagon's diagonal rows in several
+        // dimensions): the linear ones over two or more variables get
+        // constant multipliers, the others full SOS ones. Putinar's
+        // certificate needs only the box rows to be Archimedean; the
+        // diagonal rows then cost one unknown each, not a Gram matrix.
+        let crowded = ineq.len() > 4 * n;
         for g in ineq {
             let dg = degree(g);
-            let sigma = self.sos(n, (top - dg.min(top)) / 2);
+            let diagonal =
+                dg == 1 && g.iter().filter(|(e, _)| e.iter().sum::<u32>() == 1).count() > 1;
+            let sigma = if crowded && diagonal {
+                self.scalar(n)
+            } else {
+                self.sos(n, (top - dg.min(top)) / 2)
+            };
             for (e, lin) in &sigma {
                 for (ge, gc) in g {
                     subtract(&mut rows, add_exps(e, ge), lin, *gc);
@@ -531,9 +569,33 @@ impl Builder {
         }
     }
 
+    /// A rough time for the solve: each interior-point iteration factors
+    /// a dense block of side `m = s(s+1)/2` per PSD cone of size `s`
+    /// (`m^3` flops), about 30 iterations, at 4 Gflop/s (measured on the
+    /// 7-D Laub-Loomis program: 2 s per solve). Clarabel checks its time
+    /// limit only between iterations, and one iteration of a large program
+    /// runs for seconds, so a program that cannot end in time is not
+    /// started.
+    fn estimated_seconds(&self) -> f64 {
+        let flops: f64 = self
+            .psd
+            .iter()
+            .map(|&(size, _)| (size * (size + 1) / 2) as f64)
+            .map(|m| m * m * m)
+            .sum();
+        30.0 * flops / 4e9
+    }
+
     /// Solves `min objective·x` within `seconds`: the solution, or why
     /// there is none.
     fn solve(self, objective: Vec<f64>, seconds: f64) -> Result<Vec<f64>, SosFailure> {
+        if self.columns > MAX_COLUMNS {
+            return Err(SosFailure::TooLarge(self.columns));
+        }
+        let estimate = self.estimated_seconds();
+        if estimate > seconds {
+            return Err(SosFailure::TooSlow(estimate, seconds));
+        }
         let mut triplets: Vec<(usize, usize, f64)> = Vec::new();
         let mut b = Vec::new();
         let mut row = 0;
