@@ -70,6 +70,8 @@ fn a_time_augmented_certificate_holds_over_its_horizon() {
         "-p",
         "reach_hull",
         "--sound-horizon",
+        "--timeout",
+        "10s",
     ]);
     assert_eq!(code, Some(0), "{v}");
     assert_eq!(v["guarantee"]["kind"], "horizon");
@@ -205,6 +207,8 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
         "-p",
         "reach_hull",
         "--sound-horizon",
+        "--timeout",
+        "10s",
         "--json",
     ]);
     assert_eq!(code, Some(0), "{err}");

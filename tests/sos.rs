@@ -224,7 +224,7 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
         "--region",
         "declared",
         "--timeout",
-        "30s",
+        "60s",
         "--json",
         "--out",
         out.to_str().unwrap(),

@@ -971,6 +971,7 @@ pub fn synthesize_from(
         stages: StageTimes::default(),
         last_report: None,
         last_failure: String::from("no bloat value given"),
+        sos_seconds: 0.0,
         last: (
             options
                 .bloats
@@ -1059,6 +1060,14 @@ fn decay_rates(problem: &Problem, horizon: f64) -> Vec<f64> {
 /// an equilibrium lies in `{B > 0}`, as in the unsafe set).
 const SOS_RATES: [f64; 7] = [0.0, 1.0, -1.0, 0.3, -0.3, 3.0, -3.0];
 
+/// Relaxation orders the SOS learner tries: the least, then two degrees
+/// more (see `SosProgram::with_order`).
+const SOS_ORDERS: [u32; 2] = [0, 2];
+
+/// The SOS learner's share of the time left under `--learner auto`: the
+/// LP keeps the rest.
+const SOS_SHARE: f64 = 0.5;
+
 /// The learner's margin on every row.
 const LEARN_MARGIN: f64 = 1e-3;
 
@@ -1123,6 +1132,8 @@ struct Progress {
     /// The best proved certificate so far, with its flow margin, while the
     /// bloat escalates towards `Interior::min_flow_margin`.
     best: Option<(f64, Synthesis)>,
+    /// Seconds the SOS learner has spent, over every bloat value.
+    sos_seconds: f64,
 }
 
 impl Progress {
@@ -1334,6 +1345,7 @@ impl Cegis<'_> {
         let t = Instant::now();
         let program = sos::SosProgram::new(target.spec, target.problem, &self.model);
         progress.stages.learn += t.elapsed().as_secs_f64();
+        progress.sos_seconds += t.elapsed().as_secs_f64();
         let program = match program {
             Ok(p) => p,
             Err(why) => {
@@ -1343,42 +1355,82 @@ impl Cegis<'_> {
                 return ControlFlow::Continue(());
             }
         };
+        // Under `auto` the LP keeps most of the budget: the SOS learner's
+        // share counts over every bloat value.
+        let deadline = match self.options.learner {
+            Learner::Auto => {
+                let share = (self.options.timeout.as_secs_f64() * SOS_SHARE - progress.sos_seconds)
+                    .max(0.0);
+                self.deadline
+                    .min(Instant::now() + std::time::Duration::from_secs_f64(share))
+            }
+            _ => self.deadline,
+        };
+        let started = Instant::now();
+        let found = self.by_sos_until(program, deadline, target, zero_set, progress);
+        progress.sos_seconds += started.elapsed().as_secs_f64();
+        found
+    }
+
+    /// [`Cegis::by_sos`] with `program` built, until `deadline`.
+    #[cfg(feature = "sos")]
+    fn by_sos_until(
+        &self,
+        program: sos::SosProgram,
+        deadline: Instant,
+        target: &Target<'_>,
+        zero_set: &ZeroSet<'_, '_>,
+        progress: &mut Progress,
+    ) -> ControlFlow<Option<Synthesis>> {
         let horizon = self.options.simulation.horizon.max(1e-9);
-        for rate in SOS_RATES {
-            if Instant::now() >= self.deadline {
-                break;
-            }
-            let mu = rate / horizon;
-            progress.iterations += 1;
-            let t = Instant::now();
-            let solved = program.solve(mu, self.deadline);
-            progress.stages.learn += t.elapsed().as_secs_f64();
-            let a = match solved {
-                Ok((a, _margin)) => a,
-                Err(why @ (sos::SosFailure::TooLarge(_) | sos::SosFailure::TooSlow(..))) => {
-                    progress.last_failure = why.to_string();
-                    break;
+        // The least relaxation order first, then two degrees more.
+        let mut program = Some(program);
+        for extra in SOS_ORDERS {
+            let Some(p) = program.take() else { break };
+            let p = p.with_order(extra);
+            for rate in SOS_RATES {
+                if Instant::now() >= deadline {
+                    return ControlFlow::Continue(());
                 }
-                Err(why) => {
-                    progress.last_failure = format!("{why} (mu = {mu})");
-                    continue;
+                let mu = rate / horizon;
+                progress.iterations += 1;
+                let t = Instant::now();
+                let solved = p.solve(mu, deadline);
+                progress.stages.learn += t.elapsed().as_secs_f64();
+                let a = match solved {
+                    Ok((a, _margin)) => a,
+                    Err(why @ (sos::SosFailure::TooLarge(_) | sos::SosFailure::TooSlow(..))) => {
+                        progress.last_failure = why.to_string();
+                        break;
+                    }
+                    Err(why) => {
+                        progress.last_failure = format!("{why} (mu = {mu}, order +{extra})");
+                        continue;
+                    }
+                };
+                let report = self.check(target, &a, progress);
+                progress.last = (target.bloat, target.region.clone(), a.clone());
+                if report.verdict == Verdict::Valid {
+                    let scaled = self.basis.scaled(&a);
+                    let mut proved = self.done(
+                        target.proof(a, false, report),
+                        progress.iterations,
+                        progress.stages.clone(),
+                    );
+                    proved.learner = Some(Learner::Sos);
+                    let margin =
+                        || scaled.map_or(f64::NEG_INFINITY, |s| zero_set_margin(zero_set, &s));
+                    let min_margin = self.options.interior.min_flow_margin;
+                    return ControlFlow::Break(keep(
+                        &mut progress.best,
+                        proved,
+                        min_margin,
+                        margin,
+                    ));
                 }
-            };
-            let report = self.check(target, &a, progress);
-            progress.last = (target.bloat, target.region.clone(), a.clone());
-            if report.verdict == Verdict::Valid {
-                let scaled = self.basis.scaled(&a);
-                let mut proved = self.done(
-                    target.proof(a, false, report),
-                    progress.iterations,
-                    progress.stages.clone(),
-                );
-                proved.learner = Some(Learner::Sos);
-                let margin = || scaled.map_or(f64::NEG_INFINITY, |s| zero_set_margin(zero_set, &s));
-                let min_margin = self.options.interior.min_flow_margin;
-                return ControlFlow::Break(keep(&mut progress.best, proved, min_margin, margin));
+                progress.not_proved(target.bloat, report);
             }
-            progress.not_proved(target.bloat, report);
+            program = Some(p);
         }
         ControlFlow::Continue(())
     }

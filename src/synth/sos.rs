@@ -62,6 +62,8 @@ pub enum SosFailure {
     /// The program was solved and has no positive margin, or the solver
     /// stopped (its status is given).
     NoCandidate(String),
+    /// The program was solved; its best margin is not positive.
+    NoMargin(f64),
     /// The program is larger than the solver is given (at every rate).
     TooLarge(usize),
     /// The solve would not end within the time left: its estimate and the
@@ -74,6 +76,10 @@ impl std::fmt::Display for SosFailure {
         match self {
             SosFailure::NotApplicable(why) => write!(f, "the SOS route does not apply: {why}"),
             SosFailure::NoCandidate(why) => write!(f, "the SOS program has no candidate: {why}"),
+            SosFailure::NoMargin(m) => write!(
+                f,
+                "the SOS program has no candidate: the best margin is {m:.2e}"
+            ),
             SosFailure::TooSlow(estimate, left) => write!(
                 f,
                 "the SOS program would take about {estimate:.0} s, and {left:.1} s are left (a lower degree or fewer states keep it smaller)"
@@ -123,6 +129,9 @@ pub struct SosProgram {
     means: Vec<f64>,
     /// Column `i`: scaled monomial `i` in the template's own basis.
     to_original: Vec<Vec<f64>>,
+    /// Degree added to every identity above the least its terms need (see
+    /// [`SosProgram::with_order`]).
+    extra: u32,
 }
 
 /// Placeholder names of `B` and `∇B·f` in the condition formulas (not
@@ -224,7 +233,18 @@ impl SosProgram {
             pieces,
             means,
             to_original,
+            extra: 0,
         })
+    }
+
+    /// The same program with every identity's degree raised by `extra`
+    /// (even): multipliers of higher degree, a stronger (and larger)
+    /// relaxation. At the least degree the multipliers of linear
+    /// constraints under a quadratic `B` are constants (the S-procedure),
+    /// too weak for the closed-mode problems; two more degrees certify them.
+    pub fn with_order(mut self, extra: u32) -> SosProgram {
+        self.extra = extra;
+        self
     }
 
     /// The program's constraints at decay rate `mu`: one identity per
@@ -232,6 +252,7 @@ impl SosProgram {
     fn program(&self, mu: f64) -> Builder {
         let nb = self.basis.len();
         let mut p = Builder::new(nb + 1);
+        p.extra = self.extra;
         let t = nb;
         let b_poly: Vec<(Vec<u32>, Lin)> = self
             .basis
@@ -273,52 +294,71 @@ impl SosProgram {
         p
     }
 
+    /// The largest margin at decay rate `mu`: the solution and its margin
+    /// (possibly negative: then no candidate).
+    fn widest(&self, mu: f64, deadline: Instant) -> Result<(Vec<f64>, f64), SosFailure> {
+        let left = seconds_left(deadline)?;
+        let t = self.basis.len();
+        let p = self.program(mu);
+        let mut objective = vec![0.0; p.columns];
+        objective[t] = -1.0;
+        let x = p.solve(objective, left)?;
+        let margin = x[t];
+        Ok((
+            x,
+            if margin.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                margin
+            },
+        ))
+    }
+
     /// Solves the program with decay rate `mu` (per unit of time, as in
     /// the LP learner's flow rows) by `deadline`: the candidate's
     /// coefficients in the template's own basis and its margin.
     pub fn solve(&self, mu: f64, deadline: Instant) -> Result<(Vec<f64>, f64), SosFailure> {
-        let left = deadline
-            .saturating_duration_since(Instant::now())
-            .as_secs_f64();
-        if left <= 0.0 {
-            return Err(SosFailure::NoCandidate("out of time".into()));
-        }
         let nb = self.basis.len();
         let t = nb;
         // First the largest margin, then the tightest reach set that keeps
         // a quarter of it.
-        let mut p = self.program(mu);
-        let mut objective = vec![0.0; p.columns];
-        objective[t] = -1.0;
-        let widest = p.solve(objective, left)?;
-        let margin = widest[t];
-        if margin.is_nan() || margin <= MIN_MARGIN {
-            return Err(SosFailure::NoCandidate(format!(
-                "the best margin is {margin:.2e}"
-            )));
+        let (widest, margin) = self.widest(mu, deadline)?;
+        if margin <= MIN_MARGIN {
+            return Err(SosFailure::NoMargin(margin));
         }
-        p = self.program(mu);
+        let mut p = self.program(mu);
         p.nonnegative(vec![(t, 1.0)], -KEPT_MARGIN * margin);
         let mut objective = vec![0.0; p.columns];
         for (i, m) in self.means.iter().enumerate() {
             objective[i] = -m;
         }
-        let left = deadline
-            .saturating_duration_since(Instant::now())
-            .as_secs_f64();
-        let x = match p.solve(objective, left) {
+        let x = match p.solve(objective, seconds_left(deadline)?) {
             Ok(x) if x[t] >= 0.5 * KEPT_MARGIN * margin => x,
             _ => widest,
         };
-        let margin = x[t];
-        let b = &x[..nb];
+        Ok((self.original(&x[..nb]), x[t]))
+    }
+
+    /// Scaled-basis coefficients `b` in the template's basis, shortened.
+    fn original(&self, b: &[f64]) -> Vec<f64> {
         let a: Vec<f64> = self
             .to_original
             .iter()
             .map(|row| row.iter().zip(b).map(|(m, v)| m * v).sum())
             .collect();
-        Ok((short_coefficients(&a), margin))
+        short_coefficients(&a)
     }
+}
+
+/// Seconds to `deadline`, or out of time.
+fn seconds_left(deadline: Instant) -> Result<f64, SosFailure> {
+    let left = deadline
+        .saturating_duration_since(Instant::now())
+        .as_secs_f64();
+    if left <= 0.0 {
+        return Err(SosFailure::NoCandidate("out of time".into()));
+    }
+    Ok(left)
 }
 
 /// Bits kept below the largest coefficient by [`short_coefficients`].
@@ -457,6 +497,8 @@ struct Builder {
     nonneg: Vec<(Lin, f64)>,
     /// PSD blocks: size and first column (upper triangle, column-wise).
     psd: Vec<(usize, usize)>,
+    /// Degree added to each identity above the least its terms need.
+    extra: u32,
 }
 
 impl Builder {
@@ -466,6 +508,7 @@ impl Builder {
             zero: Vec::new(),
             nonneg: Vec::new(),
             psd: Vec::new(),
+            extra: 0,
         }
     }
 
@@ -524,7 +567,7 @@ impl Builder {
             .max()
             .unwrap_or(0);
         let top = q_degree.max(ineq.iter().chain(eq).map(|g| degree(g)).max().unwrap_or(0));
-        let top = top + top % 2;
+        let top = top + top % 2 + self.extra;
         let mut rows: HashMap<Vec<u32>, Lin> = HashMap::new();
         for (e, lin) in q {
             rows.entry(e).or_default().extend(lin);
@@ -587,7 +630,8 @@ impl Builder {
     }
 
     /// Solves `min objective·x` within `seconds`: the solution, or why
-    /// there is none.
+    /// there is none. OpenBLAS runs on the calling thread only (see
+    /// [`single_threaded_blas`]).
     fn solve(self, objective: Vec<f64>, seconds: f64) -> Result<Vec<f64>, SosFailure> {
         if self.columns > MAX_COLUMNS {
             return Err(SosFailure::TooLarge(self.columns));
@@ -636,6 +680,7 @@ impl Builder {
             .time_limit(seconds)
             .build()
             .map_err(|e| SosFailure::NoCandidate(format!("solver settings: {e:?}")))?;
+        single_threaded_blas();
         let mut solver = DefaultSolver::new(&p, &objective, &a, &b, &cones, settings)
             .map_err(|e| SosFailure::NoCandidate(format!("solver setup: {e:?}")))?;
         solver.solve();
@@ -651,6 +696,22 @@ fn subtract(rows: &mut HashMap<Vec<u32>, Lin>, e: Vec<u32>, lin: &Lin, c: f64) {
     rows.entry(e)
         .or_default()
         .extend(lin.iter().map(|&(i, w)| (i, -w * c)));
+}
+
+unsafe extern "C" {
+    /// OpenBLAS's own setter of its thread pool's size.
+    fn openblas_set_num_threads(n: std::ffi::c_int);
+}
+
+/// Makes OpenBLAS compute on the calling thread. Its default pool (one
+/// thread per core) busy-waits between calls with `sched_yield`: on two
+/// cores that took 40% of a synthesis's time and starved the verifier's
+/// threads, for matrices (the PSD blocks) far too small to gain from it.
+fn single_threaded_blas() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: a plain setter of the library's global thread count, with no
+    // pointer arguments; `Once` calls it before any solve of this process.
+    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
 }
 
 /// Sums repeated columns of a linear form.
