@@ -223,6 +223,10 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
         s,
         "--region",
         "declared",
+        // The LP learner alone: escalation does not depend on the learner,
+        // and the LP's time on this problem varies least.
+        "--learner",
+        "lp",
         "--timeout",
         "60s",
         "--json",

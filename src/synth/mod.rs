@@ -1058,14 +1058,17 @@ fn decay_rates(problem: &Problem, horizon: f64) -> Vec<f64> {
 /// identity is `-(∇B·f + μB) - t` SOS on Xb, a constant multiplier of
 /// `B = 0`, so either sign may be what a certificate needs (negative where
 /// an equilibrium lies in `{B > 0}`, as in the unsafe set).
+#[cfg(feature = "sos")]
 const SOS_RATES: [f64; 7] = [0.0, 1.0, -1.0, 0.3, -0.3, 3.0, -3.0];
 
 /// Relaxation orders the SOS learner tries: the least, then two degrees
 /// more (see `SosProgram::with_order`).
+#[cfg(feature = "sos")]
 const SOS_ORDERS: [u32; 2] = [0, 2];
 
 /// The SOS learner's share of the time left under `--learner auto`: the
 /// LP keeps the rest.
+#[cfg(feature = "sos")]
 const SOS_SHARE: f64 = 0.5;
 
 /// The learner's margin on every row.
@@ -1133,6 +1136,7 @@ struct Progress {
     /// bloat escalates towards `Interior::min_flow_margin`.
     best: Option<(f64, Synthesis)>,
     /// Seconds the SOS learner has spent, over every bloat value.
+    #[cfg_attr(not(feature = "sos"), allow(dead_code))]
     sos_seconds: f64,
 }
 
@@ -1342,6 +1346,11 @@ impl Cegis<'_> {
         zero_set: &ZeroSet<'_, '_>,
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
+        if self.options.learner == Learner::Auto
+            && progress.sos_seconds >= self.options.timeout.as_secs_f64() * SOS_SHARE
+        {
+            return ControlFlow::Continue(());
+        }
         let t = Instant::now();
         let program = sos::SosProgram::new(target.spec, target.problem, &self.model);
         progress.stages.learn += t.elapsed().as_secs_f64();
