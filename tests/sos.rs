@@ -17,6 +17,16 @@ use reachbc::verify::{self, Options, SolverChoice, Verdict};
 use std::process::Command;
 use std::time::Duration;
 
+/// One test at a time: a search's path depends on how much each
+/// verification gets done within its time limit, so two searches sharing
+/// two cores can end differently from one alone (the escalation test ran
+/// into its limit when three ran at once).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn alone() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn load(path: &str) -> Spec {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     reachbc::load_spec(&root.join(path)).unwrap().0
@@ -63,6 +73,7 @@ fn verdict(spec: &Spec, p: &Problem, r: &Synthesis, a: &[f64], solver: SolverCho
 
 #[test]
 fn sos_certificates_are_proved_by_the_interval_prover_and_mutants_refuted() {
+    let _alone = alone();
     // FOSSIL's barr_1 at degree 4 on its domain (the LP learner's
     // candidates fail there), and the 4-D chain hi_ord_4 with an affine B.
     let barr_1 = load("spec/benchmarks/barr_1.yaml");
@@ -104,6 +115,7 @@ fn sos_certificates_are_proved_by_the_interval_prover_and_mutants_refuted() {
 
 #[test]
 fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
+    let _alone = alone();
     // hi_ord_8: 8 states, an affine B, found by one SOS program.
     let dir = common::temp_dir("sos-z3");
     let run = |args: &[&str]| {
@@ -170,6 +182,7 @@ fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
 
 #[test]
 fn the_sos_route_says_why_it_does_not_apply() {
+    let _alone = alone();
     // The car's field has sin and cos.
     let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -202,6 +215,7 @@ fn the_sos_route_says_why_it_does_not_apply() {
 /// template size limit is a user error.
 #[test]
 fn reach_escalates_the_degree_and_the_certificate_records_it() {
+    let _alone = alone();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("spec/benchmarks/barr_3.yaml")).unwrap();
     let quadratic = text.replace("    template: quartic\n", "    template: quadratic\n");
