@@ -209,19 +209,19 @@ fn the_sos_route_says_why_it_does_not_apply() {
 }
 
 /// `reach` escalates the template degree when the spec's fails: FOSSIL's
-/// barr_3 on its domain with a quadratic template is not certified, the
-/// quartic is; the certificate file records the degree, so `verify` re-proves
-/// it against the spec's quadratic template, and `synth --degree` past the
-/// template size limit is a user error.
+/// barr_1 on its domain with a quadratic template is not certified by the
+/// SOS learner, the quartic is; the certificate file records the degree, so
+/// `verify` re-proves it against the spec's quadratic template, and `synth
+/// --degree` past the template size limit is a user error.
 #[test]
 fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let _alone = alone();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("spec/benchmarks/barr_3.yaml")).unwrap();
+    let text = std::fs::read_to_string(root.join("spec/benchmarks/barr_1.yaml")).unwrap();
     let quadratic = text.replace("    template: quartic\n", "    template: quadratic\n");
     assert_ne!(quadratic, text);
     let dir = common::temp_dir("sos-degree");
-    let spec = dir.join("barr_3_quadratic.yaml");
+    let spec = dir.join("barr_1_quadratic.yaml");
     std::fs::write(&spec, quadratic).unwrap();
     let run = |args: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_reachbc"))
@@ -235,12 +235,17 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let o = run(&[
         "reach",
         s,
+        "-p",
+        "fossil_quartic",
         "--region",
         "declared",
-        // The LP learner alone: escalation does not depend on the learner,
-        // and the LP's time on this problem varies least.
+        // The SOS learner alone: escalation does not depend on the
+        // learner, and here it settles each degree in under a second of a
+        // debug build (the LP's CEGIS follows the verifier's
+        // counterexamples, whose timing varies, and once ran into the
+        // time limit on barr_3).
         "--learner",
-        "lp",
+        "sos",
         "--timeout",
         "60s",
         "--json",
@@ -267,7 +272,14 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let record: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
     assert_eq!(record["degree"], last["degree"]);
-    let o = run(&["verify", s, "--certificate-file", file.to_str().unwrap()]);
+    let o = run(&[
+        "verify",
+        s,
+        "-p",
+        "fossil_quartic",
+        "--certificate-file",
+        file.to_str().unwrap(),
+    ]);
     assert_eq!(
         o.status.code(),
         Some(0),
@@ -280,10 +292,17 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let c = &mut raised["certificate"]["coefficients"][0];
     *c = serde_json::json!(c.as_f64().unwrap() + 1e6);
     std::fs::write(&file, raised.to_string()).unwrap();
-    let o = run(&["verify", s, "--certificate-file", file.to_str().unwrap()]);
+    let o = run(&[
+        "verify",
+        s,
+        "-p",
+        "fossil_quartic",
+        "--certificate-file",
+        file.to_str().unwrap(),
+    ]);
     assert_ne!(o.status.code(), Some(0));
     // 2 states at degree 70: 2556 monomials.
-    let o = run(&["synth", s, "--degree", "70"]);
+    let o = run(&["synth", s, "-p", "fossil_quartic", "--degree", "70"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("more than 2000"));
 }

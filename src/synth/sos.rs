@@ -37,7 +37,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// The fraction of the largest margin the second solve keeps while it
@@ -524,7 +524,7 @@ impl Builder {
         let first = self.columns;
         self.columns += size * (size + 1) / 2;
         self.psd.push((size, first));
-        let mut acc: HashMap<Vec<u32>, Lin> = HashMap::new();
+        let mut acc: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
         let mut k = first;
         for j in 0..size {
             for i in 0..=j {
@@ -568,7 +568,7 @@ impl Builder {
             .unwrap_or(0);
         let top = q_degree.max(ineq.iter().chain(eq).map(|g| degree(g)).max().unwrap_or(0));
         let top = top + top % 2 + self.extra;
-        let mut rows: HashMap<Vec<u32>, Lin> = HashMap::new();
+        let mut rows: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
         for (e, lin) in q {
             rows.entry(e).or_default().extend(lin);
         }
@@ -692,7 +692,7 @@ impl Builder {
 }
 
 /// `rows[e] -= c · lin`.
-fn subtract(rows: &mut HashMap<Vec<u32>, Lin>, e: Vec<u32>, lin: &Lin, c: f64) {
+fn subtract(rows: &mut BTreeMap<Vec<u32>, Lin>, e: Vec<u32>, lin: &Lin, c: f64) {
     rows.entry(e)
         .or_default()
         .extend(lin.iter().map(|&(i, w)| (i, -w * c)));
