@@ -27,6 +27,16 @@ fn alone() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// The standard output of `reachbc ARGS` (its text report).
+fn stdout(args: &[&str]) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 fn load(path: &str) -> Spec {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     reachbc::load_spec(&root.join(path)).unwrap().0
@@ -118,14 +128,7 @@ fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
     let _alone = alone();
     // hi_ord_8: 8 states, an affine B, found by one SOS program.
     let dir = common::temp_dir("sos-z3");
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_reachbc"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(args)
-            .output()
-            .unwrap()
-    };
-    let o = run(&[
+    let (code, v, err) = common::cli(&[
         "synth",
         "spec/benchmarks/hi_ord_8.yaml",
         "--learner",
@@ -134,19 +137,13 @@ fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
         "20s",
         "--json",
     ]);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(code, Some(0), "{err}");
     assert_eq!(v["certified"], true, "{v}");
     assert_eq!(v["learner"], "sos", "{v}");
     let file = dir.join("cert.json");
     std::fs::write(&file, v.to_string()).unwrap();
     let out = dir.join("smt");
-    let o = run(&[
+    let (code, _, err) = common::cli(&[
         "compile",
         "spec/benchmarks/hi_ord_8.yaml",
         "--certificate-file",
@@ -154,12 +151,7 @@ fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert_eq!(code, Some(0), "{err}");
     // The conditions on B. `contained` (X0 ⊆ Xb: a ball inside an octagon,
     // nothing of B) is left to our interval prover, which proved it: the
     // z3 binary does not decide it in 8 dimensions within a minute.
@@ -184,24 +176,14 @@ fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
 fn the_sos_route_says_why_it_does_not_apply() {
     let _alone = alone();
     // The car's field has sin and cos.
-    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["synth", "spec/car.yaml", "-p", "step", "--learner", "sos"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
+    let text = stdout(&["synth", "spec/car.yaml", "-p", "step", "--learner", "sos"]);
     assert!(text.contains("NOT CERTIFIED"), "{text}");
     assert!(
         text.contains("the SOS route does not apply: the vector field is not polynomial"),
         "{text}"
     );
     // `auto` goes on with the LP learner and certifies.
-    let o = Command::new(env!("CARGO_BIN_EXE_reachbc"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(["synth", "spec/car.yaml", "-p", "step", "--learner", "auto"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
+    let text = stdout(&["synth", "spec/car.yaml", "-p", "step", "--learner", "auto"]);
     assert!(
         text.contains("CERTIFIED, found by the LP learner"),
         "{text}"
@@ -223,16 +205,9 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let dir = common::temp_dir("sos-degree");
     let spec = dir.join("barr_1_quadratic.yaml");
     std::fs::write(&spec, quadratic).unwrap();
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_reachbc"))
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .args(args)
-            .output()
-            .unwrap()
-    };
     let s = spec.to_str().unwrap();
     let out = dir.join("out");
-    let o = run(&[
+    let (code, v, err) = common::cli(&[
         "reach",
         s,
         "-p",
@@ -252,13 +227,7 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(code, Some(0), "{err}");
     let attempts = v["attempts"].as_array().unwrap();
     assert_eq!(attempts[0]["degree"], 2, "{v}");
     assert_eq!(attempts[0]["certified"], false, "{v}");
@@ -272,37 +241,28 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let record: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
     assert_eq!(record["degree"], last["degree"]);
-    let o = run(&[
-        "verify",
-        s,
-        "-p",
-        "fossil_quartic",
-        "--certificate-file",
-        file.to_str().unwrap(),
-    ]);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stdout)
-    );
+    let verify = |file: &std::path::Path| {
+        common::cli(&[
+            "verify",
+            s,
+            "-p",
+            "fossil_quartic",
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--json",
+        ])
+    };
+    let (code, report, err) = verify(&file);
+    assert_eq!(code, Some(0), "{report} {err}");
     // Its constant term raised: refuted.
     let file = dir.join("raised.json");
     let mut raised = record.clone();
     let c = &mut raised["certificate"]["coefficients"][0];
     *c = serde_json::json!(c.as_f64().unwrap() + 1e6);
     std::fs::write(&file, raised.to_string()).unwrap();
-    let o = run(&[
-        "verify",
-        s,
-        "-p",
-        "fossil_quartic",
-        "--certificate-file",
-        file.to_str().unwrap(),
-    ]);
-    assert_ne!(o.status.code(), Some(0));
+    assert_ne!(verify(&file).0, Some(0));
     // 2 states at degree 70: 2556 monomials.
-    let o = run(&["synth", s, "-p", "fossil_quartic", "--degree", "70"]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("more than 2000"));
+    let (code, _, err) = common::cli(&["synth", s, "-p", "fossil_quartic", "--degree", "70"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("more than 2000"), "{err}");
 }

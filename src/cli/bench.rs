@@ -1044,34 +1044,34 @@ fn scale() -> Result<Vec<ScaleRow>, CliError> {
                 let start = Instant::now();
                 let r = s::synthesize(&spec, p, &options);
                 let seconds = start.elapsed().as_secs_f64();
-                rows.push(match r {
-                    Ok(r) => ScaleRow {
-                        states: n,
-                        degree,
-                        coefficients: terms,
-                        learner: learner.name(),
-                        certified: r.certified,
-                        seconds,
-                        learn: r.stages.learn,
-                        verify: r.stages.verify,
-                        failure: r.failure,
-                    },
-                    Err(e) => ScaleRow {
-                        states: n,
-                        degree,
-                        coefficients: terms,
-                        learner: learner.name(),
-                        certified: false,
-                        seconds,
-                        learn: 0.0,
-                        verify: 0.0,
-                        failure: Some(e.to_string()),
-                    },
+                let (certified, learn, verify, failure) = match r {
+                    Ok(r) => (r.certified, r.stages.learn, r.stages.verify, r.failure),
+                    Err(e) => (false, 0.0, 0.0, Some(e.to_string())),
+                };
+                rows.push(ScaleRow {
+                    states: n,
+                    degree,
+                    coefficients: terms,
+                    learner: learner.name(),
+                    certified,
+                    seconds,
+                    learn,
+                    verify,
+                    failure,
                 });
             }
         }
     }
     Ok(rows)
+}
+
+/// A table row's last column: the first 60 characters of why a run was
+/// not certified, empty for a certified one.
+fn why_not(certified: bool, failure: Option<&str>) -> String {
+    if certified {
+        return String::new();
+    }
+    failure.unwrap_or("").chars().take(60).collect()
 }
 
 fn scale_report(rows: &[ScaleRow]) -> String {
@@ -1080,13 +1080,6 @@ fn scale_report(rows: &[ScaleRow]) -> String {
         "n", "deg", "coefs", "learner", "certified", "s", "learn", "verify"
     );
     for r in rows {
-        let why: String = r
-            .failure
-            .as_deref()
-            .unwrap_or("")
-            .chars()
-            .take(60)
-            .collect();
         o.push_str(&format!(
             "{:>2} {:>3} {:>6} {:<7} {:<9} {:>7.2} {:>7.2} {:>7.2}  {}\n",
             r.states,
@@ -1097,7 +1090,7 @@ fn scale_report(rows: &[ScaleRow]) -> String {
             r.seconds,
             r.learn,
             r.verify,
-            if r.certified { "" } else { why.as_str() }
+            why_not(r.certified, r.failure.as_deref())
         ));
     }
     o
@@ -1109,13 +1102,6 @@ fn suite_report(rows: &[SuiteRow]) -> String {
         "spec", "problem", "Xb", "learner", "n", "deg", "certified", "guarantee", "s"
     );
     for r in rows {
-        let why: String = r
-            .failure
-            .as_deref()
-            .unwrap_or("")
-            .chars()
-            .take(60)
-            .collect();
         o.push_str(&format!(
             "{:<14} {:<16} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7.2}  {}\n",
             r.spec,
@@ -1127,7 +1113,7 @@ fn suite_report(rows: &[SuiteRow]) -> String {
             if r.certified { "yes" } else { "no" },
             r.guarantee.as_deref().unwrap_or("-"),
             r.seconds,
-            if r.certified { "" } else { why.as_str() }
+            why_not(r.certified, r.failure.as_deref())
         ));
     }
     o

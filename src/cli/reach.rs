@@ -151,27 +151,24 @@ fn escalate(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     // Half the budget for the first degree when others may follow.
     let first_budget = if a.degree.is_some() { total } else { total / 2 };
     let mut run = synthesize_at(a, a.degree, first_budget)?;
-    let degree_of = |r: &Run| r.spec.templates[r.spec.problems[r.problem].template].degree;
     let attempt = |r: &Run, degree: u32| Attempt {
         degree,
         certified: r.result.certified,
         seconds: r.result.seconds,
         failure: r.result.failure.clone(),
     };
-    let first = a.degree.unwrap_or_else(|| degree_of(&run));
+    // The spec's own template (the run's spec is the spec as loaded).
+    let template = &run.spec.templates[run.spec.problems[run.problem].template];
+    let first = a.degree.unwrap_or(template.degree);
     let mut attempts = vec![attempt(&run, first)];
     if a.degree.is_some() || run.result.certified {
         return Ok((run, attempts));
     }
-    let template = &run.spec.templates[run.spec.problems[run.problem].template];
-    let states = template.states.len();
     // Even degrees: an odd template's top terms change sign, so an odd
     // `B` cannot be positive on every far face (no closed-mode certificate).
     let degrees: Vec<u32> = (first + 1..=MAX_ESCALATED_DEGREE)
         .filter(|d| d % 2 == 0)
-        .take_while(|&d| {
-            reachbc::symbolic::poly::basis_size(states, d) <= reachbc::ir::MAX_TEMPLATE_TERMS
-        })
+        .take_while(|&d| reachbc::ir::TooManyTerms::check(template, d).is_ok())
         .collect();
     for (k, &d) in degrees.iter().enumerate() {
         let left = total.saturating_sub(start.elapsed());

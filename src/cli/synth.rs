@@ -58,17 +58,6 @@ pub fn synthesize_at(
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let template = &spec.templates[problem.template];
-    if let Some(d) = degree {
-        let terms = reachbc::symbolic::poly::basis_size(template.states.len(), d);
-        if terms > reachbc::ir::MAX_TEMPLATE_TERMS {
-            return Err(CliError::Input(format!(
-                "--degree {d}: template `{}` over {} state(s) would have {terms} monomials, more than {}",
-                template.name,
-                template.states.len(),
-                reachbc::ir::MAX_TEMPLATE_TERMS
-            )));
-        }
-    }
     let degree = degree.filter(|&d| d != template.degree);
     // A set that is not a box stays the spec's own (simulation starts
     // inside it); `--initial` replaces it by a box.
@@ -85,7 +74,9 @@ pub fn synthesize_at(
     };
     let base = Instance::of(&spec, problem).with_inputs(&inputs);
     let base = match degree {
-        Some(d) => base.with_degree(d),
+        Some(d) => base
+            .with_degree(d)
+            .map_err(|e| CliError::Input(format!("--degree {d}: {e}")))?,
         None => base,
     };
     let (ispec, iproblem) = if keep_set {

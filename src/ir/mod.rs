@@ -202,6 +202,39 @@ pub struct Template {
 /// Largest number of monomials a template may have.
 pub const MAX_TEMPLATE_TERMS: usize = 2000;
 
+/// A template of some degree would have more than [`MAX_TEMPLATE_TERMS`]
+/// monomials.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "template `{template}` over {states} state(s) at degree {degree} would have {terms} monomials, more than {MAX_TEMPLATE_TERMS}"
+)]
+pub struct TooManyTerms {
+    /// The template's name.
+    pub template: String,
+    /// Its number of states.
+    pub states: usize,
+    /// The degree asked for.
+    pub degree: u32,
+    /// The monomials it would have.
+    pub terms: usize,
+}
+
+impl TooManyTerms {
+    /// `Ok` when `template`'s states at `degree` stay within the limit.
+    pub fn check(template: &Template, degree: u32) -> Result<(), TooManyTerms> {
+        let terms = poly::basis_size(template.states.len(), degree);
+        if terms > MAX_TEMPLATE_TERMS {
+            return Err(TooManyTerms {
+                template: template.name.clone(),
+                states: template.states.len(),
+                degree,
+                terms,
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Template {
     /// Names of the template's states, in template order.
     pub fn vars<'a>(&self, states: &'a [String]) -> Vec<&'a str> {
@@ -424,18 +457,20 @@ impl Spec {
 
     /// The index of a template over the same states as template `of` with
     /// total degree `degree`: `of` itself at its own degree, else a new
-    /// graded template (`<name>_degree_<d>`), added once.
-    pub fn template_of_degree(&mut self, of: usize, degree: u32) -> usize {
+    /// graded template (`<name>_degree_<d>`), added once; or why it would
+    /// be too large.
+    pub fn template_of_degree(&mut self, of: usize, degree: u32) -> Result<usize, TooManyTerms> {
         let base = &self.templates[of];
         if base.degree == degree {
-            return of;
+            return Ok(of);
         }
+        TooManyTerms::check(base, degree)?;
         let name = format!("{}_degree_{degree}", base.name);
         if let Some(i) = self.templates.iter().position(|t| t.name == name) {
-            return i;
+            return Ok(i);
         }
         let t = Template::new(&name, base.states.clone(), degree);
         self.templates.push(t);
-        self.templates.len() - 1
+        Ok(self.templates.len() - 1)
     }
 }

@@ -79,14 +79,17 @@ impl Instance {
     }
 
     /// Replaces the template by one of total degree `degree` over the same
-    /// states (see [`Spec::template_of_degree`]).
-    pub fn with_degree(mut self, degree: u32) -> Instance {
-        let t = self.spec.template_of_degree(self.problem.template, degree);
+    /// states (see [`Spec::template_of_degree`]), or says why it would be
+    /// too large.
+    pub fn with_degree(mut self, degree: u32) -> Result<Instance, crate::ir::TooManyTerms> {
+        let t = self
+            .spec
+            .template_of_degree(self.problem.template, degree)?;
         if t != self.problem.template {
             self.problem.template = t;
             self.model = OnceLock::new();
         }
-        self
+        Ok(self)
     }
 
     /// Checks the conditions of `mode`.

@@ -134,8 +134,8 @@ pub struct SosProgram {
     extra: u32,
 }
 
-/// Placeholder names of `B` and `∇B·f` in the condition formulas (not
-/// names a spec can declare).
+/// The names `B` and `∇B·f` stand under in the condition formulas this
+/// learner reads (not names a spec can declare).
 const B_NAME: &str = "\u{1}B";
 const L_NAME: &str = "\u{1}L";
 
@@ -294,26 +294,6 @@ impl SosProgram {
         p
     }
 
-    /// The largest margin at decay rate `mu`: the solution and its margin
-    /// (possibly negative: then no candidate).
-    fn widest(&self, mu: f64, deadline: Instant) -> Result<(Vec<f64>, f64), SosFailure> {
-        let left = seconds_left(deadline)?;
-        let t = self.basis.len();
-        let p = self.program(mu);
-        let mut objective = vec![0.0; p.columns];
-        objective[t] = -1.0;
-        let x = p.solve(objective, left)?;
-        let margin = x[t];
-        Ok((
-            x,
-            if margin.is_nan() {
-                f64::NEG_INFINITY
-            } else {
-                margin
-            },
-        ))
-    }
-
     /// Solves the program with decay rate `mu` (per unit of time, as in
     /// the LP learner's flow rows) by `deadline`: the candidate's
     /// coefficients in the template's own basis and its margin.
@@ -321,12 +301,21 @@ impl SosProgram {
         let nb = self.basis.len();
         let t = nb;
         // First the largest margin, then the tightest reach set that keeps
-        // a quarter of it.
-        let (widest, margin) = self.widest(mu, deadline)?;
-        if margin <= MIN_MARGIN {
+        // a quarter of it: the same program, one row more.
+        let program = self.program(mu);
+        let mut objective = vec![0.0; program.columns];
+        objective[t] = -1.0;
+        let widest = program.clone().solve(objective, seconds_left(deadline)?)?;
+        let margin = widest[t];
+        if margin.is_nan() || margin <= MIN_MARGIN {
+            let margin = if margin.is_nan() {
+                f64::NEG_INFINITY
+            } else {
+                margin
+            };
             return Err(SosFailure::NoMargin(margin));
         }
-        let mut p = self.program(mu);
+        let mut p = program;
         p.nonnegative(vec![(t, 1.0)], -KEPT_MARGIN * margin);
         let mut objective = vec![0.0; p.columns];
         for (i, m) in self.means.iter().enumerate() {
@@ -403,8 +392,9 @@ fn scaling(spec: &Spec, problem: &Problem, model: &BarrierModel) -> Vec<(Rationa
             let (lo, hi) = r
                 .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && hi > lo)
                 .unwrap_or((-1.0, 1.0));
-            let half = 2f64.powi((0.5 * (hi - lo)).log2().round() as i32);
-            let centre = (0.5 * (lo + hi) / (half / 16.0)).round() * (half / 16.0);
+            // As the LP learner's scaled basis rounds them.
+            let half = super::short(0.5 * (hi - lo), 0.0);
+            let centre = super::short(0.5 * (lo + hi), half / 16.0);
             let q = |v: f64| rational_from_f64(v).expect("finite");
             (q(centre), q(half))
         })
@@ -436,12 +426,12 @@ fn piece_of(
     let mut inequalities = Vec::new();
     let mut equalities = Vec::new();
     for (lhs, rel, rhs) in atoms {
-        let placeholder = |name: &str| lhs.depends_on(name) || rhs.depends_on(name);
-        if placeholder(B_NAME) {
+        let mentions = |name: &str| lhs.depends_on(name) || rhs.depends_on(name);
+        if mentions(B_NAME) {
             on_b = Some(*rel);
             continue;
         }
-        if placeholder(L_NAME) {
+        if mentions(L_NAME) {
             on_l = Some(*rel);
             continue;
         }
@@ -489,6 +479,7 @@ fn add_exps(a: &[u32], b: &[u32]) -> Vec<u32> {
 /// The conic program in Clarabel's form `A x + s = b`, `s ∈ K`, built row
 /// by row: equality rows, then non-negative rows, then one PSD block per
 /// SOS multiplier.
+#[derive(Clone)]
 struct Builder {
     columns: usize,
     /// Rows `Σ c_i x_i + constant = 0`.

@@ -463,18 +463,9 @@ impl Record {
         let mut spec = spec.clone();
         let mut problem = problem.clone();
         if let Some(d) = self.degree {
-            let terms =
-                crate::symbolic::poly::basis_size(spec.templates[problem.template].states.len(), d);
-            if terms > crate::ir::MAX_TEMPLATE_TERMS {
-                return Err(bad(
-                    what,
-                    format!(
-                        "`degree` {d} gives {terms} monomials, more than {}",
-                        crate::ir::MAX_TEMPLATE_TERMS
-                    ),
-                ));
-            }
-            problem.template = spec.template_of_degree(problem.template, d);
+            problem.template = spec
+                .template_of_degree(problem.template, d)
+                .map_err(|e| bad(what, format!("`degree` {d}: {e}")))?;
         }
         let basis = spec.templates[problem.template].basis.len();
         if coeffs.len() != basis {
