@@ -140,7 +140,11 @@ fn in_process_verdicts_match_the_external_solvers_condition_by_condition() {
         .unwrap();
         for p in &s.problems {
             for c in &p.certificates {
-                for solver in [SolverChoice::Interval, SolverChoice::Z3] {
+                let mut solvers = vec![SolverChoice::Interval, SolverChoice::Z3];
+                if cfg!(feature = "sos") {
+                    solvers.push(SolverChoice::Sos);
+                }
+                for solver in solvers {
                     let report = verify::verify(
                         &s,
                         p,

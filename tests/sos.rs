@@ -266,3 +266,69 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     assert_eq!(code, Some(2));
     assert!(err.contains("more than 2000"), "{err}");
 }
+
+/// The cyclic 3-D system of `reachbc bench scale`, `x_i' = -x_i + 0.5
+/// x_(i+1) - 0.2 x_i^3`, with a quartic template (35 coefficients): the
+/// interval prover alone does not settle its flow condition in 10 s.
+const CYCLIC_3: &str = "system:
+  name: cyclic_3
+  states: [x1, x2, x3]
+  dynamics:
+    x1: -x1 + 0.5*x2 - 0.2*x1^3
+    x2: -x2 + 0.5*x3 - 0.2*x2^3
+    x3: -x3 + 0.5*x1 - 0.2*x3^3
+sets:
+  domain:
+    box: {x1: [-2, 2], x2: [-2, 2], x3: [-2, 2]}
+  init:
+    box: {x1: [0.4, 0.6], x2: [0.4, 0.6], x3: [0.4, 0.6]}
+  unsafe:
+    box: {x1: [1.5, 2], x2: [-2, 2], x3: [-2, 2]}
+templates:
+  t:
+    degree: 4
+problems:
+  p:
+    domain: domain
+    initial: init
+    unsafe: unsafe
+    template: t
+    mode: working-region
+    horizon: 5
+";
+
+/// The Putinar prover (`--solver sos`: an SOS identity found by Clarabel,
+/// then checked in exact rational arithmetic) proves every condition of a
+/// 3-D quartic certificate on its own, and none of three mutants, each of
+/// which the default verifier refutes with a counterexample.
+#[test]
+fn the_putinar_prover_alone_proves_a_quartic_certificate_and_no_mutant() {
+    let _alone = alone();
+    let spec = reachbc::front::parse_spec(CYCLIC_3, "cyclic_3.yaml").unwrap();
+    let p = &spec.problems[0];
+    let r = by_sos(&spec, p, false);
+    let a = &r.coefficients;
+    assert_eq!(verdict(&spec, p, &r, a, SolverChoice::Sos), Verdict::Valid);
+    let top = a.iter().map(|c| c.abs()).sum::<f64>() * 1e3;
+    let mut raised = a.clone();
+    raised[0] += top; // positive on X0: init fails
+    // Raised just enough that B = 1e-3 at X0's centre: init fails there,
+    // by a margin far below the prover's rounding of its multipliers.
+    let b = BarrierModel::build(&spec, p).barrier(&exact_all(a));
+    let at_centre = b.eval_f64(&|_: &str| 0.5, &[]);
+    let mut barely = a.clone();
+    barely[0] += 1e-3 - at_centre;
+    let negated: Vec<f64> = a.iter().map(|c| -c).collect();
+    for (name, mutant) in [("raised", raised), ("barely", barely), ("negated", negated)] {
+        assert_ne!(
+            verdict(&spec, p, &r, &mutant, SolverChoice::Sos),
+            Verdict::Valid,
+            "{name}"
+        );
+        assert_eq!(
+            verdict(&spec, p, &r, &mutant, SolverChoice::Auto),
+            Verdict::Invalid,
+            "{name}"
+        );
+    }
+}

@@ -88,6 +88,23 @@ fn every_bundled_certificate_gets_its_verdict_from_every_prover() {
                     );
                     count += 1;
                 }
+                // The Putinar prover proves every valid polynomial one and
+                // never decides an invalid one (it has no counterexamples).
+                #[cfg(feature = "sos")]
+                {
+                    let r = verify::verify(&spec, p, &c.coefficients, &opts(SolverChoice::Sos));
+                    let polynomial = BarrierModel::build(&spec, p).is_polynomial();
+                    let wanted = if polynomial && expected == Verdict::Valid {
+                        Verdict::Valid
+                    } else {
+                        Verdict::Unknown
+                    };
+                    assert_eq!(
+                        r.verdict, wanted,
+                        "{}/{}/{} with the Putinar prover: {r:#?}",
+                        spec.name, p.name, c.name
+                    );
+                }
             }
         }
     }
@@ -187,6 +204,7 @@ fn sampled_violation(
 fn mutated_certificates_never_fool_the_provers() {
     let mut rng = ChaCha8Rng::seed_from_u64(2026);
     let (mut valid, mut invalid, mut unknown) = (0, 0, 0);
+    let mut sos_checked = 0;
     let (mut t_interval, mut t_z3, mut t_sampling) = (0.0, 0.0, 0.0);
     for (name, problem, cert, count, sigma) in [
         ("linear_real", "reach_closed", "valid", 600, 0.15),
@@ -261,6 +279,17 @@ fn mutated_certificates_never_fool_the_provers() {
                             Verdict::Valid,
                             "{name}: interval says invalid, z3 says valid for {mutated:?}"
                         );
+                        // Every fourth one through the Putinar prover too.
+                        #[cfg(feature = "sos")]
+                        if invalid % 4 == 0 {
+                            let s = verify::verify(&spec, p, &mutated, &opts(SolverChoice::Sos));
+                            assert_ne!(
+                                s.verdict,
+                                Verdict::Valid,
+                                "{name}: interval says invalid, the Putinar prover says valid for {mutated:?}"
+                            );
+                            sos_checked += 1;
+                        }
                     }
                 }
                 Verdict::Unknown => unknown += 1,
@@ -268,7 +297,7 @@ fn mutated_certificates_never_fool_the_provers() {
         }
     }
     eprintln!(
-        "mutations: {valid} proved valid, {invalid} disproved, {unknown} unknown; seconds: interval {t_interval:.2}, z3 {t_z3:.2}, sampling {t_sampling:.2}"
+        "mutations: {valid} proved valid, {invalid} disproved, {unknown} unknown ({sos_checked} disproved ones through the Putinar prover); seconds: interval {t_interval:.2}, z3 {t_z3:.2}, sampling {t_sampling:.2}"
     );
     assert!(
         valid > 100 && invalid > 100,

@@ -81,9 +81,11 @@ pub enum Command {
     Verify(VerifyArgs),
     /// Synthesize a certified barrier certificate (the full record).
     ///
-    /// CEGIS: an LP learner and the sound verifier, on the bloated working
-    /// region around simulated trajectories (escalating the bloat on
-    /// failure) or on the declared one.
+    /// A learner (a sum-of-squares program, a sampled LP in CEGIS, or the
+    /// first then the second: `--learner`) proposes, the sound verifier
+    /// decides, on the bloated working region around simulated
+    /// trajectories (escalating the bloat on failure) or on the declared
+    /// one.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
     Synth(SynthArgs),
     /// A proved reach set, its guarantee and a picture: start here.
@@ -305,9 +307,11 @@ pub struct VerifyArgs {
     pub mode: Option<ModeArg>,
     /// Prover.
     ///
-    /// `auto` (the interval prover first, then Z3 for what it leaves of
-    /// polynomial conditions), `z3`, `interval`, or `relaxation` (Z3, with
-    /// transcendental conditions through a sound polynomial relaxation).
+    /// `auto` (the interval prover first, then, for what it leaves of
+    /// polynomial conditions, a sum-of-squares identity checked exactly,
+    /// then Z3), `z3`, `interval`, `sos` (the exactly checked identity
+    /// only), or `relaxation` (Z3, with transcendental conditions through
+    /// a sound polynomial relaxation).
     #[arg(long, value_enum, default_value_t = SolverArg::Auto)]
     pub solver: SolverArg,
     /// Time limit, e.g. `2s`, `500ms`.
@@ -773,12 +777,14 @@ impl From<ModeArg> for reachbc::ir::Mode {
 /// `verify --solver`.
 #[derive(Clone, Copy, ValueEnum)]
 pub enum SolverArg {
-    /// The interval prover first; Z3 for what it leaves of polynomial conditions.
+    /// The interval prover first; an exact SOS identity, then Z3, for what it leaves of polynomial conditions.
     Auto,
     /// Z3 only.
     Z3,
     /// The interval prover only.
     Interval,
+    /// A sum-of-squares identity, checked in exact arithmetic (polynomial conditions only).
+    Sos,
     /// Z3, with transcendental conditions through a sound polynomial relaxation.
     Relaxation,
 }
@@ -790,6 +796,7 @@ impl From<SolverArg> for reachbc::verify::SolverChoice {
             SolverArg::Auto => SolverChoice::Auto,
             SolverArg::Z3 => SolverChoice::Z3,
             SolverArg::Interval => SolverChoice::Interval,
+            SolverArg::Sos => SolverChoice::Sos,
             SolverArg::Relaxation => SolverChoice::Relaxation,
         }
     }

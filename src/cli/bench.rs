@@ -360,6 +360,8 @@ pub fn verify(root: &std::path::Path, runs: usize) -> Result<Vec<VerifyFigures>,
                 ("auto", SolverChoice::Auto),
                 ("interval", SolverChoice::Interval),
                 ("z3", SolverChoice::Z3),
+                // Without the `sos` feature its rows say `unknown`.
+                ("sos", SolverChoice::Sos),
             ]
         } else {
             &[

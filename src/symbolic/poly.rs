@@ -173,6 +173,68 @@ pub fn affine_change(
     (monomials, matrix)
 }
 
+/// `acc += c · p`, dropping coefficients that become zero.
+pub fn add_scaled(acc: &mut Polynomial, p: &Polynomial, c: &Rational) {
+    for (e, v) in p {
+        let entry = acc.entry(e.clone()).or_insert_with(Rational::zero);
+        *entry += v * c;
+        if entry.is_zero() {
+            acc.remove(e);
+        }
+    }
+}
+
+/// The product of two polynomials over the same variables.
+pub fn multiply(a: &Polynomial, b: &Polynomial) -> Polynomial {
+    let mut out = Polynomial::new();
+    for (ea, ca) in a {
+        for (eb, cb) in b {
+            let e: Vec<u32> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
+            let entry = out.entry(e).or_insert_with(Rational::zero);
+            *entry += ca * cb;
+        }
+    }
+    out.retain(|_, v| !v.is_zero());
+    out
+}
+
+/// `p(c + h ∘ y)`: the polynomial in `y` under the affine change of
+/// variables `x_i = c_i + h_i y_i` (one `(c_i, h_i)` per variable), exactly.
+pub fn affine_substitute(p: &Polynomial, map: &[(Rational, Rational)]) -> Polynomial {
+    let n = map.len();
+    // powers[i][k] = (c_i + h_i y_i)^k, built as needed.
+    let mut powers: Vec<Vec<Polynomial>> = vec![Vec::new(); n];
+    let one = |n: usize| Polynomial::from([(vec![0u32; n], Rational::from_integer(1.into()))]);
+    let mut out = Polynomial::new();
+    for (e, coefficient) in p {
+        let mut term = one(n);
+        for (i, &k) in e.iter().enumerate() {
+            if k == 0 {
+                continue;
+            }
+            while powers[i].len() <= k as usize {
+                let next = match powers[i].last() {
+                    None => one(n),
+                    Some(last) => {
+                        let (c, h) = &map[i];
+                        let mut y = vec![0u32; n];
+                        y[i] = 1;
+                        let mut linear = Polynomial::new();
+                        linear.insert(vec![0u32; n], c.clone());
+                        linear.insert(y, h.clone());
+                        linear.retain(|_, v| !v.is_zero());
+                        multiply(last, &linear)
+                    }
+                };
+                powers[i].push(next);
+            }
+            term = multiply(&term, &powers[i][k as usize]);
+        }
+        add_scaled(&mut out, &term, coefficient);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,6 +256,27 @@ mod tests {
         for (n, d) in [(1, 4), (3, 3), (4, 2)] {
             assert_eq!(graded_lex_basis(n, d).len(), basis_size(n, d));
         }
+    }
+
+    #[test]
+    fn exact_products_and_affine_changes() {
+        let q = |n: i64, d: i64| Rational::new(n.into(), d.into());
+        // p(x, y) = x^2 - 3 y
+        let p = Polynomial::from([(vec![2, 0], q(1, 1)), (vec![0, 1], q(-3, 1))]);
+        // x = 1 + 2 u, y = -1/2 + v/4: (1 + 2u)^2 - 3(-1/2 + v/4)
+        let s = affine_substitute(&p, &[(q(1, 1), q(2, 1)), (q(-1, 2), q(1, 4))]);
+        let expected = Polynomial::from([
+            (vec![0, 0], q(5, 2)),
+            (vec![1, 0], q(4, 1)),
+            (vec![2, 0], q(4, 1)),
+            (vec![0, 1], q(-3, 4)),
+        ]);
+        assert_eq!(s, expected);
+        let square = multiply(&p, &p);
+        assert_eq!(square.get(&vec![2, 1]), Some(&q(-6, 1)));
+        let mut acc = p.clone();
+        add_scaled(&mut acc, &p, &q(-1, 1));
+        assert!(acc.is_empty());
     }
 
     #[test]

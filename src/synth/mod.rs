@@ -594,6 +594,9 @@ fn learn_checked(
     deadline: Instant,
 ) -> Option<Vec<f64>> {
     for _ in 0..12 {
+        if Instant::now() >= deadline {
+            return None;
+        }
         let [init, pos, flow] = &*active;
         let a = learn(init, pos, flow, tight, seed, margins, deadline)?;
         let mut added = 0;
@@ -1074,13 +1077,21 @@ const SOS_SHARE: f64 = 0.5;
 /// The learner's margin on every row.
 const LEARN_MARGIN: f64 = 1e-3;
 
-/// Verifier settings for one check within the search's `deadline`.
-fn verify_options(deadline: Instant) -> Options {
+/// Per-condition time limit of the verifier on the LP learner's
+/// candidates: they come by the dozen, and one the verifier cannot settle
+/// quickly is usually improved by the next round's rows.
+const LP_CHECK_LIMIT: Duration = Duration::from_millis(800);
+
+/// Verifier settings for one check within `deadline`, each condition
+/// limited to `limit`.
+fn verify_options(deadline: Instant, limit: Duration) -> Options {
     Options {
         solver: SolverChoice::Auto,
-        timeout: deadline
-            .saturating_duration_since(Instant::now())
-            .clamp(Duration::from_millis(5), Duration::from_millis(800)),
+        timeout: deadline.saturating_duration_since(Instant::now()).clamp(
+            Duration::from_millis(5),
+            limit.max(Duration::from_millis(5)),
+        ),
+        deadline: Some(deadline),
         ..Options::default()
     }
 }
@@ -1223,13 +1234,47 @@ impl Cegis<'_> {
 
     /// Verifies the original-basis coefficients `a` on `target`.
     fn check(&self, target: &Target<'_>, a: &[f64], progress: &mut Progress) -> Report {
+        self.check_with(
+            target,
+            a,
+            progress,
+            &verify_options(self.deadline, LP_CHECK_LIMIT),
+        )
+    }
+
+    /// [`Cegis::check`] of an SOS learner's candidate: by `deadline`, with
+    /// no limit per condition and the Putinar prover first (see
+    /// [`Options::sos_first`]). Such a candidate took seconds to solve and
+    /// comes with an identity of the kind that prover searches for.
+    #[cfg(feature = "sos")]
+    fn check_sos(
+        &self,
+        target: &Target<'_>,
+        a: &[f64],
+        progress: &mut Progress,
+        deadline: Instant,
+    ) -> Report {
+        let options = Options {
+            sos_first: true,
+            ..verify_options(deadline.min(self.deadline), Duration::MAX)
+        };
+        self.check_with(target, a, progress, &options)
+    }
+
+    fn check_with(
+        &self,
+        target: &Target<'_>,
+        a: &[f64],
+        progress: &mut Progress,
+        options: &Options,
+    ) -> Report {
         let t = Instant::now();
         let report = verify::verify_with(
             target.spec,
             target.problem,
             &self.model,
             &exact_all(a),
-            &verify_options(self.deadline),
+            options,
         );
         progress.stages.verify += t.elapsed().as_secs_f64();
         report
@@ -1417,7 +1462,7 @@ impl Cegis<'_> {
                         continue;
                     }
                 };
-                let report = self.check(target, &a, progress);
+                let report = self.check_sos(target, &a, progress, deadline);
                 progress.last = (target.bloat, target.region.clone(), a.clone());
                 if report.verdict == Verdict::Valid {
                     let scaled = self.basis.scaled(&a);

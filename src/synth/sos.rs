@@ -31,23 +31,15 @@ use crate::model::BarrierModel;
 use crate::model::conditions::conditions;
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
-use crate::symbolic::poly::{graded_lex_basis, to_polynomial};
+use crate::symbolic::poly::to_polynomial;
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// The fraction of the largest margin the second solve keeps while it
 /// maximises the mean of `B` (the tightest reach set).
 const KEPT_MARGIN: f64 = 0.25;
-
-/// Largest program solved, in unknowns: past it the solver's setup alone
-/// (before its time limit applies) runs for seconds. The boundary
-/// conditions of a closed-mode octagon in 4-D at degree 5 ask for 157,000.
-const MAX_COLUMNS: usize = 40_000;
 
 /// Smallest margin accepted as a candidate: below it the identity is
 /// within the solver's tolerances of failing.
@@ -71,6 +63,16 @@ pub enum SosFailure {
     TooSlow(f64, f64),
 }
 
+impl From<SdpError> for SosFailure {
+    fn from(e: SdpError) -> Self {
+        match e {
+            SdpError::TooLarge(n) => SosFailure::TooLarge(n),
+            SdpError::TooSlow(estimate, left) => SosFailure::TooSlow(estimate, left),
+            SdpError::Failed(why) => SosFailure::NoCandidate(why),
+        }
+    }
+}
+
 impl std::fmt::Display for SosFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -91,9 +93,6 @@ impl std::fmt::Display for SosFailure {
         }
     }
 }
-
-/// A polynomial in the scaled variables with `f64` coefficients.
-type Poly = Vec<(Vec<u32>, f64)>;
 
 /// What a disjunct asks of the unknown barrier.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -459,305 +458,15 @@ fn piece_of(
     }))
 }
 
-/// A linear form over the program's columns.
-type Lin = Vec<(usize, f64)>;
-
 fn negate(p: &[(Vec<u32>, Lin)]) -> Vec<(Vec<u32>, Lin)> {
     p.iter()
         .map(|(e, lin)| (e.clone(), lin.iter().map(|&(i, c)| (i, -c)).collect()))
         .collect()
 }
 
-fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
-    p.iter().map(|(e, _)| e.iter().sum()).max().unwrap_or(0)
-}
-
-fn add_exps(a: &[u32], b: &[u32]) -> Vec<u32> {
-    a.iter().zip(b).map(|(x, y)| x + y).collect()
-}
-
-/// The conic program in Clarabel's form `A x + s = b`, `s ∈ K`, built row
-/// by row: equality rows, then non-negative rows, then one PSD block per
-/// SOS multiplier.
-#[derive(Clone)]
-struct Builder {
-    columns: usize,
-    /// Rows `Σ c_i x_i + constant = 0`.
-    zero: Vec<(Lin, f64)>,
-    /// Rows `Σ c_i x_i + constant >= 0`.
-    nonneg: Vec<(Lin, f64)>,
-    /// PSD blocks: size and first column (upper triangle, column-wise).
-    psd: Vec<(usize, usize)>,
-    /// Degree added to each identity above the least its terms need.
-    extra: u32,
-}
-
-impl Builder {
-    fn new(columns: usize) -> Builder {
-        Builder {
-            columns,
-            zero: Vec::new(),
-            nonneg: Vec::new(),
-            psd: Vec::new(),
-            extra: 0,
-        }
-    }
-
-    fn nonnegative(&mut self, lin: Lin, constant: f64) {
-        self.nonneg.push((lin, constant));
-    }
-
-    /// A new SOS polynomial `z^T Q z` over the monomials of degree at most
-    /// `half` in `n` variables: its coefficients as linear forms in `Q`.
-    fn sos(&mut self, n: usize, half: u32) -> Vec<(Vec<u32>, Lin)> {
-        let z = graded_lex_basis(n, half);
-        let size = z.len();
-        let first = self.columns;
-        self.columns += size * (size + 1) / 2;
-        self.psd.push((size, first));
-        let mut acc: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
-        let mut k = first;
-        for j in 0..size {
-            for i in 0..=j {
-                let w = if i == j { 1.0 } else { 2.0 };
-                acc.entry(add_exps(&z[i], &z[j])).or_default().push((k, w));
-                k += 1;
-            }
-        }
-        acc.into_iter().collect()
-    }
-
-    /// A non-negative constant multiplier: one new column, `>= 0`.
-    fn scalar(&mut self, n: usize) -> Vec<(Vec<u32>, Lin)> {
-        let k = self.columns;
-        self.columns += 1;
-        self.nonneg.push((vec![(k, 1.0)], 0.0));
-        vec![(vec![0; n], vec![(k, 1.0)])]
-    }
-
-    /// A free polynomial of degree at most `deg` in `n` variables.
-    fn free(&mut self, n: usize, deg: u32) -> Vec<(Vec<u32>, Lin)> {
-        let monomials = graded_lex_basis(n, deg);
-        let first = self.columns;
-        self.columns += monomials.len();
-        monomials
-            .into_iter()
-            .enumerate()
-            .map(|(k, e)| (e, vec![(first + k, 1.0)]))
-            .collect()
-    }
-
-    /// Rows of `q = s_0 + Σ σ_k g_k + Σ λ_j e_j` with new SOS `s_0`, `σ_k`
-    /// and free `λ_j` of degrees that keep every product within `q`'s
-    /// (even) degree.
-    fn identity(&mut self, n: usize, q: Vec<(Vec<u32>, Lin)>, ineq: &[Poly], eq: &[Poly]) {
-        let q_degree = q
-            .iter()
-            .filter(|(_, lin)| !lin.is_empty())
-            .map(|(e, _)| e.iter().sum::<u32>())
-            .max()
-            .unwrap_or(0);
-        let top = q_degree.max(ineq.iter().chain(eq).map(|g| degree(g)).max().unwrap_or(0));
-        let top = top + top % 2 + self.extra;
-        let mut rows: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
-        for (e, lin) in q {
-            rows.entry(e).or_default().extend(lin);
-        }
-        for (e, lin) in self.sos(n, top / 2) {
-            subtract(&mut rows, e, &lin, 1.0);
-        }
-        // Many constraints (an octagon's diagonal rows in several
-        // dimensions): the linear ones over two or more variables get
-        // constant multipliers, the others full SOS ones. Putinar's
-        // certificate needs only the box rows to be Archimedean; the
-        // diagonal rows then cost one unknown each, not a Gram matrix.
-        let crowded = ineq.len() > 4 * n;
-        for g in ineq {
-            let dg = degree(g);
-            let diagonal =
-                dg == 1 && g.iter().filter(|(e, _)| e.iter().sum::<u32>() == 1).count() > 1;
-            let sigma = if crowded && diagonal {
-                self.scalar(n)
-            } else {
-                self.sos(n, (top - dg.min(top)) / 2)
-            };
-            for (e, lin) in &sigma {
-                for (ge, gc) in g {
-                    subtract(&mut rows, add_exps(e, ge), lin, *gc);
-                }
-            }
-        }
-        for g in eq {
-            let dg = degree(g);
-            let lambda = self.free(n, top - dg.min(top));
-            for (e, lin) in &lambda {
-                for (ge, gc) in g {
-                    subtract(&mut rows, add_exps(e, ge), lin, *gc);
-                }
-            }
-        }
-        let mut rows: Vec<(Vec<u32>, Lin)> = rows.into_iter().collect();
-        rows.sort_by(|a, b| a.0.cmp(&b.0));
-        for (_, lin) in rows {
-            self.zero.push((merge(lin), 0.0));
-        }
-    }
-
-    /// A rough time for the solve: each interior-point iteration factors
-    /// a dense block of side `m = s(s+1)/2` per PSD cone of size `s`
-    /// (`m^3` flops), about 30 iterations, at 4 Gflop/s (measured on the
-    /// 7-D Laub-Loomis program: 2 s per solve). Clarabel checks its time
-    /// limit only between iterations, and one iteration of a large program
-    /// runs for seconds, so a program that cannot end in time is not
-    /// started.
-    fn estimated_seconds(&self) -> f64 {
-        let flops: f64 = self
-            .psd
-            .iter()
-            .map(|&(size, _)| (size * (size + 1) / 2) as f64)
-            .map(|m| m * m * m)
-            .sum();
-        30.0 * flops / 4e9
-    }
-
-    /// Solves `min objective·x` within `seconds`: the solution, or why
-    /// there is none. OpenBLAS runs on the calling thread only (see
-    /// [`single_threaded_blas`]).
-    fn solve(self, objective: Vec<f64>, seconds: f64) -> Result<Vec<f64>, SosFailure> {
-        if self.columns > MAX_COLUMNS {
-            return Err(SosFailure::TooLarge(self.columns));
-        }
-        let estimate = self.estimated_seconds();
-        if estimate > seconds {
-            return Err(SosFailure::TooSlow(estimate, seconds));
-        }
-        let mut triplets: Vec<(usize, usize, f64)> = Vec::new();
-        let mut b = Vec::new();
-        let mut row = 0;
-        // Clarabel's rows are `s = b - A x`: a row `lin·x + c ∈ K` has
-        // `A = -lin` and `b = c`.
-        for (lin, c) in self.zero.iter().chain(&self.nonneg) {
-            for &(col, v) in lin {
-                triplets.push((row, col, -v));
-            }
-            b.push(*c);
-            row += 1;
-        }
-        let sqrt2 = std::f64::consts::SQRT_2;
-        for &(size, first) in &self.psd {
-            let mut k = first;
-            for j in 0..size {
-                for i in 0..=j {
-                    triplets.push((row, k, if i == j { -1.0 } else { -sqrt2 }));
-                    b.push(0.0);
-                    row += 1;
-                    k += 1;
-                }
-            }
-        }
-        let mut cones: Vec<SupportedConeT<f64>> = vec![
-            SupportedConeT::ZeroConeT(self.zero.len()),
-            SupportedConeT::NonnegativeConeT(self.nonneg.len()),
-        ];
-        cones.extend(
-            self.psd
-                .iter()
-                .map(|&(size, _)| SupportedConeT::PSDTriangleConeT(size)),
-        );
-        let a = csc(row, self.columns, triplets);
-        let p = CscMatrix::<f64>::zeros((self.columns, self.columns));
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .time_limit(seconds)
-            .build()
-            .map_err(|e| SosFailure::NoCandidate(format!("solver settings: {e:?}")))?;
-        single_threaded_blas();
-        let mut solver = DefaultSolver::new(&p, &objective, &a, &b, &cones, settings)
-            .map_err(|e| SosFailure::NoCandidate(format!("solver setup: {e:?}")))?;
-        solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
-            status => Err(SosFailure::NoCandidate(format!("solver status {status:?}"))),
-        }
-    }
-}
-
-/// `rows[e] -= c · lin`.
-fn subtract(rows: &mut BTreeMap<Vec<u32>, Lin>, e: Vec<u32>, lin: &Lin, c: f64) {
-    rows.entry(e)
-        .or_default()
-        .extend(lin.iter().map(|&(i, w)| (i, -w * c)));
-}
-
-unsafe extern "C" {
-    /// OpenBLAS's own setter of its thread pool's size.
-    fn openblas_set_num_threads(n: std::ffi::c_int);
-}
-
-/// Makes OpenBLAS compute on the calling thread. Its default pool (one
-/// thread per core) busy-waits between calls with `sched_yield`: on two
-/// cores that took 40% of a synthesis's time and starved the verifier's
-/// threads, for matrices (the PSD blocks) far too small to gain from it.
-fn single_threaded_blas() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    // SAFETY: a plain setter of the library's global thread count, with no
-    // pointer arguments; `Once` calls it before any solve of this process.
-    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
-}
-
-/// Sums repeated columns of a linear form.
-fn merge(mut lin: Lin) -> Lin {
-    lin.sort_by_key(|&(i, _)| i);
-    let mut out: Lin = Vec::with_capacity(lin.len());
-    for (i, c) in lin {
-        match out.last_mut() {
-            Some((j, d)) if *j == i => *d += c,
-            _ => out.push((i, c)),
-        }
-    }
-    out.retain(|&(_, c)| c != 0.0);
-    out
-}
-
-/// A compressed-column matrix from `(row, column, value)` triplets
-/// (repeated entries summed).
-fn csc(m: usize, n: usize, mut triplets: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
-    triplets.sort_by_key(|&(r, c, _)| (c, r));
-    let mut colptr = vec![0usize; n + 1];
-    let mut rowval = Vec::with_capacity(triplets.len());
-    let mut nzval: Vec<f64> = Vec::with_capacity(triplets.len());
-    let mut last: Option<(usize, usize)> = None;
-    for (r, c, v) in triplets {
-        if last == Some((r, c)) {
-            *nzval.last_mut().expect("a previous entry") += v;
-            continue;
-        }
-        last = Some((r, c));
-        rowval.push(r);
-        nzval.push(v);
-        colptr[c + 1] += 1;
-    }
-    for c in 0..n {
-        colptr[c + 1] += colptr[c];
-    }
-    CscMatrix::new(m, n, colptr, rowval, nzval)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn triplets_sum_into_compressed_columns() {
-        let m = csc(
-            2,
-            3,
-            vec![(1, 2, 1.0), (0, 0, 2.0), (1, 2, 0.5), (0, 2, -1.0)],
-        );
-        assert_eq!(m.colptr, vec![0, 1, 1, 3]);
-        assert_eq!(m.rowval, vec![0, 0, 1]);
-        assert_eq!(m.nzval, vec![2.0, -1.0, 1.5]);
-    }
 
     #[test]
     fn coefficients_are_normalised_and_shortened() {

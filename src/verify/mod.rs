@@ -1,6 +1,8 @@
 //! Sound certificate verification (the paper's "Verifier").
 //!
 //! Each condition's negation is refuted by Z3 in process (polynomial
+//! conditions), by a sum-of-squares identity found by an SDP solver and
+//! checked in exact rational arithmetic ([`putinar`], polynomial
 //! conditions) or by our interval branch-and-prune prover (any condition,
 //! transcendental ones included). A certificate is `valid` only when every
 //! condition, including `contained` (X0 ⊆ Xb, assumed by Theorem 2), is
@@ -10,7 +12,11 @@
 
 pub mod certificate;
 pub mod prover;
+#[cfg(feature = "sos")]
+pub mod putinar;
 pub mod relax;
+#[cfg(feature = "sos")]
+pub mod sdp;
 pub mod smt;
 mod watchdog;
 
@@ -32,17 +38,30 @@ use std::time::{Duration, Instant};
 pub enum SolverChoice {
     /// The interval prover first (the faster on the bundled problems, see
     /// `reachbc bench verify`); for polynomial
-    /// conditions it gets a quarter of the time limit, and whatever it leaves
-    /// undecided goes to Z3, which is complete for polynomial arithmetic.
+    /// conditions it gets a quarter of the time limit (2 s at most), and whatever it leaves
+    /// undecided goes to the Putinar prover (half of the time left, where
+    /// the `sos` feature is built), then to Z3, which is complete for
+    /// polynomial arithmetic.
     Auto,
     /// Z3 only (transcendental conditions are `unknown`).
     Z3,
     /// The interval prover only.
     Interval,
+    /// The Putinar prover only ([`putinar`]: an SOS identity checked
+    /// exactly; polynomial conditions, and never a counterexample).
+    Sos,
     /// Z3 only; transcendental conditions through a sound polynomial
     /// relaxation (see [`relax`]), which can prove but never refute them.
     Relaxation,
 }
+
+/// The most the interval prover gets under [`SolverChoice::Auto`] before
+/// the Putinar prover and Z3 are tried on a polynomial condition.
+const QUICK_INTERVAL_LIMIT: Duration = Duration::from_secs(2);
+
+/// The least time worth giving the Putinar prover: converting a
+/// condition to exact polynomials alone takes longer on large templates.
+const MIN_PUTINAR_TIME: Duration = Duration::from_millis(50);
 
 /// Verification settings.
 #[derive(Clone, Debug)]
@@ -62,6 +81,13 @@ pub struct Options {
     /// An overall deadline: no condition runs past it, whatever
     /// `timeout` leaves (the CLI's `--timeout` bounds the whole command).
     pub deadline: Option<Instant>,
+    /// Under [`SolverChoice::Auto`], give the interval prover only a short
+    /// first pass on polynomial conditions (a twentieth of the limit, at
+    /// most 100 ms) and the Putinar prover three quarters of the rest: for
+    /// candidates that come from an SOS program, which usually have the
+    /// identity it looks for, while the interval prover branches for long
+    /// on them in 3-D and up.
+    pub sos_first: bool,
 }
 
 impl Default for Options {
@@ -73,6 +99,7 @@ impl Default for Options {
             max_boxes: 2_000_000,
             early_exit: false,
             deadline: None,
+            sos_first: false,
         }
     }
 }
@@ -411,11 +438,32 @@ fn decide_condition(
         solver,
         detail,
     };
+    if start >= deadline {
+        // Building a condition's tapes or terms takes tens of
+        // milliseconds on large templates: none of it once time is up.
+        return done(
+            Verdict::Unknown,
+            None,
+            "none",
+            Some("out of time before this condition was tried".into()),
+        );
+    }
     let mut z3_detail = None;
     let mut interval_detail = None;
-    if options.solver == SolverChoice::Auto && polynomial {
-        let quick = start + options.timeout / 4;
-        match interval_decide(spec, model, c, vars, options, quick, cache) {
+    let mut sos_detail: Option<String> = None;
+    let auto = options.solver == SolverChoice::Auto;
+    if auto && polynomial {
+        // A quarter of the limit, at most 2 s: past that the interval
+        // prover rarely settles a polynomial condition the others cannot.
+        // An SOS candidate's conditions get a twentieth, at most 100 ms:
+        // enough for the easy ones (a ball inside a 128-row octagon in
+        // 8-D: 16 ms, against 270 ms for its 128 identities).
+        let quick = if options.sos_first {
+            (options.timeout / 20).min(QUICK_INTERVAL_LIMIT / 20)
+        } else {
+            (options.timeout / 4).min(QUICK_INTERVAL_LIMIT)
+        };
+        match interval_decide(spec, model, c, vars, options, start + quick, cache) {
             Outcome::Proved => return done(Verdict::Valid, None, "interval", None),
             Outcome::Counterexample(cx) => {
                 return done(
@@ -427,6 +475,31 @@ fn decide_condition(
             }
             Outcome::Unknown(why, _) => interval_detail = Some(why),
         }
+    }
+    if matches!(options.solver, SolverChoice::Auto | SolverChoice::Sos) && polynomial {
+        // Half of what is left (three quarters for an SOS candidate), Z3
+        // the rest.
+        let now = Instant::now();
+        let left = deadline.saturating_duration_since(now);
+        let until = match options.solver {
+            SolverChoice::Sos => deadline,
+            _ if options.sos_first => now + left * 3 / 4,
+            _ => now + left / 2,
+        };
+        if !time_for_putinar(until) {
+            sos_detail = Some("sos: too little time left".into());
+        } else {
+            match putinar_decide(spec, model, c, vars, until) {
+                Ok(()) => return done(Verdict::Valid, None, "sos", None),
+                Err(why) => sos_detail = Some(format!("sos: {why}")),
+            }
+        }
+    }
+    if options.solver == SolverChoice::Sos {
+        let detail = sos_detail.unwrap_or_else(|| {
+            "not polynomial: the SOS prover cannot decide it (use --solver interval or auto)".into()
+        });
+        return done(Verdict::Unknown, None, "sos", Some(detail));
     }
     if polynomial && options.solver != SolverChoice::Interval {
         let left = deadline
@@ -490,6 +563,7 @@ fn decide_condition(
     if polynomial && options.solver == SolverChoice::Auto {
         let detail = [
             interval_detail.map(|w| format!("interval prover: {w}")),
+            sos_detail,
             z3_detail,
         ]
         .into_iter()
@@ -564,6 +638,35 @@ fn search_box(spec: &Spec, model: &BarrierModel, c: &Condition, vars: &[String])
         }
     }
     domain
+}
+
+/// Whether at least [`MIN_PUTINAR_TIME`] is left to `until`.
+fn time_for_putinar(until: Instant) -> bool {
+    until.saturating_duration_since(Instant::now()) >= MIN_PUTINAR_TIME
+}
+
+/// The Putinar prover on the condition, by `until`; why not, where it
+/// does not prove it.
+fn putinar_decide(
+    spec: &Spec,
+    model: &BarrierModel,
+    c: &Condition,
+    vars: &[String],
+    until: Instant,
+) -> Result<(), String> {
+    #[cfg(feature = "sos")]
+    {
+        let domain = search_box(spec, model, c, vars);
+        match putinar::prove(&c.query, vars, &domain, until) {
+            putinar::Outcome::Proved => Ok(()),
+            putinar::Outcome::Unknown(why) => Err(why),
+        }
+    }
+    #[cfg(not(feature = "sos"))]
+    {
+        let _ = (spec, model, c, vars, until);
+        Err("built without the `sos` feature".into())
+    }
 }
 
 /// The interval prover on every disjunct of the condition, in parallel.

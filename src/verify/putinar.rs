@@ -1,0 +1,508 @@
+//! The Putinar prover: polynomial conditions refuted by a sum-of-squares
+//! identity that is found numerically and then checked exactly.
+//!
+//! Each disjunct of a condition's negation is a set `{g_k >= 0, e_j = 0}`
+//! (strict constraints read as non-strict and `≠` dropped: both enlarge
+//! the set, so showing the larger set empty shows the disjunct empty). It
+//! is empty when
+//!
+//! ```text
+//! s_0 + Σ σ_k g_k + Σ λ_j e_j = 0,   s_0 = z^T Q_0 z with Q_0 positive definite,
+//!                                     σ_k sums of squares, λ_j any polynomials,
+//! ```
+//!
+//! because on the set the left side is at least `s_0 > 0` (the monomials
+//! `z` include `1`, so `z ≠ 0`). Variables are first scaled exactly to
+//! about `[-1, 1]` over the condition's search box, and each bounded
+//! variable adds the redundant constraint `1 - y_i^2 >= 0` (the set lies in
+//! the box), which makes the certificate search Archimedean.
+//!
+//! Clarabel finds `Q_0`, `σ_k`, `λ_j` in floating point with every Gram
+//! matrix at least `s I` and `s` maximised. Nothing of that is trusted:
+//! the multipliers are rounded to rationals, the identity's remainder is
+//! computed in exact rational arithmetic and moved into `Q_0` (each
+//! coefficient's error spread over the Gram entries that produce it, the
+//! projection of Peyrl and Parrilo), and every Gram matrix is then shown
+//! positive definite exactly (all leading principal minors positive, by
+//! fraction-free elimination over the integers). Only then is the disjunct
+//! proved empty.
+
+use super::sdp::{Builder, Multiplier, Poly, SdpError};
+use crate::exec::interval::Interval;
+use crate::model::formula::{Formula, Rel};
+use crate::symbolic::expr as sx;
+use crate::symbolic::poly::{Polynomial, add_scaled, affine_substitute, multiply, to_polynomial};
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use num_bigint::BigInt;
+use num_integer::Integer;
+use num_traits::{One, Signed, Zero};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Degrees added to each identity above the least its constraints need,
+/// tried in turn while time is left.
+const ORDERS: [u32; 2] = [0, 2];
+
+/// Gram entries and multiplier coefficients are rounded to multiples of
+/// `2^-GRID_BITS` before the exact check.
+const GRID_BITS: i32 = 50;
+
+/// Smallest shift `s` (every Gram matrix at least `s I`) worth checking:
+/// below it the rounding and the solver's tolerances decide.
+const MIN_SHIFT: f64 = 1e-9;
+
+/// What the prover concluded.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// Every disjunct is empty: the condition holds.
+    Proved,
+    /// No certificate was found or checked (why).
+    Unknown(String),
+}
+
+/// Proves the formula `query` unsatisfiable over `vars`, every solution
+/// of which lies in the box `domain`, by `deadline`.
+pub fn prove(query: &Formula, vars: &[String], domain: &[Interval], deadline: Instant) -> Outcome {
+    let Some(disjuncts) = query.dnf() else {
+        return Outcome::Unknown("the condition has too many disjuncts".into());
+    };
+    let Some(map) = scaling(domain) else {
+        return Outcome::Unknown("the search box is empty".into());
+    };
+    let names: Vec<&str> = vars.iter().map(String::as_str).collect();
+    for (k, atoms) in disjuncts.iter().enumerate() {
+        let Some(set) = constraints(atoms, &names, &map, deadline) else {
+            return Outcome::Unknown(format!(
+                "disjunct {} is not polynomial, or out of time",
+                k + 1
+            ));
+        };
+        if let Err(why) = refute(&set, vars.len(), deadline) {
+            return Outcome::Unknown(if disjuncts.len() > 1 {
+                format!("disjunct {} of {}: {why}", k + 1, disjuncts.len())
+            } else {
+                why
+            });
+        }
+    }
+    Outcome::Proved
+}
+
+/// A disjunct's constraints in scaled variables, exactly.
+#[derive(Debug, Default)]
+struct Constraints {
+    /// `g_k >= 0`.
+    inequalities: Vec<Polynomial>,
+    /// `e_j = 0`.
+    equalities: Vec<Polynomial>,
+    /// A constraint that no point meets (a negative constant `>= 0`, a
+    /// non-zero constant `= 0`): the disjunct is empty as it stands.
+    contradiction: bool,
+}
+
+/// Per variable, the exact change `x = c + h y` (`h` a power of two, `c` a
+/// multiple of `h / 16`) with `[c - h, c + h]` containing its side of the
+/// search box, and whether the side is bounded; `None` for an empty box.
+fn scaling(domain: &[Interval]) -> Option<Vec<(Rational, Rational, bool)>> {
+    domain
+        .iter()
+        .map(|side| {
+            let q = |v: f64| rational_from_f64(v).expect("finite");
+            if side.lo > side.hi {
+                return None;
+            }
+            if !(side.lo.is_finite() && side.hi.is_finite()) {
+                return Some((Rational::zero(), Rational::one(), false));
+            }
+            let radius = 0.5 * (side.hi - side.lo);
+            let mut h = 2f64.powi((radius.max(1e-12) * 1.0625).log2().ceil() as i32);
+            let centre = {
+                let unit = h / 16.0;
+                (0.5 * (side.lo + side.hi) / unit).round() * unit
+            };
+            // Exactly: c - h <= lo and hi <= c + h (doubling h if not).
+            let (lo, hi, c) = (q(side.lo), q(side.hi), q(centre));
+            while !(&c - q(h) <= lo && &c + q(h) >= hi) {
+                h *= 2.0;
+            }
+            Some((c, q(h), true))
+        })
+        .collect()
+}
+
+/// The disjunct `atoms` as constraints in the scaled variables, with
+/// `1 - y_i^2 >= 0` for each bounded variable; `None` if an atom is not
+/// polynomial or `deadline` passes (exact expansion of a large Lie
+/// derivative takes a while).
+fn constraints(
+    atoms: &[crate::model::formula::Atom],
+    vars: &[&str],
+    map: &[(Rational, Rational, bool)],
+    deadline: Instant,
+) -> Option<Constraints> {
+    let n = vars.len();
+    let affine: Vec<(Rational, Rational)> =
+        map.iter().map(|(c, h, _)| (c.clone(), h.clone())).collect();
+    let mut out = Constraints::default();
+    for (lhs, rel, rhs) in atoms {
+        let (a, b) = match rel {
+            Rel::Le | Rel::Lt => (rhs, lhs),
+            Rel::Ge | Rel::Gt | Rel::Eq => (lhs, rhs),
+            Rel::Ne => continue,
+        };
+        if Instant::now() >= deadline {
+            return None;
+        }
+        let p = to_polynomial(&sx::sub(a.clone(), b.clone()), vars)?;
+        let p = normalised(affine_substitute(&p, &affine));
+        let constant = p.keys().all(|e| e.iter().all(|&k| k == 0));
+        if constant {
+            let value = p.values().next().cloned().unwrap_or_else(Rational::zero);
+            let violated = match rel {
+                Rel::Eq => !value.is_zero(),
+                _ => value.is_negative(),
+            };
+            out.contradiction |= violated;
+            continue;
+        }
+        match rel {
+            Rel::Eq => out.equalities.push(p),
+            _ => out.inequalities.push(p),
+        }
+    }
+    for (i, (_, _, bounded)) in map.iter().enumerate() {
+        if *bounded {
+            let mut square = vec![0u32; n];
+            square[i] = 2;
+            out.inequalities.push(Polynomial::from([
+                (vec![0u32; n], Rational::one()),
+                (square, -Rational::one()),
+            ]));
+        }
+    }
+    Some(out)
+}
+
+/// `p` divided by the power of two nearest its largest coefficient (a
+/// positive scale keeps every constraint's meaning; the solver sees
+/// coefficients of about one).
+fn normalised(p: Polynomial) -> Polynomial {
+    let top = p.values().map(|v| to_f64(v).abs()).fold(0.0f64, f64::max);
+    if !(top.is_finite() && top > 0.0) {
+        return p;
+    }
+    let scale = rational_from_f64(2f64.powi(-(top.log2().round() as i32))).expect("finite");
+    p.into_iter().map(|(e, v)| (e, v * &scale)).collect()
+}
+
+/// Shows one disjunct empty, or says why not.
+fn refute(set: &Constraints, n: usize, deadline: Instant) -> Result<(), String> {
+    if set.contradiction {
+        return Ok(());
+    }
+    if set.inequalities.is_empty() && set.equalities.is_empty() {
+        return Err("the disjunct constrains nothing".into());
+    }
+    let floating = |ps: &[Polynomial]| -> Vec<Poly> {
+        ps.iter()
+            .map(|p| p.iter().map(|(e, v)| (e.clone(), to_f64(v))).collect())
+            .collect()
+    };
+    let (ineq, eq) = (floating(&set.inequalities), floating(&set.equalities));
+    let mut why = String::new();
+    for extra in ORDERS {
+        let left = deadline
+            .saturating_duration_since(Instant::now())
+            .as_secs_f64();
+        if left <= 0.0 {
+            why = "out of time".into();
+            break;
+        }
+        let mut program = Builder::new(1);
+        program.shift = Some(0);
+        program.extra = extra;
+        let identity = program.identity(n, Vec::new(), &ineq, &eq);
+        program.bound_diagonals(1.0);
+        program.nonnegative(vec![(0, -1.0)], 1.0);
+        let mut objective = vec![0.0; program.columns];
+        objective[0] = -1.0;
+        let blocks = program.blocks.clone();
+        let x = match program.solve(objective, left) {
+            Ok(x) => x,
+            Err(SdpError::TooLarge(k)) => return Err(format!("the SDP has {k} unknowns")),
+            Err(SdpError::TooSlow(estimate, left)) => {
+                why = format!("the SDP would take about {estimate:.1} s, {left:.1} s are left");
+                break;
+            }
+            Err(SdpError::Failed(status)) => {
+                why = status;
+                continue;
+            }
+        };
+        let shift = x[0];
+        if shift.is_nan() || shift <= MIN_SHIFT {
+            why = format!("no strictly positive certificate (shift {shift:.1e})");
+            continue;
+        }
+        match check(set, n, &identity, &blocks, &x, shift, deadline) {
+            Ok(()) => return Ok(()),
+            Err(e) => why = e,
+        }
+    }
+    Err(why)
+}
+
+/// The exact check of a floating solution `x` (see the module docs).
+fn check(
+    set: &Constraints,
+    n: usize,
+    identity: &super::sdp::Identity,
+    blocks: &[super::sdp::Block],
+    x: &[f64],
+    shift: f64,
+    deadline: Instant,
+) -> Result<(), String> {
+    let late = || Instant::now() >= deadline;
+    // remainder = -(Σ σ_k g_k + Σ λ_j e_j), which s_0 must equal.
+    let mut remainder = Polynomial::new();
+    let constraints = set.inequalities.iter().chain(&set.equalities);
+    for (multiplier, g) in identity.multipliers.iter().zip(constraints) {
+        if late() {
+            return Err("out of time in the exact check".into());
+        }
+        let m: Polynomial = match multiplier {
+            Multiplier::Gram(b) => {
+                let block = &blocks[*b];
+                let q = rounded(&block.gram(x, shift));
+                if !positive_definite(&q) {
+                    return Err(
+                        "a multiplier's rounded Gram matrix is not positive definite".into(),
+                    );
+                }
+                gram_polynomial(&block.basis, &q)
+            }
+            Multiplier::Scalar(col) => {
+                let v = grid(x[*col] + shift);
+                if v.is_negative() {
+                    return Err("a constant multiplier rounds to a negative number".into());
+                }
+                Polynomial::from([(vec![0u32; n], v)])
+            }
+            Multiplier::Free { first, monomials } => monomials
+                .iter()
+                .enumerate()
+                .map(|(k, e)| (e.clone(), grid(x[first + k])))
+                .filter(|(_, v)| !v.is_zero())
+                .collect(),
+        };
+        add_scaled(&mut remainder, &multiply(&m, g), &-Rational::one());
+    }
+    let block = &blocks[identity.s0];
+    let mut q0 = rounded(&block.gram(x, shift));
+    project(&mut q0, &block.basis, &remainder)?;
+    if late() {
+        return Err("out of time in the exact check".into());
+    }
+    if !positive_definite(&q0) {
+        return Err("s_0's Gram matrix is not positive definite after the exact projection".into());
+    }
+    Ok(())
+}
+
+/// `v` rounded to the nearest multiple of `2^-GRID_BITS`, exactly.
+fn grid(v: f64) -> Rational {
+    let unit = 2f64.powi(-GRID_BITS);
+    let k = (v / unit).round();
+    Rational::new(
+        rational_from_f64(k).expect("finite").to_integer(),
+        BigInt::one() << GRID_BITS as usize,
+    )
+}
+
+fn rounded(q: &[Vec<f64>]) -> Vec<Vec<Rational>> {
+    q.iter()
+        .map(|row| row.iter().map(|&v| grid(v)).collect())
+        .collect()
+}
+
+/// `z^T Q z` expanded.
+fn gram_polynomial(z: &[Vec<u32>], q: &[Vec<Rational>]) -> Polynomial {
+    let mut out = Polynomial::new();
+    for (i, zi) in z.iter().enumerate() {
+        for (j, zj) in z.iter().enumerate() {
+            if q[i][j].is_zero() {
+                continue;
+            }
+            let e: Vec<u32> = zi.iter().zip(zj).map(|(a, b)| a + b).collect();
+            *out.entry(e).or_insert_with(Rational::zero) += &q[i][j];
+        }
+    }
+    out.retain(|_, v| !v.is_zero());
+    out
+}
+
+/// Moves `Q` to the nearest matrix (in the Frobenius norm) with
+/// `z^T Q z = target` exactly: each monomial's error is spread evenly over
+/// the entries `(i, j)` with `z_i z_j` equal to it, which keeps `Q`
+/// symmetric. Fails if `target` has a monomial no product `z_i z_j` gives.
+fn project(q: &mut [Vec<Rational>], z: &[Vec<u32>], target: &Polynomial) -> Result<(), String> {
+    let mut pairs: BTreeMap<Vec<u32>, Vec<(usize, usize)>> = BTreeMap::new();
+    for (i, zi) in z.iter().enumerate() {
+        for (j, zj) in z.iter().enumerate() {
+            let e: Vec<u32> = zi.iter().zip(zj).map(|(a, b)| a + b).collect();
+            pairs.entry(e).or_default().push((i, j));
+        }
+    }
+    if let Some(e) = target.keys().find(|e| !pairs.contains_key(*e)) {
+        return Err(format!(
+            "the remainder has a monomial {e:?} beyond s_0's degree"
+        ));
+    }
+    for (e, entries) in &pairs {
+        let have: Rational = entries.iter().map(|&(i, j)| q[i][j].clone()).sum();
+        let want = target.get(e).cloned().unwrap_or_else(Rational::zero);
+        let error = want - have;
+        if error.is_zero() {
+            continue;
+        }
+        let share = error / Rational::from_integer(BigInt::from(entries.len()));
+        for &(i, j) in entries {
+            q[i][j] += &share;
+        }
+    }
+    Ok(())
+}
+
+/// Whether a symmetric rational matrix is positive definite: every leading
+/// principal minor positive (Sylvester's criterion), the minors computed
+/// exactly by Bareiss's fraction-free elimination on the matrix scaled to
+/// integers.
+fn positive_definite(q: &[Vec<Rational>]) -> bool {
+    let n = q.len();
+    let denominator = q
+        .iter()
+        .flatten()
+        .fold(BigInt::one(), |l, v| l.lcm(v.denom()));
+    let mut m: Vec<Vec<BigInt>> = q
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|v| v.numer() * (&denominator / v.denom()))
+                .collect()
+        })
+        .collect();
+    let mut previous = BigInt::one();
+    for k in 0..n {
+        if !m[k][k].is_positive() {
+            return false;
+        }
+        for i in k + 1..n {
+            for j in k + 1..n {
+                let v = (&m[i][j] * &m[k][k] - &m[i][k] * &m[k][j]) / &previous;
+                m[i][j] = v;
+            }
+        }
+        previous = m[k][k].clone();
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::symbolic::expr::{self as sx};
+    use std::time::Duration;
+
+    fn q(n: i64, d: i64) -> Rational {
+        Rational::new(n.into(), d.into())
+    }
+
+    #[test]
+    fn sylvester_criterion_exactly() {
+        let pd = vec![vec![q(2, 1), q(-1, 1)], vec![q(-1, 1), q(2, 1)]];
+        assert!(positive_definite(&pd));
+        // Singular (determinant zero): not definite.
+        let singular = vec![vec![q(1, 1), q(1, 1)], vec![q(1, 1), q(1, 1)]];
+        assert!(!positive_definite(&singular));
+        // Determinant 1/3 - 1/9 > 0 with fractions.
+        let frac = vec![vec![q(1, 3), q(1, 3)], vec![q(1, 3), q(2, 3)]];
+        assert!(positive_definite(&frac));
+        let indefinite = vec![
+            vec![q(1, 1), q(0, 1), q(0, 1)],
+            vec![q(0, 1), q(1, 1), q(2, 1)],
+            vec![q(0, 1), q(2, 1), q(1, 1)],
+        ];
+        assert!(!positive_definite(&indefinite));
+    }
+
+    #[test]
+    fn projection_matches_the_target_exactly() {
+        let z = vec![vec![0], vec![1]];
+        let mut m = vec![vec![q(1, 1), q(0, 1)], vec![q(0, 1), q(1, 1)]];
+        // 1 + 3 y + 2 y^2
+        let target = Polynomial::from([(vec![0], q(1, 1)), (vec![1], q(3, 1)), (vec![2], q(2, 1))]);
+        project(&mut m, &z, &target).unwrap();
+        assert_eq!(gram_polynomial(&z, &m), target);
+        assert_eq!(m[0][1], q(3, 2));
+        let beyond = Polynomial::from([(vec![3], q(1, 1))]);
+        assert!(project(&mut m, &z, &beyond).is_err());
+    }
+
+    fn atom(lhs: sx::Expr, rel: Rel, rhs: sx::Expr) -> Formula {
+        Formula::atom(lhs, rel, rhs)
+    }
+
+    #[test]
+    fn empty_sets_are_proved_and_others_are_not() {
+        let (x, y) = (sx::var("x"), sx::var("y"));
+        let vars = vec!["x".to_string(), "y".to_string()];
+        let domain = vec![Interval::new(-2.0, 2.0), Interval::new(-2.0, 2.0)];
+        let soon = || Instant::now() + Duration::from_secs(10);
+        // x^2 + y^2 <= 1 and x + y >= 1.5: empty (the line is at distance
+        // 1.5 / sqrt 2 > 1 from the origin).
+        let ball = atom(
+            sx::add([
+                sx::pow(x.clone(), sx::int(2)),
+                sx::pow(y.clone(), sx::int(2)),
+            ]),
+            Rel::Le,
+            sx::int(1),
+        );
+        let line = |c: Rational| atom(sx::add([x.clone(), y.clone()]), Rel::Ge, sx::constant(c));
+        let empty = Formula::and(vec![ball.clone(), line(q(3, 2))]);
+        assert_eq!(prove(&empty, &vars, &domain, soon()), Outcome::Proved);
+        // With x + y >= 1.4 the line cuts the disc (1.4 / sqrt 2 < 1).
+        let meets = Formula::and(vec![ball, line(q(7, 5))]);
+        assert!(matches!(
+            prove(&meets, &vars, &domain, soon()),
+            Outcome::Unknown(_)
+        ));
+        // An equality: x y = 1 within |x|, |y| <= 1/2 has no point.
+        let hyperbola = Formula::and(vec![
+            atom(sx::mul([x.clone(), y.clone()]), Rel::Eq, sx::int(1)),
+            atom(
+                sx::pow(x.clone(), sx::int(2)),
+                Rel::Le,
+                sx::constant(q(1, 4)),
+            ),
+            atom(sx::pow(y, sx::int(2)), Rel::Le, sx::constant(q(1, 4))),
+        ]);
+        assert_eq!(prove(&hyperbola, &vars, &domain, soon()), Outcome::Proved);
+    }
+
+    #[test]
+    fn scaled_boxes_contain_the_search_box() {
+        let map = scaling(&[
+            Interval::new(0.3, 0.7),
+            Interval::new(-5.0, 17.0),
+            Interval::ENTIRE,
+        ])
+        .unwrap();
+        for ((c, h, bounded), (lo, hi)) in map.iter().zip([(0.3, 0.7), (-5.0, 17.0)]) {
+            assert!(*bounded);
+            assert!(c - h <= rational_from_f64(lo).unwrap());
+            assert!(c + h >= rational_from_f64(hi).unwrap());
+        }
+        assert!(!map[2].2);
+    }
+}
