@@ -120,10 +120,18 @@ fn scaling(domain: &[Interval]) -> Option<Vec<(Rational, Rational, bool)>> {
                 let unit = h / 16.0;
                 (0.5 * (side.lo + side.hi) / unit).round() * unit
             };
+            if !(h.is_finite() && centre.is_finite()) {
+                return Some((Rational::zero(), Rational::one(), false));
+            }
             // Exactly: c - h <= lo and hi <= c + h (doubling h if not).
             let (lo, hi, c) = (q(side.lo), q(side.hi), q(centre));
             while !(&c - q(h) <= lo && &c + q(h) >= hi) {
                 h *= 2.0;
+                if !h.is_finite() {
+                    // Sides near the largest double: left unscaled and
+                    // without the redundant box constraint.
+                    return Some((Rational::zero(), Rational::one(), false));
+                }
             }
             Some((c, q(h), true))
         })
@@ -191,7 +199,9 @@ fn normalised(p: Polynomial) -> Polynomial {
     if !(top.is_finite() && top > 0.0) {
         return p;
     }
-    let scale = rational_from_f64(2f64.powi(-(top.log2().round() as i32))).expect("finite");
+    // Clamped so that the power of two stays a finite double.
+    let exponent = (top.log2().round() as i32).clamp(-1000, 1000);
+    let scale = rational_from_f64(2f64.powi(-exponent)).expect("finite");
     p.into_iter().map(|(e, v)| (e, v * &scale)).collect()
 }
 
@@ -239,6 +249,12 @@ fn refute(set: &Constraints, n: usize, deadline: Instant) -> Result<(), String> 
                 continue;
             }
         };
+        // `grid` rounds each value to an integer multiple of 2^-50 as a
+        // double: only finite, moderate values are read.
+        if x.iter().any(|v| !v.is_finite() || v.abs() > 1e200) {
+            why = "the solver's solution is not finite".into();
+            continue;
+        }
         let shift = x[0];
         if shift.is_nan() || shift <= MIN_SHIFT {
             why = format!("no strictly positive certificate (shift {shift:.1e})");
@@ -488,6 +504,17 @@ mod tests {
             atom(sx::pow(y, sx::int(2)), Rel::Le, sx::constant(q(1, 4))),
         ]);
         assert_eq!(prove(&hyperbola, &vars, &domain, soon()), Outcome::Proved);
+    }
+
+    #[test]
+    fn extreme_numbers_are_scaled_without_panics() {
+        let tiny = Polynomial::from([(vec![1], rational_from_f64(1e-310).unwrap())]);
+        let p = normalised(tiny);
+        assert!(p.values().all(|v| v.is_positive()));
+        // Sides near the largest double stay unscaled and unbounded.
+        let map = scaling(&[Interval::new(-1e308, 1e308)]).unwrap();
+        assert!(!map[0].2);
+        assert!(grid(0.75) == q(3, 4) && grid(-1e-17).is_zero());
     }
 
     #[test]
