@@ -213,54 +213,21 @@ fn refute(set: &Constraints, n: usize, deadline: Instant) -> Result<(), String> 
     if set.inequalities.is_empty() && set.equalities.is_empty() {
         return Err("the disjunct constrains nothing".into());
     }
-    let floating = |ps: &[Polynomial]| -> Vec<Poly> {
-        ps.iter()
-            .map(|p| p.iter().map(|(e, v)| (e.clone(), to_f64(v))).collect())
-            .collect()
-    };
-    let (ineq, eq) = (floating(&set.inequalities), floating(&set.equalities));
     let mut why = String::new();
     for extra in ORDERS {
-        let left = deadline
-            .saturating_duration_since(Instant::now())
-            .as_secs_f64();
-        if left <= 0.0 {
-            why = "out of time".into();
-            break;
-        }
-        let mut program = Builder::new(1);
-        program.shift = Some(0);
-        program.extra = extra;
-        let identity = program.identity(n, Vec::new(), &ineq, &eq);
-        program.bound_diagonals(1.0);
-        program.nonnegative(vec![(0, -1.0)], 1.0);
-        let mut objective = vec![0.0; program.columns];
-        objective[0] = -1.0;
-        let blocks = program.blocks.clone();
-        let x = match program.solve(objective, left) {
-            Ok(x) => x,
-            Err(SdpError::TooLarge(k)) => return Err(format!("the SDP has {k} unknowns")),
-            Err(SdpError::TooSlow(estimate, left)) => {
-                why = format!("the SDP would take about {estimate:.1} s, {left:.1} s are left");
+        let found = match search(set, n, extra, deadline) {
+            Ok(found) => found,
+            Err(Search::Stop(e)) => return Err(e),
+            Err(Search::Larger(e)) => {
+                why = e;
                 break;
             }
-            Err(SdpError::Failed(status)) => {
-                why = status;
+            Err(Search::Next(e)) => {
+                why = e;
                 continue;
             }
         };
-        // `grid` rounds each value to an integer multiple of 2^-50 as a
-        // double: only finite, moderate values are read.
-        if x.iter().any(|v| !v.is_finite() || v.abs() > 1e200) {
-            why = "the solver's solution is not finite".into();
-            continue;
-        }
-        let shift = x[0];
-        if shift.is_nan() || shift <= MIN_SHIFT {
-            why = format!("no strictly positive certificate (shift {shift:.1e})");
-            continue;
-        }
-        match check(set, n, &identity, &blocks, &x, shift, deadline) {
+        match check(set, n, &found, deadline) {
             Ok(()) => return Ok(()),
             Err(e) => why = e,
         }
@@ -268,16 +235,88 @@ fn refute(set: &Constraints, n: usize, deadline: Instant) -> Result<(), String> 
     Err(why)
 }
 
-/// The exact check of a floating solution `x` (see the module docs).
-fn check(
-    set: &Constraints,
-    n: usize,
-    identity: &super::sdp::Identity,
-    blocks: &[super::sdp::Block],
-    x: &[f64],
+/// A floating solution of the identity's program.
+struct Found {
+    identity: super::sdp::Identity,
+    blocks: Vec<super::sdp::Block>,
+    x: Vec<f64>,
     shift: f64,
-    deadline: Instant,
-) -> Result<(), String> {
+}
+
+/// Why [`search`] found nothing, and whether a higher order may.
+enum Search {
+    /// Try the next order.
+    Next(String),
+    /// No higher order fits the time.
+    Larger(String),
+    /// Nothing will (too many unknowns at any order).
+    Stop(String),
+}
+
+/// Solves the identity's program at relaxation order `extra` by
+/// `deadline`: the floating solution with a positive shift.
+fn search(set: &Constraints, n: usize, extra: u32, deadline: Instant) -> Result<Found, Search> {
+    let left = deadline
+        .saturating_duration_since(Instant::now())
+        .as_secs_f64();
+    if left <= 0.0 {
+        return Err(Search::Larger("out of time".into()));
+    }
+    let floating = |ps: &[Polynomial]| -> Vec<Poly> {
+        ps.iter()
+            .map(|p| p.iter().map(|(e, v)| (e.clone(), to_f64(v))).collect())
+            .collect()
+    };
+    let (ineq, eq) = (floating(&set.inequalities), floating(&set.equalities));
+    let mut program = Builder::new(1);
+    program.shift = Some(0);
+    program.extra = extra;
+    let identity = program.identity(n, Vec::new(), &ineq, &eq);
+    program.bound_diagonals(1.0);
+    program.nonnegative(vec![(0, -1.0)], 1.0);
+    let mut objective = vec![0.0; program.columns];
+    objective[0] = -1.0;
+    let blocks = program.blocks.clone();
+    let x = match program.solve(objective, left) {
+        Ok(x) => x,
+        Err(SdpError::TooLarge(k)) => {
+            return Err(Search::Stop(format!("the SDP has {k} unknowns")));
+        }
+        Err(SdpError::TooSlow(estimate, left)) => {
+            return Err(Search::Larger(format!(
+                "the SDP would take about {estimate:.1} s, {left:.1} s are left"
+            )));
+        }
+        Err(SdpError::Failed(status)) => return Err(Search::Next(status)),
+    };
+    // `grid` rounds each value to an integer multiple of 2^-50 as a
+    // double: only finite, moderate values are read.
+    if x.iter().any(|v| !v.is_finite() || v.abs() > 1e200) {
+        return Err(Search::Next("the solver's solution is not finite".into()));
+    }
+    let shift = x[0];
+    if shift <= MIN_SHIFT {
+        return Err(Search::Next(format!(
+            "no strictly positive certificate (shift {shift:.1e})"
+        )));
+    }
+    Ok(Found {
+        identity,
+        blocks,
+        x,
+        shift,
+    })
+}
+
+/// The exact check of a floating solution `x` (see the module docs).
+fn check(set: &Constraints, n: usize, found: &Found, deadline: Instant) -> Result<(), String> {
+    let Found {
+        identity,
+        blocks,
+        x,
+        shift,
+    } = found;
+    let (x, shift) = (&x[..], *shift);
     let late = || Instant::now() >= deadline;
     // remainder = -(Σ σ_k g_k + Σ λ_j e_j), which s_0 must equal.
     let mut remainder = Polynomial::new();
@@ -504,6 +543,69 @@ mod tests {
             atom(sx::pow(y, sx::int(2)), Rel::Le, sx::constant(q(1, 4))),
         ]);
         assert_eq!(prove(&hyperbola, &vars, &domain, soon()), Outcome::Proved);
+    }
+
+    #[test]
+    fn never_proves_a_set_that_has_points() {
+        // The disc x^2 + y^2 <= 1 meets x + y >= d exactly when d <= sqrt 2
+        // (1.41421356...): near that edge the solver's shift is within its
+        // tolerances of zero either way, and only the exact check decides.
+        let (x, y) = (sx::var("x"), sx::var("y"));
+        let vars = vec!["x".to_string(), "y".to_string()];
+        let domain = vec![Interval::new(-2.0, 2.0), Interval::new(-2.0, 2.0)];
+        let set = |d: Rational| {
+            Formula::and(vec![
+                atom(
+                    sx::add([
+                        sx::pow(x.clone(), sx::int(2)),
+                        sx::pow(y.clone(), sx::int(2)),
+                    ]),
+                    Rel::Le,
+                    sx::int(1),
+                ),
+                atom(sx::add([x.clone(), y.clone()]), Rel::Ge, sx::constant(d)),
+            ])
+        };
+        let soon = || Instant::now() + Duration::from_secs(10);
+        for d in [
+            q(14_142_135, 10_000_000),
+            q(141_421, 100_000),
+            q(7, 5),
+            q(1, 1),
+            q(0, 1),
+            q(-3, 1),
+        ] {
+            assert!(
+                matches!(
+                    prove(&set(d.clone()), &vars, &domain, soon()),
+                    Outcome::Unknown(_)
+                ),
+                "proved empty with d = {d}"
+            );
+        }
+        for d in [q(3, 2), q(2, 1)] {
+            assert_eq!(prove(&set(d), &vars, &domain, soon()), Outcome::Proved);
+        }
+    }
+
+    #[test]
+    fn the_exact_check_rejects_an_identity_of_another_set() {
+        // The identity found for the empty set {x^2 <= 1, x >= 3/2}, put
+        // to the non-empty {x^2 <= 1, x >= 1/2} (the same monomials, one
+        // constant changed): rounding and projection cannot make it hold.
+        let ball = Polynomial::from([(vec![0], q(1, 1)), (vec![2], q(-1, 1))]);
+        let line = |c: Rational| Polynomial::from([(vec![0], -c), (vec![1], q(1, 1))]);
+        let constraints = |c: Rational| Constraints {
+            inequalities: vec![ball.clone(), line(c)],
+            ..Constraints::default()
+        };
+        let soon = Instant::now() + Duration::from_secs(10);
+        let empty = constraints(q(3, 2));
+        let Ok(found) = search(&empty, 1, 0, soon) else {
+            panic!("no identity for an empty set")
+        };
+        assert_eq!(check(&empty, 1, &found, soon), Ok(()));
+        assert!(check(&constraints(q(1, 2)), 1, &found, soon).is_err());
     }
 
     #[test]
