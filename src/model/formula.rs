@@ -4,6 +4,7 @@
 use crate::ir::{OctagonRow, SetDef, Shape, Spec};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::rational::Rational;
+use num_traits::{Signed, Zero};
 
 /// A comparison `lhs REL rhs`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -395,10 +396,13 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
             }
             out
         }
-        Shape::Intersection(xs) => xs
-            .iter()
-            .map(|&i| bounding_box(spec, i))
-            .fold(vec![None; n], meet),
+        Shape::Intersection(xs) => {
+            let out = xs
+                .iter()
+                .map(|&i| bounding_box(spec, i))
+                .fold(vec![None; n], meet);
+            meet(out, halfspace_bounds(spec, xs))
+        }
         Shape::Union(xs) => {
             let boxes: Vec<_> = xs.iter().map(|&i| bounding_box(spec, i)).collect();
             (0..n)
@@ -416,5 +420,69 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
                 .collect()
         }
         Shape::Difference(a, _) => bounding_box(spec, *a),
+    }
+}
+
+/// The bounds that the single-variable halfspaces among `parts` (an
+/// intersection's) put on each variable bounded on both sides by them: a
+/// working region read from a certificate file is such an intersection,
+/// one halfspace per row, and its bounding box is what the provers search.
+fn halfspace_bounds(spec: &Spec, parts: &[usize]) -> Vec<Option<(Rational, Rational)>> {
+    let n = spec.states.len();
+    let mut lower: Vec<Option<Rational>> = vec![None; n];
+    let mut upper: Vec<Option<Rational>> = vec![None; n];
+    for &part in parts {
+        let Shape::Halfspace { normal, bound } = &spec.sets[part].shape else {
+            continue;
+        };
+        let mut terms = normal.iter().filter(|(_, c)| !c.is_zero());
+        let (Some((k, c)), None) = (terms.next(), terms.next()) else {
+            continue;
+        };
+        // c x_k <= bound: x_k <= bound / c for c > 0, x_k >= bound / c for c < 0.
+        let v = bound / c;
+        if c.is_positive() {
+            upper[*k] = Some(upper[*k].take().map_or(v.clone(), |u| u.min(v)));
+        } else {
+            lower[*k] = Some(lower[*k].take().map_or(v.clone(), |l| l.max(v)));
+        }
+    }
+    lower
+        .into_iter()
+        .zip(upper)
+        .map(|(l, h)| Some((l?, h?)))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn q(n: i64, d: i64) -> Rational {
+        Rational::new(n.into(), d.into())
+    }
+
+    #[test]
+    fn halfspace_rows_bound_the_variables_they_alone_constrain() {
+        let mut spec = crate::front::parse_spec(
+            "system:\n  name: s\n  states: [x, y]\n  dynamics:\n    x: -x\n    y: -y\n",
+            "s.yaml",
+        )
+        .unwrap();
+        let row = |spec: &mut Spec, normal: Vec<(usize, Rational)>, bound: Rational| {
+            spec.add_set("row", Shape::Halfspace { normal, bound })
+        };
+        // 2x <= 3, -x <= 1, x + y <= 5, -y <= 0 (y has no upper row), and a
+        // zero entry that must not count as a term.
+        let parts = vec![
+            row(&mut spec, vec![(0, q(2, 1)), (1, q(0, 1))], q(3, 1)),
+            row(&mut spec, vec![(0, q(-1, 1))], q(1, 1)),
+            row(&mut spec, vec![(0, q(1, 1)), (1, q(1, 1))], q(5, 1)),
+            row(&mut spec, vec![(1, q(-1, 1))], q(0, 1)),
+        ];
+        let set = spec.add_set("region", Shape::Intersection(parts));
+        let b = bounding_box(&spec, set);
+        assert_eq!(b[0], Some((q(-1, 1), q(3, 2))));
+        assert_eq!(b[1], None);
     }
 }
