@@ -422,9 +422,9 @@ fn decide_condition(
     options: &Options,
     cache: &prover::AtomCache,
 ) -> ConditionReport {
-    // Long by design: the decision cascade (linear test, Z3, relaxation, interval prover)
-    // in the order it is tried; each step falls through to the next with the reasons
-    // gathered so far.
+    // Long by design: the decision cascade (interval prover's first pass, Putinar
+    // prover, Z3, relaxation, interval prover) in the order it is tried; each step
+    // falls through to the next with the reasons gathered so far.
     let start = Instant::now();
     let deadline = options
         .deadline

@@ -351,12 +351,12 @@ impl Builder {
 }
 
 /// The largest total degree of a polynomial's monomials.
-pub fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
+fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
     p.iter().map(|(e, _)| e.iter().sum()).max().unwrap_or(0)
 }
 
 /// The exponents of a product of two monomials.
-pub fn add_exps(a: &[u32], b: &[u32]) -> Vec<u32> {
+fn add_exps(a: &[u32], b: &[u32]) -> Vec<u32> {
     a.iter().zip(b).map(|(x, y)| x + y).collect()
 }
 
