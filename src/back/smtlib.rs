@@ -441,7 +441,7 @@ mod tests {
 
     #[test]
     fn literals_follow_dialect_rules() {
-        let q = |n: i64, d: i64| Rational::new(n.into(), d.into());
+        use crate::symbolic::rational::ratio as q;
         assert_eq!(real_literal(&q(2, 1)), "2.0");
         assert_eq!(real_literal(&q(1, 5)), "0.2");
         assert_eq!(real_literal(&q(-1, 1)), "(- 1.0)");

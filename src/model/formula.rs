@@ -457,10 +457,7 @@ fn halfspace_bounds(spec: &Spec, parts: &[usize]) -> Vec<Option<(Rational, Ratio
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn q(n: i64, d: i64) -> Rational {
-        Rational::new(n.into(), d.into())
-    }
+    use crate::symbolic::rational::ratio as q;
 
     #[test]
     fn halfspace_rows_bound_the_variables_they_alone_constrain() {

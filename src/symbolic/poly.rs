@@ -184,13 +184,19 @@ pub fn add_scaled(acc: &mut Polynomial, p: &Polynomial, c: &Rational) {
     }
 }
 
+/// The exponents of the product of two monomials.
+pub fn monomial_product(a: &[u32], b: &[u32]) -> Vec<u32> {
+    a.iter().zip(b).map(|(x, y)| x + y).collect()
+}
+
 /// The product of two polynomials over the same variables.
 pub fn multiply(a: &Polynomial, b: &Polynomial) -> Polynomial {
     let mut out = Polynomial::new();
     for (ea, ca) in a {
         for (eb, cb) in b {
-            let e: Vec<u32> = ea.iter().zip(eb).map(|(x, y)| x + y).collect();
-            let entry = out.entry(e).or_insert_with(Rational::zero);
+            let entry = out
+                .entry(monomial_product(ea, eb))
+                .or_insert_with(Rational::zero);
             *entry += ca * cb;
         }
     }
@@ -260,7 +266,7 @@ mod tests {
 
     #[test]
     fn exact_products_and_affine_changes() {
-        let q = |n: i64, d: i64| Rational::new(n.into(), d.into());
+        use crate::symbolic::rational::ratio as q;
         // p(x, y) = x^2 - 3 y
         let p = Polynomial::from([(vec![2, 0], q(1, 1)), (vec![0, 1], q(-3, 1))]);
         // x = 1 + 2 u, y = -1/2 + v/4: (1 + 2u)^2 - 3(-1/2 + v/4)

@@ -245,13 +245,16 @@ pub fn exact_sqrt(q: &Rational) -> Option<Rational> {
     }
 }
 
+/// `n / d`: the unit tests' shorthand for a rational constant.
+#[cfg(test)]
+pub(crate) fn ratio(n: i64, d: i64) -> Rational {
+    Rational::new(BigInt::from(n), BigInt::from(d))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn q(n: i64, d: i64) -> Rational {
-        Rational::new(BigInt::from(n), BigInt::from(d))
-    }
+    use ratio as q;
 
     #[test]
     fn decimals_are_exact() {

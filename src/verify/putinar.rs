@@ -30,13 +30,15 @@
 use super::sdp::{Builder, Multiplier, Poly, SdpError};
 use crate::exec::interval::Interval;
 use crate::model::formula::{Formula, Rel};
-use crate::symbolic::expr as sx;
-use crate::symbolic::poly::{Polynomial, add_scaled, affine_substitute, multiply, to_polynomial};
+use crate::symbolic::expr::{self as sx, Expr};
+use crate::symbolic::poly::{
+    Polynomial, add_scaled, affine_substitute, monomial_product, multiply, to_polynomial,
+};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use num_bigint::BigInt;
 use num_integer::Integer;
 use num_traits::{One, Signed, Zero};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::time::Instant;
 
 /// Degrees added to each identity above the least its constraints need,
@@ -70,8 +72,11 @@ pub fn prove(query: &Formula, vars: &[String], domain: &[Interval], deadline: In
         return Outcome::Unknown("the search box is empty".into());
     };
     let names: Vec<&str> = vars.iter().map(String::as_str).collect();
+    // Disjuncts share atoms (the region's rows, `B`, its Lie derivative):
+    // each is converted once.
+    let mut converted = HashMap::new();
     for (k, atoms) in disjuncts.iter().enumerate() {
-        let Some(set) = constraints(atoms, &names, &map, deadline) else {
+        let Some(set) = constraints(atoms, &names, &map, &mut converted, deadline) else {
             return Outcome::Unknown(format!(
                 "disjunct {} is not polynomial, or out of time",
                 k + 1
@@ -141,11 +146,13 @@ fn scaling(domain: &[Interval]) -> Option<Vec<(Rational, Rational, bool)>> {
 /// The disjunct `atoms` as constraints in the scaled variables, with
 /// `1 - y_i^2 >= 0` for each bounded variable; `None` if an atom is not
 /// polynomial or `deadline` passes (exact expansion of a large Lie
-/// derivative takes a while).
+/// derivative takes a while). `converted` keeps each `a - b` already
+/// written in the scaled variables.
 fn constraints(
     atoms: &[crate::model::formula::Atom],
     vars: &[&str],
     map: &[(Rational, Rational, bool)],
+    converted: &mut HashMap<(Expr, Expr), Polynomial>,
     deadline: Instant,
 ) -> Option<Constraints> {
     let n = vars.len();
@@ -161,8 +168,16 @@ fn constraints(
         if Instant::now() >= deadline {
             return None;
         }
-        let p = to_polynomial(&sx::sub(a.clone(), b.clone()), vars)?;
-        let p = normalised(affine_substitute(&p, &affine));
+        let key = (a.clone(), b.clone());
+        let p = match converted.get(&key) {
+            Some(p) => p.clone(),
+            None => {
+                let p = to_polynomial(&sx::sub(a.clone(), b.clone()), vars)?;
+                let p = normalised(affine_substitute(&p, &affine));
+                converted.insert(key, p.clone());
+                p
+            }
+        };
         let constant = p.keys().all(|e| e.iter().all(|&k| k == 0));
         if constant {
             let value = p.values().next().cloned().unwrap_or_else(Rational::zero);
@@ -388,8 +403,8 @@ fn gram_polynomial(z: &[Vec<u32>], q: &[Vec<Rational>]) -> Polynomial {
             if q[i][j].is_zero() {
                 continue;
             }
-            let e: Vec<u32> = zi.iter().zip(zj).map(|(a, b)| a + b).collect();
-            *out.entry(e).or_insert_with(Rational::zero) += &q[i][j];
+            *out.entry(monomial_product(zi, zj))
+                .or_insert_with(Rational::zero) += &q[i][j];
         }
     }
     out.retain(|_, v| !v.is_zero());
@@ -404,8 +419,10 @@ fn project(q: &mut [Vec<Rational>], z: &[Vec<u32>], target: &Polynomial) -> Resu
     let mut pairs: BTreeMap<Vec<u32>, Vec<(usize, usize)>> = BTreeMap::new();
     for (i, zi) in z.iter().enumerate() {
         for (j, zj) in z.iter().enumerate() {
-            let e: Vec<u32> = zi.iter().zip(zj).map(|(a, b)| a + b).collect();
-            pairs.entry(e).or_default().push((i, j));
+            pairs
+                .entry(monomial_product(zi, zj))
+                .or_default()
+                .push((i, j));
         }
     }
     if let Some(e) = target.keys().find(|e| !pairs.contains_key(*e)) {
@@ -468,9 +485,7 @@ mod tests {
     use crate::symbolic::expr::{self as sx};
     use std::time::Duration;
 
-    fn q(n: i64, d: i64) -> Rational {
-        Rational::new(n.into(), d.into())
-    }
+    use crate::symbolic::rational::ratio as q;
 
     #[test]
     fn sylvester_criterion_exactly() {

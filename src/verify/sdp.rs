@@ -7,7 +7,7 @@
 //! block per sum-of-squares multiplier, and keeps which columns hold which
 //! multiplier so that a solution can be read back as polynomials.
 
-use crate::symbolic::poly::graded_lex_basis;
+use crate::symbolic::poly::{graded_lex_basis, monomial_product};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -170,7 +170,7 @@ impl Builder {
         for j in 0..size {
             for i in 0..=j {
                 let w = if i == j { 1.0 } else { 2.0 };
-                let entry = acc.entry(add_exps(&z[i], &z[j])).or_default();
+                let entry = acc.entry(monomial_product(&z[i], &z[j])).or_default();
                 entry.push((k, w));
                 if i == j
                     && let Some(s) = self.shift
@@ -250,7 +250,7 @@ impl Builder {
             multipliers.push(multiplier);
             for (e, lin) in &sigma {
                 for (ge, gc) in g {
-                    subtract(&mut rows, add_exps(e, ge), lin, *gc);
+                    subtract(&mut rows, monomial_product(e, ge), lin, *gc);
                 }
             }
         }
@@ -260,7 +260,7 @@ impl Builder {
             multipliers.push(Multiplier::Free { first, monomials });
             for (e, lin) in &lambda {
                 for (ge, gc) in g {
-                    subtract(&mut rows, add_exps(e, ge), lin, *gc);
+                    subtract(&mut rows, monomial_product(e, ge), lin, *gc);
                 }
             }
         }
@@ -353,11 +353,6 @@ impl Builder {
 /// The largest total degree of a polynomial's monomials.
 fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
     p.iter().map(|(e, _)| e.iter().sum()).max().unwrap_or(0)
-}
-
-/// The exponents of a product of two monomials.
-fn add_exps(a: &[u32], b: &[u32]) -> Vec<u32> {
-    a.iter().zip(b).map(|(x, y)| x + y).collect()
 }
 
 /// `rows[e] -= c · lin`.

@@ -281,7 +281,7 @@ mod tests {
 
     #[test]
     fn numerals_parse_exactly() {
-        let q = |n: i64, d: i64| Rational::new(n.into(), d.into());
+        use crate::symbolic::rational::ratio as q;
         assert_eq!(parse_numeral("2.0"), Some(q(2, 1)));
         assert_eq!(parse_numeral("(- 2.5)"), Some(q(-5, 2)));
         assert_eq!(parse_numeral("(/ 1.0 3.0)"), Some(q(1, 3)));
