@@ -19,14 +19,30 @@ use std::collections::BTreeMap;
 /// conditions of a closed-mode octagon in 4-D at degree 5 ask for 157,000.
 pub const MAX_COLUMNS: usize = 40_000;
 
-/// The solver's speed in [`Builder::estimated_seconds`]: 4 Gflop/s in an
-/// optimised build; a twelfth of it in a debug build (the tests), where
-/// Clarabel's generic code, instantiated in this crate, is compiled
-/// unoptimised (a 35 × 35 Gram block solved in 2 s optimised, 25 s not).
+/// The solver's speed in [`Builder::estimated_seconds`]: 12 Gflop/s in an
+/// optimised build (faer's supernodal factorisation; the 8-D quadratic's
+/// flow program, estimated at 2.8 s, solves in 1.1-1.6 s); a 36th of it
+/// in a debug build (the tests), where Clarabel's generic code,
+/// instantiated in this crate, is compiled unoptimised and
+/// [`LDL_METHOD`] is QDLDL (a 35 × 35 Gram block solved in 2 s
+/// optimised, 25 s not).
 const FLOPS_PER_SECOND: f64 = if cfg!(debug_assertions) {
-    4e9 / 12.0
+    12e9 / 36.0
 } else {
-    4e9
+    12e9
+};
+
+/// Clarabel's factorisation of its KKT systems. faer's supernodal LDL
+/// works on dense blocks (a Gram matrix's scaling block is dense) with
+/// SIMD kernels: in an optimised build it is 3-4 times faster than QDLDL
+/// on the programs of 3-D sextics, 4-D quartics and 8-D quadratics, and
+/// never slower. Unoptimised, its kernels are four times slower than
+/// QDLDL, so debug builds (the tests' budgets) use QDLDL; a unit test
+/// solves the same program with both.
+const LDL_METHOD: &str = if cfg!(debug_assertions) {
+    "qdldl"
+} else {
+    "faer"
 };
 
 /// A polynomial with `f64` coefficients: exponent vector, coefficient.
@@ -289,9 +305,20 @@ impl Builder {
     }
 
     /// Solves `min objective·x` within `seconds`: the solution, or why
-    /// there is none. OpenBLAS runs on the calling thread only (see
-    /// [`single_threaded_blas`]).
+    /// there is none. OpenBLAS and the factorisation run on the calling
+    /// thread only (see [`single_threaded_blas`]): the callers run on
+    /// two cores beside other work, and one thread was faster than two.
     pub fn solve(self, objective: Vec<f64>, seconds: f64) -> Result<Vec<f64>, SdpError> {
+        self.solve_with(objective, seconds, LDL_METHOD)
+    }
+
+    /// [`Builder::solve`] with Clarabel's factorisation `method`.
+    fn solve_with(
+        self,
+        objective: Vec<f64>,
+        seconds: f64,
+        method: &str,
+    ) -> Result<Vec<f64>, SdpError> {
         if self.columns > MAX_COLUMNS {
             return Err(SdpError::TooLarge(self.columns));
         }
@@ -337,6 +364,8 @@ impl Builder {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .time_limit(seconds)
+            .max_threads(1)
+            .direct_solve_method(method.to_string())
             .build()
             .map_err(|e| SdpError::Failed(format!("solver settings: {e:?}")))?;
         single_threaded_blas();
@@ -440,5 +469,29 @@ mod tests {
         // Q = [[1, 2], [2, 3]] stored as Q00, Q01, Q11.
         let q = block.gram(&[1.0, 2.0, 3.0], 0.5);
         assert_eq!(q, vec![vec![1.5, 2.0], vec![2.0, 3.5]]);
+    }
+
+    /// `max t` such that `x^4 - 3x^2 + 2 - t` is a sum of squares: the
+    /// polynomial's minimum, -1/4 (at `x^2 = 3/2`), from either
+    /// factorisation.
+    #[test]
+    fn both_factorisations_find_a_univariate_minimum() {
+        for method in ["qdldl", "faer"] {
+            // Column 0 is `t`, column 1 the constant 1.
+            let mut b = Builder::new(2);
+            let q: LinPoly = vec![
+                (vec![4], vec![(1, 1.0)]),
+                (vec![2], vec![(1, -3.0)]),
+                (vec![0], vec![(1, 2.0), (0, -1.0)]),
+            ];
+            b.identity(1, q, &[], &[]);
+            b.nonnegative(vec![(1, 1.0)], -1.0);
+            b.nonnegative(vec![(1, -1.0)], 1.0);
+            b.nonnegative(vec![(0, -1.0)], 10.0);
+            let mut objective = vec![0.0; b.columns];
+            objective[0] = -1.0;
+            let x = b.solve_with(objective, 10.0, method).unwrap();
+            assert!((x[0] + 0.25).abs() < 1e-6, "{method}: t = {}", x[0]);
+        }
     }
 }
