@@ -103,7 +103,30 @@ fn mul_error_sign(a: f64, b: f64, p: f64) -> Option<f64> {
     if !p.is_finite() || (p != 0.0 && p.abs() < SAFE_MIN) || (p == 0.0 && a != 0.0 && b != 0.0) {
         return None;
     }
-    Some(a.mul_add(b, -p))
+    Some(fused(a, b, -p))
+}
+
+/// `a * b + c` with one rounding. The x86-64 baseline has no FMA
+/// instruction, so `f64::mul_add` is a software routine there (a tenth of
+/// the planner's profile); the hardware instruction is used when the CPU
+/// has it. Both are exact to the same single rounding.
+#[inline]
+fn fused(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has FMA, checked just above.
+            return unsafe { fused_hardware(a, b, c) };
+        }
+    }
+    a.mul_add(b, c)
+}
+
+/// [`fused`] compiled for CPUs with FMA, where `mul_add` is one instruction.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn fused_hardware(a: f64, b: f64, c: f64) -> f64 {
+    a.mul_add(b, c)
 }
 
 fn mul_down(a: f64, b: f64) -> f64 {
@@ -135,7 +158,7 @@ fn div_dir(a: f64, b: f64, upward: bool) -> f64 {
     if !safe {
         return if upward { up(q) } else { down(q) };
     }
-    let r = (-q).mul_add(b, a);
+    let r = fused(-q, b, a);
     let exact_above = if b > 0.0 { r > 0.0 } else { r < 0.0 };
     let exact_below = if b > 0.0 { r < 0.0 } else { r > 0.0 };
     if upward && exact_above {
@@ -279,7 +302,7 @@ impl Interval {
                 return if upward { up(r) } else { down(r) };
             }
             // x - r*r, exact by FMA: its sign is the side of the exact root.
-            let e = (-r).mul_add(r, x);
+            let e = fused(-r, r, x);
             match (upward, e > 0.0, e < 0.0) {
                 (true, true, _) => r.next_up(),
                 (false, _, true) => r.next_down(),
@@ -396,23 +419,38 @@ impl std::ops::Mul for Interval {
         if self.lo == 0.0 && self.hi == 0.0 || o.lo == 0.0 && o.hi == 0.0 {
             return Interval::point(0.0);
         }
-        let pairs = [
-            (self.lo, o.lo),
-            (self.lo, o.hi),
-            (self.hi, o.lo),
-            (self.hi, o.hi),
-        ];
-        if pairs.iter().any(|(a, b)| (a * b).is_nan()) {
+        let (a, b, c, d) = (self.lo, self.hi, o.lo, o.hi);
+        if (a * c).is_nan() || (a * d).is_nan() || (b * c).is_nan() || (b * d).is_nan() {
             return Interval::ENTIRE; // 0 * inf
         }
-        let lo = pairs
-            .iter()
-            .map(|&(a, b)| mul_down(a, b))
-            .fold(f64::INFINITY, f64::min);
-        let hi = pairs
-            .iter()
-            .map(|&(a, b)| mul_up(a, b))
-            .fold(f64::NEG_INFINITY, f64::max);
+        // By the signs of the factors, which endpoint products bound the
+        // result: one product for each end except when both straddle 0.
+        let (lo, hi) = if a >= 0.0 {
+            if c >= 0.0 {
+                (mul_down(a, c), mul_up(b, d))
+            } else if d <= 0.0 {
+                (mul_down(b, c), mul_up(a, d))
+            } else {
+                (mul_down(b, c), mul_up(b, d))
+            }
+        } else if b <= 0.0 {
+            if c >= 0.0 {
+                (mul_down(a, d), mul_up(b, c))
+            } else if d <= 0.0 {
+                (mul_down(b, d), mul_up(a, c))
+            } else {
+                (mul_down(a, d), mul_up(a, c))
+            }
+        } else if c >= 0.0 {
+            (mul_down(a, d), mul_up(b, d))
+        } else if d <= 0.0 {
+            (mul_down(b, c), mul_up(a, c))
+        } else {
+            (
+                mul_down(a, d).min(mul_down(b, c)),
+                mul_up(a, c).max(mul_up(b, d)),
+            )
+        };
         Interval::new(lo, hi)
     }
 }
@@ -547,6 +585,87 @@ mod tests {
                 let p = Interval::point(a).mul(Interval::point(b));
                 let e = a.mul_add(b, -p.lo);
                 assert!(e >= 0.0 && a.mul_add(b, -p.hi) <= 0.0, "{a} * {b}");
+            }
+        }
+    }
+
+    /// The sign-case product equals the four-product one (the smallest
+    /// and largest rounded endpoint products) on intervals of every sign
+    /// pattern, with zeros and infinities among the ends.
+    #[test]
+    fn products_by_sign_case_match_all_four_products() {
+        let four = |x: Interval, y: Interval| -> Interval {
+            let pairs = [(x.lo, y.lo), (x.lo, y.hi), (x.hi, y.lo), (x.hi, y.hi)];
+            if pairs.iter().any(|(a, b)| (a * b).is_nan()) {
+                return Interval::ENTIRE;
+            }
+            let lo = pairs
+                .iter()
+                .map(|&(a, b)| mul_down(a, b))
+                .fold(f64::INFINITY, f64::min);
+            let hi = pairs
+                .iter()
+                .map(|&(a, b)| mul_up(a, b))
+                .fold(f64::NEG_INFINITY, f64::max);
+            Interval::new(lo, hi)
+        };
+        let ends = [
+            f64::NEG_INFINITY,
+            -1e300,
+            -7.25,
+            -1.0 / 3.0,
+            -1e-300,
+            -0.0,
+            0.0,
+            1e-300,
+            0.1,
+            2f64.sqrt(),
+            3.0,
+            1e300,
+            f64::INFINITY,
+        ];
+        let intervals: Vec<Interval> = ends
+            .iter()
+            .flat_map(|&lo| {
+                ends.iter()
+                    .filter(move |&&hi| lo <= hi)
+                    .map(move |&hi| iv(lo, hi))
+            })
+            .collect();
+        for &x in &intervals {
+            for &y in &intervals {
+                if x.lo == 0.0 && x.hi == 0.0 || y.lo == 0.0 && y.hi == 0.0 {
+                    continue;
+                }
+                let (got, want) = (x.mul(y), four(x, y));
+                assert!(
+                    want.lo <= got.lo && got.hi <= want.hi,
+                    "{x:?} * {y:?}: {got:?} is looser than {want:?}"
+                );
+                // Every endpoint product (so, by bilinearity, every
+                // product) lies inside, judged exactly.
+                for (a, b) in [(x.lo, y.lo), (x.lo, y.hi), (x.hi, y.lo), (x.hi, y.hi)] {
+                    let p = a * b;
+                    let inside = if p.is_nan() {
+                        got.lo == f64::NEG_INFINITY && got.hi == f64::INFINITY
+                    } else if p.is_infinite() {
+                        got.lo <= p && p <= got.hi
+                    } else if p == 0.0 && a != 0.0 && b != 0.0
+                        || p.abs() < f64::MIN_POSITIVE && p != 0.0
+                    {
+                        // Underflow: the exact product is a tiny number of
+                        // the sign of `p` (or of the factors).
+                        let positive = (a > 0.0) == (b > 0.0);
+                        if positive {
+                            got.lo <= 0.0 && got.hi > 0.0
+                        } else {
+                            got.lo < 0.0 && got.hi >= 0.0
+                        }
+                    } else {
+                        a.mul_add(b, -got.lo) >= 0.0 && a.mul_add(b, -got.hi) <= 0.0
+                    };
+                    assert!(inside, "{x:?} * {y:?} = {got:?} misses {a} * {b}");
+                }
             }
         }
     }

@@ -325,7 +325,14 @@ pub struct Planner<'a> {
     /// Attempts made by the last lookahead, by state and inputs, so that
     /// the next step does not certify them again.
     looked_ahead: std::cell::RefCell<Vec<LookedAhead>>,
+    /// Rankings made by the last lookahead, by state and last inputs (a
+    /// ranking is a function of both): the next step starts from one of
+    /// those states with those inputs and ranks the same candidates.
+    ranked_ahead: std::cell::RefCell<Vec<RankedAhead>>,
 }
+
+/// A ranking kept by a lookahead: state, last inputs, ranked candidates.
+type RankedAhead = (Vec<f64>, Vec<f64>, Vec<(String, Vec<f64>, f64)>);
 
 fn q(v: f64) -> Rational {
     rational_from_f64(v).expect("finite")
@@ -567,6 +574,7 @@ impl<'a> Planner<'a> {
             target_box,
             models: Default::default(),
             looked_ahead: std::cell::RefCell::new(Vec::new()),
+            ranked_ahead: std::cell::RefCell::new(Vec::new()),
         })
     }
 
@@ -622,20 +630,20 @@ impl<'a> Planner<'a> {
             let applied = done.applied().cloned();
             steps.push(done);
             let Some(a) = applied else {
-                stopped = Some(format!(
-                    "step {k}: no controller could be certified ({})",
-                    steps
-                        .last()
-                        .unwrap()
-                        .attempts
+                let tried = &steps.last().unwrap().attempts;
+                let why = if tried.is_empty() {
+                    "every candidate's simulated path meets an obstacle: a dead end".to_string()
+                } else {
+                    tried
                         .iter()
-                        .map(|a| format!(
-                            "{}: {}",
-                            a.controller,
-                            a.reason.clone().unwrap_or_default()
-                        ))
+                        .map(|a| {
+                            format!("{}: {}", a.controller, a.reason.clone().unwrap_or_default())
+                        })
                         .collect::<Vec<_>>()
                         .join("; ")
+                };
+                stopped = Some(format!(
+                    "step {k}: no controller could be certified ({why})"
                 ));
                 break;
             };
@@ -731,8 +739,15 @@ impl<'a> Planner<'a> {
         last_step: bool,
     ) -> Result<Vec<Attempt>, PlanError> {
         let cached = std::mem::take(&mut *self.looked_ahead.borrow_mut());
+        let rankings = std::mem::take(&mut *self.ranked_ahead.borrow_mut());
         let mut attempts: Vec<Attempt> = Vec::new();
-        let ranked = self.ranked(state, last_inputs, props)?;
+        let known = rankings
+            .into_iter()
+            .find(|(s, v, _)| s == state && Some(v.as_slice()) == last_inputs);
+        let ranked = match known {
+            Some((_, _, ranked)) => ranked,
+            None => self.ranked(state, last_inputs, props)?,
+        };
         // First the predictions alone, in rank order; then the best
         // candidate again with repair.
         let passes = ranked
@@ -758,6 +773,7 @@ impl<'a> Planner<'a> {
             }
         }
         self.looked_ahead.borrow_mut().clear();
+        self.ranked_ahead.borrow_mut().clear();
         self.safe_controllers(state, k, &mut attempts)?;
         if attempts.last().is_some_and(|a| a.certified) {
             return Ok(attempts);
@@ -779,11 +795,11 @@ impl<'a> Planner<'a> {
         last_inputs: &[f64],
         props: &crate::ir::Proposals,
     ) -> Result<bool, PlanError> {
-        for (name, u, _) in self
-            .ranked(state, Some(last_inputs), props)?
-            .into_iter()
-            .take(props.attempts)
-        {
+        let ranked = self.ranked(state, Some(last_inputs), props)?;
+        self.ranked_ahead
+            .borrow_mut()
+            .push((state.to_vec(), last_inputs.to_vec(), ranked.clone()));
+        for (name, u, _) in ranked.into_iter().take(props.attempts) {
             let a = self.attempt_with(&name, u.clone(), state, k, false)?;
             let certified = a.certified;
             self.looked_ahead.borrow_mut().push((state.to_vec(), u, a));
