@@ -253,3 +253,43 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
     let text = std::fs::read_to_string(&flow).unwrap_or_else(|e| panic!("{e}: {v}"));
     assert!(text.contains("(declare-fun t () Real)"), "{text}");
 }
+
+/// `reach` proves the strongest guarantee it can: on a linear focus, the
+/// working-region certificate proves only "until-exit" (the validated
+/// enclosure does not follow the rotation), so closed mode follows and its
+/// all-time certificate is the result; with `--mode` given, only that mode
+/// is tried.
+#[test]
+fn reach_tries_closed_mode_when_only_until_exit_is_proved() {
+    let dir = common::temp_dir("reach-strongest");
+    let spec = dir.join("focus.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: focus\n  states: [x, y]\n  dynamics:\n    x: -0.5*x + 2*y\n    y: -2*x - 0.5*y\n\
+         sets:\n  domain:\n    box: {x: [-3, 3], y: [-3, 3]}\n  init:\n    box: {x: [0.9, 1.1], y: [0.9, 1.1]}\n\
+         \x20 bad:\n    box: {x: [2, 3], y: [2, 3]}\ntemplates:\n  t:\n    degree: 2\n\
+         problems:\n  safe:\n    domain: domain\n    initial: init\n    unsafe: bad\n    template: t\n    horizon: 10\n",
+    )
+    .unwrap();
+    let s = spec.to_str().unwrap();
+    let (code, v) = reachbc(&["reach", s, "--timeout", "60s"]);
+    assert_eq!(code, Some(0), "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts[0]["mode"], "working-region", "{v}");
+    assert_eq!(attempts[0]["certified"], true, "{v}");
+    assert_eq!(attempts[0]["guarantee"], "until-exit", "{v}");
+    let last = attempts.last().unwrap();
+    assert_eq!(last["mode"], "closed", "{v}");
+    assert_eq!(last["certified"], true, "{v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert_eq!(v["certified"], true);
+
+    let (code, v) = reachbc(&["reach", s, "--mode", "working-region"]);
+    assert_eq!(code, Some(0), "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert!(
+        attempts.iter().all(|a| a["mode"] == "working-region"),
+        "{v}"
+    );
+    assert_eq!(v["guarantee"]["kind"], "until-exit", "{v}");
+}

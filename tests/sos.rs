@@ -214,6 +214,11 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
         "fossil_quartic",
         "--region",
         "declared",
+        // The problem's own mode only: without `--mode`, a certificate
+        // that proves only "until-exit" is followed by closed-mode
+        // attempts (tested in tests/cli.rs).
+        "--mode",
+        "working-region",
         // The SOS learner alone: escalation does not depend on the
         // learner, and here it settles each degree in under a second of a
         // debug build (the LP's CEGIS follows the verifier's

@@ -92,7 +92,8 @@ pub enum Command {
     ///
     /// Synthesizes a certificate and prints the proved over-approximation
     /// {B <= 0} ∩ Xb and what it guarantees (for all time, on [0, T], or
-    /// while in Xb); `--plot` draws it, `--out DIR` writes the picture, the
+    /// while in Xb), trying closed mode when the problem's mode proves only
+    /// the last; `--plot` draws it, `--out DIR` writes the picture, the
     /// report, the certificate and its SMT-LIB files. The other flags are
     /// `synth`'s.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
@@ -157,7 +158,7 @@ pub struct OutputArgs {
 }
 
 /// The spec and the problem in it.
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct ProblemArgs {
     /// The YAML spec file.
     pub spec: PathBuf,
@@ -167,7 +168,7 @@ pub struct ProblemArgs {
 }
 
 /// An instance of a problem: its initial box and held inputs.
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct InstanceArgs {
     /// Override the initial box, e.g. `x=0.5:1,y=-0.25:0.25` (states not
     /// named keep the spec's bounds).
@@ -179,7 +180,7 @@ pub struct InstanceArgs {
 }
 
 /// Where to draw a picture, and which two states it shows.
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct PlotArgs {
     /// Write a plot (`.svg` or `.png`).
     #[arg(long)]
@@ -325,7 +326,7 @@ pub struct VerifyArgs {
 }
 
 /// `reachbc synth`.
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct SynthArgs {
     #[command(flatten)]
     pub target: ProblemArgs,

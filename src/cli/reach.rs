@@ -13,21 +13,22 @@ use serde_json::{Value, json};
 /// `reachbc reach`.
 pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
     let a = &args.synth;
-    let (run, attempts) = escalate(a)?;
+    let (run, attempts) = strongest(a)?;
     let spec = &run.spec;
     let problem = &spec.problems[run.problem];
     let mut value = serde_json::to_value(&run.record).unwrap_or(Value::Null);
     let mut text = String::new();
     if attempts.len() > 1 {
-        text.push_str("template degrees tried:\n");
+        text.push_str("templates tried:\n");
         for t in &attempts {
             text.push_str(&format!(
-                "  degree {}: {} in {:.2} s{}\n",
+                "  {}, degree {}: {} in {:.2} s{}\n",
+                t.mode,
                 t.degree,
-                if t.certified {
-                    "certified"
-                } else {
-                    "not certified"
+                match (&t.guarantee, t.certified) {
+                    (Some(g), true) => format!("certified ({g})"),
+                    (None, true) => "certified".to_string(),
+                    _ => "not certified".to_string(),
                 },
                 t.seconds,
                 t.failure
@@ -131,29 +132,75 @@ pub const TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
 /// Highest template degree `reach` escalates to.
 const MAX_ESCALATED_DEGREE: u32 = 6;
 
-/// One template degree `reach` tried.
+/// One mode and template degree `reach` tried.
 #[derive(serde::Serialize)]
 struct Attempt {
+    mode: &'static str,
     degree: u32,
     certified: bool,
+    /// What a certified attempt proves (`all-time`, `horizon`, `until-exit`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guarantee: Option<String>,
     seconds: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     failure: Option<String>,
 }
 
+/// The strongest guarantee `reach` finds within its budget: the problem's
+/// own mode first (with [`escalate`]); when that proves only "until-exit"
+/// (safe while trajectories stay in Xb, which nothing shows) and the mode
+/// was not given on the command line, closed mode in the time left, whose
+/// certificate is invariant for all time. The closed result replaces the
+/// first only when it is certified. Every attempt is listed.
+fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
+    let total = a.timeout.unwrap_or(TIMEOUT);
+    let start = std::time::Instant::now();
+    let (run, mut attempts) = escalate(a, total)?;
+    let until_exit = run.result.certified
+        && run
+            .record
+            .guarantee
+            .as_ref()
+            .is_some_and(|g| g.kind.as_str() == "until-exit");
+    let left = total.saturating_sub(start.elapsed());
+    if !until_exit || a.mode.is_some() || a.sound_horizon || left.is_zero() {
+        return Ok((run, attempts));
+    }
+    let closed = SynthArgs {
+        mode: Some(super::args::ModeArg::Closed),
+        ..a.clone()
+    };
+    let (stronger, more) = escalate(&closed, left)?;
+    attempts.extend(more);
+    Ok((
+        if stronger.result.certified {
+            stronger
+        } else {
+            run
+        },
+        attempts,
+    ))
+}
+
 /// Synthesizes at the spec's degree (or `--degree`) and, without
 /// `--degree`, at each even degree above it (up to [`MAX_ESCALATED_DEGREE`]
-/// and the template size limit) until one is certified: the last run and
-/// every attempt.
-fn escalate(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
-    let total = a.timeout.unwrap_or(TIMEOUT);
+/// and the template size limit) until one is certified, within `total`:
+/// the last run and every attempt.
+fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attempt>), CliError> {
     let start = std::time::Instant::now();
     // Half the budget for the first degree when others may follow.
     let first_budget = if a.degree.is_some() { total } else { total / 2 };
     let mut run = synthesize_at(a, a.degree, first_budget)?;
     let attempt = |r: &Run, degree: u32| Attempt {
+        mode: r.mode.as_str(),
         degree,
         certified: r.result.certified,
+        guarantee: r
+            .record
+            .guarantee
+            .as_ref()
+            .filter(|_| r.result.certified)
+            .map(|g| g.kind.as_str().to_string()),
         seconds: r.result.seconds,
         failure: r.result.failure.clone(),
     };
