@@ -56,7 +56,10 @@ pub struct SimulationPlot<'a> {
     /// The unsafe set, shaded where it meets the plot plane (other states
     /// fixed as for the level set, or at the centre of X0).
     pub unsafe_set: Option<&'a crate::model::formula::Formula>,
-    /// State names, in order (for `unsafe_set`).
+    /// The initial set, when it is not a box: shaded where it meets the
+    /// plot plane, in place of the rectangle of `initial` (its bounding box).
+    pub initial_set: Option<&'a crate::model::formula::Formula>,
+    /// State names, in order (for `unsafe_set` and `initial_set`).
     pub states: &'a [String],
 }
 
@@ -379,12 +382,19 @@ where
                 });
         }
     }
-    let s = chart
-        .draw_series(std::iter::once(Rectangle::new(
-            x0,
-            RGBColor(126, 211, 33).mix(0.55).filled(),
-        )))
-        .map_err(e)?;
+    let green = RGBColor(126, 211, 33).mix(0.55);
+    let s = match plot.initial_set {
+        Some(set) => {
+            let inside = |u: f64, v: f64| set.holds_at(&point(u, v), plot.states);
+            let cells = shade(&inside, xr, yr, SHADE_GRID);
+            chart
+                .draw_series(cells.into_iter().map(|r| Rectangle::new(r, green.filled())))
+                .map_err(e)?
+        }
+        None => chart
+            .draw_series(std::iter::once(Rectangle::new(x0, green.filled())))
+            .map_err(e)?,
+    };
     if text {
         s.label("initial set X0").legend(|(x, y)| {
             Rectangle::new(

@@ -132,6 +132,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
             bloated: Some(&bloated),
             level_set: None,
             unsafe_set: unsafe_set.as_ref(),
+            initial_set: None,
             states: &spec.states,
         };
         reachbc::plot::write(path, &plot)?;

@@ -266,6 +266,11 @@ pub fn plot_certificate(
     let unsafe_set = problem
         .unsafe_set
         .map(|u| reachbc::model::formula::membership(spec, u));
+    // A set that is not a box, kept as the spec states it (not replaced by
+    // `--initial`): the run's initial box is then its bounding box.
+    let kept = !reachbc::model::instance::initial_is_box(spec, problem)
+        && reachbc::model::instance::initial_hull(spec, problem).is_ok_and(|h| h == initial);
+    let initial_set = kept.then(|| reachbc::model::formula::membership(spec, problem.initial));
     let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
     let plot = reachbc::plot::SimulationPlot {
         title: if spec.states.len() > 2 {
@@ -291,6 +296,7 @@ pub fn plot_certificate(
             fixed: centre,
         }),
         unsafe_set: unsafe_set.as_ref(),
+        initial_set: initial_set.as_ref(),
         states: &spec.states,
     };
     Ok(reachbc::plot::write(path, &plot)?)
