@@ -698,7 +698,19 @@ impl<'a> Planner<'a> {
         attempts: &mut Vec<Attempt>,
     ) -> Result<(), PlanError> {
         for safe in &self.plan.safe {
-            let point = attempts.iter().rev().find_map(|a| a.unsafe_point.clone());
+            // The latest failed attempt's unsafe point; when none has one
+            // (every candidate certified but none recoverable, or none
+            // proved without naming a point), the obstacle nearest to the
+            // first candidate's path.
+            let point = attempts
+                .iter()
+                .rev()
+                .find_map(|a| a.unsafe_point.clone())
+                .or_else(|| {
+                    attempts
+                        .first()
+                        .and_then(|a| self.nearest_obstacle(&a.centre))
+                });
             let Some(point) = point else {
                 break;
             };
