@@ -170,16 +170,33 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         mode: Some(super::args::ModeArg::Closed),
         ..a.clone()
     };
-    let (stronger, more) = escalate(&closed, left)?;
-    attempts.extend(more);
-    Ok((
-        if stronger.result.certified {
-            stronger
-        } else {
-            run
-        },
-        attempts,
-    ))
+    // Closed mode may not apply where the problem's mode did (a declared
+    // region that is not convex, say): that is one more failed attempt,
+    // and the certificate already proved stays the result.
+    match escalate(&closed, left) {
+        Ok((stronger, more)) => {
+            attempts.extend(more);
+            Ok((
+                if stronger.result.certified {
+                    stronger
+                } else {
+                    run
+                },
+                attempts,
+            ))
+        }
+        Err(e) => {
+            attempts.push(Attempt {
+                mode: reachbc::ir::Mode::Closed.as_str(),
+                degree: attempts[0].degree,
+                certified: false,
+                guarantee: None,
+                seconds: 0.0,
+                failure: Some(e.to_string()),
+            });
+            Ok((run, attempts))
+        }
+    }
 }
 
 /// Synthesizes at the spec's degree (or `--degree`) and, without
