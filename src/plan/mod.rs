@@ -30,7 +30,9 @@ use crate::learn::metann::MetaNet;
 use crate::model::formula::{self, Formula};
 use crate::model::instance::{Instance, InstanceError};
 use crate::sim::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow};
-use crate::sim::integrate::{Field, IntegrationError, Method, Trajectory, integrate};
+use crate::sim::integrate::{
+    Field, IntegrationError, Method, Trajectory, integrate, integrate_many,
+};
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, Backend, CompiledField, Settings};
 use crate::symbolic::expr::Expr;
@@ -301,6 +303,11 @@ pub struct Planner<'a> {
     problem: Problem,
     net: Option<&'a MetaNet>,
     field: CompiledField,
+    /// The same closed loop with its held inputs as extra states of rate
+    /// 0: the ranking's rollouts under many inputs run as one lockstep
+    /// batch ([`integrate_many`]), each bit for bit the rollout of
+    /// `field` under its inputs (RK4 keeps a state of rate 0 exactly).
+    ranking_field: Box<dyn crate::exec::function::VectorFunction>,
     /// The learner's basis for the family, compiled once.
     basis: synth::LearnerBasis,
     /// The time-augmented family's field, for sound horizons.
@@ -514,6 +521,22 @@ impl<'a> Planner<'a> {
             .map(|&c| (formula::membership(&s, c), approximate_box(&s, c)))
             .collect();
         let field = CompiledField::new(&s, &problem, Backend::Jit)?;
+        let ranking_field = {
+            let (mut outputs, symbolic) = crate::model::closed_loop(&s, &problem);
+            let mut x = s.states.clone();
+            x.extend(symbolic.iter().map(|i| i.name.clone()));
+            outputs.extend(
+                symbolic
+                    .iter()
+                    .map(|_| crate::symbolic::expr::constant(Rational::from_integer(0.into()))),
+            );
+            let fs = crate::exec::function::FunctionSpec {
+                outputs,
+                x,
+                p: Vec::new(),
+            };
+            Box::new(crate::exec::jit::Jit::compile(&fs)?)
+        };
         let basis = synth::LearnerBasis::compile(&s, &problem)?;
         let flow = if options.mode == HorizonMode::SoundHorizon {
             let model = crate::model::BarrierModel::build(&s, &problem);
@@ -563,6 +586,7 @@ impl<'a> Planner<'a> {
             problem,
             net,
             field,
+            ranking_field,
             basis,
             timed,
             flow,
@@ -908,20 +932,12 @@ impl<'a> Planner<'a> {
             to_f64(&w.smoothness),
         );
         let mut out: Vec<(String, Vec<f64>, f64)> = Vec::new();
-        for (name, u) in clamped {
-            let p = held_values(&self.field.inputs, &self.spec.inputs, &u);
-            let field = Field::new(self.field.function.as_ref(), p);
-            // A coarse centre (a 100th of the step) ranks; the attempt
-            // simulates the applied one densely.
-            let centre = integrate(
-                &field,
-                state,
-                to_f64(&self.plan.step),
-                Method::Rk4 {
-                    step: to_f64(&self.plan.step) / 100.0,
-                },
-            )?;
-            if (0..centre.len()).any(|n| self.near_obstacle(centre.state(n))) {
+        // Coarse centres (a 100th of the step) rank; the attempt simulates
+        // the applied one densely.
+        let centres = self.rollouts(state, &fan_inputs, 100.0)?;
+        let n = self.spec.states.len();
+        for ((name, u), centre) in clamped.into_iter().zip(centres) {
+            if (0..centre.len()).any(|k| self.near_obstacle(centre.state(k))) {
                 continue;
             }
             // Progress: the least distance to go after this step and one
@@ -930,7 +946,7 @@ impl<'a> Planner<'a> {
             let progress = if self.near_target(&centre) {
                 0.0
             } else {
-                self.two_step_to_go(centre.last(), &fan_inputs, &to_go)?
+                self.two_step_to_go(&centre.last()[..n], &fan_inputs, &to_go)?
             };
             let clearance = (0..centre.len())
                 .map(|n| self.obstacle_distance(centre.state(n)))
@@ -949,6 +965,36 @@ impl<'a> Planner<'a> {
         Ok(out)
     }
 
+    /// One step from `state` under each of `inputs` (already clamped to
+    /// the family), RK4 at `1 / substeps` of the step, as one lockstep
+    /// batch through `ranking_field`: each path's states are the plan's
+    /// states, then the held inputs (constant).
+    fn rollouts(
+        &self,
+        state: &[f64],
+        inputs: &[Vec<f64>],
+        substeps: f64,
+    ) -> Result<Vec<Trajectory>, PlanError> {
+        let step = to_f64(&self.plan.step);
+        let starts: Vec<Vec<f64>> = inputs
+            .iter()
+            .map(|u| {
+                let mut x = state.to_vec();
+                x.extend(held_values(&self.field.inputs, &self.spec.inputs, u));
+                x
+            })
+            .collect();
+        let field = Field::new(self.ranking_field.as_ref(), Vec::new());
+        Ok(integrate_many(
+            &field,
+            &starts,
+            step,
+            Method::Rk4 {
+                step: step / substeps,
+            },
+        )?)
+    }
+
     /// The least distance to go after one more step from `state` under one
     /// of `inputs` (already clamped to the family), each simulated coarsely (RK4 at
     /// a 40th of the step) and dropped when it meets an obstacle; 0.5 for
@@ -960,12 +1006,8 @@ impl<'a> Planner<'a> {
         inputs: &[Vec<f64>],
         to_go: &dyn Fn(&[f64]) -> f64,
     ) -> Result<f64, PlanError> {
-        let step = to_f64(&self.plan.step);
         let mut best = f64::INFINITY;
-        for u in inputs {
-            let p = held_values(&self.field.inputs, &self.spec.inputs, u);
-            let field = Field::new(self.field.function.as_ref(), p);
-            let path = integrate(&field, state, step, Method::Rk4 { step: step / 40.0 })?;
+        for path in self.rollouts(state, inputs, 40.0)? {
             if (0..path.len()).any(|n| self.near_obstacle(path.state(n))) {
                 continue;
             }
@@ -1958,4 +2000,55 @@ pub fn run_suite(
         modes,
         runs: rows,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ranking's batched rollouts (held inputs as states of rate 0)
+    /// are the one-at-a-time rollouts under each input, bit for bit, so
+    /// batching leaves every ranking as it was.
+    #[test]
+    fn batched_ranking_rollouts_match_single_ones_bit_for_bit() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let spec = crate::load_spec(&root.join("spec/car.yaml")).unwrap().0;
+        let plan = spec.plans.iter().find(|p| p.name == "routed").unwrap();
+        let layout = scenario_layouts(&spec, plan).remove(0);
+        let planner =
+            Planner::new(&spec, plan, None, Some(&layout), PlanOptions::default()).unwrap();
+        let state = [0.3, -0.2, 0.9];
+        let inputs: Vec<Vec<f64>> = [
+            (1.0, -0.5),
+            (2.5, 0.0),
+            (4.0, 0.5),
+            (1.5, 0.25),
+            (3.0, -0.25),
+        ]
+        .iter()
+        .map(|&(v, w)| vec![v, w])
+        .collect();
+        let step = to_f64(&plan.step);
+        let batched = planner.rollouts(&state, &inputs, 40.0).unwrap();
+        assert_eq!(batched.len(), inputs.len());
+        let n = spec.states.len();
+        for (u, b) in inputs.iter().zip(&batched) {
+            let p = held_values(&planner.field.inputs, &spec.inputs, u);
+            let field = Field::new(planner.field.function.as_ref(), p);
+            let one = integrate(&field, &state, step, Method::Rk4 { step: step / 40.0 }).unwrap();
+            assert_eq!(one.len(), b.len());
+            for k in 0..one.len() {
+                let (x, y) = (one.state(k), &b.state(k)[..n]);
+                assert!(
+                    x.iter().zip(y).all(|(a, c)| a.to_bits() == c.to_bits()),
+                    "{u:?} at {k}: {x:?} != {y:?}"
+                );
+                // The held inputs ride along unchanged.
+                assert_eq!(
+                    &b.state(k)[n..],
+                    &held_values(&planner.field.inputs, &spec.inputs, u)[..]
+                );
+            }
+        }
+    }
 }
