@@ -303,11 +303,10 @@ pub struct Planner<'a> {
     problem: Problem,
     net: Option<&'a MetaNet>,
     field: CompiledField,
-    /// The same closed loop with its held inputs as extra states of rate
-    /// 0: the ranking's rollouts under many inputs run as one lockstep
-    /// batch ([`integrate_many`]), each bit for bit the rollout of
-    /// `field` under its inputs (RK4 keeps a state of rate 0 exactly).
-    ranking_field: Box<dyn crate::exec::function::VectorFunction>,
+    /// `field` with its held inputs as states of rate 0
+    /// ([`CompiledField::inputs_as_states`]): the ranking's rollouts under
+    /// many inputs run as one lockstep batch ([`integrate_many`]).
+    ranking_field: CompiledField,
     /// The learner's basis for the family, compiled once.
     basis: synth::LearnerBasis,
     /// The time-augmented family's field, for sound horizons.
@@ -521,22 +520,7 @@ impl<'a> Planner<'a> {
             .map(|&c| (formula::membership(&s, c), approximate_box(&s, c)))
             .collect();
         let field = CompiledField::new(&s, &problem, Backend::Jit)?;
-        let ranking_field = {
-            let (mut outputs, symbolic) = crate::model::closed_loop(&s, &problem);
-            let mut x = s.states.clone();
-            x.extend(symbolic.iter().map(|i| i.name.clone()));
-            outputs.extend(
-                symbolic
-                    .iter()
-                    .map(|_| crate::symbolic::expr::constant(Rational::from_integer(0.into()))),
-            );
-            let fs = crate::exec::function::FunctionSpec {
-                outputs,
-                x,
-                p: Vec::new(),
-            };
-            Box::new(crate::exec::jit::Jit::compile(&fs)?)
-        };
+        let ranking_field = CompiledField::inputs_as_states(&s, &problem, Backend::Jit)?;
         let basis = synth::LearnerBasis::compile(&s, &problem)?;
         let flow = if options.mode == HorizonMode::SoundHorizon {
             let model = crate::model::BarrierModel::build(&s, &problem);
@@ -984,7 +968,7 @@ impl<'a> Planner<'a> {
                 x
             })
             .collect();
-        let field = Field::new(self.ranking_field.as_ref(), Vec::new());
+        let field = Field::new(self.ranking_field.function.as_ref(), Vec::new());
         Ok(integrate_many(
             &field,
             &starts,

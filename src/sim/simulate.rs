@@ -43,15 +43,47 @@ impl CompiledField {
             x: spec.states.clone(),
             p: symbolic.iter().map(|s| s.name.clone()).collect(),
         };
-        let function: Box<dyn VectorFunction> = match backend {
-            Backend::Jit => Box::new(Jit::compile(&fs)?),
-            Backend::Interpreter => Box::new(Interpreter::new(&fs)?),
-        };
         Ok(CompiledField {
-            function,
+            function: compile(&fs, backend)?,
             inputs: fs.p,
         })
     }
+
+    /// The same closed loop with its held inputs (in the order of
+    /// [`CompiledField::new`]'s `inputs`) appended to the states, each of
+    /// rate 0, and no `p`: trajectories under different inputs then run as
+    /// one lockstep batch, each bit for bit the trajectory of
+    /// [`CompiledField::new`]'s field under its inputs (RK4 keeps a state
+    /// of rate 0 exactly).
+    pub fn inputs_as_states(
+        spec: &Spec,
+        problem: &Problem,
+        backend: Backend,
+    ) -> Result<CompiledField, CompileError> {
+        let (mut outputs, symbolic) = closed_loop(spec, problem);
+        let zero = crate::symbolic::expr::constant(
+            crate::symbolic::rational::Rational::from_integer(0.into()),
+        );
+        outputs.extend(symbolic.iter().map(|_| zero.clone()));
+        let mut x = spec.states.clone();
+        x.extend(symbolic.iter().map(|s| s.name.clone()));
+        let fs = FunctionSpec {
+            outputs,
+            x,
+            p: Vec::new(),
+        };
+        Ok(CompiledField {
+            function: compile(&fs, backend)?,
+            inputs: Vec::new(),
+        })
+    }
+}
+
+fn compile(fs: &FunctionSpec, backend: Backend) -> Result<Box<dyn VectorFunction>, CompileError> {
+    Ok(match backend {
+        Backend::Jit => Box::new(Jit::compile(fs)?),
+        Backend::Interpreter => Box::new(Interpreter::new(fs)?),
+    })
 }
 
 /// An axis-aligned box, one `[lo, hi]` per state.

@@ -24,8 +24,8 @@ pub const MAX_COLUMNS: usize = 40_000;
 /// flow program, estimated at 2.8 s, solves in 1.1-1.6 s); a 36th of it
 /// in a debug build (the tests), where Clarabel's generic code,
 /// instantiated in this crate, is compiled unoptimised and
-/// [`LDL_METHOD`] is QDLDL (a 35 × 35 Gram block solved in 2 s
-/// optimised, 25 s not).
+/// [`LDL_METHOD`] is QDLDL: a twelfth of optimised QDLDL's speed (a
+/// 35 × 35 Gram block solved in 2 s optimised with QDLDL, 25 s not).
 const FLOPS_PER_SECOND: f64 = if cfg!(debug_assertions) {
     12e9 / 36.0
 } else {
