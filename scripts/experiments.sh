@@ -18,13 +18,23 @@
 #   INTERIOR_FLOW_car=0.8                # a case's `dataset --interior-flow`,
 #   MIN_FLOW_MARGIN_car=0.015            # and `dataset --min-flow-margin`
 #   HIDDEN_car=128,128,128               # the final model's hidden layers for one case
+#   MEMBERS_car=8                        # the final ensemble's size for one case
+#   scripts/experiments.sh --resume      # go on with an interrupted run: stages whose
+#                                        # results are in WORK are kept, an unfinished
+#                                        # dataset is resumed where it stopped
 set -euo pipefail
 cd "$(dirname "$0")/.."
-quick=0; report=0; reevaluate=0; retrain=0
-[ "${1:-}" = "--quick" ] && quick=1
-[ "${1:-}" = "--report" ] && report=1
-[ "${1:-}" = "--reevaluate" ] && reevaluate=1 && report=1
-[ "${1:-}" = "--retrain" ] && retrain=1
+quick=0; report=0; reevaluate=0; retrain=0; resume=0
+for arg in "$@"; do
+  case $arg in
+    --quick) quick=1 ;;
+    --resume) resume=1 ;;
+    --report) report=1 ;;
+    --reevaluate) reevaluate=1; report=1 ;;
+    --retrain) retrain=1 ;;
+    *) echo "unknown option $arg (see the comment at the top of $0)" >&2; exit 2 ;;
+  esac
+done
 # REACHBC_BIN: a binary to run instead of building one (a copy keeps a long
 # run independent of later builds).
 if [ -n "${REACHBC_BIN:-}" ]; then
@@ -80,6 +90,8 @@ for case in "linear_real reach_hull x,y 99.3 0 0 0" "linear_complex sweep x,y 99
   # HIDDEN_<spec>=a,b,c sets the final model's hidden layers (default 64,64).
   override="HIDDEN_$spec"
   hidden=${!override:-64,64}
+  override="MEMBERS_$spec"
+  case_members=${!override:-$members}
   data="$work/$spec.jsonl"
   model="$work/$spec.model"
   rows+=("$spec $problem $paper")
@@ -89,37 +101,55 @@ for case in "linear_real reach_hull x,y 99.3 0 0 0" "linear_complex sweep x,y 99
   [ $report = 1 ] && continue
   [ -n "${ONLY:-}" ] && [ "$ONLY" != "$spec" ] && continue
   union="$work/$spec.union.jsonl"
+  # step RESULT CMD...: runs CMD with its JSON report going to RESULT, written
+  # only when CMD succeeds; with --resume, a step whose RESULT exists is kept.
+  step() {
+    local result=$1; shift
+    if [ $resume = 1 ] && [ -f "$result" ]; then say "$spec: kept $(basename "$result") (--resume)"; return 0; fi
+    "$@" > "$result.partial" && mv "$result.partial" "$result"
+  }
+  # The union of the first dataset and the refinement rounds up to $1, built
+  # anew each time (so that a resumed run never appends a round twice).
+  unite() {
+    cat "$data" > "$union.partial"
+    for k in $(seq 1 "$1"); do cat "$work/$spec.refine$k.jsonl" >> "$union.partial"; done
+    mv "$union.partial" "$union"
+  }
   final() {
-    say "$spec: training the final model ($members networks, at most $epochs epochs)"
-    $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs \
-      --members $members --stop-on $stop_on --hidden $hidden --plot "$out/metann_${spec}_loss.png" --json > "$work/$spec.train.json"
+    say "$spec: training the final model ($case_members networks, at most $epochs epochs)"
+    step "$work/$spec.train.json" $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs \
+      --members $case_members --stop-on $stop_on --hidden $hidden --plot "$out/metann_${spec}_loss.png" --json
     say "$spec: evaluating on $tests fresh instances"
-    $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval.json"
+    step "$work/$spec.eval.json" $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json
     if [ "$spec" = car ]; then extra="--input v=6,omega=0.1"; else extra=""; fi
-    $bin certify "spec/$spec.yaml" --problem "$problem" --model "$model" $extra --axes "$axes" --plot "$out/metann_${spec}_reach.png" --json > "$work/$spec.certify.json" || true
+    step "$work/$spec.certify.json" $bin certify "spec/$spec.yaml" --problem "$problem" --model "$model" $extra --axes "$axes" --plot "$out/metann_${spec}_reach.png" --json || true
   }
   if [ $retrain = 1 ]; then
     [ -f "$union" ] || { echo "no data for $spec in $work: run the full script first" >&2; exit 2; }
     final
     continue
   fi
-  rm -f "$data"
+  if [ $resume = 0 ]; then
+    # A fresh run: this case's earlier data, models and results go.
+    rm -f "$data" "$union" "$work/$spec".bpk "$work/$spec".m*.bpk "$work/$spec".json "$work/$spec".*.json "$work/$spec".refine*.jsonl*
+  fi
   say "$spec: dataset of $count points ($augment augmentations each)"
-  $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$data" --json > "$work/$spec.dataset.json"
+  # `dataset` appends to its output and resumes where an interrupted run stopped.
+  step "$work/$spec.dataset.json" $bin dataset "spec/$spec.yaml" --problem "$problem" --count $count --augment $augment \
+    --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$data" --json
   say "$spec: training the first model"
-  $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json > "$work/$spec.train0.json"
-  $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json > "$work/$spec.eval0.json"
-  cp "$data" "$union"
+  step "$work/$spec.train0.json" $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$data" --out "$model" --epochs $epochs --json
+  step "$work/$spec.eval0.json" $bin evaluate "spec/$spec.yaml" --problem "$problem" --model "$model" --tests $tests --seed 1 --json
   for r in $(seq 1 $rounds); do
     more="$work/$spec.refine$r.jsonl"
-    rm -f "$more"
     say "$spec: refinement round $r of $rounds ($refine points seeded by the model)"
-    $bin dataset "spec/$spec.yaml" --problem "$problem" --count $refine --augment $augment --random --seed $((100 + r)) \
-      --seed-model "$model" --seed-weight 5 --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$more" --json > "$work/$spec.refine$r.json"
-    cat "$more" >> "$union"
+    step "$work/$spec.refine$r.json" $bin dataset "spec/$spec.yaml" --problem "$problem" --count $refine --augment $augment --random --seed $((100 + r)) \
+      --seed-model "$model" --seed-weight 5 --interior $interior --interior-flow $interior_flow --min-flow-margin $min_flow_margin --out "$more" --json
+    unite $r
     # Intermediate models (they seed the next round) are single networks.
-    [ $r = $rounds ] || $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs --json > "$work/$spec.train.json"
+    [ $r = $rounds ] || step "$work/$spec.train$r.json" $bin train "spec/$spec.yaml" --problem "$problem" --dataset "$union" --out "$model" --epochs $epochs --json
   done
+  if [ $rounds = 0 ]; then unite 0; fi
   final
 done
 python3 - "$work" "$out" "$count" "$augment" "$epochs" "$tests" "$rounds" "${rows[@]}" <<'PY'

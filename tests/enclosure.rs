@@ -112,6 +112,39 @@ fn a_decaying_linear_flow_is_enclosed_tightly_and_stays_contracting() {
 }
 
 #[test]
+fn a_rotating_flow_is_enclosed_without_wrapping() {
+    // A focus turning about 1.6 times over [0, 10]: boxes alone wrap (each
+    // rotated box is boxed again), so they grow without bound; the
+    // parallelepiped follows the rotation. The exact end set is the start
+    // box rotated and shrunk by e^-1 (its box has width at most
+    // 0.2·√2·e^-1 ≈ 0.104 in each state); boxes alone end 1650 wide.
+    let widest = |dynamics: &str, x0: &[(f64, f64)]| -> f64 {
+        let spec = system(dynamics, &["x", "y"]);
+        let options = EnclosureOptions {
+            steps: 1024,
+            ..Default::default()
+        };
+        let e = flow(&spec)
+            .enclose(&boxed(x0), &[], 10.0, &options)
+            .unwrap();
+        assert_encloses(&spec, x0, &e, 10.0);
+        let end = &e.steps.last().unwrap().end;
+        end.iter().map(|v| v.width()).fold(0.0, f64::max)
+    };
+    let w = widest(
+        "    x: -0.1*x - y\n    y: x - 0.1*y\n",
+        &[(0.9, 1.1), (-0.1, 0.1)],
+    );
+    assert!(w < 0.13, "wrapped: {w}");
+    // A nonlinear rotating field (a damped pendulum), over several turns.
+    let w = widest(
+        "    x: y\n    y: -sin(x) - 0.2*y\n",
+        &[(0.45, 0.55), (-0.05, 0.05)],
+    );
+    assert!(w < 0.15, "wrapped: {w}");
+}
+
+#[test]
 fn the_car_under_held_inputs_is_enclosed() {
     let spec = system(
         "    x: 3*cos(theta)\n    y: 3*sin(theta)\n    theta: 2/5\n",

@@ -254,21 +254,26 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
     assert!(text.contains("(declare-fun t () Real)"), "{text}");
 }
 
-/// `reach` proves the strongest guarantee it can: on a linear focus, the
-/// working-region certificate proves only "until-exit" (the validated
-/// enclosure does not follow the rotation), so closed mode follows and its
-/// all-time certificate is the result; with `--mode` given, only that mode
-/// is tried.
+/// `reach` proves the strongest guarantee it can: on the reversed Van der
+/// Pol oscillator the working-region certificate proves only "until-exit"
+/// (the validated enclosure leaves the tight simulated Xb), so closed mode
+/// follows and its all-time certificate is the result; with `--mode` given,
+/// only that mode is tried. On a linear focus the enclosure follows the
+/// rotation (a parallelepiped, not boxes), so working-region mode alone
+/// proves the horizon.
 #[test]
 fn reach_tries_closed_mode_when_only_until_exit_is_proved() {
     let dir = common::temp_dir("reach-strongest");
-    let spec = dir.join("focus.yaml");
+    let spec = dir.join("vdp.yaml");
+    // The unsafe set's members are written inline.
     std::fs::write(
         &spec,
-        "system:\n  name: focus\n  states: [x, y]\n  dynamics:\n    x: -0.5*x + 2*y\n    y: -2*x - 0.5*y\n\
-         sets:\n  domain:\n    box: {x: [-3, 3], y: [-3, 3]}\n  init:\n    box: {x: [0.9, 1.1], y: [0.9, 1.1]}\n\
-         \x20 bad:\n    box: {x: [2, 3], y: [2, 3]}\ntemplates:\n  t:\n    degree: 2\n\
-         problems:\n  safe:\n    domain: domain\n    initial: init\n    unsafe: bad\n    template: t\n    horizon: 10\n",
+        "system:\n  name: vdp_reversed\n  states: [x, y]\n  dynamics:\n    x: -y\n    y: x - (1 - x^2)*y\n\
+         sets:\n  domain: {box: {x: [-3, 3], y: [-3, 3]}}\n\
+         \x20 init: {ellipsoid: {center: {x: 0.3, y: 0.2}, radii: {x: 0.1, y: 0.2}}}\n\
+         \x20 bad: {union: [{box: {x: [1.5, 3], y: [-3, 3]}}, {box: {x: [-3, -1.5], y: [-3, 3]}}]}\n\
+         templates:\n  t: {degree: 2}\n\
+         problems:\n  safe: {domain: domain, initial: init, unsafe: bad, template: t, horizon: 10}\n",
     )
     .unwrap();
     let s = spec.to_str().unwrap();
@@ -284,6 +289,9 @@ fn reach_tries_closed_mode_when_only_until_exit_is_proved() {
     assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
     assert_eq!(v["certified"], true);
 
+    // With the mode given, the stronger attempt is working-region mode on
+    // the octagon of a validated enclosure: its certificate holds on
+    // [0, T] with nothing assumed.
     let (code, v) = reachbc(&["reach", s, "--mode", "working-region"]);
     assert_eq!(code, Some(0), "{v}");
     let attempts = v["attempts"].as_array().unwrap();
@@ -291,5 +299,50 @@ fn reach_tries_closed_mode_when_only_until_exit_is_proved() {
         attempts.iter().all(|a| a["mode"] == "working-region"),
         "{v}"
     );
-    assert_eq!(v["guarantee"]["kind"], "until-exit", "{v}");
+    assert_eq!(attempts[0]["region"], "simulated", "{v}");
+    assert_eq!(attempts[0]["guarantee"], "until-exit", "{v}");
+    assert_eq!(attempts.last().unwrap()["region"], "enclosed", "{v}");
+    assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
+    assert_eq!(v["guarantee"]["proof"], "enclosure", "{v}");
+
+    let focus = dir.join("focus.yaml");
+    std::fs::write(
+        &focus,
+        "system:\n  name: focus\n  states: [x, y]\n  dynamics:\n    x: -0.5*x + 2*y\n    y: -2*x - 0.5*y\n\
+         sets:\n  domain:\n    box: {x: [-3, 3], y: [-3, 3]}\n  init:\n    box: {x: [0.9, 1.1], y: [0.9, 1.1]}\n\
+         \x20 bad:\n    box: {x: [2, 3], y: [2, 3]}\ntemplates:\n  t:\n    degree: 2\n\
+         problems:\n  safe:\n    domain: domain\n    initial: init\n    unsafe: bad\n    template: t\n    horizon: 10\n",
+    )
+    .unwrap();
+    let (code, v) = reachbc(&["reach", focus.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{v}");
+    assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
+    assert_eq!(v["attempts"].as_array().unwrap().len(), 1, "{v}");
+}
+
+/// A simulated start inside the unsafe set rules out every certificate:
+/// `reach` says so and does not escalate the degree.
+#[test]
+fn reach_stops_when_the_initial_and_unsafe_sets_overlap() {
+    let dir = common::temp_dir("reach-overlap");
+    let spec = dir.join("duffing.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: duffing\n  states: [x, y]\n  dynamics:\n    x: y\n    y: -0.5*y - x - x^3\n\
+         sets:\n  domain: {box: {x: [-3, 3], y: [-3, 3]}}\n\
+         \x20 init: {ball: {center: {x: 1, y: 0}, radius: 0.2}}\n\
+         \x20 bad: {halfspace: {normal: {x: -1}, bound: 1.5}}\n\
+         templates:\n  t: {degree: 2}\n\
+         problems:\n  safe: {domain: domain, initial: init, unsafe: bad, template: t, horizon: 10}\n",
+    )
+    .unwrap();
+    let (code, v) = reachbc(&["reach", spec.to_str().unwrap()]);
+    assert_ne!(code, Some(0), "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts.len(), 1, "{v}");
+    let failure = attempts[0]["failure"].as_str().unwrap();
+    assert!(
+        failure.contains("the initial and unsafe sets overlap"),
+        "{v}"
+    );
 }

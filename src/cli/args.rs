@@ -345,11 +345,13 @@ pub struct SynthArgs {
     /// The working region Xb to certify on.
     ///
     /// `simulated` (the bloated octagon, or box, around simulated
-    /// trajectories, escalating the bloat) or `declared` (the problem's
+    /// trajectories, escalating the bloat), `declared` (the problem's
     /// `working_region`, a box or an octagon, with its bounds rounded
-    /// outward to doubles).
-    #[arg(long, value_enum, default_value_t = RegionArg::Simulated)]
-    pub region: RegionArg,
+    /// outward to doubles) or `enclosed` (the octagon of a validated
+    /// enclosure of every trajectory over `[0, T]`: a working-region
+    /// certificate on it holds on `[0, T]` with nothing assumed).
+    #[arg(long, value_enum, default_value_t = SynthRegionArg::Simulated)]
+    pub region: SynthRegionArg,
     /// Which learner proposes candidates.
     ///
     /// `lp` (sampled linear program in a CEGIS loop), `sos` (one
@@ -709,13 +711,25 @@ pub enum Benchmark {
     Scale,
 }
 
-/// `--region`.
+/// `dataset --region` and `certify --region`.
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum RegionArg {
     /// Built from simulated trajectories, bloated.
     Simulated,
     /// The spec's `working_region`.
     Declared,
+}
+
+/// `synth --region` and `reach --region`.
+#[derive(Clone, Copy, PartialEq, Eq, Debug, ValueEnum)]
+pub enum SynthRegionArg {
+    /// Built from simulated trajectories, bloated.
+    Simulated,
+    /// The spec's `working_region`.
+    Declared,
+    /// The octagon (or box) of a validated enclosure of every trajectory
+    /// from X0 over `[0, T]`.
+    Enclosed,
 }
 
 /// `--learner`.
@@ -758,7 +772,7 @@ pub enum BackendArg {
 }
 
 /// `--mode` of a barrier problem.
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModeArg {
     /// `{B <= 0} ∩ Xb` invariant: a reach set for all time.
     Closed,

@@ -3,7 +3,7 @@
 //! coefficients (exact in `--json`), what the proof guarantees, and a
 //! picture.
 
-use super::args::{ReachArgs, SynthArgs};
+use super::args::{ReachArgs, SynthArgs, SynthRegionArg};
 use super::synth::{NOT_CERTIFIED, Run, plot_certificate, region_words, synthesize_at};
 use super::{CliError, Outcome};
 use reachbc::back::OutputFile;
@@ -21,8 +21,13 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
     if attempts.len() > 1 {
         text.push_str("templates tried:\n");
         for t in &attempts {
+            // The region is named when it is not the default.
+            let region = match t.region {
+                "simulated" => String::new(),
+                r => format!(" on the {r} region"),
+            };
             text.push_str(&format!(
-                "  {}, degree {}: {} in {:.2} s{}\n",
+                "  {}{region}, degree {}: {} in {:.2} s{}\n",
                 t.mode,
                 t.degree,
                 match (&t.guarantee, t.certified) {
@@ -136,6 +141,8 @@ const MAX_ESCALATED_DEGREE: u32 = 6;
 #[derive(serde::Serialize)]
 struct Attempt {
     mode: &'static str,
+    /// The working region: `simulated`, `declared` or `enclosed`.
+    region: &'static str,
     degree: u32,
     certified: bool,
     /// What a certified attempt proves (`all-time`, `horizon`, `until-exit`).
@@ -147,55 +154,82 @@ struct Attempt {
 }
 
 /// The strongest guarantee `reach` finds within its budget: the problem's
-/// own mode first (with [`escalate`]); when that proves only "until-exit"
-/// (safe while trajectories stay in Xb, which nothing shows) and the mode
-/// was not given on the command line, closed mode in the time left, whose
-/// certificate is invariant for all time. The closed result replaces the
-/// first only when it is certified. Every attempt is listed.
+/// own mode first (with [`escalate`]); while that proves only "until-exit"
+/// (safe while trajectories stay in Xb, which nothing shows), in the time
+/// left: closed mode (unless `--mode` was given), whose certificate is
+/// invariant for all time, then working-region mode on the octagon of a
+/// validated enclosure of `[0, T]` (when the region is the simulated one), whose
+/// certificate holds on `[0, T]` with nothing assumed. A later result
+/// replaces the earlier only when it is certified. Every attempt is listed.
 fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     let total = a.timeout.unwrap_or(TIMEOUT);
     let start = std::time::Instant::now();
-    let (run, mut attempts) = escalate(a, total)?;
-    let until_exit = run.result.certified
-        && run
-            .record
-            .guarantee
-            .as_ref()
-            .is_some_and(|g| g.kind.as_str() == "until-exit");
-    let left = total.saturating_sub(start.elapsed());
-    if !until_exit || a.mode.is_some() || a.sound_horizon || left.is_zero() {
+    let (mut run, mut attempts) = escalate(a, total)?;
+    let until_exit = |r: &Run| {
+        r.result.certified
+            && r.record
+                .guarantee
+                .as_ref()
+                .is_some_and(|g| g.kind.as_str() == "until-exit")
+    };
+    if a.sound_horizon {
         return Ok((run, attempts));
     }
-    let closed = SynthArgs {
-        mode: Some(super::args::ModeArg::Closed),
-        ..a.clone()
-    };
-    // Closed mode may not apply where the problem's mode did (a declared
-    // region that is not convex, say): that is one more failed attempt,
-    // and the certificate already proved stays the result.
-    match escalate(&closed, left) {
-        Ok((stronger, more)) => {
-            attempts.extend(more);
-            Ok((
-                if stronger.result.certified {
-                    stronger
-                } else {
-                    run
-                },
-                attempts,
-            ))
+    let mut stronger = Vec::new();
+    if a.mode.is_none() {
+        stronger.push(SynthArgs {
+            mode: Some(super::args::ModeArg::Closed),
+            ..a.clone()
+        });
+    }
+    if a.region == SynthRegionArg::Simulated
+        && a.mode
+            .is_none_or(|m| m == super::args::ModeArg::WorkingRegion)
+    {
+        stronger.push(SynthArgs {
+            mode: Some(super::args::ModeArg::WorkingRegion),
+            region: SynthRegionArg::Enclosed,
+            ..a.clone()
+        });
+    }
+    let stages = stronger.len();
+    for (k, next) in stronger.into_iter().enumerate() {
+        // The time left, shared by the stages still to come.
+        let left = total.saturating_sub(start.elapsed()) / (stages - k) as u32;
+        if !until_exit(&run) || left.is_zero() {
+            break;
         }
-        Err(e) => {
-            attempts.push(Attempt {
-                mode: reachbc::ir::Mode::Closed.as_str(),
+        // A stronger attempt may not apply where the problem's mode did (a
+        // declared region that is not convex, a field the enclosure loses):
+        // that is one more failed attempt, and the certificate already
+        // proved stays the result.
+        match escalate(&next, left) {
+            Ok((r, more)) => {
+                attempts.extend(more);
+                if r.result.certified {
+                    run = r;
+                }
+            }
+            Err(e) => attempts.push(Attempt {
+                mode: next.mode.map_or(run.mode, Into::into).as_str(),
+                region: region_name(next.region),
                 degree: attempts[0].degree,
                 certified: false,
                 guarantee: None,
                 seconds: 0.0,
                 failure: Some(e.to_string()),
-            });
-            Ok((run, attempts))
+            }),
         }
+    }
+    Ok((run, attempts))
+}
+
+/// `--region`'s value as the attempt lists it.
+fn region_name(r: SynthRegionArg) -> &'static str {
+    match r {
+        SynthRegionArg::Simulated => "simulated",
+        SynthRegionArg::Declared => "declared",
+        SynthRegionArg::Enclosed => "enclosed",
     }
 }
 
@@ -210,6 +244,7 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
     let mut run = synthesize_at(a, a.degree, first_budget)?;
     let attempt = |r: &Run, degree: u32| Attempt {
         mode: r.mode.as_str(),
+        region: region_name(a.region),
         degree,
         certified: r.result.certified,
         guarantee: r
@@ -225,7 +260,8 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
     let template = &run.spec.templates[run.spec.problems[run.problem].template];
     let first = a.degree.unwrap_or(template.degree);
     let mut attempts = vec![attempt(&run, first)];
-    if a.degree.is_some() || run.result.certified {
+    // A trajectory that enters the unsafe set rules out every degree.
+    if a.degree.is_some() || run.result.certified || run.result.simulation_enters_unsafe {
         return Ok((run, attempts));
     }
     // Even degrees: an odd template's top terms change sign, so an odd

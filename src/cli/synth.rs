@@ -1,7 +1,7 @@
 //! `reachbc synth`: one certified certificate for an instance of a
 //! problem (CEGIS), its certificate object and an optional picture.
 
-use super::args::{RegionArg, SynthArgs};
+use super::args::{SynthArgs, SynthRegionArg};
 use super::common::{horizon_of, input_values, instance, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
@@ -97,6 +97,7 @@ pub fn synthesize_at(
     if problem.simulation.box_region {
         sim.kind = reachbc::sim::region::RegionKind::Box;
     }
+    let sim_kind = sim.kind;
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
     // Trajectories end where they leave the domain.
     sim.domain = simulate::domain_box(&ispec, &iproblem);
@@ -105,9 +106,16 @@ pub fn synthesize_at(
         ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
     };
     let result = match a.region {
-        RegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
-        RegionArg::Declared => {
+        SynthRegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
+        SynthRegionArg::Declared => {
             let region = declared_region(&ispec, &iproblem)?;
+            synth::synthesize_in(&ispec, &iproblem, region, &options)?
+        }
+        SynthRegionArg::Enclosed => {
+            let model = reachbc::model::BarrierModel::build(&ispec, &iproblem);
+            let exact = initial_of(&ispec, &iproblem, &initial);
+            let region = synth::guarantee::enclosed_region(&model, &exact, horizon, sim_kind)
+                .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
             synth::synthesize_in(&ispec, &iproblem, region, &options)?
         }
     };
@@ -167,14 +175,17 @@ pub fn declared_region(
 
 pub fn region_words(a: &SynthArgs, run: &Run) -> String {
     match (a.region, run.result.bloat) {
-        (RegionArg::Declared, _) => format!(
+        (SynthRegionArg::Enclosed, _) => {
+            "the octagon of a validated enclosure of every trajectory over [0, T]".to_string()
+        }
+        (SynthRegionArg::Declared, _) => format!(
             "the declared `{}` (its bounds rounded outward to doubles)",
             run.ispec.sets[run.iproblem.region()].name
         ),
-        (RegionArg::Simulated, reachbc::sim::region::Bloat::Absolute(e)) => {
+        (SynthRegionArg::Simulated, reachbc::sim::region::Bloat::Absolute(e)) => {
             format!("the simulated hull, bloated by {e}")
         }
-        (RegionArg::Simulated, reachbc::sim::region::Bloat::Relative(e)) => {
+        (SynthRegionArg::Simulated, reachbc::sim::region::Bloat::Relative(e)) => {
             format!("the simulated hull, bloated by {e} of its widths")
         }
     }

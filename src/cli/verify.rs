@@ -271,9 +271,9 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     // One model for the proof and for the guarantee's enclosure.
     let model = reachbc::model::BarrierModel::build(&spec, &problem);
     let report = verify::verify_with(&spec, &problem, &model, &coefficients, &options);
-    // What the proof shows (the enclosure starts from a box X0).
+    // What the proof shows (the enclosure starts from X0's bounding box).
     let guarantee = (report.verdict == Verdict::Valid).then(|| {
-        let initial = reachbc::model::instance::initial_box(&spec, &problem).ok();
+        let initial = reachbc::model::instance::initial_hull(&spec, &problem).ok();
         reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref())
     });
     let mut text = report_text(&problem, &label, &report);

@@ -30,6 +30,7 @@ pub fn parse_spec(source: &str, file: &str) -> Result<Spec, Vec<Diagnostic>> {
         keep_parameters: false,
         guards: Vec::new(),
         state_positions: HashMap::new(),
+        inline_sets: Vec::new(),
     };
     let spec = r.spec(&root);
     match spec {
@@ -60,6 +61,9 @@ struct Reader {
     guards: Vec<Guard>,
     /// Each state's index, for [`Reader::state_index`].
     state_positions: HashMap<String, usize>,
+    /// Sets written inline as members of a union, intersection, difference
+    /// or complement (named `parent[k]`); they follow the named sets.
+    inline_sets: Vec<SetDef>,
 }
 
 /// The keys of a mapping, checked for duplicates (and optionally against a
@@ -840,8 +844,10 @@ impl Reader {
         let Some(sf) = self.entries(node, "`sets`") else {
             return Vec::new();
         };
-        // Names first, so sets may refer to sets defined later.
+        // Names first, so sets may refer to sets defined later. Inline
+        // members are numbered after them.
         let names: Vec<&str> = sf.entries.iter().map(|e| e.0).collect();
+        self.inline_sets.clear();
         let mut out = Vec::new();
         for (key, k, v) in &sf.entries {
             let Some(name) = self.identifier(k, "set name") else {
@@ -861,6 +867,7 @@ impl Reader {
         if out.len() != sf.entries.len() {
             return out; // references may point at sets that failed; already reported
         }
+        out.append(&mut self.inline_sets);
         // Reject cycles through union/intersection/difference.
         for i in 0..out.len() {
             if reaches(&out, i, i, &mut vec![false; out.len()]) {
@@ -870,6 +877,29 @@ impl Reader {
             }
         }
         out
+    }
+
+    /// Member `k` (from 1) of the set `parent`: a set name, or a set written
+    /// inline (a mapping), which becomes the set `parent[k]`.
+    fn member(
+        &mut self,
+        node: &Node,
+        parent: &str,
+        k: usize,
+        states: &[String],
+        names: &[&str],
+    ) -> Option<usize> {
+        if !matches!(node.kind, Kind::Map(_)) {
+            return self.set_ref(node, names);
+        }
+        let name = format!("{parent}[{k}]");
+        let shape = self.shape(node, &name, states, names)?;
+        self.inline_sets.push(SetDef {
+            name,
+            shape,
+            span: node.span,
+        });
+        Some(names.len() + self.inline_sets.len() - 1)
     }
 
     fn set_ref(&mut self, node: &Node, names: &[&str]) -> Option<usize> {
@@ -1035,8 +1065,11 @@ impl Reader {
                     self.err(body.span, format!("a {kind} needs at least one set"));
                     return None;
                 }
-                let refs: Vec<Option<usize>> =
-                    items.iter().map(|n| self.set_ref(n, names)).collect();
+                let refs: Vec<Option<usize>> = items
+                    .iter()
+                    .enumerate()
+                    .map(|(k, n)| self.member(n, name, k + 1, states, names))
+                    .collect();
                 let refs: Option<Vec<usize>> = refs.into_iter().collect();
                 let refs = refs?;
                 Some(if kind == "union" {
@@ -1055,15 +1088,15 @@ impl Reader {
                     return None;
                 }
                 let (a, b) = (
-                    self.set_ref(&items[0], names),
-                    self.set_ref(&items[1], names),
+                    self.member(&items[0], name, 1, states, names),
+                    self.member(&items[1], name, 2, states, names),
                 );
                 Some(Shape::Difference(a?, b?))
             }
             "complement" => {
-                let a = self.set_ref(body, names);
+                let a = self.member(body, name, 1, states, names);
                 let within = match f.get("within") {
-                    Some(n) => self.set_ref(n, names),
+                    Some(n) => self.member(n, name, 2, states, names),
                     None => {
                         self.d.error_help(
                             node.span,

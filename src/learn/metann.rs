@@ -1254,6 +1254,7 @@ pub fn certify_with(
                 simulation: sim,
                 report: Some(p.report),
                 failure: None,
+                simulation_enters_unsafe: false,
                 basis: model.basis.clone(),
                 learner: None,
             };

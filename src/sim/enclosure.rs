@@ -20,6 +20,23 @@
 //!   Fields with `abs` or `atan2` are not twice differentiable everywhere;
 //!   for them the end box is the first-order `X + h f(F)`.
 //!
+//! * **Parallelepiped (Lohner's method).** Boxes wrap: a box rotated by
+//!   the flow is enclosed by a larger box at every step, so on a rotating
+//!   field the end boxes grow without bound although the trajectories do
+//!   not. Beside the box, every state is kept in a parallelepiped
+//!   `c + A·R` (`c` a point, `A` a float matrix, `R` a box). With
+//!   `J = I + h Df(X ∪ c)` (mean value form over a box that holds the
+//!   segment from `c` to every state) the end states lie in
+//!   `ψ(c) + (J A)·R` with `ψ(c) = c + h f(c) + h²/2 (Df·f)(F)`. The next
+//!   axes `A'` are `mid(J A)` (on a linear field the parallelepiped is then
+//!   mapped onto itself, with no wrapping) when their inverse is well
+//!   bounded, else the orthogonal factor of `mid(J A)` with columns pivoted
+//!   by their extent (Lohner's QR method); `R' = ([A'⁻¹] J A)·R +
+//!   [A'⁻¹](ψ(c) - c')`, with `[A'⁻¹]` an interval matrix proved to hold the
+//!   exact inverse (a bound on the Neumann series of `I - B·A'` for a float
+//!   inverse `B`). The end box is intersected with the parallelepiped's box,
+//!   so it is never looser than the box method's alone.
+//!
 //! The steps cover `[0, T]`: every step length is a power-of-two multiple
 //! of a quantum rounded up from `T / (N 2^J)`, so their sum is at least `T`
 //! exactly. A step whose a priori enclosure fails is halved (at most `J`
@@ -152,6 +169,126 @@ impl Enclosure {
         }
         h
     }
+}
+
+/// Every state lies in `c + A·r` for some `r` in the box `r`.
+#[derive(Clone, Debug)]
+struct Parallelepiped {
+    c: Vec<f64>,
+    /// Row-major, `n × n`.
+    a: Vec<f64>,
+    r: Vec<Interval>,
+}
+
+impl Parallelepiped {
+    /// The box `x` itself: `c = mid(x)`, `A = I`.
+    fn of_box(x: &[Interval]) -> Parallelepiped {
+        let n = x.len();
+        let c: Vec<f64> = x.iter().map(|v| v.mid()).collect();
+        let r = x
+            .iter()
+            .zip(&c)
+            .map(|(v, ci)| *v - Interval::point(*ci))
+            .collect();
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            a[i * n + i] = 1.0;
+        }
+        Parallelepiped { c, a, r }
+    }
+
+    /// An enclosure of the parallelepiped by a box.
+    fn hull(&self) -> Vec<Interval> {
+        let n = self.c.len();
+        (0..n)
+            .map(|i| {
+                (0..n).fold(Interval::point(self.c[i]), |acc, k| {
+                    acc + Interval::point(self.a[i * n + k]) * self.r[k]
+                })
+            })
+            .collect()
+    }
+}
+
+/// `m · v` for an interval matrix (row-major, `n × n`) and vector.
+fn mat_vec(m: &[Interval], v: &[Interval]) -> Vec<Interval> {
+    let n = v.len();
+    (0..n)
+        .map(|i| (0..n).fold(Interval::point(0.0), |acc, k| acc + m[i * n + k] * v[k]))
+        .collect()
+}
+
+/// `a · b` for interval matrices (row-major, `n × n`).
+fn mat_mul(a: &[Interval], b: &[Interval], n: usize) -> Vec<Interval> {
+    let mut out = vec![Interval::point(0.0); n * n];
+    for i in 0..n {
+        for k in 0..n {
+            let aik = a[i * n + k];
+            for j in 0..n {
+                out[i * n + j] = out[i * n + j] + aik * b[k * n + j];
+            }
+        }
+    }
+    out
+}
+
+/// The next axes of a parallelepiped for the interval matrix `m` (the
+/// image of the current axes), with an interval matrix that holds their
+/// exact inverse: `mid(m)` itself when its inverse can be bounded tightly
+/// (then a linear flow maps the parallelepiped onto itself, with no
+/// wrapping at all), else the orthogonal factor of `mid(m)` with columns
+/// pivoted by `extent` (their widths in `R`; Lohner's QR method, which
+/// stays well conditioned). `None` when neither inverse can be bounded.
+fn axes(m: &[Interval], extent: &[f64], n: usize) -> Option<(Vec<f64>, Vec<Interval>)> {
+    let mid = nalgebra::DMatrix::from_fn(n, n, |i, k| m[i * n + k].mid());
+    if mid.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let row_major = |q: &nalgebra::DMatrix<f64>| -> Vec<f64> {
+        (0..n * n).map(|e| q[(e / n, e % n)]).collect()
+    };
+    if let Some(inv) = mid.clone().try_inverse() {
+        let a = row_major(&mid);
+        if let Some(inverse) = verified_inverse(&a, &row_major(&inv), n, 1e-6) {
+            return Some((a, inverse));
+        }
+    }
+    let scaled = nalgebra::DMatrix::from_fn(n, n, |i, k| mid[(i, k)] * extent[k]);
+    let q = scaled.col_piv_qr().q();
+    let a = row_major(&q);
+    let inverse = verified_inverse(&a, &row_major(&q.transpose()), n, 0.5)?;
+    Some((a, inverse))
+}
+
+/// An interval matrix holding the exact inverse of `a` (row-major), from an
+/// approximate inverse `b`: with `E = I - b·a` in interval arithmetic and
+/// `||E||∞ <= δ < 1`, `a⁻¹ = Σ E^k b`, so every entry of `a⁻¹ - b` is within
+/// `δ/(1-δ)·||b||∞`. `None` when `δ` exceeds `limit` (below 1).
+fn verified_inverse(a: &[f64], b: &[f64], n: usize, limit: f64) -> Option<Vec<Interval>> {
+    let ai: Vec<Interval> = a.iter().map(|v| Interval::point(*v)).collect();
+    let bi: Vec<Interval> = b.iter().map(|v| Interval::point(*v)).collect();
+    let ba = mat_mul(&bi, &ai, n);
+    let (mut delta, mut norm_b) = (0f64, 0f64);
+    for i in 0..n {
+        let mut row = Interval::point(0.0);
+        let mut row_b = Interval::point(0.0);
+        for k in 0..n {
+            let id = if i == k { 1.0 } else { 0.0 };
+            row = row + (Interval::point(id) - ba[i * n + k]).abs();
+            row_b = row_b + bi[i * n + k].abs();
+        }
+        delta = delta.max(row.hi);
+        norm_b = norm_b.max(row_b.hi);
+    }
+    if !(delta <= limit && limit < 1.0) {
+        return None;
+    }
+    let d = Interval::point(delta);
+    let eta = (d / (Interval::point(1.0) - d) * Interval::point(norm_b)).hi;
+    if !eta.is_finite() {
+        return None;
+    }
+    Some(bi.iter().map(|v| *v + Interval::new(-eta, eta)).collect())
 }
 
 fn smooth(field: &[Expr]) -> bool {
@@ -320,6 +457,56 @@ impl Flow {
             .collect()
     }
 
+    /// One step of the parallelepiped `set` (every state, also in the box
+    /// `x`), of length `h` with tube box `tube`: the next parallelepiped, or
+    /// `None` for a field without second derivatives or a step whose
+    /// numbers are not finite.
+    fn parallelepiped_step(
+        &self,
+        set: &Parallelepiped,
+        x: &[Interval],
+        p: &[Interval],
+        h: f64,
+        tube: &[Interval],
+        scratch: &mut Vec<Interval>,
+    ) -> Option<Parallelepiped> {
+        let n = self.n;
+        let (jac, accel) = self.second.as_ref()?;
+        let hh = Interval::point(h);
+        let c: Vec<Interval> = set.c.iter().map(|v| Interval::point(*v)).collect();
+        // A box holding the segment from c to every state.
+        let around: Vec<Interval> = x.iter().zip(&c).map(|(a, b)| a.hull(b)).collect();
+        let j = Flow::eval(jac, &around, p, scratch);
+        let fc = Flow::eval(&self.field, &c, p, scratch);
+        let g = Flow::eval(accel, tube, p, scratch);
+        let half_h2 = hh * hh * Interval::point(0.5);
+        let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * fc[i] + half_h2 * g[i]).collect();
+        // J·A, with J = I + h Df.
+        let jm: Vec<Interval> = (0..n * n)
+            .map(|e| {
+                let id = if e / n == e % n { 1.0 } else { 0.0 };
+                Interval::point(id) + hh * j[e]
+            })
+            .collect();
+        let am: Vec<Interval> = set.a.iter().map(|v| Interval::point(*v)).collect();
+        let m = mat_mul(&jm, &am, n);
+        let extent: Vec<f64> = set.r.iter().map(|v| v.width().max(1e-300)).collect();
+        let (a, inverse) = axes(&m, &extent, n)?;
+        let c2: Vec<f64> = psi.iter().map(|v| v.mid()).collect();
+        let z: Vec<Interval> = psi
+            .iter()
+            .zip(&c2)
+            .map(|(v, ci)| *v - Interval::point(*ci))
+            .collect();
+        let moved = mat_vec(&mat_mul(&inverse, &m, n), &set.r);
+        let shift = mat_vec(&inverse, &z);
+        let r: Vec<Interval> = moved.iter().zip(&shift).map(|(a, b)| *a + *b).collect();
+        r.iter()
+            .chain(&psi)
+            .all(|v| v.lo.is_finite() && v.hi.is_finite())
+            .then_some(Parallelepiped { c: c2, a, r })
+    }
+
     /// Encloses every trajectory from `initial` (inputs `p`) over
     /// `[0, horizon]`.
     pub fn enclose(
@@ -347,11 +534,15 @@ impl Flow {
         let total = options.steps.max(1) as u64 * (1u64 << options.halvings);
         let mut done = 0u64;
         let mut x = initial.to_vec();
+        let mut set = self
+            .second
+            .as_ref()
+            .map(|_| Parallelepiped::of_box(initial));
         let mut steps = Vec::new();
         let mut scratch = Vec::new();
         while done < total {
             let mut level = options.halvings;
-            let (tube, rates, end, h, size) = loop {
+            let (tube, rates, mut end, h, size) = loop {
                 // A power of two, so that `h` is exact and the lengths sum
                 // to `total` quanta.
                 let left = total - done;
@@ -369,6 +560,16 @@ impl Flow {
                 }
                 level -= 1;
             };
+            // The parallelepiped's box tightens the end box (both hold
+            // every end state); a step it cannot take drops it for good.
+            set = set.and_then(|s| self.parallelepiped_step(&s, &x, p, h, &tube, &mut scratch));
+            if let Some(s) = &set {
+                for (e, b) in end.iter_mut().zip(s.hull()) {
+                    if let Some(v) = e.intersect(&b) {
+                        *e = v;
+                    }
+                }
+            }
             if end
                 .iter()
                 .chain(&tube)

@@ -14,15 +14,17 @@ use crate::exec::tape::Tape;
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::{self, Rel};
-use crate::sim::enclosure::{EnclosureOptions, Flow};
+use crate::sim::enclosure::{Enclosure, EnclosureOptions, Flow};
+use crate::sim::region::{RegionKind, WorkingRegion};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::rational::{Rational, to_f64};
 use crate::verify::certificate::Guarantee;
 
 /// The guarantee of a certificate proved for `problem` (its mode, working
 /// region and, for working-region mode, its horizon), with `model` the
-/// problem's model and `initial` its exact initial box (`None` when X0 is
-/// not a box: no enclosure is tried then).
+/// problem's model and `initial` X0's exact bounding box (an enclosure of
+/// every trajectory from it holds every trajectory from X0; `None`: no
+/// enclosure is tried).
 pub fn guarantee(
     spec: &Spec,
     problem: &Problem,
@@ -63,7 +65,7 @@ pub fn guarantee(
         return until_exit("the problem has no horizon to enclose".into());
     };
     let Some(initial) = initial else {
-        return until_exit("X0 is not a box, and enclosures start from boxes".into());
+        return until_exit("X0 has no bounding box to enclose".into());
     };
     match stays_inside(spec, problem, model, initial, horizon) {
         Ok(()) => Guarantee {
@@ -79,23 +81,30 @@ pub fn guarantee(
     }
 }
 
-/// The enclosure's settings: fine steps, since each step's tube holds the
-/// whole motion over the step and the bloated Xb hugs the trajectories.
-const GUARANTEE_ENCLOSURE: EnclosureOptions = EnclosureOptions {
-    steps: 1024,
-    halvings: 4,
-    max_width: 1e6,
-};
+/// The enclosure's settings, tried in order until one stays in Xb: fine
+/// steps, since each step's tube holds the whole motion over the step and
+/// the bloated Xb hugs the trajectories; then 8 times finer, for fields
+/// whose second-order remainder (`h²/2 · (Df·f)` over the tube, a box added
+/// at every step) outgrows the contraction at the first step size.
+const GUARANTEE_ENCLOSURES: [EnclosureOptions; 2] = [
+    EnclosureOptions {
+        steps: 1024,
+        halvings: 4,
+        max_width: 1e6,
+    },
+    EnclosureOptions {
+        steps: 8192,
+        halvings: 4,
+        max_width: 1e6,
+    },
+];
 
-/// Whether a validated enclosure of every trajectory from the box `initial`
-/// over `[0, horizon]` lies inside the problem's working region, or why not.
-fn stays_inside(
-    spec: &Spec,
-    problem: &Problem,
+/// The compiled closed loop, X0's box and the held inputs' ranges, as
+/// intervals: what an enclosure starts from.
+fn enclosure_start(
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
-    horizon: f64,
-) -> Result<(), String> {
+) -> Result<(Flow, Vec<Interval>, Vec<Interval>), String> {
     let inputs: Vec<String> = model
         .symbolic_inputs
         .iter()
@@ -116,15 +125,55 @@ fn stays_inside(
         .iter()
         .map(|(l, h)| Interval::from_rational(l).hull(&Interval::from_rational(h)))
         .collect();
-    let enclosure = flow
-        .enclose(&x0, &p, horizon, &GUARANTEE_ENCLOSURE)
-        .map_err(|e| format!("no enclosure: {e}"))?;
+    Ok((flow, x0, p))
+}
+
+/// The region of `kind` (octagon or box) whose rows hold a validated
+/// enclosure of every trajectory from the box `initial` over
+/// `[0, horizon]`, each row bounded over each step as
+/// [`crate::sim::enclosure::TubeStep::row`] bounds it. A working-region
+/// certificate proved on it (or on a region containing it) holds on
+/// `[0, horizon]` with nothing assumed: [`guarantee`] finds the same
+/// enclosure inside it. An error says why no enclosure was found.
+pub fn enclosed_region(
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+    kind: RegionKind,
+) -> Result<WorkingRegion, String> {
+    let (flow, x0, p) = enclosure_start(model, initial)?;
+    let mut why = String::from("no enclosure settings");
+    for options in &GUARANTEE_ENCLOSURES {
+        match flow.enclose(&x0, &p, horizon, options) {
+            Ok(enclosure) => {
+                let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
+                let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
+                return Ok(enclosure.widened(&seed));
+            }
+            Err(e) => why = format!("no enclosure: {e}"),
+        }
+    }
+    Err(why)
+}
+
+/// Whether a validated enclosure of every trajectory from the box `initial`
+/// over `[0, horizon]` lies inside the problem's working region, or why not.
+fn stays_inside(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+) -> Result<(), String> {
+    let (flow, x0, p) = enclosure_start(model, initial)?;
+    // An octagon or box region is checked row by row (as it was built by
+    // `enclosed_region`), other regions by their formula on the tube boxes.
+    let rows = WorkingRegion::from_shape(&spec.sets[problem.region()].shape, spec.states.len())
+        .filter(|r| r.dim == x0.len());
     let region = formula::membership(spec, problem.region());
     let disjuncts = region
         .dnf()
         .ok_or_else(|| "the region's formula is too large".to_string())?;
-    let mut scratch = Vec::new();
-    let mut out = Vec::new();
     // Each disjunct's atoms as `g rel 0`, compiled once.
     let compiled: Vec<(Tape, Vec<Rel>)> = disjuncts
         .iter()
@@ -138,6 +187,27 @@ fn stays_inside(
         })
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
+    let mut why = String::new();
+    for options in &GUARANTEE_ENCLOSURES {
+        match flow.enclose(&x0, &p, horizon, options) {
+            Ok(enclosure) if rows.as_ref().is_some_and(|r| enclosure.leaves(r).is_none()) => {
+                return Ok(());
+            }
+            Ok(enclosure) => match first_exit(&enclosure, &compiled) {
+                None => return Ok(()),
+                Some(t) => why = format!("the validated enclosure leaves Xb by t = {t:.4}"),
+            },
+            Err(e) => why = format!("no enclosure: {e}"),
+        }
+    }
+    Err(why)
+}
+
+/// The end of the first step whose tube box may leave the region (given as
+/// disjuncts of compiled atoms `g rel 0`), or `None` when none does.
+fn first_exit(enclosure: &Enclosure, compiled: &[(Tape, Vec<Rel>)]) -> Option<f64> {
+    let mut scratch = Vec::new();
+    let mut out = Vec::new();
     for step in &enclosure.steps {
         let inside = compiled.iter().any(|(tape, rels)| {
             tape.eval(&step.tube, &mut scratch, &mut out);
@@ -151,13 +221,10 @@ fn stays_inside(
             })
         });
         if !inside {
-            return Err(format!(
-                "the validated enclosure leaves Xb by t = {:.4}",
-                step.to
-            ));
+            return Some(step.to);
         }
     }
-    Ok(())
+    None
 }
 
 /// The guarantee of a certified synthesis for the instance `spec`/`problem`

@@ -217,6 +217,10 @@ pub struct Synthesis {
     pub report: Option<Report>,
     /// Why it failed, if it did.
     pub failure: Option<String>,
+    /// A simulated trajectory enters the unsafe set (the `failure` says
+    /// where): no certificate of any template degree, in any region built
+    /// around the trajectories, can exist, so escalating is pointless.
+    pub simulation_enters_unsafe: bool,
     /// The template's monomials (the basis the coefficients are in), so
     /// that the record is written without rebuilding the model.
     pub basis: Vec<crate::symbolic::Expr>,
@@ -1227,6 +1231,7 @@ impl Cegis<'_> {
             simulation: self.sim.clone(),
             report: Some(proof.report),
             failure: None,
+            simulation_enters_unsafe: false,
             basis: self.model.basis.clone(),
             learner: (!proof.seeded).then_some(Learner::Lp),
         }
@@ -1705,10 +1710,9 @@ impl Cegis<'_> {
         }
         let (bloat, region, coefficients) = progress.last;
         // Why no certificate can exist, when the simulation shows it.
-        let failure = match entering_unsafe(self.spec, self.problem, &self.sim) {
-            Some(why) => why,
-            None => progress.last_failure,
-        };
+        let entry = entering_unsafe(self.spec, self.problem, &self.sim);
+        let simulation_enters_unsafe = entry.is_some();
+        let failure = entry.unwrap_or(progress.last_failure);
         Synthesis {
             certified: false,
             coefficients,
@@ -1721,6 +1725,7 @@ impl Cegis<'_> {
             simulation: self.sim,
             report: progress.last_report,
             failure: Some(failure),
+            simulation_enters_unsafe,
             learner: None,
             basis: self.model.basis,
         }
@@ -1751,6 +1756,13 @@ fn entering_unsafe(spec: &Spec, problem: &Problem, sim: &Simulation) -> Option<S
                     .zip(x)
                     .map(|(n, v)| format!("{n} = {v:.4}"))
                     .collect();
+                if k == 0 {
+                    return Some(format!(
+                        "no certificate can exist: the initial point ({}) lies in the unsafe set `{}`: the initial and unsafe sets overlap",
+                        start.join(", "),
+                        spec.sets[unsafe_set].name,
+                    ));
+                }
                 return Some(format!(
                     "no certificate can exist: the simulated trajectory from ({}) enters the unsafe set `{}` at t = {:.4}, at ({}); the initial set or the horizon must change",
                     start.join(", "),
