@@ -195,8 +195,13 @@ pub fn rounded_polynomial(record: &reachbc::verify::certificate::Record) -> Stri
         if c == 0.0 || !c.is_finite() {
             continue;
         }
-        let digits = (3 - c.abs().log10().floor() as i32).max(0) as usize;
-        let magnitude = format!("{:.digits$}", c.abs());
+        // Below 1e-4, scientific notation: `9.313e-10`, not a row of zeros.
+        let magnitude = if c.abs() < 1e-4 {
+            format!("{:.3e}", c.abs())
+        } else {
+            let digits = (3 - c.abs().log10().floor() as i32).max(0) as usize;
+            format!("{:.digits$}", c.abs())
+        };
         let term = match (
             m.as_str(),
             magnitude.trim_end_matches('0').trim_end_matches('.'),
@@ -217,4 +222,29 @@ pub fn rounded_polynomial(record: &reachbc::verify::certificate::Record) -> Stri
         }
     }
     if out.is_empty() { "0".into() } else { out }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rounded_polynomial;
+    use reachbc::verify::certificate::{CertificateBody, Number, Record};
+
+    #[test]
+    fn coefficients_are_rounded_for_reading() {
+        let record = Record {
+            certificate: Some(CertificateBody {
+                coefficients: [-1.0, 0.31724, 9.313e-10, 0.0, 1.0]
+                    .into_iter()
+                    .map(Number::from)
+                    .collect(),
+                monomials: Some(["1", "x", "x*y", "y", "y^2"].map(String::from).to_vec()),
+                polynomial: None,
+            }),
+            ..Record::default()
+        };
+        assert_eq!(
+            rounded_polynomial(&record),
+            "-1.000 + 0.3172*x + 9.313e-10*x*y + y^2"
+        );
+    }
 }
