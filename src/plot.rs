@@ -308,7 +308,7 @@ where
             )))
             .map_err(e)?;
         if text {
-            s.label("working region Xb (bloated)").legend(|(x, y)| {
+            s.label("working region Xb").legend(|(x, y)| {
                 Rectangle::new(
                     [(x, y - 5), (x + 20, y + 5)],
                     RGBColor(215, 218, 213).filled(),
