@@ -889,6 +889,13 @@ impl Reader {
         states: &[String],
         names: &[&str],
     ) -> Option<usize> {
+        if let Kind::Seq(_) = node.kind {
+            self.err(
+                node.span,
+                format!("member {k} of set `{parent}` must be a set name or a set, found a list"),
+            );
+            return None;
+        }
         if !matches!(node.kind, Kind::Map(_)) {
             return self.set_ref(node, names);
         }
