@@ -346,3 +346,62 @@ fn reach_stops_when_the_initial_and_unsafe_sets_overlap() {
         "{v}"
     );
 }
+
+/// A declared working region that is not a box or an octagon (here
+/// FOSSIL's usual ball domain) is proved on as it is: sampled in its
+/// bounding box, the conditions (the sphere as the closed-mode boundary)
+/// proved on the ball. The record names no region rows, so `verify` reads
+/// the problem's own region back; a mutated certificate is refuted.
+#[test]
+fn a_declared_ball_region_is_proved_on_as_it_is() {
+    let dir = common::temp_dir("declared-ball");
+    let spec = dir.join("jet.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: jet_ball\n  states: [x, y]\n  dynamics:\n    x: -y - 1.5*x^2 - 0.5*x^3\n    y: 3*x - y\n\
+         sets:\n  domain: {ball: {center: {x: 0, y: 0}, radius: 2}}\n\
+         \x20 x0: {ball: {center: {x: 0.5, y: 0.5}, radius: 0.2}}\n\
+         \x20 bad: {ball: {center: {x: -1.2, y: -1.2}, radius: 0.3}}\n\
+         templates:\n  q: {degree: 2}\n\
+         problems:\n  reach: {domain: domain, initial: x0, unsafe: bad, template: q, horizon: 10, working_region: domain}\n",
+    )
+    .unwrap();
+    let s = spec.to_str().unwrap();
+    let (code, v) = reachbc(&[
+        "synth",
+        s,
+        "--region",
+        "declared",
+        "--mode",
+        "closed",
+        "--timeout",
+        "60s",
+    ]);
+    assert_eq!(code, Some(0), "{v}");
+    assert_eq!(v["certified"], true, "{v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert!(v.get("region").is_none_or(|r| r.is_null()), "{v}");
+    let good = dir.join("good.json");
+    std::fs::write(&good, v.to_string()).unwrap();
+    let (code, w) = reachbc(&["verify", s, "--certificate-file", good.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{w}");
+    assert_eq!(w["verdict"], "valid", "{w}");
+    // Raising the constant term breaks `B <= 0` on X0.
+    let mut bad = v.clone();
+    let c0 = bad["certificate"]["coefficients"][0].as_f64().unwrap();
+    bad["certificate"]["coefficients"][0] = serde_json::json!(c0.abs() + 1.0);
+    bad["certificate"]
+        .as_object_mut()
+        .unwrap()
+        .remove("polynomial");
+    let bad_file = dir.join("bad.json");
+    std::fs::write(&bad_file, bad.to_string()).unwrap();
+    let (code, w) = reachbc(&[
+        "verify",
+        s,
+        "--certificate-file",
+        bad_file.to_str().unwrap(),
+    ]);
+    assert_ne!(code, Some(0), "{w}");
+    assert_eq!(w["verdict"], "invalid", "{w}");
+}

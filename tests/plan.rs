@@ -267,6 +267,7 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
         interior: synth::Interior::NONE,
         seed_weight: 0.5,
         learner: synth::Learner::Lp,
+        on_declared_set: false,
     };
     let r = synth::synthesize(&ts, &tp, &options).unwrap();
     assert!(r.certified, "{:?}", r.failure);

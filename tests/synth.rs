@@ -439,6 +439,7 @@ fn linear_complex_instance(
         interior,
         seed_weight: 0.5,
         learner: synth::Learner::Lp,
+        on_declared_set: false,
     };
     let r = synth::synthesize(&s, &p, &options).unwrap();
     assert!(r.certified, "{bounds:?} {interior:?}: {:?}", r.failure);

@@ -346,8 +346,9 @@ pub struct SynthArgs {
     ///
     /// `simulated` (the bloated octagon, or box, around simulated
     /// trajectories, escalating the bloat), `declared` (the problem's
-    /// `working_region`, a box or an octagon, with its bounds rounded
-    /// outward to doubles) or `enclosed` (the octagon of a validated
+    /// `working_region`: a box or an octagon with its bounds rounded outward
+    /// to doubles; any other bounded set, a ball say, as it is) or
+    /// `enclosed` (the octagon of a validated
     /// enclosure of every trajectory over `[0, T]`: a working-region
     /// certificate on it holds on `[0, T]` with nothing assumed).
     #[arg(long, value_enum, default_value_t = SynthRegionArg::Simulated)]

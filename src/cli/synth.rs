@@ -107,10 +107,19 @@ pub fn synthesize_at(
     };
     let result = match a.region {
         SynthRegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
-        SynthRegionArg::Declared => {
-            let region = declared_region(&ispec, &iproblem)?;
-            synth::synthesize_in(&ispec, &iproblem, region, &options)?
-        }
+        SynthRegionArg::Declared => match declared_region(&ispec, &iproblem) {
+            Ok(region) => synth::synthesize_in(&ispec, &iproblem, region, &options)?,
+            // Another shape (a ball, an ellipsoid, a polytope): proved on
+            // the set itself, sampled in its bounding box.
+            Err(_) => {
+                let region = declared_bounding_box(&ispec, &iproblem)?;
+                let options = synth::SynthOptions {
+                    on_declared_set: true,
+                    ..options
+                };
+                synth::synthesize_in(&ispec, &iproblem, region, &options)?
+            }
+        },
         SynthRegionArg::Enclosed => {
             let model = reachbc::model::BarrierModel::build(&ispec, &iproblem);
             let exact = initial_of(&ispec, &iproblem, &initial);
@@ -173,11 +182,40 @@ pub fn declared_region(
     })
 }
 
+/// The bounding box of the problem's declared working region (any shape),
+/// rounded outward, as the region the learner samples in; an error when
+/// some state is unbounded.
+fn declared_bounding_box(
+    spec: &reachbc::ir::Spec,
+    problem: &reachbc::ir::Problem,
+) -> Result<WorkingRegion, CliError> {
+    let set = &spec.sets[problem.region()];
+    let bounds = reachbc::model::formula::bounding_box(spec, problem.region());
+    let rows: Option<Vec<(usize, Rational, Rational)>> = bounds
+        .into_iter()
+        .enumerate()
+        .map(|(i, b)| b.map(|(lo, hi)| (i, lo, hi)))
+        .collect();
+    rows.and_then(|rows| {
+        WorkingRegion::from_shape(&reachbc::ir::Shape::Box(rows), spec.states.len())
+    })
+    .ok_or_else(|| {
+        CliError::Input(format!(
+            "--region declared: the working region `{}` must bound every state",
+            set.name
+        ))
+    })
+}
+
 pub fn region_words(a: &SynthArgs, run: &Run) -> String {
     match (a.region, run.result.bloat) {
         (SynthRegionArg::Enclosed, _) => {
             "the octagon of a validated enclosure of every trajectory over [0, T]".to_string()
         }
+        (SynthRegionArg::Declared, _) if run.result.on_declared_set => format!(
+            "the declared `{}` (as it is)",
+            run.ispec.sets[run.iproblem.region()].name
+        ),
         (SynthRegionArg::Declared, _) => format!(
             "the declared `{}` (its bounds rounded outward to doubles)",
             run.ispec.sets[run.iproblem.region()].name

@@ -1257,6 +1257,7 @@ pub fn certify_with(
                 simulation_enters_unsafe: false,
                 basis: model.basis.clone(),
                 learner: None,
+                on_declared_set: false,
             };
             return Ok(Certified {
                 path: p.path,

@@ -240,9 +240,14 @@ pub fn of_synthesis(
     if !result.certified {
         return None;
     }
-    let instance = crate::model::instance::Instance::of(spec, problem)
-        .with_region(result.region.to_shape())
-        .with_mode(mode);
+    let instance = crate::model::instance::Instance::of(spec, problem);
+    // Proved on the problem's own set, or on the synthesis's region.
+    let instance = if result.on_declared_set {
+        instance
+    } else {
+        instance.with_region(result.region.to_shape())
+    }
+    .with_mode(mode);
     let mut g = guarantee(
         instance.spec(),
         instance.problem(),

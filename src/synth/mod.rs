@@ -89,6 +89,12 @@ pub struct SynthOptions {
     pub seed_weight: f64,
     /// Which learner proposes candidates.
     pub learner: Learner,
+    /// Prove on the problem's own working region set (any shape whose
+    /// coordinates are bounded: a ball, an ellipsoid, a polytope), with the
+    /// given region only as the box the learner samples in (points outside
+    /// the set are dropped): how `--region declared` takes a region that
+    /// is not a box or an octagon.
+    pub on_declared_set: bool,
 }
 
 /// Which learner proposes candidates; the sound verifier judges every one.
@@ -132,6 +138,7 @@ impl SynthOptions {
             interior: Interior::NONE,
             seed_weight: 0.5,
             learner: Learner::Lp,
+            on_declared_set: false,
         }
     }
 }
@@ -227,6 +234,10 @@ pub struct Synthesis {
     /// The learner whose candidate was proved (`None`: not certified, or
     /// the seed proved as is).
     pub learner: Option<Learner>,
+    /// The conditions were proved on the problem's own working region set,
+    /// `region` being only the box sampled in
+    /// ([`SynthOptions::on_declared_set`]).
+    pub on_declared_set: bool,
 }
 
 /// The learner's basis: the template's monomials, in scaled coordinates
@@ -430,11 +441,15 @@ struct Samples {
     region: Vec<Vec<f64>>,
 }
 
+/// Seeded samples of each condition's set: X0, the unsafe set and the
+/// region's points (in `region`, and in `within` when it is given: a
+/// declared set sampled in its bounding box), and for closed mode points on
+/// the region's boundary.
 fn sample(
     spec: &Spec,
     problem: &Problem,
     initial: &BoxBounds,
-    region: &WorkingRegion,
+    (region, within): (&WorkingRegion, Option<&crate::model::formula::Formula>),
     mode: Mode,
     rng: &mut ChaCha8Rng,
     count: usize,
@@ -476,7 +491,7 @@ fn sample(
             break;
         }
         let x = uniform(rng);
-        if region.contains(&x) {
+        if region.contains(&x) && within.is_none_or(|w| w.holds_at(&x, &spec.states)) {
             region_pts.push(x);
         }
     }
@@ -491,7 +506,10 @@ fn sample(
                 break;
             }
             let x = uniform(rng);
-            if region.contains(&x) && f.holds_at(&x, &spec.states) {
+            if region.contains(&x)
+                && f.holds_at(&x, &spec.states)
+                && within.is_none_or(|w| w.holds_at(&x, &spec.states))
+            {
                 unsafe_.push(x);
             }
         }
@@ -519,6 +537,23 @@ fn sample(
                 }
             }
             if t.is_finite() && t > 0.0 {
+                // Within a declared set (convex in closed mode, holding the
+                // centre), the ray's exit from it, by bisection.
+                if let Some(w) = within {
+                    let at = |t: f64| -> Vec<f64> {
+                        c.iter().zip(&d).map(|(ci, di)| ci + t * di).collect()
+                    };
+                    let (mut lo, mut hi) = (0.0, t);
+                    for _ in 0..40 {
+                        let m = 0.5 * (lo + hi);
+                        if w.holds_at(&at(m), &spec.states) {
+                            lo = m;
+                        } else {
+                            hi = m;
+                        }
+                    }
+                    t = lo;
+                }
                 let mut p: Vec<f64> = c.iter().zip(&d).map(|(ci, di)| ci + t * di).collect();
                 if let Some((ti, horizon)) = time {
                     p[ti] = rng.random_range(0.0..=horizon);
@@ -1003,6 +1038,9 @@ pub fn synthesize_from(
         start,
         deadline: start + options.timeout,
         zero_set_search,
+        within: options
+            .on_declared_set
+            .then(|| membership(spec, problem.region())),
     };
     for (k, &bloat) in options.bloats.iter().enumerate() {
         if Instant::now() >= search.deadline {
@@ -1136,6 +1174,9 @@ struct Cegis<'a> {
     deadline: Instant,
     /// Whether [`Cegis::at_zero_set`] is tried when the decay rows fail.
     zero_set_search: bool,
+    /// With [`SynthOptions::on_declared_set`]: the problem's working
+    /// region set, which samples must lie in.
+    within: Option<crate::model::formula::Formula>,
 }
 
 /// What one CEGIS search changes as it goes.
@@ -1234,6 +1275,7 @@ impl Cegis<'_> {
             simulation_enters_unsafe: false,
             basis: self.model.basis.clone(),
             learner: (!proof.seeded).then_some(Learner::Lp),
+            on_declared_set: self.options.on_declared_set,
         }
     }
 
@@ -1289,10 +1331,14 @@ impl Cegis<'_> {
     /// value): the search's result, or `None` to go on with the next one.
     fn on_bloat(&self, bloat: Bloat, last: bool, progress: &mut Progress) -> Option<Synthesis> {
         let region = self.sim.region.bloated(bloat);
-        let (vspec, vproblem) = Instance::of(self.spec, self.problem)
-            .with_region(region.to_shape())
-            .with_mode(self.options.mode)
-            .into_parts();
+        // On the declared set itself, `region` is only where samples are drawn.
+        let instance = Instance::of(self.spec, self.problem);
+        let instance = if self.within.is_some() {
+            instance
+        } else {
+            instance.with_region(region.to_shape())
+        };
+        let (vspec, vproblem) = instance.with_mode(self.options.mode).into_parts();
         let target = Target {
             spec: &vspec,
             problem: &vproblem,
@@ -1315,7 +1361,7 @@ impl Cegis<'_> {
             self.spec,
             self.problem,
             &self.initial,
-            &region,
+            (&region, self.within.as_ref()),
             self.options.mode,
             &mut progress.rng,
             1500,
@@ -1710,7 +1756,8 @@ impl Cegis<'_> {
         }
         let (bloat, region, coefficients) = progress.last;
         // Why no certificate can exist, when the simulation shows it.
-        let entry = entering_unsafe(self.spec, self.problem, &self.sim);
+        let entry = start_outside(self.spec, &self.sim, &region, self.within.as_ref())
+            .or_else(|| entering_unsafe(self.spec, self.problem, &self.sim));
         let simulation_enters_unsafe = entry.is_some();
         let failure = entry.unwrap_or(progress.last_failure);
         Synthesis {
@@ -1728,8 +1775,38 @@ impl Cegis<'_> {
             simulation_enters_unsafe,
             learner: None,
             basis: self.model.basis,
+            on_declared_set: self.options.on_declared_set,
         }
     }
+}
+
+/// A simulated start point (a point of X0) outside the working region
+/// proved on (`within`, else `region`), said as the reason no certificate
+/// exists: every condition assumes X0 ⊆ Xb.
+fn start_outside(
+    spec: &Spec,
+    sim: &Simulation,
+    region: &WorkingRegion,
+    within: Option<&crate::model::formula::Formula>,
+) -> Option<String> {
+    let x = sim
+        .trajectories
+        .iter()
+        .map(|t| t.state(0))
+        .find(|x| match within {
+            Some(w) => !w.holds_at(x, &spec.states),
+            None => !region.contains(x),
+        })?;
+    let at: Vec<String> = spec
+        .states
+        .iter()
+        .zip(x)
+        .map(|(n, v)| format!("{n} = {v:.4}"))
+        .collect();
+    Some(format!(
+        "no certificate can exist: the initial point ({}) lies outside the working region, so X0 ⊆ Xb fails; the initial set or the region must change",
+        at.join(", ")
+    ))
 }
 
 /// A simulated trajectory that enters the unsafe set, said as the reason no
@@ -1935,7 +2012,9 @@ impl Synthesis {
             epsilon: Some(epsilon),
             bloat: Some(kind.to_string()),
             mode: Some(mode),
-            region: Some(
+            // Proved on the problem's own set: a record without rows
+            // names it (verify and compile read the problem's region).
+            region: (!self.on_declared_set).then(|| {
                 self.region
                     .constraints()
                     .into_iter()
@@ -1943,8 +2022,8 @@ impl Synthesis {
                         bound: c.bound.into(),
                         normal: c.normal.into_iter().map(Number::from).collect(),
                     })
-                    .collect(),
-            ),
+                    .collect()
+            }),
             iterations: Some(self.iterations),
             learner: self.learner.map(|l| l.name().to_string()),
             seeded: Some(self.seeded),
