@@ -1797,16 +1797,20 @@ fn start_outside(
             Some(w) => !w.holds_at(x, &spec.states),
             None => !region.contains(x),
         })?;
-    let at: Vec<String> = spec
-        .states
+    Some(format!(
+        "no certificate can exist: the initial point ({}) lies outside the working region, so X0 ⊆ Xb fails; the initial set or the region must change",
+        point_words(spec, x)
+    ))
+}
+
+/// `x = 1.0000, y = -0.5000`: a state, for messages.
+fn point_words(spec: &Spec, x: &[f64]) -> String {
+    spec.states
         .iter()
         .zip(x)
         .map(|(n, v)| format!("{n} = {v:.4}"))
-        .collect();
-    Some(format!(
-        "no certificate can exist: the initial point ({}) lies outside the working region, so X0 ⊆ Xb fails; the initial set or the region must change",
-        at.join(", ")
-    ))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A simulated trajectory that enters the unsafe set, said as the reason no
@@ -1821,31 +1825,17 @@ fn entering_unsafe(spec: &Spec, problem: &Problem, sim: &Simulation) -> Option<S
         for k in 0..tr.len() {
             let x = tr.state(k);
             if inside.holds_at(x, &spec.states) {
-                let start: Vec<String> = spec
-                    .states
-                    .iter()
-                    .zip(tr.state(0))
-                    .map(|(n, v)| format!("{n} = {v:.4}"))
-                    .collect();
-                let at: Vec<String> = spec
-                    .states
-                    .iter()
-                    .zip(x)
-                    .map(|(n, v)| format!("{n} = {v:.4}"))
-                    .collect();
+                let start = point_words(spec, tr.state(0));
+                let at = point_words(spec, x);
                 if k == 0 {
                     return Some(format!(
                         "no certificate can exist: the initial point ({}) lies in the unsafe set `{}`: the initial and unsafe sets overlap",
-                        start.join(", "),
-                        spec.sets[unsafe_set].name,
+                        start, spec.sets[unsafe_set].name,
                     ));
                 }
                 return Some(format!(
                     "no certificate can exist: the simulated trajectory from ({}) enters the unsafe set `{}` at t = {:.4}, at ({}); the initial set or the horizon must change",
-                    start.join(", "),
-                    spec.sets[unsafe_set].name,
-                    tr.times[k],
-                    at.join(", ")
+                    start, spec.sets[unsafe_set].name, tr.times[k], at
                 ));
             }
         }
