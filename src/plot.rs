@@ -469,6 +469,26 @@ pub fn write_curve(
     .map_err(PlotError::Draw)
 }
 
+/// Tick values for a log axis over `[lo, hi]`: 1, 2 and 5 times the powers
+/// of ten inside it, or every integer multiple when those are fewer than
+/// three (plotters' own log key points leave a range within a decade or two
+/// without any).
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let pick = |mantissas: &[f64]| -> Vec<f64> {
+        let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        (a..=b)
+            .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
+            .filter(|v| (lo..=hi).contains(v))
+            .collect()
+    };
+    let ticks = pick(&[1.0, 2.0, 5.0]);
+    if ticks.len() >= 3 {
+        ticks
+    } else {
+        pick(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    }
+}
+
 fn draw_curve<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -499,8 +519,12 @@ where
             .x_label_area_size(40)
             .y_label_area_size(60);
     }
+    let (lo, hi) = (y_min * 0.8, y_max * 1.2);
     let mut chart = builder
-        .build_cartesian_2d(0.0..x_max, (y_min * 0.8..y_max * 1.2).log_scale())
+        .build_cartesian_2d(
+            0.0..x_max,
+            (lo..hi).log_scale().with_key_points(log_ticks(lo, hi)),
+        )
         .map_err(e)?;
     if text {
         chart
