@@ -59,7 +59,13 @@ pub struct SimulationPlot<'a> {
     /// The initial set, when it is not a box: shaded where it meets the
     /// plot plane, in place of the rectangle of `initial` (its bounding box).
     pub initial_set: Option<&'a crate::model::formula::Formula>,
-    /// State names, in order (for `unsafe_set` and `initial_set`).
+    /// The working region when it is not a polygon (a declared ball, say):
+    /// shaded where it meets the plot plane in place of `bloated`'s
+    /// polygon (`region` and `bloated` are then only its bounding box, and
+    /// are not drawn), and cutting the shaded reach set.
+    pub region_set: Option<&'a crate::model::formula::Formula>,
+    /// State names, in order (for `unsafe_set`, `initial_set` and
+    /// `region_set`).
     pub states: &'a [String],
 }
 
@@ -300,7 +306,34 @@ where
             .map_err(e)?;
     }
     let grey = RGBColor(150, 150, 150);
-    if let Some(p) = &bloated {
+    // The plane's points: the plotted states vary, the others stay fixed.
+    let fixed: Vec<f64> = match &plot.level_set {
+        Some(ls) => ls.fixed.clone(),
+        None => plot.initial.iter().map(|(l, h)| 0.5 * (l + h)).collect(),
+    };
+    let point = |u: f64, v: f64| {
+        let mut x = fixed.clone();
+        x[i] = u;
+        x[j] = v;
+        x
+    };
+    if let Some(set) = plot.region_set {
+        let inside = |u: f64, v: f64| set.holds_at(&point(u, v), plot.states);
+        let color = RGBColor(215, 218, 213).mix(0.6);
+        let cells = shade(&inside, xr, yr, SHADE_GRID);
+        let s = chart
+            .draw_series(cells.into_iter().map(|r| Rectangle::new(r, color.filled())))
+            .map_err(e)?;
+        if text {
+            s.label("working region Xb").legend(|(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 20, y + 5)],
+                    RGBColor(215, 218, 213).filled(),
+                )
+            });
+        }
+    }
+    if let Some(p) = bloated.as_ref().filter(|_| plot.region_set.is_none()) {
         let s = chart
             .draw_series(std::iter::once(Polygon::new(
                 p.clone(),
@@ -324,37 +357,28 @@ where
             )))
             .map_err(e)?;
     }
-    chart
-        .draw_series(std::iter::once(Polygon::new(
-            region.clone(),
-            grey.mix(0.45).filled(),
-        )))
-        .map_err(e)?;
-    let mut closed = region.clone();
-    if let Some(first) = region.first() {
-        closed.push(*first);
+    if plot.region_set.is_none() {
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                region.clone(),
+                grey.mix(0.45).filled(),
+            )))
+            .map_err(e)?;
+        let mut closed = region.clone();
+        if let Some(first) = region.first() {
+            closed.push(*first);
+        }
+        let s = chart
+            .draw_series(std::iter::once(PathElement::new(
+                closed,
+                BLACK.stroke_width(1),
+            )))
+            .map_err(e)?;
+        if text {
+            s.label("octagon of the traces")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+        }
     }
-    let s = chart
-        .draw_series(std::iter::once(PathElement::new(
-            closed,
-            BLACK.stroke_width(1),
-        )))
-        .map_err(e)?;
-    if text {
-        s.label("octagon of the traces")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-    }
-    // The plane's points: the plotted states vary, the others stay fixed.
-    let fixed: Vec<f64> = match &plot.level_set {
-        Some(ls) => ls.fixed.clone(),
-        None => plot.initial.iter().map(|(l, h)| 0.5 * (l + h)).collect(),
-    };
-    let point = |u: f64, v: f64| {
-        let mut x = fixed.clone();
-        x[i] = u;
-        x[j] = v;
-        x
-    };
     if let Some(unsafe_set) = plot.unsafe_set {
         let inside = |u: f64, v: f64| unsafe_set.holds_at(&point(u, v), plot.states);
         let color = RGBColor(214, 39, 40).mix(0.3);
@@ -369,7 +393,11 @@ where
         }
     }
     if let (Some(ls), Some(xb)) = (&plot.level_set, plot.bloated) {
-        let reach = |u: f64, v: f64| xb.contains(&point(u, v)) && ls.value_at(i, j, u, v) <= 0.0;
+        let in_xb = |x: &[f64]| match plot.region_set {
+            Some(set) => set.holds_at(x, plot.states),
+            None => xb.contains(x),
+        };
+        let reach = |u: f64, v: f64| in_xb(&point(u, v)) && ls.value_at(i, j, u, v) <= 0.0;
         let color = RGBColor(31, 119, 180).mix(0.3);
         let cells = shade(&reach, xr, yr, SHADE_GRID);
         let s = chart

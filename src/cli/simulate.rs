@@ -133,6 +133,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
             level_set: None,
             unsafe_set: unsafe_set.as_ref(),
             initial_set: None,
+            region_set: None,
             states: &spec.states,
         };
         reachbc::plot::write(path, &plot)?;

@@ -320,6 +320,10 @@ pub fn plot_certificate(
     let kept = !reachbc::model::instance::initial_is_box(spec, problem)
         && reachbc::model::instance::initial_hull(spec, problem).is_ok_and(|h| h == initial);
     let initial_set = kept.then(|| reachbc::model::formula::membership(spec, problem.initial));
+    // Proved on a declared set that is not a polygon: drawn as it is.
+    let region_set = result
+        .on_declared_set
+        .then(|| reachbc::model::formula::membership(spec, problem.region()));
     let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
     let plot = reachbc::plot::SimulationPlot {
         title: if spec.states.len() > 2 {
@@ -346,6 +350,7 @@ pub fn plot_certificate(
         }),
         unsafe_set: unsafe_set.as_ref(),
         initial_set: initial_set.as_ref(),
+        region_set: region_set.as_ref(),
         states: &spec.states,
     };
     Ok(reachbc::plot::write(path, &plot)?)
