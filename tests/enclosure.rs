@@ -118,10 +118,11 @@ fn a_rotating_flow_is_enclosed_without_wrapping() {
     // parallelepiped follows the rotation. The exact end set is the start
     // box rotated and shrunk by e^-1 (its box has width at most
     // 0.2·√2·e^-1 ≈ 0.104 in each state); boxes alone end 1650 wide.
-    let widest = |dynamics: &str, x0: &[(f64, f64)]| -> f64 {
+    let widest_with = |dynamics: &str, x0: &[(f64, f64)], parallelepiped: bool| -> f64 {
         let spec = system(dynamics, &["x", "y"]);
         let options = EnclosureOptions {
             steps: 1024,
+            parallelepiped,
             ..Default::default()
         };
         let e = flow(&spec)
@@ -131,11 +132,12 @@ fn a_rotating_flow_is_enclosed_without_wrapping() {
         let end = &e.steps.last().unwrap().end;
         end.iter().map(|v| v.width()).fold(0.0, f64::max)
     };
-    let w = widest(
-        "    x: -0.1*x - y\n    y: x - 0.1*y\n",
-        &[(0.9, 1.1), (-0.1, 0.1)],
-    );
+    let widest = |dynamics: &str, x0: &[(f64, f64)]| widest_with(dynamics, x0, true);
+    let focus = "    x: -0.1*x - y\n    y: x - 0.1*y\n";
+    let w = widest(focus, &[(0.9, 1.1), (-0.1, 0.1)]);
     assert!(w < 0.13, "wrapped: {w}");
+    let boxes = widest_with(focus, &[(0.9, 1.1), (-0.1, 0.1)], false);
+    assert!(boxes > 100.0, "boxes alone: {boxes}");
     // A nonlinear rotating field (a damped pendulum), over several turns.
     let w = widest(
         "    x: y\n    y: -sin(x) - 0.2*y\n",

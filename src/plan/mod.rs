@@ -1593,7 +1593,15 @@ impl<'a> Planner<'a> {
         // The held inputs are the exact rationals of these floats.
         let p: Vec<Interval> = index.iter().map(|&i| Interval::point(u[i])).collect();
         let horizon = Interval::from_rational(&self.plan.step).hi;
-        Some(flow.enclose(&x0, &p, horizon, &EnclosureOptions::default()))
+        // Boxes alone: a step is short, the time-augmented certificate is
+        // the fallback, and on the car's suites the parallelepiped proved
+        // no step more (379 of 379 and 324 of 324 either way) for about
+        // 0.5 ms a step.
+        let options = EnclosureOptions {
+            parallelepiped: false,
+            ..EnclosureOptions::default()
+        };
+        Some(flow.enclose(&x0, &p, horizon, &options))
     }
 
     /// Proves the horizon of a certified attempt by the validated

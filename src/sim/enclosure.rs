@@ -70,6 +70,10 @@ pub struct EnclosureOptions {
     /// Give up when a box is wider than this in some state (a diverging
     /// enclosure is useless long before it is infinite).
     pub max_width: f64,
+    /// Carry the parallelepiped beside the boxes (see the module
+    /// documentation): tight on rotating fields over long horizons, at
+    /// some cost per step.
+    pub parallelepiped: bool,
 }
 
 impl Default for EnclosureOptions {
@@ -78,6 +82,7 @@ impl Default for EnclosureOptions {
             steps: 64,
             halvings: 4,
             max_width: 1e6,
+            parallelepiped: true,
         }
     }
 }
@@ -537,6 +542,7 @@ impl Flow {
         let mut set = self
             .second
             .as_ref()
+            .filter(|_| options.parallelepiped)
             .map(|_| Parallelepiped::of_box(initial));
         let mut steps = Vec::new();
         let mut scratch = Vec::new();

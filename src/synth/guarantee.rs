@@ -91,11 +91,13 @@ const GUARANTEE_ENCLOSURES: [EnclosureOptions; 2] = [
         steps: 1024,
         halvings: 4,
         max_width: 1e6,
+        parallelepiped: true,
     },
     EnclosureOptions {
         steps: 8192,
         halvings: 4,
         max_width: 1e6,
+        parallelepiped: true,
     },
 ];
 
