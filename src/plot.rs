@@ -348,11 +348,9 @@ where
                 )
             });
         }
-        let mut closed = p.clone();
-        closed.push(p[0]);
         chart
             .draw_series(std::iter::once(PathElement::new(
-                closed,
+                ring(p),
                 grey.stroke_width(1),
             )))
             .map_err(e)?;
@@ -364,13 +362,9 @@ where
                 grey.mix(0.45).filled(),
             )))
             .map_err(e)?;
-        let mut closed = region.clone();
-        if let Some(first) = region.first() {
-            closed.push(*first);
-        }
         let s = chart
             .draw_series(std::iter::once(PathElement::new(
-                closed,
+                ring(&region),
                 BLACK.stroke_width(1),
             )))
             .map_err(e)?;
@@ -495,6 +489,13 @@ pub fn write_curve(
         ),
     }
     .map_err(PlotError::Draw)
+}
+
+/// A polygon's outline: its vertices with the first repeated at the end.
+fn ring(p: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut closed = p.to_vec();
+    closed.extend(p.first().copied());
+    closed
 }
 
 /// Tick values for a log axis over `[lo, hi]`: 1, 2 and 5 times the powers
@@ -803,13 +804,9 @@ where
     let reach_blue = RGBColor(90, 140, 200);
     let mut reach_labelled = false;
     for (k, (p, step)) in polygons.iter().zip(&plot.steps).enumerate() {
-        let mut closed = p.clone();
-        if let Some(first) = p.first() {
-            closed.push(*first);
-        }
         let s = chart
             .draw_series(std::iter::once(PathElement::new(
-                closed,
+                ring(p),
                 grey.stroke_width(1),
             )))
             .map_err(e)?;

@@ -422,18 +422,37 @@ impl Flow {
         None
     }
 
-    /// The end box of a step of length `h` from `x` with tube box `tube`.
+    /// The Lagrange remainder `h²/2 · (Df·f)(tube)` of a step of length
+    /// `h`, per component, for a twice differentiable field (`None`
+    /// otherwise): shared by the end box and the parallelepiped.
+    fn remainder(
+        &self,
+        p: &[Interval],
+        h: f64,
+        tube: &[Interval],
+        scratch: &mut Vec<Interval>,
+    ) -> Option<Vec<Interval>> {
+        let (_, accel) = self.second.as_ref()?;
+        let hh = Interval::point(h);
+        let half_h2 = hh * hh * Interval::point(0.5);
+        let g = Flow::eval(accel, tube, p, scratch);
+        Some(g.into_iter().map(|gi| half_h2 * gi).collect())
+    }
+
+    /// The end box of a step of length `h` from `x` with tube box `tube`
+    /// and (for a twice differentiable field) remainder `remainder`.
     fn end(
         &self,
         x: &[Interval],
         p: &[Interval],
         h: f64,
         tube: &[Interval],
+        remainder: Option<&[Interval]>,
         scratch: &mut Vec<Interval>,
     ) -> Vec<Interval> {
         let n = self.n;
         let hh = Interval::point(h);
-        let Some((jac, accel)) = &self.second else {
+        let (Some((jac, _)), Some(rem)) = (&self.second, remainder) else {
             let ft = Flow::eval(&self.field, tube, p, scratch);
             return x.iter().zip(&ft).map(|(xi, fi)| *xi + hh * *fi).collect();
         };
@@ -441,8 +460,6 @@ impl Flow {
         let c: Vec<Interval> = x.iter().map(|v| Interval::point(v.mid())).collect();
         let fc = Flow::eval(&self.field, &c, p, scratch);
         let j = Flow::eval(jac, x, p, scratch);
-        let g = Flow::eval(accel, tube, p, scratch);
-        let half_h2 = hh * hh * Interval::point(0.5);
         (0..n)
             .map(|i| {
                 let natural = x[i] + hh * fx[i];
@@ -456,36 +473,35 @@ impl Flow {
                     centred = centred + (d + hh * j[i * n + k]) * (x[k] - c[k]);
                 }
                 let first = natural.intersect(&centred).unwrap_or(natural);
-                let v = first + half_h2 * g[i];
+                let v = first + rem[i];
                 v.intersect(&tube[i]).unwrap_or(v)
             })
             .collect()
     }
 
     /// One step of the parallelepiped `set` (every state, also in the box
-    /// `x`), of length `h` with tube box `tube`: the next parallelepiped, or
-    /// `None` for a field without second derivatives or a step whose
-    /// numbers are not finite.
+    /// `x`), of length `h` with the step's remainder `remainder`: the next
+    /// parallelepiped, or `None` for a field without second derivatives or
+    /// a step whose numbers are not finite.
     fn parallelepiped_step(
         &self,
         set: &Parallelepiped,
         x: &[Interval],
         p: &[Interval],
         h: f64,
-        tube: &[Interval],
+        remainder: Option<&[Interval]>,
         scratch: &mut Vec<Interval>,
     ) -> Option<Parallelepiped> {
         let n = self.n;
-        let (jac, accel) = self.second.as_ref()?;
+        let (jac, _) = self.second.as_ref()?;
+        let rem = remainder?;
         let hh = Interval::point(h);
         let c: Vec<Interval> = set.c.iter().map(|v| Interval::point(*v)).collect();
         // A box holding the segment from c to every state.
         let around: Vec<Interval> = x.iter().zip(&c).map(|(a, b)| a.hull(b)).collect();
         let j = Flow::eval(jac, &around, p, scratch);
         let fc = Flow::eval(&self.field, &c, p, scratch);
-        let g = Flow::eval(accel, tube, p, scratch);
-        let half_h2 = hh * hh * Interval::point(0.5);
-        let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * fc[i] + half_h2 * g[i]).collect();
+        let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * fc[i] + rem[i]).collect();
         // J·A, with J = I + h Df.
         let jm: Vec<Interval> = (0..n * n)
             .map(|e| {
@@ -548,15 +564,16 @@ impl Flow {
         let mut scratch = Vec::new();
         while done < total {
             let mut level = options.halvings;
-            let (tube, rates, mut end, h, size) = loop {
+            let (tube, rates, remainder, mut end, h, size) = loop {
                 // A power of two, so that `h` is exact and the lengths sum
                 // to `total` quanta.
                 let left = total - done;
                 let size = (1u64 << level).min(1u64 << (63 - left.leading_zeros()));
                 let h = quantum * size as f64;
                 if let Some((tube, rates)) = self.tube(&x, p, h, &mut scratch) {
-                    let end = self.end(&x, p, h, &tube, &mut scratch);
-                    break (tube, rates, end, h, size);
+                    let remainder = self.remainder(p, h, &tube, &mut scratch);
+                    let end = self.end(&x, p, h, &tube, remainder.as_deref(), &mut scratch);
+                    break (tube, rates, remainder, end, h, size);
                 }
                 if level == 0 {
                     return Err(EnclosureError::NoApriori {
@@ -568,7 +585,9 @@ impl Flow {
             };
             // The parallelepiped's box tightens the end box (both hold
             // every end state); a step it cannot take drops it for good.
-            set = set.and_then(|s| self.parallelepiped_step(&s, &x, p, h, &tube, &mut scratch));
+            set = set.and_then(|s| {
+                self.parallelepiped_step(&s, &x, p, h, remainder.as_deref(), &mut scratch)
+            });
             if let Some(s) = &set {
                 for (e, b) in end.iter_mut().zip(s.hull()) {
                     if let Some(v) = e.intersect(&b) {
