@@ -25,6 +25,7 @@
 //!   of `tan`), the result is the whole real line: no proof can use it.
 
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
+use num_traits::ToPrimitive;
 use std::ops::{Div, Mul, Neg, Sub};
 
 /// Ulps of outward widening applied to libm results (see the module docs).
@@ -191,6 +192,16 @@ impl Interval {
 
     /// The smallest interval here that contains the rational `q` exactly.
     pub fn from_rational(q: &Rational) -> Interval {
+        // A dyadic rational with a numerator below 2^53 and a denominator
+        // of at most 2^1022 is a double (most constants are: they come
+        // from doubles), and `n · 2^-k` computes it exactly.
+        let (n, d) = (q.numer(), q.denom());
+        if let Some(n) = n.to_i64().filter(|n| n.unsigned_abs() < 1 << 53) {
+            let k = d.trailing_zeros().unwrap_or(0);
+            if k <= 1022 && d.bits() == k + 1 {
+                return Interval::point(n as f64 * 2f64.powi(-(k as i32)));
+            }
+        }
         let f = to_f64(q);
         if rational_from_f64(f).as_ref() == Some(q) {
             Interval::point(f)
@@ -555,6 +566,31 @@ mod tests {
             Interval::from_rational(&Rational::new(1.into(), 4.into())),
             Interval::point(0.25)
         );
+    }
+
+    #[test]
+    fn doubles_given_as_rationals_are_points_and_others_are_enclosed() {
+        use crate::symbolic::rational::rational_from_f64;
+        for f in [
+            0.1,
+            -3.75,
+            1e-300,
+            5e-324,
+            1.7976931348623157e308,
+            -2.5e-310,
+            123456789.123,
+        ] {
+            let q = rational_from_f64(f).unwrap();
+            assert_eq!(Interval::from_rational(&q), Interval::point(f), "{f}");
+        }
+        // 2^53 + 1 (numerator too wide) and (2^-1074)/3 (not dyadic, below
+        // every double but zero): enclosed, not points.
+        let wide = Rational::from_integer((num_bigint::BigInt::from(1u64 << 53)) + 1);
+        let w = Interval::from_rational(&wide);
+        assert!(w.lo <= 9007199254740992.0 && w.hi >= 9007199254740994.0);
+        let tiny = rational_from_f64(5e-324).unwrap() / Rational::from_integer(3.into());
+        let t = Interval::from_rational(&tiny);
+        assert!(t.lo <= 0.0 && t.hi >= 5e-324);
     }
 
     #[test]

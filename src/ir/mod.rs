@@ -279,6 +279,12 @@ impl Template {
         poly::affine_change(&self.basis, &self.vars(states), map)
     }
 
+    /// The matrix of [`Template::affine_change`] alone
+    /// ([`poly::affine_matrix`]: the same rationals, faster).
+    pub fn affine_matrix(&self, map: &[(Rational, Rational)]) -> Vec<Vec<Rational>> {
+        poly::affine_matrix(&self.basis, map)
+    }
+
     /// Builds a template with the documented basis order.
     pub fn new(name: &str, states: Vec<usize>, degree: u32) -> Template {
         let basis = poly::graded_lex_basis(states.len(), degree);

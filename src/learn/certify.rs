@@ -78,6 +78,9 @@ pub struct CertifyPolicy<'a> {
     /// Variants to try after the prediction failed, given the prediction
     /// and the report of its last verification.
     pub variants: &'a Variants<'a>,
+    /// Prepared atoms shared with other certifications (see
+    /// [`verify::Options::atoms`]).
+    pub atoms: Option<&'a std::sync::Arc<crate::verify::prover::AtomCache>>,
 }
 
 /// A proved candidate.
@@ -186,6 +189,7 @@ fn prove_on_bloats(
         let vo = verify::Options {
             timeout: left.min(policy.check_timeout).max(Duration::from_millis(5)),
             early_exit: true,
+            atoms: policy.atoms.cloned(),
             ..verify::Options::default()
         };
         let report = verify::verify_with(&vspec, &vproblem, model, &exact, &vo);

@@ -1234,6 +1234,7 @@ pub fn certify_with(
         check_timeout: Duration::from_millis(500),
         deadline: start + options.timeout,
         variants: &variants,
+        atoms: None,
     };
     let prediction_failure = match prove_prediction(spec, problem, &model, &prediction, &policy) {
         Ok(p) => {

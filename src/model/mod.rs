@@ -270,18 +270,40 @@ impl BarrierModel {
 
     /// `B(c, x)` for concrete coefficients `c`.
     pub fn barrier(&self, c: &[Rational]) -> Expr {
-        combine(&self.basis, c)
+        combine_expanded(&self.basis, c)
     }
 
     /// `∇B·f` for concrete coefficients `c`.
     pub fn lie(&self, c: &[Rational]) -> Expr {
-        combine(&self.lie_basis, c)
+        combine_expanded(&self.lie_basis, c)
     }
 
     /// Whether every condition is polynomial (no functions in the field).
     pub fn is_polynomial(&self) -> bool {
         self.field.iter().all(Expr::is_polynomial)
     }
+}
+
+/// [`combine`] for a basis of expanded expressions (a model's monomials
+/// and Lie derivatives are): each element's terms scaled and collected,
+/// which is what expanding the sum does, without expanding every term
+/// again (online loops combine a certificate at every step).
+fn combine_expanded(basis: &[Expr], c: &[Rational]) -> Expr {
+    sx::add(
+        basis
+            .iter()
+            .zip(c)
+            .flat_map(|(m, q)| {
+                let terms: &[Expr] = match m {
+                    Expr::Add(xs) => xs,
+                    other => std::slice::from_ref(other),
+                };
+                terms
+                    .iter()
+                    .map(move |t| sx::mul([sx::constant(q.clone()), t.clone()]))
+            })
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// `Σ c_i m_i` over `basis`, expanded: the polynomial of coefficients `c`
@@ -294,4 +316,30 @@ pub fn combine(basis: &[Expr], c: &[Rational]) -> Expr {
             .map(|(m, q)| sx::mul([sx::constant(q.clone()), m.clone()]))
             .collect::<Vec<_>>(),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::symbolic::rational::ratio;
+
+    #[test]
+    fn combining_a_models_expanded_basis_is_expanding_the_sum() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        for file in [
+            "spec/car.yaml",
+            "spec/benchmarks/barr_3.yaml",
+            "spec/benchmarks/laub_loomis.yaml",
+        ] {
+            let (spec, _) = crate::load_spec(&root.join(file)).unwrap();
+            for problem in &spec.problems {
+                let model = BarrierModel::build(&spec, problem);
+                let c: Vec<Rational> = (0..model.coefficient_count())
+                    .map(|i| ratio(i as i64 * 7 % 11 - 5, 1 << (i % 5)))
+                    .collect();
+                assert_eq!(model.barrier(&c), combine(&model.basis, &c));
+                assert_eq!(model.lie(&c), combine(&model.lie_basis, &c));
+            }
+        }
+    }
 }

@@ -335,6 +335,9 @@ pub struct Planner<'a> {
     /// ranking is a function of both): the next step starts from one of
     /// those states with those inputs and ranks the same candidates.
     ranked_ahead: std::cell::RefCell<Vec<RankedAhead>>,
+    /// Prepared atoms shared by every verification of the run: the
+    /// obstacles' atoms are the same at every step.
+    atoms: std::sync::Arc<crate::verify::prover::AtomCache>,
 }
 
 /// A ranking kept by a lookahead: state, last inputs, ranked candidates.
@@ -583,6 +586,7 @@ impl<'a> Planner<'a> {
             models: Default::default(),
             looked_ahead: std::cell::RefCell::new(Vec::new()),
             ranked_ahead: std::cell::RefCell::new(Vec::new()),
+            atoms: Default::default(),
         })
     }
 
@@ -921,7 +925,7 @@ impl<'a> Planner<'a> {
         let centres = self.rollouts(state, &fan_inputs, 100.0)?;
         let n = self.spec.states.len();
         for ((name, u), centre) in clamped.into_iter().zip(centres) {
-            if (0..centre.len()).any(|k| self.near_obstacle(centre.state(k))) {
+            if self.path_near_obstacle(&centre) {
                 continue;
             }
             // Progress: the least distance to go after this step and one
@@ -932,9 +936,7 @@ impl<'a> Planner<'a> {
             } else {
                 self.two_step_to_go(&centre.last()[..n], &fan_inputs, &to_go)?
             };
-            let clearance = (0..centre.len())
-                .map(|n| self.obstacle_distance(centre.state(n)))
-                .fold(f64::INFINITY, f64::min);
+            let clearance = self.path_clearance(&centre);
             let smooth = last_inputs.map_or(0.0, |prev| {
                 u.iter()
                     .zip(prev)
@@ -992,7 +994,7 @@ impl<'a> Planner<'a> {
     ) -> Result<f64, PlanError> {
         let mut best = f64::INFINITY;
         for path in self.rollouts(state, inputs, 40.0)? {
-            if (0..path.len()).any(|n| self.near_obstacle(path.state(n))) {
+            if self.path_near_obstacle(&path) {
                 continue;
             }
             let d = if self.near_target(&path) {
@@ -1009,12 +1011,44 @@ impl<'a> Planner<'a> {
         })
     }
 
-    /// Whether `x` is in an obstacle component's bounding box: the ranking's
-    /// fast test (exact for box obstacles, and never the safety check).
-    fn near_obstacle(&self, x: &[f64]) -> bool {
+    /// Whether a state of `path` is in an obstacle component's bounding
+    /// box: the ranking's fast test (exact for box obstacles, and never the
+    /// safety check). Only the components that meet the path's own box
+    /// are tested point by point.
+    fn path_near_obstacle(&self, path: &Trajectory) -> bool {
+        let span = path_box(path, self.spec.states.len());
         self.components
             .iter()
-            .any(|(_, bounds)| distance_sq_to_box(x, bounds) == 0.0)
+            .filter(|(_, bounds)| box_distance_sq(&span, bounds) == 0.0)
+            .any(|(_, bounds)| {
+                (0..path.len()).any(|n| distance_sq_to_box(path.state(n), bounds) == 0.0)
+            })
+    }
+
+    /// The least distance from a state of `path` to an obstacle
+    /// component's bounding box (over the states it bounds); infinite
+    /// without obstacles. Components are taken nearest first by the
+    /// distance from the path's box, a lower bound (also in floating
+    /// point: every operation is monotone), and those no nearer than the
+    /// best so far are skipped, so the minimum is exactly the full one.
+    fn path_clearance(&self, path: &Trajectory) -> f64 {
+        let span = path_box(path, self.spec.states.len());
+        let mut order: Vec<(f64, &Component)> = self
+            .components
+            .iter()
+            .map(|c| (box_distance_sq(&span, &c.1).sqrt(), c))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut best = f64::INFINITY;
+        for (bound, (_, bounds)) in order {
+            if bound >= best {
+                break;
+            }
+            for n in 0..path.len() {
+                best = best.min(distance_sq_to_box(path.state(n), bounds).sqrt());
+            }
+        }
+        best
     }
 
     /// Whether a trajectory enters the target's bounding box (for ranking).
@@ -1023,15 +1057,6 @@ impl<'a> Planner<'a> {
             return false;
         };
         (0..path.len()).any(|n| distance_sq_to_box(path.state(n), bounds) == 0.0)
-    }
-
-    /// The least distance from `x` to an obstacle component's bounding
-    /// box (over the states it bounds); infinite without obstacles.
-    fn obstacle_distance(&self, x: &[f64]) -> f64 {
-        self.components
-            .iter()
-            .map(|(_, bounds)| distance_sq_to_box(x, bounds).sqrt())
-            .fold(f64::INFINITY, f64::min)
     }
 
     /// The width of each input's family range after reflection (1 where
@@ -1491,6 +1516,7 @@ impl<'a> Planner<'a> {
             check_timeout: Duration::from_millis(100),
             deadline: step.deadline,
             variants: &variants,
+            atoms: Some(&self.atoms),
         };
         match prove_prediction(&step.ispec, &step.iproblem, &step.model, &a, &policy) {
             Ok(p) => Ok((p, t.elapsed().as_secs_f64())),
@@ -1637,6 +1663,7 @@ impl<'a> Planner<'a> {
                 .min(Duration::from_millis(200))
                 .max(Duration::from_millis(5)),
             early_exit: true,
+            atoms: Some(self.atoms.clone()),
             ..verify::Options::default()
         };
         let report = verify::verify_with(
@@ -1718,6 +1745,32 @@ fn distance_sq_to_box(x: &[f64], bounds: &[Option<(f64, f64)>]) -> f64 {
         .zip(bounds)
         .map(|(v, b)| match b {
             Some((lo, hi)) => (lo - v).max(v - hi).max(0.0).powi(2),
+            None => 0.0,
+        })
+        .sum()
+}
+
+/// The least and greatest value of each of the first `n` states along
+/// `path`.
+fn path_box(path: &Trajectory, n: usize) -> Vec<(f64, f64)> {
+    let mut span = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
+    for k in 0..path.len() {
+        for (s, v) in span.iter_mut().zip(path.state(k)) {
+            s.0 = s.0.min(*v);
+            s.1 = s.1.max(*v);
+        }
+    }
+    span
+}
+
+/// The squared distance between the box `span` and `bounds` (0 where
+/// they meet), over the states `bounds` bounds: at most
+/// [`distance_sq_to_box`] of any point of `span`.
+fn box_distance_sq(span: &[(f64, f64)], bounds: &[Option<(f64, f64)>]) -> f64 {
+    span.iter()
+        .zip(bounds)
+        .map(|((a, b), side)| match side {
+            Some((lo, hi)) => (lo - b).max(a - hi).max(0.0).powi(2),
             None => 0.0,
         })
         .sum()
@@ -1881,8 +1934,8 @@ impl Canonical {
             .iter()
             .map(|&j| (q(self.map[j].0), self.map[j].1.clone()))
             .collect();
-        let (_, matrix) = template.affine_change(&spec.states, &map);
-        matrix
+        template
+            .affine_matrix(&map)
             .iter()
             .map(|row| row.iter().zip(b).map(|(m, v)| to_f64(m) * v).sum())
             .collect()

@@ -173,6 +173,34 @@ pub fn affine_change(
     (monomials, matrix)
 }
 
+/// The matrix of [`affine_change`] alone (same `map`: `(scale, offset)`
+/// per variable), by exact polynomial arithmetic instead of symbolic
+/// expansion: the same rationals, many times faster (an online loop maps
+/// every prediction back to its own coordinates).
+pub fn affine_matrix(basis: &[Vec<u32>], map: &[(Rational, Rational)]) -> Vec<Vec<Rational>> {
+    let n = basis.len();
+    let index: std::collections::HashMap<&[u32], usize> = basis
+        .iter()
+        .enumerate()
+        .map(|(i, e)| (e.as_slice(), i))
+        .collect();
+    let substitution: Vec<(Rational, Rational)> = map
+        .iter()
+        .map(|(scale, offset)| (offset.clone(), scale.clone()))
+        .collect();
+    let mut matrix = vec![vec![Rational::zero(); n]; n];
+    for (i, exps) in basis.iter().enumerate() {
+        let m = Polynomial::from([(exps.clone(), Rational::from_integer(1.into()))]);
+        for (e, c) in affine_substitute(&m, &substitution) {
+            let k = *index
+                .get(e.as_slice())
+                .expect("an affine image of a basis monomial stays in a graded basis");
+            matrix[k][i] = c;
+        }
+    }
+    matrix
+}
+
 /// `acc += c · p`, dropping coefficients that become zero.
 pub fn add_scaled(acc: &mut Polynomial, p: &Polynomial, c: &Rational) {
     for (e, v) in p {
@@ -283,6 +311,19 @@ mod tests {
         let mut acc = p.clone();
         add_scaled(&mut acc, &p, &q(-1, 1));
         assert!(acc.is_empty());
+    }
+
+    #[test]
+    fn the_affine_matrix_is_the_symbolic_one() {
+        use crate::symbolic::rational::ratio as q;
+        let basis = graded_lex_basis(3, 4);
+        let map = [
+            (q(-1, 1), q(-7, 3)),
+            (q(1, 1), q(5, 1024)),
+            (q(2, 1), q(0, 1)),
+        ];
+        let (_, symbolic) = affine_change(&basis, &["x", "y", "z"], &map);
+        assert_eq!(affine_matrix(&basis, &map), symbolic);
     }
 
     #[test]

@@ -138,12 +138,15 @@ pub fn rational_from_f64(x: f64) -> Option<Rational> {
     } else {
         (frac | (1u64 << 52), exp_bits - 1075)
     };
+    // Already in lowest terms once the mantissa's trailing zeros are moved
+    // into the exponent: no gcd needed.
+    let tz = mantissa.trailing_zeros() as i64;
+    let (mantissa, exp) = (mantissa >> tz, exp + tz);
     let m = BigInt::from(mantissa) * sign;
-    let two = BigInt::from(2u32);
     Some(if exp >= 0 {
-        Rational::from_integer(m * num_traits::pow(two, exp as usize))
+        Rational::from_integer(m << exp as usize)
     } else {
-        Rational::new(m, num_traits::pow(two, (-exp) as usize))
+        Rational::new_raw(m, BigInt::from(1u32) << (-exp) as usize)
     })
 }
 
@@ -302,8 +305,12 @@ mod tests {
             q(1, 1)
         );
         assert!(rational_from_f64(f64::NAN).is_none());
-        for x in [0.1, -3.75, 1e300, 1e-300, 123456.789] {
-            assert_eq!(to_f64(&rational_from_f64(x).unwrap()), x);
+        for x in [0.1, -3.75, 1e300, 1e-300, 123456.789, 4096.0, -0.0, 5e-324] {
+            let r = rational_from_f64(x).unwrap();
+            assert_eq!(to_f64(&r), x);
+            // In lowest terms, with a positive denominator, as `new` gives.
+            let reduced = Rational::new(r.numer().clone(), r.denom().clone());
+            assert_eq!((r.numer(), r.denom()), (reduced.numer(), reduced.denom()));
         }
     }
 

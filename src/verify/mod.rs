@@ -88,6 +88,10 @@ pub struct Options {
     /// identity it looks for, while the interval prover branches for long
     /// on them in 3-D and up.
     pub sos_first: bool,
+    /// Prepared atoms to share with other verifications (an online loop
+    /// whose unsafe set repeats at every step); `None`: one cache for
+    /// this verification alone.
+    pub atoms: Option<std::sync::Arc<prover::AtomCache>>,
 }
 
 impl Default for Options {
@@ -100,6 +104,7 @@ impl Default for Options {
             early_exit: false,
             deadline: None,
             sos_first: false,
+            atoms: None,
         }
     }
 }
@@ -212,7 +217,7 @@ pub fn verify_with(
     let lie = model.lie(coefficients);
     let conds = conditions::conditions(spec, problem, model, &b, &lie);
     let vars = variables(model);
-    let cache = prover::AtomCache::default();
+    let cache = options.atoms.clone().unwrap_or_default();
     let decide = |c: &Condition| {
         if c.kind == conditions::ConditionKind::Contained
             && let Some(r) = linear_containment(spec, problem, &vars, &b, &lie)

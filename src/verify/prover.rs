@@ -24,6 +24,7 @@ use crate::model::formula::{Atom, Rel};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
+use num_traits::Zero;
 use std::collections::HashMap;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 use std::sync::Arc;
@@ -141,10 +142,22 @@ struct PreparedAtom {
     continuous: bool,
     gradient: Vec<sx::Expr>,
     linear: Option<poly::Polynomial>,
+    /// `linear` as outward-rounded intervals, for contraction.
+    linear_atom: Option<LinearAtom>,
 }
 
 fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
-    let (l, _, r) = atom;
+    let (l, rel, r) = atom;
+    // Linear atoms (the sets' rows, most atoms of a query) are read
+    // directly as `c·x + d`: the general path expands and differentiates
+    // with exact rationals, many times slower.
+    if let (Some(a), Some(b)) = (linear_form(l, vars), linear_form(r, vars)) {
+        let (coefficients, constant) = (
+            a.0.iter().zip(&b.0).map(|(p, q)| p - q).collect::<Vec<_>>(),
+            a.1 - b.1,
+        );
+        return prepare_linear(&coefficients, &constant, *rel, vars);
+    }
     // `l - r`, expanded only when it may be linear: expansion with exact
     // rationals is costly, the enclosures do not need it, and only the
     // linear atoms are read as polynomials.
@@ -164,35 +177,150 @@ fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
     } else {
         None
     };
+    let linear_atom = linear.as_ref().map(|p| linear_atom(p, *rel));
     PreparedAtom {
         g,
         continuous,
         gradient,
         linear,
+        linear_atom,
     }
 }
 
-/// Prepared atoms shared by the queries of one verification: the
-/// conditions of a certificate repeat most atoms (the working region's
-/// rows, the barrier itself), and preparing one costs exact rational
+/// The atom `c·x + d REL 0`, prepared.
+fn prepare_linear(c: &[Rational], d: &Rational, rel: Rel, vars: &[String]) -> PreparedAtom {
+    let n = vars.len();
+    let mut p = poly::Polynomial::new();
+    for (i, ci) in c.iter().enumerate().filter(|(_, ci)| !ci.is_zero()) {
+        let mut e = vec![0u32; n];
+        e[i] = 1;
+        p.insert(e, ci.clone());
+    }
+    if !d.is_zero() {
+        p.insert(vec![0u32; n], d.clone());
+    }
+    let g = sx::add(
+        std::iter::once(sx::constant(d.clone())).chain(
+            c.iter()
+                .zip(vars)
+                .filter(|(ci, _)| !ci.is_zero())
+                .map(|(ci, v)| sx::mul([sx::constant(ci.clone()), sx::var(v)])),
+        ),
+    );
+    PreparedAtom {
+        g,
+        continuous: true,
+        gradient: c.iter().cloned().map(sx::constant).collect(),
+        linear_atom: Some(linear_atom(&p, rel)),
+        linear: Some(p),
+    }
+}
+
+/// A linear polynomial `p REL 0` as outward-rounded intervals.
+fn linear_atom(p: &poly::Polynomial, rel: Rel) -> LinearAtom {
+    let mut constant = Interval::point(0.0);
+    let mut coefficients = Vec::new();
+    for (e, c) in p {
+        match e.iter().position(|&x| x == 1) {
+            Some(i) => coefficients.push((i, Interval::from_rational(c))),
+            None => constant = Interval::from_rational(c),
+        }
+    }
+    LinearAtom {
+        coefficients,
+        constant,
+        rel,
+    }
+}
+
+/// `e` as `(c, d)` with `e = c·vars + d` exactly, when `e` is built from
+/// constants and `vars` by sums and by products with at most one
+/// non-constant factor; `None` otherwise (it may still be linear after
+/// expansion: the general path decides that).
+fn linear_form(e: &sx::Expr, vars: &[String]) -> Option<(Vec<Rational>, Rational)> {
+    let n = vars.len();
+    match e {
+        sx::Expr::Const(q) => Some((vec![Rational::zero(); n], q.clone())),
+        sx::Expr::Var(v) => {
+            let i = vars.iter().position(|x| **x == **v)?;
+            let mut c = vec![Rational::zero(); n];
+            c[i] = Rational::from_integer(1.into());
+            Some((c, Rational::zero()))
+        }
+        sx::Expr::Add(xs) => {
+            let mut c = vec![Rational::zero(); n];
+            let mut d = Rational::zero();
+            for x in xs.iter() {
+                let (cx, dx) = linear_form(x, vars)?;
+                for (a, b) in c.iter_mut().zip(cx) {
+                    if !b.is_zero() {
+                        *a += b;
+                    }
+                }
+                d += dx;
+            }
+            Some((c, d))
+        }
+        sx::Expr::Mul(xs) => {
+            let mut k = Rational::from_integer(1.into());
+            let mut varying = None;
+            for x in xs.iter() {
+                match x.as_const() {
+                    Some(q) => k *= q,
+                    None if varying.is_none() => varying = Some(x),
+                    None => return None,
+                }
+            }
+            let (c, d) = match varying {
+                Some(x) => linear_form(x, vars)?,
+                None => (vec![Rational::zero(); n], Rational::from_integer(1.into())),
+            };
+            Some((
+                c.into_iter()
+                    .map(|ci| if ci.is_zero() { ci } else { ci * &k })
+                    .collect(),
+                d * &k,
+            ))
+        }
+        _ => None,
+    }
+}
+
+/// Prepared atoms shared by the queries of one verification (the
+/// conditions of a certificate repeat most atoms: the working region's
+/// rows, the barrier itself), or of many (an online loop's unsafe set is
+/// the same at every step): preparing one costs exact rational
 /// arithmetic. Safe to share between threads; a race only prepares an
-/// atom twice.
+/// atom twice. It holds at most [`ATOM_CACHE_LIMIT`] atoms and starts
+/// afresh when full.
 #[derive(Debug, Default)]
 pub struct AtomCache {
     prepared: std::sync::Mutex<PreparedAtoms>,
 }
 
+/// Most atoms an [`AtomCache`] keeps (a few thousand prepared atoms of a
+/// planner's certificates are a few megabytes).
+pub const ATOM_CACHE_LIMIT: usize = 4096;
+
 /// Prepared atoms by atom and variable order.
 type PreparedAtoms = HashMap<(Atom, Vec<String>), Arc<PreparedAtom>>;
 
 impl AtomCache {
+    /// The atom's sides prepared; its linear atom's relation is `=`
+    /// whatever the atom's (a certificate's `B` appears as `B <= 0`,
+    /// `B > 0` and `B = 0`, prepared once).
     fn get(&self, atom: &Atom, vars: &[String]) -> Arc<PreparedAtom> {
-        let key = (atom.clone(), vars.to_vec());
+        let sides = (atom.0.clone(), Rel::Eq, atom.2.clone());
+        let key = (sides, vars.to_vec());
         if let Some(p) = self.lock().get(&key) {
             return p.clone();
         }
-        let p = Arc::new(prepare(atom, vars));
-        self.lock().insert(key, p.clone());
+        let p = Arc::new(prepare(&key.0, vars));
+        let mut prepared = self.lock();
+        if prepared.len() >= ATOM_CACHE_LIMIT {
+            prepared.clear();
+        }
+        prepared.insert(key, p.clone());
         p
     }
 
@@ -222,37 +350,42 @@ impl BoxQuery {
         cache: &AtomCache,
     ) -> Result<BoxQuery, CompileError> {
         let prepared: Vec<Arc<PreparedAtom>> = atoms.iter().map(|a| cache.get(a, vars)).collect();
-        let gs: Vec<sx::Expr> = prepared.iter().map(|p| p.g.clone()).collect();
         let rels = atoms.iter().map(|a| a.1).collect();
         let continuous = prepared.iter().map(|p| p.continuous).collect();
+        let polys: Vec<Option<poly::Polynomial>> =
+            prepared.iter().map(|p| p.linear.clone()).collect();
+        let linear: Vec<LinearAtom> = prepared
+            .iter()
+            .zip(atoms)
+            .filter_map(|(p, (_, rel, _))| {
+                let mut a = p.linear_atom.clone()?;
+                a.rel = *rel;
+                Some(a)
+            })
+            .collect();
+        // A conjunction whose linear atoms already empty the domain (an
+        // obstacle far from the working region: most disjuncts of a
+        // planner's unsafe condition) needs no tapes and no exact check.
+        let mut root = domain.clone();
+        if !contract(&linear, &mut root) {
+            return Ok(BoxQuery {
+                vars: vars.to_vec(),
+                rels,
+                continuous,
+                values: Tape::new(&[], vars)?,
+                gradients: Tape::new(&[], vars)?,
+                linear,
+                infeasible: true,
+                domain,
+            });
+        }
+        let gs: Vec<sx::Expr> = prepared.iter().map(|p| p.g.clone()).collect();
         let values = Tape::new(&gs, vars)?;
         let grads: Vec<sx::Expr> = prepared
             .iter()
             .flat_map(|p| p.gradient.iter().cloned())
             .collect();
         let gradients = Tape::new(&grads, vars)?;
-        let polys: Vec<Option<poly::Polynomial>> =
-            prepared.iter().map(|p| p.linear.clone()).collect();
-        let linear = atoms
-            .iter()
-            .zip(&polys)
-            .filter_map(|((_, rel, _), p)| {
-                let p = p.as_ref()?;
-                let mut constant = Interval::point(0.0);
-                let mut coefficients = Vec::new();
-                for (e, c) in p {
-                    match e.iter().position(|&x| x == 1) {
-                        Some(i) => coefficients.push((i, Interval::from_rational(c))),
-                        None => constant = Interval::from_rational(c),
-                    }
-                }
-                Some(LinearAtom {
-                    coefficients,
-                    constant,
-                    rel: *rel,
-                })
-            })
-            .collect();
         let infeasible = linear_infeasible(&polys, atoms, vars.len());
         Ok(BoxQuery {
             vars: vars.to_vec(),
@@ -268,46 +401,7 @@ impl BoxQuery {
 
     /// Contracts `x` with the linear atoms; `false` if it became empty.
     fn contract(&self, x: &mut [Interval]) -> bool {
-        for _ in 0..2 {
-            for a in &self.linear {
-                for (k, (i, ci)) in a.coefficients.iter().enumerate() {
-                    // ci * x_i REL -(constant + Σ_{j≠i} c_j x_j)
-                    let mut rest = a.constant;
-                    for (m, (j, cj)) in a.coefficients.iter().enumerate() {
-                        if m != k {
-                            rest = rest.add(cj.mul(x[*j]));
-                        }
-                    }
-                    let bound = rest.neg().div(*ci);
-                    if bound == Interval::ENTIRE {
-                        continue;
-                    }
-                    let positive = ci.lo > 0.0;
-                    let (upper, lower) = match (a.rel, positive) {
-                        (Rel::Le | Rel::Lt, true) | (Rel::Ge | Rel::Gt, false) => {
-                            (Some(bound.hi), None)
-                        }
-                        (Rel::Ge | Rel::Gt, true) | (Rel::Le | Rel::Lt, false) => {
-                            (None, Some(bound.lo))
-                        }
-                        (Rel::Eq, _) => (Some(bound.hi), Some(bound.lo)),
-                        (Rel::Ne, _) => (None, None),
-                    };
-                    let mut v = x[*i];
-                    if let Some(u) = upper {
-                        v.hi = v.hi.min(u);
-                    }
-                    if let Some(l) = lower {
-                        v.lo = v.lo.max(l);
-                    }
-                    if v.lo > v.hi {
-                        return false;
-                    }
-                    x[*i] = v;
-                }
-            }
-        }
-        true
+        contract(&self.linear, x)
     }
 
     /// Point evaluation: every atom's status at `p`.
@@ -563,6 +657,51 @@ impl BoxQuery {
 /// Whether `e` may be affine: no function calls or powers, and products
 /// with at most one non-constant factor (a cheap structural test that
 /// spares the polynomial conversion of the nonlinear atoms).
+/// Contracts `x` with `linear` (outward-rounded); `false` if it became
+/// empty, so that no point of `x` satisfies every atom.
+fn contract(linear: &[LinearAtom], x: &mut [Interval]) -> bool {
+    for _ in 0..2 {
+        for a in linear {
+            for (k, (i, ci)) in a.coefficients.iter().enumerate() {
+                // ci * x_i REL -(constant + Σ_{j≠i} c_j x_j)
+                let mut rest = a.constant;
+                for (m, (j, cj)) in a.coefficients.iter().enumerate() {
+                    if m != k {
+                        rest = rest.add(cj.mul(x[*j]));
+                    }
+                }
+                let bound = rest.neg().div(*ci);
+                if bound == Interval::ENTIRE {
+                    continue;
+                }
+                let positive = ci.lo > 0.0;
+                let (upper, lower) = match (a.rel, positive) {
+                    (Rel::Le | Rel::Lt, true) | (Rel::Ge | Rel::Gt, false) => {
+                        (Some(bound.hi), None)
+                    }
+                    (Rel::Ge | Rel::Gt, true) | (Rel::Le | Rel::Lt, false) => {
+                        (None, Some(bound.lo))
+                    }
+                    (Rel::Eq, _) => (Some(bound.hi), Some(bound.lo)),
+                    (Rel::Ne, _) => (None, None),
+                };
+                let mut v = x[*i];
+                if let Some(u) = upper {
+                    v.hi = v.hi.min(u);
+                }
+                if let Some(l) = lower {
+                    v.lo = v.lo.max(l);
+                }
+                if v.lo > v.hi {
+                    return false;
+                }
+                x[*i] = v;
+            }
+        }
+    }
+    true
+}
+
 fn maybe_linear(e: &sx::Expr) -> bool {
     match e {
         sx::Expr::Const(_) | sx::Expr::Var(_) | sx::Expr::Coef(_) => true,
@@ -696,5 +835,71 @@ pub fn side(bounds: &Option<(Rational, Rational)>) -> Interval {
     match bounds {
         Some((lo, hi)) => Interval::from_rational(lo).hull(&Interval::from_rational(hi)),
         None => Interval::ENTIRE,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::symbolic::rational::ratio;
+
+    fn vars() -> Vec<String> {
+        vec!["x".into(), "y".into()]
+    }
+
+    #[test]
+    fn linear_atoms_read_directly_match_the_expanded_polynomial() {
+        let (x, y) = (sx::var("x"), sx::var("y"));
+        // 2 (x - 1/3) + 3 y <= 1/7 - y, and -(x) >= 5/4 * (y + 2)
+        let atoms: Vec<Atom> = vec![
+            (
+                sx::add([
+                    sx::mul([sx::int(2), sx::sub(x.clone(), sx::constant(ratio(1, 3)))]),
+                    sx::mul([sx::int(3), y.clone()]),
+                ]),
+                Rel::Le,
+                sx::sub(sx::constant(ratio(1, 7)), y.clone()),
+            ),
+            (
+                sx::neg(x.clone()),
+                Rel::Ge,
+                sx::mul([sx::constant(ratio(5, 4)), sx::add([y, sx::int(2)])]),
+            ),
+        ];
+        let names = ["x", "y"];
+        for atom in &atoms {
+            let p = prepare(atom, &vars());
+            let expected =
+                poly::to_polynomial(&sx::sub(atom.0.clone(), atom.2.clone()), &names).unwrap();
+            assert_eq!(p.linear.as_ref(), Some(&expected));
+            assert_eq!(poly::to_polynomial(&p.g, &names).as_ref(), Some(&expected));
+            for (g, v) in p.gradient.iter().zip(names) {
+                assert_eq!(*g, sx::expand(&sx::diff(&p.g, v)));
+            }
+        }
+    }
+
+    #[test]
+    fn linear_atoms_that_empty_the_domain_prove_at_once_and_others_still_search() {
+        let x = sx::var("x");
+        let budget = Budget {
+            deadline: Instant::now() + std::time::Duration::from_secs(5),
+            max_boxes: 100_000,
+            delta: 1e-9,
+        };
+        let domain = vec![Interval::new(0.0, 1.0), Interval::new(0.0, 1.0)];
+        let square = (sx::pow(x.clone(), sx::int(2)), Rel::Le, sx::constant(ratio(3, 10)));
+        // x >= 5 outside [0, 1]: no solution.
+        let far = [(x.clone(), Rel::Ge, sx::int(5)), square.clone()];
+        let q = BoxQuery::new(&far, &vars(), domain.clone()).unwrap();
+        assert!(q.infeasible);
+        assert_eq!(q.decide(&budget), Outcome::Proved);
+        // x >= 1/2 and x^2 <= 3/10: solutions in [0.5, 0.547].
+        let near = [(x, Rel::Ge, sx::constant(ratio(1, 2))), square];
+        let q = BoxQuery::new(&near, &vars(), domain).unwrap();
+        match q.decide(&budget) {
+            Outcome::Counterexample(c) => assert!(c.point[0] >= 0.5 && c.point[0] <= 0.548),
+            other => panic!("expected a counterexample, got {other:?}"),
+        }
     }
 }
