@@ -115,8 +115,10 @@ pub struct Proposals {
     /// Apply a step only when a candidate of the next step, from the end
     /// of this one, is certified too.
     pub lookahead: bool,
-    /// At most this many candidates are certified per step (in rank
-    /// order), and per lookahead.
+    /// The first this many candidates are certified per step (in rank
+    /// order) before the best is repaired, and at most this many per
+    /// lookahead; the rest of a step's candidates are tried only when none
+    /// of these is certified with a certified next step.
     pub attempts: usize,
 }
 

@@ -888,7 +888,11 @@ mod tests {
             delta: 1e-9,
         };
         let domain = vec![Interval::new(0.0, 1.0), Interval::new(0.0, 1.0)];
-        let square = (sx::pow(x.clone(), sx::int(2)), Rel::Le, sx::constant(ratio(3, 10)));
+        let square = (
+            sx::pow(x.clone(), sx::int(2)),
+            Rel::Le,
+            sx::constant(ratio(3, 10)),
+        );
         // x >= 5 outside [0, 1]: no solution.
         let far = [(x.clone(), Rel::Ge, sx::int(5)), square.clone()];
         let q = BoxQuery::new(&far, &vars(), domain.clone()).unwrap();
