@@ -2,6 +2,8 @@
 
 use std::process::{Command, Stdio};
 
+mod common;
+
 /// A reader that goes away (`reachbc ... | head`) is not an error: the
 /// output is dropped quietly, with no panic and the command's own exit code.
 #[test]
@@ -31,8 +33,7 @@ fn a_closed_stdout_is_not_a_panic() {
 /// located message, never read as a different instance.
 #[test]
 fn certificate_files_with_mistyped_fields_are_refused() {
-    let dir = std::env::temp_dir().join(format!("reachbc-cert-types-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("cert-types");
     for (name, body, says) in [
         (
             "mode",
@@ -152,8 +153,7 @@ fn failures_say_why() {
 /// and a picture.
 #[test]
 fn reach_gives_a_certified_reach_set_for_every_bundled_spec() {
-    let dir = std::env::temp_dir().join(format!("reachbc-reach-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("reach");
     for (spec, problem) in [
         ("spec/car.yaml", "step"),
         ("spec/linear_complex.yaml", "reach"),
@@ -199,8 +199,7 @@ fn reach_gives_a_certified_reach_set_for_every_bundled_spec() {
 /// refused (exit 2) and left as it was.
 #[test]
 fn reach_writes_its_results_to_a_directory_it_owns() {
-    let dir = std::env::temp_dir().join(format!("reachbc-reach-out-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::temp_dir("reach-out");
     let out = dir.join("lc");
     let run = |target: &std::path::Path| {
         Command::new(env!("CARGO_BIN_EXE_reachbc"))
@@ -277,8 +276,7 @@ fn reach_writes_its_results_to_a_directory_it_owns() {
 /// integrator's domain box, and the record re-verifies from its file.
 #[test]
 fn certify_on_the_declared_region_is_re_proved_from_its_file() {
-    let dir = std::env::temp_dir().join(format!("reachbc-certify-declared-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("certify-declared");
     let run = |args: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_reachbc"))
             .current_dir(env!("CARGO_MANIFEST_DIR"))

@@ -128,8 +128,7 @@ fn a_declared_working_region_is_used_as_it_is() {
         assert!((1.25..=1.25 + 1e-12).contains(&b), "{r}");
     }
     assert_eq!(v["guarantee"]["kind"], "all-time");
-    let dir = std::env::temp_dir().join(format!("reachbc-declared-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("declared");
     let file = dir.join("cert.json");
     std::fs::write(&file, v.to_string()).unwrap();
     let (code, w) = reachbc(&[
@@ -168,8 +167,7 @@ fn vacuous_looking_results_say_so() {
             "    initial: init\n    working_region: hull\n",
             "    initial: init\n    unsafe: far\n    working_region: hull\n",
         );
-    let dir = std::env::temp_dir().join(format!("reachbc-vacuity-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("vacuity");
     let path = dir.join("far.yaml");
     std::fs::write(&path, far).unwrap();
     let (code, v) = reachbc(&["synth", path.to_str().unwrap(), "-p", "reach_hull"]);

@@ -525,8 +525,7 @@ fn a_minimum_flow_margin_escalates_the_bloat_to_robust_certificates() {
 /// cannot be certified), and `verify --dataset` proves the others again.
 #[test]
 fn a_dataset_on_the_declared_region_is_certified_there() {
-    let dir = std::env::temp_dir().join(format!("reachbc-dataset-declared-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::temp_dir("dataset-declared");
     let out = dir.join("declared.jsonl");
     let _ = std::fs::remove_file(&out);
     let out_s = out.to_str().unwrap();
