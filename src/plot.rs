@@ -325,12 +325,8 @@ where
             .draw_series(cells.into_iter().map(|r| Rectangle::new(r, color.filled())))
             .map_err(e)?;
         if text {
-            s.label("working region Xb").legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 20, y + 5)],
-                    RGBColor(215, 218, 213).filled(),
-                )
-            });
+            s.label("working region Xb")
+                .legend(swatch(RGBColor(215, 218, 213).filled()));
         }
     }
     if let Some(p) = bloated.as_ref().filter(|_| plot.region_set.is_none()) {
@@ -341,12 +337,8 @@ where
             )))
             .map_err(e)?;
         if text {
-            s.label("working region Xb").legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 20, y + 5)],
-                    RGBColor(215, 218, 213).filled(),
-                )
-            });
+            s.label("working region Xb")
+                .legend(swatch(RGBColor(215, 218, 213).filled()));
         }
         chart
             .draw_series(std::iter::once(PathElement::new(
@@ -381,9 +373,7 @@ where
             .draw_series(cells.into_iter().map(|r| Rectangle::new(r, color.filled())))
             .map_err(e)?;
         if text {
-            s.label("unsafe set Xu").legend(move |(x, y)| {
-                Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled())
-            });
+            s.label("unsafe set Xu").legend(swatch(color.filled()));
         }
     }
     if let (Some(ls), Some(xb)) = (&plot.level_set, plot.bloated) {
@@ -399,9 +389,7 @@ where
             .map_err(e)?;
         if text {
             s.label("certified reach set bound {B <= 0} ∩ Xb")
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled())
-                });
+                .legend(swatch(color.filled()));
         }
     }
     let green = RGBColor(126, 211, 33).mix(0.55);
@@ -418,12 +406,8 @@ where
             .map_err(e)?,
     };
     if text {
-        s.label("initial set X0").legend(|(x, y)| {
-            Rectangle::new(
-                [(x, y - 5), (x + 20, y + 5)],
-                RGBColor(126, 211, 33).filled(),
-            )
-        });
+        s.label("initial set X0")
+            .legend(swatch(RGBColor(126, 211, 33).filled()));
     }
     for (k, t) in plot.traces.iter().enumerate() {
         let pts: Vec<(f64, f64)> = (0..t.len())
@@ -489,6 +473,11 @@ pub fn write_curve(
         ),
     }
     .map_err(PlotError::Draw)
+}
+
+/// A legend entry's colour swatch: a 20 × 10 box at the entry's point.
+fn swatch(style: ShapeStyle) -> impl Fn((i32, i32)) -> Rectangle<(i32, i32)> {
+    move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], style)
 }
 
 /// A polygon's outline: its vertices with the first repeated at the end.
@@ -779,9 +768,7 @@ where
             .draw_series(std::iter::once(Rectangle::new(*r, RED.mix(0.45).filled())))
             .map_err(e)?;
         if text && k == 0 {
-            s.label("obstacles").legend(|(x, y)| {
-                Rectangle::new([(x, y - 5), (x + 20, y + 5)], RED.mix(0.45).filled())
-            });
+            s.label("obstacles").legend(swatch(RED.mix(0.45).filled()));
         }
     }
     if let Some(r) = plot.target {
@@ -792,12 +779,8 @@ where
             )))
             .map_err(e)?;
         if text {
-            s.label("target").legend(|(x, y)| {
-                Rectangle::new(
-                    [(x, y - 5), (x + 20, y + 5)],
-                    RGBColor(126, 211, 33).filled(),
-                )
-            });
+            s.label("target")
+                .legend(swatch(RGBColor(126, 211, 33).filled()));
         }
     }
     let grey = RGBColor(150, 150, 150);
@@ -860,9 +843,7 @@ where
         if text && !reach_labelled {
             reach_labelled = true;
             s.label("certified reach sets {B <= 0} ∩ Xb (projected)")
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], reach_blue.mix(0.35).filled())
-                });
+                .legend(swatch(reach_blue.mix(0.35).filled()));
         }
     }
     let blue = RGBColor(70, 110, 220);
@@ -880,9 +861,7 @@ where
         if text && !labelled {
             labelled = true;
             s.label("validated enclosure (sound horizon)")
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 20, y + 5)], blue.stroke_width(1))
-                });
+                .legend(swatch(blue.stroke_width(1)));
         }
     }
     if let Some(route) = &plot.route {

@@ -270,12 +270,12 @@ impl BarrierModel {
 
     /// `B(c, x)` for concrete coefficients `c`.
     pub fn barrier(&self, c: &[Rational]) -> Expr {
-        combine_expanded(&self.basis, c)
+        combine(&self.basis, c)
     }
 
     /// `∇B·f` for concrete coefficients `c`.
     pub fn lie(&self, c: &[Rational]) -> Expr {
-        combine_expanded(&self.lie_basis, c)
+        combine(&self.lie_basis, c)
     }
 
     /// Whether every condition is polynomial (no functions in the field).
@@ -284,11 +284,13 @@ impl BarrierModel {
     }
 }
 
-/// [`combine`] for a basis of expanded expressions (a model's monomials
-/// and Lie derivatives are): each element's terms scaled and collected,
-/// which is what expanding the sum does, without expanding every term
-/// again (online loops combine a certificate at every step).
-fn combine_expanded(basis: &[Expr], c: &[Rational]) -> Expr {
+/// `Σ c_i m_i` over `basis`, expanded: the polynomial of coefficients `c`
+/// in a template's monomials (what [`BarrierModel::barrier`] returns).
+/// Every element of `basis` must be expanded (a model's monomials and Lie
+/// derivatives are): each one's terms are scaled and collected, which is
+/// what expanding the sum would do, without expanding every term again
+/// (online loops combine a certificate at every step).
+pub fn combine(basis: &[Expr], c: &[Rational]) -> Expr {
     sx::add(
         basis
             .iter()
@@ -306,22 +308,21 @@ fn combine_expanded(basis: &[Expr], c: &[Rational]) -> Expr {
     )
 }
 
-/// `Σ c_i m_i` over `basis`, expanded: the polynomial of coefficients `c`
-/// in a template's monomials (what [`BarrierModel::barrier`] returns).
-pub fn combine(basis: &[Expr], c: &[Rational]) -> Expr {
-    sx::expand(&sx::add(
-        basis
-            .iter()
-            .zip(c)
-            .map(|(m, q)| sx::mul([sx::constant(q.clone()), m.clone()]))
-            .collect::<Vec<_>>(),
-    ))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::symbolic::rational::ratio;
+
+    /// `Σ c_i m_i`, expanded as a whole: what [`combine`] must equal.
+    fn expanded_sum(basis: &[Expr], c: &[Rational]) -> Expr {
+        sx::expand(&sx::add(
+            basis
+                .iter()
+                .zip(c)
+                .map(|(m, q)| sx::mul([sx::constant(q.clone()), m.clone()]))
+                .collect::<Vec<_>>(),
+        ))
+    }
 
     #[test]
     fn combining_a_models_expanded_basis_is_expanding_the_sum() {
@@ -337,8 +338,8 @@ mod tests {
                 let c: Vec<Rational> = (0..model.coefficient_count())
                     .map(|i| ratio(i as i64 * 7 % 11 - 5, 1 << (i % 5)))
                     .collect();
-                assert_eq!(model.barrier(&c), combine(&model.basis, &c));
-                assert_eq!(model.lie(&c), combine(&model.lie_basis, &c));
+                assert_eq!(model.barrier(&c), expanded_sum(&model.basis, &c));
+                assert_eq!(model.lie(&c), expanded_sum(&model.lie_basis, &c));
             }
         }
     }

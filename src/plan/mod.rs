@@ -930,7 +930,10 @@ impl<'a> Planner<'a> {
         let centres = self.rollouts(state, &fan_inputs, 100.0)?;
         let n = self.spec.states.len();
         for ((name, u), centre) in clamped.into_iter().zip(centres) {
-            if self.path_near_obstacle(&centre) {
+            // Zero exactly where a state is in an obstacle's box (the test
+            // the second step's paths get from `path_near_obstacle`).
+            let clearance = self.path_clearance(&centre);
+            if clearance == 0.0 {
                 continue;
             }
             // Progress: the least distance to go after this step and one
@@ -941,7 +944,6 @@ impl<'a> Planner<'a> {
             } else {
                 self.two_step_to_go(&centre.last()[..n], &fan_inputs, &to_go)?
             };
-            let clearance = self.path_clearance(&centre);
             let smooth = last_inputs.map_or(0.0, |prev| {
                 u.iter()
                     .zip(prev)
