@@ -337,3 +337,46 @@ fn the_putinar_prover_alone_proves_a_quartic_certificate_and_no_mutant() {
         );
     }
 }
+
+/// The SOS learner with every Gram block of side 2 or more scaled
+/// diagonally dominant (what it falls back to when the PSD program would
+/// not end in time) still proposes only what the verifier proves: on
+/// FOSSIL's `barr_1` at degree 4 on its domain (at the higher relaxation
+/// order: the least one has no SDD candidate), its candidate is proved by
+/// the interval prover alone and by the Putinar prover, and its mutants
+/// are refuted.
+#[test]
+fn sdd_programs_propose_certificates_the_provers_confirm() {
+    let _alone = alone();
+    let spec = load("spec/benchmarks/barr_1.yaml");
+    let p = problem(&spec, "fossil_quartic");
+    let model = BarrierModel::build(&spec, p);
+    let program = reachbc::synth::sos::SosProgram::new(&spec, p, &model)
+        .unwrap()
+        .with_sdd(2)
+        .with_order(2);
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let horizon = p.horizon_seconds().unwrap();
+    let a = [0.0, 1.0, -1.0, 0.3, -0.3, 3.0, -3.0]
+        .iter()
+        .find_map(|rate| program.solve(rate / horizon, deadline).ok())
+        .map(|(a, _)| a)
+        .expect("an SDD candidate at some rate");
+    let check = |a: &[f64], solver: SolverChoice| {
+        let options = Options {
+            solver,
+            timeout: Duration::from_secs(30),
+            ..Options::default()
+        };
+        verify::verify_with(&spec, p, &model, &exact_all(a), &options).verdict
+    };
+    assert_eq!(check(&a, SolverChoice::Interval), Verdict::Valid);
+    assert_eq!(check(&a, SolverChoice::Sos), Verdict::Valid);
+    let top = a.iter().map(|c| c.abs()).sum::<f64>() * 1e3;
+    let mut raised = a.clone();
+    raised[0] += top;
+    let negated: Vec<f64> = a.iter().map(|c| -c).collect();
+    for mutant in [raised, negated] {
+        assert_eq!(check(&mutant, SolverChoice::Auto), Verdict::Invalid);
+    }
+}

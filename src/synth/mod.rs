@@ -1492,16 +1492,38 @@ impl Cegis<'_> {
         let mut program = Some(program);
         for extra in SOS_ORDERS {
             let Some(p) = program.take() else { break };
-            let p = p.with_order(extra);
-            for rate in SOS_RATES {
+            let mut p = p.with_order(extra);
+            let mut rates = SOS_RATES.to_vec();
+            let mut k = 0;
+            while let Some(&rate) = rates.get(k) {
                 if Instant::now() >= deadline {
                     return ControlFlow::Continue(());
                 }
                 let mu = rate / horizon;
-                progress.iterations += 1;
                 let t = Instant::now();
                 let solved = p.solve(mu, deadline);
                 progress.stages.learn += t.elapsed().as_secs_f64();
+                // Too large with PSD blocks: the same rate again with the
+                // large blocks SDD (and so on at the higher order).
+                let too_large = matches!(
+                    solved,
+                    Err(sos::SosFailure::TooLarge(_) | sos::SosFailure::TooSlow(..))
+                );
+                if too_large && !p.is_sdd() {
+                    p = p.with_sdd(crate::verify::sdp::SDD_FROM);
+                    // Each SDD solve takes seconds, so `μ = 0` goes last:
+                    // `-∇B·f >= t` fails for every B at a rest point of the
+                    // flow, and Xb holds one whenever trajectories from X0
+                    // settle (every bounded invariant, every hull of
+                    // converging trajectories).
+                    if let Some(zero) = rates[k..].iter().position(|&r| r == 0.0) {
+                        let r = rates.remove(k + zero);
+                        rates.push(r);
+                    }
+                    continue;
+                }
+                k += 1;
+                progress.iterations += 1;
                 let a = match solved {
                     Ok((a, _margin)) => a,
                     Err(why @ (sos::SosFailure::TooLarge(_) | sos::SosFailure::TooSlow(..))) => {

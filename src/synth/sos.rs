@@ -25,6 +25,11 @@
 //! every variable over about `[-1, 1]`). Its answer is floating point and
 //! nothing of it is trusted: the caller hands the coefficients to the sound
 //! verifier like any other candidate.
+//!
+//! A program whose PSD blocks would not be solved in the time left is
+//! solved with its large blocks scaled diagonally dominant (see
+//! [`SosProgram::with_sdd`]): one solve per rate (the widest margin), and
+//! the rate 0 last.
 
 use crate::ir::{Problem, Spec};
 use crate::model::BarrierModel;
@@ -131,6 +136,9 @@ pub struct SosProgram {
     /// Degree added to every identity above the least its terms need (see
     /// [`SosProgram::with_order`]).
     extra: u32,
+    /// Gram blocks of this side or more are scaled diagonally dominant
+    /// (see [`SosProgram::with_sdd`]).
+    sdd_from: usize,
 }
 
 /// The names `B` and `∇B·f` stand under in the condition formulas this
@@ -233,6 +241,7 @@ impl SosProgram {
             means,
             to_original,
             extra: 0,
+            sdd_from: usize::MAX,
         })
     }
 
@@ -246,12 +255,27 @@ impl SosProgram {
         self
     }
 
+    /// The same program with Gram blocks of side `from` or more scaled
+    /// diagonally dominant: a smaller cone than the PSD one (some
+    /// certificates are lost) whose solve grows far slower with the
+    /// blocks' size; for programs whose PSD form would not end in time.
+    pub fn with_sdd(mut self, from: usize) -> SosProgram {
+        self.sdd_from = from;
+        self
+    }
+
+    /// Whether some Gram blocks are scaled diagonally dominant.
+    pub fn is_sdd(&self) -> bool {
+        self.sdd_from != usize::MAX
+    }
+
     /// The program's constraints at decay rate `mu`: one identity per
     /// disjunct, `|b_i| <= 1` and `t <= 1` (column `nb` is `t`).
     fn program(&self, mu: f64) -> Builder {
         let nb = self.basis.len();
         let mut p = Builder::new(nb + 1);
         p.extra = self.extra;
+        p.sdd_from = self.sdd_from;
         let t = nb;
         let b_poly: Vec<(Vec<u32>, Lin)> = self
             .basis
@@ -313,6 +337,12 @@ impl SosProgram {
                 margin
             };
             return Err(SosFailure::NoMargin(margin));
+        }
+        // An SDD program is one whose solves take seconds: the widest
+        // margin is the candidate (the surest to verify), without a second
+        // solve for a tighter reach set.
+        if self.is_sdd() {
+            return Ok((self.original(&widest[..nb]), margin));
         }
         let mut p = program;
         p.nonnegative(vec![(t, 1.0)], -KEPT_MARGIN * margin);

@@ -26,6 +26,14 @@
 //! positive definite exactly (all leading principal minors positive, by
 //! fraction-free elimination over the integers). Only then is the disjunct
 //! proved empty.
+//!
+//! Where the program with dense PSD blocks would not end in time (an
+//! 84 × 84 Gram block in 6 variables at degree 6), the large blocks are
+//! scaled diagonally dominant instead (see [`super::sdp::SDD_FROM`]): each
+//! a sum of PSD 2 × 2 parts, one per pair of monomials, which the solver
+//! handles as small second-order cones. Their exact check is
+//! [`sdd_definite`]: the rounded parts, each shown PSD exactly, plus a
+//! positive diagonal make up the projected Gram matrix.
 
 use super::sdp::{Builder, Multiplier, Poly, SdpError};
 use crate::exec::interval::Interval;
@@ -230,7 +238,14 @@ fn refute(set: &Constraints, n: usize, deadline: Instant) -> Result<(), String> 
     }
     let mut why = String::new();
     for extra in ORDERS {
-        let found = match search(set, n, extra, deadline) {
+        // PSD blocks first; SDD ones where those would not end in time.
+        let found = match search(set, n, extra, usize::MAX, deadline) {
+            Err(Search::Larger(_) | Search::Stop(_)) => {
+                search(set, n, extra, super::sdp::SDD_FROM, deadline)
+            }
+            other => other,
+        };
+        let found = match found {
             Ok(found) => found,
             Err(Search::Stop(e)) => return Err(e),
             Err(Search::Larger(e)) => {
@@ -268,9 +283,16 @@ enum Search {
     Stop(String),
 }
 
-/// Solves the identity's program at relaxation order `extra` by
+/// Solves the identity's program at relaxation order `extra`, with Gram
+/// blocks of side `sdd_from` or more scaled diagonally dominant, by
 /// `deadline`: the floating solution with a positive shift.
-fn search(set: &Constraints, n: usize, extra: u32, deadline: Instant) -> Result<Found, Search> {
+fn search(
+    set: &Constraints,
+    n: usize,
+    extra: u32,
+    sdd_from: usize,
+    deadline: Instant,
+) -> Result<Found, Search> {
     let left = deadline
         .saturating_duration_since(Instant::now())
         .as_secs_f64();
@@ -286,6 +308,7 @@ fn search(set: &Constraints, n: usize, extra: u32, deadline: Instant) -> Result<
     let mut program = Builder::new(1);
     program.shift = Some(0);
     program.extra = extra;
+    program.sdd_from = sdd_from;
     let identity = program.identity(n, Vec::new(), &ineq, &eq);
     program.bound_diagonals(1.0);
     program.nonnegative(vec![(0, -1.0)], 1.0);
@@ -344,7 +367,7 @@ fn check(set: &Constraints, n: usize, found: &Found, deadline: Instant) -> Resul
             Multiplier::Gram(b) => {
                 let block = &blocks[*b];
                 let q = rounded(&block.gram(x, shift));
-                if !positive_definite(&q) {
+                if !definite(block, &q, x) {
                     return Err(
                         "a multiplier's rounded Gram matrix is not positive definite".into(),
                     );
@@ -373,7 +396,7 @@ fn check(set: &Constraints, n: usize, found: &Found, deadline: Instant) -> Resul
     if late() {
         return Err("out of time in the exact check".into());
     }
-    if !positive_definite(&q0) {
+    if !definite(block, &q0, x) {
         return Err("s_0's Gram matrix is not positive definite after the exact projection".into());
     }
     Ok(())
@@ -443,6 +466,50 @@ fn project(q: &mut [Vec<Rational>], z: &[Vec<u32>], target: &Polynomial) -> Resu
         }
     }
     Ok(())
+}
+
+/// Whether the exact Gram matrix `q` of `block` is positive definite: by
+/// Sylvester's criterion for a PSD block, by [`sdd_definite`] with the
+/// solver's parts `x` for an SDD one.
+fn definite(block: &super::sdp::Block, q: &[Vec<Rational>], x: &[f64]) -> bool {
+    match block.pairs {
+        None => positive_definite(q),
+        Some(start) => {
+            let parts: Vec<(Rational, Rational)> = (0..q.len() * q.len().saturating_sub(1) / 2)
+                .map(|p| (grid(x[start + 2 * p]), grid(x[start + 2 * p + 1])))
+                .collect();
+            sdd_definite(q, &parts)
+        }
+    }
+}
+
+/// Whether the symmetric rational matrix `q` is shown positive definite
+/// as `Σ_p M_p + D`: one 2 × 2 matrix `M_p = (d_p, q_ij; q_ij, e_p)` per
+/// pair `p = (i, j)`, `i < j` (in [`super::sdp::pairs`]' order, `parts`
+/// giving `(d_p, e_p)`, the solver's values rounded), each PSD
+/// (`d, e >= 0`, `d e >= q_ij²`), and `D` diagonal and positive. Row `i`'s
+/// slack `r_i = q_ii - Σ` of its parts must be positive: half of it stays
+/// on `D`, half is spread over the row's parts (which only helps them).
+/// Everything in exact arithmetic.
+fn sdd_definite(q: &[Vec<Rational>], parts: &[(Rational, Rational)]) -> bool {
+    let n = q.len();
+    if n == 1 {
+        return q[0][0].is_positive();
+    }
+    let mut slack: Vec<Rational> = (0..n).map(|i| q[i][i].clone()).collect();
+    for ((i, j), (d, e)) in super::sdp::pairs(n).zip(parts) {
+        slack[i] -= d;
+        slack[j] -= e;
+    }
+    if slack.iter().any(|r| !r.is_positive()) {
+        return false;
+    }
+    let spread = Rational::from_integer(BigInt::from(2 * (n - 1)));
+    let extra: Vec<Rational> = slack.iter().map(|r| r / &spread).collect();
+    super::sdp::pairs(n).zip(parts).all(|((i, j), (d, e))| {
+        let (d, e) = (d + &extra[i], e + &extra[j]);
+        !d.is_negative() && !e.is_negative() && &d * &e >= &q[i][j] * &q[i][j]
+    })
 }
 
 /// Whether a symmetric rational matrix is positive definite: every leading
@@ -616,11 +683,81 @@ mod tests {
         };
         let soon = Instant::now() + Duration::from_secs(10);
         let empty = constraints(q(3, 2));
-        let Ok(found) = search(&empty, 1, 0, soon) else {
+        let Ok(found) = search(&empty, 1, 0, usize::MAX, soon) else {
             panic!("no identity for an empty set")
         };
         assert_eq!(check(&empty, 1, &found, soon), Ok(()));
         assert!(check(&constraints(q(1, 2)), 1, &found, soon).is_err());
+    }
+
+    #[test]
+    fn sdd_parts_show_definiteness_exactly() {
+        // Diagonally dominant: one pair (1, 1) leaves slack 1 on each row.
+        let dominant = vec![vec![q(2, 1), q(1, 1)], vec![q(1, 1), q(2, 1)]];
+        assert!(sdd_definite(&dominant, &[(q(1, 1), q(1, 1))]));
+        // Definite but not diagonally dominant (1 < 2): parts 9/10 and 49/10
+        // (their product 4.41 >= 4) leave slack 1/10 on each row.
+        let scaled = vec![vec![q(1, 1), q(2, 1)], vec![q(2, 1), q(5, 1)]];
+        assert!(sdd_definite(&scaled, &[(q(9, 10), q(49, 10))]));
+        // Parts that use up a row's diagonal leave no slack: not shown.
+        assert!(!sdd_definite(&scaled, &[(q(1, 1), q(4, 1))]));
+        // Indefinite (eigenvalues 3 and -1): no parts can show it definite.
+        let indefinite = vec![vec![q(1, 1), q(2, 1)], vec![q(2, 1), q(1, 1)]];
+        for parts in [
+            (q(1, 2), q(1, 2)),
+            (q(99, 100), q(99, 100)),
+            (q(0, 1), q(0, 1)),
+        ] {
+            assert!(!sdd_definite(&indefinite, &[parts]));
+        }
+        // Three by three: pairs (0,1), (0,2), (1,2) in `pairs`' order.
+        let three = vec![
+            vec![q(3, 1), q(1, 1), q(1, 1)],
+            vec![q(1, 1), q(3, 1), q(1, 1)],
+            vec![q(1, 1), q(1, 1), q(3, 1)],
+        ];
+        let one = || (q(1, 1), q(1, 1));
+        assert!(sdd_definite(&three, &[one(), one(), one()]));
+        assert!(sdd_definite(&[vec![q(1, 3)]], &[]));
+        assert!(!sdd_definite(&[vec![q(0, 1)]], &[]));
+    }
+
+    #[test]
+    fn sdd_blocks_refute_an_empty_set_and_not_a_nonempty_one() {
+        // The disc x^2 + y^2 <= 1 against x + y >= c, every Gram block of
+        // side 2 or more SDD: c = 3/2 is proved (the exact check passes on
+        // the SDD parts), c = 7/5 (the line cuts the disc) is not.
+        let disc = Polynomial::from([
+            (vec![0, 0], q(1, 1)),
+            (vec![2, 0], q(-1, 1)),
+            (vec![0, 2], q(-1, 1)),
+        ]);
+        let line = |c: Rational| {
+            Polynomial::from([
+                (vec![0, 0], -c),
+                (vec![1, 0], q(1, 1)),
+                (vec![0, 1], q(1, 1)),
+            ])
+        };
+        let set = |c: Rational| Constraints {
+            inequalities: vec![disc.clone(), line(c)],
+            ..Constraints::default()
+        };
+        let soon = Instant::now() + Duration::from_secs(10);
+        let empty = set(q(3, 2));
+        let found = match search(&empty, 2, 2, 2, soon) {
+            Ok(found) => found,
+            Err(_) => panic!("no SDD identity for an empty set"),
+        };
+        assert!(found.blocks.iter().any(|b| b.pairs.is_some()));
+        assert_eq!(check(&empty, 2, &found, soon), Ok(()));
+        let meets = set(q(7, 5));
+        let refuted = match search(&meets, 2, 2, 2, soon) {
+            Ok(found) => check(&meets, 2, &found, soon).is_ok(),
+            Err(_) => false,
+        };
+        assert!(!refuted, "a set with points was proved empty");
+        assert!(check(&meets, 2, &found, soon).is_err());
     }
 
     #[test]

@@ -19,6 +19,14 @@ use std::collections::BTreeMap;
 /// conditions of a closed-mode octagon in 4-D at degree 5 ask for 157,000.
 pub const MAX_COLUMNS: usize = 40_000;
 
+/// Gram blocks of this side or larger are scaled diagonally dominant (see
+/// [`Builder::sdd_from`]) when a program with PSD blocks would not end in
+/// time (the SOS learner and the Putinar prover both fall back to it): a
+/// weaker relaxation, tried only then. From 12, the multipliers of degree
+/// 4 in 6 variables (side 28) are SDD too; with them PSD the 6-D quartic's
+/// flow program took four times as long as with them SDD.
+pub const SDD_FROM: usize = 12;
+
 /// The solver's speed in [`Builder::estimated_seconds`]: 12 Gflop/s in an
 /// optimised build (faer's supernodal factorisation; the 8-D quadratic's
 /// flow program, estimated at 2.8 s, solves in 1.1-1.6 s); a 36th of it
@@ -65,8 +73,9 @@ pub enum SdpError {
     Failed(String),
 }
 
-/// One PSD block: the Gram matrix `Q` of `z^T Q z` over the monomials
-/// `basis`, its upper triangle stored column by column from `first`.
+/// One Gram block: the Gram matrix `Q` of `z^T Q z` over the monomials
+/// `basis`, its upper triangle stored column by column from `first`, and
+/// how `Q` is kept positive semidefinite.
 #[derive(Clone, Debug)]
 pub struct Block {
     /// The monomials `z`.
@@ -74,6 +83,23 @@ pub struct Block {
     /// The column of `Q[0][0]`; `Q[i][j]` (`i <= j`) is at
     /// `first + j (j + 1) / 2 + i`.
     pub first: usize,
+    /// `None`: `Q` in the PSD cone. `Some(k)`: `Q` scaled diagonally
+    /// dominant, a sum of one PSD 2 × 2 matrix per pair `i < j` (entries
+    /// `(d, Q[i][j]; Q[i][j], e)` placed at rows and columns `i`, `j`), with
+    /// `d` and `e` of the `p`-th pair (see [`pairs`]) at columns `k + 2p`
+    /// and `k + 2p + 1`, and `Q[i][i]` the sum of its row's parts.
+    pub pairs: Option<usize>,
+}
+
+/// The pairs `(i, j)`, `i < j`, of a block of side `size`, in the order of
+/// [`Block::pairs`]' columns.
+pub fn pairs(size: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..size).flat_map(move |j| (0..j).map(move |i| (i, j)))
+}
+
+/// The column of `Q[i][j]` (`i <= j`) of a block starting at `first`.
+pub fn entry(first: usize, i: usize, j: usize) -> usize {
+    first + j * (j + 1) / 2 + i
 }
 
 impl Block {
@@ -84,7 +110,7 @@ impl Block {
         let mut q = vec![vec![0.0; s]; s];
         for j in 0..s {
             for i in 0..=j {
-                let v = x[self.first + j * (j + 1) / 2 + i];
+                let v = x[entry(self.first, i, j)];
                 q[i][j] = v;
                 q[j][i] = v;
             }
@@ -141,6 +167,13 @@ pub struct Builder {
     /// positive `s` keeps them all strictly definite (what an exact check
     /// after rounding needs).
     pub shift: Option<usize>,
+    /// Gram blocks of this side or larger are scaled diagonally dominant
+    /// (SDD) instead of PSD: a subset of the PSD cone (so every identity
+    /// found still holds), whose second-order cones of three entries cost
+    /// the solver little where a dense PSD block of side `s` costs it
+    /// about `(s²/2)³` flops per iteration. `usize::MAX` (the default):
+    /// every block PSD.
+    pub sdd_from: usize,
 }
 
 impl Builder {
@@ -153,6 +186,7 @@ impl Builder {
             blocks: Vec::new(),
             extra: 0,
             shift: None,
+            sdd_from: usize::MAX,
         }
     }
 
@@ -168,7 +202,7 @@ impl Builder {
         let rows: Vec<(Lin, f64)> = self
             .blocks
             .iter()
-            .flat_map(|b| (0..b.basis.len()).map(|j| b.first + j * (j + 1) / 2 + j))
+            .flat_map(|b| (0..b.basis.len()).map(|j| entry(b.first, j, j)))
             .map(|col| (vec![(col, -1.0)], limit))
             .collect();
         self.nonneg.extend(rows);
@@ -196,8 +230,27 @@ impl Builder {
                 k += 1;
             }
         }
-        self.blocks.push(Block { basis: z, first });
+        let pairs = (size >= self.sdd_from.max(2)).then(|| self.sdd_parts(first, size));
+        self.blocks.push(Block {
+            basis: z,
+            first,
+            pairs,
+        });
         (self.blocks.len() - 1, acc.into_iter().collect())
+    }
+
+    /// The columns of an SDD block's parts (two per pair, from the returned
+    /// column) and the rows `Q[i][i] = Σ` of row `i`'s parts.
+    fn sdd_parts(&mut self, first: usize, size: usize) -> usize {
+        let start = self.columns;
+        let mut diagonal: Vec<Lin> = (0..size).map(|i| vec![(entry(first, i, i), 1.0)]).collect();
+        for (p, (i, j)) in pairs(size).enumerate() {
+            diagonal[i].push((start + 2 * p, -1.0));
+            diagonal[j].push((start + 2 * p + 1, -1.0));
+        }
+        self.columns += size * (size - 1);
+        self.zero.extend(diagonal.into_iter().map(|lin| (lin, 0.0)));
+        start
     }
 
     /// A non-negative constant multiplier: one new column, `>= 0`.
@@ -293,10 +346,12 @@ impl Builder {
     /// limit only between iterations, and one iteration of a large program
     /// runs for seconds, so a program that cannot end in time is not
     /// started.
+    /// SDD blocks are not counted: their cones are of side 3.
     pub fn estimated_seconds(&self) -> f64 {
         let flops: f64 = self
             .blocks
             .iter()
+            .filter(|b| b.pairs.is_none())
             .map(|b| b.basis.len())
             .map(|size| (size * (size + 1) / 2) as f64)
             .map(|m| m * m * m)
@@ -339,26 +394,40 @@ impl Builder {
             row += 1;
         }
         let sqrt2 = std::f64::consts::SQRT_2;
-        for block in &self.blocks {
-            let mut k = block.first;
-            for j in 0..block.basis.len() {
-                for i in 0..=j {
-                    triplets.push((row, k, if i == j { -1.0 } else { -sqrt2 }));
-                    b.push(0.0);
-                    row += 1;
-                    k += 1;
-                }
-            }
-        }
         let mut cones: Vec<SupportedConeT<f64>> = vec![
             SupportedConeT::ZeroConeT(self.zero.len()),
             SupportedConeT::NonnegativeConeT(self.nonneg.len()),
         ];
-        cones.extend(
-            self.blocks
-                .iter()
-                .map(|b| SupportedConeT::PSDTriangleConeT(b.basis.len())),
-        );
+        for block in &self.blocks {
+            let size = block.basis.len();
+            match block.pairs {
+                None => {
+                    let mut k = block.first;
+                    for j in 0..size {
+                        for i in 0..=j {
+                            triplets.push((row, k, if i == j { -1.0 } else { -sqrt2 }));
+                            b.push(0.0);
+                            row += 1;
+                            k += 1;
+                        }
+                    }
+                    cones.push(SupportedConeT::PSDTriangleConeT(size));
+                }
+                // `(d, q; q, e)` PSD exactly when `d + e >= |(d - e, 2q)|`.
+                Some(start) => {
+                    for (p, (i, j)) in pairs(size).enumerate() {
+                        let (d, e, q) =
+                            (start + 2 * p, start + 2 * p + 1, entry(block.first, i, j));
+                        triplets.extend([(row, d, -1.0), (row, e, -1.0)]);
+                        triplets.extend([(row + 1, d, -1.0), (row + 1, e, 1.0)]);
+                        triplets.push((row + 2, q, -2.0));
+                        b.extend([0.0; 3]);
+                        row += 3;
+                        cones.push(SupportedConeT::SecondOrderConeT(3));
+                    }
+                }
+            }
+        }
         let a = csc(row, self.columns, triplets);
         let p = CscMatrix::<f64>::zeros((self.columns, self.columns));
         let settings = DefaultSettingsBuilder::default()
@@ -469,6 +538,73 @@ mod tests {
         // Q = [[1, 2], [2, 3]] stored as Q00, Q01, Q11.
         let q = block.gram(&[1.0, 2.0, 3.0], 0.5);
         assert_eq!(q, vec![vec![1.5, 2.0], vec![2.0, 3.5]]);
+    }
+
+    /// SDD blocks are a subset of the PSD cone: `max t` with
+    /// `x^4 - 3x^2 + 2 - t` SDD over `(1, x, x^2)` is at most the SOS bound
+    /// -1/4, and every pair's part is PSD in the solution; for
+    /// `x^2 + 2x + 5 - t` (Gram `(5 - t, 1; 1, 1)`) SDD and PSD agree: 4.
+    #[test]
+    fn sdd_blocks_bound_from_below_and_their_parts_are_psd() {
+        let solve = |q: LinPoly, n: usize| {
+            let mut b = Builder::new(2);
+            b.sdd_from = 2;
+            b.identity(n, q, &[], &[]);
+            b.nonnegative(vec![(1, 1.0)], -1.0);
+            b.nonnegative(vec![(1, -1.0)], 1.0);
+            b.nonnegative(vec![(0, -1.0)], 10.0);
+            let mut objective = vec![0.0; b.columns];
+            objective[0] = -1.0;
+            let blocks = b.blocks.clone();
+            (b.solve(objective, 10.0).unwrap(), blocks)
+        };
+        let (x, blocks) = solve(
+            vec![
+                (vec![4], vec![(1, 1.0)]),
+                (vec![2], vec![(1, -3.0)]),
+                (vec![0], vec![(1, 2.0), (0, -1.0)]),
+            ],
+            1,
+        );
+        assert!(x[0] <= -0.25 + 1e-6, "t = {}", x[0]);
+        let block = &blocks[0];
+        let start = block.pairs.expect("an SDD block");
+        let size = block.basis.len();
+        for (p, (i, j)) in pairs(size).enumerate() {
+            let (d, e, q) = (
+                x[start + 2 * p],
+                x[start + 2 * p + 1],
+                x[entry(block.first, i, j)],
+            );
+            assert!(
+                d >= -1e-7 && e >= -1e-7 && d * e - q * q >= -1e-6,
+                "pair {p}"
+            );
+        }
+        for i in 0..size {
+            let parts: f64 = pairs(size)
+                .enumerate()
+                .map(|(p, (a, b))| {
+                    if a == i {
+                        x[start + 2 * p]
+                    } else if b == i {
+                        x[start + 2 * p + 1]
+                    } else {
+                        0.0
+                    }
+                })
+                .sum();
+            assert!((parts - x[entry(block.first, i, i)]).abs() < 1e-7);
+        }
+        let (x, _) = solve(
+            vec![
+                (vec![2], vec![(1, 1.0)]),
+                (vec![1], vec![(1, 2.0)]),
+                (vec![0], vec![(1, 5.0), (0, -1.0)]),
+            ],
+            1,
+        );
+        assert!((x[0] - 4.0).abs() < 1e-5, "t = {}", x[0]);
     }
 
     /// `max t` such that `x^4 - 3x^2 + 2 - t` is a sum of squares: the
