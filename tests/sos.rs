@@ -351,11 +351,11 @@ fn sdd_programs_propose_certificates_the_provers_confirm() {
     let spec = load("spec/benchmarks/barr_1.yaml");
     let p = problem(&spec, "fossil_quartic");
     let model = BarrierModel::build(&spec, p);
-    let program = reachbc::synth::sos::SosProgram::new(&spec, p, &model)
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let program = reachbc::synth::sos::SosProgram::new(&spec, p, &model, deadline)
         .unwrap()
         .with_sdd(2)
         .with_order(2);
-    let deadline = std::time::Instant::now() + Duration::from_secs(60);
     let horizon = p.horizon_seconds().unwrap();
     let a = [0.0, 1.0, -1.0, 0.3, -0.3, 3.0, -3.0]
         .iter()

@@ -1448,7 +1448,7 @@ impl Cegis<'_> {
             return ControlFlow::Continue(());
         }
         let t = Instant::now();
-        let program = sos::SosProgram::new(target.spec, target.problem, &self.model);
+        let program = sos::SosProgram::new(target.spec, target.problem, &self.model, self.deadline);
         progress.stages.learn += t.elapsed().as_secs_f64();
         progress.sos_seconds += t.elapsed().as_secs_f64();
         let program = match program {

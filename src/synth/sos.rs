@@ -36,7 +36,7 @@ use crate::model::BarrierModel;
 use crate::model::conditions::conditions;
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
-use crate::symbolic::poly::to_polynomial;
+use crate::symbolic::poly::{affine_substitute, to_polynomial};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError};
 use std::collections::BTreeMap;
@@ -66,6 +66,10 @@ pub enum SosFailure {
     /// The solve would not end within the time left: its estimate and the
     /// seconds left.
     TooSlow(f64, f64),
+    /// The time ran out while the program was being built (the exact
+    /// expansion of many large Lie derivatives): the monomials done, of
+    /// how many.
+    OutOfTime(usize, usize),
 }
 
 impl From<SdpError> for SosFailure {
@@ -94,6 +98,10 @@ impl std::fmt::Display for SosFailure {
             SosFailure::TooLarge(n) => write!(
                 f,
                 "the SOS program has {n} unknowns, more than {MAX_COLUMNS} (a lower degree keeps it smaller)"
+            ),
+            SosFailure::OutOfTime(done, of) => write!(
+                f,
+                "the time ran out while the SOS program was built ({done} of {of} Lie derivatives expanded)"
             ),
         }
     }
@@ -148,8 +156,14 @@ const L_NAME: &str = "\u{1}L";
 
 impl SosProgram {
     /// The program of `problem` (its region, sets and mode as given: the
-    /// problem the verifier will be asked about) for the model `model`.
-    pub fn new(spec: &Spec, problem: &Problem, model: &BarrierModel) -> Result<Self, SosFailure> {
+    /// problem the verifier will be asked about) for the model `model`,
+    /// built by `deadline`.
+    pub fn new(
+        spec: &Spec,
+        problem: &Problem,
+        model: &BarrierModel,
+        deadline: Instant,
+    ) -> Result<Self, SosFailure> {
         if !model.is_polynomial() {
             return Err(SosFailure::NotApplicable(
                 "the vector field is not polynomial".into(),
@@ -160,21 +174,19 @@ impl SosProgram {
         let n = names.len();
         let scale = scaling(spec, problem, model);
         let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+        // Expanded in the original variables, then moved to the scaled ones
+        // polynomial by polynomial (the same exact result as substituting
+        // into the expression first, whose expansion took seconds per Lie
+        // derivative of a sextic in 6 states).
         let to_scaled = |e: &Expr| -> Option<Poly> {
-            let e = e.substitute(&|name| {
-                let i = names.iter().position(|v| v == name)?;
-                let (c, h) = &scale[i];
-                Some(sx::add([
-                    sx::constant(c.clone()),
-                    sx::mul([sx::constant(h.clone()), sx::var(name)]),
-                ]))
-            });
-            to_polynomial(&e, &vars).map(|p| {
-                p.into_iter()
+            let p = to_polynomial(e, &vars)?;
+            Some(
+                affine_substitute(&p, &scale)
+                    .into_iter()
                     .map(|(k, v)| (k, to_f64(&v)))
                     .filter(|(_, v)| *v != 0.0)
-                    .collect()
-            })
+                    .collect(),
+            )
         };
         // The scaled basis: m_k((x - c) / h), which spans the template's
         // polynomials (templates are graded bases, closed under affine maps).
@@ -200,16 +212,16 @@ impl SosProgram {
                 full
             })
             .collect();
-        let lie = monomials
-            .iter()
-            .map(|m| {
-                let l = crate::model::lie_derivative(m, &model.states, &model.field);
-                to_scaled(&l)
-            })
-            .collect::<Option<Vec<Poly>>>()
-            .ok_or_else(|| {
+        let mut lie = Vec::with_capacity(monomials.len());
+        for (k, m) in monomials.iter().enumerate() {
+            if Instant::now() >= deadline {
+                return Err(SosFailure::OutOfTime(k, monomials.len()));
+            }
+            let l = crate::model::lie_derivative(m, &model.states, &model.field);
+            lie.push(to_scaled(&l).ok_or_else(|| {
                 SosFailure::NotApplicable("a Lie derivative is not polynomial".into())
-            })?;
+            })?);
+        }
         let b = sx::var(B_NAME);
         let l = sx::var(L_NAME);
         let mut pieces = Vec::new();
@@ -340,7 +352,8 @@ impl SosProgram {
         }
         // An SDD program is one whose solves take seconds: the widest
         // margin is the candidate (the surest to verify), without a second
-        // solve for a tighter reach set.
+        // solve for a tighter reach set (on the 6-D quartic that solve's
+        // candidate was not proved in the time left; the widest one was).
         if self.is_sdd() {
             return Ok((self.original(&widest[..nb]), margin));
         }

@@ -27,6 +27,12 @@ pub const MAX_COLUMNS: usize = 40_000;
 /// flow program took four times as long as with them SDD.
 pub const SDD_FROM: usize = 12;
 
+/// The cost per interior-point iteration of an SDD block's unknowns in
+/// [`Builder::estimated_seconds`], in flops: the sparse factorisation of
+/// the 6-D quartic's flow program (26,800 unknowns in SDD blocks) took
+/// 75 ms an iteration, and the 4-D sextic's (32,000) 85 ms.
+const SDD_FLOPS_PER_UNKNOWN: f64 = 32e3;
+
 /// The solver's speed in [`Builder::estimated_seconds`]: 12 Gflop/s in an
 /// optimised build (faer's supernodal factorisation; the 8-D quadratic's
 /// flow program, estimated at 2.8 s, solves in 1.1-1.6 s); a 36th of it
@@ -339,22 +345,25 @@ impl Builder {
         Identity { s0, multipliers }
     }
 
-    /// A rough time for the solve: each interior-point iteration factors
-    /// a dense block of side `m = s(s+1)/2` per PSD cone of size `s`
-    /// (`m^3` flops), about 30 iterations, at 4 Gflop/s (measured on the
-    /// 7-D Laub-Loomis program: 2 s per solve). Clarabel checks its time
-    /// limit only between iterations, and one iteration of a large program
-    /// runs for seconds, so a program that cannot end in time is not
-    /// started.
-    /// SDD blocks are not counted: their cones are of side 3.
+    /// A rough time for the solve, about 30 interior-point iterations at
+    /// [`FLOPS_PER_SECOND`]: each factors a dense block of side
+    /// `m = s(s+1)/2` per PSD cone of size `s` (`m^3` flops), and an SDD
+    /// block costs [`SDD_FLOPS_PER_UNKNOWN`] per unknown (its entries and
+    /// parts). Clarabel checks its time limit only between iterations, and
+    /// one iteration of a large program runs for seconds, so a program
+    /// that cannot end in time is not started.
     pub fn estimated_seconds(&self) -> f64 {
         let flops: f64 = self
             .blocks
             .iter()
-            .filter(|b| b.pairs.is_none())
-            .map(|b| b.basis.len())
-            .map(|size| (size * (size + 1) / 2) as f64)
-            .map(|m| m * m * m)
+            .map(|b| {
+                let size = b.basis.len();
+                let m = (size * (size + 1) / 2) as f64;
+                match b.pairs {
+                    None => m * m * m,
+                    Some(_) => (m + (size * (size - 1)) as f64) * SDD_FLOPS_PER_UNKNOWN,
+                }
+            })
             .sum();
         30.0 * flops / FLOPS_PER_SECOND
     }
