@@ -281,6 +281,11 @@ pub struct PlanRun {
     pub final_state: Vec<f64>,
 }
 
+/// A ranked candidate before its last progress value: its name, inputs,
+/// cost without progress, two-step progress value and the ends of its safe
+/// second steps.
+type Scored = (String, Vec<f64>, f64, f64, Vec<Vec<f64>>);
+
 /// An attempt made by a lookahead: the state it started from, its inputs
 /// and the attempt.
 type LookedAhead = (Vec<f64>, Vec<f64>, Attempt);
@@ -288,6 +293,23 @@ type LookedAhead = (Vec<f64>, Vec<f64>, Attempt);
 /// Most step models a planner keeps (a fan's inputs repeat at every step;
 /// the base controller's do not).
 const MODEL_CACHE: usize = 256;
+
+/// The ranking's progress value of a candidate whose second step (from
+/// the fan) enters the target; one whose own step does has 0.
+const ENTERS_IN_TWO: f64 = 0.5;
+
+/// The progress value of one whose third step enters it; the others rank
+/// behind, at this plus their distance to go.
+const ENTERS_IN_THREE: f64 = 1.0;
+
+/// How many of the best-ranked candidates are ranked again by three steps
+/// (each costs a fan of coarse rollouts from [`THIRD_STEP_FROM`] ends):
+/// the first `attempts` of a step are certified from these.
+const REFINED_BY_THREE_STEPS: usize = 6;
+
+/// From how many of a candidate's best second-step ends a third step is
+/// rolled out.
+const THIRD_STEP_FROM: usize = 2;
 
 /// A box obstacle: `(state, lo, hi)` bounds.
 pub type BoxObstacle = Vec<(usize, f64, f64)>;
@@ -924,7 +946,7 @@ impl<'a> Planner<'a> {
             to_f64(&w.clearance),
             to_f64(&w.smoothness),
         );
-        let mut out: Vec<(String, Vec<f64>, f64)> = Vec::new();
+        let mut scored: Vec<Scored> = Vec::new();
         // Coarse centres (a 100th of the step) rank; the attempt simulates
         // the applied one densely.
         let centres = self.rollouts(state, &fan_inputs, 100.0)?;
@@ -939,8 +961,8 @@ impl<'a> Planner<'a> {
             // Progress: the least distance to go after this step and one
             // more from the fan (coarse rollouts), so that a step that
             // overshoots the goal or ends facing away from it ranks low.
-            let progress = if self.near_target(&centre) {
-                0.0
+            let (progress, ends) = if self.near_target(&centre) {
+                (0.0, Vec::new())
             } else {
                 self.two_step_to_go(&centre.last()[..n], &fan_inputs, &to_go)?
             };
@@ -951,8 +973,24 @@ impl<'a> Planner<'a> {
                     .map(|((a, b), r)| (a - b).abs() / r)
                     .sum()
             });
-            let cost = wp * progress + wc / clearance.max(0.05) + ws * smooth;
-            out.push((name, u, cost));
+            let rest = wc / clearance.max(0.05) + ws * smooth;
+            scored.push((name, u, rest, progress, ends));
+        }
+        // Ranked by two steps; then the first few that do not enter the
+        // target within two are ranked by three (a step can lead to a
+        // place from which the target is one turn too tight to enter: the
+        // car circles it), the others placed as not entering within three.
+        scored.sort_by(|a, b| (wp * a.3 + a.2).total_cmp(&(wp * b.3 + b.2)));
+        let mut out: Vec<(String, Vec<f64>, f64)> = Vec::with_capacity(scored.len());
+        for (k, (name, u, rest, two, ends)) in scored.into_iter().enumerate() {
+            let progress = if two <= ENTERS_IN_TWO {
+                two
+            } else if k < REFINED_BY_THREE_STEPS {
+                self.three_step_to_go(&ends, two, &fan_inputs, &to_go)?
+            } else {
+                ENTERS_IN_THREE + two
+            };
+            out.push((name, u, wp * progress + rest));
         }
         out.sort_by(|a, b| a.2.total_cmp(&b.2));
         Ok(out)
@@ -992,30 +1030,62 @@ impl<'a> Planner<'a> {
     /// of `inputs` (already clamped to the family), each simulated coarsely (RK4 at
     /// a 40th of the step) and dropped when it meets an obstacle; 0.5 for
     /// one that enters the target. Without a safe next step, the distance
-    /// from `state` plus a penalty of 10: a dead end.
+    /// from `state` plus a penalty of 10: a dead end. Also the safe steps'
+    /// end states, nearest to go first (for [`Self::three_step_to_go`]).
     fn two_step_to_go(
         &self,
         state: &[f64],
         inputs: &[Vec<f64>],
         to_go: &dyn Fn(&[f64]) -> f64,
-    ) -> Result<f64, PlanError> {
-        let mut best = f64::INFINITY;
+    ) -> Result<(f64, Vec<Vec<f64>>), PlanError> {
+        let n = self.spec.states.len();
+        let mut ends: Vec<(f64, Vec<f64>)> = Vec::new();
         for path in self.rollouts(state, inputs, 40.0)? {
             if self.path_near_obstacle(&path) {
                 continue;
             }
             let d = if self.near_target(&path) {
-                0.5
+                ENTERS_IN_TWO
             } else {
                 to_go(path.last())
             };
-            best = best.min(d);
+            ends.push((d, path.last()[..n].to_vec()));
         }
-        Ok(if best.is_finite() {
-            best
-        } else {
-            to_go(state) + 10.0
-        })
+        ends.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let best = match ends.first() {
+            Some((d, _)) => *d,
+            None => to_go(state) + 10.0,
+        };
+        Ok((best, ends.into_iter().map(|(_, x)| x).collect()))
+    }
+
+    /// The progress value of a candidate whose two steps do not enter the
+    /// target: [`ENTERS_IN_THREE`] if a third step from one of the first
+    /// [`THIRD_STEP_FROM`] of `ends` (coarse, RK4 at a 10th of the step,
+    /// safe) enters it, else that plus the least distance to go after it;
+    /// without a safe third step, that plus `two` (the two-step value).
+    fn three_step_to_go(
+        &self,
+        ends: &[Vec<f64>],
+        two: f64,
+        inputs: &[Vec<f64>],
+        to_go: &dyn Fn(&[f64]) -> f64,
+    ) -> Result<f64, PlanError> {
+        let mut best = f64::INFINITY;
+        for end in ends.iter().take(THIRD_STEP_FROM) {
+            for path in self.rollouts(end, inputs, 10.0)? {
+                if self.path_near_obstacle(&path) {
+                    continue;
+                }
+                let d = if self.near_target(&path) {
+                    0.0
+                } else {
+                    to_go(path.last())
+                };
+                best = best.min(d);
+            }
+        }
+        Ok(ENTERS_IN_THREE + if best.is_finite() { best } else { two })
     }
 
     /// Whether a state of `path` is in an obstacle component's bounding
