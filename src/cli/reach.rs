@@ -134,6 +134,14 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
 /// it is shared by the degrees it tries.
 pub const TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
 
+/// The share of `--timeout` that `reach`'s stages are planned in. Some
+/// work does not look at the clock (building a large template's model, a
+/// solver's setup), and each stage may end a little late; the rest keeps
+/// those overruns within the command's wall limit (5% over `--timeout`),
+/// which otherwise ends the run and loses the report of every stage done
+/// (a 6-D run with a 924-term degree-6 stage, at 10 s).
+const PLANNED_SHARE: f64 = 0.92;
+
 /// Highest template degree `reach` escalates to.
 const MAX_ESCALATED_DEGREE: u32 = 6;
 
@@ -162,7 +170,7 @@ struct Attempt {
 /// certificate holds on `[0, T]` with nothing assumed. A later result
 /// replaces the earlier only when it is certified. Every attempt is listed.
 fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
-    let total = a.timeout.unwrap_or(TIMEOUT);
+    let total = a.timeout.unwrap_or(TIMEOUT).mul_f64(PLANNED_SHARE);
     let start = std::time::Instant::now();
     let (mut run, mut attempts) = escalate(a, total)?;
     let until_exit = |r: &Run| {

@@ -36,9 +36,9 @@ use crate::model::BarrierModel;
 use crate::model::conditions::conditions;
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
-use crate::symbolic::poly::{affine_substitute, to_polynomial};
+use crate::symbolic::poly::{affine_substitute, basis_size, to_polynomial};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
-use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError};
+use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError, least_columns};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -172,8 +172,25 @@ impl SosProgram {
         let mut names: Vec<String> = spec.states.clone();
         names.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
         let n = names.len();
-        let scale = scaling(spec, problem, model);
         let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+        // The flow identity's `s_0` alone bounds the program's size: one
+        // the solver is not given is refused before anything is built (a
+        // large template's change of basis alone takes seconds).
+        let field_degree = model
+            .field
+            .iter()
+            .filter_map(|f| to_polynomial(f, &vars))
+            .filter_map(|p| p.keys().map(|e| e.iter().sum::<u32>()).max())
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        let template = &spec.templates[problem.template];
+        let side = basis_size(n, (template.degree + field_degree - 1).div_ceil(2));
+        let least = least_columns(side, seconds_left(deadline)?);
+        if least > MAX_COLUMNS {
+            return Err(SosFailure::TooLarge(least));
+        }
+        let scale = scaling(spec, problem, model);
         // Expanded in the original variables, then moved to the scaled ones
         // polynomial by polynomial (the same exact result as substituting
         // into the expression first, whose expansion took seconds per Lie
@@ -190,7 +207,6 @@ impl SosProgram {
         };
         // The scaled basis: m_k((x - c) / h), which spans the template's
         // polynomials (templates are graded bases, closed under affine maps).
-        let template = &spec.templates[problem.template];
         let map: Vec<(Rational, Rational)> = template
             .states
             .iter()

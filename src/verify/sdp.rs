@@ -33,6 +33,21 @@ pub const SDD_FROM: usize = 12;
 /// 75 ms an iteration, and the 4-D sextic's (32,000) 85 ms.
 const SDD_FLOPS_PER_UNKNOWN: f64 = 32e3;
 
+/// The fewest unknowns a program with a Gram block of side `side` has
+/// when `seconds` are left: the block's entries if it can be solved PSD in
+/// that time (by [`Builder::estimated_seconds`]' count), else its entries
+/// and its SDD parts. A caller can refuse a program larger than
+/// [`MAX_COLUMNS`] before building it.
+pub fn least_columns(side: usize, seconds: f64) -> usize {
+    let entries = side * (side + 1) / 2;
+    let m = entries as f64;
+    if 30.0 * m * m * m / FLOPS_PER_SECOND <= seconds || side < SDD_FROM {
+        entries
+    } else {
+        entries + side * side.saturating_sub(1)
+    }
+}
+
 /// The solver's speed in [`Builder::estimated_seconds`]: 12 Gflop/s in an
 /// optimised build (faer's supernodal factorisation; the 8-D quadratic's
 /// flow program, estimated at 2.8 s, solves in 1.1-1.6 s); a 36th of it
@@ -547,6 +562,19 @@ mod tests {
         // Q = [[1, 2], [2, 3]] stored as Q00, Q01, Q11.
         let q = block.gram(&[1.0, 2.0, 3.0], 0.5);
         assert_eq!(q, vec![vec![1.5, 2.0], vec![2.0, 3.5]]);
+    }
+
+    #[test]
+    fn least_columns_counts_sdd_parts_only_where_psd_is_too_slow() {
+        // An 84-block: 3,570 entries, about 100 s a PSD solve (optimised).
+        let entries = 84 * 85 / 2;
+        assert_eq!(least_columns(84, f64::INFINITY), entries);
+        assert_eq!(least_columns(84, 1.0), entries + 84 * 83);
+        // Below SDD_FROM the block stays PSD however slow.
+        assert_eq!(
+            least_columns(SDD_FROM - 1, 0.0),
+            SDD_FROM * (SDD_FROM - 1) / 2
+        );
     }
 
     /// SDD blocks are a subset of the PSD cone: `max t` with
