@@ -294,6 +294,9 @@ type LookedAhead = (Vec<f64>, Vec<f64>, Attempt);
 /// the base controller's do not).
 const MODEL_CACHE: usize = 256;
 
+/// The least time left in a step's budget for a CEGIS repair to start.
+const REPAIR_FLOOR: Duration = Duration::from_millis(25);
+
 /// The ranking's progress value of a candidate whose second step (from
 /// the fan) enters the target; one whose own step does has 0.
 const ENTERS_IN_TWO: f64 = 0.5;
@@ -1479,8 +1482,21 @@ impl<'a> Planner<'a> {
             }
             Err(not) => not,
         };
-        if !repair {
-            attempt.reason = Some("the prediction was not proved (no repair on this pass)".into());
+        // A repair rebuilds the step's model and basis before its first
+        // LP (2-5 ms optimised, 25-45 ms unoptimised): with less than
+        // [`REPAIR_FLOOR`] or half the budget left it could not end in
+        // time, and the step goes on to the safe controllers instead.
+        let left = step.deadline.saturating_duration_since(Instant::now());
+        let no_time = left < (self.options.budget / 2).max(REPAIR_FLOOR);
+        if !repair || no_time {
+            attempt.reason = Some(if repair {
+                format!(
+                    "the prediction was not proved, and {:.1} ms of the budget are too few to repair it",
+                    left.as_secs_f64() * 1e3
+                )
+            } else {
+                "the prediction was not proved (no repair on this pass)".into()
+            });
             attempt.report = last_report;
             attempt.times = times;
             attempt.times.total = step.start.elapsed().as_secs_f64();

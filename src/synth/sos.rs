@@ -36,7 +36,7 @@ use crate::model::BarrierModel;
 use crate::model::conditions::conditions;
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
-use crate::symbolic::poly::{affine_substitute, basis_size, to_polynomial};
+use crate::symbolic::poly::{basis_size, to_polynomial};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError, least_columns};
 use std::collections::BTreeMap;
@@ -191,19 +191,21 @@ impl SosProgram {
             return Err(SosFailure::TooLarge(least));
         }
         let scale = scaling(spec, problem, model);
-        // Expanded in the original variables, then moved to the scaled ones
-        // polynomial by polynomial (the same exact result as substituting
-        // into the expression first, whose expansion took seconds per Lie
-        // derivative of a sextic in 6 states).
         let to_scaled = |e: &Expr| -> Option<Poly> {
-            let p = to_polynomial(e, &vars)?;
-            Some(
-                affine_substitute(&p, &scale)
-                    .into_iter()
+            let e = e.substitute(&|name| {
+                let i = names.iter().position(|v| v == name)?;
+                let (c, h) = &scale[i];
+                Some(sx::add([
+                    sx::constant(c.clone()),
+                    sx::mul([sx::constant(h.clone()), sx::var(name)]),
+                ]))
+            });
+            to_polynomial(&e, &vars).map(|p| {
+                p.into_iter()
                     .map(|(k, v)| (k, to_f64(&v)))
                     .filter(|(_, v)| *v != 0.0)
-                    .collect(),
-            )
+                    .collect()
+            })
         };
         // The scaled basis: m_k((x - c) / h), which spans the template's
         // polynomials (templates are graded bases, closed under affine maps).
