@@ -1041,19 +1041,7 @@ impl<'a> Planner<'a> {
         inputs: &[Vec<f64>],
         to_go: &dyn Fn(&[f64]) -> f64,
     ) -> Result<(f64, Vec<Vec<f64>>), PlanError> {
-        let n = self.spec.states.len();
-        let mut ends: Vec<(f64, Vec<f64>)> = Vec::new();
-        for path in self.rollouts(state, inputs, 40.0)? {
-            if self.path_near_obstacle(&path) {
-                continue;
-            }
-            let d = if self.near_target(&path) {
-                ENTERS_IN_TWO
-            } else {
-                to_go(path.last())
-            };
-            ends.push((d, path.last()[..n].to_vec()));
-        }
+        let mut ends = self.safe_next_steps(state, inputs, 40.0, ENTERS_IN_TWO, to_go)?;
         ends.sort_by(|a, b| a.0.total_cmp(&b.0));
         let best = match ends.first() {
             Some((d, _)) => *d,
@@ -1076,19 +1064,39 @@ impl<'a> Planner<'a> {
     ) -> Result<f64, PlanError> {
         let mut best = f64::INFINITY;
         for end in ends.iter().take(THIRD_STEP_FROM) {
-            for path in self.rollouts(end, inputs, 10.0)? {
-                if self.path_near_obstacle(&path) {
-                    continue;
-                }
-                let d = if self.near_target(&path) {
-                    0.0
-                } else {
-                    to_go(path.last())
-                };
+            for (d, _) in self.safe_next_steps(end, inputs, 10.0, 0.0, to_go)? {
                 best = best.min(d);
             }
         }
         Ok(ENTERS_IN_THREE + if best.is_finite() { best } else { two })
+    }
+
+    /// The coarse next steps from `state` under each of `inputs` (RK4 at
+    /// `1 / substeps` of the step) that meet no obstacle, each with its
+    /// value (`enters` if it enters the target, else the distance to go
+    /// from its end) and its end state.
+    fn safe_next_steps(
+        &self,
+        state: &[f64],
+        inputs: &[Vec<f64>],
+        substeps: f64,
+        enters: f64,
+        to_go: &dyn Fn(&[f64]) -> f64,
+    ) -> Result<Vec<(f64, Vec<f64>)>, PlanError> {
+        let n = self.spec.states.len();
+        Ok(self
+            .rollouts(state, inputs, substeps)?
+            .into_iter()
+            .filter(|path| !self.path_near_obstacle(path))
+            .map(|path| {
+                let d = if self.near_target(&path) {
+                    enters
+                } else {
+                    to_go(path.last())
+                };
+                (d, path.last()[..n].to_vec())
+            })
+            .collect())
     }
 
     /// Whether a state of `path` is in an obstacle component's bounding
@@ -1489,10 +1497,12 @@ impl<'a> Planner<'a> {
         let left = step.deadline.saturating_duration_since(Instant::now());
         let no_time = left < (self.options.budget / 2).max(REPAIR_FLOOR);
         if !repair || no_time {
-            attempt.reason = Some(if repair {
+            let ms = left.as_secs_f64() * 1e3;
+            attempt.reason = Some(if repair && self.net.is_none() {
+                format!("{ms:.1} ms of the budget are too few for a synthesis")
+            } else if repair {
                 format!(
-                    "the prediction was not proved, and {:.1} ms of the budget are too few to repair it",
-                    left.as_secs_f64() * 1e3
+                    "the prediction was not proved, and {ms:.1} ms of the budget are too few to repair it"
                 )
             } else {
                 "the prediction was not proved (no repair on this pass)".into()

@@ -1447,17 +1447,8 @@ impl Cegis<'_> {
         {
             return ControlFlow::Continue(());
         }
-        // Under `auto` the SOS learner's solves have its share of the
-        // budget (counted over every bloat value); building the program
-        // may take until the synthesis' own deadline.
-        let share_end = |used: f64| match self.options.learner {
-            Learner::Auto => {
-                let share = (self.options.timeout.as_secs_f64() * SOS_SHARE - used).max(0.0);
-                self.deadline
-                    .min(Instant::now() + std::time::Duration::from_secs_f64(share))
-            }
-            _ => self.deadline,
-        };
+        // Building the program may take until the synthesis' own deadline;
+        // its solves have the SOS learner's share.
         let t = Instant::now();
         let program = sos::SosProgram::new(target.spec, target.problem, &self.model, self.deadline);
         progress.stages.learn += t.elapsed().as_secs_f64();
@@ -1471,7 +1462,17 @@ impl Cegis<'_> {
                 return ControlFlow::Continue(());
             }
         };
-        let deadline = share_end(progress.sos_seconds);
+        // Under `auto` the LP keeps most of the budget: the SOS learner's
+        // share counts over every bloat value.
+        let deadline = match self.options.learner {
+            Learner::Auto => {
+                let share = (self.options.timeout.as_secs_f64() * SOS_SHARE - progress.sos_seconds)
+                    .max(0.0);
+                self.deadline
+                    .min(Instant::now() + std::time::Duration::from_secs_f64(share))
+            }
+            _ => self.deadline,
+        };
         let started = Instant::now();
         let found = self.by_sos_until(program, deadline, target, zero_set, progress);
         progress.sos_seconds += started.elapsed().as_secs_f64();

@@ -475,7 +475,7 @@ fn definite(block: &super::sdp::Block, q: &[Vec<Rational>], x: &[f64]) -> bool {
     match block.pairs {
         None => positive_definite(q),
         Some(start) => {
-            let parts: Vec<(Rational, Rational)> = (0..q.len() * q.len().saturating_sub(1) / 2)
+            let parts: Vec<(Rational, Rational)> = (0..super::sdp::pairs(q.len()).count())
                 .map(|p| (grid(x[start + 2 * p]), grid(x[start + 2 * p + 1])))
                 .collect();
             sdd_definite(q, &parts)

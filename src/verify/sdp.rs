@@ -39,13 +39,28 @@ const SDD_FLOPS_PER_UNKNOWN: f64 = 32e3;
 /// and its SDD parts. A caller can refuse a program larger than
 /// [`MAX_COLUMNS`] before building it.
 pub fn least_columns(side: usize, seconds: f64) -> usize {
-    let entries = side * (side + 1) / 2;
-    let m = entries as f64;
-    if 30.0 * m * m * m / FLOPS_PER_SECOND <= seconds || side < SDD_FROM {
-        entries
+    if 30.0 * psd_flops(side) / FLOPS_PER_SECOND <= seconds || side < SDD_FROM {
+        entries(side)
     } else {
-        entries + side * side.saturating_sub(1)
+        entries(side) + sdd_part_columns(side)
     }
+}
+
+/// The unknowns of a Gram block of side `side`: its upper triangle.
+fn entries(side: usize) -> usize {
+    side * (side + 1) / 2
+}
+
+/// The extra unknowns of an SDD block of side `side`: two per pair.
+fn sdd_part_columns(side: usize) -> usize {
+    side * side.saturating_sub(1)
+}
+
+/// The flops of one interior-point iteration for a PSD block of side
+/// `side`: a dense factorisation of its `entries(side)` rows.
+fn psd_flops(side: usize) -> f64 {
+    let m = entries(side) as f64;
+    m * m * m
 }
 
 /// The solver's speed in [`Builder::estimated_seconds`]: 12 Gflop/s in an
@@ -235,7 +250,7 @@ impl Builder {
         let z = graded_lex_basis(n, half);
         let size = z.len();
         let first = self.columns;
-        self.columns += size * (size + 1) / 2;
+        self.columns += entries(size);
         let mut acc: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
         let mut k = first;
         for j in 0..size {
@@ -269,7 +284,7 @@ impl Builder {
             diagonal[i].push((start + 2 * p, -1.0));
             diagonal[j].push((start + 2 * p + 1, -1.0));
         }
-        self.columns += size * (size - 1);
+        self.columns += sdd_part_columns(size);
         self.zero.extend(diagonal.into_iter().map(|lin| (lin, 0.0)));
         start
     }
@@ -373,10 +388,11 @@ impl Builder {
             .iter()
             .map(|b| {
                 let size = b.basis.len();
-                let m = (size * (size + 1) / 2) as f64;
                 match b.pairs {
-                    None => m * m * m,
-                    Some(_) => (m + (size * (size - 1)) as f64) * SDD_FLOPS_PER_UNKNOWN,
+                    None => psd_flops(size),
+                    Some(_) => {
+                        (entries(size) + sdd_part_columns(size)) as f64 * SDD_FLOPS_PER_UNKNOWN
+                    }
                 }
             })
             .sum();
