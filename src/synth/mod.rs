@@ -570,7 +570,64 @@ fn sample(
     }
 }
 
-/// The LP: returns coefficients or `None` if infeasible.
+/// Why the LP learner gave no coefficients.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NoCandidate {
+    /// The LP is infeasible (or failed), or its pools were still violated
+    /// after the last round of added rows.
+    Infeasible,
+    /// No time for a solve (see [`LpClock`]), or the solve was interrupted.
+    OutOfTime,
+}
+
+/// How many times the last LP solve's duration must be left for the next
+/// one to start: the active rows grow between solves, and the last few
+/// solves of a learner call each took up to 1.4 times the one before.
+const LP_PACE: f64 = 1.5;
+
+/// The LP learner's clock: the synthesis' deadline and the duration of the
+/// last LP solve. microlp looks at its time limit only every 1000 pivots,
+/// which on a 70-coefficient LP unoptimised is half a second, so a solve
+/// that starts with less time left than it takes overruns the deadline; a
+/// solve is started only with [`LP_PACE`] times the last one's left.
+struct LpClock {
+    deadline: Instant,
+    last: std::cell::Cell<Duration>,
+}
+
+impl LpClock {
+    fn new(deadline: Instant) -> LpClock {
+        LpClock {
+            deadline,
+            last: std::cell::Cell::new(Duration::ZERO),
+        }
+    }
+
+    /// Whether there is no time left for one more solve at the last one's
+    /// pace: what follows a search that would start one (sampling a new
+    /// region, say) is time lost.
+    fn exhausted(&self) -> bool {
+        let left = self.deadline.saturating_duration_since(Instant::now());
+        left.is_zero() || left < self.last.get().mul_f64(LP_PACE)
+    }
+
+    /// Solves `lp` if there is time for it at the last solve's pace.
+    fn solve(&self, lp: &mut microlp::Problem) -> Result<microlp::Solution, NoCandidate> {
+        if self.exhausted() {
+            return Err(NoCandidate::OutOfTime);
+        }
+        lp.set_time_limit(self.deadline.saturating_duration_since(Instant::now()));
+        let started = Instant::now();
+        let solved = lp.solve();
+        self.last.set(started.elapsed());
+        match solved {
+            Ok(outcome) => outcome.into_solution().map_err(|_| NoCandidate::OutOfTime),
+            Err(_) => Err(NoCandidate::Infeasible),
+        }
+    }
+}
+
+/// The LP: the coefficients, or why there are none.
 fn learn(
     init: &[Row],
     pos: &[Row],
@@ -578,8 +635,8 @@ fn learn(
     tight: &[f64],
     seed: Option<(&[f64], f64)>,
     margins: [f64; 3],
-    deadline: Instant,
-) -> Option<Vec<f64>> {
+    clock: &LpClock,
+) -> Result<Vec<f64>, NoCandidate> {
     let d = tight.len();
     let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
     let a: Vec<microlp::Variable> = (0..d).map(|i| lp.add_var(tight[i], (-1.0, 1.0))).collect();
@@ -611,33 +668,25 @@ fn learn(
     add(&mut lp, init, ComparisonOp::Le, -margins[0]);
     add(&mut lp, pos, ComparisonOp::Ge, margins[1]);
     add(&mut lp, flow, ComparisonOp::Le, -margins[2]);
-    let left = deadline.saturating_duration_since(Instant::now());
-    if left.is_zero() {
-        return None;
-    }
-    lp.set_time_limit(left);
-    let solution = lp.solve().ok()?.into_solution().ok()?;
-    Some(a.iter().map(|v| solution.var_value(*v)).collect())
+    let solution = clock.solve(&mut lp)?;
+    Ok(a.iter().map(|v| solution.var_value(*v)).collect())
 }
 
 /// [`learn`] with pool checks: solves on the `active` rows (init, positive,
 /// flow), with `margins` per kind, adds each pool's worst violations (at
 /// half its margin) to the active rows and solves again, at most 12 times.
-/// `None` if the LP is infeasible or the pools are still violated.
+/// [`NoCandidate::Infeasible`] also when the pools are still violated.
 fn learn_checked(
     pools: [&[Row]; 3],
     active: &mut [Vec<Row>; 3],
     tight: &[f64],
     seed: Option<(&[f64], f64)>,
     margins: [f64; 3],
-    deadline: Instant,
-) -> Option<Vec<f64>> {
+    clock: &LpClock,
+) -> Result<Vec<f64>, NoCandidate> {
     for _ in 0..12 {
-        if Instant::now() >= deadline {
-            return None;
-        }
         let [init, pos, flow] = &*active;
-        let a = learn(init, pos, flow, tight, seed, margins, deadline)?;
+        let a = learn(init, pos, flow, tight, seed, margins, clock)?;
         let mut added = 0;
         for (((pool, rows), sign), margin) in pools
             .iter()
@@ -658,10 +707,10 @@ fn learn_checked(
             }
         }
         if added == 0 {
-            return Some(a);
+            return Ok(a);
         }
     }
-    None
+    Err(NoCandidate::Infeasible)
 }
 
 /// The margin-maximising coefficients over row `groups`, each `(rows,
@@ -671,7 +720,7 @@ fn learn_checked(
 fn robust_learn(
     groups: &[(&[Row], f64, Option<f64>)],
     tight: &[f64],
-    deadline: Instant,
+    clock: &LpClock,
 ) -> Option<(Vec<f64>, f64)> {
     let d = tight.len();
     let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
@@ -699,12 +748,7 @@ fn robust_learn(
             }
         }
     }
-    let left = deadline.saturating_duration_since(Instant::now());
-    if left.is_zero() {
-        return None;
-    }
-    lp.set_time_limit(left);
-    let solution = lp.solve().ok()?.into_solution().ok()?;
+    let solution = clock.solve(&mut lp).ok()?;
     let reached = solution.var_value(t);
     (reached > 0.0).then(|| (a.iter().map(|v| solution.var_value(*v)).collect(), reached))
 }
@@ -802,7 +846,7 @@ fn interior_learn(
     interior: Interior,
     proved: &[f64],
     zero_set: &ZeroSet<'_, '_>,
-    deadline: Instant,
+    clock: &LpClock,
 ) -> Option<Vec<f64>> {
     fn groups(
         active: &[Vec<Row>; 3],
@@ -817,7 +861,7 @@ fn interior_learn(
     }
     let mut margins = [base; 3];
     if interior.all > 0.0 {
-        let (b, best) = robust_learn(&groups(active, [None; 3]), tight, deadline)?;
+        let (b, best) = robust_learn(&groups(active, [None; 3]), tight, clock)?;
         if interior.all >= 1.0 && interior.flow <= 0.0 {
             return Some(b);
         }
@@ -825,7 +869,7 @@ fn interior_learn(
     }
     let mut active = active.clone();
     if interior.flow <= 0.0 {
-        return learn_checked(pools, &mut active, tight, seed, margins, deadline);
+        return learn_checked(pools, &mut active, tight, seed, margins, clock).ok();
     }
     // dB/dt <= -delta |l(z)| at the zeros z of the certificate, with delta
     // raised to β_f times the most the other rows allow. These rows bind
@@ -848,10 +892,10 @@ fn interior_learn(
     }
     let mut all = groups(&active, margins.map(Some));
     all.push((&rows[..], 1.0, None));
-    let (_, best) = robust_learn(&all, tight, deadline)?;
+    let (_, best) = robust_learn(&all, tight, clock)?;
     let delta = interior.flow * best;
     if delta <= margins[2] {
-        return learn_checked(pools, &mut active, tight, seed, margins, deadline);
+        return learn_checked(pools, &mut active, tight, seed, margins, clock).ok();
     }
     // A row scaled by margin/delta asks a·r <= -delta at the flow rows'
     // common margin.
@@ -862,7 +906,7 @@ fn interior_learn(
         })
     };
     active[2].extend(scaled(rows));
-    let mut b = learn_checked(pools, &mut active, tight, seed, margins, deadline)?;
+    let mut b = learn_checked(pools, &mut active, tight, seed, margins, clock).ok()?;
     for _ in 0..ZERO_SET_ROUNDS {
         let rows = zero_rows(&b);
         let worst = rows
@@ -873,7 +917,7 @@ fn interior_learn(
             break;
         }
         active[2].extend(scaled(rows));
-        b = learn_checked(pools, &mut active, tight, seed, margins, deadline)?;
+        b = learn_checked(pools, &mut active, tight, seed, margins, clock).ok()?;
     }
     Some(b)
 }
@@ -1037,13 +1081,14 @@ pub fn synthesize_from(
         sim,
         start,
         deadline: start + options.timeout,
+        lp: LpClock::new(start + options.timeout),
         zero_set_search,
         within: options
             .on_declared_set
             .then(|| membership(spec, problem.region())),
     };
     for (k, &bloat) in options.bloats.iter().enumerate() {
-        if Instant::now() >= search.deadline {
+        if search.lp.exhausted() {
             break;
         }
         let last = k + 1 == options.bloats.len();
@@ -1116,6 +1161,24 @@ const SOS_ORDERS: [u32; 2] = [0, 2];
 #[cfg(feature = "sos")]
 const SOS_SHARE: f64 = 0.5;
 
+/// The SOS learner's share under `--learner auto` once its program needs
+/// SDD blocks (see [`SosBudget`]).
+#[cfg(feature = "sos")]
+const SDD_SOS_SHARE: f64 = 0.8;
+
+/// When the SOS learner's solves and proofs must end. A program too large
+/// for PSD blocks has SDD ones, whose solves and flow proofs take seconds
+/// each (2.4 s and 2.4 s for a quartic in 6 states), where the LP learner's
+/// candidates of that size are rarely proved (`bench scale`: none with 45
+/// coefficients or more): under `auto` such a program gets
+/// [`SDD_SOS_SHARE`] of the budget instead of [`SOS_SHARE`].
+#[cfg(feature = "sos")]
+#[derive(Clone, Copy)]
+struct SosBudget {
+    psd: Instant,
+    sdd: Instant,
+}
+
 /// The learner's margin on every row.
 const LEARN_MARGIN: f64 = 1e-3;
 
@@ -1172,6 +1235,8 @@ struct Cegis<'a> {
     mus: Vec<f64>,
     start: Instant,
     deadline: Instant,
+    /// The LP learner's clock, to `deadline`.
+    lp: LpClock,
     /// Whether [`Cegis::at_zero_set`] is tried when the decay rows fail.
     zero_set_search: bool,
     /// With [`SynthOptions::on_declared_set`]: the problem's working
@@ -1197,6 +1262,22 @@ struct Progress {
 }
 
 impl Progress {
+    /// Records why the LP learner gave no candidate (`which`: the rows it
+    /// had). Out of time, the last candidate's failure says more, if there
+    /// was one.
+    fn no_candidate(&mut self, why: NoCandidate, which: String) {
+        match why {
+            NoCandidate::Infeasible => {
+                self.last_failure = format!("the learner found no candidate {which}");
+            }
+            NoCandidate::OutOfTime if self.last_report.is_none() => {
+                self.last_failure =
+                    format!("the time ran out before the LP learner found a candidate {which}");
+            }
+            NoCandidate::OutOfTime => {}
+        }
+    }
+
     /// Records a candidate that `report` did not prove with `bloat`.
     fn not_proved(&mut self, bloat: Bloat, report: Report) {
         self.last_failure = format!("not proved with bloat {bloat}: {}", summary(&report));
@@ -1402,7 +1483,7 @@ impl Cegis<'_> {
         }
         let evaluated = Evaluated::of(&self.basis, &pool);
         for &mu in &self.mus {
-            if Instant::now() >= self.deadline {
+            if self.lp.exhausted() {
                 break;
             }
             if let ControlFlow::Break(found) =
@@ -1417,7 +1498,7 @@ impl Cegis<'_> {
             && self.zero_set_search
             && proved_seed.is_none()
             && progress.best.is_none()
-            && Instant::now() < self.deadline
+            && !self.lp.exhausted()
             && let ControlFlow::Break(found) =
                 self.at_zero_set(&target, &evaluated, &zero_set, progress)
         {
@@ -1462,29 +1543,39 @@ impl Cegis<'_> {
                 return ControlFlow::Continue(());
             }
         };
-        // Under `auto` the LP keeps most of the budget: the SOS learner's
-        // share counts over every bloat value.
-        let deadline = match self.options.learner {
+        // Under `auto` the LP keeps half the budget, or a fifth once the
+        // program needs SDD blocks: the SOS learner's share counts over
+        // every bloat value.
+        let budget = match self.options.learner {
             Learner::Auto => {
-                let share = (self.options.timeout.as_secs_f64() * SOS_SHARE - progress.sos_seconds)
-                    .max(0.0);
-                self.deadline
-                    .min(Instant::now() + std::time::Duration::from_secs_f64(share))
+                let by_share = |share: f64| {
+                    let left = (self.options.timeout.as_secs_f64() * share - progress.sos_seconds)
+                        .max(0.0);
+                    self.deadline
+                        .min(Instant::now() + std::time::Duration::from_secs_f64(left))
+                };
+                SosBudget {
+                    psd: by_share(SOS_SHARE),
+                    sdd: by_share(SDD_SOS_SHARE),
+                }
             }
-            _ => self.deadline,
+            _ => SosBudget {
+                psd: self.deadline,
+                sdd: self.deadline,
+            },
         };
         let started = Instant::now();
-        let found = self.by_sos_until(program, deadline, target, zero_set, progress);
+        let found = self.by_sos_until(program, budget, target, zero_set, progress);
         progress.sos_seconds += started.elapsed().as_secs_f64();
         found
     }
 
-    /// [`Cegis::by_sos`] with `program` built, until `deadline`.
+    /// [`Cegis::by_sos`] with `program` built, within `budget`.
     #[cfg(feature = "sos")]
     fn by_sos_until(
         &self,
         program: sos::SosProgram,
-        deadline: Instant,
+        budget: SosBudget,
         target: &Target<'_>,
         zero_set: &ZeroSet<'_, '_>,
         progress: &mut Progress,
@@ -1492,6 +1583,7 @@ impl Cegis<'_> {
         let horizon = self.options.simulation.horizon.max(1e-9);
         // The least relaxation order first, then two degrees more.
         let mut program = Some(program);
+        let mut deadline = budget.psd;
         for extra in SOS_ORDERS {
             let Some(p) = program.take() else { break };
             let mut p = p.with_order(extra);
@@ -1513,6 +1605,7 @@ impl Cegis<'_> {
                 );
                 if too_large && !p.is_sdd() {
                     p = p.with_sdd(crate::verify::sdp::SDD_FROM);
+                    deadline = budget.sdd;
                     // Each SDD solve takes seconds, so `μ = 0` goes last:
                     // `-∇B·f >= t` fails for every B at a rest point of the
                     // flow, and Xb holds one whenever trajectories from X0
@@ -1602,7 +1695,7 @@ impl Cegis<'_> {
             .as_deref()
             .map(|s| (s, self.options.seed_weight));
         for _ in 0..self.options.max_iterations {
-            if Instant::now() >= self.deadline {
+            if self.lp.exhausted() {
                 break;
             }
             progress.iterations += 1;
@@ -1613,13 +1706,15 @@ impl Cegis<'_> {
                 &evaluated.tight,
                 seed,
                 [LEARN_MARGIN; 3],
-                self.deadline,
+                &self.lp,
             );
             progress.stages.learn += t.elapsed().as_secs_f64();
-            let Some(candidate) = candidate else {
-                progress.last_failure =
-                    "the learner found no candidate, with flow rows at the zero set either".into();
-                break;
+            let candidate = match candidate {
+                Ok(c) => c,
+                Err(why) => {
+                    progress.no_candidate(why, "with flow rows at the zero set".into());
+                    break;
+                }
             };
             let a = self.basis.to_original(&candidate);
             let report = self.check(target, &a, progress);
@@ -1695,23 +1790,20 @@ impl Cegis<'_> {
             .map(|s| (s, self.options.seed_weight));
         let tight = &evaluated.tight;
         for _ in 0..self.options.max_iterations {
-            if Instant::now() >= self.deadline {
+            if self.lp.exhausted() {
                 break;
             }
             progress.iterations += 1;
             let t = Instant::now();
-            let candidate = learn_checked(
-                pools,
-                &mut active,
-                tight,
-                seed,
-                [LEARN_MARGIN; 3],
-                self.deadline,
-            );
+            let candidate =
+                learn_checked(pools, &mut active, tight, seed, [LEARN_MARGIN; 3], &self.lp);
             progress.stages.learn += t.elapsed().as_secs_f64();
-            let Some(proved) = candidate else {
-                progress.last_failure = format!("the learner found no candidate for mu = {mu}");
-                break;
+            let proved = match candidate {
+                Ok(c) => c,
+                Err(why) => {
+                    progress.no_candidate(why, format!("for mu = {mu}"));
+                    break;
+                }
             };
             let a = self.basis.to_original(&proved);
             let report = self.check(target, &a, progress);
@@ -1728,7 +1820,7 @@ impl Cegis<'_> {
                         self.options.interior,
                         &proved,
                         zero_set,
-                        self.deadline,
+                        &self.lp,
                     )
                 } else {
                     None
@@ -2046,5 +2138,49 @@ impl Synthesis {
             failure: self.failure.clone(),
             ..Record::default()
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// max x subject to x <= 1 (and x >= `lo`), x in [-2, 2].
+    fn lp(lo: f64) -> (microlp::Problem, microlp::Variable) {
+        let mut lp = microlp::Problem::new(OptimizationDirection::Maximize);
+        let x = lp.add_var(1.0, (-2.0, 2.0));
+        lp.add_constraint([(x, 1.0)], ComparisonOp::Le, 1.0);
+        lp.add_constraint([(x, 1.0)], ComparisonOp::Ge, lo);
+        (lp, x)
+    }
+
+    #[test]
+    fn the_lp_clock_solves_in_time_and_records_the_pace() {
+        let clock = LpClock::new(Instant::now() + Duration::from_secs(60));
+        let (mut p, x) = lp(0.0);
+        let solution = clock.solve(&mut p).unwrap();
+        assert!((solution.var_value(x) - 1.0).abs() < 1e-9);
+        assert!(clock.last.get() > Duration::ZERO);
+        assert!(!clock.exhausted());
+        let (mut p, _) = lp(1.5);
+        assert_eq!(clock.solve(&mut p).err(), Some(NoCandidate::Infeasible));
+    }
+
+    #[test]
+    fn the_lp_clock_starts_no_solve_slower_than_the_time_left() {
+        // The last solve took 1 s and half a second is left: a solve at
+        // that pace would end after the deadline.
+        let clock = LpClock::new(Instant::now() + Duration::from_millis(500));
+        clock.last.set(Duration::from_secs(1));
+        assert!(clock.exhausted());
+        let (mut p, _) = lp(0.0);
+        assert_eq!(clock.solve(&mut p).err(), Some(NoCandidate::OutOfTime));
+        // Its duration is not recorded: no solve ran.
+        assert_eq!(clock.last.get(), Duration::from_secs(1));
+        // A passed deadline refuses whatever the pace.
+        let late = LpClock::new(Instant::now());
+        assert!(late.exhausted());
+        let (mut p, _) = lp(0.0);
+        assert_eq!(late.solve(&mut p).err(), Some(NoCandidate::OutOfTime));
     }
 }

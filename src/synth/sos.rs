@@ -36,9 +36,12 @@ use crate::model::BarrierModel;
 use crate::model::conditions::conditions;
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
-use crate::symbolic::poly::{basis_size, to_polynomial};
+use crate::symbolic::poly::{
+    Polynomial, affine_substitute, basis_size, monomial_product, to_polynomial,
+};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError, least_columns};
+use num_traits::Zero;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -191,55 +194,12 @@ impl SosProgram {
             return Err(SosFailure::TooLarge(least));
         }
         let scale = scaling(spec, problem, model);
-        let to_scaled = |e: &Expr| -> Option<Poly> {
-            let e = e.substitute(&|name| {
-                let i = names.iter().position(|v| v == name)?;
-                let (c, h) = &scale[i];
-                Some(sx::add([
-                    sx::constant(c.clone()),
-                    sx::mul([sx::constant(h.clone()), sx::var(name)]),
-                ]))
-            });
-            to_polynomial(&e, &vars).map(|p| {
-                p.into_iter()
-                    .map(|(k, v)| (k, to_f64(&v)))
-                    .filter(|(_, v)| *v != 0.0)
-                    .collect()
-            })
-        };
+        let to_scaled = |e: &Expr| scaled_polynomial(e, &names, &scale);
         // The scaled basis: m_k((x - c) / h), which spans the template's
         // polynomials (templates are graded bases, closed under affine maps).
-        let map: Vec<(Rational, Rational)> = template
-            .states
-            .iter()
-            .map(|&j| {
-                let (c, h) = &scale[j];
-                let inv = Rational::from_integer(1.into()) / h;
-                (inv.clone(), -(c * &inv))
-            })
-            .collect();
-        let (monomials, matrix) = template.affine_change(&spec.states, &map);
-        let basis: Vec<Vec<u32>> = template
-            .basis
-            .iter()
-            .map(|e| {
-                let mut full = vec![0u32; n];
-                for (k, &j) in template.states.iter().enumerate() {
-                    full[j] = e[k];
-                }
-                full
-            })
-            .collect();
-        let mut lie = Vec::with_capacity(monomials.len());
-        for (k, m) in monomials.iter().enumerate() {
-            if Instant::now() >= deadline {
-                return Err(SosFailure::OutOfTime(k, monomials.len()));
-            }
-            let l = crate::model::lie_derivative(m, &model.states, &model.field);
-            lie.push(to_scaled(&l).ok_or_else(|| {
-                SosFailure::NotApplicable("a Lie derivative is not polynomial".into())
-            })?);
-        }
+        let matrix = template.affine_matrix(&scaled_map(template, &scale));
+        let basis = full_basis(template, n);
+        let lie = scaled_lie_derivatives(&basis, &names, &scale, model, deadline)?;
         let b = sx::var(B_NAME);
         let l = sx::var(L_NAME);
         let mut pieces = Vec::new();
@@ -399,6 +359,118 @@ impl SosProgram {
     }
 }
 
+/// `e` as a polynomial in the scaled variables `y` (`x = c + h y`, one
+/// `(c, h)` of `scale` per name of `names`), rounded to `f64` after the
+/// exact expansion; `None` if it is not polynomial.
+fn scaled_polynomial(e: &Expr, names: &[String], scale: &[(Rational, Rational)]) -> Option<Poly> {
+    let e = e.substitute(&|name| {
+        let i = names.iter().position(|v| v == name)?;
+        let (c, h) = &scale[i];
+        Some(sx::add([
+            sx::constant(c.clone()),
+            sx::mul([sx::constant(h.clone()), sx::var(name)]),
+        ]))
+    });
+    let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+    to_polynomial(&e, &vars).map(|p| {
+        p.into_iter()
+            .map(|(k, v)| (k, to_f64(&v)))
+            .filter(|(_, v)| *v != 0.0)
+            .collect()
+    })
+}
+
+/// The change of each template state to its scaled one, `y = x / h - c / h`,
+/// as `(1 / h, -c / h)` (see [`crate::ir::Template::affine_matrix`]).
+fn scaled_map(
+    template: &crate::ir::Template,
+    scale: &[(Rational, Rational)],
+) -> Vec<(Rational, Rational)> {
+    template
+        .states
+        .iter()
+        .map(|&j| {
+            let (c, h) = &scale[j];
+            let inv = Rational::from_integer(1.into()) / h;
+            (inv.clone(), -(c * &inv))
+        })
+        .collect()
+}
+
+/// The template's exponents over all `n` variables of the program.
+fn full_basis(template: &crate::ir::Template, n: usize) -> Vec<Vec<u32>> {
+    template
+        .basis
+        .iter()
+        .map(|e| {
+            let mut full = vec![0u32; n];
+            for (k, &j) in template.states.iter().enumerate() {
+                full[j] = e[k];
+            }
+            full
+        })
+        .collect()
+}
+
+/// The Lie derivative of each scaled basis monomial `y^e`, `x = c + h y`
+/// (`scale`: one `(c, h)` per name of `names`), as a polynomial in `y`:
+/// `d/dt y^e = Σ_i e_i y^(e - u_i) ẏ_i` with `ẏ_i = f_i(c + h y) / h_i`.
+/// The scaled field is expanded once and each derivative is a sum of its
+/// shifted copies, exactly; expanding each monomial's Lie derivative on its
+/// own took seconds for a sextic template in 4 states. Held inputs are
+/// constant (`ẏ = 0`).
+fn scaled_lie_derivatives(
+    basis: &[Vec<u32>],
+    names: &[String],
+    scale: &[(Rational, Rational)],
+    model: &BarrierModel,
+    deadline: Instant,
+) -> Result<Vec<Poly>, SosFailure> {
+    let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+    let not_polynomial = || SosFailure::NotApplicable("the vector field is not polynomial".into());
+    let mut velocity: Vec<(usize, Polynomial)> = Vec::with_capacity(model.states.len());
+    for (state, f) in model.states.iter().zip(&model.field) {
+        let j = names
+            .iter()
+            .position(|v| v == state)
+            .ok_or_else(not_polynomial)?;
+        let inverse = Rational::from_integer(1.into()) / &scale[j].1;
+        let mut v = affine_substitute(&to_polynomial(f, &vars).ok_or_else(not_polynomial)?, scale);
+        for c in v.values_mut() {
+            *c *= &inverse;
+        }
+        velocity.push((j, v));
+    }
+    let mut lie = Vec::with_capacity(basis.len());
+    for (k, e) in basis.iter().enumerate() {
+        if Instant::now() >= deadline {
+            return Err(SosFailure::OutOfTime(k, basis.len()));
+        }
+        let mut acc = Polynomial::new();
+        for (j, v) in &velocity {
+            if e[*j] == 0 {
+                continue;
+            }
+            let mut shift = e.clone();
+            shift[*j] -= 1;
+            let power = Rational::from_integer(e[*j].into());
+            for (m, c) in v {
+                let entry = acc
+                    .entry(monomial_product(m, &shift))
+                    .or_insert_with(Rational::zero);
+                *entry += c * &power;
+            }
+        }
+        lie.push(
+            acc.into_iter()
+                .map(|(m, c)| (m, to_f64(&c)))
+                .filter(|(_, c)| *c != 0.0)
+                .collect(),
+        );
+    }
+    Ok(lie)
+}
+
 /// Seconds to `deadline`, or out of time.
 fn seconds_left(deadline: Instant) -> Result<f64, SosFailure> {
     let left = deadline
@@ -534,6 +606,71 @@ mod tests {
         let a = short_coefficients(&[-4.0, 1e-17, 2.0 + 1e-12]);
         assert_eq!(a, vec![-1.0, 0.0, 0.5]);
         assert_eq!(short_coefficients(&[0.0, 0.0]), vec![0.0, 0.0]);
+    }
+
+    /// The shifted-field derivatives are the exact Lie derivatives of the
+    /// scaled monomials: here against each one's own symbolic expansion,
+    /// with an off-centre region (so `c != 0`) and a held input.
+    #[test]
+    fn scaled_lie_derivatives_match_each_monomials_own_expansion() {
+        let spec = crate::front::parse_spec(
+            "system:
+  name: lie
+  states: [x, y]
+  inputs: [k]
+  dynamics:
+    x: y - x^3 + k*x
+    y: -x - 2*y + x*y
+controllers:
+  hold:
+    constant: [k]
+sets:
+  domain:
+    box: {x: [-1, 3], y: [-2, 1]}
+  init:
+    box: {x: [0, 0.5], y: [0, 0.5]}
+templates:
+  cubic:
+    states: [x, y]
+    degree: 3
+problems:
+  p:
+    domain: domain
+    initial: init
+    working_region: domain
+    template: cubic
+    controller: hold
+    family:
+      center: {x: [0.2, 0.3]}
+      width: {x: [0.1, 0.2]}
+      inputs: {k: [0.5, 1.5]}
+",
+            "lie.yaml",
+        )
+        .unwrap();
+        let problem = spec.problem("p").unwrap();
+        let model = BarrierModel::build(&spec, problem);
+        let mut names = spec.states.clone();
+        names.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
+        let n = names.len();
+        let scale = scaling(&spec, problem, &model);
+        assert!(scale.iter().any(|(c, _)| !c.is_zero()));
+        let template = &spec.templates[problem.template];
+        let (monomials, _) = template.affine_change(&spec.states, &scaled_map(template, &scale));
+        let basis = full_basis(template, n);
+        let far = Instant::now() + std::time::Duration::from_secs(600);
+        let lie = scaled_lie_derivatives(&basis, &names, &scale, &model, far).unwrap();
+        for (m, fast) in monomials.iter().zip(&lie) {
+            let l = crate::model::lie_derivative(m, &model.states, &model.field);
+            assert_eq!(
+                Some(fast),
+                scaled_polynomial(&l, &names, &scale).as_ref(),
+                "{m}"
+            );
+        }
+        // The constant's derivative alone vanishes; the input is held.
+        assert!(lie[0].is_empty() && lie[1..].iter().all(|p| !p.is_empty()));
+        assert_eq!(model.symbolic_inputs.len(), 1);
     }
 
     #[test]
