@@ -115,10 +115,9 @@ pub struct Proposals {
     /// Apply a step only when a candidate of the next step, from the end
     /// of this one, is certified too.
     pub lookahead: bool,
-    /// The first this many candidates are certified per step (in rank
-    /// order) before the best is repaired, and at most this many per
-    /// lookahead; the rest of a step's candidates are tried only when none
-    /// of these is certified with a certified next step.
+    /// At most this many candidates of the next step are certified per
+    /// lookahead (in rank order). A step itself tries every candidate's
+    /// prediction, then repairs the best.
     pub attempts: usize,
 }
 

@@ -773,9 +773,8 @@ impl<'a> Planner<'a> {
         self.route.as_ref()
     }
 
-    /// One step with proposals: the candidates in rank order (the first
-    /// `attempts` predictions, the best repaired, then the other
-    /// predictions) until one is certified and, with lookahead, has a
+    /// One step with proposals: the candidates in rank order (every
+    /// prediction, then the best candidate repaired) until one is certified and, with lookahead, has a
     /// certified candidate of the next step from its end; else the safe
     /// controllers; else the best certified candidate whose next step
     /// could not be certified (applying it risks a later stop, never a
@@ -798,17 +797,15 @@ impl<'a> Planner<'a> {
             Some((_, _, ranked)) => ranked,
             None => self.ranked(state, last_inputs, props)?,
         };
-        // First the predictions alone, in rank order; then the best
-        // candidate again with repair; then the other candidates'
-        // predictions (a step whose first candidates all lead where
-        // nothing is certified next is rare, and the rest of the fan may
-        // avoid the dead end).
+        // First the predictions alone, in rank order, then the best
+        // candidate again with repair: a prediction's proof takes
+        // milliseconds, a repair up to the step's budget (2 s that failed,
+        // on the double integrator, before a lower-ranked prediction was
+        // proved in 4 ms).
         let passes = ranked
             .iter()
-            .take(props.attempts)
             .map(|c| (c, false))
-            .chain(ranked.first().map(|c| (c, true)))
-            .chain(ranked.iter().skip(props.attempts).map(|c| (c, false)));
+            .chain(ranked.first().map(|c| (c, true)));
         for ((name, u, cost), repair) in passes {
             let mut a = match cached.iter().find(|(s, v, _)| s == state && v == u) {
                 Some((_, _, a)) if !repair || a.certified => a.clone(),

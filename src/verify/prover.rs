@@ -54,6 +54,10 @@ pub struct BoxQuery {
 #[derive(Clone, Debug)]
 struct LinearAtom {
     coefficients: Vec<(usize, Interval)>,
+    /// An enclosure of each coefficient's reciprocal (the whole line where
+    /// a coefficient's enclosure holds 0): the contraction multiplies by
+    /// it instead of dividing.
+    reciprocals: Vec<Interval>,
     constant: Interval,
     rel: Rel,
 }
@@ -226,8 +230,13 @@ fn linear_atom(p: &poly::Polynomial, rel: Rel) -> LinearAtom {
             None => constant = Interval::from_rational(c),
         }
     }
+    let reciprocals = coefficients
+        .iter()
+        .map(|(_, c)| Interval::point(1.0).div(*c))
+        .collect();
     LinearAtom {
         coefficients,
+        reciprocals,
         constant,
         rel,
     }
@@ -661,8 +670,24 @@ impl BoxQuery {
 /// empty, so that no point of `x` satisfies every atom.
 fn contract(linear: &[LinearAtom], x: &mut [Interval]) -> bool {
     for _ in 0..2 {
+        let mut changed = false;
         for a in linear {
+            // Over the whole box first: an atom that certainly holds on it
+            // removes no point (most atoms, deep in a search), and one that
+            // certainly fails on it empties it.
+            let total = a
+                .coefficients
+                .iter()
+                .fold(a.constant, |sum, (j, cj)| sum.add(cj.mul(x[*j])));
+            match status(a.rel, total) {
+                Status::True => continue,
+                Status::False => return false,
+                Status::Undecided => {}
+            }
             for (k, (i, ci)) in a.coefficients.iter().enumerate() {
+                if a.reciprocals[k] == Interval::ENTIRE {
+                    continue;
+                }
                 // ci * x_i REL -(constant + Σ_{j≠i} c_j x_j)
                 let mut rest = a.constant;
                 for (m, (j, cj)) in a.coefficients.iter().enumerate() {
@@ -670,7 +695,9 @@ fn contract(linear: &[LinearAtom], x: &mut [Interval]) -> bool {
                         rest = rest.add(cj.mul(x[*j]));
                     }
                 }
-                let bound = rest.neg().div(*ci);
+                // r / c lies in r · [1 / c] for every r and c of the
+                // enclosures.
+                let bound = rest.neg().mul(a.reciprocals[k]);
                 if bound == Interval::ENTIRE {
                     continue;
                 }
@@ -695,8 +722,12 @@ fn contract(linear: &[LinearAtom], x: &mut [Interval]) -> bool {
                 if v.lo > v.hi {
                     return false;
                 }
+                changed |= v != x[*i];
                 x[*i] = v;
             }
+        }
+        if !changed {
+            break;
         }
     }
     true
@@ -845,6 +876,53 @@ mod tests {
 
     fn vars() -> Vec<String> {
         vec!["x".into(), "y".into()]
+    }
+
+    /// `c·(x, y) + d REL 0` as the contraction reads it.
+    fn linear(c: [(i64, i64); 2], d: (i64, i64), rel: Rel) -> LinearAtom {
+        let c: Vec<Rational> = c.iter().map(|&(p, q)| ratio(p, q)).collect();
+        prepare_linear(&c, &ratio(d.0, d.1), rel, &vars())
+            .linear_atom
+            .unwrap()
+    }
+
+    #[test]
+    fn linear_contraction_keeps_every_solution_and_empties_refuted_boxes() {
+        let unit = || vec![Interval::new(0.0, 2.0), Interval::new(0.0, 2.0)];
+        // 3x + y - 1 <= 0: x <= 1/3 and y <= 1, enclosed outward.
+        let mut x = unit();
+        assert!(contract(
+            &[linear([(3, 1), (1, 1)], (-1, 1), Rel::Le)],
+            &mut x
+        ));
+        assert!(x[0].hi >= 1.0 / 3.0 && x[0].hi < 0.34 && x[0].lo == 0.0);
+        assert!(x[1].hi >= 1.0 && x[1].hi < 1.0 + 1e-12);
+        // x/7 - y/3 + 1/5 >= 0 contracts y to y <= 3/7 x + 3/5 <= 6/7 + 3/5.
+        let mut x = unit();
+        assert!(contract(
+            &[linear([(1, 7), (-1, 3)], (1, 5), Rel::Ge)],
+            &mut x
+        ));
+        assert!(x[1].hi >= 6.0 / 7.0 + 0.6 && x[1].hi < 6.0 / 7.0 + 0.6 + 1e-12);
+        // Certainly true on the box: unchanged.
+        let mut x = unit();
+        assert!(contract(
+            &[linear([(1, 1), (1, 1)], (-5, 1), Rel::Le)],
+            &mut x
+        ));
+        assert_eq!(x, unit());
+        // Certainly false on it, and two atoms that contradict each other.
+        let mut x = unit();
+        assert!(!contract(
+            &[linear([(1, 1), (1, 1)], (1, 1), Rel::Le)],
+            &mut x
+        ));
+        let mut x = unit();
+        let apart = [
+            linear([(1, 1), (0, 1)], (-1, 1), Rel::Ge),
+            linear([(1, 1), (1, 1)], (-1, 2), Rel::Le),
+        ];
+        assert!(!contract(&apart, &mut x));
     }
 
     #[test]
