@@ -774,11 +774,12 @@ impl<'a> Planner<'a> {
     }
 
     /// One step with proposals: the candidates in rank order (every
-    /// prediction, then the best candidate repaired) until one is certified and, with lookahead, has a
-    /// certified candidate of the next step from its end; else the safe
-    /// controllers; else the best certified candidate whose next step
-    /// could not be certified (applying it risks a later stop, never a
-    /// collision: every applied step is certified).
+    /// prediction, then the best candidate repaired) until one is
+    /// certified and, with lookahead, has a certified candidate of the
+    /// next step from its end; else the safe controllers; else the best
+    /// certified candidate whose next step could not be certified
+    /// (applying it risks a later stop, never a collision: every applied
+    /// step is certified).
     fn proposal_step(
         &self,
         state: &[f64],

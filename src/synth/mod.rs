@@ -1168,7 +1168,7 @@ const SDD_SOS_SHARE: f64 = 0.8;
 
 /// When the SOS learner's solves and proofs must end. A program too large
 /// for PSD blocks has SDD ones, whose solves and flow proofs take seconds
-/// each (2.4 s and 2.4 s for a quartic in 6 states), where the LP learner's
+/// each (2.4 s and 2.7-4.2 s for a quartic in 6 states), where the LP learner's
 /// candidates of that size are rarely proved (`bench scale`: none with 45
 /// coefficients or more): under `auto` such a program gets
 /// [`SDD_SOS_SHARE`] of the budget instead of [`SOS_SHARE`].

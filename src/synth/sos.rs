@@ -176,13 +176,19 @@ impl SosProgram {
         names.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
         let n = names.len();
         let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+        let field = model
+            .field
+            .iter()
+            .map(|f| to_polynomial(f, &vars))
+            .collect::<Option<Vec<Polynomial>>>()
+            .ok_or_else(|| {
+                SosFailure::NotApplicable("the vector field is not polynomial".into())
+            })?;
         // The flow identity's `s_0` alone bounds the program's size: one
         // the solver is not given is refused before anything is built (a
         // large template's change of basis alone takes seconds).
-        let field_degree = model
-            .field
+        let field_degree = field
             .iter()
-            .filter_map(|f| to_polynomial(f, &vars))
             .filter_map(|p| p.keys().map(|e| e.iter().sum::<u32>()).max())
             .max()
             .unwrap_or(1)
@@ -199,7 +205,8 @@ impl SosProgram {
         // polynomials (templates are graded bases, closed under affine maps).
         let matrix = template.affine_matrix(&scaled_map(template, &scale));
         let basis = full_basis(template, n);
-        let lie = scaled_lie_derivatives(&basis, &names, &scale, model, deadline)?;
+        let velocity = scaled_velocity(&names, &scale, &model.states, &field);
+        let lie = scaled_lie_derivatives(&basis, &velocity, deadline)?;
         let b = sx::var(B_NAME);
         let l = sx::var(L_NAME);
         let mut pieces = Vec::new();
@@ -412,42 +419,51 @@ fn full_basis(template: &crate::ir::Template, n: usize) -> Vec<Vec<u32>> {
         .collect()
 }
 
-/// The Lie derivative of each scaled basis monomial `y^e`, `x = c + h y`
-/// (`scale`: one `(c, h)` per name of `names`), as a polynomial in `y`:
-/// `d/dt y^e = Σ_i e_i y^(e - u_i) ẏ_i` with `ẏ_i = f_i(c + h y) / h_i`.
-/// The scaled field is expanded once and each derivative is a sum of its
-/// shifted copies, exactly; expanding each monomial's Lie derivative on its
-/// own took seconds for a sextic template in 4 states. Held inputs are
-/// constant (`ẏ = 0`).
-fn scaled_lie_derivatives(
-    basis: &[Vec<u32>],
+/// The scaled field: for each state `x_i` (of `states`, its polynomial
+/// right-hand side in `field`), its index among `names` and
+/// `ẏ_i = f_i(c + h y) / h_i` in the scaled variables (`x = c + h y`,
+/// `scale`: one `(c, h)` per name of `names`), exactly.
+fn scaled_velocity(
     names: &[String],
     scale: &[(Rational, Rational)],
-    model: &BarrierModel,
+    states: &[String],
+    field: &[Polynomial],
+) -> Vec<(usize, Polynomial)> {
+    states
+        .iter()
+        .zip(field)
+        .filter_map(|(state, f)| {
+            // The program's names start with the spec's states.
+            let j = names.iter().position(|v| v == state)?;
+            let inverse = Rational::from_integer(1.into()) / &scale[j].1;
+            let mut v = affine_substitute(f, scale);
+            for c in v.values_mut() {
+                *c *= &inverse;
+            }
+            Some((j, v))
+        })
+        .collect()
+}
+
+/// The Lie derivative of each scaled basis monomial `y^e` as a polynomial
+/// in `y`, from the scaled field `velocity` ([`scaled_velocity`]):
+/// `d/dt y^e = Σ_i e_i y^(e - u_i) ẏ_i`. The field is moved to the scaled
+/// variables once and each derivative is a sum of its shifted copies,
+/// exactly; expanding each monomial's Lie derivative on its own took
+/// seconds for a sextic template in 4 states. Held inputs are constant
+/// (`ẏ = 0`).
+fn scaled_lie_derivatives(
+    basis: &[Vec<u32>],
+    velocity: &[(usize, Polynomial)],
     deadline: Instant,
 ) -> Result<Vec<Poly>, SosFailure> {
-    let vars: Vec<&str> = names.iter().map(String::as_str).collect();
-    let not_polynomial = || SosFailure::NotApplicable("the vector field is not polynomial".into());
-    let mut velocity: Vec<(usize, Polynomial)> = Vec::with_capacity(model.states.len());
-    for (state, f) in model.states.iter().zip(&model.field) {
-        let j = names
-            .iter()
-            .position(|v| v == state)
-            .ok_or_else(not_polynomial)?;
-        let inverse = Rational::from_integer(1.into()) / &scale[j].1;
-        let mut v = affine_substitute(&to_polynomial(f, &vars).ok_or_else(not_polynomial)?, scale);
-        for c in v.values_mut() {
-            *c *= &inverse;
-        }
-        velocity.push((j, v));
-    }
     let mut lie = Vec::with_capacity(basis.len());
     for (k, e) in basis.iter().enumerate() {
         if Instant::now() >= deadline {
             return Err(SosFailure::OutOfTime(k, basis.len()));
         }
         let mut acc = Polynomial::new();
-        for (j, v) in &velocity {
+        for (j, v) in velocity {
             if e[*j] == 0 {
                 continue;
             }
@@ -659,7 +675,14 @@ problems:
         let (monomials, _) = template.affine_change(&spec.states, &scaled_map(template, &scale));
         let basis = full_basis(template, n);
         let far = Instant::now() + std::time::Duration::from_secs(600);
-        let lie = scaled_lie_derivatives(&basis, &names, &scale, &model, far).unwrap();
+        let vars: Vec<&str> = names.iter().map(String::as_str).collect();
+        let field: Vec<Polynomial> = model
+            .field
+            .iter()
+            .map(|f| to_polynomial(f, &vars).unwrap())
+            .collect();
+        let velocity = scaled_velocity(&names, &scale, &model.states, &field);
+        let lie = scaled_lie_derivatives(&basis, &velocity, far).unwrap();
         for (m, fast) in monomials.iter().zip(&lie) {
             let l = crate::model::lie_derivative(m, &model.states, &model.field);
             assert_eq!(
