@@ -12,6 +12,9 @@ use clap::Parser as _;
 const STACK_BYTES: usize = 256 << 20;
 
 fn main() -> std::process::ExitCode {
+    // A subcommand's wall limit counts from here: parsing the command line
+    // and starting the threads take milliseconds of it (3 ms unoptimised).
+    let started = std::time::Instant::now();
     let args = cli::args::Cli::parse();
     // A pool already built (it cannot be, this early) keeps its stacks.
     let _ = rayon::ThreadPoolBuilder::new()
@@ -32,15 +35,17 @@ fn main() -> std::process::ExitCode {
         return std::process::ExitCode::from(1);
     }
     let result = match limit {
-        Some((limit, on_timeout)) => match receive.recv_timeout(limit) {
-            Ok(result) => result,
-            // The subcommand is still running: report, and let the process
-            // end with it unfinished.
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(on_timeout),
-            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                return std::process::ExitCode::from(101);
+        Some((limit, on_timeout)) => {
+            match receive.recv_timeout(limit.saturating_sub(started.elapsed())) {
+                Ok(result) => result,
+                // The subcommand is still running: report, and let the process
+                // end with it unfinished.
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Ok(on_timeout),
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    return std::process::ExitCode::from(101);
+                }
             }
-        },
+        }
         // A panic drops the sender after printing its message.
         None => match receive.recv() {
             Ok(result) => result,
