@@ -172,12 +172,7 @@ fn vacuous_looking_results_say_so() {
     std::fs::write(&path, far).unwrap();
     let (code, v) = reachbc(&["synth", path.to_str().unwrap(), "-p", "reach_hull"]);
     assert_eq!(code, Some(0), "{v}");
-    let notes: Vec<&str> = v["guarantee"]["notes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_str().unwrap())
-        .collect();
+    let notes = common::guarantee_notes(&v);
     assert!(
         notes.iter().any(|n| n.contains("(nearly) Xb itself")),
         "{notes:?}"

@@ -583,6 +583,52 @@ fn containment_is_decided_exactly_with_a_vertex_counterexample() {
 }
 
 #[test]
+fn an_optional_containment_is_reported_but_does_not_decide_the_verdict() {
+    // X0 = [0.5, 1] x [-0.1, 0.1] sticks out of Xb = [-0.9, 0.9]^2 at x > 0.9;
+    // B = x^2 + y^2 - 1.2 holds the rest (init, flow) on Xb.
+    let spec_for = |containment: &str, b: &str| {
+        let text = format!(
+            "system: {{name: t, states: [x, y], dynamics: {{x: -x, y: -y}}}}\n\
+             sets:\n  d: {{box: {{x: [-2, 2], y: [-2, 2]}}}}\n  i: {{box: {{x: [0.5, 1], y: [-0.1, 0.1]}}}}\n  \
+             r: {{box: {{x: [-0.9, 0.9], y: [-0.9, 0.9]}}}}\n\
+             templates: {{q: {{degree: 2}}}}\n\
+             problems: {{p: {{domain: d, initial: i, working_region: r, template: q, initial_in_region: {containment}, certificates: {{c: \"{b}\"}}}}}}\n"
+        );
+        reachbc::front::parse_spec(&text, "t.yaml").unwrap()
+    };
+    let fast = Options {
+        early_exit: true,
+        ..opts(SolverChoice::Auto)
+    };
+    for (containment, b, expected) in [
+        ("required", "x^2 + y^2 - 1.2", Verdict::Invalid),
+        ("optional", "x^2 + y^2 - 1.2", Verdict::Valid),
+        // A mutant that fails init is refuted either way.
+        ("optional", "x^2 + y^2 - 0.5", Verdict::Invalid),
+    ] {
+        let spec = spec_for(containment, b);
+        let p = spec.problem("p").unwrap();
+        for options in [opts(SolverChoice::Auto), fast.clone()] {
+            let report = verify::verify(&spec, p, &p.certificates[0].coefficients, &options);
+            assert_eq!(report.verdict, expected, "{containment}, {b}");
+            let contained = report
+                .conditions
+                .iter()
+                .find(|c| c.name == "contained")
+                .unwrap();
+            assert_eq!(contained.verdict, Verdict::Invalid, "{containment}");
+            if expected == Verdict::Valid {
+                // Decided, not skipped, after the failed containment.
+                let flow = report.conditions.iter().find(|c| c.name == "flow").unwrap();
+                assert_eq!(flow.verdict, Verdict::Valid);
+                let note = reachbc::synth::guarantee::containment_note(p, &report).unwrap();
+                assert!(note.contains("not inside Xb"), "{note}");
+            }
+        }
+    }
+}
+
+#[test]
 fn early_exit_skips_only_after_a_cheap_condition_fails() {
     let spec = load("car");
     let p = spec.problem("step").unwrap();

@@ -28,6 +28,10 @@ problems:
     initial: init
     unsafe: unsafe
     working_region: domain
+    # As FOSSIL states it, X0 need not lie in XD (here it does not, wholly
+    # or in part): X0 ⊆ Xb is decided and reported, not required, and the
+    # guarantee covers the trajectories that start in XD.
+    initial_in_region: optional
     template: affine
     mode: working-region
     horizon: 2

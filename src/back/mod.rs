@@ -80,6 +80,13 @@ pub fn emit(spec: &Spec, models: &[BarrierModel], options: &SmtOptions) -> Vec<O
                         ),
                         "this file asserts the negation of the condition".to_string(),
                     ];
+                    if cond.kind == conditions::ConditionKind::Contained
+                        && !problem.requires_containment()
+                    {
+                        comments.push(
+                            "not required by this problem (initial_in_region: optional): without it the guarantee covers the trajectories from X0 ∩ Xb only".to_string(),
+                        );
+                    }
                     if let Some(b) = barrier {
                         comments.push(format!("B(x) = {b}"));
                     }

@@ -930,10 +930,14 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
             let mut sim = reachbc::sim::simulate::Settings::new(horizon);
             sim.domain = reachbc::sim::simulate::domain_box(&spec, p);
             let base = SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim);
-            let declared =
-                WorkingRegion::from_shape(&spec.sets[p.region()].shape, spec.states.len());
-            let mut runs: Vec<(&'static str, Option<WorkingRegion>)> = vec![("simulated", None)];
-            if let Some(r) = declared {
+            // A box or an octagon as it is; another shape (a ball, ...)
+            // proved on the set itself, sampled in its bounding box.
+            let declared = super::synth::declared_region(&spec, p)
+                .map(|r| (r, false))
+                .or_else(|_| super::synth::declared_bounding_box(&spec, p).map(|r| (r, true)));
+            let mut runs: Vec<(&'static str, Option<(WorkingRegion, bool)>)> =
+                vec![("simulated", None)];
+            if let Ok(r) = declared {
                 runs.push(("declared", Some(r)));
             }
             let learners = [s::Learner::Lp, s::Learner::Sos, s::Learner::Auto];
@@ -943,12 +947,13 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
             {
                 let options = SynthOptions {
                     learner,
+                    on_declared_set: declared.as_ref().is_some_and(|(_, on_set)| *on_set),
                     ..base.clone()
                 };
                 let start = Instant::now();
                 let r = match declared {
                     None => s::synthesize(&spec, p, &options),
-                    Some(d) => s::synthesize_in(&spec, p, d.clone(), &options),
+                    Some((d, _)) => s::synthesize_in(&spec, p, d.clone(), &options),
                 };
                 let seconds = start.elapsed().as_secs_f64();
                 let (certified, guarantee, failure) = match &r {

@@ -166,7 +166,6 @@ pub fn synthesize_at(
     })
 }
 
-/// The working region a run certified on, in words.
 /// The problem's declared working region as the region certified on
 /// (`--region declared`), or why it cannot be one.
 pub fn declared_region(
@@ -185,7 +184,7 @@ pub fn declared_region(
 /// The bounding box of the problem's declared working region (any shape),
 /// rounded outward, as the region the learner samples in; an error when
 /// some state is unbounded.
-fn declared_bounding_box(
+pub fn declared_bounding_box(
     spec: &reachbc::ir::Spec,
     problem: &reachbc::ir::Problem,
 ) -> Result<WorkingRegion, CliError> {
@@ -207,6 +206,7 @@ fn declared_bounding_box(
     })
 }
 
+/// The working region a run certified on, in words.
 pub fn region_words(a: &SynthArgs, run: &Run) -> String {
     match (a.region, run.result.bloat) {
         (SynthRegionArg::Enclosed, _) => {

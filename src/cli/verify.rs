@@ -274,7 +274,14 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     // What the proof shows (the enclosure starts from X0's bounding box).
     let guarantee = (report.verdict == Verdict::Valid).then(|| {
         let initial = reachbc::model::instance::initial_hull(&spec, &problem).ok();
-        reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref())
+        let mut g =
+            reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref());
+        if g.kind == "until-exit" {
+            g.notes.extend(reachbc::synth::guarantee::containment_note(
+                &problem, &report,
+            ));
+        }
+        g
     });
     let mut text = report_text(&problem, &label, &report);
     if let Some(g) = &guarantee {

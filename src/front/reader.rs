@@ -109,6 +109,7 @@ const PROBLEM_KEYS: &[&str] = &[
     "initial",
     "unsafe",
     "working_region",
+    "initial_in_region",
     "template",
     "mode",
     "horizon",
@@ -1231,6 +1232,30 @@ impl Reader {
                     None => None,
                 },
             };
+            let initial_in_region = match f.get("initial_in_region") {
+                None => Some(Containment::Required),
+                Some(n) => match self.scalar(n, "`initial_in_region`") {
+                    Some("required") => Some(Containment::Required),
+                    Some("optional") if mode == Some(Mode::Closed) => {
+                        self.d.error_help(
+                            n.span,
+                            "closed mode needs X0 inside the working region",
+                            "closed mode's invariant {B <= 0} ∩ Xb holds X0 only if Xb does; use `working-region` mode or drop `initial_in_region: optional`",
+                        );
+                        None
+                    }
+                    Some("optional") => Some(Containment::Optional),
+                    Some(other) => {
+                        self.d.error_help(
+                            n.span,
+                            format!("unknown value `{other}` for `initial_in_region`"),
+                            "`required` (the default: the certificate shows X0 ⊆ Xb) or `optional` (FOSSIL's statement: trajectories from X0 outside Xb are not covered)",
+                        );
+                        None
+                    }
+                    None => None,
+                },
+            };
             let controller = match f.get("controller") {
                 Some(n) => self.scalar(n, "a controller name").and_then(|s| {
                     let i = controllers.iter().position(|c| c.name == s);
@@ -1312,7 +1337,16 @@ impl Reader {
                 Some(mode),
                 Some(controller),
                 Some(simulation),
-            ) = (domain, initial, template, mode, controller, simulation)
+                Some(initial_in_region),
+            ) = (
+                domain,
+                initial,
+                template,
+                mode,
+                controller,
+                simulation,
+                initial_in_region,
+            )
             else {
                 continue;
             };
@@ -1349,6 +1383,7 @@ impl Reader {
                 certificates,
                 simulation,
                 time: None,
+                initial_in_region,
             });
         }
         out

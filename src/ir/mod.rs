@@ -396,6 +396,24 @@ pub struct Problem {
     /// A time axis, when the problem is time-augmented (see
     /// `model::time_augmented`); never set by the reader.
     pub time: Option<TimeAxis>,
+    /// Whether the certificate must show X0 ⊆ Xb (spec key
+    /// `initial_in_region`); see [`Problem::requires_containment`].
+    pub initial_in_region: Containment,
+}
+
+/// Whether a problem's certificate must show that X0 lies in Xb.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Containment {
+    /// X0 ⊆ Xb is a condition like the others (the default): the
+    /// certificate then speaks of every trajectory from X0.
+    #[default]
+    Required,
+    /// FOSSIL's statement: X0 ⊆ Xb is decided and reported but not
+    /// required, and the guarantee covers the trajectories that start in
+    /// X0 ∩ Xb, while they stay in Xb (a trajectory from a point of X0
+    /// outside Xb has left Xb at time 0, so Theorem 2 says nothing of it).
+    /// Only working-region mode without a time axis admits it.
+    Optional,
 }
 
 /// The time state of a time-augmented problem: `t' = 1`, `t in [0, horizon]`.
@@ -436,6 +454,17 @@ impl Problem {
     /// The set the flow and unsafe conditions range over.
     pub fn region(&self) -> usize {
         self.working_region.unwrap_or(self.domain)
+    }
+
+    /// Whether X0 ⊆ Xb is part of what the certificate must prove: always
+    /// in closed mode (the invariant `{B <= 0} ∩ Xb` holds X0 only if Xb
+    /// does) and for a time-augmented problem (its horizon statement covers
+    /// every trajectory from X0), otherwise unless the spec says
+    /// `initial_in_region: optional`.
+    pub fn requires_containment(&self) -> bool {
+        self.mode == Mode::Closed
+            || self.time.is_some()
+            || self.initial_in_region == Containment::Required
     }
 }
 

@@ -8,6 +8,9 @@
 //!   from X0 while it stays in Xb ("until-exit"). When a validated
 //!   enclosure of every trajectory from X0 over `[0, T]` lies inside Xb,
 //!   the condition is discharged and the guarantee becomes "horizon".
+//!   A problem with `initial_in_region: optional` does not prove X0 ⊆ Xb:
+//!   its "until-exit" statement covers the trajectories that start in Xb
+//!   (an enclosure inside Xb shows X0 ⊆ Xb, so "horizon" is unchanged).
 
 use crate::exec::interval::Interval;
 use crate::exec::tape::Tape;
@@ -52,12 +55,19 @@ pub fn guarantee(
             notes: Vec::new(),
         };
     }
+    // Without X0 ⊆ Xb among the conditions, a trajectory from a point of
+    // X0 outside Xb has left Xb at time 0: the statement covers the others.
+    let from = if problem.requires_containment() {
+        "X0"
+    } else {
+        "X0 that starts in Xb"
+    };
     let until_exit = |why: String| Guarantee {
         kind: "until-exit".into(),
         horizon: None,
         proof: None,
         statement: format!(
-            "every trajectory from X0 stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
+            "every trajectory from {from} stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
         ),
         notes: Vec::new(),
     };
@@ -257,7 +267,48 @@ pub fn of_synthesis(
         Some(initial),
     );
     g.notes = vacuity_notes(spec, problem, result, g.kind == "until-exit");
+    if g.kind == "until-exit" {
+        g.notes.extend(
+            result
+                .report
+                .as_ref()
+                .and_then(|r| containment_note(problem, r)),
+        );
+    }
     Some(g)
+}
+
+/// For a problem that does not require X0 ⊆ Xb, what its report says of
+/// it when not proved: those trajectories are not covered. `None` when the
+/// problem requires it (a valid report then proved it) or it was proved.
+pub fn containment_note(problem: &Problem, report: &crate::verify::Report) -> Option<String> {
+    use crate::verify::Verdict;
+    if problem.requires_containment() {
+        return None;
+    }
+    let c = report
+        .conditions
+        .iter()
+        .find(|c| c.name == crate::model::conditions::ConditionKind::Contained.name())?;
+    let at = c.counterexample.as_ref().map(|cx| {
+        let point: Vec<String> = cx
+            .point
+            .iter()
+            .map(|(n, v)| format!("{n} = {v:.4}"))
+            .collect();
+        format!(" (at {})", point.join(", "))
+    });
+    match c.verdict {
+        Verdict::Valid => None,
+        Verdict::Invalid => Some(format!(
+            "X0 is not inside Xb{}: the trajectories from points of X0 outside Xb are not covered",
+            at.unwrap_or_default()
+        )),
+        Verdict::Unknown => Some(
+            "X0 ⊆ Xb is not proved: the trajectories from points of X0 outside Xb, if any, are not covered"
+                .into(),
+        ),
+    }
 }
 
 /// Samples of the region drawn for [`vacuity_notes`].

@@ -1872,8 +1872,16 @@ impl Cegis<'_> {
         }
         let (bloat, region, coefficients) = progress.last;
         // Why no certificate can exist, when the simulation shows it.
-        let entry = start_outside(self.spec, &self.sim, &region, self.within.as_ref())
-            .or_else(|| entering_unsafe(self.spec, self.problem, &self.sim));
+        let inside = |x: &[f64]| match self.within.as_ref() {
+            Some(w) => w.holds_at(x, &self.spec.states),
+            None => region.contains(x),
+        };
+        let entry = self
+            .problem
+            .requires_containment()
+            .then(|| start_outside(self.spec, &self.sim, &inside))
+            .flatten()
+            .or_else(|| entering_unsafe(self.spec, self.problem, &self.sim, &inside));
         let simulation_enters_unsafe = entry.is_some();
         let failure = entry.unwrap_or(progress.last_failure);
         Synthesis {
@@ -1897,22 +1905,14 @@ impl Cegis<'_> {
 }
 
 /// A simulated start point (a point of X0) outside the working region
-/// proved on (`within`, else `region`), said as the reason no certificate
-/// exists: every condition assumes X0 ⊆ Xb.
-fn start_outside(
-    spec: &Spec,
-    sim: &Simulation,
-    region: &WorkingRegion,
-    within: Option<&crate::model::formula::Formula>,
-) -> Option<String> {
+/// proved on (`inside` says what is in it), said as the reason no
+/// certificate exists where the problem requires X0 ⊆ Xb.
+fn start_outside(spec: &Spec, sim: &Simulation, inside: &dyn Fn(&[f64]) -> bool) -> Option<String> {
     let x = sim
         .trajectories
         .iter()
         .map(|t| t.state(0))
-        .find(|x| match within {
-            Some(w) => !w.holds_at(x, &spec.states),
-            None => !region.contains(x),
-        })?;
+        .find(|x| !inside(x))?;
     Some(format!(
         "no certificate can exist: the initial point ({}) lies outside the working region, so X0 ⊆ Xb fails; the initial set or the region must change",
         point_words(spec, x)
@@ -1931,16 +1931,25 @@ fn point_words(spec: &Spec, x: &[f64]) -> String {
 
 /// A simulated trajectory that enters the unsafe set, said as the reason no
 /// certificate exists: `B <= 0` holds along every trajectory from X0 while it
-/// stays in Xb (and the region is built around the trajectories), and
-/// `B > 0` on the unsafe set. (Only used to explain a failed search: a
-/// numerical point near the set's edge is not a proof.)
-fn entering_unsafe(spec: &Spec, problem: &Problem, sim: &Simulation) -> Option<String> {
+/// stays in Xb, and `B > 0` on the unsafe set within Xb: only a
+/// trajectory that stays in Xb (`inside`) up to the unsafe point counts.
+/// (Only used to explain a failed search: a numerical point near the
+/// set's edge is not a proof.)
+fn entering_unsafe(
+    spec: &Spec,
+    problem: &Problem,
+    sim: &Simulation,
+    inside: &dyn Fn(&[f64]) -> bool,
+) -> Option<String> {
     let unsafe_set = problem.unsafe_set?;
-    let inside = membership(spec, unsafe_set);
+    let in_unsafe = membership(spec, unsafe_set);
     for tr in &sim.trajectories {
         for k in 0..tr.len() {
             let x = tr.state(k);
-            if inside.holds_at(x, &spec.states) {
+            if !inside(x) {
+                break;
+            }
+            if in_unsafe.holds_at(x, &spec.states) {
                 let start = point_words(spec, tr.state(0));
                 let at = point_words(spec, x);
                 if k == 0 {

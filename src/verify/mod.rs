@@ -232,9 +232,16 @@ pub fn verify_with(
             conditions::ConditionKind::Contained | conditions::ConditionKind::Init
         )
     };
+    // X0 ⊆ Xb is decided and reported either way, but decides the verdict
+    // only where the problem's statement needs it.
+    let counts = |r: &ConditionReport| {
+        problem.requires_containment() || r.name != conditions::ConditionKind::Contained.name()
+    };
     let results: Vec<ConditionReport> = if options.early_exit {
         let first: Vec<ConditionReport> = conds.iter().filter(|c| cheap(c)).map(decide).collect();
-        let failed = first.iter().any(|r| r.verdict != Verdict::Valid);
+        let failed = first
+            .iter()
+            .any(|r| counts(r) && r.verdict != Verdict::Valid);
         let rest: Vec<ConditionReport> = if failed {
             conds
                 .iter()
@@ -256,9 +263,10 @@ pub fn verify_with(
     } else {
         conds.par_iter().map(decide).collect()
     };
-    let verdict = if results.iter().all(|r| r.verdict == Verdict::Valid) {
+    let counted = || results.iter().filter(|r| counts(r));
+    let verdict = if counted().all(|r| r.verdict == Verdict::Valid) {
         Verdict::Valid
-    } else if results.iter().any(|r| r.verdict == Verdict::Invalid) {
+    } else if counted().any(|r| r.verdict == Verdict::Invalid) {
         Verdict::Invalid
     } else {
         Verdict::Unknown

@@ -139,6 +139,18 @@ pub fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
     )
 }
 
+/// The notes of a JSON result's guarantee (none when it has no guarantee).
+pub fn guarantee_notes(v: &serde_json::Value) -> Vec<String> {
+    v["guarantee"]["notes"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|n| n.as_str().map(str::to_string))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
 /// Property-test settings: `cases` cases from a fixed seed, so that runs are
 /// reproducible; `REACHBC_PROPTEST_SEED=N` explores another stream.
 pub fn proptest_config(cases: u32) -> ProptestConfig {
