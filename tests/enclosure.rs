@@ -1,7 +1,8 @@
 //! Validated enclosures: every simulated trajectory lies in the tube box of
 //! its time and in the end boxes; a known solution is enclosed tightly; a
 //! contracting flow stays contracting; a diverging flow is an error, never
-//! a box; the planner's region checks refuse a region the flow leaves.
+//! a box; order-3 steps enclose a field with large coefficients that order
+//! 2 cannot; the planner's region checks refuse a region the flow leaves.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -43,6 +44,20 @@ fn boxed(b: &[(f64, f64)]) -> Vec<Interval> {
 /// state lies in the tube box of every step whose time span holds it, and
 /// the final state in the last end box.
 fn assert_encloses(spec: &reachbc::ir::Spec, x0: &[(f64, f64)], e: &Enclosure, horizon: f64) {
+    assert_encloses_with(spec, x0, e, horizon, 400, 40, 1e-9);
+}
+
+/// [`assert_encloses`] with `steps` RK4 steps over the horizon, `random`
+/// random starts besides the vertices, and `tolerance` for RK4's own error.
+fn assert_encloses_with(
+    spec: &reachbc::ir::Spec,
+    x0: &[(f64, f64)],
+    e: &Enclosure,
+    horizon: f64,
+    steps: usize,
+    random: usize,
+    tolerance: f64,
+) {
     let compiled = CompiledField::new(spec, &spec.problems[0], Backend::Interpreter).unwrap();
     let f = Field::new(compiled.function.as_ref(), vec![]);
     let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -54,21 +69,23 @@ fn assert_encloses(spec: &reachbc::ir::Spec, x0: &[(f64, f64)], e: &Enclosure, h
                 .collect()
         })
         .collect();
-    for _ in 0..40 {
+    for _ in 0..random {
         starts.push(x0.iter().map(|&(l, h)| rng.random_range(l..=h)).collect());
     }
-    let dt = horizon / 400.0;
+    let dt = horizon / steps as f64;
     for s in &starts {
         let traj = integrate(&f, s, horizon, Method::Rk4 { step: dt }).unwrap();
         for k in 0..traj.len() {
             let t = traj.times[k];
             let x = traj.state(k);
-            for step in e.steps.iter().filter(|st| st.from <= t && t <= st.to) {
+            // The steps are in time order: those whose span holds t.
+            let first = e.steps.partition_point(|st| st.to < t);
+            for step in e.steps[first..].iter().take_while(|st| st.from <= t) {
                 for (i, v) in x.iter().enumerate() {
                     let b = step.tube[i];
-                    // RK4 itself errs by far less than 1e-9 at this step.
+                    // RK4 itself errs by far less than the tolerance.
                     assert!(
-                        b.lo - 1e-9 <= *v && *v <= b.hi + 1e-9,
+                        b.lo - tolerance <= *v && *v <= b.hi + tolerance,
                         "x{i} = {v} outside the tube {b:?} at t = {t}"
                     );
                 }
@@ -77,7 +94,7 @@ fn assert_encloses(spec: &reachbc::ir::Spec, x0: &[(f64, f64)], e: &Enclosure, h
         let last = traj.last();
         let end = &e.steps.last().unwrap().end;
         for (i, v) in last.iter().enumerate() {
-            assert!(end[i].lo - 1e-9 <= *v && *v <= end[i].hi + 1e-9);
+            assert!(end[i].lo - tolerance <= *v && *v <= end[i].hi + tolerance);
         }
     }
     assert!(e.covered >= horizon);
@@ -225,4 +242,63 @@ fn region_checks_follow_the_rows_and_widening_contains_the_enclosure() {
     let wide = e.widened(&short);
     assert_eq!(e.leaves(&wide), None);
     assert!(wide.rows[row].hi >= 1.1 && wide.rows[row].hi < 1.1 + 1e-6);
+}
+
+#[test]
+fn order_three_steps_enclose_a_field_with_large_coefficients() {
+    // FOSSIL's hi_ord_4 (coefficients up to 4180, an eigenvalue near
+    // -3979, the others near -1): at order 2
+    // the remainder h²/2 (Df·f)(tube), as wide as |Df|² |tube|, outgrows
+    // the contraction and the enclosure diverges; at order 3 that term is
+    // in the step's map and only h³/6 · x⁽³⁾(tube) is a box.
+    let dynamics = "    a: b\n    b: c\n    c: d\n    d: -3980*d - 4180*c - 2400*b - 576*a\n";
+    let spec = system(dynamics, &["a", "b", "c", "d"]);
+    let f = flow(&spec);
+    let x0 = [(0.5, 1.5); 4];
+    let with = |order: u32| EnclosureOptions {
+        steps: 1024,
+        order,
+        ..Default::default()
+    };
+    assert!(f.enclose(&boxed(&x0), &[], 2.0, &with(2)).is_err());
+    let e = f.enclose(&boxed(&x0), &[], 2.0, &with(3)).unwrap();
+    // RK4 needs |λ| dt well inside its stability region (λ ≈ -3979): at
+    // dt = 4e-5 its error, summed over the decaying fast mode, is below
+    // 1e-5 (the boxes are some 10 wide).
+    assert_encloses_with(&spec, &x0, &e, 2.0, 50_000, 4, 1e-5);
+    // Loose (the box method's width), but bounded: about 12 to 50 wide
+    // where order 2 passed 1e6.
+    let end = &e.steps.last().unwrap().end;
+    assert!(end.iter().all(|v| v.width() < 100.0), "end box {end:?}");
+    // An order other than 2 or 3 is refused.
+    assert!(f.enclose(&boxed(&x0), &[], 2.0, &with(4)).is_err());
+}
+
+#[test]
+fn order_three_steps_enclose_nonlinear_and_transcendental_flows() {
+    for (dynamics, states, x0, horizon) in [
+        (
+            "    x: y\n    y: -x + (1 - x^2)*y\n",
+            &["x", "y"][..],
+            vec![(1.0, 1.2), (0.0, 0.2)],
+            2.0,
+        ),
+        (
+            "    th: w\n    w: -9.81*sin(th) - 0.5*w\n",
+            &["th", "w"][..],
+            vec![(0.9, 1.1), (-0.1, 0.1)],
+            4.0,
+        ),
+    ] {
+        let spec = system(dynamics, states);
+        let options = EnclosureOptions {
+            steps: 1024,
+            order: 3,
+            ..Default::default()
+        };
+        let e = flow(&spec)
+            .enclose(&boxed(&x0), &[], horizon, &options)
+            .unwrap_or_else(|err| panic!("{dynamics}: {err}"));
+        assert_encloses(&spec, &x0, &e, horizon);
+    }
 }

@@ -1,6 +1,6 @@
 //! Validated enclosures of every trajectory from a box: an interval Taylor
-//! method of order 2 with a priori enclosures (the classical first stage
-//! of validated ODE solvers), outward-rounded throughout.
+//! method of order 2 or 3 with a priori enclosures (the classical first
+//! stage of validated ODE solvers), outward-rounded throughout.
 //!
 //! For one step of length `h` from a box `X` that contains every state at
 //! time `t`:
@@ -19,6 +19,16 @@
 //!   `X + h f(X)` (the centred form keeps a contracting flow contracting).
 //!   Fields with `abs` or `atan2` are not twice differentiable everywhere;
 //!   for them the end box is the first-order `X + h f(F)`.
+//! * **Order 3** ([`EnclosureOptions::order`]): the same with one more
+//!   term, `x(t + h) = x + h f(x) + h²/2 (Df·f)(x) + h³/6 · x⁽³⁾(ξ)`,
+//!   where `x⁽³⁾ = D(Df·f)·f`. The first three terms are a function of
+//!   `x(t)`, enclosed by the centred form with Jacobian
+//!   `I + h Df + h²/2 D(Df·f)` (and moved by the parallelepiped alike);
+//!   only the last is a box over the tube. At order 2 the remainder's box,
+//!   `h²/2` times as wide as `|Df|²·|F|`, is added at every step whatever
+//!   the flow does; with large coefficients (FOSSIL's `hi_ord_4`, `|Df|` in
+//!   the thousands) it outgrows the contraction at every step count tried,
+//!   while at order 3 that term contracts with the flow.
 //!
 //! * **Parallelepiped (Lohner's method).** Boxes wrap: a box rotated by
 //!   the flow is enclosed by a larger box at every step, so on a rotating
@@ -58,6 +68,9 @@ pub struct Flow {
     /// `Df` row-major (n² outputs) and `Df·f` (n outputs), when `f` is
     /// twice differentiable.
     second: Option<(Tape, Tape)>,
+    /// `D(Df·f)` row-major (n² outputs) and `D(Df·f)·f` (n outputs, the
+    /// third time derivative), for the order-3 steps; with `second`.
+    third: Option<(Tape, Tape)>,
 }
 
 /// Step settings.
@@ -74,6 +87,14 @@ pub struct EnclosureOptions {
     /// documentation): tight on rotating fields over long horizons, at
     /// some cost per step.
     pub parallelepiped: bool,
+    /// The Taylor order of a step, 2 or 3 (see the module documentation):
+    /// order 3 moves the second-order term into the mean-value form, so
+    /// that only `h³/6 · x⁽³⁾(tube)` is added as a box. Fields with
+    /// large coefficients (`|Df| h` not small) need it: at order 2 their
+    /// remainder `h²/2 · (Df·f)(tube)`, as wide as `|Df|² · |tube|`,
+    /// outgrows the flow's contraction. Fields without second derivatives
+    /// take order 1 steps whatever this says.
+    pub order: u32,
 }
 
 impl Default for EnclosureOptions {
@@ -83,6 +104,7 @@ impl Default for EnclosureOptions {
             halvings: 4,
             max_width: 1e6,
             parallelepiped: true,
+            order: 2,
         }
     }
 }
@@ -358,14 +380,34 @@ impl Flow {
                 .iter()
                 .map(|fi| lie_derivative(fi, states, field))
                 .collect();
-            Some((Tape::new(&jac, &vars)?, Tape::new(&accel, &vars)?))
+            Some((jac, accel))
         } else {
             None
+        };
+        // The order-3 terms: the Jacobian and Lie derivative of `Df·f`.
+        let third = match &second {
+            Some((_, accel)) => {
+                let jac2: Vec<Expr> = accel
+                    .iter()
+                    .flat_map(|ai| states.iter().map(move |x| sx::expand(&sx::diff(ai, x))))
+                    .collect();
+                let jerk: Vec<Expr> = accel
+                    .iter()
+                    .map(|ai| lie_derivative(ai, states, field))
+                    .collect();
+                Some((Tape::new(&jac2, &vars)?, Tape::new(&jerk, &vars)?))
+            }
+            None => None,
+        };
+        let second = match second {
+            Some((jac, accel)) => Some((Tape::new(&jac, &vars)?, Tape::new(&accel, &vars)?)),
+            None => None,
         };
         Ok(Flow {
             n,
             field: tape,
             second,
+            third,
         })
     }
 
@@ -422,25 +464,59 @@ impl Flow {
         None
     }
 
-    /// The Lagrange remainder `h²/2 · (Df·f)(tube)` of a step of length
-    /// `h`, per component, for a twice differentiable field (`None`
-    /// otherwise): shared by the end box and the parallelepiped.
+    /// The Lagrange remainder of a step of length `h`, per component:
+    /// `h²/2 · (Df·f)(tube)` at order 2, `h³/6 · (D(Df·f)·f)(tube)` at
+    /// order 3, for a twice differentiable field (`None` otherwise): shared
+    /// by the end box and the parallelepiped.
     fn remainder(
         &self,
         p: &[Interval],
         h: f64,
         tube: &[Interval],
+        order: u32,
         scratch: &mut Vec<Interval>,
     ) -> Option<Vec<Interval>> {
         let (_, accel) = self.second.as_ref()?;
         let hh = Interval::point(h);
+        let (tape, factor) = match (order, &self.third) {
+            (3, Some((_, jerk))) => (jerk, hh * hh * hh / Interval::point(6.0)),
+            _ => (accel, hh * hh * Interval::point(0.5)),
+        };
+        let g = Flow::eval(tape, tube, p, scratch);
+        Some(g.into_iter().map(|gi| factor * gi).collect())
+    }
+
+    /// At order 3, `h²/2 · (Df·f)(x)` and `h²/2 · D(Df·f)(x)` (row-major):
+    /// the second-order term and its Jacobian, moved out of the remainder
+    /// into the step's map. `None` at order 2.
+    fn second_order_term(
+        &self,
+        x: &[Interval],
+        p: &[Interval],
+        h: f64,
+        order: u32,
+        scratch: &mut Vec<Interval>,
+    ) -> Option<(Vec<Interval>, Vec<Interval>)> {
+        let ((_, accel), Some((jac2, _))) = (self.second.as_ref()?, &self.third) else {
+            return None;
+        };
+        if order != 3 {
+            return None;
+        }
+        let hh = Interval::point(h);
         let half_h2 = hh * hh * Interval::point(0.5);
-        let g = Flow::eval(accel, tube, p, scratch);
-        Some(g.into_iter().map(|gi| half_h2 * gi).collect())
+        let a = Flow::eval(accel, x, p, scratch);
+        let da = Flow::eval(jac2, x, p, scratch);
+        Some((
+            a.into_iter().map(|v| half_h2 * v).collect(),
+            da.into_iter().map(|v| half_h2 * v).collect(),
+        ))
     }
 
     /// The end box of a step of length `h` from `x` with tube box `tube`
-    /// and (for a twice differentiable field) remainder `remainder`.
+    /// and (for a twice differentiable field) remainder `remainder` of
+    /// Taylor order `order`.
+    #[allow(clippy::too_many_arguments)]
     fn end(
         &self,
         x: &[Interval],
@@ -448,6 +524,7 @@ impl Flow {
         h: f64,
         tube: &[Interval],
         remainder: Option<&[Interval]>,
+        order: u32,
         scratch: &mut Vec<Interval>,
     ) -> Vec<Interval> {
         let n = self.n;
@@ -460,17 +537,26 @@ impl Flow {
         let c: Vec<Interval> = x.iter().map(|v| Interval::point(v.mid())).collect();
         let fc = Flow::eval(&self.field, &c, p, scratch);
         let j = Flow::eval(jac, x, p, scratch);
+        // Order 3: `h²/2 (Df·f)` in both forms, its Jacobian in the centred one.
+        let zero = Interval::point(0.0);
+        let (ax, dax) = self
+            .second_order_term(x, p, h, order, scratch)
+            .unwrap_or_else(|| (vec![zero; n], vec![zero; n * n]));
+        let ac = match self.second_order_term(&c, p, h, order, scratch) {
+            Some((a, _)) => a,
+            None => vec![zero; n],
+        };
         (0..n)
             .map(|i| {
-                let natural = x[i] + hh * fx[i];
-                let mut centred = c[i] + hh * fc[i];
+                let natural = x[i] + hh * fx[i] + ax[i];
+                let mut centred = c[i] + hh * fc[i] + ac[i];
                 for k in 0..n {
                     let d = if i == k {
                         Interval::point(1.0)
                     } else {
                         Interval::point(0.0)
                     };
-                    centred = centred + (d + hh * j[i * n + k]) * (x[k] - c[k]);
+                    centred = centred + (d + hh * j[i * n + k] + dax[i * n + k]) * (x[k] - c[k]);
                 }
                 let first = natural.intersect(&centred).unwrap_or(natural);
                 let v = first + rem[i];
@@ -480,9 +566,10 @@ impl Flow {
     }
 
     /// One step of the parallelepiped `set` (every state, also in the box
-    /// `x`), of length `h` with the step's remainder `remainder`: the next
-    /// parallelepiped, or `None` for a field without second derivatives or
-    /// a step whose numbers are not finite.
+    /// `x`), of length `h` with the step's remainder `remainder` of Taylor
+    /// order `order`: the next parallelepiped, or `None` for a field
+    /// without second derivatives or a step whose numbers are not finite.
+    #[allow(clippy::too_many_arguments)]
     fn parallelepiped_step(
         &self,
         set: &Parallelepiped,
@@ -490,6 +577,7 @@ impl Flow {
         p: &[Interval],
         h: f64,
         remainder: Option<&[Interval]>,
+        order: u32,
         scratch: &mut Vec<Interval>,
     ) -> Option<Parallelepiped> {
         let n = self.n;
@@ -501,12 +589,23 @@ impl Flow {
         let around: Vec<Interval> = x.iter().zip(&c).map(|(a, b)| a.hull(b)).collect();
         let j = Flow::eval(jac, &around, p, scratch);
         let fc = Flow::eval(&self.field, &c, p, scratch);
-        let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * fc[i] + rem[i]).collect();
-        // J·A, with J = I + h Df.
+        // Order 3: J gains `h²/2 D(Df·f)` over the same box, ψ(c) gains
+        // `h²/2 (Df·f)(c)`.
+        let zero = Interval::point(0.0);
+        let dax = match self.second_order_term(&around, p, h, order, scratch) {
+            Some((_, d)) => d,
+            None => vec![zero; n * n],
+        };
+        let ac = match self.second_order_term(&c, p, h, order, scratch) {
+            Some((a, _)) => a,
+            None => vec![zero; n],
+        };
+        let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * fc[i] + ac[i] + rem[i]).collect();
+        // J·A, with J = I + h Df (+ h²/2 D(Df·f) at order 3).
         let jm: Vec<Interval> = (0..n * n)
             .map(|e| {
                 let id = if e / n == e % n { 1.0 } else { 0.0 };
-                Interval::point(id) + hh * j[e]
+                Interval::point(id) + hh * j[e] + dax[e]
             })
             .collect();
         let am: Vec<Interval> = set.a.iter().map(|v| Interval::point(*v)).collect();
@@ -549,6 +648,13 @@ impl Flow {
                 "horizon {horizon} is not positive"
             )));
         }
+        if !matches!(options.order, 2 | 3) {
+            return Err(EnclosureError::Arguments(format!(
+                "Taylor order {} (2 or 3)",
+                options.order
+            )));
+        }
+        let order = options.order;
         let fine = options.steps.max(1) as f64 * 2f64.powi(options.halvings as i32);
         // The quantum, rounded up: `fine * quantum >= horizon` exactly.
         let quantum = (horizon / fine).next_up();
@@ -571,8 +677,8 @@ impl Flow {
                 let size = (1u64 << level).min(1u64 << (63 - left.leading_zeros()));
                 let h = quantum * size as f64;
                 if let Some((tube, rates)) = self.tube(&x, p, h, &mut scratch) {
-                    let remainder = self.remainder(p, h, &tube, &mut scratch);
-                    let end = self.end(&x, p, h, &tube, remainder.as_deref(), &mut scratch);
+                    let remainder = self.remainder(p, h, &tube, order, &mut scratch);
+                    let end = self.end(&x, p, h, &tube, remainder.as_deref(), order, &mut scratch);
                     break (tube, rates, remainder, end, h, size);
                 }
                 if level == 0 {
@@ -586,7 +692,7 @@ impl Flow {
             // The parallelepiped's box tightens the end box (both hold
             // every end state); a step it cannot take drops it for good.
             set = set.and_then(|s| {
-                self.parallelepiped_step(&s, &x, p, h, remainder.as_deref(), &mut scratch)
+                self.parallelepiped_step(&s, &x, p, h, remainder.as_deref(), order, &mut scratch)
             });
             if let Some(s) = &set {
                 for (e, b) in end.iter_mut().zip(s.hull()) {

@@ -93,21 +93,32 @@ pub fn guarantee(
 
 /// The enclosure's settings, tried in order until one stays in Xb: fine
 /// steps, since each step's tube holds the whole motion over the step and
-/// the bloated Xb hugs the trajectories; then 8 times finer, for fields
-/// whose second-order remainder (`h²/2 · (Df·f)` over the tube, a box added
-/// at every step) outgrows the contraction at the first step size.
-const GUARANTEE_ENCLOSURES: [EnclosureOptions; 2] = [
+/// the bloated Xb hugs the trajectories; then order 3 at the same steps and
+/// 8 times finer, for fields whose second-order remainder (`h²/2 · (Df·f)`
+/// over the tube, a box added at every step) outgrows the contraction (at
+/// order 3 that term moves with the flow; it replaced an order-2 try at the
+/// finer steps, which left FOSSIL's `hi_ord_4` diverging).
+const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
     EnclosureOptions {
         steps: 1024,
         halvings: 4,
         max_width: 1e6,
         parallelepiped: true,
+        order: 2,
+    },
+    EnclosureOptions {
+        steps: 1024,
+        halvings: 4,
+        max_width: 1e6,
+        parallelepiped: true,
+        order: 3,
     },
     EnclosureOptions {
         steps: 8192,
         halvings: 4,
         max_width: 1e6,
         parallelepiped: true,
+        order: 3,
     },
 ];
 
