@@ -587,9 +587,10 @@ problems:
     path
 }
 
-/// Every subcommand with a time limit ends by it (10% and 50 ms over at
-/// most), whatever the input costs: here a field whose model takes far
-/// longer to build than the limit, and a solver left without an answer.
+/// Every subcommand with a time limit ends by it (5% and 50 ms over at
+/// most, besides the process's own start and exit, measured here),
+/// whatever the input costs: here a field whose model takes far longer to
+/// build than the limit, and a solver left without an answer.
 #[test]
 fn time_limits_hold_end_to_end() {
     let _machine = alone();
@@ -648,6 +649,19 @@ fn time_limits_hold_end_to_end() {
             50,
         ),
     ];
+    // What the process costs before `main` starts and after it returns
+    // (loading an unoptimised binary, exiting), outside any limit: the
+    // median of three `--version` runs on this machine now.
+    let mut overhead: Vec<std::time::Duration> = (0..3)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            let o = reachbc(&["--version"]);
+            assert!(o.status.success());
+            start.elapsed()
+        })
+        .collect();
+    overhead.sort();
+    let overhead = overhead[1];
     for (args, limit_ms) in runs {
         let start = std::time::Instant::now();
         let o = reachbc(args);
@@ -660,7 +674,10 @@ fn time_limits_hold_end_to_end() {
             o.status.code(),
             stderr(&o)
         );
-        let bound = std::time::Duration::from_millis(limit_ms + limit_ms / 10 + 50);
+        // `main` waits the limit, 5% and 30 ms from its start
+        // (`cli::wall_limit`); 20 ms more for the exit of a process whose
+        // worker is still running.
+        let bound = std::time::Duration::from_millis(limit_ms + limit_ms / 20 + 30 + 20) + overhead;
         assert!(
             wall <= bound,
             "{args:?}: {wall:?} > {bound:?}: {}",
