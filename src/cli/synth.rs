@@ -55,6 +55,9 @@ pub fn synthesize_at(
     degree: Option<u32>,
     budget: std::time::Duration,
 ) -> Result<Run, CliError> {
+    // The budget covers this whole function: loading, the instance, an
+    // enclosed region (an enclosure can take a second) and the search.
+    let begun = std::time::Instant::now();
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let template = &spec.templates[problem.template];
@@ -105,17 +108,22 @@ pub fn synthesize_at(
         learner: a.learner.into(),
         ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
     };
+    // What is left of the budget when the search starts.
+    let left = |options: &synth::SynthOptions| synth::SynthOptions {
+        timeout: budget.saturating_sub(begun.elapsed()),
+        ..options.clone()
+    };
     let result = match a.region {
-        SynthRegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &options)?,
+        SynthRegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &left(&options))?,
         SynthRegionArg::Declared => match declared_region(&ispec, &iproblem) {
-            Ok(region) => synth::synthesize_in(&ispec, &iproblem, region, &options)?,
+            Ok(region) => synth::synthesize_in(&ispec, &iproblem, region, &left(&options))?,
             // Another shape (a ball, an ellipsoid, a polytope): proved on
             // the set itself, sampled in its bounding box.
             Err(_) => {
                 let region = declared_bounding_box(&ispec, &iproblem)?;
                 let options = synth::SynthOptions {
                     on_declared_set: true,
-                    ..options
+                    ..left(&options)
                 };
                 synth::synthesize_in(&ispec, &iproblem, region, &options)?
             }
@@ -125,7 +133,7 @@ pub fn synthesize_at(
             let exact = initial_of(&ispec, &iproblem, &initial);
             let region = synth::guarantee::enclosed_region(&model, &exact, horizon, sim_kind)
                 .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
-            synth::synthesize_in(&ispec, &iproblem, region, &options)?
+            synth::synthesize_in(&ispec, &iproblem, region, &left(&options))?
         }
     };
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);

@@ -353,6 +353,13 @@ pub enum EnclosureError {
         /// The end of the step where it did.
         at: f64,
     },
+    /// A step failed the caller's test ([`Flow::enclose_while`]): the
+    /// enclosure leaves the region it had to stay in.
+    #[error("the validated enclosure leaves the region by t = {at:.4}")]
+    Left {
+        /// The end of the first step that failed the test.
+        at: f64,
+    },
 }
 
 impl Flow {
@@ -636,6 +643,20 @@ impl Flow {
         horizon: f64,
         options: &EnclosureOptions,
     ) -> Result<Enclosure, EnclosureError> {
+        self.enclose_while(initial, p, horizon, options, &mut |_| true)
+    }
+
+    /// [`Flow::enclose`], stopping with [`EnclosureError::Left`] at the
+    /// first step for which `keep` is false (a step that may leave the
+    /// region the trajectories must stay in: the rest is not needed).
+    pub fn enclose_while(
+        &self,
+        initial: &[Interval],
+        p: &[Interval],
+        horizon: f64,
+        options: &EnclosureOptions,
+        keep: &mut dyn FnMut(&TubeStep) -> bool,
+    ) -> Result<Enclosure, EnclosureError> {
         if initial.len() != self.n {
             return Err(EnclosureError::Arguments(format!(
                 "{} bounds for {} states",
@@ -668,8 +689,12 @@ impl Flow {
             .map(|_| Parallelepiped::of_box(initial));
         let mut steps = Vec::new();
         let mut scratch = Vec::new();
+        // A step starts one level above the last step's (at most the
+        // largest): a field that needed halved steps (a stiff one) does not
+        // fail its a priori enclosure at every level again at every step.
+        let mut next_level = options.halvings;
         while done < total {
-            let mut level = options.halvings;
+            let mut level = next_level;
             let (tube, rates, remainder, mut end, h, size) = loop {
                 // A power of two, so that `h` is exact and the lengths sum
                 // to `total` quanta.
@@ -710,7 +735,7 @@ impl Flow {
                     at: quantum * (done + size) as f64,
                 });
             }
-            steps.push(TubeStep {
+            let step = TubeStep {
                 from: quantum * done as f64,
                 to: quantum * (done + size) as f64,
                 length: h,
@@ -718,7 +743,12 @@ impl Flow {
                 rates,
                 tube,
                 end: end.clone(),
-            });
+            };
+            if !keep(&step) {
+                return Err(EnclosureError::Left { at: step.to });
+            }
+            steps.push(step);
+            next_level = (level + 1).min(options.halvings);
             x = end;
             done += size;
         }

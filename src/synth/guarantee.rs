@@ -17,7 +17,7 @@ use crate::exec::tape::Tape;
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::{self, Rel};
-use crate::sim::enclosure::{Enclosure, EnclosureOptions, Flow};
+use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
 use crate::sim::region::{RegionKind, WorkingRegion};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::rational::{Rational, to_f64};
@@ -210,44 +210,50 @@ fn stays_inside(
         })
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
+    // Each step's states in Xb by its rows or by its formula; the
+    // enclosure stops at the first step shown in neither way.
+    let (mut scratch, mut out) = (Vec::new(), Vec::new());
+    let mut inside = |step: &TubeStep| {
+        rows.as_ref().is_some_and(|r| {
+            r.rows.iter().all(|row| {
+                let v = step.row(&row.terms);
+                v.lo >= row.lo && v.hi <= row.hi
+            })
+        }) || holds_on(&step.tube, &compiled, &mut scratch, &mut out)
+    };
     let mut why = String::new();
     for options in &GUARANTEE_ENCLOSURES {
-        match flow.enclose(&x0, &p, horizon, options) {
-            Ok(enclosure) if rows.as_ref().is_some_and(|r| enclosure.leaves(r).is_none()) => {
-                return Ok(());
+        match flow.enclose_while(&x0, &p, horizon, options, &mut inside) {
+            Ok(_) => return Ok(()),
+            Err(EnclosureError::Left { at }) => {
+                why = format!("the validated enclosure leaves Xb by t = {at:.4}")
             }
-            Ok(enclosure) => match first_exit(&enclosure, &compiled) {
-                None => return Ok(()),
-                Some(t) => why = format!("the validated enclosure leaves Xb by t = {t:.4}"),
-            },
             Err(e) => why = format!("no enclosure: {e}"),
         }
     }
     Err(why)
 }
 
-/// The end of the first step whose tube box may leave the region (given as
-/// disjuncts of compiled atoms `g rel 0`), or `None` when none does.
-fn first_exit(enclosure: &Enclosure, compiled: &[(Tape, Vec<Rel>)]) -> Option<f64> {
-    let mut scratch = Vec::new();
-    let mut out = Vec::new();
-    for step in &enclosure.steps {
-        let inside = compiled.iter().any(|(tape, rels)| {
-            tape.eval(&step.tube, &mut scratch, &mut out);
-            out.iter().zip(rels).all(|(g, rel)| match rel {
-                Rel::Le => g.hi <= 0.0,
-                Rel::Lt => g.hi < 0.0,
-                Rel::Ge => g.lo >= 0.0,
-                Rel::Gt => g.lo > 0.0,
-                Rel::Eq => g.lo == 0.0 && g.hi == 0.0,
-                Rel::Ne => g.lo > 0.0 || g.hi < 0.0,
-            })
-        });
-        if !inside {
-            return Some(step.to);
-        }
-    }
-    None
+/// Whether the box `tube` lies in the region given by the disjuncts
+/// `compiled` (each a tape of `g` and the relations `g rel 0`): in one
+/// disjunct, every atom certainly holds on the box.
+fn holds_on(
+    tube: &[Interval],
+    compiled: &[(Tape, Vec<Rel>)],
+    scratch: &mut Vec<Interval>,
+    out: &mut Vec<Interval>,
+) -> bool {
+    compiled.iter().any(|(tape, rels)| {
+        tape.eval(tube, scratch, out);
+        out.iter().zip(rels).all(|(g, rel)| match rel {
+            Rel::Le => g.hi <= 0.0,
+            Rel::Lt => g.hi < 0.0,
+            Rel::Ge => g.lo >= 0.0,
+            Rel::Gt => g.lo > 0.0,
+            Rel::Eq => g.lo == 0.0 && g.hi == 0.0,
+            Rel::Ne => g.lo > 0.0 || g.hi < 0.0,
+        })
+    })
 }
 
 /// The guarantee of a certified synthesis for the instance `spec`/`problem`
