@@ -93,7 +93,8 @@ pub struct EnclosureOptions {
     /// large coefficients (`|Df| h` not small) need it: at order 2 their
     /// remainder `h²/2 · (Df·f)(tube)`, as wide as `|Df|² · |tube|`,
     /// outgrows the flow's contraction. Fields without second derivatives
-    /// take order 1 steps whatever this says.
+    /// take order 1 steps whatever this says, and fields whose third-order
+    /// terms do not compile order 2.
     pub order: u32,
 }
 
@@ -391,7 +392,9 @@ impl Flow {
         } else {
             None
         };
-        // The order-3 terms: the Jacobian and Lie derivative of `Df·f`.
+        // The order-3 terms: the Jacobian and Lie derivative of `Df·f`. A
+        // field whose terms do not compile keeps order 2 (`third` is
+        // optional; the lower orders are not).
         let third = match &second {
             Some((_, accel)) => {
                 let jac2: Vec<Expr> = accel
@@ -402,7 +405,9 @@ impl Flow {
                     .iter()
                     .map(|ai| lie_derivative(ai, states, field))
                     .collect();
-                Some((Tape::new(&jac2, &vars)?, Tape::new(&jerk, &vars)?))
+                Tape::new(&jac2, &vars)
+                    .and_then(|j| Tape::new(&jerk, &vars).map(|k| (j, k)))
+                    .ok()
             }
             None => None,
         };
