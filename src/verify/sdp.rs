@@ -500,6 +500,10 @@ fn subtract(rows: &mut BTreeMap<Vec<u32>, Lin>, e: Vec<u32>, lin: &Lin, c: f64) 
         .extend(lin.iter().map(|&(i, w)| (i, -w * c)));
 }
 
+// The system's OpenBLAS provides the BLAS and LAPACK routines that
+// Clarabel's SDP cones declare (through the `blas` and `lapack` crates,
+// which link nothing themselves).
+#[link(name = "openblas")]
 unsafe extern "C" {
     /// OpenBLAS's own setter of its thread pool's size.
     fn openblas_set_num_threads(n: std::ffi::c_int);
