@@ -11,7 +11,10 @@ use rand_chacha::ChaCha8Rng;
 use reachbc::exec::function::{FunctionSpec, Interpreter, VectorFunction};
 use reachbc::exec::jit::Jit;
 use reachbc::model::BarrierModel;
-use reachbc::sim::integrate::{Field, Method, StopReason, integrate, integrate_many};
+use reachbc::sim::integrate::{
+    Field, Method, StopReason, Trajectory, integrate, integrate_in, integrate_many,
+    integrate_many_in,
+};
 use reachbc::sim::simulate::{Backend, CompiledField};
 use std::path::Path;
 
@@ -252,6 +255,19 @@ fn blow_up_non_finite_and_step_cap_stop_with_clear_errors() {
     assert_eq!(e.reason, StopReason::StepCap);
 }
 
+/// `alone` and `together` (the trajectory from `x0`) agree bit for bit.
+fn assert_same_bits(alone: &Trajectory, together: &Trajectory, x0: &[f64]) {
+    assert_eq!(alone.times, together.times, "from {x0:?}");
+    assert!(
+        alone
+            .states
+            .iter()
+            .zip(&together.states)
+            .all(|(a, b)| a.to_bits() == b.to_bits()),
+        "trajectory from {x0:?} differs"
+    );
+}
+
 #[test]
 fn lockstep_rk4_equals_one_trajectory_at_a_time() {
     // The ensemble integrator (batch JIT, SIMD lanes) against `integrate`
@@ -278,16 +294,7 @@ fn lockstep_rk4_equals_one_trajectory_at_a_time() {
     let method = Method::Rk4 { step: 0.01 };
     let together = integrate_many(&field, &starts, 2.0, method).unwrap();
     for (x0, t) in starts.iter().zip(&together) {
-        let alone = integrate(&field, x0, 2.0, method).unwrap();
-        assert_eq!(alone.times, t.times);
-        assert!(
-            alone
-                .states
-                .iter()
-                .zip(&t.states)
-                .all(|(a, b)| a.to_bits() == b.to_bits()),
-            "trajectory from {x0:?} differs"
-        );
+        assert_same_bits(&integrate(&field, x0, 2.0, method).unwrap(), t, x0);
     }
     // One failing start: the same error as integrating it alone.
     let f = scalar_field("x^2");
@@ -295,6 +302,43 @@ fn lockstep_rk4_equals_one_trajectory_at_a_time() {
     let starts = vec![vec![0.1], vec![1.0], vec![-0.5]];
     let e = integrate_many(&field, &starts, 2.0, method).unwrap_err();
     assert_eq!(e, integrate(&field, &[1.0], 2.0, method).unwrap_err());
+}
+
+#[test]
+fn ensembles_split_across_threads_equal_one_trajectory_at_a_time() {
+    // Past 16 starts an ensemble is split into chunks integrated on
+    // several threads (a pool of 2 here whatever the machine): each
+    // trajectory the same bit for bit, in the starts' order, with and
+    // without a domain, and the first failure in that order reported.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let f = scalar_field("-x + 0.3*sin(3*x)");
+    let field = Field::new(&f, vec![]);
+    let starts: Vec<Vec<f64>> = (0..101).map(|i| vec![-5.0 + 0.1 * i as f64]).collect();
+    let method = Method::Rk4 { step: 0.01 };
+    let domain = [(-4.0, 4.0)];
+    for domain in [None, Some(&domain[..])] {
+        let together = pool
+            .install(|| integrate_many_in(&field, &starts, 1.5, method, domain))
+            .unwrap();
+        assert_eq!(together.len(), starts.len());
+        for (x0, t) in starts.iter().zip(&together) {
+            let alone = integrate_in(&field, x0, 1.5, method, domain).unwrap();
+            assert_same_bits(&alone, t, x0);
+        }
+    }
+    // Failures in the first and the last chunk: the first one's error.
+    let f = scalar_field("x^2");
+    let field = Field::new(&f, vec![]);
+    let mut starts: Vec<Vec<f64>> = (0..64).map(|_| vec![0.01]).collect();
+    starts[3] = vec![2.0];
+    starts[60] = vec![1.0];
+    let e = pool
+        .install(|| integrate_many(&field, &starts, 2.0, method))
+        .unwrap_err();
+    assert_eq!(e, integrate(&field, &[2.0], 2.0, method).unwrap_err());
 }
 
 #[test]

@@ -30,8 +30,10 @@ impl std::fmt::Display for CompileError {
 impl std::error::Error for CompileError {}
 
 /// A compiled vector-valued function `out = F(x, p)`. Implementations are
-/// interchangeable: callers never depend on which one they hold.
-pub trait VectorFunction {
+/// interchangeable: callers never depend on which one they hold. They are
+/// pure (no state between calls), so one may be shared between threads
+/// (the planner ranks its candidates in parallel).
+pub trait VectorFunction: Send + Sync {
     /// Number of `x` inputs.
     fn x_len(&self) -> usize;
     /// Number of `p` inputs.

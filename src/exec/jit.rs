@@ -59,6 +59,16 @@ pub struct Jit {
     out_len: usize,
 }
 
+// SAFETY: after `finalize_definitions` the module is only kept to own
+// the code's memory (freed when the `Jit` drops); nothing reads or writes
+// it through `&self`. The compiled functions read their inputs and write
+// their outputs only, and call nothing but the thread-safe C library
+// functions of `imports`, so calling them from several threads at once is
+// sound.
+unsafe impl Send for Jit {}
+// SAFETY: as for `Send`: `&Jit` only exposes calls of immutable code.
+unsafe impl Sync for Jit {}
+
 impl std::fmt::Debug for Jit {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "Jit({} -> {})", self.x_len, self.out_len)

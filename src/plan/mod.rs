@@ -41,6 +41,7 @@ use crate::synth::{self, SynthError, SynthOptions};
 use crate::verify::{self, Verdict};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -63,7 +64,7 @@ struct StepInstance {
     centre: Trajectory,
     ispec: Spec,
     iproblem: Problem,
-    model: std::rc::Rc<crate::model::BarrierModel>,
+    model: std::sync::Arc<crate::model::BarrierModel>,
     settings: Settings,
     enclosure: Option<Result<Enclosure, EnclosureError>>,
     enclose_seconds: f64,
@@ -348,18 +349,18 @@ pub struct Planner<'a> {
     /// The target's membership formula.
     target: Option<Formula>,
     /// Step models by held inputs (see `step_instance`).
-    models: std::cell::RefCell<
-        std::collections::HashMap<Vec<u64>, std::rc::Rc<crate::model::BarrierModel>>,
+    models: std::sync::Mutex<
+        std::collections::HashMap<Vec<u64>, std::sync::Arc<crate::model::BarrierModel>>,
     >,
     /// The target's bounding box, per state (for ranking).
     target_box: Option<Vec<Option<(f64, f64)>>>,
     /// Attempts made by the last lookahead, by state and inputs, so that
     /// the next step does not certify them again.
-    looked_ahead: std::cell::RefCell<Vec<LookedAhead>>,
+    looked_ahead: std::sync::Mutex<Vec<LookedAhead>>,
     /// Rankings made by the last lookahead, by state and last inputs (a
     /// ranking is a function of both): the next step starts from one of
     /// those states with those inputs and ranks the same candidates.
-    ranked_ahead: std::cell::RefCell<Vec<RankedAhead>>,
+    ranked_ahead: std::sync::Mutex<Vec<RankedAhead>>,
     /// Prepared atoms shared by every verification of the run: the
     /// obstacles' atoms are the same at every step.
     atoms: std::sync::Arc<crate::verify::prover::AtomCache>,
@@ -609,8 +610,8 @@ impl<'a> Planner<'a> {
             target,
             target_box,
             models: Default::default(),
-            looked_ahead: std::cell::RefCell::new(Vec::new()),
-            ranked_ahead: std::cell::RefCell::new(Vec::new()),
+            looked_ahead: std::sync::Mutex::new(Vec::new()),
+            ranked_ahead: std::sync::Mutex::new(Vec::new()),
             atoms: Default::default(),
         })
     }
@@ -788,8 +789,8 @@ impl<'a> Planner<'a> {
         props: &crate::ir::Proposals,
         last_step: bool,
     ) -> Result<Vec<Attempt>, PlanError> {
-        let cached = std::mem::take(&mut *self.looked_ahead.borrow_mut());
-        let rankings = std::mem::take(&mut *self.ranked_ahead.borrow_mut());
+        let cached = std::mem::take(&mut *lock(&self.looked_ahead));
+        let rankings = std::mem::take(&mut *lock(&self.ranked_ahead));
         let mut attempts: Vec<Attempt> = Vec::new();
         let known = rankings
             .into_iter()
@@ -824,8 +825,8 @@ impl<'a> Planner<'a> {
                 return Ok(attempts);
             }
         }
-        self.looked_ahead.borrow_mut().clear();
-        self.ranked_ahead.borrow_mut().clear();
+        lock(&self.looked_ahead).clear();
+        lock(&self.ranked_ahead).clear();
         self.safe_controllers(state, k, &mut attempts)?;
         if attempts.last().is_some_and(|a| a.certified) {
             return Ok(attempts);
@@ -848,13 +849,11 @@ impl<'a> Planner<'a> {
         props: &crate::ir::Proposals,
     ) -> Result<bool, PlanError> {
         let ranked = self.ranked(state, Some(last_inputs), props)?;
-        self.ranked_ahead
-            .borrow_mut()
-            .push((state.to_vec(), last_inputs.to_vec(), ranked.clone()));
+        lock(&self.ranked_ahead).push((state.to_vec(), last_inputs.to_vec(), ranked.clone()));
         for (name, u, _) in ranked.into_iter().take(props.attempts) {
             let a = self.attempt_with(&name, u.clone(), state, k, false)?;
             let certified = a.certified;
-            self.looked_ahead.borrow_mut().push((state.to_vec(), u, a));
+            lock(&self.looked_ahead).push((state.to_vec(), u, a));
             if certified {
                 return Ok(true);
             }
@@ -947,17 +946,19 @@ impl<'a> Planner<'a> {
             to_f64(&w.clearance),
             to_f64(&w.smoothness),
         );
-        let mut scored: Vec<Scored> = Vec::new();
         // Coarse centres (a 100th of the step) rank; the attempt simulates
         // the applied one densely.
         let centres = self.rollouts(state, &fan_inputs, 100.0)?;
         let n = self.spec.states.len();
-        for ((name, u), centre) in clamped.into_iter().zip(centres) {
+        // Each candidate's score is a pure function of it: scored on every
+        // core (a candidate's second steps are a fan of rollouts), in the
+        // same order as one by one.
+        let score = |((name, u), centre): ((String, Vec<f64>), Trajectory)| {
             // Zero exactly where a state is in an obstacle's box (the test
             // the second step's paths get from `path_near_obstacle`).
             let clearance = self.path_clearance(&centre);
             if clearance == 0.0 {
-                continue;
+                return Ok(None);
             }
             // Progress: the least distance to go after this step and one
             // more from the fan (coarse rollouts), so that a step that
@@ -975,24 +976,36 @@ impl<'a> Planner<'a> {
                     .sum()
             });
             let rest = wc / clearance.max(0.05) + ws * smooth;
-            scored.push((name, u, rest, progress, ends));
-        }
+            Ok::<_, PlanError>(Some((name, u, rest, progress, ends)))
+        };
+        let clamped: Vec<((String, Vec<f64>), Trajectory)> =
+            clamped.into_iter().zip(centres).collect();
+        let mut scored: Vec<Scored> = clamped
+            .into_par_iter()
+            .map(score)
+            .collect::<Result<Vec<_>, _>>()?
+            .into_iter()
+            .flatten()
+            .collect();
         // Ranked by two steps; then the first few that do not enter the
         // target within two are ranked by three (a step can lead to a
         // place from which the target is one turn too tight to enter: the
         // car circles it), the others placed as not entering within three.
         scored.sort_by(|a, b| (wp * a.3 + a.2).total_cmp(&(wp * b.3 + b.2)));
-        let mut out: Vec<(String, Vec<f64>, f64)> = Vec::with_capacity(scored.len());
-        for (k, (name, u, rest, two, ends)) in scored.into_iter().enumerate() {
-            let progress = if two <= ENTERS_IN_TWO {
-                two
-            } else if k < REFINED_BY_THREE_STEPS {
-                self.three_step_to_go(&ends, two, &fan_inputs, &to_go)?
-            } else {
-                ENTERS_IN_THREE + two
-            };
-            out.push((name, u, wp * progress + rest));
-        }
+        let mut out: Vec<(String, Vec<f64>, f64)> = scored
+            .into_par_iter()
+            .enumerate()
+            .map(|(k, (name, u, rest, two, ends))| {
+                let progress = if two <= ENTERS_IN_TWO {
+                    two
+                } else if k < REFINED_BY_THREE_STEPS {
+                    self.three_step_to_go(&ends, two, &fan_inputs, &to_go)?
+                } else {
+                    ENTERS_IN_THREE + two
+                };
+                Ok::<_, PlanError>((name, u, wp * progress + rest))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         out.sort_by(|a, b| a.2.total_cmp(&b.2));
         Ok(out)
     }
@@ -1419,12 +1432,12 @@ impl<'a> Planner<'a> {
         // The model depends on the held inputs only (the sets enter the
         // conditions, not the model): built once per distinct `u`.
         let key: Vec<u64> = u.iter().map(|v| v.to_bits()).collect();
-        let cached = self.models.borrow().get(&key).cloned();
+        let cached = lock(&self.models).get(&key).cloned();
         let model = match cached {
             Some(m) => m,
             None => {
-                let m = std::rc::Rc::new(crate::model::BarrierModel::build(&ispec, &iproblem));
-                let mut models = self.models.borrow_mut();
+                let m = std::sync::Arc::new(crate::model::BarrierModel::build(&ispec, &iproblem));
+                let mut models = lock(&self.models);
                 if models.len() >= MODEL_CACHE {
                     models.clear();
                 }
@@ -2146,6 +2159,12 @@ pub fn run_suite(
         modes,
         runs: rows,
     })
+}
+
+/// The planner's caches, locked; a panic while one was held cannot have
+/// left it half-updated (each update is one push, clear or insert).
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 #[cfg(test)]

@@ -5,6 +5,7 @@
 //! forever.
 
 use crate::exec::function::VectorFunction;
+use rayon::prelude::*;
 
 /// A vector field `dx/dt = f(x)` with its held inputs bound.
 pub struct Field<'a> {
@@ -266,6 +267,40 @@ pub fn integrate_many(
 /// [`integrate_many`], each trajectory ending where it leaves `domain` (see
 /// [`integrate_in`]).
 pub fn integrate_many_in(
+    field: &Field<'_>,
+    starts: &[Vec<f64>],
+    horizon: f64,
+    method: Method,
+    domain: Option<&[(f64, f64)]>,
+) -> Result<Vec<Trajectory>, IntegrationError> {
+    // Every trajectory is computed by the same operations however the
+    // starts are grouped, so chunks on every core give the same result bit
+    // for bit; the first failure in the starts' order is the one reported,
+    // as one by one.
+    let chunk = starts
+        .len()
+        .div_ceil(rayon::current_num_threads())
+        .max(PARALLEL_CHUNK);
+    if starts.len() <= chunk {
+        return integrate_chunk(field, starts, horizon, method, domain);
+    }
+    let parts: Vec<Result<Vec<Trajectory>, IntegrationError>> = starts
+        .par_chunks(chunk)
+        .map(|c| integrate_chunk(field, c, horizon, method, domain))
+        .collect();
+    let mut trajectories = Vec::with_capacity(starts.len());
+    for part in parts {
+        trajectories.extend(part?);
+    }
+    Ok(trajectories)
+}
+
+/// Fewest trajectories a parallel task integrates (fewer cost less than
+/// handing them to another thread).
+const PARALLEL_CHUNK: usize = 16;
+
+/// [`integrate_many_in`] on the calling thread.
+fn integrate_chunk(
     field: &Field<'_>,
     starts: &[Vec<f64>],
     horizon: f64,

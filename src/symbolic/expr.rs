@@ -140,10 +140,14 @@ impl std::hash::Hash for Expr {
         std::mem::discriminant(self).hash(state);
         match self {
             Expr::Const(q) => {
-                let (sign, digits) = q.numer().to_u64_digits();
-                (sign as u8).hash(state);
-                digits.hash(state);
-                q.denom().to_u64_digits().1.hash(state);
+                // Digit by digit, without the vector `to_u64_digits`
+                // allocates (tapes and the prover's atom cache hash every
+                // constant of a certificate).
+                (q.numer().sign() as u8).hash(state);
+                for part in [q.numer().iter_u64_digits(), q.denom().iter_u64_digits()] {
+                    state.write_usize(part.len());
+                    part.for_each(|d| state.write_u64(d));
+                }
             }
             Expr::Coef(i) => i.hash(state),
             Expr::Var(v) => v.hash(state),

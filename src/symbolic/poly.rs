@@ -174,31 +174,76 @@ pub fn affine_change(
 }
 
 /// The matrix of [`affine_change`] alone (same `map`: `(scale, offset)`
-/// per variable), by exact polynomial arithmetic instead of symbolic
-/// expansion: the same rationals, many times faster (an online loop maps
-/// every prediction back to its own coordinates).
+/// per variable), in closed form instead of by symbolic expansion: the
+/// same rationals, many times faster (an online loop maps every prediction
+/// back to its own coordinates). The monomial `x^e` becomes
+/// `Π_j (c_j + h_j x_j)^(e_j)`, whose coefficient of `x^k` (for `k <= e`)
+/// is the single product `Π_j C(e_j, k_j) h_j^(k_j) c_j^(e_j - k_j)`: one
+/// reduction per entry, no sums.
 pub fn affine_matrix(basis: &[Vec<u32>], map: &[(Rational, Rational)]) -> Vec<Vec<Rational>> {
+    use num_bigint::BigInt;
     let n = basis.len();
     let index: std::collections::HashMap<&[u32], usize> = basis
         .iter()
         .enumerate()
         .map(|(i, e)| (e.as_slice(), i))
         .collect();
-    let substitution: Vec<(Rational, Rational)> = map
+    // Numerators and denominators of h_j^p and c_j^p, p up to the largest
+    // exponent of x_j in the basis.
+    let top: Vec<u32> = (0..map.len())
+        .map(|j| basis.iter().map(|e| e[j]).max().unwrap_or(0))
+        .collect();
+    let powers = |q: &Rational, top: u32| -> Vec<(BigInt, BigInt)> {
+        let mut out = vec![(BigInt::from(1), BigInt::from(1))];
+        for _ in 0..top {
+            let (a, b) = out.last().expect("starts with the 0-th power");
+            out.push((a * q.numer(), b * q.denom()));
+        }
+        out
+    };
+    let scale: Vec<Vec<(BigInt, BigInt)>> = map
         .iter()
-        .map(|(scale, offset)| (offset.clone(), scale.clone()))
+        .zip(&top)
+        .map(|((h, _), &t)| powers(h, t))
+        .collect();
+    let offset: Vec<Vec<(BigInt, BigInt)>> = map
+        .iter()
+        .zip(&top)
+        .map(|((_, c), &t)| powers(c, t))
         .collect();
     let mut matrix = vec![vec![Rational::zero(); n]; n];
-    for (i, exps) in basis.iter().enumerate() {
-        let m = Polynomial::from([(exps.clone(), Rational::from_integer(1.into()))]);
-        for (e, c) in affine_substitute(&m, &substitution) {
-            let k = *index
-                .get(e.as_slice())
-                .expect("an affine image of a basis monomial stays in a graded basis");
-            matrix[k][i] = c;
+    for (i, e) in basis.iter().enumerate() {
+        // Every k <= e componentwise, as an odometer.
+        let mut k = vec![0u32; e.len()];
+        loop {
+            let (mut num, mut den) = (BigInt::from(1), BigInt::from(1));
+            for j in 0..e.len() {
+                let (sn, sd) = &scale[j][k[j] as usize];
+                let (on, od) = &offset[j][(e[j] - k[j]) as usize];
+                num *= binomial(e[j], k[j]) * sn * on;
+                den *= sd * od;
+            }
+            if !num.is_zero() {
+                let row = *index
+                    .get(k.as_slice())
+                    .expect("an affine image of a basis monomial stays in a graded basis");
+                matrix[row][i] = Rational::new(num, den);
+            }
+            let Some(j) = (0..e.len()).find(|&j| k[j] < e[j]) else {
+                break;
+            };
+            k[j] += 1;
+            k[..j].iter_mut().for_each(|v| *v = 0);
         }
     }
     matrix
+}
+
+/// `C(n, k)` exactly.
+fn binomial(n: u32, k: u32) -> num_bigint::BigInt {
+    (0..k).fold(num_bigint::BigInt::from(1), |acc, i| {
+        acc * (n - i) / (i + 1)
+    })
 }
 
 /// `acc += c · p`, dropping coefficients that become zero.
@@ -323,6 +368,15 @@ mod tests {
             (q(2, 1), q(0, 1)),
         ];
         let (_, symbolic) = affine_change(&basis, &["x", "y", "z"], &map);
+        assert_eq!(affine_matrix(&basis, &map), symbolic);
+        // A vanishing scale, a fractional one and an affine template of two
+        // variables.
+        let map = [(q(0, 1), q(3, 2)), (q(-5, 7), q(-1, 3))];
+        let basis = graded_lex_basis(2, 3);
+        let (_, symbolic) = affine_change(&basis, &["x", "y"], &map);
+        assert_eq!(affine_matrix(&basis, &map), symbolic);
+        let basis = graded_lex_basis(2, 1);
+        let (_, symbolic) = affine_change(&basis, &["x", "y"], &map);
         assert_eq!(affine_matrix(&basis, &map), symbolic);
     }
 

@@ -238,7 +238,10 @@ pub fn verify_with(
         problem.requires_containment() || r.name != conditions::ConditionKind::Contained.name()
     };
     let results: Vec<ConditionReport> = if options.early_exit {
-        let first: Vec<ConditionReport> = conds.iter().filter(|c| cheap(c)).map(decide).collect();
+        // The cheap ones side by side (X0 ⊆ Xb is linear, the initial
+        // condition prepares the barrier's atom that the others reuse).
+        let cheap_ones: Vec<&Condition> = conds.iter().filter(|c| cheap(c)).collect();
+        let first: Vec<ConditionReport> = cheap_ones.par_iter().map(|c| decide(c)).collect();
         let failed = first
             .iter()
             .any(|r| counts(r) && r.verdict != Verdict::Valid);
