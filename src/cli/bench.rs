@@ -634,9 +634,10 @@ pub struct PlanFigures {
     pub reached: usize,
     /// Layouts that stopped.
     pub stopped: usize,
-    /// For the simulation-judged reference: applied steps from whose
-    /// sensing box one of 1000 fresh trajectories meets an obstacle (the
-    /// collisions that judging by simulation lets through).
+    /// Applied steps from whose sensing box one of 1000 fresh trajectories
+    /// meets an obstacle: for the simulation-judged reference the
+    /// collisions that judging by simulation lets through, for the
+    /// certified rows an independent check of their certificates.
     pub unsafe_steps: Option<usize>,
 }
 
@@ -812,10 +813,10 @@ pub fn plan(
             f.collisions += usize::from(run.collisions > 0);
             f.reached += usize::from(run.reached_target);
             f.stopped += usize::from(run.stopped.is_some());
-            if options.judge != Judge::Certificates {
-                *f.unsafe_steps.get_or_insert(0) +=
-                    resimulated_collisions(spec, the_plan, layout, &run)?;
-            }
+            // Every row, certified or not: for the certified ones an
+            // independent check of what their certificates claim.
+            *f.unsafe_steps.get_or_insert(0) +=
+                resimulated_collisions(spec, the_plan, layout, &run)?;
             for s in &run.steps {
                 ms.push(s.ms);
                 if s.attempts.first().is_some_and(|a| a.path == "predicted") {
