@@ -931,10 +931,9 @@ impl<'a> Planner<'a> {
         };
         // Clamped to the family (as an attempt would), without duplicates.
         let mut clamped: Vec<(String, Vec<f64>)> = Vec::new();
+        let frames = Frames::at(&self.spec, self.plan, &self.problem, state);
         for (name, u) in candidates {
-            let u = Canonical::of(&self.spec, self.plan, &self.problem, state, &u)
-                .inputs_original
-                .clone();
+            let (_, _, u) = frames.choose(&u);
             if !clamped.iter().any(|(_, v)| *v == u) {
                 clamped.push((name, u));
             }
@@ -1910,6 +1909,129 @@ fn held_values(names: &[String], inputs: &[String], u: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// The candidate maps of [`Canonical::of`] at one state (without and, with
+/// a declared reflection, with it), each with its canonical centre and how
+/// far outside the family's centres that lies: they depend on the state
+/// alone, so a step's candidates (many inputs, one state) share them.
+struct Frames(Vec<Frame>);
+
+struct Frame {
+    map: Vec<(f64, Rational)>,
+    signs: Vec<f64>,
+    centre: Vec<f64>,
+    /// The centre's distance outside the family (the inputs' is added by
+    /// [`Frames::choose`]).
+    outside: f64,
+    /// The family's range per input, if it has one.
+    input_ranges: Vec<Option<(f64, f64)>>,
+}
+
+impl Frames {
+    fn at(spec: &Spec, plan: &Plan, problem: &Problem, state: &[f64]) -> Frames {
+        let (n, inputs) = (spec.states.len(), spec.inputs.len());
+        let sym = &plan.symmetries;
+        let family = problem.family.as_ref();
+        let centre_range = |i: usize| -> Option<(f64, f64)> {
+            family?
+                .center
+                .iter()
+                .find(|c| c.0 == i)
+                .map(|(_, l, h)| (to_f64(l), to_f64(h)))
+        };
+        let input_ranges: Vec<Option<(f64, f64)>> = (0..inputs)
+            .map(|i| {
+                family?
+                    .inputs
+                    .iter()
+                    .find(|c| c.0 == i)
+                    .map(|(_, l, h)| (to_f64(l), to_f64(h)))
+            })
+            .collect();
+        let variants: &[bool] = if sym.reflect.is_some() {
+            &[false, true]
+        } else {
+            &[false]
+        };
+        let frames = variants
+            .iter()
+            .map(|&reflect| {
+                let mut map: Vec<(f64, Rational)> = (0..n)
+                    .map(|_| (1.0, Rational::from_integer(0.into())))
+                    .collect();
+                let mut signs = vec![1.0; inputs];
+                if reflect && let Some(r) = &sym.reflect {
+                    for &i in &r.states {
+                        map[i].0 = -1.0;
+                    }
+                    for &i in &r.inputs {
+                        signs[i] = -1.0;
+                    }
+                }
+                for &i in &sym.shift {
+                    map[i].1 = -q(map[i].0 * state[i]);
+                }
+                for (i, period) in &sym.period {
+                    let c = map[*i].0 * state[*i] + to_f64(&map[*i].1);
+                    if let Some((lo, hi)) = centre_range(*i) {
+                        let p = to_f64(period);
+                        // The shift by whole periods that brings c nearest [lo, hi].
+                        let k = ((0.5 * (lo + hi) - c) / p).round();
+                        map[*i].1 = &map[*i].1 + period * Rational::from_integer((k as i64).into());
+                    }
+                }
+                let centre: Vec<f64> = (0..n)
+                    .map(|i| map[i].0 * state[i] + to_f64(&map[i].1))
+                    .collect();
+                // How far outside the family the instance lies.
+                let mut outside = 0.0;
+                for (i, c) in centre.iter().enumerate() {
+                    if let Some((lo, hi)) = centre_range(i) {
+                        outside += (lo - c).max(c - hi).max(0.0) / (hi - lo).max(1.0);
+                    }
+                }
+                Frame {
+                    map,
+                    signs,
+                    centre,
+                    outside,
+                    input_ranges: input_ranges.clone(),
+                }
+            })
+            .collect();
+        Frames(frames)
+    }
+
+    /// The frame for inputs `u` (the one nearest the family, the first on
+    /// a tie), with the canonical inputs clamped to the family's ranges
+    /// and those mapped back.
+    fn choose(&self, u: &[f64]) -> (usize, Vec<f64>, Vec<f64>) {
+        let mut best: Option<(f64, usize, Vec<f64>, Vec<f64>)> = None;
+        for (k, f) in self.0.iter().enumerate() {
+            let raw: Vec<f64> = u.iter().zip(&f.signs).map(|(v, s)| v * s).collect();
+            let inputs: Vec<f64> = raw
+                .iter()
+                .zip(&f.input_ranges)
+                .map(|(v, r)| match r {
+                    Some((lo, hi)) => v.clamp(*lo, *hi),
+                    None => *v,
+                })
+                .collect();
+            let mut outside = f.outside;
+            for (v, r) in raw.iter().zip(&f.input_ranges) {
+                if let Some((lo, hi)) = r {
+                    outside += (lo - v).max(v - hi).max(0.0) / (hi - lo).max(1e-9);
+                }
+            }
+            let original = inputs.iter().zip(&f.signs).map(|(v, s)| v * s).collect();
+            if best.as_ref().is_none_or(|(o, ..)| outside < *o - 1e-12) {
+                best = Some((outside, k, inputs, original));
+            }
+        }
+        let (_, k, inputs, original) = best.expect("at least one frame");
+        (k, inputs, original)
+    }
+}
+
 /// An instance mapped into the trained family by the declared symmetries:
 /// canonical coordinates `x' = d ∘ x + e` and inputs `u' = r ∘ u`.
 #[derive(Clone, Debug)]
@@ -1931,93 +2053,17 @@ pub struct Canonical {
 impl Canonical {
     /// Canonicalises the box centred at `state` with inputs `u`.
     pub fn of(spec: &Spec, plan: &Plan, problem: &Problem, state: &[f64], u: &[f64]) -> Canonical {
-        let n = spec.states.len();
-        let sym = &plan.symmetries;
-        let family = problem.family.as_ref();
-        let centre_range = |i: usize| -> Option<(f64, f64)> {
-            family?
-                .center
-                .iter()
-                .find(|c| c.0 == i)
-                .map(|(_, l, h)| (to_f64(l), to_f64(h)))
-        };
-        let input_range = |i: usize| -> Option<(f64, f64)> {
-            family?
-                .inputs
-                .iter()
-                .find(|c| c.0 == i)
-                .map(|(_, l, h)| (to_f64(l), to_f64(h)))
-        };
-        let widths: Vec<f64> = plan.sensing.iter().map(|s| 2.0 * to_f64(s)).collect();
-        let variants: Vec<bool> = if sym.reflect.is_some() {
-            vec![false, true]
-        } else {
-            vec![false]
-        };
-        let mut best: Option<(f64, Canonical)> = None;
-        for reflect in variants {
-            let mut map: Vec<(f64, Rational)> = (0..n)
-                .map(|_| (1.0, Rational::from_integer(0.into())))
-                .collect();
-            let mut signs = vec![1.0; u.len()];
-            if reflect && let Some(r) = &sym.reflect {
-                for &i in &r.states {
-                    map[i].0 = -1.0;
-                }
-                for &i in &r.inputs {
-                    signs[i] = -1.0;
-                }
-            }
-            for &i in &sym.shift {
-                map[i].1 = -q(map[i].0 * state[i]);
-            }
-            for (i, period) in &sym.period {
-                let c = map[*i].0 * state[*i] + to_f64(&map[*i].1);
-                if let Some((lo, hi)) = centre_range(*i) {
-                    let p = to_f64(period);
-                    // The shift by whole periods that brings c nearest [lo, hi].
-                    let k = ((0.5 * (lo + hi) - c) / p).round();
-                    map[*i].1 = &map[*i].1 + period * Rational::from_integer((k as i64).into());
-                }
-            }
-            let centre: Vec<f64> = (0..n)
-                .map(|i| map[i].0 * state[i] + to_f64(&map[i].1))
-                .collect();
-            let raw: Vec<f64> = u.iter().zip(&signs).map(|(v, s)| v * s).collect();
-            let inputs: Vec<f64> = raw
-                .iter()
-                .enumerate()
-                .map(|(i, v)| match input_range(i) {
-                    Some((lo, hi)) => v.clamp(lo, hi),
-                    None => *v,
-                })
-                .collect();
-            // How far outside the family the instance lies.
-            let mut outside = 0.0;
-            for (i, c) in centre.iter().enumerate() {
-                if let Some((lo, hi)) = centre_range(i) {
-                    outside += (lo - c).max(c - hi).max(0.0) / (hi - lo).max(1.0);
-                }
-            }
-            for (i, v) in raw.iter().enumerate() {
-                if let Some((lo, hi)) = input_range(i) {
-                    outside += (lo - v).max(v - hi).max(0.0) / (hi - lo).max(1e-9);
-                }
-            }
-            let inputs_original = inputs.iter().zip(&signs).map(|(v, s)| v * s).collect();
-            let c = Canonical {
-                map,
-                input_signs: signs,
-                centre,
-                widths: widths.clone(),
-                inputs,
-                inputs_original,
-            };
-            if best.as_ref().is_none_or(|(o, _)| outside < *o - 1e-12) {
-                best = Some((outside, c));
-            }
+        let frames = Frames::at(spec, plan, problem, state);
+        let (k, inputs, inputs_original) = frames.choose(u);
+        let frame = &frames.0[k];
+        Canonical {
+            map: frame.map.clone(),
+            input_signs: frame.signs.clone(),
+            centre: frame.centre.clone(),
+            widths: plan.sensing.iter().map(|s| 2.0 * to_f64(s)).collect(),
+            inputs,
+            inputs_original,
         }
-        best.expect("at least one variant").1
     }
 
     /// The MetaNN features, in the model's order (`center:x`, `width:x`,
