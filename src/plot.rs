@@ -627,6 +627,9 @@ pub struct PlanPlot<'a> {
     pub steps: Vec<PlanStepPlot<'a>>,
     /// The global reference route, in the plot plane, if any.
     pub route: Option<Vec<(f64, f64)>>,
+    /// Whether to draw the legend (a grid of plans draws it in its first
+    /// panel only, where it hides the least).
+    pub legend: bool,
 }
 
 /// Grid cells per side of a plan step's shaded reach set.
@@ -690,14 +693,67 @@ fn projection_samples(step: &PlanStepPlot<'_>, plotted: (usize, usize)) -> Vec<V
 pub fn write_plan(path: &Path, plot: &PlanPlot<'_>) -> Result<(), PlotError> {
     let size = (900, 900);
     match format_of(path)? {
-        Format::Svg => draw_plan(SVGBackend::new(path, size).into_drawing_area(), plot),
-        Format::Png => draw_plan(BitMapBackend::new(path, size).into_drawing_area(), plot),
+        Format::Svg => draw_one_plan(SVGBackend::new(path, size).into_drawing_area(), plot),
+        Format::Png => draw_one_plan(BitMapBackend::new(path, size).into_drawing_area(), plot),
     }
     .map_err(PlotError::Draw)
 }
 
-fn draw_plan<DB: DrawingBackend>(
+/// Side of one panel of [`write_plan_grid`], in pixels.
+const GRID_PANEL: u32 = 480;
+
+/// Writes plan plots side by side (`.svg` or `.png`), as nearly square a
+/// grid as their number allows: a suite's layouts at a glance.
+pub fn write_plan_grid(path: &Path, plots: &[PlanPlot<'_>]) -> Result<(), PlotError> {
+    let n = plots.len().max(1);
+    let cols = (n as f64).sqrt().ceil() as usize;
+    let rows = n.div_ceil(cols);
+    let size = (cols as u32 * GRID_PANEL, rows as u32 * GRID_PANEL);
+    match format_of(path)? {
+        Format::Svg => draw_plan_grid(
+            SVGBackend::new(path, size).into_drawing_area(),
+            plots,
+            (rows, cols),
+        ),
+        Format::Png => draw_plan_grid(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            plots,
+            (rows, cols),
+        ),
+    }
+    .map_err(PlotError::Draw)
+}
+
+fn draw_plan_grid<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    plots: &[PlanPlot<'_>],
+    grid: (usize, usize),
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| format!("plot failed: {x}");
+    root.fill(&WHITE).map_err(e)?;
+    for (area, plot) in root.split_evenly(grid).into_iter().zip(plots) {
+        draw_plan(&area, plot)?;
+    }
+    root.present().map_err(e)
+}
+
+fn draw_one_plan<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    plot: &PlanPlot<'_>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    draw_plan(&root, plot)?;
+    root.present().map_err(|x| format!("plot failed: {x}"))
+}
+
+/// Draws `plot` on `root` (the caller presents it).
+fn draw_plan<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     plot: &PlanPlot<'_>,
 ) -> Result<(), String>
 where
@@ -741,7 +797,7 @@ where
     let yr = (cy - 0.5 * side, cy + 0.5 * side);
     root.fill(&WHITE).map_err(e)?;
     let text = fonts_available();
-    let mut builder = ChartBuilder::on(&root);
+    let mut builder = ChartBuilder::on(root);
     builder.margin(20);
     if text {
         builder
@@ -904,7 +960,7 @@ where
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green));
         }
     }
-    if text {
+    if text && plot.legend {
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperLeft)
@@ -913,6 +969,5 @@ where
             .draw()
             .map_err(e)?;
     }
-    root.present().map_err(e)?;
     Ok(())
 }

@@ -171,6 +171,59 @@ fn sound_horizon_plan_proves_every_applied_step_by_a_validated_enclosure() {
 }
 
 #[test]
+fn a_suite_plot_is_a_grid_of_its_first_layouts() {
+    let dir = common::temp_dir("plan-suite-plot");
+    let plot = dir.join("suite.svg");
+    let args = |axes: &str| {
+        vec![
+            "plan".to_string(),
+            "spec/car.yaml".into(),
+            "--plan".into(),
+            "routed".into(),
+            "--model".into(),
+            "models/car_plan_step".into(),
+            "--suite".into(),
+            "3".into(),
+            "--plot".into(),
+            plot.to_str().unwrap().into(),
+            "--axes".into(),
+            axes.into(),
+            "--json".into(),
+        ]
+    };
+    let run = |axes: &str| {
+        let a = args(axes);
+        common::cli(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    // A bad axis is refused before the suite runs, and writes nothing.
+    let (code, _, err) = run("x,speed");
+    assert_eq!(code, Some(2), "{err}");
+    assert!(!plot.exists());
+    let (code, v, err) = run("x,y");
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["layouts"], 3, "{v}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(svg.contains("<svg"), "not a picture");
+    // With fonts (CI installs them), one captioned panel per layout with
+    // its outcome, and the legend once.
+    if svg.contains("<text") {
+        let rows = v["runs"].as_array().unwrap();
+        for (k, row) in rows.iter().enumerate() {
+            let outcome = if row["reached_target"] == true {
+                "reached"
+            } else if row["stopped"] == true {
+                "stopped"
+            } else {
+                "out of time"
+            };
+            let caption = format!("layout {k}: {outcome}, {} steps", row["steps"]);
+            assert!(svg.contains(&caption), "no caption `{caption}`");
+        }
+        assert_eq!(svg.matches("global reference (route)").count(), 1);
+    }
+}
+
+#[test]
 fn plan_cli_runs_a_smoke_sized_collision_suite_and_writes_the_plot() {
     let dir = common::temp_dir("plan");
     let plot = dir.join("plan.svg");

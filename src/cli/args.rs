@@ -655,8 +655,8 @@ pub struct PlanArgs {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Write a plot (`.svg` or `.png`) of the run (single runs only), and
-    /// the two states it shows.
+    /// Write a plot (`.svg` or `.png`) of the run (with `--suite`, a grid
+    /// of its first 12 layouts), and the two states it shows.
     #[command(flatten)]
     pub plot: PlotArgs,
     #[command(flatten)]

@@ -78,19 +78,71 @@ fn run_suite(
     } else {
         n.min(layouts.len())
     };
+    // Checked before the suite runs: a bad `--axes` is known at once.
+    let axes = match &a.plot.plot {
+        Some(_) => Some(plot_axes(spec, a.plot.axes.as_deref())?),
+        None => None,
+    };
     let pb = bar(n, "layout", a);
     let (mut collided, mut reached, mut stopped) = (0, 0, 0);
-    let summary = plan::run_suite(spec, the_plan, net, &layouts[..n], options, &mut |row| {
-        collided += usize::from(row.collisions > 0);
-        reached += usize::from(row.reached_target);
-        stopped += usize::from(row.stopped);
-        pb.inc(1);
-        pb.set_message(format!(
-            "collisions {collided}, reached {reached}, stopped {stopped}"
-        ));
-    })
+    let mut pictured: Vec<Pictured> = Vec::new();
+    let summary = plan::run_suite(
+        spec,
+        the_plan,
+        net,
+        &layouts[..n],
+        options,
+        &mut |row, run, route| {
+            if let Some(axes) = axes
+                && pictured.len() < SUITE_PICTURE_LAYOUTS
+            {
+                pictured.push((
+                    row.clone(),
+                    run.clone(),
+                    route_in_plane(the_plan, route, axes),
+                ));
+            }
+            collided += usize::from(row.collisions > 0);
+            reached += usize::from(row.reached_target);
+            stopped += usize::from(row.stopped);
+            pb.inc(1);
+            pb.set_message(format!(
+                "collisions {collided}, reached {reached}, stopped {stopped}"
+            ));
+        },
+    )
     .map_err(CliError::from)?;
     pb.finish_and_clear();
+    if let (Some(path), Some(axes)) = (&a.plot.plot, axes) {
+        let plots: Vec<reachbc::plot::PlanPlot<'_>> = pictured
+            .iter()
+            .enumerate()
+            .map(|(k, (row, run, route))| {
+                let outcome = if row.collisions > 0 {
+                    "COLLISION"
+                } else if row.reached_target {
+                    "reached"
+                } else if row.stopped {
+                    "stopped"
+                } else {
+                    "out of time"
+                };
+                let title = format!("layout {}: {outcome}, {} steps", row.layout, row.steps);
+                let mut plot = plan_plot(
+                    spec,
+                    the_plan,
+                    Some(&layouts[row.layout]),
+                    run,
+                    route.clone(),
+                    axes,
+                    title,
+                );
+                plot.legend = k == 0;
+                plot
+            })
+            .collect();
+        reachbc::plot::write_plan_grid(path, &plots)?;
+    }
     let s = &summary;
     let text = format!(
         "plan `{}`: {n} random layouts: {} with a collision, {} reached the target ({:.0}%), {} stopped ({:.0}%); {} steps, median {:.2} ms per step (p99 {:.2} ms); certified steps by mode: {}\n",
@@ -276,6 +328,42 @@ fn plot_plan(
     path: &Path,
 ) -> Result<(), CliError> {
     let axes = plot_axes(spec, axes)?;
+    let title = format!("{}: plan `{}`", spec.name, the_plan.name);
+    let route = route_in_plane(the_plan, route, axes);
+    let plot = plan_plot(spec, the_plan, layout, run, route, axes, title);
+    Ok(reachbc::plot::write_plan(path, &plot)?)
+}
+
+/// A layout a suite's picture shows: its row, its run and its route in
+/// the plotted plane.
+type Pictured = (plan::SuiteRow, plan::PlanRun, Option<Vec<(f64, f64)>>);
+
+/// Layouts a suite's picture shows (its first ones).
+const SUITE_PICTURE_LAYOUTS: usize = 12;
+
+/// The route's points when it lies in the plotted plane.
+fn route_in_plane(
+    the_plan: &Plan,
+    route: Option<&plan::route::Route>,
+    axes: (usize, usize),
+) -> Option<Vec<(f64, f64)>> {
+    route
+        .zip(the_plan.proposals.as_ref().and_then(|p| p.route.as_ref()))
+        .filter(|(_, r)| r.states == axes)
+        .map(|(route, _)| route.points.clone())
+}
+
+/// One run's picture: obstacles, target, route, applied and rejected
+/// paths, each certified step's reach set.
+fn plan_plot<'a>(
+    spec: &Spec,
+    the_plan: &Plan,
+    layout: Option<&[BoxObstacle]>,
+    run: &'a plan::PlanRun,
+    route: Option<Vec<(f64, f64)>>,
+    axes: (usize, usize),
+    title: String,
+) -> reachbc::plot::PlanPlot<'a> {
     let rect = |sides: &[Option<(f64, f64)>]| -> Option<[(f64, f64); 2]> {
         let (a, b) = (sides[axes.0]?, sides[axes.1]?);
         Some([(a.0, b.0), (a.1, b.1)])
@@ -342,8 +430,8 @@ fn plot_plan(
             });
         }
     }
-    let plot = reachbc::plot::PlanPlot {
-        title: format!("{}: plan `{}`", spec.name, the_plan.name),
+    reachbc::plot::PlanPlot {
+        title,
         axis_names: (spec.states[axes.0].clone(), spec.states[axes.1].clone()),
         axes,
         obstacles,
@@ -351,11 +439,7 @@ fn plot_plan(
         applied,
         rejected,
         steps,
-        // The route is drawn when it lies in the plotted plane.
-        route: route
-            .zip(the_plan.proposals.as_ref().and_then(|p| p.route.as_ref()))
-            .filter(|(_, r)| r.states == axes)
-            .map(|(route, _)| route.points.clone()),
-    };
-    Ok(reachbc::plot::write_plan(path, &plot)?)
+        route,
+        legend: true,
+    }
 }

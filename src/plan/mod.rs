@@ -2159,14 +2159,15 @@ pub struct SuiteSummary {
 }
 
 /// Runs the plan on each of `layouts` (one planner per layout, `options`
-/// shared) and summarises; `progress` sees each row as it is done.
+/// shared) and summarises; `progress` sees each row as it is done, with
+/// the layout's run and its global route (for pictures).
 pub fn run_suite(
     spec: &Spec,
     plan: &Plan,
     net: Option<&MetaNet>,
     layouts: &[Vec<BoxObstacle>],
     options: &PlanOptions,
-    progress: &mut dyn FnMut(&SuiteRow),
+    progress: &mut dyn FnMut(&SuiteRow, &PlanRun, Option<&route::Route>),
 ) -> Result<SuiteSummary, PlanError> {
     let mut rows = Vec::new();
     let mut all_ms = Vec::new();
@@ -2187,10 +2188,10 @@ pub fn run_suite(
             collisions: run.collisions,
             reached_target: run.reached_target,
             stopped: run.stopped.is_some(),
-            stop_reason: run.stopped,
+            stop_reason: run.stopped.clone(),
             median_step_ms: run.median_step_ms,
         };
-        progress(&row);
+        progress(&row, &run, planner.route());
         rows.push(row);
     }
     let all_ms = crate::stats::sorted(all_ms);
