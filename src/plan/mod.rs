@@ -977,10 +977,9 @@ impl<'a> Planner<'a> {
             let rest = wc / clearance.max(0.05) + ws * smooth;
             Ok::<_, PlanError>(Some((name, u, rest, progress, ends)))
         };
-        let clamped: Vec<((String, Vec<f64>), Trajectory)> =
-            clamped.into_iter().zip(centres).collect();
         let mut scored: Vec<Scored> = clamped
             .into_par_iter()
+            .zip(centres)
             .map(score)
             .collect::<Result<Vec<_>, _>>()?
             .into_iter()
@@ -1913,7 +1912,12 @@ fn held_values(names: &[String], inputs: &[String], u: &[f64]) -> Vec<f64> {
 /// a declared reflection, with it), each with its canonical centre and how
 /// far outside the family's centres that lies: they depend on the state
 /// alone, so a step's candidates (many inputs, one state) share them.
-struct Frames(Vec<Frame>);
+struct Frames {
+    frames: Vec<Frame>,
+    /// The family's range per input, if it has one (the same in every
+    /// frame).
+    input_ranges: Vec<Option<(f64, f64)>>,
+}
 
 struct Frame {
     map: Vec<(f64, Rational)>,
@@ -1922,8 +1926,6 @@ struct Frame {
     /// The centre's distance outside the family (the inputs' is added by
     /// [`Frames::choose`]).
     outside: f64,
-    /// The family's range per input, if it has one.
-    input_ranges: Vec<Option<(f64, f64)>>,
 }
 
 impl Frames {
@@ -1994,11 +1996,13 @@ impl Frames {
                     signs,
                     centre,
                     outside,
-                    input_ranges: input_ranges.clone(),
                 }
             })
             .collect();
-        Frames(frames)
+        Frames {
+            frames,
+            input_ranges,
+        }
     }
 
     /// The frame for inputs `u` (the one nearest the family, the first on
@@ -2006,18 +2010,18 @@ impl Frames {
     /// and those mapped back.
     fn choose(&self, u: &[f64]) -> (usize, Vec<f64>, Vec<f64>) {
         let mut best: Option<(f64, usize, Vec<f64>, Vec<f64>)> = None;
-        for (k, f) in self.0.iter().enumerate() {
+        for (k, f) in self.frames.iter().enumerate() {
             let raw: Vec<f64> = u.iter().zip(&f.signs).map(|(v, s)| v * s).collect();
             let inputs: Vec<f64> = raw
                 .iter()
-                .zip(&f.input_ranges)
+                .zip(&self.input_ranges)
                 .map(|(v, r)| match r {
                     Some((lo, hi)) => v.clamp(*lo, *hi),
                     None => *v,
                 })
                 .collect();
             let mut outside = f.outside;
-            for (v, r) in raw.iter().zip(&f.input_ranges) {
+            for (v, r) in raw.iter().zip(&self.input_ranges) {
                 if let Some((lo, hi)) = r {
                     outside += (lo - v).max(v - hi).max(0.0) / (hi - lo).max(1e-9);
                 }
@@ -2055,7 +2059,7 @@ impl Canonical {
     pub fn of(spec: &Spec, plan: &Plan, problem: &Problem, state: &[f64], u: &[f64]) -> Canonical {
         let frames = Frames::at(spec, plan, problem, state);
         let (k, inputs, inputs_original) = frames.choose(u);
-        let frame = &frames.0[k];
+        let frame = &frames.frames[k];
         Canonical {
             map: frame.map.clone(),
             input_signs: frame.signs.clone(),
