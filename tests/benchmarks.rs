@@ -3,7 +3,9 @@
 //! whole domain) is certified, each certificate re-checked by the `z3`
 //! binary on the SMT-LIB that `compile` emits for it; `hi_ord_8` with
 //! FOSSIL's statement (X0 not required inside the domain) is certified and
-//! says that it covers no trajectory from X0.
+//! says that it covers no trajectory from X0; `hi_ord_4` in closed mode is
+//! certified for all time, and closed mode says why where no bounded
+//! invariant can hold (`barr_1`).
 
 mod common;
 
@@ -173,4 +175,134 @@ fn hi_ord_8_with_fossils_statement_is_certified_and_says_what_it_covers() {
         };
         assert_eq!(answer.trim(), expected, "{f}: z3 says {answer}");
     }
+}
+
+/// Closed mode on FOSSIL's `hi_ord_4`: its trajectories leave the domain
+/// ball and come back, so closed mode follows them past it, and the
+/// quadratic invariant that holds them needs more room than their hull:
+/// it is found on the hull's bounding box, widened. The certificate is
+/// proved again from its file, a mutant is refuted, and the `z3` binary
+/// agrees on the boundary condition (on init and unsafe it takes 12-24 s,
+/// and on flow more than a minute, too long for this suite).
+#[test]
+fn hi_ord_4_in_closed_mode_is_certified_for_all_time_on_a_widened_box() {
+    let dir = common::temp_dir("hi-ord-4-closed");
+    let args = [
+        "synth",
+        "spec/benchmarks/hi_ord_4.yaml",
+        "--mode",
+        "closed",
+        "--degree",
+        "2",
+        "--timeout",
+        "40s",
+        "--json",
+    ];
+    let (code, out, err) = reachbc(&args);
+    assert_eq!(code, Some(0), "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["certified"], true, "{v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert_eq!(v["bloat"], "widened", "{v}");
+    let good = dir.join("good.json");
+    std::fs::write(&good, &out).unwrap();
+    let spec = "spec/benchmarks/hi_ord_4.yaml";
+    let verify = |file: &Path| {
+        let (code, out, err) = reachbc(&[
+            "verify",
+            spec,
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--json",
+        ]);
+        let w: serde_json::Value =
+            serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
+        (code, w)
+    };
+    let (code, w) = verify(&good);
+    assert_eq!(code, Some(0), "{w}");
+    assert_eq!(w["verdict"], "valid", "{w}");
+    // -B is positive on X0.
+    let bad_file = dir.join("bad.json");
+    common::write_mutant(&bad_file, &v, |a| {
+        for c in a {
+            *c = serde_json::json!(-c.as_f64().unwrap());
+        }
+    });
+    let (code, w) = verify(&bad_file);
+    assert_ne!(code, Some(0), "{w}");
+    assert_eq!(w["verdict"], "invalid", "{w}");
+    let out_dir = dir.join("smt");
+    let (code, _, err) = reachbc(&[
+        "compile",
+        spec,
+        "--certificate-file",
+        good.to_str().unwrap(),
+        "--dialect",
+        "z3",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let z3 = Command::new("z3")
+        .arg(out_dir.join("z3/fossil/good/boundary.smt2"))
+        .arg("-T:60")
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8_lossy(&z3.stdout).trim(), "unsat");
+}
+
+/// Closed mode says why where simulation shows that no bounded invariant
+/// holds the trajectories (FOSSIL's `barr_1`: they blow up), and where the
+/// template cannot have one (an affine `B`); `reach` does not escalate
+/// the degree in closed mode for the first.
+#[test]
+fn closed_mode_says_when_no_bounded_invariant_can_hold() {
+    let (code, out, err) = reachbc(&[
+        "synth",
+        "spec/benchmarks/barr_1.yaml",
+        "-p",
+        "fossil",
+        "--mode",
+        "closed",
+        "--json",
+    ]);
+    assert_eq!(code, Some(5), "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let why = v["failure"].as_str().unwrap();
+    assert!(why.starts_with("no bounded invariant"), "{why}");
+    assert_eq!(v["iterations"], 0, "{v}");
+    let (_, out, err) = reachbc(&[
+        "synth",
+        "spec/benchmarks/hi_ord_4.yaml",
+        "--mode",
+        "closed",
+        "--json",
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
+    assert_eq!(v["certified"], false, "{v}");
+    assert!(
+        v["failure"]
+            .as_str()
+            .unwrap()
+            .contains("closed mode needs a template of degree 2 or more"),
+        "{v}"
+    );
+    let (_, out, err) = reachbc(&[
+        "reach",
+        "spec/benchmarks/barr_1.yaml",
+        "-p",
+        "fossil",
+        "--json",
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
+    let closed: Vec<_> = v["attempts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|a| a["mode"] == "closed")
+        .collect();
+    assert_eq!(closed.len(), 1, "{v}");
 }

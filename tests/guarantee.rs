@@ -252,10 +252,10 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
 /// (the validated enclosure leaves the tight simulated Xb), so closed mode
 /// follows and its all-time certificate is the result; with `--mode` given,
 /// only that mode is tried. On a linear focus the enclosure follows the
-/// rotation (a parallelepiped, not boxes), so working-region mode alone
-/// proves the horizon.
+/// rotation (a parallelepiped, not boxes), so working-region mode proves
+/// the horizon, and closed mode then proves all time.
 #[test]
-fn reach_tries_closed_mode_when_only_until_exit_is_proved() {
+fn reach_tries_closed_mode_while_less_than_all_time_is_proved() {
     let dir = common::temp_dir("reach-strongest");
     let spec = dir.join("vdp.yaml");
     // The unsafe set's members are written inline.
@@ -307,10 +307,15 @@ fn reach_tries_closed_mode_when_only_until_exit_is_proved() {
          problems:\n  safe:\n    domain: domain\n    initial: init\n    unsafe: bad\n    template: t\n    horizon: 10\n",
     )
     .unwrap();
+    // A horizon guarantee is not the strongest: closed mode follows, and
+    // its all-time certificate replaces it.
     let (code, v) = reachbc(&["reach", focus.to_str().unwrap()]);
     assert_eq!(code, Some(0), "{v}");
-    assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
-    assert_eq!(v["attempts"].as_array().unwrap().len(), 1, "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts.len(), 2, "{v}");
+    assert_eq!(attempts[0]["guarantee"], "horizon", "{v}");
+    assert_eq!(attempts[1]["mode"], "closed", "{v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
 }
 
 /// A simulated start inside the unsafe set rules out every certificate:
@@ -380,15 +385,10 @@ fn a_declared_ball_region_is_proved_on_as_it_is() {
     assert_eq!(code, Some(0), "{w}");
     assert_eq!(w["verdict"], "valid", "{w}");
     // Raising the constant term breaks `B <= 0` on X0.
-    let mut bad = v.clone();
-    let c0 = bad["certificate"]["coefficients"][0].as_f64().unwrap();
-    bad["certificate"]["coefficients"][0] = serde_json::json!(c0.abs() + 1.0);
-    bad["certificate"]
-        .as_object_mut()
-        .unwrap()
-        .remove("polynomial");
     let bad_file = dir.join("bad.json");
-    std::fs::write(&bad_file, bad.to_string()).unwrap();
+    common::write_mutant(&bad_file, &v, |a| {
+        a[0] = serde_json::json!(a[0].as_f64().unwrap().abs() + 1.0);
+    });
     let (code, w) = reachbc(&[
         "verify",
         s,

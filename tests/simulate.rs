@@ -293,3 +293,31 @@ fn bench_simulate_reports_its_figures() {
     }
     assert!(v["car_rk4_steps_per_s"].as_f64().unwrap() > 0.0);
 }
+
+/// An initial set that is not a box is simulated from points inside it,
+/// as synthesis simulates it: with no samples, a ball's bounding-box
+/// corners (all outside the ball) are dropped and its centre is the one
+/// start; `--initial` gives a box, simulated from its corners.
+#[test]
+fn cli_simulates_a_ball_from_points_inside_it() {
+    let (code, v, err) = cli(&[
+        "simulate",
+        "spec/benchmarks/barr_2.yaml",
+        "--samples",
+        "0",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["trajectories"], 1, "{v}");
+    let (code, v, err) = cli(&[
+        "simulate",
+        "spec/benchmarks/barr_2.yaml",
+        "--samples",
+        "0",
+        "--initial",
+        "x=-0.9:-0.1,y=0.1:0.9",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["trajectories"], 4, "{v}");
+}

@@ -899,6 +899,7 @@ fn bundled(root: &std::path::Path, name: &str) -> Result<reachbc::ir::Spec, Stri
 struct SuiteRow {
     spec: String,
     problem: String,
+    mode: &'static str,
     region: &'static str,
     learner: &'static str,
     states: usize,
@@ -969,6 +970,7 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
                 rows.push(SuiteRow {
                     spec: spec.name.clone(),
                     problem: p.name.clone(),
+                    mode: p.mode.as_str(),
                     region,
                     learner: learner.name(),
                     states: spec.states.len(),
@@ -979,9 +981,61 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
                     failure,
                 });
             }
+            rows.push(closed_suite_row(&spec, p, &base));
         }
     }
     Ok(rows)
+}
+
+/// The suite's closed-mode row of `p`: the all-time guarantee on the
+/// simulated hull (widened as closed mode widens it), `auto` learner, at
+/// the template's degree or 2 where it is lower (an affine `B` has no
+/// bounded sublevel set).
+fn closed_suite_row(
+    spec: &reachbc::ir::Spec,
+    p: &reachbc::ir::Problem,
+    base: &reachbc::synth::SynthOptions,
+) -> SuiteRow {
+    use reachbc::synth as s;
+    let degree = spec.templates[p.template].degree.max(2);
+    let options = s::SynthOptions {
+        learner: s::Learner::Auto,
+        mode: reachbc::ir::Mode::Closed,
+        ..base.clone()
+    };
+    let start = Instant::now();
+    let r = reachbc::model::instance::Instance::of(spec, p)
+        .with_degree(degree)
+        .map_err(|e| e.to_string())
+        .and_then(|i| {
+            let (ispec, iproblem) = i.into_parts();
+            s::synthesize(&ispec, &iproblem, &options)
+                .map(|r| (r, ispec, iproblem))
+                .map_err(|e| e.to_string())
+        });
+    let seconds = start.elapsed().as_secs_f64();
+    let (certified, guarantee, failure) = match &r {
+        Ok((r, ispec, iproblem)) => {
+            let initial =
+                reachbc::model::instance::initial_hull(ispec, iproblem).unwrap_or_default();
+            let g = s::guarantee::of_synthesis(ispec, iproblem, options.mode, r, &initial);
+            (r.certified, g.map(|g| g.kind), r.failure.clone())
+        }
+        Err(e) => (false, None, Some(e.clone())),
+    };
+    SuiteRow {
+        spec: spec.name.clone(),
+        problem: p.name.clone(),
+        mode: options.mode.as_str(),
+        region: "simulated",
+        learner: options.learner.name(),
+        states: spec.states.len(),
+        degree,
+        certified,
+        guarantee,
+        seconds,
+        failure,
+    }
 }
 
 /// One row of `reachbc bench scale`.
@@ -1106,14 +1160,15 @@ fn scale_report(rows: &[ScaleRow]) -> String {
 
 fn suite_report(rows: &[SuiteRow]) -> String {
     let mut o = format!(
-        "{:<14} {:<16} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7}  why not\n",
-        "spec", "problem", "Xb", "learner", "n", "deg", "certified", "guarantee", "s"
+        "{:<14} {:<16} {:<14} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7}  why not\n",
+        "spec", "problem", "mode", "Xb", "learner", "n", "deg", "certified", "guarantee", "s"
     );
     for r in rows {
         o.push_str(&format!(
-            "{:<14} {:<16} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7.2}  {}\n",
+            "{:<14} {:<16} {:<14} {:<10} {:<7} {:>3} {:>3} {:<10} {:<11} {:>7.2}  {}\n",
             r.spec,
             r.problem,
+            r.mode,
             r.region,
             r.learner,
             r.states,

@@ -162,50 +162,65 @@ struct Attempt {
 }
 
 /// The strongest guarantee `reach` finds within its budget: the problem's
-/// own mode first (with [`escalate`]); while that proves only "until-exit"
-/// (safe while trajectories stay in Xb, which nothing shows), in the time
-/// left: closed mode (unless `--mode` was given), whose certificate is
-/// invariant for all time, then working-region mode on the octagon of a
-/// validated enclosure of `[0, T]` (when the region is the simulated one), whose
-/// certificate holds on `[0, T]` with nothing assumed. A later result
-/// replaces the earlier only when it is certified. Every attempt is listed.
+/// own mode first (with [`escalate`]); then, in the time left, closed mode
+/// (unless `--mode` was given), whose certificate is invariant for all
+/// time, while the result holds only on `[0, T]` or only while
+/// trajectories stay in Xb; then, while it proves only "until-exit" (safe
+/// while trajectories stay in Xb, which nothing shows), working-region mode
+/// on the octagon of a validated enclosure of `[0, T]` (when the region is
+/// the simulated one), whose certificate holds on `[0, T]` with nothing
+/// assumed. A later result replaces the earlier only when it is certified.
+/// Every attempt is listed.
 fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     let total = a.timeout.unwrap_or(TIMEOUT).mul_f64(PLANNED_SHARE);
     let start = std::time::Instant::now();
     let (mut run, mut attempts) = escalate(a, total)?;
-    let until_exit = |r: &Run| {
+    // Whether `r` is certified with one of `kinds` as its guarantee.
+    let proves = |r: &Run, kinds: &[&str]| {
         r.result.certified
             && r.record
                 .guarantee
                 .as_ref()
-                .is_some_and(|g| g.kind.as_str() == "until-exit")
+                .is_some_and(|g| kinds.contains(&g.kind.as_str()))
     };
     if a.sound_horizon {
         return Ok((run, attempts));
     }
-    let mut stronger = Vec::new();
+    // Each stronger attempt with the guarantees it improves on: closed
+    // mode's all-time one improves on both others, the enclosed region's
+    // horizon one on until-exit only.
+    let mut stronger: Vec<(SynthArgs, &[&str])> = Vec::new();
     if a.mode.is_none() {
-        stronger.push(SynthArgs {
-            mode: Some(super::args::ModeArg::Closed),
-            ..a.clone()
-        });
+        stronger.push((
+            SynthArgs {
+                mode: Some(super::args::ModeArg::Closed),
+                ..a.clone()
+            },
+            &["until-exit", "horizon"],
+        ));
     }
     if a.region == SynthRegionArg::Simulated
         && a.mode
             .is_none_or(|m| m == super::args::ModeArg::WorkingRegion)
     {
-        stronger.push(SynthArgs {
-            mode: Some(super::args::ModeArg::WorkingRegion),
-            region: SynthRegionArg::Enclosed,
-            ..a.clone()
-        });
+        stronger.push((
+            SynthArgs {
+                mode: Some(super::args::ModeArg::WorkingRegion),
+                region: SynthRegionArg::Enclosed,
+                ..a.clone()
+            },
+            &["until-exit"],
+        ));
     }
     let stages = stronger.len();
-    for (k, next) in stronger.into_iter().enumerate() {
+    for (k, (next, improves_on)) in stronger.into_iter().enumerate() {
         // The time left, shared by the stages still to come.
         let left = total.saturating_sub(start.elapsed()) / (stages - k) as u32;
-        if !until_exit(&run) || left.is_zero() {
+        if left.is_zero() {
             break;
+        }
+        if !proves(&run, improves_on) {
+            continue;
         }
         // A stronger attempt may not apply where the problem's mode did (a
         // declared region that is not convex, a field the enclosure loses):
@@ -269,7 +284,7 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
     let first = a.degree.unwrap_or(template.degree);
     let mut attempts = vec![attempt(&run, first)];
     // A trajectory that enters the unsafe set rules out every degree.
-    if a.degree.is_some() || run.result.certified || run.result.simulation_enters_unsafe {
+    if a.degree.is_some() || run.result.certified || run.result.simulation_rules_out {
         return Ok((run, attempts));
     }
     // Even degrees: an odd template's top terms change sign, so an odd
@@ -279,8 +294,15 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
         .take_while(|&d| reachbc::ir::TooManyTerms::check(template, d).is_ok())
         .collect();
     for (k, &d) in degrees.iter().enumerate() {
+        // Half of the time left for each degree (all of it for the last):
+        // a lower degree is cheaper to search and to prove, and the closed
+        // mode's widened boxes need their share within it.
         let left = total.saturating_sub(start.elapsed());
-        let share = left / (degrees.len() - k) as u32;
+        let share = if k + 1 == degrees.len() {
+            left
+        } else {
+            left / 2
+        };
         if share.is_zero() {
             break;
         }

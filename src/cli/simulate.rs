@@ -69,11 +69,19 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     let horizon = settings.horizon;
     let (epsilon, relative) = match bloat {
         Bloat::Absolute(e) => (e, false),
-        Bloat::Relative(e) => (e, true),
+        Bloat::Relative(e) | Bloat::Widened(e) => (e, true),
     };
     let field = Field::new(compiled.function.as_ref(), p.clone());
-    let sim = simulate::simulate(&field, &bounds, &settings)
-        .map_err(|e| CliError::Input(e.to_string()))?;
+    // A set that is not a box is simulated from points inside it (of its
+    // bounding box's samples), as synthesis does; `--initial` gives a box.
+    let sim = if a.instance.initial.is_none()
+        && !reachbc::model::instance::initial_is_box(&spec, problem)
+    {
+        simulate::simulate_initial(&field, &spec, problem, &bounds, &settings)
+    } else {
+        simulate::simulate(&field, &bounds, &settings)
+    }
+    .map_err(|e| CliError::Input(e.to_string()))?;
     let bloated = sim.bloated(bloat);
     let left = sim
         .trajectories

@@ -234,6 +234,9 @@ pub fn region_words(a: &SynthArgs, run: &Run) -> String {
         (SynthRegionArg::Simulated, reachbc::sim::region::Bloat::Relative(e)) => {
             format!("the simulated hull, bloated by {e} of its widths")
         }
+        (SynthRegionArg::Simulated, reachbc::sim::region::Bloat::Widened(e)) => format!(
+            "the simulated hull's bounding box, widened by {e} of its widths (within the domain, where the hull lies inside it)"
+        ),
     }
 }
 

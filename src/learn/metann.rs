@@ -1255,7 +1255,7 @@ pub fn certify_with(
                 simulation: sim,
                 report: Some(p.report),
                 failure: None,
-                simulation_enters_unsafe: false,
+                simulation_rules_out: false,
                 basis: model.basis.clone(),
                 learner: None,
                 on_declared_set: false,

@@ -1895,7 +1895,7 @@ fn centre_of(b: &[Option<(f64, f64)>]) -> Vec<Option<f64>> {
 
 fn bloat_value(b: Bloat) -> f64 {
     match b {
-        Bloat::Absolute(e) | Bloat::Relative(e) => e,
+        Bloat::Absolute(e) | Bloat::Relative(e) | Bloat::Widened(e) => e,
     }
 }
 

@@ -61,6 +61,10 @@ pub enum Bloat {
     Absolute(f64),
     /// Widen every row by `ε` times its width on each side.
     Relative(f64),
+    /// The region's bounding box widened by `ε` times its width on each
+    /// side (see [`WorkingRegion::widened_box`]): closed mode's room for
+    /// an invariant.
+    Widened(f64),
 }
 
 impl std::fmt::Display for Bloat {
@@ -69,6 +73,7 @@ impl std::fmt::Display for Bloat {
         match self {
             Bloat::Absolute(e) => write!(f, "{e}"),
             Bloat::Relative(e) => write!(f, "{}% relative", 100.0 * e),
+            Bloat::Widened(e) => write!(f, "a box widened by {e} of its widths"),
         }
     }
 }
@@ -203,13 +208,17 @@ impl WorkingRegion {
     /// The region bloated by `bloat`. Bounds are rounded outward so that the
     /// result contains the exact bloated region.
     pub fn bloated(&self, bloat: Bloat) -> WorkingRegion {
+        let e = match bloat {
+            Bloat::Widened(e) => return self.widened_box(e, None),
+            Bloat::Absolute(e) | Bloat::Relative(e) => e,
+        };
         let rows = self
             .rows
             .iter()
             .map(|r| {
                 let d = match bloat {
-                    Bloat::Absolute(e) => e * r.norm(),
-                    Bloat::Relative(e) => e * (r.hi - r.lo),
+                    Bloat::Relative(_) => e * (r.hi - r.lo),
+                    _ => e * r.norm(),
                 };
                 Row {
                     terms: r.terms.clone(),
@@ -223,6 +232,56 @@ impl WorkingRegion {
             kind: self.kind,
             rows,
         }
+    }
+
+    /// The region's bounding box (its one-state rows; an octagon's are the
+    /// points' own bounds) widened by `widths` times its width on each
+    /// side, rounded outward: room for an invariant that a hull of
+    /// trajectories is too tight to hold. Where the box lies inside
+    /// `within` (the domain) on a side, that side stops at `within`'s
+    /// bound (never inside the box itself): sets declared within the
+    /// domain (an unsafe box, say) then mean what they say on the region.
+    /// Where the box already crosses it, the trajectories do too, and the
+    /// side widens in full.
+    pub fn widened_box(&self, widths: f64, within: Option<&[(f64, f64)]>) -> WorkingRegion {
+        let rows = self
+            .rows
+            .iter()
+            .filter_map(|r| match r.terms[..] {
+                [(i, 1.0)] => Some((i, r)),
+                _ => None,
+            })
+            .map(|(i, r)| {
+                let d = widths * (r.hi - r.lo);
+                let (mut lo, mut hi) = ((r.lo - d).next_down(), (r.hi + d).next_up());
+                if let Some(&(dlo, dhi)) = within.and_then(|w| w.get(i)) {
+                    if dlo <= r.lo {
+                        lo = lo.max(dlo).min(r.lo);
+                    }
+                    if r.hi <= dhi {
+                        hi = hi.min(dhi).max(r.hi);
+                    }
+                }
+                Row {
+                    terms: r.terms.clone(),
+                    lo,
+                    hi,
+                }
+            })
+            .collect();
+        WorkingRegion {
+            dim: self.dim,
+            kind: RegionKind::Box,
+            rows,
+        }
+    }
+
+    /// The bounds of state `i` (its one-state row), if it has them.
+    pub fn range_of(&self, i: usize) -> Option<(f64, f64)> {
+        self.rows
+            .iter()
+            .find(|r| r.terms == [(i, 1.0)])
+            .map(|r| (r.lo, r.hi))
     }
 
     /// The region with every row that involves state `i` dropped: `x_i` is
@@ -377,6 +436,34 @@ mod tests {
         assert!(b.contains(&[1.0, 1.0]));
         let poly = r.polygon(0, 1);
         assert_eq!(poly.len(), 3, "{poly:?}");
+    }
+
+    /// The widened box of an octagon: its one-state rows only, each side
+    /// pushed out by the given widths, and stopped at a bound of `within`
+    /// that the box lies inside, never inside the box itself.
+    #[test]
+    fn a_widened_box_stops_at_the_domain_only_outside_the_hull() {
+        let pts = [[0.0, 0.0], [1.0, 2.0]];
+        let r = WorkingRegion::enclosing(2, RegionKind::Octagon, pts.iter().map(|p| &p[..]));
+        let w = r.widened_box(1.0, None);
+        assert_eq!(w.kind, RegionKind::Box);
+        assert_eq!(w.rows.len(), 2);
+        assert!(w.contains(&[-0.99, -1.99]) && w.contains(&[1.99, 3.99]));
+        assert!(!w.contains(&[2.01, 0.0]) && !w.contains(&[0.0, -2.01]));
+        // x within [-0.5, 5]: the low side stops at -0.5, the high side at
+        // 2 (its full widening, inside the bound); y's upper bound cuts
+        // into the hull (the trajectories cross it), so that side widens
+        // in full, to 4, and its lower side stops at -1.
+        let within = [(-0.5, 5.0), (-1.0, 1.5)];
+        let c = r.widened_box(1.0, Some(&within));
+        assert_eq!(c.range_of(0).map(|(lo, _)| lo), Some(-0.5));
+        assert!(
+            c.range_of(0)
+                .is_some_and(|(_, hi)| (2.0..2.01).contains(&hi))
+        );
+        assert_eq!(c.range_of(1).map(|(lo, _)| lo), Some(-1.0));
+        assert!(c.range_of(1).is_some_and(|(_, hi)| hi >= 4.0));
+        assert!(pts.iter().all(|p| c.contains(p)));
     }
 
     #[test]

@@ -137,6 +137,17 @@ impl Settings {
     }
 }
 
+/// `bounds` widened by `widths` times its width on each side.
+pub fn widened(bounds: &[(f64, f64)], widths: f64) -> BoxBounds {
+    bounds
+        .iter()
+        .map(|&(lo, hi)| {
+            let d = widths * (hi - lo);
+            (lo - d, hi + d)
+        })
+        .collect()
+}
+
 /// The problem's domain as a box (its bounding box), when it bounds every
 /// state: where simulation stops.
 pub fn domain_box(spec: &Spec, problem: &Problem) -> Option<BoxBounds> {
@@ -211,6 +222,16 @@ impl Simulation {
     /// The region bloated by `bloat`.
     pub fn bloated(&self, bloat: Bloat) -> WorkingRegion {
         self.region.bloated(bloat)
+    }
+
+    /// The first trajectory that ended before `horizon`: it left the box
+    /// the simulation stops at ([`Settings::domain`]).
+    pub fn first_stopped(&self, horizon: f64) -> Option<&Trajectory> {
+        self.trajectories.iter().find(|t| {
+            t.times
+                .last()
+                .is_some_and(|&end| end < horizon * (1.0 - 1e-12))
+        })
     }
 }
 

@@ -43,6 +43,7 @@ use crate::verify::{self, Options, Report, SolverChoice, Verdict};
 use microlp::{ComparisonOp, OptimizationDirection};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::cell::Cell;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
@@ -224,10 +225,11 @@ pub struct Synthesis {
     pub report: Option<Report>,
     /// Why it failed, if it did.
     pub failure: Option<String>,
-    /// A simulated trajectory enters the unsafe set (the `failure` says
-    /// where): no certificate of any template degree, in any region built
-    /// around the trajectories, can exist, so escalating is pointless.
-    pub simulation_enters_unsafe: bool,
+    /// The simulation rules out a certificate of any template degree, in
+    /// any region built around the trajectories (the `failure` says how):
+    /// a simulated trajectory enters the unsafe set, or, in closed mode,
+    /// leaves every bounded box tried. Escalating is then pointless.
+    pub simulation_rules_out: bool,
     /// The template's monomials (the basis the coefficients are in), so
     /// that the record is written without rebuilding the model.
     pub basis: Vec<crate::symbolic::Expr>,
@@ -591,15 +593,15 @@ const LP_PACE: f64 = 1.5;
 /// that starts with less time left than it takes overruns the deadline; a
 /// solve is started only with [`LP_PACE`] times the last one's left.
 struct LpClock {
-    deadline: Instant,
-    last: std::cell::Cell<Duration>,
+    deadline: Cell<Instant>,
+    last: Cell<Duration>,
 }
 
 impl LpClock {
     fn new(deadline: Instant) -> LpClock {
         LpClock {
-            deadline,
-            last: std::cell::Cell::new(Duration::ZERO),
+            deadline: Cell::new(deadline),
+            last: Cell::new(Duration::ZERO),
         }
     }
 
@@ -607,7 +609,10 @@ impl LpClock {
     /// pace: what follows a search that would start one (sampling a new
     /// region, say) is time lost.
     fn exhausted(&self) -> bool {
-        let left = self.deadline.saturating_duration_since(Instant::now());
+        let left = self
+            .deadline
+            .get()
+            .saturating_duration_since(Instant::now());
         left.is_zero() || left < self.last.get().mul_f64(LP_PACE)
     }
 
@@ -616,7 +621,11 @@ impl LpClock {
         if self.exhausted() {
             return Err(NoCandidate::OutOfTime);
         }
-        lp.set_time_limit(self.deadline.saturating_duration_since(Instant::now()));
+        lp.set_time_limit(
+            self.deadline
+                .get()
+                .saturating_duration_since(Instant::now()),
+        );
         let started = Instant::now();
         let solved = lp.solve();
         self.last.set(started.elapsed());
@@ -1012,6 +1021,20 @@ fn simulate_then_search(
     let initial = simulate::initial_box(spec, problem)?;
     let t = Instant::now();
     let mut sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
+    let mut closed = ClosedHull::default();
+    if region.is_none() && options.mode == Mode::Closed {
+        let followed = follow_past_domain(field, spec, problem, &initial, &options.simulation, sim);
+        sim = followed.sim;
+        let degree = spec.templates[problem.template].degree;
+        closed = ClosedHull {
+            leaves: followed.leaves,
+            note: followed.note,
+            degree_too_low: (degree < 2 && problem.time.is_none()).then(|| format!(
+                "no certificate can exist: closed mode needs a template of degree 2 or more, and this one has degree {degree}: {{B <= 0}} is then a half-space (or empty, or everything), which meets the boundary of every bounded Xb it shares a point with"
+            )),
+            widen: problem.time.is_none() && problem.simulation.bloat.is_none(),
+        };
+    }
     let simulated = t.elapsed().as_secs_f64();
     let mut left = SynthOptions {
         timeout: options.timeout.saturating_sub(start.elapsed()),
@@ -1021,10 +1044,178 @@ fn simulate_then_search(
         sim.region = region;
         left.bloats = vec![Bloat::Absolute(0.0)];
     }
-    let mut r = synthesize_from(spec, problem, sim, &left, None)?;
+    let mut r = search_from(spec, problem, sim, &left, None, closed)?;
     r.stages.simulate += simulated;
     r.seconds = start.elapsed().as_secs_f64();
     Ok(r)
+}
+
+/// How far past the domain, in domain widths on each side, closed mode
+/// follows trajectories that leave it (see [`follow_past_domain`]).
+const CLOSED_STOP_WIDTHS: f64 = 1000.0;
+
+/// Widths (of the simulated hull's bounding box) by which closed mode
+/// widens that box once the default bloat values fail: an invariant
+/// sublevel set `{B <= 0}` of a low degree is rarely as tight as the hull
+/// of trajectories over `[0, T]`, and must lie inside Xb whole. Each step
+/// quadruples the room.
+const CLOSED_WIDENINGS: [f64; 3] = [0.5, 2.0, 8.0];
+
+/// The share of the time that closed mode's widened boxes keep for
+/// themselves (see [`search_from`]).
+const WIDENED_SHARE: f64 = 0.5;
+
+/// What closed mode on the simulated hull adds to a search.
+#[derive(Default)]
+struct ClosedHull {
+    /// Why no bounded invariant is searched for, when simulated
+    /// trajectories leave every box tried: no degree helps.
+    leaves: Option<String>,
+    /// Why no certificate of the template's degree can exist.
+    degree_too_low: Option<String>,
+    /// What a failure adds (see [`Followed::note`]).
+    note: Option<String>,
+    /// Whether the hull's bounding box is widened after the default bloat
+    /// values ([`CLOSED_WIDENINGS`]): on a problem that gives no bloat
+    /// values of its own and has no time axis.
+    widen: bool,
+}
+
+/// How much longer than the horizon closed mode simulates to look for
+/// trajectories that leave (see [`follow_past_domain`]): an invariant
+/// holds every trajectory for all time, not only over `[0, T]`.
+const CLOSED_LOOK_AHEAD: f64 = 10.0;
+
+/// What closed mode's look past the horizon and the domain found.
+struct Followed {
+    /// The simulation over `[0, T]` the hull is built from.
+    sim: Simulation,
+    /// Why no bounded invariant is searched for (see [`ClosedHull::leaves`]).
+    leaves: Option<String>,
+    /// What a failure should add: trajectories that leave the domain.
+    note: Option<String>,
+}
+
+/// Closed mode on the simulated hull: an invariant holds every trajectory
+/// from X0 for all time, and so must Xb, while the domain only bounds plots
+/// and stops simulations. The trajectories are simulated
+/// [`CLOSED_LOOK_AHEAD`] times longer than the horizon, in the domain
+/// widened by [`CLOSED_STOP_WIDTHS`] on each side:
+///
+/// * one that leaves this box (a blow-up, FOSSIL's `barr_1`) is held by
+///   no invariant inside it: `leaves` says so, and no search is made;
+/// * one that leaves the domain only is noted, for a failure to say;
+/// * trajectories that left the domain within `[0, T]` are simulated again
+///   over `[0, T]` in the widened box, and the hull holds them whole (a
+///   bounded system whose domain is too small: FOSSIL's `hi_ord`).
+///
+/// This is the simulation's evidence, not a proof, and is said as such. A
+/// look-ahead that fails to integrate (a stiff field's step cap, say) is
+/// no evidence: the `[0, T]` simulation is then followed as far as it
+/// goes.
+fn follow_past_domain(
+    field: &Field<'_>,
+    spec: &Spec,
+    problem: &Problem,
+    initial: &[(f64, f64)],
+    settings: &Settings,
+    sim: Simulation,
+) -> Followed {
+    let horizon = settings.horizon;
+    let Some(domain) = settings.domain.clone() else {
+        return Followed {
+            sim,
+            leaves: None,
+            note: None,
+        };
+    };
+    let wide = Settings {
+        domain: Some(simulate::widened(&domain, CLOSED_STOP_WIDTHS)),
+        ..settings.clone()
+    };
+    let long = Settings {
+        horizon: horizon * CLOSED_LOOK_AHEAD,
+        ..wide.clone()
+    };
+    let mut note = None;
+    if let Ok(ahead) = simulate::simulate_initial(field, spec, problem, initial, &long) {
+        if let Some(t) = ahead.first_stopped(long.horizon) {
+            let leaves = format!(
+                "no bounded invariant: the simulated trajectory from ({}) leaves even the domain widened {CLOSED_STOP_WIDTHS} times its width on each side, by t = {:.3}, so no invariant within it holds every trajectory from X0 (closed mode cannot be certified there; working-region mode, or --sound-horizon, can)",
+                point_words(spec, t.state(0)),
+                t.times.last().copied().unwrap_or(0.0)
+            );
+            return Followed {
+                sim,
+                leaves: Some(leaves),
+                note: None,
+            };
+        }
+        let outside = |x: &[f64]| x.iter().zip(&domain).any(|(v, (lo, hi))| v < lo || v > hi);
+        note = ahead.trajectories.iter().find_map(|t| {
+            let k = (0..t.len()).find(|&k| outside(t.state(k)))?;
+            Some(format!(
+                "simulated trajectories from X0 leave the domain (the one from ({}) by t = {:.3}, simulated to t = {}): an invariant must hold them outside it too",
+                point_words(spec, t.state(0)),
+                t.times[k],
+                long.horizon
+            ))
+        });
+    }
+    if sim.first_stopped(horizon).is_some()
+        && let Ok(followed) = simulate::simulate_initial(field, spec, problem, initial, &wide)
+        && followed.first_stopped(horizon).is_none()
+    {
+        return Followed {
+            sim: followed,
+            leaves: None,
+            note,
+        };
+    }
+    Followed {
+        sim,
+        leaves: None,
+        note,
+    }
+}
+
+/// The regions tried in turn, each with the bloat that made it: the
+/// hull bloated by each of `options.bloats`, then, in closed mode where
+/// `closed.widen` says so, the hull's bounding box widened by each of
+/// [`CLOSED_WIDENINGS`] (from the hull bloated by the last bloat value),
+/// within the domain if the hull is.
+fn regions_to_try(
+    spec: &Spec,
+    problem: &Problem,
+    options: &SynthOptions,
+    hull: &WorkingRegion,
+    closed: &ClosedHull,
+) -> Vec<(Bloat, WorkingRegion)> {
+    let mut out: Vec<(Bloat, WorkingRegion)> = options
+        .bloats
+        .iter()
+        .map(|&b| (b, hull.bloated(b)))
+        .collect();
+    if closed.widen && options.mode == Mode::Closed && !options.on_declared_set {
+        // Within the domain only where the trajectories stay in it: past
+        // it (FOSSIL's `hi_ord`, whose X0 sticks out of its domain) the
+        // domain says nothing of where an invariant may lie.
+        let domain = simulate::domain_box(spec, problem)
+            .filter(|d| d.iter().all(|&(lo, hi)| lo.is_finite() && hi.is_finite()))
+            .filter(|d| {
+                (0..d.len()).all(|i| {
+                    hull.range_of(i)
+                        .is_some_and(|(lo, hi)| d[i].0 <= lo && hi <= d[i].1)
+                })
+            });
+        let from = out.last().map_or_else(|| hull.clone(), |(_, r)| r.clone());
+        out.extend(
+            CLOSED_WIDENINGS
+                .iter()
+                .map(|&w| (Bloat::Widened(w), from.widened_box(w, domain.as_deref()))),
+        );
+    }
+    out
 }
 
 /// [`synthesize`] from a simulation already run (of the problem's initial
@@ -1036,9 +1227,21 @@ fn simulate_then_search(
 pub fn synthesize_from(
     spec: &Spec,
     problem: &Problem,
+    sim: Simulation,
+    options: &SynthOptions,
+    basis: Option<(&LearnerBasis, Vec<f64>)>,
+) -> Result<Synthesis, SynthError> {
+    search_from(spec, problem, sim, options, basis, ClosedHull::default())
+}
+
+/// [`synthesize_from`] with what closed mode on the simulated hull adds.
+fn search_from(
+    spec: &Spec,
+    problem: &Problem,
     mut sim: Simulation,
     options: &SynthOptions,
     basis: Option<(&LearnerBasis, Vec<f64>)>,
+    closed: ClosedHull,
 ) -> Result<Synthesis, SynthError> {
     let start = Instant::now();
     let initial = simulate::initial_box(spec, problem)?;
@@ -1068,6 +1271,8 @@ pub fn synthesize_from(
             vec![0.0; basis.n],
         ),
         best: None,
+        ruled_out: false,
+        failure_note: None,
     };
     let search = Cegis {
         spec,
@@ -1080,19 +1285,55 @@ pub fn synthesize_from(
         initial,
         sim,
         start,
-        deadline: start + options.timeout,
+        deadline: Cell::new(start + options.timeout),
+        budget: Cell::new(options.timeout),
         lp: LpClock::new(start + options.timeout),
         zero_set_search,
         within: options
             .on_declared_set
             .then(|| membership(spec, problem.region())),
     };
-    for (k, &bloat) in options.bloats.iter().enumerate() {
+    progress.failure_note = closed.note.clone();
+    if let Some(why) = closed.leaves.clone() {
+        progress.last_failure = why;
+        progress.ruled_out = true;
+        return Ok(search.finish(progress));
+    }
+    if let Some(why) = closed.degree_too_low.clone() {
+        progress.last_failure = why;
+        return Ok(search.finish(progress));
+    }
+    let regions = regions_to_try(spec, problem, options, &search.sim.region, &closed);
+    // Closed mode's widened boxes keep a share of the time: a failing SOS
+    // program on a tight octagon (a third of a second a solve in six
+    // states) would otherwise take the whole budget from the boxes, where
+    // invariants fit. The bloat values share the rest as before; each box
+    // then has an even share of the time left.
+    let defaults = options.bloats.len();
+    let widened = regions.len() > defaults;
+    let end = start + options.timeout;
+    if widened {
+        let reserve = end
+            .saturating_duration_since(Instant::now())
+            .mul_f64(WIDENED_SHARE);
+        let until = end - reserve;
+        search.until(until, until.saturating_duration_since(start), &mut progress);
+    }
+    let count = regions.len();
+    for (k, (bloat, region)) in regions.into_iter().enumerate() {
+        if widened && k >= defaults {
+            let now = Instant::now();
+            let share = end.saturating_duration_since(now) / (count - k) as u32;
+            search.until(now + share, share, &mut progress);
+        }
         if search.lp.exhausted() {
+            if widened && Instant::now() < end {
+                continue;
+            }
             break;
         }
-        let last = k + 1 == options.bloats.len();
-        if let Some(s) = search.on_bloat(bloat, last, &mut progress) {
+        let last = k + 1 == count;
+        if let Some(s) = search.on_region(bloat, region, last, &mut progress) {
             return Ok(s);
         }
     }
@@ -1234,7 +1475,12 @@ struct Cegis<'a> {
     seed_scaled: Option<Vec<f64>>,
     mus: Vec<f64>,
     start: Instant,
-    deadline: Instant,
+    /// When the current region's search must end: the synthesis' deadline,
+    /// or the region's share of it (see [`search_from`]).
+    deadline: Cell<Instant>,
+    /// The time the current region's search has in all (its share, or the
+    /// whole timeout): what the SOS learner's share is of.
+    budget: Cell<Duration>,
     /// The LP learner's clock, to `deadline`.
     lp: LpClock,
     /// Whether [`Cegis::at_zero_set`] is tried when the decay rows fail.
@@ -1256,6 +1502,11 @@ struct Progress {
     /// The best proved certificate so far, with its flow margin, while the
     /// bloat escalates towards `Interior::min_flow_margin`.
     best: Option<(f64, Synthesis)>,
+    /// Whether the simulation rules out every certificate (see
+    /// [`Synthesis::simulation_rules_out`]).
+    ruled_out: bool,
+    /// What a failure adds to its reason (see [`Followed::note`]).
+    failure_note: Option<String>,
     /// Seconds the SOS learner has spent, over every bloat value.
     #[cfg_attr(not(feature = "sos"), allow(dead_code))]
     sos_seconds: f64,
@@ -1353,7 +1604,7 @@ impl Cegis<'_> {
             simulation: self.sim.clone(),
             report: Some(proof.report),
             failure: None,
-            simulation_enters_unsafe: false,
+            simulation_rules_out: false,
             basis: self.model.basis.clone(),
             learner: (!proof.seeded).then_some(Learner::Lp),
             on_declared_set: self.options.on_declared_set,
@@ -1366,7 +1617,7 @@ impl Cegis<'_> {
             target,
             a,
             progress,
-            &verify_options(self.deadline, LP_CHECK_LIMIT),
+            &verify_options(self.deadline.get(), LP_CHECK_LIMIT),
         )
     }
 
@@ -1384,7 +1635,7 @@ impl Cegis<'_> {
     ) -> Report {
         let options = Options {
             sos_first: true,
-            ..verify_options(deadline.min(self.deadline), Duration::MAX)
+            ..verify_options(deadline.min(self.deadline.get()), Duration::MAX)
         };
         self.check_with(target, a, progress, &options)
     }
@@ -1410,8 +1661,24 @@ impl Cegis<'_> {
 
     /// Searches on the region bloated by `bloat` (`last`: the last bloat
     /// value): the search's result, or `None` to go on with the next one.
-    fn on_bloat(&self, bloat: Bloat, last: bool, progress: &mut Progress) -> Option<Synthesis> {
-        let region = self.sim.region.bloated(bloat);
+    /// Ends the current region's search at `deadline`, with `budget` in
+    /// all; the SOS learner's share starts again.
+    fn until(&self, deadline: Instant, budget: Duration, progress: &mut Progress) {
+        self.deadline.set(deadline);
+        self.lp.deadline.set(deadline);
+        self.budget.set(budget);
+        progress.sos_seconds = 0.0;
+    }
+
+    /// The search on `region` (made with `bloat`); `last` says whether it
+    /// is the last region tried.
+    fn on_region(
+        &self,
+        bloat: Bloat,
+        region: WorkingRegion,
+        last: bool,
+        progress: &mut Progress,
+    ) -> Option<Synthesis> {
         // On the declared set itself, `region` is only where samples are drawn.
         let instance = Instance::of(self.spec, self.problem);
         let instance = if self.within.is_some() {
@@ -1524,14 +1791,19 @@ impl Cegis<'_> {
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
         if self.options.learner == Learner::Auto
-            && progress.sos_seconds >= self.options.timeout.as_secs_f64() * SOS_SHARE
+            && progress.sos_seconds >= self.budget.get().as_secs_f64() * SOS_SHARE
         {
             return ControlFlow::Continue(());
         }
         // Building the program may take until the synthesis' own deadline;
         // its solves have the SOS learner's share.
         let t = Instant::now();
-        let program = sos::SosProgram::new(target.spec, target.problem, &self.model, self.deadline);
+        let program = sos::SosProgram::new(
+            target.spec,
+            target.problem,
+            &self.model,
+            self.deadline.get(),
+        );
         progress.stages.learn += t.elapsed().as_secs_f64();
         progress.sos_seconds += t.elapsed().as_secs_f64();
         let program = match program {
@@ -1549,9 +1821,10 @@ impl Cegis<'_> {
         let budget = match self.options.learner {
             Learner::Auto => {
                 let by_share = |share: f64| {
-                    let left = (self.options.timeout.as_secs_f64() * share - progress.sos_seconds)
-                        .max(0.0);
+                    let left =
+                        (self.budget.get().as_secs_f64() * share - progress.sos_seconds).max(0.0);
                     self.deadline
+                        .get()
                         .min(Instant::now() + std::time::Duration::from_secs_f64(left))
                 };
                 SosBudget {
@@ -1560,8 +1833,8 @@ impl Cegis<'_> {
                 }
             }
             _ => SosBudget {
-                psd: self.deadline,
-                sdd: self.deadline,
+                psd: self.deadline.get(),
+                sdd: self.deadline.get(),
             },
         };
         let started = Instant::now();
@@ -1882,8 +2155,12 @@ impl Cegis<'_> {
             .then(|| start_outside(self.spec, &self.sim, &inside))
             .flatten()
             .or_else(|| entering_unsafe(self.spec, self.problem, &self.sim, &inside));
-        let simulation_enters_unsafe = entry.is_some();
+        let simulation_rules_out = progress.ruled_out || entry.is_some();
         let failure = entry.unwrap_or(progress.last_failure);
+        let failure = match progress.failure_note {
+            Some(note) => format!("{failure}; {note}"),
+            None => failure,
+        };
         Synthesis {
             certified: false,
             coefficients,
@@ -1896,7 +2173,7 @@ impl Cegis<'_> {
             simulation: self.sim,
             report: progress.last_report,
             failure: Some(failure),
-            simulation_enters_unsafe,
+            simulation_rules_out,
             learner: None,
             basis: self.model.basis,
             on_declared_set: self.options.on_declared_set,
@@ -2101,6 +2378,7 @@ impl Synthesis {
         let (kind, epsilon) = match self.bloat {
             Bloat::Absolute(e) => ("absolute", e),
             Bloat::Relative(e) => ("relative", e),
+            Bloat::Widened(e) => ("widened", e),
         };
         Record {
             ok: Some(true),

@@ -151,6 +151,23 @@ pub fn guarantee_notes(v: &serde_json::Value) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// Writes `record` (a certificate file's JSON) to `path` with its
+/// coefficients changed by `mutate` and its polynomial dropped, so that
+/// the coefficients are what is read back: a mutant for the verifier.
+pub fn write_mutant(
+    path: &Path,
+    record: &serde_json::Value,
+    mutate: impl FnOnce(&mut Vec<serde_json::Value>),
+) {
+    let mut bad = record.clone();
+    mutate(bad["certificate"]["coefficients"].as_array_mut().unwrap());
+    bad["certificate"]
+        .as_object_mut()
+        .unwrap()
+        .remove("polynomial");
+    std::fs::write(path, bad.to_string()).unwrap();
+}
+
 /// Property-test settings: `cases` cases from a fixed seed, so that runs are
 /// reproducible; `REACHBC_PROPTEST_SEED=N` explores another stream.
 pub fn proptest_config(cases: u32) -> ProptestConfig {
