@@ -1065,6 +1065,13 @@ const CLOSED_WIDENINGS: [f64; 3] = [0.5, 2.0, 8.0];
 /// themselves (see [`search_from`]).
 const WIDENED_SHARE: f64 = 0.5;
 
+/// The SOS learner's share (under `auto`) of each widened box's time: on a
+/// box the SOS program of a polynomial field is small (its Putinar
+/// multipliers are one per face), and it is what certified FOSSIL's
+/// `hi_ord` chains there; the LP gets the rest, and all of it when the
+/// SOS route does not apply.
+const WIDENED_SOS_SHARE: f64 = 0.8;
+
 /// What closed mode on the simulated hull adds to a search.
 #[derive(Default)]
 struct ClosedHull {
@@ -1287,6 +1294,7 @@ fn search_from(
         start,
         deadline: Cell::new(start + options.timeout),
         budget: Cell::new(options.timeout),
+        sos_share: Cell::new(SOS_SHARE),
         lp: LpClock::new(start + options.timeout),
         zero_set_search,
         within: options
@@ -1317,14 +1325,19 @@ fn search_from(
             .saturating_duration_since(Instant::now())
             .mul_f64(WIDENED_SHARE);
         let until = end - reserve;
-        search.until(until, until.saturating_duration_since(start), &mut progress);
+        search.until(
+            until,
+            until.saturating_duration_since(start),
+            SOS_SHARE,
+            &mut progress,
+        );
     }
     let count = regions.len();
     for (k, (bloat, region)) in regions.into_iter().enumerate() {
         if widened && k >= defaults {
             let now = Instant::now();
             let share = end.saturating_duration_since(now) / (count - k) as u32;
-            search.until(now + share, share, &mut progress);
+            search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
         }
         if search.lp.exhausted() {
             if widened && Instant::now() < end {
@@ -1392,6 +1405,23 @@ fn decay_rates(problem: &Problem, horizon: f64) -> Vec<f64> {
 #[cfg(feature = "sos")]
 const SOS_RATES: [f64; 7] = [0.0, 1.0, -1.0, 0.3, -0.3, 3.0, -3.0];
 
+/// The SOS learner's decay rates for `mode` (see [`SOS_RATES`]). In
+/// closed mode without a time axis only the positive ones: the identity
+/// makes `-(∇B·f + μB) > 0` on all of Xb, so on the compact invariant set
+/// `{B <= 0} ∩ Xb` too, and that set carries an invariant probability
+/// measure (Krylov-Bogolyubov), under which the mean of `∇B·f` is zero. The
+/// mean of `-μB` must then be positive, with `B <= 0` there: `μ > 0`. A
+/// rate of zero or below only costs its solve (seconds for an 8-state
+/// program that ends out of time rather than infeasible).
+#[cfg(feature = "sos")]
+fn sos_rates(mode: Mode, problem: &Problem) -> Vec<f64> {
+    SOS_RATES
+        .iter()
+        .copied()
+        .filter(|&r| mode != Mode::Closed || problem.time.is_some() || r > 0.0)
+        .collect()
+}
+
 /// Relaxation orders the SOS learner tries: the least, then two degrees
 /// more (see `SosProgram::with_order`).
 #[cfg(feature = "sos")]
@@ -1399,7 +1429,6 @@ const SOS_ORDERS: [u32; 2] = [0, 2];
 
 /// The SOS learner's share of the time left under `--learner auto`: the
 /// LP keeps the rest.
-#[cfg(feature = "sos")]
 const SOS_SHARE: f64 = 0.5;
 
 /// The SOS learner's share under `--learner auto` once its program needs
@@ -1481,6 +1510,11 @@ struct Cegis<'a> {
     /// The time the current region's search has in all (its share, or the
     /// whole timeout): what the SOS learner's share is of.
     budget: Cell<Duration>,
+    /// The SOS learner's share of `budget` under `auto` while its program
+    /// has PSD blocks only ([`SOS_SHARE`], or [`WIDENED_SOS_SHARE`] on
+    /// closed mode's widened boxes).
+    #[cfg_attr(not(feature = "sos"), allow(dead_code))]
+    sos_share: Cell<f64>,
     /// The LP learner's clock, to `deadline`.
     lp: LpClock,
     /// Whether [`Cegis::at_zero_set`] is tried when the decay rows fail.
@@ -1662,11 +1696,13 @@ impl Cegis<'_> {
     /// Searches on the region bloated by `bloat` (`last`: the last bloat
     /// value): the search's result, or `None` to go on with the next one.
     /// Ends the current region's search at `deadline`, with `budget` in
-    /// all; the SOS learner's share starts again.
-    fn until(&self, deadline: Instant, budget: Duration, progress: &mut Progress) {
+    /// all, `sos_share` of it the SOS learner's (under `auto`), whose
+    /// count starts again.
+    fn until(&self, deadline: Instant, budget: Duration, sos_share: f64, progress: &mut Progress) {
         self.deadline.set(deadline);
         self.lp.deadline.set(deadline);
         self.budget.set(budget);
+        self.sos_share.set(sos_share);
         progress.sos_seconds = 0.0;
     }
 
@@ -1791,7 +1827,7 @@ impl Cegis<'_> {
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
         if self.options.learner == Learner::Auto
-            && progress.sos_seconds >= self.budget.get().as_secs_f64() * SOS_SHARE
+            && progress.sos_seconds >= self.budget.get().as_secs_f64() * self.sos_share.get()
         {
             return ControlFlow::Continue(());
         }
@@ -1828,7 +1864,7 @@ impl Cegis<'_> {
                         .min(Instant::now() + std::time::Duration::from_secs_f64(left))
                 };
                 SosBudget {
-                    psd: by_share(SOS_SHARE),
+                    psd: by_share(self.sos_share.get()),
                     sdd: by_share(SDD_SOS_SHARE),
                 }
             }
@@ -1860,7 +1896,7 @@ impl Cegis<'_> {
         for extra in SOS_ORDERS {
             let Some(p) = program.take() else { break };
             let mut p = p.with_order(extra);
-            let mut rates = SOS_RATES.to_vec();
+            let mut rates = sos_rates(self.options.mode, self.problem);
             let mut k = 0;
             while let Some(&rate) = rates.get(k) {
                 if Instant::now() >= deadline {
@@ -2431,6 +2467,23 @@ impl Synthesis {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Closed mode's SOS rates are the positive ones, in their order; a
+    /// working-region or time-augmented problem keeps every rate.
+    #[cfg(feature = "sos")]
+    #[test]
+    fn closed_mode_tries_only_positive_sos_rates() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let (spec, _) = crate::load_spec(&root.join("examples/tutorial.yaml"))
+            .ok()
+            .unwrap();
+        let p = &spec.problems[0];
+        assert_eq!(sos_rates(Mode::Closed, p), [1.0, 0.3, 3.0]);
+        assert_eq!(sos_rates(Mode::WorkingRegion, p), SOS_RATES);
+        let t = crate::symbolic::rational::Rational::from_integer(2.into());
+        let (_, timed) = crate::model::time_augmented(&spec, p, &t).unwrap();
+        assert_eq!(sos_rates(Mode::Closed, &timed), SOS_RATES);
+    }
 
     /// max x subject to x <= 1 (and x >= `lo`), x in [-2, 2].
     fn lp(lo: f64) -> (microlp::Problem, microlp::Variable) {
