@@ -265,6 +265,8 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
         "fossil",
         "--mode",
         "closed",
+        "--timeout",
+        "20s",
         "--json",
     ]);
     assert_eq!(code, Some(5), "{out}{err}");
@@ -277,6 +279,8 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
         "spec/benchmarks/hi_ord_4.yaml",
         "--mode",
         "closed",
+        "--timeout",
+        "20s",
         "--json",
     ]);
     let v: serde_json::Value =

@@ -1023,15 +1023,25 @@ fn simulate_then_search(
     let mut sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
     let mut closed = ClosedHull::default();
     if region.is_none() && options.mode == Mode::Closed {
-        let followed = follow_past_domain(field, spec, problem, &initial, &options.simulation, sim);
-        sim = followed.sim;
         let degree = spec.templates[problem.template].degree;
+        let degree_too_low = (degree < 2 && problem.time.is_none()).then(|| format!(
+            "no certificate can exist: closed mode needs a template of degree 2 or more, and this one has degree {degree}: {{B <= 0}} is then a half-space (or empty, or everything), which meets the boundary of every bounded Xb it shares a point with"
+        ));
+        // With no certificate possible at this degree, the look-ahead
+        // would only cost its simulation.
+        let followed = match degree_too_low {
+            Some(_) => Followed {
+                sim,
+                leaves: None,
+                note: None,
+            },
+            None => follow_past_domain(field, spec, problem, &initial, &options.simulation, sim),
+        };
+        sim = followed.sim;
         closed = ClosedHull {
             leaves: followed.leaves,
             note: followed.note,
-            degree_too_low: (degree < 2 && problem.time.is_none()).then(|| format!(
-                "no certificate can exist: closed mode needs a template of degree 2 or more, and this one has degree {degree}: {{B <= 0}} is then a half-space (or empty, or everything), which meets the boundary of every bounded Xb it shares a point with"
-            )),
+            degree_too_low,
             widen: problem.time.is_none() && problem.simulation.bloat.is_none(),
         };
     }
