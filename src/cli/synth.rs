@@ -274,11 +274,15 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         result.stages.learn,
         result.stages.verify
     );
-    let region = region_words(a, &run);
-    text.push_str(&format!(
-        "  B(x) = {}   (coefficients to 4 digits; exact in --json)\n  working region Xb: {region}\n",
-        super::common::rounded_polynomial(record),
-    ));
+    // A search that tried nothing (ruled out before it began) has no
+    // candidate and no region to show.
+    if result.certified || result.iterations > 0 {
+        let region = region_words(a, &run);
+        text.push_str(&format!(
+            "  B(x) = {}   (coefficients to 4 digits; exact in --json)\n  working region Xb: {region}\n",
+            super::common::rounded_polynomial(record),
+        ));
+    }
     if a.sound_horizon {
         text.push_str(&format!(
             "  sound horizon: B(x, t) over t in [0, {horizon}]; a proof shows no trajectory from X0 leaves Xb before then\n"
