@@ -958,15 +958,8 @@ fn suite(root: &std::path::Path) -> Result<Vec<SuiteRow>, String> {
                     Some((d, _)) => s::synthesize_in(&spec, p, d.clone(), &options),
                 };
                 let seconds = start.elapsed().as_secs_f64();
-                let (certified, guarantee, failure) = match &r {
-                    Ok(r) => {
-                        let initial =
-                            reachbc::model::instance::initial_hull(&spec, p).unwrap_or_default();
-                        let g = s::guarantee::of_synthesis(&spec, p, p.mode, r, &initial);
-                        (r.certified, g.map(|g| g.kind), r.failure.clone())
-                    }
-                    Err(e) => (false, None, Some(e.to_string())),
-                };
+                let (certified, guarantee, failure) =
+                    suite_outcome(&spec, p, p.mode, r.as_ref().map_err(|e| e.to_string()));
                 rows.push(SuiteRow {
                     spec: spec.name.clone(),
                     problem: p.name.clone(),
@@ -1015,12 +1008,7 @@ fn closed_suite_row(
         });
     let seconds = start.elapsed().as_secs_f64();
     let (certified, guarantee, failure) = match &r {
-        Ok((r, ispec, iproblem)) => {
-            let initial =
-                reachbc::model::instance::initial_hull(ispec, iproblem).unwrap_or_default();
-            let g = s::guarantee::of_synthesis(ispec, iproblem, options.mode, r, &initial);
-            (r.certified, g.map(|g| g.kind), r.failure.clone())
-        }
+        Ok((r, ispec, iproblem)) => suite_outcome(ispec, iproblem, options.mode, Ok(r)),
         Err(e) => (false, None, Some(e.clone())),
     };
     SuiteRow {
@@ -1035,6 +1023,24 @@ fn closed_suite_row(
         guarantee,
         seconds,
         failure,
+    }
+}
+
+/// A suite run's outcome: whether it is certified, its guarantee's kind,
+/// and why it failed (the error's words when it could not run).
+fn suite_outcome(
+    spec: &reachbc::ir::Spec,
+    p: &reachbc::ir::Problem,
+    mode: reachbc::ir::Mode,
+    r: Result<&reachbc::synth::Synthesis, String>,
+) -> (bool, Option<String>, Option<String>) {
+    match r {
+        Ok(r) => {
+            let initial = reachbc::model::instance::initial_hull(spec, p).unwrap_or_default();
+            let g = reachbc::synth::guarantee::of_synthesis(spec, p, mode, r, &initial);
+            (r.certified, g.map(|g| g.kind), r.failure.clone())
+        }
+        Err(e) => (false, None, Some(e)),
     }
 }
 

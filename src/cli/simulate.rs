@@ -86,11 +86,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     let left = sim
         .trajectories
         .iter()
-        .filter(|t| {
-            t.times
-                .last()
-                .is_some_and(|&end| end < horizon * (1.0 - 1e-12))
-        })
+        .filter(|t| t.ends_before(horizon))
         .count();
 
     let mut text = format!(

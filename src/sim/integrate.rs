@@ -161,6 +161,20 @@ impl Trajectory {
     pub fn last(&self) -> &[f64] {
         self.state(self.len() - 1)
     }
+
+    /// Whether the trajectory ended before `horizon`: it left the box it
+    /// was integrated in (see [`integrate_in`]).
+    pub fn ends_before(&self, horizon: f64) -> bool {
+        self.times
+            .last()
+            .is_some_and(|&end| end < horizon * (1.0 - 1e-12))
+    }
+}
+
+/// Whether `x` lies in the box `bounds` (one `(lo, hi)` per state; a NaN
+/// component lies outside).
+pub fn in_box(x: &[f64], bounds: &[(f64, f64)]) -> bool {
+    x.iter().zip(bounds).all(|(v, (lo, hi))| lo <= v && v <= hi)
 }
 
 fn check(x: &[f64], start: &[f64], t: f64) -> Result<(), IntegrationError> {
@@ -175,7 +189,7 @@ fn check_in(
     domain: Option<&[(f64, f64)]>,
 ) -> Result<(), IntegrationError> {
     if let Some(d) = domain
-        && x.iter().zip(d).any(|(v, (lo, hi))| !(lo <= v && v <= hi))
+        && !in_box(x, d)
         && x.iter().all(|v| v.is_finite())
     {
         return Err(IntegrationError {

@@ -227,11 +227,7 @@ impl Simulation {
     /// The first trajectory that ended before `horizon`: it left the box
     /// the simulation stops at ([`Settings::domain`]).
     pub fn first_stopped(&self, horizon: f64) -> Option<&Trajectory> {
-        self.trajectories.iter().find(|t| {
-            t.times
-                .last()
-                .is_some_and(|&end| end < horizon * (1.0 - 1e-12))
-        })
+        self.trajectories.iter().find(|t| t.ends_before(horizon))
     }
 }
 

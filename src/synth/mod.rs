@@ -35,7 +35,7 @@ use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::membership;
 use crate::model::instance::{Instance, InstanceError};
-use crate::sim::integrate::{Field, IntegrationError};
+use crate::sim::integrate::{Field, IntegrationError, in_box};
 use crate::sim::region::{Bloat, WorkingRegion};
 use crate::sim::simulate::{self, BoxBounds, CompiledField, Settings, Simulation};
 use crate::symbolic::rational::{Rational, exact_all, rational_from_f64, to_f64};
@@ -1029,18 +1029,13 @@ fn simulate_then_search(
         ));
         // With no certificate possible at this degree, the look-ahead
         // would only cost its simulation.
-        let followed = match degree_too_low {
-            Some(_) => Followed {
-                sim,
-                leaves: None,
-                note: None,
-            },
+        let evidence;
+        (sim, evidence) = match degree_too_low {
+            Some(_) => (sim, Evidence::default()),
             None => follow_past_domain(field, spec, problem, &initial, &options.simulation, sim),
         };
-        sim = followed.sim;
         closed = ClosedHull {
-            leaves: followed.leaves,
-            note: followed.note,
+            evidence,
             degree_too_low,
             widen: problem.time.is_none() && problem.simulation.bloat.is_none(),
         };
@@ -1085,13 +1080,10 @@ const WIDENED_SOS_SHARE: f64 = 0.8;
 /// What closed mode on the simulated hull adds to a search.
 #[derive(Default)]
 struct ClosedHull {
-    /// Why no bounded invariant is searched for, when simulated
-    /// trajectories leave every box tried: no degree helps.
-    leaves: Option<String>,
+    /// What the look past the horizon and the domain found.
+    evidence: Evidence,
     /// Why no certificate of the template's degree can exist.
     degree_too_low: Option<String>,
-    /// What a failure adds (see [`Followed::note`]).
-    note: Option<String>,
     /// Whether the hull's bounding box is widened after the default bloat
     /// values ([`CLOSED_WIDENINGS`]): on a problem that gives no bloat
     /// values of its own and has no time axis.
@@ -1104,10 +1096,10 @@ struct ClosedHull {
 const CLOSED_LOOK_AHEAD: f64 = 10.0;
 
 /// What closed mode's look past the horizon and the domain found.
-struct Followed {
-    /// The simulation over `[0, T]` the hull is built from.
-    sim: Simulation,
-    /// Why no bounded invariant is searched for (see [`ClosedHull::leaves`]).
+#[derive(Default)]
+struct Evidence {
+    /// Why no bounded invariant is searched for, when a simulated
+    /// trajectory leaves every box tried: no degree helps.
     leaves: Option<String>,
     /// What a failure should add: trajectories that leave the domain.
     note: Option<String>,
@@ -1129,7 +1121,8 @@ struct Followed {
 /// This is the simulation's evidence, not a proof, and is said as such. A
 /// look-ahead that fails to integrate (a stiff field's step cap, say) is
 /// no evidence: the `[0, T]` simulation is then followed as far as it
-/// goes.
+/// goes. Returns the simulation over `[0, T]` the hull is built from, and
+/// the evidence.
 fn follow_past_domain(
     field: &Field<'_>,
     spec: &Spec,
@@ -1137,14 +1130,10 @@ fn follow_past_domain(
     initial: &[(f64, f64)],
     settings: &Settings,
     sim: Simulation,
-) -> Followed {
+) -> (Simulation, Evidence) {
     let horizon = settings.horizon;
     let Some(domain) = settings.domain.clone() else {
-        return Followed {
-            sim,
-            leaves: None,
-            note: None,
-        };
+        return (sim, Evidence::default());
     };
     let wide = Settings {
         domain: Some(simulate::widened(&domain, CLOSED_STOP_WIDTHS)),
@@ -1162,15 +1151,11 @@ fn follow_past_domain(
                 point_words(spec, t.state(0)),
                 t.times.last().copied().unwrap_or(0.0)
             );
-            return Followed {
-                sim,
-                leaves: Some(leaves),
-                note: None,
-            };
+            let leaves = Some(leaves);
+            return (sim, Evidence { leaves, note: None });
         }
-        let outside = |x: &[f64]| x.iter().zip(&domain).any(|(v, (lo, hi))| v < lo || v > hi);
         note = ahead.trajectories.iter().find_map(|t| {
-            let k = (0..t.len()).find(|&k| outside(t.state(k)))?;
+            let k = (0..t.len()).find(|&k| !in_box(t.state(k), &domain))?;
             Some(format!(
                 "simulated trajectories from X0 leave the domain (the one from ({}) by t = {:.3}, simulated to t = {}): an invariant must hold them outside it too",
                 point_words(spec, t.state(0)),
@@ -1183,17 +1168,9 @@ fn follow_past_domain(
         && let Ok(followed) = simulate::simulate_initial(field, spec, problem, initial, &wide)
         && followed.first_stopped(horizon).is_none()
     {
-        return Followed {
-            sim: followed,
-            leaves: None,
-            note,
-        };
+        return (followed, Evidence { leaves: None, note });
     }
-    Followed {
-        sim,
-        leaves: None,
-        note,
-    }
+    (sim, Evidence { leaves: None, note })
 }
 
 /// The regions tried in turn, each with the bloat that made it: the
@@ -1311,8 +1288,8 @@ fn search_from(
             .on_declared_set
             .then(|| membership(spec, problem.region())),
     };
-    progress.failure_note = closed.note.clone();
-    if let Some(why) = closed.leaves.clone() {
+    progress.failure_note = closed.evidence.note.clone();
+    if let Some(why) = closed.evidence.leaves.clone() {
         progress.last_failure = why;
         progress.ruled_out = true;
         return Ok(search.finish(progress));
@@ -1549,7 +1526,7 @@ struct Progress {
     /// Whether the simulation rules out every certificate (see
     /// [`Synthesis::simulation_rules_out`]).
     ruled_out: bool,
-    /// What a failure adds to its reason (see [`Followed::note`]).
+    /// What a failure adds to its reason (see [`Evidence::note`]).
     failure_note: Option<String>,
     /// Seconds the SOS learner has spent, over every bloat value.
     #[cfg_attr(not(feature = "sos"), allow(dead_code))]
