@@ -123,6 +123,37 @@ fn sos_certificates_are_proved_by_the_interval_prover_and_mutants_refuted() {
     }
 }
 
+/// A bistable field on its declared domain: no constant decay rate has an
+/// SOS identity (the invariant must hold the rest point at the origin and
+/// leave out those at `x = ±1`), so the learner's last resort, a
+/// multiplier of `B` that varies over Xb, proposes the certificate. The
+/// interval prover alone proves it, and its mutants are refuted.
+#[test]
+fn a_varying_multiplier_certifies_a_bistable_field_on_its_domain() {
+    let _alone = alone();
+    let spec = load("tests/specs/bistable.yaml");
+    let p = problem(&spec, "p");
+    let r = by_sos(&spec, p, true);
+    let a = &r.coefficients;
+    assert_eq!(
+        verdict(&spec, p, &r, a, SolverChoice::Interval),
+        Verdict::Valid
+    );
+    let negated: Vec<f64> = a.iter().map(|c| -c).collect();
+    assert_eq!(
+        verdict(&spec, p, &r, &negated, SolverChoice::Auto),
+        Verdict::Invalid
+    );
+    // B lowered below its least on Xb: negative on the unsafe set.
+    let top = a.iter().map(|c| c.abs()).sum::<f64>() * 1e3;
+    let mut lowered = a.clone();
+    lowered[0] -= top;
+    assert_eq!(
+        verdict(&spec, p, &r, &lowered, SolverChoice::Auto),
+        Verdict::Invalid
+    );
+}
+
 #[test]
 fn z3_binary_refutes_every_condition_of_an_sos_certificate() {
     let _alone = alone();
@@ -191,19 +222,20 @@ fn the_sos_route_says_why_it_does_not_apply() {
 }
 
 /// `reach` escalates the template degree when the spec's fails: FOSSIL's
-/// barr_1 on its domain with a quadratic template is not certified by the
-/// SOS learner, the quartic is; the certificate file records the degree, so
+/// barr_3 on its domain with a quadratic template is not certified by the
+/// SOS learner (nor with a multiplier of B that varies: barr_1's quadratic
+/// now is), the quartic is; the certificate file records the degree, so
 /// `verify` re-proves it against the spec's quadratic template, and `synth
 /// --degree` past the template size limit is a user error.
 #[test]
 fn reach_escalates_the_degree_and_the_certificate_records_it() {
     let _alone = alone();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("spec/benchmarks/barr_1.yaml")).unwrap();
+    let text = std::fs::read_to_string(root.join("spec/benchmarks/barr_3.yaml")).unwrap();
     let quadratic = text.replace("    template: quartic\n", "    template: quadratic\n");
     assert_ne!(quadratic, text);
     let dir = common::temp_dir("sos-degree");
-    let spec = dir.join("barr_1_quadratic.yaml");
+    let spec = dir.join("barr_3_quadratic.yaml");
     std::fs::write(&spec, quadratic).unwrap();
     let s = spec.to_str().unwrap();
     let out = dir.join("out");
@@ -211,7 +243,7 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
         "reach",
         s,
         "-p",
-        "fossil_quartic",
+        "fossil",
         "--region",
         "declared",
         // The problem's own mode only: without `--mode`, a certificate
@@ -251,7 +283,7 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
             "verify",
             s,
             "-p",
-            "fossil_quartic",
+            "fossil",
             "--certificate-file",
             file.to_str().unwrap(),
             "--json",
@@ -267,7 +299,7 @@ fn reach_escalates_the_degree_and_the_certificate_records_it() {
     std::fs::write(&file, raised.to_string()).unwrap();
     assert_ne!(verify(&file).0, Some(0));
     // 2 states at degree 70: 2556 monomials.
-    let (code, _, err) = common::cli(&["synth", s, "-p", "fossil_quartic", "--degree", "70"]);
+    let (code, _, err) = common::cli(&["synth", s, "-p", "fossil", "--degree", "70"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("more than 2000"), "{err}");
 }

@@ -204,6 +204,7 @@ fn sampled_violation(
 fn mutated_certificates_never_fool_the_provers() {
     let mut rng = ChaCha8Rng::seed_from_u64(2026);
     let (mut valid, mut invalid, mut unknown) = (0, 0, 0);
+    #[cfg_attr(not(feature = "sos"), allow(unused_mut))]
     let mut sos_checked = 0;
     let (mut t_interval, mut t_z3, mut t_sampling) = (0.0, 0.0, 0.0);
     for (name, problem, cert, count, sigma) in [

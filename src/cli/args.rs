@@ -356,9 +356,11 @@ pub struct SynthArgs {
     /// Which learner proposes candidates.
     ///
     /// `lp` (sampled linear program in a CEGIS loop), `sos` (one
-    /// sum-of-squares program per decay rate, polynomial problems only) or
-    /// `auto` (SOS first where it applies, then the LP). The verifier
-    /// proves every candidate, whichever learner found it.
+    /// sum-of-squares program per decay rate, polynomial problems only;
+    /// when every rate fails on the last region, a multiplier of B that
+    /// varies over Xb, by alternation) or `auto` (SOS at each rate where it
+    /// applies, then the LP). The verifier proves every candidate,
+    /// whichever learner found it.
     #[arg(long, value_enum, default_value_t = LearnerArg::Auto)]
     pub learner: LearnerArg,
     /// The template's total degree, in place of the spec's.

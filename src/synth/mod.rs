@@ -1208,6 +1208,9 @@ fn regions_to_try(
                 .iter()
                 .map(|&w| (Bloat::Widened(w), from.widened_box(w, domain.as_deref()))),
         );
+        // Boxes clipped to the same domain are one region: tried once, it
+        // keeps their time (Van der Pol's two widest were the domain).
+        out.dedup_by(|later, earlier| later.1 == earlier.1);
     }
     out
 }
@@ -1764,7 +1767,7 @@ impl Cegis<'_> {
             return keep(&mut progress.best, proved, min_margin, seed_margin);
         }
         if self.options.learner != Learner::Lp {
-            if let ControlFlow::Break(found) = self.by_sos(&target, &zero_set, progress) {
+            if let ControlFlow::Break(found) = self.by_sos(&target, &zero_set, last, progress) {
                 return found;
             }
             if self.options.learner == Learner::Sos {
@@ -1811,6 +1814,7 @@ impl Cegis<'_> {
         &self,
         target: &Target<'_>,
         zero_set: &ZeroSet<'_, '_>,
+        last: bool,
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
         if self.options.learner == Learner::Auto
@@ -1861,7 +1865,7 @@ impl Cegis<'_> {
             },
         };
         let started = Instant::now();
-        let found = self.by_sos_until(program, budget, target, zero_set, progress);
+        let found = self.by_sos_until(program, budget, target, zero_set, last, progress);
         progress.sos_seconds += started.elapsed().as_secs_f64();
         found
     }
@@ -1874,12 +1878,15 @@ impl Cegis<'_> {
         budget: SosBudget,
         target: &Target<'_>,
         zero_set: &ZeroSet<'_, '_>,
+        last: bool,
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
         let horizon = self.options.simulation.horizon.max(1e-9);
         // The least relaxation order first, then two degrees more.
         let mut program = Some(program);
         let mut deadline = budget.psd;
+        // The constant rate whose margin came closest: its margin, rate.
+        let mut closest: Option<(f64, f64)> = None;
         for extra in SOS_ORDERS {
             let Some(p) = program.take() else { break };
             let mut p = p.with_order(extra);
@@ -1922,35 +1929,95 @@ impl Cegis<'_> {
                         break;
                     }
                     Err(why) => {
+                        if let sos::SosFailure::NoMargin(m) = why
+                            && closest.is_none_or(|c| m > c.0)
+                        {
+                            closest = Some((m, rate));
+                        }
                         progress.last_failure = format!("{why} (mu = {mu}, order +{extra})");
                         continue;
                     }
                 };
-                let report = self.check_sos(target, &a, progress, deadline);
-                progress.last = (target.bloat, target.region.clone(), a.clone());
-                if report.verdict == Verdict::Valid {
-                    let scaled = self.basis.scaled(&a);
-                    let mut proved = self.done(
-                        target.proof(a, false, report),
-                        progress.iterations,
-                        progress.stages.clone(),
-                    );
-                    proved.learner = Some(Learner::Sos);
-                    let margin =
-                        || scaled.map_or(f64::NEG_INFINITY, |s| zero_set_margin(zero_set, &s));
-                    let min_margin = self.options.interior.min_flow_margin;
-                    return ControlFlow::Break(keep(
-                        &mut progress.best,
-                        proved,
-                        min_margin,
-                        margin,
-                    ));
+                if let Some(found) = self.try_sos_candidate(a, target, zero_set, progress, deadline)
+                {
+                    return ControlFlow::Break(found);
                 }
-                progress.not_proved(target.bloat, report);
             }
             program = Some(p);
         }
+        // Last resort of `--learner sos` on the last region, every constant
+        // rate having failed at every order: a multiplier of B that varies
+        // over Xb, by alternation from the rate whose margin came closest,
+        // at the highest order (the program kept). Each round is two
+        // solves. Under `auto` the LP comes next instead: on every system
+        // tried where the alternation certified (bistable fields on their
+        // declared domains) the LP did too, sooner, and where it did not
+        // (a bistable field in three states) its rounds took the LP's time
+        // (0.5 s became 10 s); on every region, the SOS time of the
+        // regions without a certificate doubled (a limit cycle certified
+        // in 2.2 s took 10 s).
+        if let Some(p) = program
+            .filter(|p| last && self.options.learner == Learner::Sos && !p.is_sdd() && p.has_flow())
+            && Instant::now() < deadline
+        {
+            let mu =
+                closest.map_or(sos_rates(self.options.mode, self.problem)[0], |c| c.1) / horizon;
+            let mut found = None;
+            // Learning time up to each candidate, so that a proof's record
+            // counts it.
+            let mut since = Instant::now();
+            let mut accept = |a: Vec<f64>, _margin: f64| {
+                progress.stages.learn += since.elapsed().as_secs_f64();
+                progress.iterations += 1;
+                found = self.try_sos_candidate(a, target, zero_set, progress, deadline);
+                since = Instant::now();
+                found.is_some()
+            };
+            let solved = p.solve_alternating(mu, deadline, &mut accept);
+            progress.stages.learn += since.elapsed().as_secs_f64();
+            if let Some(found) = found {
+                return ControlFlow::Break(found);
+            }
+            if let Err(why) = solved {
+                progress.last_failure = format!(
+                    "{why} (a multiplier of B of degree {}, order +{})",
+                    p.multiplier_degree(),
+                    SOS_ORDERS[SOS_ORDERS.len() - 1]
+                );
+            }
+        }
         ControlFlow::Continue(())
+    }
+
+    /// Checks the SOS learner's candidate `a` on `target` by `deadline`:
+    /// the result to end the search with once it is proved (as
+    /// [`Cegis::at_rate`]: the certificate, or the best one kept while the
+    /// bloat escalates), `None` to go on.
+    #[cfg(feature = "sos")]
+    fn try_sos_candidate(
+        &self,
+        a: Vec<f64>,
+        target: &Target<'_>,
+        zero_set: &ZeroSet<'_, '_>,
+        progress: &mut Progress,
+        deadline: Instant,
+    ) -> Option<Option<Synthesis>> {
+        let report = self.check_sos(target, &a, progress, deadline);
+        progress.last = (target.bloat, target.region.clone(), a.clone());
+        if report.verdict != Verdict::Valid {
+            progress.not_proved(target.bloat, report);
+            return None;
+        }
+        let scaled = self.basis.scaled(&a);
+        let mut proved = self.done(
+            target.proof(a, false, report),
+            progress.iterations,
+            progress.stages.clone(),
+        );
+        proved.learner = Some(Learner::Sos);
+        let margin = || scaled.map_or(f64::NEG_INFINITY, |s| zero_set_margin(zero_set, &s));
+        let min_margin = self.options.interior.min_flow_margin;
+        Some(keep(&mut progress.best, proved, min_margin, margin))
     }
 
     /// Without the SOS learner built in: `--learner sos` has nothing to
@@ -1960,6 +2027,7 @@ impl Cegis<'_> {
         &self,
         _target: &Target<'_>,
         _zero_set: &ZeroSet<'_, '_>,
+        _last: bool,
         progress: &mut Progress,
     ) -> ControlFlow<Option<Synthesis>> {
         if self.options.learner == Learner::Sos {

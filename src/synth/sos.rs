@@ -37,7 +37,7 @@ use crate::model::conditions::conditions;
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::poly::{
-    Polynomial, affine_substitute, basis_size, monomial_product, to_polynomial,
+    Polynomial, affine_substitute, basis_size, graded_lex_basis, monomial_product, to_polynomial,
 };
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError, least_columns};
@@ -109,6 +109,28 @@ impl std::fmt::Display for SosFailure {
         }
     }
 }
+
+/// The multiplier of `B` in the flow identities `-(∇B·f + λB) - t`.
+enum Rate<'a> {
+    /// A constant decay rate `μ`.
+    Constant(f64),
+    /// A polynomial `λ(y)` in the scaled variables.
+    Polynomial(&'a [(Vec<u32>, f64)]),
+    /// No identity that involves `∇B·f` at all (the margin of those on
+    /// `B` alone).
+    Omitted,
+}
+
+/// Rounds of [`SosProgram::solve_alternating`] at most.
+const ALTERNATION_ROUNDS: usize = 20;
+
+/// A round of [`SosProgram::solve_alternating`] that raises the flow
+/// margin by less than this fraction of it (or of `1e-3`) ends the search.
+const ALTERNATION_GAIN: f64 = 1e-3;
+
+/// Bound on each coefficient of the multiplier `λ(y)` (scaled variables,
+/// where `B`'s coefficients are at most 1).
+const MULTIPLIER_BOUND: f64 = 100.0;
 
 /// What a disjunct asks of the unknown barrier.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -266,14 +288,20 @@ impl SosProgram {
         self.sdd_from != usize::MAX
     }
 
-    /// The program's constraints at decay rate `mu`: one identity per
-    /// disjunct, `|b_i| <= 1` and `t <= 1` (column `nb` is `t`).
-    fn program(&self, mu: f64) -> Builder {
+    /// The program's constraints with `rate` the multiplier of `B` in the
+    /// flow identities: one identity per disjunct, `|b_i| <= 1` and
+    /// `t <= 1` (column `nb` is `t`). With `split`, the margin `t` is the
+    /// flow identities' alone, and the identities on `B` alone (init,
+    /// unsafe, boundary) keep a margin of at least `split` of their own
+    /// (column `nb + 1`): [`SosProgram::solve_alternating`]'s step for `B`,
+    /// whose flow margin may be negative while the others fix the scale.
+    fn program(&self, rate: &Rate<'_>, split: Option<f64>) -> Builder {
         let nb = self.basis.len();
-        let mut p = Builder::new(nb + 1);
+        let mut p = Builder::new(nb + 1 + usize::from(split.is_some()));
         p.extra = self.extra;
         p.sdd_from = self.sdd_from;
         let t = nb;
+        let s = if split.is_some() { nb + 1 } else { t };
         let b_poly: Vec<(Vec<u32>, Lin)> = self
             .basis
             .iter()
@@ -290,20 +318,36 @@ impl SosProgram {
             acc.into_iter().collect()
         };
         for piece in &self.pieces {
-            // q(y) with coefficients linear in b.
-            let mut q: Vec<(Vec<u32>, Lin)> = match piece.target {
-                Target::NegB => negate(&b_poly),
-                Target::PosB => b_poly.clone(),
-                Target::NegL => l_poly(-1.0),
+            if matches!(rate, Rate::Omitted) && matches!(piece.target, Target::Flow | Target::NegL)
+            {
+                continue;
+            }
+            // q(y) with coefficients linear in b, less its margin.
+            let (mut q, margin): (Vec<(Vec<u32>, Lin)>, usize) = match piece.target {
+                Target::NegB => (negate(&b_poly), s),
+                Target::PosB => (b_poly.clone(), s),
+                Target::NegL => (l_poly(-1.0), t),
                 Target::Flow => {
                     let mut q = l_poly(-1.0);
-                    q.extend(b_poly.iter().map(|(e, lin)| {
-                        (e.clone(), lin.iter().map(|&(i, c)| (i, -mu * c)).collect())
-                    }));
-                    q
+                    match rate {
+                        Rate::Constant(mu) => q.extend(b_poly.iter().map(|(e, lin)| {
+                            (e.clone(), lin.iter().map(|&(i, c)| (i, -mu * c)).collect())
+                        })),
+                        Rate::Omitted => {}
+                        Rate::Polynomial(lambda) => {
+                            for (i, m) in self.basis.iter().enumerate() {
+                                q.extend(
+                                    lambda
+                                        .iter()
+                                        .map(|(e, c)| (monomial_product(e, m), vec![(i, -c)])),
+                                );
+                            }
+                        }
+                    }
+                    (q, t)
                 }
             };
-            q.push((vec![0; self.vars], vec![(t, -1.0)]));
+            q.push((vec![0; self.vars], vec![(margin, -1.0)]));
             p.identity(self.vars, q, &piece.inequalities, &piece.equalities);
         }
         for i in 0..nb {
@@ -311,7 +355,166 @@ impl SosProgram {
             p.nonnegative(vec![(i, 1.0)], 1.0);
         }
         p.nonnegative(vec![(t, -1.0)], 1.0);
+        if let Some(least) = split {
+            p.nonnegative(vec![(s, 1.0)], -least);
+            p.nonnegative(vec![(s, -1.0)], 1.0);
+        }
         p
+    }
+
+    /// The flow identities for the fixed scaled barrier `b`, whose unknown
+    /// is the multiplier `λ(y)` of `B` (its coefficients over
+    /// `monomials`, the first columns), then the margin `t`, then a column
+    /// held at 1 (the constant terms of `-∇B·f`): the step for `λ` of
+    /// [`SosProgram::solve_alternating`].
+    fn multiplier_program(&self, b: &[f64], monomials: &[Vec<u32>]) -> Builder {
+        let nl = monomials.len();
+        let (t, one) = (nl, nl + 1);
+        let mut p = Builder::new(nl + 2);
+        p.extra = self.extra;
+        p.sdd_from = self.sdd_from;
+        let b_poly = self.scaled_barrier(b);
+        let mut minus_l: BTreeMap<Vec<u32>, f64> = BTreeMap::new();
+        for (li, bi) in self.lie.iter().zip(b) {
+            for (e, c) in li {
+                *minus_l.entry(e.clone()).or_default() -= bi * c;
+            }
+        }
+        for piece in self.pieces.iter().filter(|p| p.target == Target::Flow) {
+            let mut q: Vec<(Vec<u32>, Lin)> = minus_l
+                .iter()
+                .map(|(e, c)| (e.clone(), vec![(one, *c)]))
+                .collect();
+            for (k, z) in monomials.iter().enumerate() {
+                q.extend(
+                    b_poly
+                        .iter()
+                        .map(|(e, c)| (monomial_product(e, z), vec![(k, -c)])),
+                );
+            }
+            q.push((vec![0; self.vars], vec![(t, -1.0)]));
+            p.identity(self.vars, q, &piece.inequalities, &piece.equalities);
+        }
+        for k in 0..nl {
+            p.nonnegative(vec![(k, -1.0)], MULTIPLIER_BOUND);
+            p.nonnegative(vec![(k, 1.0)], MULTIPLIER_BOUND);
+        }
+        p.nonnegative(vec![(t, -1.0)], 1.0);
+        p.nonnegative(vec![(one, 1.0)], -1.0);
+        p.nonnegative(vec![(one, -1.0)], 1.0);
+        p
+    }
+
+    /// `Σ b_i y^(e_i)`: the scaled barrier of coefficients `b`.
+    fn scaled_barrier(&self, b: &[f64]) -> Poly {
+        self.basis
+            .iter()
+            .zip(b)
+            .filter(|(_, c)| **c != 0.0)
+            .map(|(e, c)| (e.clone(), *c))
+            .collect()
+    }
+
+    /// The degree of the multiplier `λ(y)` of `B` in a flow identity: what
+    /// keeps `λB` within the identity's degree (that of `∇B·f`, made even,
+    /// raised by the relaxation order). For a linear field at the least
+    /// order it is 0, the constant rate.
+    pub fn multiplier_degree(&self) -> u32 {
+        let degree = |p: &Poly| {
+            p.iter()
+                .map(|(e, _)| e.iter().sum::<u32>())
+                .max()
+                .unwrap_or(0)
+        };
+        let b_degree = self
+            .basis
+            .iter()
+            .map(|e| e.iter().sum::<u32>())
+            .max()
+            .unwrap_or(0);
+        let l_degree = self.lie.iter().map(degree).max().unwrap_or(0);
+        let top = l_degree.max(b_degree);
+        (top + top % 2 + self.extra).saturating_sub(b_degree)
+    }
+
+    /// Whether the program has a flow identity (one with a multiplier of
+    /// `B` to search for).
+    pub fn has_flow(&self) -> bool {
+        self.pieces.iter().any(|p| p.target == Target::Flow)
+    }
+
+    /// The SOS program with a state-dependent multiplier of `B` in the flow
+    /// identities, `-(∇B·f + λ(y)B) - t` SOS on Xb, in place of the constant
+    /// rate `μ`: bilinear in `(B, λ)`, solved by alternation from
+    /// `λ = mu`. The identities on `B` alone keep a quarter of their widest
+    /// margin (which fixes `B`'s scale); each step keeps the previous
+    /// step's solution feasible, so the flow margin never falls. Every
+    /// round whose flow margin is positive offers its `B` (in the
+    /// template's basis) to `accept`, which ends the search by returning
+    /// `true`; the search also ends when the margin stops growing, after
+    /// [`ALTERNATION_ROUNDS`] rounds, or at `deadline`.
+    ///
+    /// Why a multiplier that varies: the identity asks `-(∇B·f + μB) > 0`
+    /// on all of Xb, not only where `B = 0`. At a rest point `p` of the
+    /// flow in Xb, `∇B·f = 0`, so `μB(p) < 0`: one constant `μ > 0` needs
+    /// every rest point in Xb inside `{B < 0}`. A region that also holds a
+    /// rest point the invariant must leave out (a saddle or an unstable
+    /// node past which trajectories escape, as in a bistable system on
+    /// its declared domain) needs `μ > 0` at one and `μ < 0` at the other;
+    /// `λ` can change sign across Xb.
+    /// Returns the best flow margin reached.
+    pub fn solve_alternating(
+        &self,
+        mu: f64,
+        deadline: Instant,
+        accept: &mut dyn FnMut(Vec<f64>, f64) -> bool,
+    ) -> Result<f64, SosFailure> {
+        if !self.has_flow() {
+            return Err(SosFailure::NotApplicable("no flow condition".into()));
+        }
+        let nb = self.basis.len();
+        // The widest margin of the identities on B alone.
+        let p = self.program(&Rate::Omitted, None);
+        let mut objective = vec![0.0; p.columns];
+        objective[nb] = -1.0;
+        let widest = p.solve(objective, seconds_left(deadline)?)?[nb];
+        if widest.is_nan() || widest <= MIN_MARGIN {
+            return Err(SosFailure::NoMargin(widest));
+        }
+        let least = KEPT_MARGIN * widest;
+        let monomials = graded_lex_basis(self.vars, self.multiplier_degree());
+        let mut lambda: Poly = vec![(vec![0; self.vars], mu)];
+        let mut best = f64::NEG_INFINITY;
+        for _ in 0..ALTERNATION_ROUNDS {
+            // B for the current λ.
+            let p = self.program(&Rate::Polynomial(&lambda), Some(least));
+            let mut objective = vec![0.0; p.columns];
+            objective[nb] = -1.0;
+            let x = p.solve(objective, seconds_left(deadline)?)?;
+            let (b, margin) = (x[..nb].to_vec(), x[nb]);
+            if margin > MIN_MARGIN && accept(self.original(&b), margin) {
+                return Ok(margin);
+            }
+            // λ for that B.
+            let p = self.multiplier_program(&b, &monomials);
+            let mut objective = vec![0.0; p.columns];
+            objective[monomials.len()] = -1.0;
+            let y = p.solve(objective, seconds_left(deadline)?)?;
+            let grown = y[monomials.len()];
+            lambda = monomials
+                .iter()
+                .zip(&y)
+                .filter(|(_, c)| **c != 0.0)
+                .map(|(e, c)| (e.clone(), *c))
+                .collect();
+            // The round's gain, against the last round's best.
+            let stalled = grown - best < ALTERNATION_GAIN * grown.abs().max(1e-3);
+            best = best.max(margin).max(grown);
+            if stalled {
+                break;
+            }
+        }
+        Err(SosFailure::NoMargin(best))
     }
 
     /// Solves the program with decay rate `mu` (per unit of time, as in
@@ -322,7 +525,7 @@ impl SosProgram {
         let t = nb;
         // First the largest margin, then the tightest reach set that keeps
         // a quarter of it: the same program, one row more.
-        let program = self.program(mu);
+        let program = self.program(&Rate::Constant(mu), None);
         let mut objective = vec![0.0; program.columns];
         objective[t] = -1.0;
         let widest = program.clone().solve(objective, seconds_left(deadline)?)?;
@@ -694,6 +897,53 @@ problems:
         // The constant's derivative alone vanishes; the input is held.
         assert!(lie[0].is_empty() && lie[1..].iter().all(|p| !p.is_empty()));
         assert_eq!(model.symbolic_inputs.len(), 1);
+    }
+
+    /// A bistable field on its declared domain: the invariant must hold
+    /// the stable rest point at the origin and leave out the unstable ones
+    /// at `x = ±1`, so no constant rate has a positive margin (`μB < 0` at
+    /// every rest point), and the multiplier that varies over Xb does; its
+    /// candidate is proved by the sound verifier.
+    #[test]
+    fn a_varying_multiplier_certifies_what_no_constant_rate_can() {
+        let spec = crate::front::parse_spec(
+            include_str!("../../tests/specs/bistable.yaml"),
+            "bistable.yaml",
+        )
+        .unwrap();
+        let problem = spec.problem("p").unwrap();
+        let model = BarrierModel::build(&spec, problem);
+        let far = Instant::now() + std::time::Duration::from_secs(600);
+        // Two degrees above the least: at the least, a quadratic B's
+        // multipliers of the boxes' sides are constants, which prove no
+        // convex B negative on X0.
+        let program = SosProgram::new(&spec, problem, &model, far)
+            .unwrap()
+            .with_order(2);
+        assert!(program.has_flow());
+        assert_eq!(program.multiplier_degree(), 4);
+        for mu in [0.1, 0.3, 1.0, 3.0, 10.0] {
+            assert!(
+                matches!(program.solve(mu, far), Err(SosFailure::NoMargin(_))),
+                "mu = {mu}"
+            );
+        }
+        let mut offered = Vec::new();
+        let mut accept = |a: Vec<f64>, margin: f64| {
+            offered.push((a, margin));
+            true
+        };
+        let margin = program.solve_alternating(0.1, far, &mut accept).unwrap();
+        assert!(margin > MIN_MARGIN);
+        let (a, _) = offered.pop().unwrap();
+        assert!(offered.is_empty());
+        let report = crate::verify::verify(
+            &spec,
+            problem,
+            &crate::symbolic::rational::exact_all(&a),
+            &crate::verify::Options::default(),
+        );
+        assert_eq!(report.verdict, crate::verify::Verdict::Valid);
     }
 
     #[test]
