@@ -974,7 +974,7 @@ impl Reader {
                 } else {
                     &["center", "radii"]
                 };
-                let bf = self.fields(body, &format!("a {kind}"), keys)?;
+                let bf = self.fields(body, &with_article(kind), keys)?;
                 let center = self
                     .required(&bf, "center", kind)
                     .and_then(|n| self.state_values(n, states, "the center"));
@@ -1068,9 +1068,12 @@ impl Reader {
                 (ok && !rows.is_empty()).then_some(Shape::Octagon(rows))
             }
             "union" | "intersection" => {
-                let items = self.list(body, &format!("a {kind}"))?;
+                let items = self.list(body, &with_article(kind))?;
                 if items.is_empty() {
-                    self.err(body.span, format!("a {kind} needs at least one set"));
+                    self.err(
+                        body.span,
+                        format!("{} needs at least one set", with_article(kind)),
+                    );
                     return None;
                 }
                 let refs: Vec<Option<usize>> = items
@@ -1601,4 +1604,11 @@ pub fn render_diagnostics(diagnostics: &[Diagnostic], source: &str) -> String {
         .map(|d| d.render_line(lines.get(d.line.saturating_sub(1)).copied()))
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+/// `kind` with its indefinite article ("an ellipsoid", "a ball"), for the
+/// messages that name a set's shape.
+fn with_article(kind: &str) -> String {
+    let vowel = kind.starts_with(['a', 'e', 'i', 'o', 'u']);
+    format!("{} {kind}", if vowel { "an" } else { "a" })
 }
