@@ -89,6 +89,13 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             problem.name,
             run.result.failure.as_deref().unwrap_or("unknown reason")
         ));
+        let timeout = a.timeout.unwrap_or(TIMEOUT);
+        if let Some(hint) = longer_timeout_hint(&attempts, timeout) {
+            text.push_str(&format!(
+                "  {hint}
+"
+            ));
+        }
     }
     if let Some(path) = &a.plot.plot {
         plot_certificate(
@@ -127,6 +134,35 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
         } else {
             NOT_CERTIFIED
         },
+    })
+}
+
+/// What to say when no attempt was certified but some ended for want of
+/// time (a condition left `unknown` by the provers, a learner or a program
+/// out of time): a longer `--timeout` may then certify what this one did
+/// not (a 4-D coupled oscillator with a cubic term, not certified at 10 s,
+/// was at 60 s). `None` when every attempt ended for a reason time does not
+/// change.
+fn longer_timeout_hint(attempts: &[Attempt], timeout: std::time::Duration) -> Option<String> {
+    const FOR_WANT_OF_TIME: [&str; 5] = [
+        " unknown",
+        "time ran out",
+        "out of time",
+        "would take about",
+        "not proved in time",
+    ];
+    let short = attempts.iter().any(|t| {
+        !t.certified
+            && t.failure
+                .as_deref()
+                .is_some_and(|f| FOR_WANT_OF_TIME.iter().any(|w| f.contains(w)))
+    });
+    (short && !attempts.iter().any(|t| t.certified)).then(|| {
+        let now = timeout.as_secs_f64();
+        format!(
+            "hint: some attempts ended for want of time (conditions left `unknown`, or a search out of time) within --timeout {now}s; a longer one (say --timeout {}s) may certify it",
+            (now * 6.0).ceil()
+        )
     })
 }
 
@@ -365,4 +401,39 @@ fn output_files(a: &SynthArgs, run: &Run, report: &str) -> Result<Vec<OutputFile
         });
     }
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn attempt(certified: bool, failure: Option<&str>) -> Attempt {
+        Attempt {
+            mode: "closed",
+            region: "simulated",
+            degree: 2,
+            certified,
+            guarantee: None,
+            seconds: 1.0,
+            failure: failure.map(str::to_string),
+        }
+    }
+
+    #[test]
+    fn a_longer_timeout_is_suggested_only_when_time_was_short() {
+        let ten = std::time::Duration::from_secs(10);
+        let undecided = attempt(false, Some("not proved with bloat 0.1: flow unknown"));
+        let refuted = attempt(false, Some("not proved with bloat 0.1: flow invalid"));
+        let hint = longer_timeout_hint(&[refuted, undecided], ten).unwrap();
+        assert!(hint.contains("--timeout 60s"), "{hint}");
+        let refuted = attempt(false, Some("not proved with bloat 0.1: flow invalid"));
+        let impossible = attempt(
+            false,
+            Some("no bounded invariant: the simulated trajectory"),
+        );
+        assert_eq!(longer_timeout_hint(&[refuted, impossible], ten), None);
+        let undecided = attempt(false, Some("the time ran out before the LP learner found"));
+        let certified = attempt(true, None);
+        assert_eq!(longer_timeout_hint(&[undecided, certified], ten), None);
+    }
 }
