@@ -974,12 +974,13 @@ impl Reader {
                 } else {
                     &["center", "radii"]
                 };
-                let bf = self.fields(body, &with_article(kind), keys)?;
+                let shape = with_article(kind);
+                let bf = self.fields(body, &shape, keys)?;
                 let center = self
-                    .required(&bf, "center", kind)
+                    .required(&bf, "center", &shape)
                     .and_then(|n| self.state_values(n, states, "the center"));
                 if kind == "ball" {
-                    let radius = self.required(&bf, "radius", kind).and_then(|n| {
+                    let radius = self.required(&bf, "radius", &shape).and_then(|n| {
                         let r = self.number(n, "the radius")?;
                         if sign(&r) <= 0 {
                             self.err(n.span, "the radius must be positive");
@@ -1001,7 +1002,7 @@ impl Reader {
                     })
                 } else {
                     let radii = self
-                        .required(&bf, "radii", kind)
+                        .required(&bf, "radii", &shape)
                         .and_then(|n| self.state_values(n, states, "the radii"));
                     let (center, radii) = (center?, radii?);
                     let mut rs = Vec::new();
