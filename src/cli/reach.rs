@@ -91,10 +91,7 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
         ));
         let timeout = a.timeout.unwrap_or(TIMEOUT);
         if let Some(hint) = longer_timeout_hint(&attempts, timeout) {
-            text.push_str(&format!(
-                "  {hint}
-"
-            ));
+            text.push_str(&format!("  {hint}\n"));
         }
     }
     if let Some(path) = &a.plot.plot {
@@ -151,13 +148,15 @@ fn longer_timeout_hint(attempts: &[Attempt], timeout: std::time::Duration) -> Op
         "would take about",
         "not proved in time",
     ];
+    if attempts.iter().any(|t| t.certified) {
+        return None;
+    }
     let short = attempts.iter().any(|t| {
-        !t.certified
-            && t.failure
-                .as_deref()
-                .is_some_and(|f| FOR_WANT_OF_TIME.iter().any(|w| f.contains(w)))
+        t.failure
+            .as_deref()
+            .is_some_and(|f| FOR_WANT_OF_TIME.iter().any(|w| f.contains(w)))
     });
-    (short && !attempts.iter().any(|t| t.certified)).then(|| {
+    short.then(|| {
         let now = timeout.as_secs_f64();
         format!(
             "hint: some attempts ended for want of time (conditions left `unknown`, or a search out of time) within --timeout {now}s; a longer one (say --timeout {}s) may certify it",

@@ -1203,14 +1203,14 @@ fn regions_to_try(
                 })
             });
         let from = out.last().map_or_else(|| hull.clone(), |(_, r)| r.clone());
-        out.extend(
-            CLOSED_WIDENINGS
-                .iter()
-                .map(|&w| (Bloat::Widened(w), from.widened_box(w, domain.as_deref()))),
-        );
+        let mut boxes: Vec<(Bloat, WorkingRegion)> = CLOSED_WIDENINGS
+            .iter()
+            .map(|&w| (Bloat::Widened(w), from.widened_box(w, domain.as_deref())))
+            .collect();
         // Boxes clipped to the same domain are one region: tried once, it
         // keeps their time (Van der Pol's two widest were the domain).
-        out.dedup_by(|later, earlier| later.1 == earlier.1);
+        boxes.dedup_by(|later, earlier| later.1 == earlier.1);
+        out.extend(boxes);
     }
     out
 }

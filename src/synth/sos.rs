@@ -40,7 +40,7 @@ use crate::symbolic::poly::{
     Polynomial, affine_substitute, basis_size, graded_lex_basis, monomial_product, to_polynomial,
 };
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
-use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError, least_columns};
+use crate::verify::sdp::{Builder, Lin, MAX_COLUMNS, Poly, SdpError, degree, least_columns};
 use num_traits::Zero;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -420,21 +420,14 @@ impl SosProgram {
     /// raised by the relaxation order). For a linear field at the least
     /// order it is 0, the constant rate.
     pub fn multiplier_degree(&self) -> u32 {
-        let degree = |p: &Poly| {
-            p.iter()
-                .map(|(e, _)| e.iter().sum::<u32>())
-                .max()
-                .unwrap_or(0)
-        };
-        let b_degree = self
+        let b = self
             .basis
             .iter()
             .map(|e| e.iter().sum::<u32>())
             .max()
             .unwrap_or(0);
-        let l_degree = self.lie.iter().map(degree).max().unwrap_or(0);
-        let top = l_degree.max(b_degree);
-        (top + top % 2 + self.extra).saturating_sub(b_degree)
+        let top = self.lie.iter().map(|l| degree(l)).max().unwrap_or(0).max(b);
+        (top + top % 2 + self.extra).saturating_sub(b)
     }
 
     /// Whether the program has a flow identity (one with a multiplier of
@@ -475,9 +468,7 @@ impl SosProgram {
         let nb = self.basis.len();
         // The widest margin of the identities on B alone.
         let p = self.program(&Rate::Omitted, None);
-        let mut objective = vec![0.0; p.columns];
-        objective[nb] = -1.0;
-        let widest = p.solve(objective, seconds_left(deadline)?)?[nb];
+        let widest = p.maximise(nb, seconds_left(deadline)?)?[nb];
         if widest.is_nan() || widest <= MIN_MARGIN {
             return Err(SosFailure::NoMargin(widest));
         }
@@ -488,18 +479,14 @@ impl SosProgram {
         for _ in 0..ALTERNATION_ROUNDS {
             // B for the current λ.
             let p = self.program(&Rate::Polynomial(&lambda), Some(least));
-            let mut objective = vec![0.0; p.columns];
-            objective[nb] = -1.0;
-            let x = p.solve(objective, seconds_left(deadline)?)?;
+            let x = p.maximise(nb, seconds_left(deadline)?)?;
             let (b, margin) = (x[..nb].to_vec(), x[nb]);
             if margin > MIN_MARGIN && accept(self.original(&b), margin) {
                 return Ok(margin);
             }
             // λ for that B.
             let p = self.multiplier_program(&b, &monomials);
-            let mut objective = vec![0.0; p.columns];
-            objective[monomials.len()] = -1.0;
-            let y = p.solve(objective, seconds_left(deadline)?)?;
+            let y = p.maximise(monomials.len(), seconds_left(deadline)?)?;
             let grown = y[monomials.len()];
             lambda = monomials
                 .iter()
@@ -526,9 +513,7 @@ impl SosProgram {
         // First the largest margin, then the tightest reach set that keeps
         // a quarter of it: the same program, one row more.
         let program = self.program(&Rate::Constant(mu), None);
-        let mut objective = vec![0.0; program.columns];
-        objective[t] = -1.0;
-        let widest = program.clone().solve(objective, seconds_left(deadline)?)?;
+        let widest = program.clone().maximise(t, seconds_left(deadline)?)?;
         let margin = widest[t];
         if margin.is_nan() || margin <= MIN_MARGIN {
             let margin = if margin.is_nan() {

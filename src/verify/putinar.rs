@@ -312,10 +312,8 @@ fn search(
     let identity = program.identity(n, Vec::new(), &ineq, &eq);
     program.bound_diagonals(1.0);
     program.nonnegative(vec![(0, -1.0)], 1.0);
-    let mut objective = vec![0.0; program.columns];
-    objective[0] = -1.0;
     let blocks = program.blocks.clone();
-    let x = match program.solve(objective, left) {
+    let x = match program.maximise(0, left) {
         Ok(x) => x,
         Err(SdpError::TooLarge(k)) => {
             return Err(Search::Stop(format!("the SDP has {k} unknowns")));

@@ -407,6 +407,13 @@ impl Builder {
         self.solve_with(objective, seconds, LDL_METHOD)
     }
 
+    /// [`Builder::solve`] maximising the single column `column`.
+    pub fn maximise(self, column: usize, seconds: f64) -> Result<Vec<f64>, SdpError> {
+        let mut objective = vec![0.0; self.columns];
+        objective[column] = -1.0;
+        self.solve(objective, seconds)
+    }
+
     /// [`Builder::solve`] with Clarabel's factorisation `method`.
     fn solve_with(
         self,
@@ -489,7 +496,7 @@ impl Builder {
 }
 
 /// The largest total degree of a polynomial's monomials.
-fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
+pub fn degree(p: &[(Vec<u32>, f64)]) -> u32 {
     p.iter().map(|(e, _)| e.iter().sum()).max().unwrap_or(0)
 }
 
