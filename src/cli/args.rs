@@ -706,11 +706,13 @@ pub enum Benchmark {
     /// simulated and on the declared working region: certified, guarantee,
     /// time, degree.
     Suite,
-    /// How synthesis time grows with dimension and degree, per learner.
+    /// How synthesis time grows with dimension and degree, per learner and mode.
     ///
     /// A generated polynomial system in 2 to 8 states (a stable cyclic
-    /// chain with cubic damping), degrees 2 to 6, the LP and SOS learners,
-    /// 10 s each: certified, seconds, and the learner's and verifier's shares.
+    /// chain with cubic damping): in working-region mode at degrees 2 to 6
+    /// with the LP and SOS learners, and in closed mode (all time) at
+    /// degree 2 with `auto`; 10 s each: certified, seconds, and the
+    /// learner's and verifier's shares.
     Scale,
 }
 

@@ -1047,6 +1047,7 @@ fn suite_outcome(
 /// One row of `reachbc bench scale`.
 #[derive(serde::Serialize)]
 struct ScaleRow {
+    mode: &'static str,
     states: usize,
     degree: u32,
     coefficients: usize,
@@ -1062,8 +1063,8 @@ struct ScaleRow {
 /// 0.5 x_{i+1} - 0.2 x_i^3` (indices cyclic; stable: the linear part's
 /// eigenvalues are `-1 + 0.5 ω` with `|ω| = 1`), X0 a small box, the unsafe
 /// set `x_1 >= 1.5` within the domain `[-2, 2]^n`, a template of `degree`
-/// over every state, working-region mode on the simulated hull.
-fn scale_spec(n: usize, degree: u32) -> String {
+/// over every state, in `mode` (its spec name) on the simulated hull.
+fn scale_spec(n: usize, degree: u32, mode: &str) -> String {
     let names: Vec<String> = (1..=n).map(|i| format!("x{i}")).collect();
     let dynamics: String = (0..n)
         .map(|i| {
@@ -1076,7 +1077,7 @@ fn scale_spec(n: usize, degree: u32) -> String {
         format!("{{{}}}", parts.join(", "))
     };
     format!(
-        "system:\n  name: scale_{n}\n  states: [{}]\n  dynamics:\n{dynamics}sets:\n  domain:\n    box: {}\n  init:\n    box: {}\n  unsafe:\n    box: {}\ntemplates:\n  t:\n    degree: {degree}\nproblems:\n  p:\n    domain: domain\n    initial: init\n    unsafe: unsafe\n    template: t\n    mode: working-region\n    horizon: 5\n",
+        "system:\n  name: scale_{n}\n  states: [{}]\n  dynamics:\n{dynamics}sets:\n  domain:\n    box: {}\n  init:\n    box: {}\n  unsafe:\n    box: {}\ntemplates:\n  t:\n    degree: {degree}\nproblems:\n  p:\n    domain: domain\n    initial: init\n    unsafe: unsafe\n    template: t\n    mode: {mode}\n    horizon: 5\n",
         names.join(", "),
         boxed(&|_| "[-2, 2]"),
         boxed(&|_| "[0.4, 0.6]"),
@@ -1085,7 +1086,7 @@ fn scale_spec(n: usize, degree: u32) -> String {
 }
 
 fn scale() -> Result<Vec<ScaleRow>, CliError> {
-    use reachbc::synth::{self as s, Learner, SynthOptions};
+    use reachbc::synth::Learner;
     let mut rows = Vec::new();
     for n in [2usize, 3, 4, 6, 8] {
         for degree in [2u32, 4, 6] {
@@ -1094,43 +1095,61 @@ fn scale() -> Result<Vec<ScaleRow>, CliError> {
             if terms > 300 {
                 continue;
             }
-            let text = scale_spec(n, degree);
-            let spec = reachbc::front::parse_spec(&text, "scale.yaml").map_err(|d| {
-                CliError::Input(format!(
-                    "the generated spec does not read: {}",
-                    d[0].message
-                ))
-            })?;
-            let p = &spec.problems[0];
             for learner in [Learner::Lp, Learner::Sos] {
-                let mut sim = reachbc::sim::simulate::Settings::new(5.0);
-                sim.domain = reachbc::sim::simulate::domain_box(&spec, p);
-                let options = SynthOptions {
-                    learner,
-                    ..SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim)
-                };
-                let start = Instant::now();
-                let r = s::synthesize(&spec, p, &options);
-                let seconds = start.elapsed().as_secs_f64();
-                let (certified, learn, verify, failure) = match r {
-                    Ok(r) => (r.certified, r.stages.learn, r.stages.verify, r.failure),
-                    Err(e) => (false, 0.0, 0.0, Some(e.to_string())),
-                };
-                rows.push(ScaleRow {
-                    states: n,
-                    degree,
-                    coefficients: terms,
-                    learner: learner.name(),
-                    certified,
-                    seconds,
-                    learn,
-                    verify,
-                    failure,
-                });
+                rows.push(scale_row(n, degree, "working-region", learner)?);
             }
         }
     }
+    // Closed mode (all time) on the same systems, at the least degree it
+    // takes, with the default learner.
+    for n in [2usize, 3, 4, 6, 8] {
+        rows.push(scale_row(n, 2, "closed", Learner::Auto)?);
+    }
     Ok(rows)
+}
+
+/// One run of `bench scale`: [`scale_spec`]'s system in `n` states with a
+/// template of `degree`, in `mode`, by `learner`, within [`SUITE_BUDGET`].
+fn scale_row(
+    n: usize,
+    degree: u32,
+    mode: &'static str,
+    learner: reachbc::synth::Learner,
+) -> Result<ScaleRow, CliError> {
+    use reachbc::synth::{self as s, SynthOptions};
+    let text = scale_spec(n, degree, mode);
+    let spec = reachbc::front::parse_spec(&text, "scale.yaml").map_err(|d| {
+        CliError::Input(format!(
+            "the generated spec does not read: {}",
+            d[0].message
+        ))
+    })?;
+    let p = &spec.problems[0];
+    let mut sim = reachbc::sim::simulate::Settings::new(5.0);
+    sim.domain = reachbc::sim::simulate::domain_box(&spec, p);
+    let options = SynthOptions {
+        learner,
+        ..SynthOptions::new(SUITE_BUDGET, p.mode, s::bloats_of(p), sim)
+    };
+    let start = Instant::now();
+    let r = s::synthesize(&spec, p, &options);
+    let seconds = start.elapsed().as_secs_f64();
+    let (certified, learn, verify, failure) = match r {
+        Ok(r) => (r.certified, r.stages.learn, r.stages.verify, r.failure),
+        Err(e) => (false, 0.0, 0.0, Some(e.to_string())),
+    };
+    Ok(ScaleRow {
+        mode,
+        states: n,
+        degree,
+        coefficients: reachbc::symbolic::poly::basis_size(n, degree),
+        learner: learner.name(),
+        certified,
+        seconds,
+        learn,
+        verify,
+        failure,
+    })
 }
 
 /// A table row's last column: the first 60 characters of why a run was
@@ -1144,12 +1163,13 @@ fn why_not(certified: bool, failure: Option<&str>) -> String {
 
 fn scale_report(rows: &[ScaleRow]) -> String {
     let mut o = format!(
-        "{:>2} {:>3} {:>6} {:<7} {:<9} {:>7} {:>7} {:>7}  why not\n",
-        "n", "deg", "coefs", "learner", "certified", "s", "learn", "verify"
+        "{:<14} {:>2} {:>3} {:>6} {:<7} {:<9} {:>7} {:>7} {:>7}  why not\n",
+        "mode", "n", "deg", "coefs", "learner", "certified", "s", "learn", "verify"
     );
     for r in rows {
         o.push_str(&format!(
-            "{:>2} {:>3} {:>6} {:<7} {:<9} {:>7.2} {:>7.2} {:>7.2}  {}\n",
+            "{:<14} {:>2} {:>3} {:>6} {:<7} {:<9} {:>7.2} {:>7.2} {:>7.2}  {}\n",
+            r.mode,
             r.states,
             r.degree,
             r.coefficients,

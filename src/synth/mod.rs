@@ -1070,6 +1070,33 @@ const CLOSED_WIDENINGS: [f64; 3] = [0.5, 2.0, 8.0];
 /// themselves (see [`search_from`]).
 const WIDENED_SHARE: f64 = 0.5;
 
+/// From this many states on, closed mode tries its first
+/// [`LEADING_BOXES`] widened boxes before the bloated octagons: an octagon
+/// has `2n^2` faces, each an SOS multiplier and a boundary piece, and its
+/// quadratic invariants rarely fit the hull of trajectories over `[0, T]`;
+/// a box has `2n` faces and room. In fewer states the octagons are cheap
+/// enough, and their reach sets tighter (in three states, a half to an
+/// eighth of the box's volume; the tutorial's, a third of its area), so
+/// they stay first.
+const LEADING_BOX_STATES: usize = 4;
+
+/// How many widened boxes lead (see [`LEADING_BOX_STATES`]): the least,
+/// where the invariants of the nonlinear fields tried were found, and the
+/// next, which the stiff chains of FOSSIL's `hi_ord` need.
+const LEADING_BOXES: usize = 2;
+
+/// The share of the time left that each leading box may take: the first
+/// box's SOS program at two degrees above the least, where invariants of
+/// nonlinear fields are found (2.9 s for coupled oscillators in 4 states),
+/// must fit within the share `reach` gives degree 2; the second box has
+/// half of what is left.
+const LEADING_BOX_SHARES: [f64; LEADING_BOXES] = [0.7, 0.5];
+
+/// The share of a region's time that the check of an SOS candidate may
+/// run past the region's end (see [`Cegis::check_sos`]).
+#[cfg(feature = "sos")]
+const SOS_CHECK_GRACE: f64 = 0.1;
+
 /// The SOS learner's share (under `auto`) of each widened box's time: on a
 /// box the SOS program of a polynomial field is small (its Putinar
 /// multipliers are one per face), and it is what certified FOSSIL's
@@ -1177,7 +1204,8 @@ fn follow_past_domain(
 /// hull bloated by each of `options.bloats`, then, in closed mode where
 /// `closed.widen` says so, the hull's bounding box widened by each of
 /// [`CLOSED_WIDENINGS`] (from the hull bloated by the last bloat value),
-/// within the domain if the hull is.
+/// within the domain if the hull is. From [`LEADING_BOX_STATES`] states
+/// on, the first [`LEADING_BOXES`] boxes come before the bloated hulls.
 fn regions_to_try(
     spec: &Spec,
     problem: &Problem,
@@ -1210,6 +1238,12 @@ fn regions_to_try(
         // Boxes clipped to the same domain are one region: tried once, it
         // keeps their time (Van der Pol's two widest were the domain).
         boxes.dedup_by(|later, earlier| later.1 == earlier.1);
+        // From four states on, the least widened boxes go first (see
+        // [`LEADING_BOX_STATES`]).
+        if spec.states.len() >= LEADING_BOX_STATES {
+            let leading: Vec<_> = boxes.drain(..LEADING_BOXES.min(boxes.len())).collect();
+            out.splice(0..0, leading);
+        }
         out.extend(boxes);
     }
     out
@@ -1305,28 +1339,37 @@ fn search_from(
     // Closed mode's widened boxes keep a share of the time: a failing SOS
     // program on a tight octagon (a third of a second a solve in six
     // states) would otherwise take the whole budget from the boxes, where
-    // invariants fit. The bloat values share the rest as before; each box
-    // then has an even share of the time left.
-    let defaults = options.bloats.len();
-    let widened = regions.len() > defaults;
+    // invariants fit. The leading boxes (from four states on) have their
+    // shares first; the bloat values share the rest as before; each
+    // trailing box then has an even share of the time left.
+    let leading = regions
+        .iter()
+        .take_while(|(b, _)| matches!(b, Bloat::Widened(_)))
+        .count();
+    let trailing = leading + options.bloats.len();
+    let widened = regions.len() > trailing;
     let end = start + options.timeout;
-    if widened {
-        let reserve = end
-            .saturating_duration_since(Instant::now())
-            .mul_f64(WIDENED_SHARE);
-        let until = end - reserve;
-        search.until(
-            until,
-            until.saturating_duration_since(start),
-            SOS_SHARE,
-            &mut progress,
-        );
-    }
     let count = regions.len();
     for (k, (bloat, region)) in regions.into_iter().enumerate() {
-        if widened && k >= defaults {
-            let now = Instant::now();
-            let share = end.saturating_duration_since(now) / (count - k) as u32;
+        let now = Instant::now();
+        let left = end.saturating_duration_since(now);
+        if k < leading {
+            let share = left.mul_f64(LEADING_BOX_SHARES[k]);
+            search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
+        } else if widened && k == leading {
+            let until = end - left.mul_f64(WIDENED_SHARE);
+            search.until(
+                until,
+                until.saturating_duration_since(now),
+                SOS_SHARE,
+                &mut progress,
+            );
+        } else if leading > 0 && k == leading {
+            // Every region after the leading boxes: the time left, as a
+            // search without trailing boxes has it.
+            search.until(end, left, SOS_SHARE, &mut progress);
+        } else if widened && k >= trailing {
+            let share = left / (count - k) as u32;
             search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
         }
         if search.lp.exhausted() {
@@ -1657,9 +1700,16 @@ impl Cegis<'_> {
         progress: &mut Progress,
         deadline: Instant,
     ) -> Report {
+        // A candidate found near the region's end keeps a little time to
+        // be proved, within the search's own end: it cost the solve, and
+        // its check is the cheaper part (0.2 s after the coupled
+        // oscillators' 2.9 s solve, which ended with the region's time).
+        let end = self.start + self.options.timeout;
+        let grace = Instant::now() + self.budget.get().mul_f64(SOS_CHECK_GRACE);
+        let until = deadline.min(self.deadline.get()).max(grace.min(end));
         let options = Options {
             sos_first: true,
-            ..verify_options(deadline.min(self.deadline.get()), Duration::MAX)
+            ..verify_options(until, Duration::MAX)
         };
         self.check_with(target, a, progress, &options)
     }
@@ -2538,6 +2588,74 @@ mod tests {
         let t = crate::symbolic::rational::Rational::from_integer(2.into());
         let (_, timed) = crate::model::time_augmented(&spec, p, &t).unwrap();
         assert_eq!(sos_rates(Mode::Closed, &timed), SOS_RATES);
+    }
+
+    /// The regions closed mode tries on `spec`'s first problem, hull `X0`
+    /// (a box), by the bloat that made each.
+    fn closed_regions(source: &str) -> Vec<Bloat> {
+        let spec = crate::front::parse_spec(source, "test.yaml").unwrap();
+        let problem = &spec.problems[0];
+        let hull = WorkingRegion::from_shape(&spec.sets[problem.initial].shape, spec.states.len())
+            .unwrap();
+        let options = SynthOptions::new(
+            Duration::from_secs(1),
+            Mode::Closed,
+            bloats_of(problem),
+            Settings::new(5.0),
+        );
+        let closed = ClosedHull {
+            widen: true,
+            ..ClosedHull::default()
+        };
+        regions_to_try(&spec, problem, &options, &hull, &closed)
+            .into_iter()
+            .map(|(b, _)| b)
+            .collect()
+    }
+
+    /// A closed problem in `n` states on `[-4, 4]^n`, X0 `[0.5, 1]^n`.
+    fn closed_in(n: usize) -> String {
+        let names: Vec<String> = (0..n).map(|i| format!("x{i}")).collect();
+        let each = |v: &str| {
+            names
+                .iter()
+                .map(|x| format!("{x}: {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        format!(
+            "system:\n  name: s\n  states: [{}]\n  dynamics: {{{}}}\nsets:\n  domain: {{box: {{{}}}}}\n  init: {{box: {{{}}}}}\ntemplates:\n  q: {{degree: 2}}\nproblems:\n  p: {{domain: domain, initial: init, template: q, mode: closed, horizon: 5}}\n",
+            names.join(", "),
+            names
+                .iter()
+                .map(|x| format!("{x}: -{x}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            each("[-4, 4]"),
+            each("[0.5, 1]"),
+        )
+    }
+
+    /// From four states on, the two least widened boxes come before the
+    /// octagons; in two or three, every octagon comes first. Each box is widened
+    /// from the hull bloated by the last bloat value, within the domain.
+    #[test]
+    fn widened_boxes_lead_from_four_states_on() {
+        let octagons: Vec<Bloat> = [0.05, 0.1, 0.2, 0.4].map(Bloat::Absolute).into();
+        let boxes: Vec<Bloat> = CLOSED_WIDENINGS.map(Bloat::Widened).into();
+        for n in [2, 3] {
+            let order = closed_regions(&closed_in(n));
+            assert_eq!(
+                order,
+                [octagons.clone(), boxes.clone()].concat(),
+                "{n} states"
+            );
+        }
+        for n in [4, 5] {
+            let order = closed_regions(&closed_in(n));
+            let expected = [&boxes[..2], &octagons[..], &boxes[2..]].concat();
+            assert_eq!(order, expected, "{n} states");
+        }
     }
 
     /// max x subject to x <= 1 (and x >= `lo`), x in [-2, 2].
