@@ -1455,10 +1455,44 @@ fn sos_rates(mode: Mode, problem: &Problem) -> Vec<f64> {
         .collect()
 }
 
-/// Relaxation orders the SOS learner tries: the least, then two degrees
-/// more (see `SosProgram::with_order`).
+/// A relaxation order of the SOS learner (see `SosProgram::with_order`
+/// and `SosProgram::strengthened`).
 #[cfg(feature = "sos")]
-const SOS_ORDERS: [u32; 2] = [0, 2];
+#[derive(Clone, Copy)]
+enum Order {
+    /// Every identity's least degree raised by this much.
+    Raised(u32),
+    /// Every identity at the largest's degree, with interval products.
+    Strengthened,
+}
+
+/// Relaxation orders the SOS learner tries: the least; then, from
+/// [`STRENGTHENED_ORDER_STATES`] states on, the strengthened order; then
+/// two degrees more.
+#[cfg(feature = "sos")]
+const SOS_ORDERS: [Order; 3] = [
+    Order::Raised(0),
+    Order::Strengthened,
+    Order::Raised(SOS_RAISED_LAST),
+];
+
+/// The degrees the last of [`SOS_ORDERS`] adds: the order the alternation
+/// of `SosProgram::solve_alternating` runs at.
+#[cfg(feature = "sos")]
+const SOS_RAISED_LAST: u32 = 2;
+
+/// From this many states on, the SOS learner tries the strengthened order
+/// between the least and two degrees more (see [`SOS_ORDERS`]). There two
+/// degrees more is a large program (a cubic field with a quadratic `B`:
+/// a Gram block of side 35 in 4 states, 84 in 6, where the strengthened
+/// order keeps 15 and 28): the strengthened order certified the coupled
+/// oscillators in 4 states in 0.9 s (was 2.8 s) and the cyclic chain of
+/// `bench scale` in 6 states in 4.1 s (was: not within 10 s). In fewer
+/// states the larger order is cheap, and it is what certified the
+/// bundled closed problems; the strengthened order there only cost time
+/// (the tutorial's 0.36 s became 0.77 s, with another certificate).
+#[cfg(feature = "sos")]
+const STRENGTHENED_ORDER_STATES: usize = 4;
 
 /// The SOS learner's share of the time left under `--learner auto`: the
 /// LP keeps the rest.
@@ -1937,9 +1971,21 @@ impl Cegis<'_> {
         let mut deadline = budget.psd;
         // The constant rate whose margin came closest: its margin, rate.
         let mut closest: Option<(f64, f64)> = None;
-        for extra in SOS_ORDERS {
+        for order in SOS_ORDERS {
             let Some(p) = program.take() else { break };
-            let mut p = p.with_order(extra);
+            let (mut p, name) = match order {
+                Order::Raised(extra) => (p.with_order(extra), format!("+{extra}")),
+                Order::Strengthened
+                    if self.spec.states.len() >= STRENGTHENED_ORDER_STATES
+                        && p.can_strengthen() =>
+                {
+                    (p.strengthened(), "strengthened".to_string())
+                }
+                Order::Strengthened => {
+                    program = Some(p);
+                    continue;
+                }
+            };
             let mut rates = sos_rates(self.options.mode, self.problem);
             let mut k = 0;
             while let Some(&rate) = rates.get(k) {
@@ -1984,7 +2030,7 @@ impl Cegis<'_> {
                         {
                             closest = Some((m, rate));
                         }
-                        progress.last_failure = format!("{why} (mu = {mu}, order +{extra})");
+                        progress.last_failure = format!("{why} (mu = {mu}, order {name})");
                         continue;
                     }
                 };
@@ -2032,7 +2078,7 @@ impl Cegis<'_> {
                 progress.last_failure = format!(
                     "{why} (a multiplier of B of degree {}, order +{})",
                     p.multiplier_degree(),
-                    SOS_ORDERS[SOS_ORDERS.len() - 1]
+                    SOS_RAISED_LAST
                 );
             }
         }

@@ -33,7 +33,7 @@
 
 use crate::ir::{Problem, Spec};
 use crate::model::BarrierModel;
-use crate::model::conditions::conditions;
+use crate::model::conditions::{ConditionKind, conditions};
 use crate::model::formula::{Atom, Rel, bounding_box};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::poly::{
@@ -149,6 +149,9 @@ enum Target {
 struct Piece {
     target: Target,
     inequalities: Vec<Poly>,
+    /// Products of the inequalities that bound one variable on both sides
+    /// (see [`interval_products`]), added at the strengthened order.
+    products: Vec<Poly>,
     equalities: Vec<Poly>,
 }
 
@@ -169,6 +172,12 @@ pub struct SosProgram {
     /// Degree added to every identity above the least its terms need (see
     /// [`SosProgram::with_order`]).
     extra: u32,
+    /// The least degree of every identity before `extra` (see
+    /// [`SosProgram::strengthened`]).
+    least_degree: u32,
+    /// Whether the pieces' interval products are constraints too (see
+    /// [`SosProgram::strengthened`]).
+    strengthened: bool,
     /// Gram blocks of this side or more are scaled diagonally dominant
     /// (see [`SosProgram::with_sdd`]).
     sdd_from: usize,
@@ -240,9 +249,15 @@ impl SosProgram {
                 )));
             };
             for atoms in dnf {
-                if let Some(piece) = piece_of(&atoms, &to_scaled).map_err(|why| {
+                if let Some(mut piece) = piece_of(&atoms, &to_scaled).map_err(|why| {
                     SosFailure::NotApplicable(format!("{} condition: {why}", condition.kind.name()))
                 })? {
+                    // A region's faces are its most numerous pieces (98 for
+                    // an octagon in 7 states), and a positive `B` on a face
+                    // needed no products: there they only cost.
+                    if condition.kind == ConditionKind::Boundary {
+                        piece.products.clear();
+                    }
                     pieces.push(piece);
                 }
             }
@@ -260,6 +275,8 @@ impl SosProgram {
             means,
             to_original,
             extra: 0,
+            least_degree: 0,
+            strengthened: false,
             sdd_from: usize::MAX,
         })
     }
@@ -271,7 +288,78 @@ impl SosProgram {
     /// too weak for the closed-mode problems; two more degrees certify them.
     pub fn with_order(mut self, extra: u32) -> SosProgram {
         self.extra = extra;
+        self.strengthened = false;
+        self.least_degree = 0;
         self
+    }
+
+    /// The same program at the strengthened order: every identity has the
+    /// degree of the largest (the flow identity's, under a nonlinear
+    /// field), and each variable bounded on both sides by a piece's affine
+    /// rows gets their product as one more constraint (see
+    /// [`interval_products`]). The identities on `B` alone get the
+    /// multipliers two more degrees give them, while the flow identity,
+    /// the program's largest block, keeps its own size: under a cubic
+    /// field in 4 states with a quadratic `B` that block has side 15
+    /// instead of 35. The products cost a small block per variable (in 7
+    /// states, with the octagon's pieces, they tripled the least order's
+    /// time, so the least order has none).
+    pub fn strengthened(mut self) -> SosProgram {
+        self.extra = 0;
+        self.strengthened = true;
+        self.least_degree = self.common_degree();
+        self
+    }
+
+    /// A piece's inequalities at this order: with the products of its
+    /// intervals when strengthened.
+    fn inequalities(&self, piece: &Piece) -> Vec<Poly> {
+        let mut all = piece.inequalities.clone();
+        if self.strengthened {
+            all.extend(piece.products.iter().cloned());
+        }
+        all
+    }
+
+    /// The largest least degree of the program's identities (even).
+    fn common_degree(&self) -> u32 {
+        self.least_degrees().max().unwrap_or(0)
+    }
+
+    /// Whether [`SosProgram::strengthened`] raises some identity's degree:
+    /// the identities' least degrees differ (a nonlinear field's flow
+    /// identity above those on `B` alone). Where they do not (a linear
+    /// field), its products alone were tried and only cost time: FOSSIL's
+    /// `hi_ord` chains in closed mode took twice as long, certified as
+    /// before.
+    pub fn can_strengthen(&self) -> bool {
+        let common = self.common_degree();
+        self.least_degrees().any(|d| d < common)
+    }
+
+    /// Each identity's least degree (even): that of `∇B·f` or `B` and of
+    /// its set constraints.
+    fn least_degrees(&self) -> impl Iterator<Item = u32> + '_ {
+        let b = self.b_degree();
+        let l = self.lie.iter().map(|p| degree(p)).max().unwrap_or(0).max(b);
+        self.pieces.iter().map(move |piece| {
+            let q = match piece.target {
+                Target::NegB | Target::PosB => b,
+                Target::Flow | Target::NegL => l,
+            };
+            let sets = piece.inequalities.iter().chain(&piece.equalities);
+            let top = sets.map(|g| degree(g)).max().unwrap_or(0).max(q);
+            top + top % 2
+        })
+    }
+
+    /// The template's degree.
+    fn b_degree(&self) -> u32 {
+        self.basis
+            .iter()
+            .map(|e| e.iter().sum::<u32>())
+            .max()
+            .unwrap_or(0)
     }
 
     /// The same program with Gram blocks of side `from` or more scaled
@@ -299,6 +387,7 @@ impl SosProgram {
         let nb = self.basis.len();
         let mut p = Builder::new(nb + 1 + usize::from(split.is_some()));
         p.extra = self.extra;
+        p.least_degree = self.least_degree;
         p.sdd_from = self.sdd_from;
         let t = nb;
         let s = if split.is_some() { nb + 1 } else { t };
@@ -348,7 +437,7 @@ impl SosProgram {
                 }
             };
             q.push((vec![0; self.vars], vec![(margin, -1.0)]));
-            p.identity(self.vars, q, &piece.inequalities, &piece.equalities);
+            p.identity(self.vars, q, &self.inequalities(piece), &piece.equalities);
         }
         for i in 0..nb {
             p.nonnegative(vec![(i, -1.0)], 1.0);
@@ -372,6 +461,7 @@ impl SosProgram {
         let (t, one) = (nl, nl + 1);
         let mut p = Builder::new(nl + 2);
         p.extra = self.extra;
+        p.least_degree = self.least_degree;
         p.sdd_from = self.sdd_from;
         let b_poly = self.scaled_barrier(b);
         let mut minus_l: BTreeMap<Vec<u32>, f64> = BTreeMap::new();
@@ -393,7 +483,7 @@ impl SosProgram {
                 );
             }
             q.push((vec![0; self.vars], vec![(t, -1.0)]));
-            p.identity(self.vars, q, &piece.inequalities, &piece.equalities);
+            p.identity(self.vars, q, &self.inequalities(piece), &piece.equalities);
         }
         for k in 0..nl {
             p.nonnegative(vec![(k, -1.0)], MULTIPLIER_BOUND);
@@ -420,14 +510,9 @@ impl SosProgram {
     /// raised by the relaxation order). For a linear field at the least
     /// order it is 0, the constant rate.
     pub fn multiplier_degree(&self) -> u32 {
-        let b = self
-            .basis
-            .iter()
-            .map(|e| e.iter().sum::<u32>())
-            .max()
-            .unwrap_or(0);
-        let top = self.lie.iter().map(|l| degree(l)).max().unwrap_or(0).max(b);
-        (top + top % 2 + self.extra).saturating_sub(b)
+        let b = self.b_degree();
+        let top = self.lie.iter().map(|p| degree(p)).max().unwrap_or(0).max(b);
+        ((top + top % 2).max(self.least_degree) + self.extra).saturating_sub(b)
     }
 
     /// Whether the program has a flow identity (one with a multiplier of
@@ -790,9 +875,57 @@ fn piece_of(
     };
     Ok(Some(Piece {
         target,
+        products: interval_products(&inequalities),
         inequalities,
         equalities,
     }))
+}
+
+/// For each variable that the constraints `g >= 0` bound on both sides by
+/// affine rows in it alone (`y_i >= l`, `y_i <= u`: a box's sides), their
+/// product `(y_i - l)(u - y_i) >= 0`, a constraint the set already
+/// satisfies. With it the multipliers reach degree 2 on each interval
+/// without raising the identity's degree: otherwise a linear side's
+/// multiplier under a quadratic `B` is a constant, and no convex `B` was proved
+/// negative on a box X0 (the `-y_i^2` a concave `-B` needs has no other
+/// source); the cross terms `y_1^3 y_2` of a cubic field's flow identity
+/// likewise need a quadratic multiplier of a quadratic constraint.
+fn interval_products(inequalities: &[Poly]) -> Vec<Poly> {
+    // The first lower and upper side of each variable, as the rows.
+    let mut sides: BTreeMap<usize, (Option<&Poly>, Option<&Poly>)> = BTreeMap::new();
+    for g in inequalities {
+        let linear: Vec<(usize, f64)> = g
+            .iter()
+            .filter(|(e, _)| e.iter().sum::<u32>() == 1)
+            .map(|(e, c)| (e.iter().position(|&k| k == 1).unwrap_or(0), *c))
+            .collect();
+        let affine = g.iter().all(|(e, _)| e.iter().sum::<u32>() <= 1);
+        let [(i, a)] = linear[..] else { continue };
+        if !affine || a == 0.0 {
+            continue;
+        }
+        let entry = sides.entry(i).or_default();
+        if a > 0.0 {
+            entry.0.get_or_insert(g);
+        } else {
+            entry.1.get_or_insert(g);
+        }
+    }
+    sides
+        .into_values()
+        .filter_map(|(lower, upper)| Some(product(lower?, upper?)))
+        .collect()
+}
+
+/// The product of two polynomials.
+fn product(p: &Poly, q: &Poly) -> Poly {
+    let mut acc: BTreeMap<Vec<u32>, f64> = BTreeMap::new();
+    for (e, c) in p {
+        for (f, d) in q {
+            *acc.entry(monomial_product(e, f)).or_default() += c * d;
+        }
+    }
+    acc.into_iter().filter(|(_, c)| *c != 0.0).collect()
 }
 
 fn negate(p: &[(Vec<u32>, Lin)]) -> Vec<(Vec<u32>, Lin)> {
@@ -929,6 +1062,22 @@ problems:
             &crate::verify::Options::default(),
         );
         assert_eq!(report.verdict, crate::verify::Verdict::Valid);
+    }
+
+    /// A box's two sides in each variable give their product; a side
+    /// without its opposite, and a row in two variables, give none.
+    #[test]
+    fn interval_products_pair_each_variables_two_sides() {
+        // y0 + 1 >= 0, 1 - y0 >= 0, y1 - 0.5 >= 0, y0 + y1 >= 0.
+        let rows: Vec<Poly> = vec![
+            vec![(vec![0, 0], 1.0), (vec![1, 0], 1.0)],
+            vec![(vec![0, 0], 1.0), (vec![1, 0], -1.0)],
+            vec![(vec![0, 0], -0.5), (vec![0, 1], 1.0)],
+            vec![(vec![1, 0], 1.0), (vec![0, 1], 1.0)],
+        ];
+        let products = interval_products(&rows);
+        // (y0 + 1)(1 - y0) = 1 - y0^2.
+        assert_eq!(products, vec![vec![(vec![0, 0], 1.0), (vec![2, 0], -1.0)]]);
     }
 
     #[test]

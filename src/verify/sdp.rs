@@ -198,6 +198,9 @@ pub struct Builder {
     pub blocks: Vec<Block>,
     /// Degree added to each identity above the least its terms need.
     pub extra: u32,
+    /// The least degree of every identity before [`Builder::extra`] (even):
+    /// one whose terms need less is raised to it (0, the default: none).
+    pub least_degree: u32,
     /// A column added to every Gram matrix's diagonal and every constant
     /// multiplier: each multiplier is then `P + s I` with `P` PSD, and a
     /// positive `s` keeps them all strictly definite (what an exact check
@@ -221,6 +224,7 @@ impl Builder {
             nonneg: Vec::new(),
             blocks: Vec::new(),
             extra: 0,
+            least_degree: 0,
             shift: None,
             sdd_from: usize::MAX,
         }
@@ -316,7 +320,8 @@ impl Builder {
 
     /// Rows of `q = s_0 + Σ σ_k g_k + Σ λ_j e_j` with new SOS `s_0`, `σ_k`
     /// and free `λ_j` of degrees that keep every product within `q`'s
-    /// (even) degree, raised by [`Builder::extra`].
+    /// (even) degree, at least [`Builder::least_degree`], raised by
+    /// [`Builder::extra`].
     pub fn identity(&mut self, n: usize, q: LinPoly, ineq: &[Poly], eq: &[Poly]) -> Identity {
         let q_degree = q
             .iter()
@@ -325,7 +330,7 @@ impl Builder {
             .max()
             .unwrap_or(0);
         let top = q_degree.max(ineq.iter().chain(eq).map(|g| degree(g)).max().unwrap_or(0));
-        let top = top + top % 2 + self.extra;
+        let top = (top + top % 2).max(self.least_degree) + self.extra;
         let mut rows: BTreeMap<Vec<u32>, Lin> = BTreeMap::new();
         for (e, lin) in q {
             rows.entry(e).or_default().extend(lin);
