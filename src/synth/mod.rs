@@ -1336,44 +1336,37 @@ fn search_from(
         return Ok(search.finish(progress));
     }
     let regions = regions_to_try(spec, problem, options, &search.sim.region, &closed);
-    // Closed mode's widened boxes keep a share of the time: a failing SOS
-    // program on a tight octagon (a third of a second a solve in six
-    // states) would otherwise take the whole budget from the boxes, where
-    // invariants fit. The leading boxes (from four states on) have their
-    // shares first; the bloat values share the rest as before; each
-    // trailing box then has an even share of the time left.
-    let leading = regions
-        .iter()
-        .take_while(|(b, _)| matches!(b, Bloat::Widened(_)))
-        .count();
-    let trailing = leading + options.bloats.len();
-    let widened = regions.len() > trailing;
     let end = start + options.timeout;
+    let kinds: Vec<Bloat> = regions.iter().map(|(b, _)| *b).collect();
+    let slots = time_slots(&kinds, options.bloats.len());
+    let boxes_trail = slots.contains(&Slot::Trailing);
     let count = regions.len();
     for (k, (bloat, region)) in regions.into_iter().enumerate() {
         let now = Instant::now();
         let left = end.saturating_duration_since(now);
-        if k < leading {
-            let share = left.mul_f64(LEADING_BOX_SHARES[k]);
-            search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
-        } else if widened && k == leading {
-            let until = end - left.mul_f64(WIDENED_SHARE);
-            search.until(
-                until,
-                until.saturating_duration_since(now),
-                SOS_SHARE,
-                &mut progress,
-            );
-        } else if leading > 0 && k == leading {
-            // Every region after the leading boxes: the time left, as a
-            // search without trailing boxes has it.
-            search.until(end, left, SOS_SHARE, &mut progress);
-        } else if widened && k >= trailing {
-            let share = left / (count - k) as u32;
-            search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
+        match slots[k] {
+            Slot::Leading(fraction) => {
+                let share = left.mul_f64(fraction);
+                search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
+            }
+            Slot::Bloats => {
+                let until = end - left.mul_f64(WIDENED_SHARE);
+                search.until(
+                    until,
+                    until.saturating_duration_since(now),
+                    SOS_SHARE,
+                    &mut progress,
+                );
+            }
+            Slot::Rest => search.until(end, left, SOS_SHARE, &mut progress),
+            Slot::Trailing => {
+                let share = left / (count - k) as u32;
+                search.until(now + share, share, WIDENED_SOS_SHARE, &mut progress);
+            }
+            Slot::Same => {}
         }
         if search.lp.exhausted() {
-            if widened && Instant::now() < end {
+            if boxes_trail && Instant::now() < end {
                 continue;
             }
             break;
@@ -1384,6 +1377,58 @@ fn search_from(
         }
     }
     Ok(search.finish(progress))
+}
+
+/// How [`search_from`] times a region (see [`time_slots`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Slot {
+    /// A leading box: this fraction of the time left.
+    Leading(f64),
+    /// The first bloat value where boxes trail: the bloat values share
+    /// the time left but the trailing boxes' [`WIDENED_SHARE`].
+    Bloats,
+    /// The first region after the leading boxes where none trail: the
+    /// time left.
+    Rest,
+    /// A trailing box: an even share of the time left.
+    Trailing,
+    /// The time the region before it had.
+    Same,
+}
+
+/// The time slot of each region of `regions` (the bloats that made them,
+/// in order), `bloat_values` of them from the bloat values. Closed mode's
+/// widened boxes keep a share of the time: a failing SOS program on a
+/// tight octagon (a third of a second a solve in six states) would
+/// otherwise take the whole budget from the boxes, where invariants fit.
+/// The leading boxes (from four states on) have their shares first
+/// ([`LEADING_BOX_SHARES`]); the bloat values share the rest as before;
+/// each trailing box then has an even share of the time left. At most
+/// [`LEADING_BOXES`] lead: a caller's empty list of bloat values leaves
+/// only boxes, and the last of them trails.
+fn time_slots(regions: &[Bloat], bloat_values: usize) -> Vec<Slot> {
+    let leading = regions
+        .iter()
+        .take_while(|b| matches!(b, Bloat::Widened(_)))
+        .count()
+        .min(LEADING_BOXES);
+    let trailing = leading + bloat_values;
+    let trails = regions.len() > trailing;
+    (0..regions.len())
+        .map(|k| {
+            if k < leading {
+                Slot::Leading(LEADING_BOX_SHARES[k])
+            } else if k == leading && trails && bloat_values > 0 {
+                Slot::Bloats
+            } else if k == leading && leading > 0 {
+                Slot::Rest
+            } else if trails && k >= trailing {
+                Slot::Trailing
+            } else {
+                Slot::Same
+            }
+        })
+        .collect()
 }
 
 /// The learner's scaling box: the time axis over `[0, T]`, each state over
@@ -2702,6 +2747,27 @@ mod tests {
             let expected = [&boxes[..2], &octagons[..], &boxes[2..]].concat();
             assert_eq!(order, expected, "{n} states");
         }
+    }
+
+    /// The time slots of the regions closed mode tries: in two states the
+    /// bloat values then the boxes; from four on two leading boxes; a
+    /// caller's empty list of bloat values leaves at most two leading.
+    #[test]
+    fn time_slots_follow_the_regions_order() {
+        let (b, w) = (Bloat::Absolute(0.1), Bloat::Widened(0.5));
+        let [l0, l1] = LEADING_BOX_SHARES.map(Slot::Leading);
+        use Slot::{Bloats, Rest, Same, Trailing};
+        assert_eq!(
+            time_slots(&[b, b, b, b, w, w, w], 4),
+            [Bloats, Same, Same, Same, Trailing, Trailing, Trailing]
+        );
+        assert_eq!(
+            time_slots(&[w, w, b, b, b, b, w], 4),
+            [l0, l1, Bloats, Same, Same, Same, Trailing]
+        );
+        assert_eq!(time_slots(&[w, w, b, b], 2), [l0, l1, Rest, Same]);
+        assert_eq!(time_slots(&[w, w, w], 0), [l0, l1, Rest]);
+        assert_eq!(time_slots(&[b, b], 2), [Same, Same]);
     }
 
     /// max x subject to x <= 1 (and x >= `lo`), x in [-2, 2].
