@@ -340,8 +340,7 @@ impl SosProgram {
     /// Each identity's least degree (even): that of `∇B·f` or `B` and of
     /// its set constraints.
     fn least_degrees(&self) -> impl Iterator<Item = u32> + '_ {
-        let b = self.b_degree();
-        let l = self.lie.iter().map(|p| degree(p)).max().unwrap_or(0).max(b);
+        let (b, l) = (self.b_degree(), self.lie_degree());
         self.pieces.iter().map(move |piece| {
             let q = match piece.target {
                 Target::NegB | Target::PosB => b,
@@ -351,6 +350,12 @@ impl SosProgram {
             let top = sets.map(|g| degree(g)).max().unwrap_or(0).max(q);
             top + top % 2
         })
+    }
+
+    /// The degree of `∇B·f`, at least `B`'s: a flow identity's terms.
+    fn lie_degree(&self) -> u32 {
+        let lie = self.lie.iter().map(|p| degree(p)).max().unwrap_or(0);
+        lie.max(self.b_degree())
     }
 
     /// The template's degree.
@@ -510,9 +515,8 @@ impl SosProgram {
     /// raised by the relaxation order). For a linear field at the least
     /// order it is 0, the constant rate.
     pub fn multiplier_degree(&self) -> u32 {
-        let b = self.b_degree();
-        let top = self.lie.iter().map(|p| degree(p)).max().unwrap_or(0).max(b);
-        ((top + top % 2).max(self.least_degree) + self.extra).saturating_sub(b)
+        let top = self.lie_degree();
+        ((top + top % 2).max(self.least_degree) + self.extra).saturating_sub(self.b_degree())
     }
 
     /// Whether the program has a flow identity (one with a multiplier of
