@@ -24,7 +24,7 @@ use crate::model::formula::{Atom, Rel};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
-use num_traits::Zero;
+use num_traits::{One, Zero};
 use std::collections::HashMap;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 use std::sync::Arc;
@@ -139,15 +139,50 @@ pub struct Budget {
 /// What [`BoxQuery`] derives from one atom `l REL r`, independent of the
 /// other atoms and of the box: `g = l - r` (expanded when it may be
 /// linear), whether it is continuous, its symbolic gradient and, for a
-/// linear `g`, its polynomial.
+/// linear `g`, its interval and normal forms.
 #[derive(Debug)]
 struct PreparedAtom {
     g: sx::Expr,
     continuous: bool,
     gradient: Vec<sx::Expr>,
-    linear: Option<poly::Polynomial>,
-    /// `linear` as outward-rounded intervals, for contraction.
+    /// The linear `g` as outward-rounded intervals, for contraction.
     linear_atom: Option<LinearAtom>,
+    /// The linear `g` normalised, for [`linear_infeasible`].
+    normal: Option<NormalForm>,
+}
+
+/// A linear `g = first · (form - value)`, `form`'s first coefficient 1:
+/// atoms with equal forms bound the same quantity, so their relations can
+/// be compared exactly (normalised once per atom: the divisions are exact
+/// rational arithmetic).
+#[derive(Debug, PartialEq)]
+struct NormalForm {
+    form: Vec<(Vec<u32>, Rational)>,
+    value: Rational,
+    /// Whether `first < 0`: dividing by it flips the relation.
+    flipped: bool,
+}
+
+/// `p` normalised (see [`NormalForm`]); `None` for a constant.
+fn normal_form(p: &poly::Polynomial, n: usize) -> Option<NormalForm> {
+    let zero_exp = vec![0u32; n];
+    let constant = p.get(&zero_exp).cloned().unwrap_or_else(Rational::zero);
+    let terms: Vec<(&Vec<u32>, &Rational)> = p.iter().filter(|(e, _)| **e != zero_exp).collect();
+    let first = terms.first()?.1.clone();
+    let form = terms
+        .iter()
+        .enumerate()
+        .map(|(k, (e, c))| {
+            // `first / first` is 1: no division for it.
+            let q = if k == 0 { Rational::one() } else { *c / &first };
+            ((*e).clone(), q)
+        })
+        .collect();
+    Some(NormalForm {
+        form,
+        value: -(constant / &first),
+        flipped: first < Rational::zero(),
+    })
 }
 
 fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
@@ -155,7 +190,12 @@ fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
     // Linear atoms (the sets' rows, most atoms of a query) are read
     // directly as `c·x + d`: the general path expands and differentiates
     // with exact rationals, many times slower.
-    if let (Some(a), Some(b)) = (linear_form(l, vars), linear_form(r, vars)) {
+    // `maybe_linear` first: on a nonlinear side (a certificate's `B`)
+    // `linear_form` would do exact arithmetic before it gives up.
+    if maybe_linear(l)
+        && maybe_linear(r)
+        && let (Some(a), Some(b)) = (linear_form(l, vars), linear_form(r, vars))
+    {
         let (coefficients, constant) = (
             a.0.iter().zip(&b.0).map(|(p, q)| p - q).collect::<Vec<_>>(),
             a.1 - b.1,
@@ -182,12 +222,13 @@ fn prepare(atom: &Atom, vars: &[String]) -> PreparedAtom {
         None
     };
     let linear_atom = linear.as_ref().map(|p| linear_atom(p, *rel));
+    let normal = linear.as_ref().and_then(|p| normal_form(p, vars.len()));
     PreparedAtom {
         g,
         continuous,
         gradient,
-        linear,
         linear_atom,
+        normal,
     }
 }
 
@@ -216,7 +257,7 @@ fn prepare_linear(c: &[Rational], d: &Rational, rel: Rel, vars: &[String]) -> Pr
         continuous: true,
         gradient: c.iter().cloned().map(sx::constant).collect(),
         linear_atom: Some(linear_atom(&p, rel)),
-        linear: Some(p),
+        normal: normal_form(&p, n),
     }
 }
 
@@ -361,8 +402,6 @@ impl BoxQuery {
         let prepared: Vec<Arc<PreparedAtom>> = atoms.iter().map(|a| cache.get(a, vars)).collect();
         let rels = atoms.iter().map(|a| a.1).collect();
         let continuous = prepared.iter().map(|p| p.continuous).collect();
-        let polys: Vec<Option<poly::Polynomial>> =
-            prepared.iter().map(|p| p.linear.clone()).collect();
         let linear: Vec<LinearAtom> = prepared
             .iter()
             .zip(atoms)
@@ -395,7 +434,7 @@ impl BoxQuery {
             .flat_map(|p| p.gradient.iter().cloned())
             .collect();
         let gradients = Tape::new(&grads, vars)?;
-        let infeasible = linear_infeasible(&polys, atoms, vars.len());
+        let infeasible = linear_infeasible(&prepared, atoms);
         Ok(BoxQuery {
             vars: vars.to_vec(),
             rels,
@@ -749,32 +788,23 @@ fn maybe_linear(e: &sx::Expr) -> bool {
     }
 }
 
-fn linear_infeasible(polys: &[Option<poly::Polynomial>], atoms: &[Atom], n: usize) -> bool {
+/// Whether the linear atoms bound one linear form from both sides so that
+/// no value is left: decided exactly on their normal forms.
+fn linear_infeasible(prepared: &[Arc<PreparedAtom>], atoms: &[Atom]) -> bool {
     use std::collections::BTreeMap;
     type Bound = Option<(Rational, bool)>; // value, strict
-    type Form = Vec<(Vec<u32>, Rational)>; // normalised linear form
-    let mut ranges: BTreeMap<Form, (Bound, Bound)> = BTreeMap::new();
-    for (p, (_, rel, _)) in polys.iter().zip(atoms) {
-        let Some(p) = p.clone() else {
+    type Form<'a> = &'a [(Vec<u32>, Rational)];
+    let mut ranges: BTreeMap<Form<'_>, (Bound, Bound)> = BTreeMap::new();
+    for (p, (_, rel, _)) in prepared.iter().zip(atoms) {
+        let Some(NormalForm {
+            form,
+            value,
+            flipped,
+        }) = &p.normal
+        else {
             continue;
         };
-        let zero_exp = vec![0u32; n];
-        let constant = p
-            .get(&zero_exp)
-            .cloned()
-            .unwrap_or_else(|| Rational::from_integer(0.into()));
-        let terms: Vec<(Vec<u32>, Rational)> =
-            p.into_iter().filter(|(e, _)| *e != zero_exp).collect();
-        let Some(first) = terms.first().map(|t| t.1.clone()) else {
-            continue;
-        };
-        // g = first * (form + constant / first); dividing by a negative
-        // coefficient flips the relation.
-        let form: Vec<(Vec<u32>, Rational)> =
-            terms.into_iter().map(|(e, c)| (e, c / &first)).collect();
-        let value = -(constant / &first);
-        let flipped = first < Rational::from_integer(0.into());
-        let rel = if flipped {
+        let rel = if *flipped {
             match rel {
                 Rel::Le => Rel::Ge,
                 Rel::Lt => Rel::Gt,
@@ -785,7 +815,7 @@ fn linear_infeasible(polys: &[Option<poly::Polynomial>], atoms: &[Atom], n: usiz
         } else {
             *rel
         };
-        let entry = ranges.entry(form).or_insert((None, None));
+        let entry = ranges.entry(form.as_slice()).or_insert((None, None));
         let tighten_hi = |b: &mut Bound, v: &Rational, strict: bool| {
             if b.as_ref()
                 .is_none_or(|(w, s)| v < w || (v == w && strict && !s))
@@ -802,13 +832,13 @@ fn linear_infeasible(polys: &[Option<poly::Polynomial>], atoms: &[Atom], n: usiz
         };
         // form REL value
         match rel {
-            Rel::Le => tighten_hi(&mut entry.1, &value, false),
-            Rel::Lt => tighten_hi(&mut entry.1, &value, true),
-            Rel::Ge => tighten_lo(&mut entry.0, &value, false),
-            Rel::Gt => tighten_lo(&mut entry.0, &value, true),
+            Rel::Le => tighten_hi(&mut entry.1, value, false),
+            Rel::Lt => tighten_hi(&mut entry.1, value, true),
+            Rel::Ge => tighten_lo(&mut entry.0, value, false),
+            Rel::Gt => tighten_lo(&mut entry.0, value, true),
             Rel::Eq => {
-                tighten_hi(&mut entry.1, &value, false);
-                tighten_lo(&mut entry.0, &value, false);
+                tighten_hi(&mut entry.1, value, false);
+                tighten_lo(&mut entry.0, value, false);
             }
             Rel::Ne => {}
         }
@@ -949,7 +979,8 @@ mod tests {
             let p = prepare(atom, &vars());
             let expected =
                 poly::to_polynomial(&sx::sub(atom.0.clone(), atom.2.clone()), &names).unwrap();
-            assert_eq!(p.linear.as_ref(), Some(&expected));
+            assert_eq!(p.normal, normal_form(&expected, names.len()));
+            assert!(p.linear_atom.is_some());
             assert_eq!(poly::to_polynomial(&p.g, &names).as_ref(), Some(&expected));
             for (g, v) in p.gradient.iter().zip(names) {
                 assert_eq!(*g, sx::expand(&sx::diff(&p.g, v)));
