@@ -148,6 +148,33 @@ fn unknown_variables_and_coefficients_are_compile_errors() {
     assert!(Jit::compile(&fs).unwrap_err().0.contains("coefficient"));
 }
 
+#[test]
+fn dropping_a_function_frees_its_code_and_leaves_the_others_running() {
+    use reachbc::symbolic::expr as sx;
+    // Functions `k x + y`, compiled in turn; every other one is dropped at
+    // once (its code freed) while the rest stay alive and are called last.
+    let spec = |k: i64| FunctionSpec {
+        outputs: vec![sx::add([sx::mul([sx::int(k), sx::var("x")]), sx::var("y")])],
+        x: vec!["x".into()],
+        p: vec!["y".into()],
+    };
+    let mut kept = Vec::new();
+    for k in 0..64 {
+        let jit = Jit::compile(&spec(k)).unwrap();
+        let mut out = [0.0];
+        jit.eval(&[2.0], &[1.0], &mut out);
+        assert_eq!(out[0], (2 * k + 1) as f64);
+        if k % 2 == 0 {
+            kept.push((k, jit));
+        }
+    }
+    for (k, jit) in &kept {
+        let mut out = [0.0];
+        jit.eval(&[3.0], &[0.5], &mut out);
+        assert_eq!(out[0], 3.0 * *k as f64 + 0.5);
+    }
+}
+
 fn linear_field(spec_name: &str) -> (CompiledField, Matrix2<f64>) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let (spec, _) = reachbc::load_spec(&root.join(format!("spec/{spec_name}.yaml")))

@@ -49,9 +49,11 @@ type RawFn = unsafe extern "C" fn(*const f64, *const f64, *mut f64);
 type BatchFn = unsafe extern "C" fn(*const f64, *const f64, *mut f64, u64, u64);
 
 /// A JIT-compiled [`VectorFunction`]. The machine code lives as long as
-/// this value.
+/// this value: dropping it frees the code (cranelift-jit otherwise keeps
+/// every module's memory for the rest of the process, and an online
+/// planner compiles its fields anew for each layout).
 pub struct Jit {
-    _module: JITModule,
+    module: std::mem::ManuallyDrop<JITModule>,
     code: RawFn,
     batch: BatchFn,
     x_len: usize,
@@ -165,13 +167,22 @@ impl Jit {
             std::mem::transmute::<*const u8, BatchFn>(module.get_finalized_function(batch))
         };
         Ok(Jit {
-            _module: module,
+            module: std::mem::ManuallyDrop::new(module),
             code,
             batch,
             x_len: spec.x.len(),
             p_len: spec.p.len(),
             out_len: spec.outputs.len(),
         })
+    }
+}
+
+impl Drop for Jit {
+    fn drop(&mut self) {
+        // SAFETY: the module's code is reachable only through `code` and
+        // `batch`, which are private to this value and go with it; a call
+        // through them borrows `self`, so none runs while it is dropped.
+        unsafe { std::mem::ManuallyDrop::take(&mut self.module).free_memory() }
     }
 }
 
