@@ -1092,6 +1092,24 @@ const LEADING_BOXES: usize = 2;
 /// half of what is left.
 const LEADING_BOX_SHARES: [f64; LEADING_BOXES] = [0.7, 0.5];
 
+/// Which of the SOS learner's relaxation orders a pass over a region
+/// tries (see [`SOS_ORDERS`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum OrderPass {
+    /// Every order, and the LP learner too.
+    Every,
+    /// The orders below the largest, and the LP learner.
+    Cheaper,
+    /// The largest order alone, and no LP: the region's second pass.
+    Largest,
+}
+
+/// The leading boxes' passes when the SOS learner runs: the cheaper
+/// orders on each box, then the largest on each, with each pass's share
+/// of the time left. The largest order's solve on the first box (5.5 s in
+/// 6 states) otherwise runs before the second box is tried at all.
+const ORDER_MAJOR_SHARES: [f64; 2 * LEADING_BOXES] = [0.35, 0.35, 0.7, 0.5];
+
 /// The share of a region's time that the check of an SOS candidate may
 /// run past the region's end (see [`Cegis::check_sos`]).
 #[cfg(feature = "sos")]
@@ -1324,6 +1342,7 @@ fn search_from(
         within: options
             .on_declared_set
             .then(|| membership(spec, problem.region())),
+        pass: Cell::new(OrderPass::Every),
     };
     progress.failure_note = closed.evidence.note.clone();
     if let Some(why) = closed.evidence.leaves.clone() {
@@ -1335,13 +1354,23 @@ fn search_from(
         progress.last_failure = why;
         return Ok(search.finish(progress));
     }
-    let regions = regions_to_try(spec, problem, options, &search.sim.region, &closed);
+    let regions = order_passes(
+        regions_to_try(spec, problem, options, &search.sim.region, &closed),
+        spec.states.len() >= LEADING_BOX_STATES && sos_learns(options.learner),
+    );
     let end = start + options.timeout;
-    let kinds: Vec<Bloat> = regions.iter().map(|(b, _)| *b).collect();
-    let slots = time_slots(&kinds, options.bloats.len());
+    let kinds: Vec<Bloat> = regions.iter().map(|(b, _, _)| *b).collect();
+    let order_major = regions.iter().any(|r| r.2 == OrderPass::Largest);
+    let shares: &[f64] = if order_major {
+        &ORDER_MAJOR_SHARES
+    } else {
+        &LEADING_BOX_SHARES
+    };
+    let slots = time_slots(&kinds, options.bloats.len(), shares);
     let boxes_trail = slots.contains(&Slot::Trailing);
     let count = regions.len();
-    for (k, (bloat, region)) in regions.into_iter().enumerate() {
+    for (k, (bloat, region, pass)) in regions.into_iter().enumerate() {
+        search.pass.set(pass);
         let now = Instant::now();
         let left = end.saturating_duration_since(now);
         match slots[k] {
@@ -1379,6 +1408,48 @@ fn search_from(
     Ok(search.finish(progress))
 }
 
+/// Whether the SOS learner runs under `learner`.
+fn sos_learns(learner: Learner) -> bool {
+    cfg!(feature = "sos") && learner != Learner::Lp
+}
+
+/// The passes over `regions`: each region once with every order, except
+/// that with `order_major` the leading widened boxes (at most
+/// [`LEADING_BOXES`]) are passed twice, the cheaper orders on each before
+/// the largest on each (see [`ORDER_MAJOR_SHARES`]).
+fn order_passes(
+    regions: Vec<(Bloat, WorkingRegion)>,
+    order_major: bool,
+) -> Vec<(Bloat, WorkingRegion, OrderPass)> {
+    let leading = regions
+        .iter()
+        .take_while(|(b, _)| matches!(b, Bloat::Widened(_)))
+        .count()
+        .min(LEADING_BOXES);
+    if !order_major || leading == 0 {
+        return regions
+            .into_iter()
+            .map(|(b, r)| (b, r, OrderPass::Every))
+            .collect();
+    }
+    let first = regions[..leading]
+        .iter()
+        .map(|(b, r)| (*b, r.clone(), OrderPass::Cheaper));
+    let second = regions[..leading]
+        .iter()
+        .map(|(b, r)| (*b, r.clone(), OrderPass::Largest));
+    let pairs: Vec<_> = first.chain(second).collect();
+    pairs
+        .into_iter()
+        .chain(
+            regions
+                .into_iter()
+                .skip(leading)
+                .map(|(b, r)| (b, r, OrderPass::Every)),
+        )
+        .collect()
+}
+
 /// How [`search_from`] times a region (see [`time_slots`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Slot {
@@ -1406,18 +1477,18 @@ enum Slot {
 /// each trailing box then has an even share of the time left. At most
 /// [`LEADING_BOXES`] lead: a caller's empty list of bloat values leaves
 /// only boxes, and the last of them trails.
-fn time_slots(regions: &[Bloat], bloat_values: usize) -> Vec<Slot> {
+fn time_slots(regions: &[Bloat], bloat_values: usize, leading_shares: &[f64]) -> Vec<Slot> {
     let leading = regions
         .iter()
         .take_while(|b| matches!(b, Bloat::Widened(_)))
         .count()
-        .min(LEADING_BOXES);
+        .min(leading_shares.len());
     let trailing = leading + bloat_values;
     let trails = regions.len() > trailing;
     (0..regions.len())
         .map(|k| {
             if k < leading {
-                Slot::Leading(LEADING_BOX_SHARES[k])
+                Slot::Leading(leading_shares[k])
             } else if k == leading && trails && bloat_values > 0 {
                 Slot::Bloats
             } else if k == leading && leading > 0 {
@@ -1634,6 +1705,8 @@ struct Cegis<'a> {
     /// With [`SynthOptions::on_declared_set`]: the problem's working
     /// region set, which samples must lie in.
     within: Option<crate::model::formula::Formula>,
+    /// Which orders the current region's pass tries.
+    pass: Cell<OrderPass>,
 }
 
 /// What one CEGIS search changes as it goes.
@@ -1899,7 +1972,8 @@ impl Cegis<'_> {
             if let ControlFlow::Break(found) = self.by_sos(&target, &zero_set, last, progress) {
                 return found;
             }
-            if self.options.learner == Learner::Sos {
+            // A second pass (the largest order) leaves the LP to the first.
+            if self.options.learner == Learner::Sos || self.pass.get() == OrderPass::Largest {
                 return None;
             }
         }
@@ -2016,7 +2090,13 @@ impl Cegis<'_> {
         let mut deadline = budget.psd;
         // The constant rate whose margin came closest: its margin, rate.
         let mut closest: Option<(f64, f64)> = None;
-        for order in SOS_ORDERS {
+        let largest = |o: &Order| matches!(o, Order::Raised(SOS_RAISED_LAST));
+        let orders = SOS_ORDERS.iter().filter(|o| match self.pass.get() {
+            OrderPass::Every => true,
+            OrderPass::Cheaper => !largest(o),
+            OrderPass::Largest => largest(o),
+        });
+        for &order in orders {
             let Some(p) = program.take() else { break };
             let (mut p, name) = match order {
                 Order::Raised(extra) => (p.with_order(extra), format!("+{extra}")),
@@ -2684,6 +2764,11 @@ mod tests {
     /// The regions closed mode tries on `spec`'s first problem, hull `X0`
     /// (a box), by the bloat that made each.
     fn closed_regions(source: &str) -> Vec<Bloat> {
+        regions_of(source).into_iter().map(|(b, _)| b).collect()
+    }
+
+    /// The regions closed mode tries on `source`'s first problem.
+    fn regions_of(source: &str) -> Vec<(Bloat, WorkingRegion)> {
         let spec = crate::front::parse_spec(source, "test.yaml").unwrap();
         let problem = &spec.problems[0];
         let hull = WorkingRegion::from_shape(&spec.sets[problem.initial].shape, spec.states.len())
@@ -2699,9 +2784,6 @@ mod tests {
             ..ClosedHull::default()
         };
         regions_to_try(&spec, problem, &options, &hull, &closed)
-            .into_iter()
-            .map(|(b, _)| b)
-            .collect()
     }
 
     /// A closed problem in `n` states on `[-4, 4]^n`, X0 `[0.5, 1]^n`.
@@ -2749,6 +2831,52 @@ mod tests {
         }
     }
 
+    /// With the SOS learner the leading boxes are passed twice, the cheaper
+    /// orders on both before the largest on both; every other region once
+    /// with every order. Without it (or with no leading boxes) each region
+    /// is passed once.
+    #[test]
+    fn leading_boxes_pass_the_cheaper_orders_before_the_largest() {
+        let regions = |n: usize| regions_of(&closed_in(n));
+        let kinds = |passes: Vec<(Bloat, WorkingRegion, OrderPass)>| {
+            passes
+                .into_iter()
+                .map(|(b, _, p)| (b, p))
+                .collect::<Vec<_>>()
+        };
+        let [w0, w1, w2] = CLOSED_WIDENINGS.map(Bloat::Widened);
+        let octagons = [0.05, 0.1, 0.2, 0.4].map(|b| (Bloat::Absolute(b), OrderPass::Every));
+        let four = regions(4);
+        let passed = order_passes(four.clone(), true);
+        assert_eq!(passed[0].1, four[0].1, "the same box twice");
+        assert_eq!(passed[2].1, four[0].1);
+        let expected = [
+            &[
+                (w0, OrderPass::Cheaper),
+                (w1, OrderPass::Cheaper),
+                (w0, OrderPass::Largest),
+                (w1, OrderPass::Largest),
+            ][..],
+            &octagons[..],
+            &[(w2, OrderPass::Every)][..],
+        ]
+        .concat();
+        assert_eq!(kinds(passed), expected);
+        let once = kinds(order_passes(four.clone(), false));
+        assert_eq!(once.len(), four.len());
+        assert!(once.iter().all(|(_, p)| *p == OrderPass::Every));
+        // In two states no box leads: one pass each, SOS learner or not.
+        let two = kinds(order_passes(regions(2), true));
+        assert!(two.iter().all(|(_, p)| *p == OrderPass::Every));
+        assert_eq!(two.len(), octagons.len() + CLOSED_WIDENINGS.len());
+        // The four leading passes have their own shares of the time.
+        let bloats: Vec<Bloat> = expected.iter().map(|(b, _)| *b).collect();
+        let slots = time_slots(&bloats, octagons.len(), &ORDER_MAJOR_SHARES);
+        assert_eq!(slots[..4], ORDER_MAJOR_SHARES.map(Slot::Leading));
+        assert_eq!(slots[4], Slot::Bloats);
+        assert_eq!(slots[8], Slot::Trailing);
+    }
+
     /// The time slots of the regions closed mode tries: in two states the
     /// bloat values then the boxes; from four on two leading boxes; a
     /// caller's empty list of bloat values leaves at most two leading.
@@ -2758,16 +2886,22 @@ mod tests {
         let [l0, l1] = LEADING_BOX_SHARES.map(Slot::Leading);
         use Slot::{Bloats, Rest, Same, Trailing};
         assert_eq!(
-            time_slots(&[b, b, b, b, w, w, w], 4),
+            time_slots(&[b, b, b, b, w, w, w], 4, &LEADING_BOX_SHARES),
             [Bloats, Same, Same, Same, Trailing, Trailing, Trailing]
         );
         assert_eq!(
-            time_slots(&[w, w, b, b, b, b, w], 4),
+            time_slots(&[w, w, b, b, b, b, w], 4, &LEADING_BOX_SHARES),
             [l0, l1, Bloats, Same, Same, Same, Trailing]
         );
-        assert_eq!(time_slots(&[w, w, b, b], 2), [l0, l1, Rest, Same]);
-        assert_eq!(time_slots(&[w, w, w], 0), [l0, l1, Rest]);
-        assert_eq!(time_slots(&[b, b], 2), [Same, Same]);
+        assert_eq!(
+            time_slots(&[w, w, b, b], 2, &LEADING_BOX_SHARES),
+            [l0, l1, Rest, Same]
+        );
+        assert_eq!(
+            time_slots(&[w, w, w], 0, &LEADING_BOX_SHARES),
+            [l0, l1, Rest]
+        );
+        assert_eq!(time_slots(&[b, b], 2, &LEADING_BOX_SHARES), [Same, Same]);
     }
 
     /// max x subject to x <= 1 (and x >= `lo`), x in [-2, 2].
