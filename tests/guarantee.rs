@@ -318,6 +318,49 @@ fn reach_tries_closed_mode_while_less_than_all_time_is_proved() {
     assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
 }
 
+/// A problem declared closed whose trajectories leave every box (here they
+/// blow up soon after the horizon) has no invariant, but `reach` still
+/// proves a reach set on `[0, T]`: working-region mode on the octagon of a
+/// validated enclosure. With `--mode closed` given, closed mode alone.
+#[test]
+fn reach_falls_back_to_the_horizon_when_a_closed_problem_has_no_invariant() {
+    let dir = common::temp_dir("reach-closed-fallback");
+    let spec = dir.join("blow.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: blow\n  states: [x, y]\n  dynamics:\n    x: x^2\n    y: -y\n\
+         sets:\n  domain: {box: {x: [-5, 5], y: [-5, 5]}}\n\
+         \x20 init: {box: {x: [0.9, 1.1], y: [-0.1, 0.1]}}\n\
+         \x20 bad: {box: {x: [3, 5], y: [-5, 5]}}\n\
+         templates:\n  t: {degree: 2}\n\
+         problems:\n  escape: {domain: domain, initial: init, unsafe: bad, template: t, mode: closed, horizon: 0.4}\n",
+    )
+    .unwrap();
+    let s = spec.to_str().unwrap();
+    let out = dir.join("out");
+    let (code, v) = reachbc(&["reach", s, "--out", out.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts[0]["mode"], "closed", "{v}");
+    assert_eq!(attempts[0]["certified"], false, "{v}");
+    let why = attempts[0]["failure"].as_str().unwrap();
+    assert!(why.starts_with("no bounded invariant"), "{v}");
+    let last = attempts.last().unwrap();
+    assert_eq!(last["mode"], "working-region", "{v}");
+    assert_eq!(last["region"], "enclosed", "{v}");
+    assert_eq!(last["certified"], true, "{v}");
+    assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
+    assert_eq!(v["guarantee"]["proof"], "enclosure", "{v}");
+    // The horizon's certificate is proved again from the record.
+    let record = out.join("certificate.json");
+    let (code, w) = reachbc(&["verify", s, "--certificate-file", record.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{w}");
+
+    let (code, v) = reachbc(&["reach", s, "--mode", "closed"]);
+    assert_eq!(code, Some(5), "{v}");
+    assert_eq!(v["attempts"].as_array().unwrap().len(), 1, "{v}");
+}
+
 /// A simulated start inside the unsafe set rules out every certificate:
 /// `reach` says so and does not escalate the degree.
 #[test]

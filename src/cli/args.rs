@@ -93,7 +93,9 @@ pub enum Command {
     /// Synthesizes a certificate and prints the proved over-approximation
     /// {B <= 0} ∩ Xb and what it guarantees (for all time, on [0, T], or
     /// while in Xb), trying closed mode when the problem's mode proves
-    /// less than all time; `--plot` draws it, `--out DIR` writes the picture, the
+    /// less than all time (and for a closed problem without a certified
+    /// invariant, a reach set on [0, T] on a validated enclosure's
+    /// octagon); `--plot` draws it, `--out DIR` writes the picture, the
     /// report, the certificate and its SMT-LIB files. The other flags are
     /// `synth`'s.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).

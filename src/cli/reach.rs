@@ -205,10 +205,18 @@ struct Attempt {
 /// on the octagon of a validated enclosure of `[0, T]` (when the region is
 /// the simulated one), whose certificate holds on `[0, T]` with nothing
 /// assumed. A later result replaces the earlier only when it is certified.
-/// Every attempt is listed.
+/// Every attempt is listed. A problem declared closed goes the other way
+/// ([`closed_or_horizon`]).
 fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     let total = a.timeout.unwrap_or(TIMEOUT).mul_f64(PLANNED_SHARE);
     let start = std::time::Instant::now();
+    if a.mode.is_none() && !a.sound_horizon && a.region == SynthRegionArg::Simulated {
+        let spec = super::common::load(&a.target.spec)?;
+        let problem = super::common::pick_problem(&spec, a.target.problem.as_deref())?;
+        if problem.mode == reachbc::ir::Mode::Closed {
+            return closed_or_horizon(a, total);
+        }
+    }
     let (mut run, mut attempts) = escalate(a, total)?;
     // Whether `r` is certified with one of `kinds` as its guarantee.
     let proves = |r: &Run, kinds: &[&str]| {
@@ -271,6 +279,72 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
             Err(e) => attempts.push(Attempt {
                 mode: next.mode.map_or(run.mode, Into::into).as_str(),
                 region: region_name(next.region),
+                degree: attempts[0].degree,
+                certified: false,
+                guarantee: None,
+                seconds: 0.0,
+                failure: Some(e.to_string()),
+            }),
+        }
+    }
+    Ok((run, attempts))
+}
+
+/// The share of `reach`'s time that a problem declared closed gives closed
+/// mode before [`closed_or_horizon`] falls back: the bundled closed
+/// problems and every closed system measured that was certified at all
+/// took under a fifth of the default 10 s.
+const CLOSED_FIRST_SHARE: f64 = 0.9;
+
+/// [`strongest`] for a problem declared closed: closed mode (all time)
+/// first, with [`CLOSED_FIRST_SHARE`] of `total`. Where no invariant is
+/// certified (none exists, or none was found), a reach set that holds on
+/// `[0, T]` is still worth having, so working-region mode follows on the
+/// octagon of a validated enclosure (`horizon`, nothing assumed), then on
+/// the simulated hull (`until-exit`), until one is certified. A simulation
+/// that enters the unsafe set rules them all out, and ends the search;
+/// one that leaves every box rules out closed mode only.
+fn closed_or_horizon(
+    a: &SynthArgs,
+    total: std::time::Duration,
+) -> Result<(Run, Vec<Attempt>), CliError> {
+    let start = std::time::Instant::now();
+    let (mut run, mut attempts) = escalate(a, total.mul_f64(CLOSED_FIRST_SHARE))?;
+    // Trajectories that leave every box rule out closed mode only.
+    if run.result.certified || (run.result.simulation_rules_out && !run.result.trajectories_leave) {
+        return Ok((run, attempts));
+    }
+    let fallbacks = [SynthRegionArg::Enclosed, SynthRegionArg::Simulated];
+    for (k, region) in fallbacks.into_iter().enumerate() {
+        // Two thirds of the time left for the enclosed region (its degrees
+        // escalate within it), the rest for the simulated hull.
+        let left = total.saturating_sub(start.elapsed());
+        let left = if k + 1 == fallbacks.len() {
+            left
+        } else {
+            left.mul_f64(2.0 / 3.0)
+        };
+        if left.is_zero() {
+            break;
+        }
+        let next = SynthArgs {
+            mode: Some(super::args::ModeArg::WorkingRegion),
+            region,
+            ..a.clone()
+        };
+        match escalate(&next, left) {
+            Ok((r, more)) => {
+                attempts.extend(more);
+                if r.result.certified {
+                    run = r;
+                    break;
+                }
+            }
+            // The enclosure may not apply (a flow it loses): one more
+            // failed attempt, and the simulated hull next.
+            Err(e) => attempts.push(Attempt {
+                mode: "working-region",
+                region: region_name(region),
                 degree: attempts[0].degree,
                 certified: false,
                 guarantee: None,

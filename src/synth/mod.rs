@@ -230,6 +230,10 @@ pub struct Synthesis {
     /// a simulated trajectory enters the unsafe set, or, in closed mode,
     /// leaves every bounded box tried. Escalating is then pointless.
     pub simulation_rules_out: bool,
+    /// Closed mode only: a simulated trajectory leaves every bounded box
+    /// tried (and none enters the unsafe set), so no bounded invariant
+    /// exists, while a certificate that holds on `[0, T]` may.
+    pub trajectories_leave: bool,
     /// The template's monomials (the basis the coefficients are in), so
     /// that the record is written without rebuilding the model.
     pub basis: Vec<crate::symbolic::Expr>,
@@ -1824,6 +1828,7 @@ impl Cegis<'_> {
             report: Some(proof.report),
             failure: None,
             simulation_rules_out: false,
+            trajectories_leave: false,
             basis: self.model.basis.clone(),
             learner: (!proof.seeded).then_some(Learner::Lp),
             on_declared_set: self.options.on_declared_set,
@@ -2468,6 +2473,7 @@ impl Cegis<'_> {
             .flatten()
             .or_else(|| entering_unsafe(self.spec, self.problem, &self.sim, &inside));
         let simulation_rules_out = progress.ruled_out || entry.is_some();
+        let trajectories_leave = progress.ruled_out && entry.is_none();
         let failure = entry.unwrap_or(progress.last_failure);
         let failure = match progress.failure_note {
             Some(note) => format!("{failure}; {note}"),
@@ -2486,6 +2492,7 @@ impl Cegis<'_> {
             report: progress.last_report,
             failure: Some(failure),
             simulation_rules_out,
+            trajectories_leave,
             learner: None,
             basis: self.model.basis,
             on_declared_set: self.options.on_declared_set,
