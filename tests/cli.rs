@@ -147,6 +147,8 @@ fn failures_say_why() {
     let (code, text) = synth_stderr_stdout(&half, "reach_hull");
     assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("does not bound state"), "{text}");
+    assert!(text.contains("(spec line "), "{text}");
+    assert!(text.contains("intersect it with a box"), "{text}");
 }
 
 /// `reach` on every bundled spec: a certified reach set, its guarantee,

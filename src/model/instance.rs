@@ -124,13 +124,20 @@ pub enum InstanceError {
         /// Where it is defined.
         at: crate::ir::Span,
     },
-    /// The initial box leaves a state unbounded.
-    #[error("the initial box `{set}` does not bound state `{state}`")]
+    /// The initial set leaves a state unbounded (as far as its shape
+    /// says: a `where` or `halfspace` set bounds nothing by itself).
+    #[error(
+        "the initial set `{set}` (spec line {}, column {}) does not bound state `{state}`: simulation and the enclosure start from a box around X0, and a `where` or `halfspace` set has no bounds of its own; intersect it with a box that holds it, e.g. `intersection: [{{where: \"...\"}}, {{box: {{{state}: [lo, hi]}}}}]`",
+        .at.line,
+        .at.column
+    )]
     InitialUnbounded {
         /// The set's name.
         set: String,
         /// The unbounded state.
         state: String,
+        /// Where the set is defined.
+        at: crate::ir::Span,
     },
     /// An `--initial` override with `lo > hi`.
     #[error("--initial: empty interval for `{state}`")]
@@ -184,14 +191,14 @@ pub fn initial_box(spec: &Spec, problem: &Problem) -> Result<ExactBox, InstanceE
     for (i, lo, hi) in bounds {
         out[*i] = Some((lo.clone(), hi.clone()));
     }
-    every_state_bounded(spec, &set.name, out)
+    every_state_bounded(spec, problem.initial, out)
 }
 
 /// The box `sides` of the initial set `set`, or the first state it leaves
 /// unbounded.
 fn every_state_bounded(
     spec: &Spec,
-    set: &str,
+    set: usize,
     sides: Vec<Option<(Rational, Rational)>>,
 ) -> Result<ExactBox, InstanceError> {
     sides
@@ -199,8 +206,9 @@ fn every_state_bounded(
         .enumerate()
         .map(|(i, b)| {
             b.ok_or_else(|| InstanceError::InitialUnbounded {
-                set: set.to_string(),
+                set: spec.sets[set].name.clone(),
                 state: spec.states[i].clone(),
+                at: spec.sets[set].span,
             })
         })
         .collect()
@@ -216,7 +224,7 @@ pub fn initial_hull(spec: &Spec, problem: &Problem) -> Result<ExactBox, Instance
     }
     every_state_bounded(
         spec,
-        &set.name,
+        problem.initial,
         super::formula::bounding_box(spec, problem.initial),
     )
 }
