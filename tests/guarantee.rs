@@ -361,6 +361,44 @@ fn reach_falls_back_to_the_horizon_when_a_closed_problem_has_no_invariant() {
     assert_eq!(v["attempts"].as_array().unwrap().len(), 1, "{v}");
 }
 
+/// An initial set written as an inequality that is an ellipsoid (here a
+/// tilted one) is bounded by its exact extents, so it is simulated and
+/// certified like a ball; the box simulation starts in holds it tightly.
+#[test]
+fn an_ellipsoid_written_as_an_inequality_is_an_initial_set() {
+    let dir = common::temp_dir("reach-where-ellipse");
+    let spec = dir.join("focus.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: focus\n  states: [x, y]\n  dynamics:\n    x: -x + 2*y\n    y: -2*x - y\n\
+         sets:\n  domain: {box: {x: [-3, 3], y: [-3, 3]}}\n\
+         \x20 init: {where: \"2*(x - 1)^2 + (x - 1)*y + y^2 <= 0.05\"}\n\
+         \x20 bad: {where: \"x + y >= 2\"}\n\
+         templates:\n  t: {degree: 2}\n\
+         problems:\n  safe: {domain: domain, initial: init, unsafe: bad, template: t, horizon: 10}\n",
+    )
+    .unwrap();
+    let (code, v) = reachbc(&["reach", spec.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{v}");
+    assert_eq!(v["certified"], true, "{v}");
+    // Extents sqrt(r² (A⁻¹)_ii): sqrt(1/35) in x about 1, sqrt(2/35) in y;
+    // simulation starts in that box.
+    let (code, v) = reachbc(&["simulate", spec.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{v}");
+    for (state, centre, extent) in [
+        ("x", 1.0, (1.0f64 / 35.0).sqrt()),
+        ("y", 0.0, (2.0f64 / 35.0).sqrt()),
+    ] {
+        let side = &v["initial"][state];
+        let (lo, hi) = (side[0].as_f64().unwrap(), side[1].as_f64().unwrap());
+        assert!(
+            lo <= centre - extent && centre + extent <= hi,
+            "{state}: {v}"
+        );
+        assert!(hi - lo < 2.0 * extent + 1e-6, "{state} tight: {v}");
+    }
+}
+
 /// A simulated start inside the unsafe set rules out every certificate:
 /// `reach` says so and does not escalate the degree.
 #[test]

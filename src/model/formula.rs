@@ -379,7 +379,8 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
             }
             out
         }
-        Shape::Halfspace { .. } | Shape::Where { .. } => vec![None; n],
+        Shape::Halfspace { .. } => vec![None; n],
+        Shape::Where { expr, .. } => ellipsoid_bounds(expr, &spec.states),
         Shape::Octagon(rows) => {
             let mut out = vec![None; n];
             for r in rows.iter().filter(|r| r.terms.len() == 1) {
@@ -423,6 +424,133 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
     }
 }
 
+/// The bounding box of `{g <= 0}` (or `g < 0`) when `g` is a quadratic
+/// polynomial whose quadratic part is positive definite in the states it
+/// has: the set is then an ellipsoid, `g = (x - c)ᵀ A (x - c) - r²`, and
+/// each of those states lies within `c_i ± sqrt(r² (A⁻¹)_ii)`, rounded
+/// outward to rationals (exact arithmetic throughout). `None` for the states
+/// `g` does not have, and for every state when `g` is of another form.
+fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Rational)>> {
+    let n = states.len();
+    let names: Vec<&str> = states.iter().map(String::as_str).collect();
+    let none = || vec![None; n];
+    let Some(p) = crate::symbolic::poly::to_polynomial(g, &names) else {
+        return none();
+    };
+    if p.keys().any(|e| e.iter().sum::<u32>() > 2) {
+        return none();
+    }
+    let used: Vec<usize> = (0..n).filter(|&i| p.keys().any(|e| e[i] > 0)).collect();
+    let m = used.len();
+    if m == 0 {
+        return none();
+    }
+    let coefficient = |e: Vec<u32>| p.get(&e).cloned().unwrap_or_else(Rational::zero);
+    let unit = |i: usize, j: Option<usize>| {
+        let mut e = vec![0u32; n];
+        e[i] += 1;
+        if let Some(j) = j {
+            e[j] += 1;
+        }
+        e
+    };
+    let half = Rational::new(1.into(), 2.into());
+    // `A` (symmetric), `b` and `c` of `g = xᵀ A x + bᵀ x + c`.
+    let a: Vec<Vec<Rational>> = used
+        .iter()
+        .map(|&i| {
+            used.iter()
+                .map(|&j| {
+                    let q = coefficient(unit(i, Some(j)));
+                    if i == j { q } else { q * &half }
+                })
+                .collect()
+        })
+        .collect();
+    let b: Vec<Rational> = used.iter().map(|&i| coefficient(unit(i, None))).collect();
+    let c = coefficient(vec![0u32; n]);
+    let Some(inverse) = positive_definite_inverse(a) else {
+        return none();
+    };
+    // The centre `-A⁻¹ b / 2` and `r² = bᵀ A⁻¹ b / 4 - c`.
+    let centre: Vec<Rational> = (0..m)
+        .map(|i| -(0..m).map(|j| &inverse[i][j] * &b[j]).sum::<Rational>() * &half)
+        .collect();
+    let quarter = &half * &half;
+    let r2 = (0..m)
+        .map(|i| {
+            (0..m)
+                .map(|j| &b[i] * &inverse[i][j] * &b[j])
+                .sum::<Rational>()
+        })
+        .sum::<Rational>()
+        * quarter
+        - c;
+    let mut out = none();
+    for (k, &i) in used.iter().enumerate() {
+        // An empty set (`r² < 0`) is bounded by the point `c`.
+        let reach = if r2.is_negative() {
+            Rational::zero()
+        } else {
+            sqrt_upper(&(&r2 * &inverse[k][k]))
+        };
+        out[i] = Some((&centre[k] - &reach, &centre[k] + &reach));
+    }
+    out
+}
+
+/// The inverse of the symmetric matrix `a` when it is positive definite
+/// (every pivot of its elimination without row exchanges positive), by
+/// Gauss-Jordan elimination in exact arithmetic; `None` otherwise.
+fn positive_definite_inverse(mut a: Vec<Vec<Rational>>) -> Option<Vec<Vec<Rational>>> {
+    let m = a.len();
+    let mut inv: Vec<Vec<Rational>> = (0..m)
+        .map(|i| {
+            (0..m)
+                .map(|j| Rational::from_integer(i64::from(i == j).into()))
+                .collect()
+        })
+        .collect();
+    for k in 0..m {
+        let pivot = a[k][k].clone();
+        if !pivot.is_positive() {
+            return None;
+        }
+        for j in 0..m {
+            a[k][j] = &a[k][j] / &pivot;
+            inv[k][j] = &inv[k][j] / &pivot;
+        }
+        for r in (0..m).filter(|&r| r != k) {
+            let f = a[r][k].clone();
+            if f.is_zero() {
+                continue;
+            }
+            for j in 0..m {
+                let (ak, ik) = (a[k][j].clone(), inv[k][j].clone());
+                a[r][j] -= &f * ak;
+                inv[r][j] -= &f * ik;
+            }
+        }
+    }
+    Some(inv)
+}
+
+/// A rational `u >= sqrt(s)` for `s >= 0`, within a few ulps of it.
+fn sqrt_upper(s: &Rational) -> Rational {
+    let root = crate::symbolic::rational::to_f64(s).sqrt();
+    let mut slack = 1e-12;
+    while slack < 1.0 && root.is_finite() {
+        if let Some(u) = crate::symbolic::rational::rational_from_f64(root * (1.0 + slack) + slack)
+            && &(&u * &u) >= s
+        {
+            return u;
+        }
+        slack *= 1e3;
+    }
+    // `sqrt(s) <= max(1, s) <= s + 1`.
+    s + Rational::from_integer(1.into())
+}
+
 /// The bounds that the single-variable halfspaces among `parts` (an
 /// intersection's) put on each variable bounded on both sides by them: a
 /// working region read from a certificate file is such an intersection,
@@ -458,6 +586,7 @@ fn halfspace_bounds(spec: &Spec, parts: &[usize]) -> Vec<Option<(Rational, Ratio
 mod tests {
     use super::*;
     use crate::symbolic::rational::ratio as q;
+    use crate::symbolic::rational::to_f64;
 
     #[test]
     fn halfspace_rows_bound_the_variables_they_alone_constrain() {
@@ -481,5 +610,50 @@ mod tests {
         let b = bounding_box(&spec, set);
         assert_eq!(b[0], Some((q(-1, 1), q(3, 2))));
         assert_eq!(b[1], None);
+    }
+
+    /// A `where` set that is an ellipsoid is bounded by its exact extents,
+    /// rounded outward; a saddle, a cubic and a state it lacks stay
+    /// unbounded.
+    #[test]
+    fn ellipsoid_where_sets_are_bounded_outward_and_others_are_not() {
+        let states: Vec<String> = ["x", "y", "z"].map(String::from).into();
+        let parse = |text: &str| {
+            let spec = crate::front::parse_spec(
+                &format!(
+                    "system:\n  name: s\n  states: [x, y, z]\n  dynamics: {{x: -x, y: -y, z: -z}}\nsets:\n  s: {{where: \"{text}\"}}\n"
+                ),
+                "s.yaml",
+            )
+            .unwrap();
+            let Shape::Where { expr, .. } = &spec.sets[0].shape else {
+                panic!("not a where set")
+            };
+            expr.clone()
+        };
+        // 2(x - 1)^2 + (x - 1) y + y^2 <= 1/20: A = [[2, 1/2], [1/2, 1]],
+        // A⁻¹ = [[4/7, -2/7], [-2/7, 8/7]], centre (1, 0), r² = 1/20.
+        let b = ellipsoid_bounds(&parse("2*(x - 1)^2 + (x - 1)*y + y^2 <= 0.05"), &states);
+        let centre = [q(1, 1), q(0, 1)];
+        for (i, extent2) in [q(4, 140), q(8, 140)].into_iter().enumerate() {
+            let (lo, hi) = b[i].clone().unwrap();
+            assert_eq!(
+                &lo + &hi,
+                &centre[i] + &centre[i],
+                "symmetric about the centre"
+            );
+            let reach = &hi - &centre[i];
+            assert!(&reach * &reach >= extent2, "outward");
+            let gap = to_f64(&reach) - to_f64(&extent2).sqrt();
+            assert!((0.0..1e-9).contains(&gap), "tight: {gap}");
+        }
+        assert_eq!(b[2], None, "z is not in the set's inequality");
+        for not_an_ellipsoid in ["x^2 - y^2 <= 1", "x^2 + y^2 + x^3 <= 1", "x + y <= 1"] {
+            let b = ellipsoid_bounds(&parse(not_an_ellipsoid), &states);
+            assert!(b.iter().all(Option::is_none), "{not_an_ellipsoid}");
+        }
+        // Empty (r² < 0): the point at its centre.
+        let b = ellipsoid_bounds(&parse("x^2 + y^2 + z^2 + 1 <= 0"), &states);
+        assert!(b.iter().all(|s| s == &Some((q(0, 1), q(0, 1)))), "{b:?}");
     }
 }
