@@ -746,6 +746,8 @@ pub fn plan(
         None => None,
     };
     let mut out = Vec::new();
+    // Each row's spec, plan and runs, for the re-simulation at the end.
+    let mut planned = Vec::new();
     // The paper's loop (CEGIS, then with a model the MetaNN in both
     // horizon modes), then the routed proposals on 3, 6 and 10 obstacles.
     let wr = HorizonMode::WorkingRegion;
@@ -805,18 +807,20 @@ pub fn plan(
             },
             ..PlanOptions::default()
         };
+        let mut runs = Vec::new();
         for layout in layouts.iter().take(n) {
             let planner = Planner::new(spec, the_plan, net, Some(layout), options.clone())
                 .map_err(|e| e.to_string())?;
-            let run = planner.run(&|_| {}).map_err(|e| e.to_string())?;
+            runs.push((
+                layout.clone(),
+                planner.run(&|_| {}).map_err(|e| e.to_string())?,
+            ));
+        }
+        for (_, run) in &runs {
             f.layouts += 1;
             f.collisions += usize::from(run.collisions > 0);
             f.reached += usize::from(run.reached_target);
             f.stopped += usize::from(run.stopped.is_some());
-            // Every row, certified or not: for the certified ones an
-            // independent check of what their certificates claim.
-            *f.unsafe_steps.get_or_insert(0) +=
-                resimulated_collisions(spec, the_plan, layout, &run)?;
             for s in &run.steps {
                 ms.push(s.ms);
                 if s.attempts.first().is_some_and(|a| a.path == "predicted") {
@@ -844,6 +848,18 @@ pub fn plan(
             f.p99_ms = quantile(&ms, 0.99);
         }
         out.push(f);
+        planned.push((spec, the_plan.clone(), runs));
+    }
+    // Every row, certified or not, is re-simulated: for the certified ones
+    // an independent check of what their certificates claim. After every
+    // row has run, not between layouts, where it slowed the next layout's
+    // steps by a quarter (the 10-obstacle suite's 3.4 ms median became
+    // 4.3 ms).
+    for (row, (spec, the_plan, runs)) in out.iter_mut().zip(&planned) {
+        for (layout, run) in runs {
+            *row.unsafe_steps.get_or_insert(0) +=
+                resimulated_collisions(spec, the_plan, layout, run)?;
+        }
     }
     Ok(out)
 }
