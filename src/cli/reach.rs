@@ -265,18 +265,33 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         if !proves(&run, improves_on) {
             continue;
         }
-        // A stronger attempt may not apply where the problem's mode did (a
-        // declared region that is not convex, a field the enclosure loses):
-        // that is one more failed attempt, and the certificate already
-        // proved stays the result.
-        match escalate(&next, left) {
-            Ok((r, more)) => {
-                attempts.extend(more);
-                if r.result.certified {
-                    run = r;
-                }
+        stage(&next, left, &mut run, &mut attempts);
+    }
+    Ok((run, attempts))
+}
+
+/// Runs one more stage, `next` (with [`escalate`]) within `left`, adding
+/// its attempts; a certified result replaces `run`, and says so. A stage
+/// may not apply where the problem's mode did (a declared region that is
+/// not convex, a field the enclosure loses): that is one more failed
+/// attempt, and what was proved before stays the result.
+fn stage(
+    next: &SynthArgs,
+    left: std::time::Duration,
+    run: &mut Run,
+    attempts: &mut Vec<Attempt>,
+) -> bool {
+    match escalate(next, left) {
+        Ok((r, more)) => {
+            attempts.extend(more);
+            let certified = r.result.certified;
+            if certified {
+                *run = r;
             }
-            Err(e) => attempts.push(Attempt {
+            certified
+        }
+        Err(e) => {
+            attempts.push(Attempt {
                 mode: next.mode.map_or(run.mode, Into::into).as_str(),
                 region: region_name(next.region),
                 degree: attempts[0].degree,
@@ -284,10 +299,10 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
                 guarantee: None,
                 seconds: 0.0,
                 failure: Some(e.to_string()),
-            }),
+            });
+            false
         }
     }
-    Ok((run, attempts))
 }
 
 /// The share of `reach`'s time that a problem declared closed gives closed
@@ -332,25 +347,8 @@ fn closed_or_horizon(
             region,
             ..a.clone()
         };
-        match escalate(&next, left) {
-            Ok((r, more)) => {
-                attempts.extend(more);
-                if r.result.certified {
-                    run = r;
-                    break;
-                }
-            }
-            // The enclosure may not apply (a flow it loses): one more
-            // failed attempt, and the simulated hull next.
-            Err(e) => attempts.push(Attempt {
-                mode: "working-region",
-                region: region_name(region),
-                degree: attempts[0].degree,
-                certified: false,
-                guarantee: None,
-                seconds: 0.0,
-                failure: Some(e.to_string()),
-            }),
+        if stage(&next, left, &mut run, &mut attempts) {
+            break;
         }
     }
     Ok((run, attempts))

@@ -1422,36 +1422,27 @@ fn sos_learns(learner: Learner) -> bool {
 /// [`LEADING_BOXES`]) are passed twice, the cheaper orders on each before
 /// the largest on each (see [`ORDER_MAJOR_SHARES`]).
 fn order_passes(
-    regions: Vec<(Bloat, WorkingRegion)>,
+    mut regions: Vec<(Bloat, WorkingRegion)>,
     order_major: bool,
 ) -> Vec<(Bloat, WorkingRegion, OrderPass)> {
-    let leading = regions
-        .iter()
-        .take_while(|(b, _)| matches!(b, Bloat::Widened(_)))
-        .count()
-        .min(LEADING_BOXES);
-    if !order_major || leading == 0 {
-        return regions
-            .into_iter()
-            .map(|(b, r)| (b, r, OrderPass::Every))
-            .collect();
-    }
-    let first = regions[..leading]
+    let leading = if order_major {
+        regions
+            .iter()
+            .take_while(|(b, _)| matches!(b, Bloat::Widened(_)))
+            .count()
+            .min(LEADING_BOXES)
+    } else {
+        0
+    };
+    let rest = regions.split_off(leading);
+    let first = regions
         .iter()
         .map(|(b, r)| (*b, r.clone(), OrderPass::Cheaper));
-    let second = regions[..leading]
+    let second = regions
         .iter()
         .map(|(b, r)| (*b, r.clone(), OrderPass::Largest));
-    let pairs: Vec<_> = first.chain(second).collect();
-    pairs
-        .into_iter()
-        .chain(
-            regions
-                .into_iter()
-                .skip(leading)
-                .map(|(b, r)| (b, r, OrderPass::Every)),
-        )
-        .collect()
+    let rest = rest.into_iter().map(|(b, r)| (b, r, OrderPass::Every));
+    first.chain(second).chain(rest).collect()
 }
 
 /// How [`search_from`] times a region (see [`time_slots`]).
