@@ -5,7 +5,8 @@
 //! FOSSIL's statement (X0 not required inside the domain) is certified and
 //! says that it covers no trajectory from X0; `hi_ord_4` in closed mode is
 //! certified for all time, and closed mode says why where no bounded
-//! invariant can hold (`barr_1`).
+//! invariant can hold (`barr_1`); `barr_4`'s cubic certificate is proved
+//! and its mutants refuted.
 
 mod common;
 
@@ -309,4 +310,55 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
         .filter(|a| a["mode"] == "closed")
         .collect();
     assert_eq!(closed.len(), 1, "{v}");
+}
+
+/// FOSSIL's `barr_4` (obstacle avoidance: `sin`, `cos` and a quotient in
+/// 3 states) with FOSSIL's statement: the spec's cubic certificate is
+/// proved on the domain by the interval prover, through the CLI, and its
+/// mutants are refuted with a counterexample (`-B` on X0, `B - 1` on the
+/// unsafe set).
+#[test]
+fn barr_4_has_a_cubic_certificate_on_its_domain() {
+    let path = "spec/benchmarks/barr_4.yaml";
+    let verify = |spec: &str, certificate: &str| {
+        let (code, v, err) = common::cli(&["verify", spec, "-c", certificate, "--json"]);
+        let refuted: Vec<String> = v["conditions"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{v}{err}"))
+            .iter()
+            .filter(|c| c["verdict"] == "invalid")
+            .map(|c| c["name"].as_str().unwrap().to_string())
+            .collect();
+        (code, v, refuted)
+    };
+    let (code, v, refuted) = verify(path, "cubic");
+    assert_eq!(code, Some(0), "{v}");
+    assert!(refuted.is_empty(), "{v}");
+    assert_eq!(v["guarantee"]["kind"], "until-exit", "{v}");
+    // The mutants, as certificates of a copy of the spec.
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("cubic: \""))
+        .unwrap();
+    let b = line
+        .trim_start()
+        .trim_start_matches("cubic: ")
+        .trim_matches('"');
+    let mutants = format!("      negated: \"-({b})\"\n      lowered: \"{b} - 1\"\n");
+    let dir = common::temp_dir("barr-4");
+    let copy = dir.join("barr_4.yaml");
+    std::fs::write(
+        &copy,
+        text.replace(&format!("{line}\n"), &format!("{line}\n{mutants}")),
+    )
+    .unwrap();
+    for (name, failing) in [("negated", "init"), ("lowered", "unsafe")] {
+        let (code, v, refuted) = verify(copy.to_str().unwrap(), name);
+        assert_eq!(code, Some(3), "{name}: {v}");
+        assert!(
+            refuted.iter().any(|r| r == failing),
+            "{name}: {refuted:?} {v}"
+        );
+    }
 }

@@ -212,6 +212,9 @@ fn mutated_certificates_never_fool_the_provers() {
         ("linear_real", "reach_hull", "valid", 400, 0.15),
         ("linear_complex", "reach", "valid", 600, 0.1),
         ("car", "step", "valid", 400, 0.3),
+        // FOSSIL's obstacle avoidance: `sin`, `cos` and a quotient in 3
+        // states, on the domain.
+        ("benchmarks/barr_4", "fossil", "cubic", 40, 0.1),
     ] {
         let spec = load(name);
         let p = spec.problem(problem).unwrap();

@@ -368,8 +368,9 @@ pub struct SynthArgs {
     /// The template's total degree, in place of the spec's.
     ///
     /// The graded basis of this degree over the template's states. `reach`
-    /// without it tries the spec's degree, then each even degree above it
-    /// up to 6, within `--timeout`, until one is certified.
+    /// without it tries the spec's degree, then the degrees above it up to
+    /// 6 (in closed mode the even ones; in working-region mode every one up
+    /// to 4, then 6), within `--timeout`, until one is certified.
     #[arg(long, value_name = "N")]
     pub degree: Option<u32>,
     /// Total time budget of the command, e.g. `2s`.

@@ -364,8 +364,8 @@ fn region_name(r: SynthRegionArg) -> &'static str {
 }
 
 /// Synthesizes at the spec's degree (or `--degree`) and, without
-/// `--degree`, at each even degree above it (up to [`MAX_ESCALATED_DEGREE`]
-/// and the template size limit) until one is certified, within `total`:
+/// `--degree`, at each degree above it that [`escalated_degrees`] lists
+/// (within the template size limit) until one is certified, within `total`:
 /// the last run and every attempt.
 fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attempt>), CliError> {
     let start = std::time::Instant::now();
@@ -394,10 +394,8 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
     if a.degree.is_some() || run.result.certified || run.result.simulation_rules_out {
         return Ok((run, attempts));
     }
-    // Even degrees: an odd template's top terms change sign, so an odd
-    // `B` cannot be positive on every far face (no closed-mode certificate).
-    let degrees: Vec<u32> = (first + 1..=MAX_ESCALATED_DEGREE)
-        .filter(|d| d % 2 == 0)
+    let degrees: Vec<u32> = escalated_degrees(first, run.mode)
+        .into_iter()
         .take_while(|&d| reachbc::ir::TooManyTerms::check(template, d).is_ok())
         .collect();
     for (k, &d) in degrees.iter().enumerate() {
@@ -422,6 +420,19 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
         }
     }
     Ok((run, attempts))
+}
+
+/// The degrees [`escalate`] tries after `first`, up to
+/// [`MAX_ESCALATED_DEGREE`]. In closed mode the even ones: an odd
+/// template's top terms change sign, so an odd `B` is rarely positive on
+/// every far face. In working-region mode every degree up to 4, then the
+/// even ones: nothing there asks for a bounded sublevel set, and a cubic
+/// is what some problems need (FOSSIL's `barr_4` on its domain: degree 2
+/// is refuted, degree 3 certified in seconds, degree 4 out of time).
+fn escalated_degrees(first: u32, mode: reachbc::ir::Mode) -> Vec<u32> {
+    (first + 1..=MAX_ESCALATED_DEGREE)
+        .filter(|d| d % 2 == 0 || (mode == reachbc::ir::Mode::WorkingRegion && *d <= 4))
+        .collect()
 }
 
 /// What `reach --out` writes: the picture, the report, and for a
@@ -488,6 +499,17 @@ mod tests {
             seconds: 1.0,
             failure: failure.map(str::to_string),
         }
+    }
+
+    #[test]
+    fn working_region_mode_escalates_through_the_cubic_and_closed_mode_by_even_degrees() {
+        use reachbc::ir::Mode;
+        assert_eq!(escalated_degrees(1, Mode::WorkingRegion), [2, 3, 4, 6]);
+        assert_eq!(escalated_degrees(2, Mode::WorkingRegion), [3, 4, 6]);
+        assert_eq!(escalated_degrees(4, Mode::WorkingRegion), [6]);
+        assert_eq!(escalated_degrees(2, Mode::Closed), [4, 6]);
+        assert_eq!(escalated_degrees(3, Mode::Closed), [4, 6]);
+        assert!(escalated_degrees(6, Mode::WorkingRegion).is_empty());
     }
 
     #[test]

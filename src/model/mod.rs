@@ -278,6 +278,25 @@ impl BarrierModel {
         combine(&self.lie_basis, c)
     }
 
+    /// `∇B·f` for concrete coefficients `c` as `Σ_j (∂B/∂x_j) f_j`, each
+    /// partial derivative expanded and the products not: the same function
+    /// as [`BarrierModel::lie`], with fewer operations where the field has
+    /// functions or quotients (expanding distributes them over every
+    /// monomial). By subdistributivity of interval arithmetic each product
+    /// `g·f` is enclosed no wider than its expansion `Σ_k (c_k m_k)·f`;
+    /// only like terms cancelling across the states' products can make
+    /// the expanded form the tighter.
+    pub fn lie_factored(&self, c: &[Rational]) -> Expr {
+        let b = self.barrier(c);
+        sx::add(
+            self.states
+                .iter()
+                .zip(&self.field)
+                .map(|(x, fx)| sx::mul([sx::expand(&sx::diff(&b, x)), fx.clone()]))
+                .collect::<Vec<_>>(),
+        )
+    }
+
     /// Whether every condition is polynomial (no functions in the field).
     pub fn is_polynomial(&self) -> bool {
         self.field.iter().all(Expr::is_polynomial)
@@ -324,23 +343,71 @@ mod tests {
         ))
     }
 
-    #[test]
-    fn combining_a_models_expanded_basis_is_expanding_the_sum() {
+    /// Calls `check` with the model of every problem of each spec `file`
+    /// and fixed coefficients for its template.
+    fn for_each_model(files: &[&str], mut check: impl FnMut(&str, &BarrierModel, &[Rational])) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        for file in [
-            "spec/car.yaml",
-            "spec/benchmarks/barr_3.yaml",
-            "spec/benchmarks/laub_loomis.yaml",
-        ] {
+        for file in files {
             let (spec, _) = crate::load_spec(&root.join(file)).unwrap();
             for problem in &spec.problems {
                 let model = BarrierModel::build(&spec, problem);
                 let c: Vec<Rational> = (0..model.coefficient_count())
                     .map(|i| ratio(i as i64 * 7 % 11 - 5, 1 << (i % 5)))
                     .collect();
-                assert_eq!(model.barrier(&c), expanded_sum(&model.basis, &c));
-                assert_eq!(model.lie(&c), expanded_sum(&model.lie_basis, &c));
+                check(file, &model, &c);
             }
         }
+    }
+
+    #[test]
+    fn combining_a_models_expanded_basis_is_expanding_the_sum() {
+        let files = [
+            "spec/car.yaml",
+            "spec/benchmarks/barr_3.yaml",
+            "spec/benchmarks/laub_loomis.yaml",
+        ];
+        for_each_model(&files, |_, model, c| {
+            assert_eq!(model.barrier(c), expanded_sum(&model.basis, c));
+            assert_eq!(model.lie(c), expanded_sum(&model.lie_basis, c));
+        });
+    }
+
+    /// The factored Lie derivative is the expanded one: the same polynomial
+    /// once expanded where the field is polynomial, and the same values
+    /// where it has functions and quotients (FOSSIL's `barr_4`, the car).
+    #[test]
+    fn the_factored_lie_derivative_is_the_expanded_one() {
+        let files = [
+            "spec/car.yaml",
+            "spec/benchmarks/barr_4.yaml",
+            "spec/benchmarks/barr_3.yaml",
+            "spec/benchmarks/lotka_volterra.yaml",
+        ];
+        for_each_model(&files, |file, model, c| {
+            let (factored, expanded) = (model.lie_factored(c), model.lie(c));
+            if model.is_polynomial() {
+                assert_eq!(sx::expand(&factored), expanded, "{file}");
+                return;
+            }
+            // Held inputs are variables of both; any values do.
+            let names: Vec<String> = model
+                .states
+                .iter()
+                .cloned()
+                .chain(model.symbolic_inputs.iter().map(|s| s.name.clone()))
+                .collect();
+            for k in 0..50 {
+                let x: Vec<f64> = (0..names.len())
+                    .map(|i| ((k * 37 + i * 11) % 41) as f64 / 20.0 - 1.0)
+                    .collect();
+                let at = |n: &str| x[names.iter().position(|m| m == n).unwrap()];
+                let (f, e) = (factored.eval_f64(&at, &[]), expanded.eval_f64(&at, &[]));
+                assert!(
+                    (f - e).abs() <= 1e-9 * (1.0 + e.abs()),
+                    "{file}/{}: {f} against {e} at {x:?}",
+                    model.problem
+                );
+            }
+        });
     }
 }

@@ -214,7 +214,15 @@ pub fn verify_with(
         "verify_with: the model is not this problem's"
     );
     let b = model.barrier(coefficients);
-    let lie = model.lie(coefficients);
+    // A field with functions or quotients is decided by the interval
+    // prover, on the factored form (four times faster on FOSSIL's
+    // `barr_4`); a polynomial one in the expanded form the exact provers
+    // read.
+    let lie = if model.is_polynomial() {
+        model.lie(coefficients)
+    } else {
+        model.lie_factored(coefficients)
+    };
     let conds = conditions::conditions(spec, problem, model, &b, &lie);
     let vars = variables(model);
     let cache = options.atoms.clone().unwrap_or_default();
