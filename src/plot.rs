@@ -185,12 +185,111 @@ fn format_of(path: &Path) -> Result<Format, PlotError> {
 
 /// Writes the plot to `path` (`.svg` or `.png`).
 pub fn write(path: &Path, plot: &SimulationPlot<'_>) -> Result<(), PlotError> {
+    if plot.initial.len() == 1 {
+        let lifted = AgainstTime::of(plot);
+        return write(path, &lifted.plot(plot));
+    }
     let size = (900, 700);
     match format_of(path)? {
         Format::Svg => draw(SVGBackend::new(path, size).into_drawing_area(), plot),
         Format::Png => draw(BitMapBackend::new(path, size).into_drawing_area(), plot),
     }
     .map_err(PlotError::Draw)
+}
+
+/// The name of the time axis in a plot of one state against time: not an
+/// identifier, so no state has it.
+const TIME_AXIS: &str = "t (time)";
+
+/// A system with one state drawn against time: the plane `(t, x)`, in
+/// which the traces are curves, X0 the segment at `t = 0`, and each set
+/// of the state (the working region, the unsafe set, `{B <= 0}`) a band
+/// over the traces' time span.
+struct AgainstTime {
+    traces: Vec<Trajectory>,
+    initial: Vec<(f64, f64)>,
+    region: WorkingRegion,
+    bloated: Option<WorkingRegion>,
+    states: Vec<String>,
+    fixed: Vec<f64>,
+}
+
+impl AgainstTime {
+    fn of(plot: &SimulationPlot<'_>) -> AgainstTime {
+        let end = plot
+            .traces
+            .iter()
+            .filter_map(|t| t.times.last().copied())
+            .fold(0.0f64, f64::max);
+        let end = if end > 0.0 { end } else { 1.0 };
+        let traces = plot
+            .traces
+            .iter()
+            .map(|t| Trajectory {
+                times: t.times.clone(),
+                states: t
+                    .times
+                    .iter()
+                    .zip(&t.states)
+                    .flat_map(|(&s, &x)| [s, x])
+                    .collect(),
+                dim: 2,
+            })
+            .collect();
+        // The region's rows over the state, moved to coordinate 1, and the
+        // time span on coordinate 0.
+        let lift = |r: &WorkingRegion| WorkingRegion {
+            dim: 2,
+            kind: r.kind,
+            rows: std::iter::once(crate::sim::region::Row {
+                terms: vec![(0, 1.0)],
+                lo: 0.0,
+                hi: end,
+            })
+            .chain(r.rows.iter().map(|row| crate::sim::region::Row {
+                terms: row.terms.iter().map(|&(k, s)| (k + 1, s)).collect(),
+                ..row.clone()
+            }))
+            .collect(),
+        };
+        let mut states = vec![TIME_AXIS.to_string()];
+        states.extend(plot.states.iter().cloned());
+        let fixed = match &plot.level_set {
+            Some(ls) => [0.0].into_iter().chain(ls.fixed.iter().copied()).collect(),
+            None => vec![0.0, 0.5 * (plot.initial[0].0 + plot.initial[0].1)],
+        };
+        AgainstTime {
+            traces,
+            // X0 at t = 0, a hundredth of the span wide so that it shows.
+            initial: vec![(0.0, 0.01 * end), plot.initial[0]],
+            region: lift(plot.region),
+            bloated: plot.bloated.map(lift),
+            states,
+            fixed,
+        }
+    }
+
+    /// `plot` drawn in the plane `(t, x)`.
+    fn plot<'a>(&'a self, plot: &SimulationPlot<'a>) -> SimulationPlot<'a> {
+        SimulationPlot {
+            title: format!("{} (against time)", plot.title),
+            axis_names: ("t".to_string(), plot.states[0].clone()),
+            axes: (0, 1),
+            traces: &self.traces,
+            initial: &self.initial,
+            region: &self.region,
+            bloated: self.bloated.as_ref(),
+            level_set: plot.level_set.as_ref().map(|ls| LevelSet {
+                expr: ls.expr,
+                states: &self.states,
+                fixed: self.fixed.clone(),
+            }),
+            unsafe_set: plot.unsafe_set,
+            initial_set: plot.initial_set,
+            region_set: plot.region_set,
+            states: &self.states,
+        }
+    }
 }
 
 /// A tick label: a few significant digits, and `0` rather than `-0.0`.

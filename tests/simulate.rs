@@ -321,3 +321,45 @@ fn cli_simulates_a_ball_from_points_inside_it() {
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(v["trajectories"], 4, "{v}");
 }
+
+/// A system with one state: simulated, certified and drawn against time
+/// (`simulate --plot`, `reach --out`); `--axes` does not apply to it and
+/// is refused with exit code 2.
+#[test]
+fn a_system_with_one_state_is_plotted_against_time() {
+    let dir = common::temp_dir("one-state");
+    let spec = dir.join("one.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: one\n  states: [x]\n  dynamics:\n    x: -x^3 + 0.5*x\n\
+         sets:\n  domain: {box: {x: [-3, 3]}}\n  start: {box: {x: [0.2, 0.4]}}\n  danger: {box: {x: [1.5, 3]}}\n\
+         templates:\n  q: {degree: 2}\n\
+         problems:\n  p: {domain: domain, initial: start, unsafe: danger, template: q, mode: closed, horizon: 10}\n",
+    )
+    .unwrap();
+    let spec = spec.to_str().unwrap();
+    let plot = dir.join("one.svg");
+    let (code, _, err) = cli(&["simulate", spec, "--plot", plot.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    // Its title says so (where a font was found to draw text with).
+    assert!(
+        !svg.contains("<text") || svg.contains("against time"),
+        "{}",
+        &svg[..svg.len().min(400)]
+    );
+    let out = dir.join("out");
+    let (code, _, err) = cli(&["reach", spec, "--out", out.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(std::fs::metadata(out.join("reach.svg")).unwrap().len() > 1000);
+    let (code, _, err) = cli(&[
+        "simulate",
+        spec,
+        "--plot",
+        plot.to_str().unwrap(),
+        "--axes",
+        "x,x",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("plotted against time"), "{err}");
+}

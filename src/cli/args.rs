@@ -187,7 +187,8 @@ pub struct PlotArgs {
     /// Write a plot (`.svg` or `.png`).
     #[arg(long)]
     pub plot: Option<PathBuf>,
-    /// The two states to plot, e.g. `x,y` (default: the first two).
+    /// The two states to plot, e.g. `x,y` (default: the first two; a system
+    /// with one state is plotted against time).
     #[arg(long)]
     pub axes: Option<String>,
 }

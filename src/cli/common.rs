@@ -145,8 +145,19 @@ pub fn horizon_of(problem: &Problem) -> Result<f64, CliError> {
     problem.horizon_seconds().map_err(CliError::from)
 }
 
-/// The two states a plot shows: `--axes a,b`, else the first two.
+/// The two states a plot shows: `--axes a,b`, else the first two. A
+/// system with one state is drawn against time (`(0, 0)`: the plot module
+/// puts time on the first axis).
 pub fn plot_axes(spec: &Spec, axes: Option<&str>) -> Result<(usize, usize), CliError> {
+    if spec.states.len() == 1 {
+        return match axes {
+            None => Ok((0, 0)),
+            Some(_) => Err(CliError::Input(format!(
+                "--axes does not apply: a system with one state (`{}`) is plotted against time",
+                spec.states[0]
+            ))),
+        };
+    }
     match axes {
         Some(t) => {
             let names: Vec<&str> = t.split(',').map(str::trim).collect();
@@ -162,10 +173,7 @@ pub fn plot_axes(spec: &Spec, axes: Option<&str>) -> Result<(usize, usize), CliE
                 ))),
             }
         }
-        None if spec.states.len() >= 2 => Ok((0, 1)),
-        None => Err(CliError::Input(
-            "plots need two states; this system has one".to_string(),
-        )),
+        None => Ok((0, 1)),
     }
 }
 
