@@ -43,6 +43,7 @@ pub struct Interval {
 const PI_LO: f64 = std::f64::consts::PI; // below π
 const PI_HI: f64 = 3.1415926535897936; // next_up(PI_LO), above π
 
+#[inline]
 fn down(x: f64) -> f64 {
     if x.is_nan() {
         f64::NEG_INFINITY
@@ -51,6 +52,7 @@ fn down(x: f64) -> f64 {
     }
 }
 
+#[inline]
 fn up(x: f64) -> f64 {
     if x.is_nan() {
         f64::INFINITY
@@ -78,6 +80,7 @@ fn up_n(mut x: f64, n: u32) -> f64 {
 const SAFE_MIN: f64 = 1e-290;
 
 /// `a + b` rounded down / up, using TwoSum to detect exactness.
+#[inline(always)]
 fn add_down(a: f64, b: f64) -> f64 {
     let s = a + b;
     if !s.is_finite() {
@@ -88,6 +91,7 @@ fn add_down(a: f64, b: f64) -> f64 {
     if err < 0.0 { s.next_down() } else { s }
 }
 
+#[inline(always)]
 fn add_up(a: f64, b: f64) -> f64 {
     let s = a + b;
     if !s.is_finite() {
@@ -100,6 +104,7 @@ fn add_up(a: f64, b: f64) -> f64 {
 
 /// Sign of `exact - rounded` for a product `a * b` rounded to `p`
 /// (`None` when the residual may be inexact).
+#[inline(always)]
 fn mul_error_sign(a: f64, b: f64, p: f64) -> Option<f64> {
     if !p.is_finite() || (p != 0.0 && p.abs() < SAFE_MIN) || (p == 0.0 && a != 0.0 && b != 0.0) {
         return None;
@@ -126,10 +131,12 @@ fn fused(a: f64, b: f64, c: f64) -> f64 {
 /// [`fused`] compiled for CPUs with FMA, where `mul_add` is one instruction.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "fma")]
+#[inline]
 fn fused_hardware(a: f64, b: f64, c: f64) -> f64 {
     a.mul_add(b, c)
 }
 
+#[inline(always)]
 fn mul_down(a: f64, b: f64) -> f64 {
     let p = a * b;
     match mul_error_sign(a, b, p) {
@@ -139,6 +146,7 @@ fn mul_down(a: f64, b: f64) -> f64 {
     }
 }
 
+#[inline(always)]
 fn mul_up(a: f64, b: f64) -> f64 {
     let p = a * b;
     match mul_error_sign(a, b, p) {
@@ -179,6 +187,7 @@ impl Interval {
     };
 
     /// `[lo, hi]`; NaN endpoints become infinite (the sound choice).
+    #[inline]
     pub fn new(lo: f64, hi: f64) -> Interval {
         let lo = if lo.is_nan() { f64::NEG_INFINITY } else { lo };
         let hi = if hi.is_nan() { f64::INFINITY } else { hi };
@@ -186,6 +195,7 @@ impl Interval {
     }
 
     /// The point `[x, x]`.
+    #[inline]
     pub fn point(x: f64) -> Interval {
         Interval::new(x, x)
     }
@@ -412,6 +422,7 @@ impl Interval {
 
 impl std::ops::Add for Interval {
     type Output = Interval;
+    #[inline(always)]
     fn add(self, o: Interval) -> Interval {
         Interval::new(add_down(self.lo, o.lo), add_up(self.hi, o.hi))
     }
@@ -419,6 +430,7 @@ impl std::ops::Add for Interval {
 
 impl std::ops::Sub for Interval {
     type Output = Interval;
+    #[inline]
     fn sub(self, o: Interval) -> Interval {
         Interval::new(add_down(self.lo, -o.hi), add_up(self.hi, -o.lo))
     }
@@ -426,6 +438,7 @@ impl std::ops::Sub for Interval {
 
 impl std::ops::Mul for Interval {
     type Output = Interval;
+    #[inline(always)]
     fn mul(self, o: Interval) -> Interval {
         if self.lo == 0.0 && self.hi == 0.0 || o.lo == 0.0 && o.hi == 0.0 {
             return Interval::point(0.0);

@@ -59,6 +59,28 @@ impl Tape {
     /// Evaluates every output over the box `x` (one interval per variable),
     /// using `scratch` as working memory; returns the output enclosures.
     pub fn eval(&self, x: &[Interval], scratch: &mut Vec<Interval>, out: &mut Vec<Interval>) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU has FMA, checked just above.
+                return unsafe { self.eval_fma(x, scratch, out) };
+            }
+        }
+        self.eval_ops(x, scratch, out)
+    }
+
+    /// [`Tape::eval`] compiled for CPUs with FMA: the outward rounding of
+    /// every product takes one (its residual's sign), which is then an
+    /// instruction inlined into the loop rather than a call.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn eval_fma(&self, x: &[Interval], scratch: &mut Vec<Interval>, out: &mut Vec<Interval>) {
+        self.eval_ops(x, scratch, out)
+    }
+
+    /// The evaluation loop, inlined into each of [`Tape::eval`]'s versions.
+    #[inline(always)]
+    fn eval_ops(&self, x: &[Interval], scratch: &mut Vec<Interval>, out: &mut Vec<Interval>) {
         scratch.clear();
         for op in &self.ops {
             let v = match *op {
