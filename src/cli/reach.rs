@@ -427,8 +427,8 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
 /// template's top terms change sign, so an odd `B` is rarely positive on
 /// every far face. In working-region mode every degree up to 4, then the
 /// even ones: nothing there asks for a bounded sublevel set, and a cubic
-/// is what some problems need (FOSSIL's `barr_4` on its domain: degree 2
-/// is refuted, degree 3 certified in seconds, degree 4 out of time).
+/// is what some problems need (FOSSIL's `barr_4` on its domain is
+/// certified with a cubic and not with a quadratic; docs/benchmarks.md).
 fn escalated_degrees(first: u32, mode: reachbc::ir::Mode) -> Vec<u32> {
     (first + 1..=MAX_ESCALATED_DEGREE)
         .filter(|d| d % 2 == 0 || (mode == reachbc::ir::Mode::WorkingRegion && *d <= 4))

@@ -215,9 +215,9 @@ pub fn verify_with(
     );
     let b = model.barrier(coefficients);
     // A field with functions or quotients is decided by the interval
-    // prover, on the factored form (four times faster on FOSSIL's
-    // `barr_4`); a polynomial one in the expanded form the exact provers
-    // read.
+    // prover, on the factored form (far fewer operations: expanding
+    // distributes each function over every monomial); a polynomial one in
+    // the expanded form the exact provers read.
     let lie = if model.is_polynomial() {
         model.lie(coefficients)
     } else {
