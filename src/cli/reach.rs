@@ -94,6 +94,9 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             text.push_str(&format!("  {hint}\n"));
         }
     }
+    if let Some(hint) = declared_region_hint(spec, problem, a.region) {
+        text.push_str(&format!("  {hint}\n"));
+    }
     if let Some(path) = &a.plot.plot {
         plot_certificate(
             spec,
@@ -131,6 +134,24 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
         } else {
             NOT_CERTIFIED
         },
+    })
+}
+
+/// What to say when the problem declares a working region and `reach` was
+/// not asked to prove on it (`--region` is `simulated` by default):
+/// FOSSIL-style statements (the flow condition on the domain) are proved
+/// on the declared one.
+fn declared_region_hint(
+    spec: &reachbc::ir::Spec,
+    problem: &reachbc::ir::Problem,
+    region: SynthRegionArg,
+) -> Option<String> {
+    let declared = problem.working_region?;
+    (region != SynthRegionArg::Declared).then(|| {
+        format!(
+            "hint: the problem declares `working_region: {}`; `--region declared` proves on it instead",
+            spec.sets[declared].name
+        )
     })
 }
 
@@ -510,6 +531,20 @@ mod tests {
         assert_eq!(escalated_degrees(2, Mode::Closed), [4, 6]);
         assert_eq!(escalated_degrees(3, Mode::Closed), [4, 6]);
         assert!(escalated_degrees(6, Mode::WorkingRegion).is_empty());
+    }
+
+    #[test]
+    fn a_declared_working_region_is_pointed_to_when_another_was_used() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let (spec, _) = reachbc::load_spec(&root.join("spec/benchmarks/barr_1.yaml")).unwrap();
+        let p = spec.problem("fossil").unwrap();
+        let hint = declared_region_hint(&spec, p, SynthRegionArg::Simulated).unwrap();
+        assert!(hint.contains("`working_region: domain`"), "{hint}");
+        assert!(declared_region_hint(&spec, p, SynthRegionArg::Declared).is_none());
+        let (spec, _) = reachbc::load_spec(&root.join("spec/linear_real.yaml")).unwrap();
+        for p in spec.problems.iter().filter(|p| p.working_region.is_none()) {
+            assert!(declared_region_hint(&spec, p, SynthRegionArg::Simulated).is_none());
+        }
     }
 
     #[test]
