@@ -541,8 +541,11 @@ mod tests {
         let hint = declared_region_hint(&spec, p, SynthRegionArg::Simulated).unwrap();
         assert!(hint.contains("`working_region: domain`"), "{hint}");
         assert!(declared_region_hint(&spec, p, SynthRegionArg::Declared).is_none());
-        let (spec, _) = reachbc::load_spec(&root.join("spec/linear_real.yaml")).unwrap();
-        for p in spec.problems.iter().filter(|p| p.working_region.is_none()) {
+        // The tutorial declares none: no hint.
+        let (spec, _) = reachbc::load_spec(&root.join("examples/tutorial.yaml")).unwrap();
+        assert!(!spec.problems.is_empty());
+        for p in &spec.problems {
+            assert!(p.working_region.is_none(), "{}", p.name);
             assert!(declared_region_hint(&spec, p, SynthRegionArg::Simulated).is_none());
         }
     }

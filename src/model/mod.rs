@@ -278,21 +278,21 @@ impl BarrierModel {
         combine(&self.lie_basis, c)
     }
 
-    /// `∇B·f` for concrete coefficients `c` as `Σ_j (∂B/∂x_j) f_j`, each
-    /// partial derivative expanded and the products not: the same function
+    /// `∇B·f` for a concrete barrier `b` (what [`BarrierModel::barrier`]
+    /// returns) as `Σ_j (∂B/∂x_j) f_j`, each partial derivative expanded
+    /// and the products not: the same function
     /// as [`BarrierModel::lie`], with fewer operations where the field has
     /// functions or quotients (expanding distributes them over every
     /// monomial). By subdistributivity of interval arithmetic each product
     /// `g·f` is enclosed no wider than its expansion `Σ_k (c_k m_k)·f`;
     /// only like terms cancelling across the states' products can make
     /// the expanded form the tighter.
-    pub fn lie_factored(&self, c: &[Rational]) -> Expr {
-        let b = self.barrier(c);
+    pub fn lie_factored(&self, b: &Expr) -> Expr {
         sx::add(
             self.states
                 .iter()
                 .zip(&self.field)
-                .map(|(x, fx)| sx::mul([sx::expand(&sx::diff(&b, x)), fx.clone()]))
+                .map(|(x, fx)| sx::mul([sx::expand(&sx::diff(b, x)), fx.clone()]))
                 .collect::<Vec<_>>(),
         )
     }
@@ -384,7 +384,7 @@ mod tests {
             "spec/benchmarks/lotka_volterra.yaml",
         ];
         for_each_model(&files, |file, model, c| {
-            let (factored, expanded) = (model.lie_factored(c), model.lie(c));
+            let (factored, expanded) = (model.lie_factored(&model.barrier(c)), model.lie(c));
             if model.is_polynomial() {
                 assert_eq!(sx::expand(&factored), expanded, "{file}");
                 return;

@@ -221,7 +221,7 @@ pub fn verify_with(
     let lie = if model.is_polynomial() {
         model.lie(coefficients)
     } else {
-        model.lie_factored(coefficients)
+        model.lie_factored(&b)
     };
     let conds = conditions::conditions(spec, problem, model, &b, &lie);
     let vars = variables(model);
