@@ -135,3 +135,34 @@ fn missing_file_is_an_io_error() {
             .contains("cannot read spec")
     );
 }
+
+/// A controller that fails to read is reported where it fails, once: not
+/// again as "does not set input(s)" nor where a problem names it.
+#[test]
+fn a_broken_controller_is_reported_once() {
+    let spec = |controller: &str| {
+        format!(
+            "system:\n  name: s\n  states: [x]\n  inputs: [u]\n  dynamics:\n    x: -x + u\n\
+             controllers:\n  pd:\n{controller}\
+             sets:\n  d: {{box: {{x: [-2, 2]}}}}\n  i: {{box: {{x: [0, 0.5]}}}}\n  b: {{box: {{x: [1.5, 2]}}}}\n\
+             templates:\n  q: {{degree: 2}}\n\
+             problems:\n  p: {{domain: d, initial: i, unsafe: b, template: q, controller: pd}}\n"
+        )
+    };
+    let cases = [
+        // A law where the `feedback` map should be.
+        ("    u: -2*x\n", "unknown key `u`"),
+        // A law that names no state.
+        ("    feedback:\n      u: -2*xx\n", "xx"),
+    ];
+    for (controller, message) in cases {
+        let source = spec(controller);
+        let diags = reachbc::front::parse_spec(&source, "s.yaml").unwrap_err();
+        let messages: Vec<&str> = diags.iter().map(|d| d.message.as_str()).collect();
+        assert_eq!(messages.len(), 1, "{messages:?}");
+        assert!(messages[0].contains(message), "{messages:?}");
+    }
+    // A well-formed controller is still found by name.
+    let source = spec("    feedback:\n      u: -2*x\n");
+    assert!(reachbc::front::parse_spec(&source, "s.yaml").is_ok());
+}

@@ -25,6 +25,7 @@ pub fn parse_spec(source: &str, file: &str) -> Result<Spec, Vec<Diagnostic>> {
     let mut r = Reader {
         d: Diagnostics::new(file),
         broken: HashSet::new(),
+        broken_controllers: HashSet::new(),
         names: HashMap::new(),
         params: HashMap::new(),
         keep_parameters: false,
@@ -52,6 +53,9 @@ struct Reader {
     /// Sets and templates that failed to read: references to them are not
     /// reported again.
     broken: HashSet<String>,
+    /// Controllers that failed to read (a separate namespace from sets and
+    /// templates): references to them are not reported again.
+    broken_controllers: HashSet<String>,
     names: HashMap<String, NameKind>,
     params: HashMap<String, Rational>,
     /// Lower parameters to variables instead of their values.
@@ -687,7 +691,9 @@ impl Reader {
             let Some(name) = self.identifier(k, "controller name") else {
                 continue;
             };
+            let errors_before = self.d.len();
             let Some(f) = self.fields(v, &format!("controller `{key}`"), CONTROLLER_KEYS) else {
+                self.broken_controllers.insert(name);
                 continue;
             };
             let mut laws: Vec<Option<InputLaw>> = vec![None; inputs.len()];
@@ -745,14 +751,18 @@ impl Reader {
                 .map(|(i, _)| i.as_str())
                 .collect();
             if !missing.is_empty() {
-                self.d.error_help(
-                    k.span,
-                    format!(
-                        "controller `{key}` does not set input(s) {}",
-                        missing.join(", ")
-                    ),
-                    "give each input a `feedback` law or list it under `constant`",
-                );
+                // A law that failed to read has its own error already.
+                if self.d.len() == errors_before {
+                    self.d.error_help(
+                        k.span,
+                        format!(
+                            "controller `{key}` does not set input(s) {}",
+                            missing.join(", ")
+                        ),
+                        "give each input a `feedback` law or list it under `constant`",
+                    );
+                }
+                self.broken_controllers.insert(name);
                 continue;
             }
             out.push(Controller {
@@ -1263,7 +1273,7 @@ impl Reader {
             let controller = match f.get("controller") {
                 Some(n) => self.scalar(n, "a controller name").and_then(|s| {
                     let i = controllers.iter().position(|c| c.name == s);
-                    if i.is_none() {
+                    if i.is_none() && !self.broken_controllers.contains(s) {
                         self.err(n.span, format!("unknown controller `{s}`"));
                     }
                     i.map(Some)

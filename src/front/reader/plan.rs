@@ -101,7 +101,9 @@ impl Reader {
             let controller = |r: &mut Reader, n: &Node| -> Option<usize> {
                 let s = r.scalar(n, "a controller name")?;
                 let Some(c) = controllers.iter().position(|c| c.name == s) else {
-                    r.err(n.span, format!("unknown controller `{s}`"));
+                    if !r.broken_controllers.contains(s) {
+                        r.err(n.span, format!("unknown controller `{s}`"));
+                    }
                     return None;
                 };
                 if controllers[c].parametric.iter().any(Option::is_none) {
