@@ -766,6 +766,23 @@ fn robust_learn(
     (reached > 0.0).then(|| (a.iter().map(|v| solution.var_value(*v)).collect(), reached))
 }
 
+/// The coefficients with the widest common margin on the `active` rows
+/// (init, positive, flow; see [`robust_learn`]), or why there are none.
+fn widest_learn(
+    active: &[Vec<Row>; 3],
+    tight: &[f64],
+    clock: &LpClock,
+) -> Result<Vec<f64>, NoCandidate> {
+    let groups: Vec<(&[Row], f64, Option<f64>)> = active
+        .iter()
+        .zip([1.0, -1.0, 1.0])
+        .map(|(rows, sign)| (&rows[..], sign, None))
+        .collect();
+    robust_learn(&groups, tight, clock)
+        .map(|(a, _)| a)
+        .ok_or(NoCandidate::Infeasible)
+}
+
 /// Points of the zero set of `B = a·m(x)` (scaled basis): on each segment
 /// from `centre` (where B < 0) to a point of `targets` where B > 0, the
 /// crossing found by bisection. Segments without a sign change give none.
@@ -1312,7 +1329,7 @@ fn search_from(
         iterations: 0,
         stages: StageTimes::default(),
         last_report: None,
-        last_failure: String::from("no bloat value given"),
+        last_failure: String::from("the time ran out before a working region was searched"),
         sos_seconds: 0.0,
         last: (
             options
@@ -1362,6 +1379,9 @@ fn search_from(
         regions_to_try(spec, problem, options, &search.sim.region, &closed),
         spec.states.len() >= LEADING_BOX_STATES && sos_learns(options.learner),
     );
+    if regions.is_empty() {
+        progress.last_failure = "no working region to search (no bloat value given)".into();
+    }
     let end = start + options.timeout;
     let kinds: Vec<Bloat> = regions.iter().map(|(b, _, _)| *b).collect();
     let order_major = regions.iter().any(|r| r.2 == OrderPass::Largest);
@@ -2370,14 +2390,23 @@ impl Cegis<'_> {
             .as_deref()
             .map(|s| (s, self.options.seed_weight));
         let tight = &evaluated.tight;
+        // Set after a check left conditions unknown without a counterexample:
+        // the next candidate is the one with the widest common margin on the
+        // same rows, which the provers settle more easily than the tightest.
+        let mut widest_next = false;
+        let mut widest_tried = false;
         for _ in 0..self.options.max_iterations {
             if self.lp.exhausted() {
                 break;
             }
             progress.iterations += 1;
             let t = Instant::now();
-            let candidate =
-                learn_checked(pools, &mut active, tight, seed, [LEARN_MARGIN; 3], &self.lp);
+            let candidate = if std::mem::take(&mut widest_next) {
+                widest_tried = true;
+                widest_learn(&active, tight, &self.lp)
+            } else {
+                learn_checked(pools, &mut active, tight, seed, [LEARN_MARGIN; 3], &self.lp)
+            };
             progress.stages.learn += t.elapsed().as_secs_f64();
             let proved = match candidate {
                 Ok(c) => c,
@@ -2433,8 +2462,13 @@ impl Cegis<'_> {
                 active[kind as usize].extend(rows_of(&self.basis.eval_many(&pts), kind, mu));
                 progressed = true;
             }
+            let undecided = report.verdict == Verdict::Unknown;
             progress.not_proved(target.bloat, report);
             if !progressed {
+                if undecided && !widest_tried {
+                    widest_next = true;
+                    continue;
+                }
                 break; // unknown without counterexamples: try the next mu
             }
         }
@@ -2921,6 +2955,32 @@ mod tests {
         assert!(!clock.exhausted());
         let (mut p, _) = lp(1.5);
         assert_eq!(clock.solve(&mut p).err(), Some(NoCandidate::Infeasible));
+    }
+
+    #[test]
+    fn the_widest_candidate_has_the_largest_common_margin() {
+        // a0 <= -t (init), a1 >= t (unsafe), a0 + a1 <= -t (flow), |a_i| <= 1:
+        // the widest margin is t = 1/2 at a = (-1, 1/2).
+        let row = |c: &[f64]| Row {
+            coefficients: c.to_vec(),
+        };
+        let active = [
+            vec![row(&[1.0, 0.0])],
+            vec![row(&[0.0, 1.0])],
+            vec![row(&[1.0, 1.0])],
+        ];
+        let clock = LpClock::new(Instant::now() + Duration::from_secs(60));
+        let a = widest_learn(&active, &[0.0, 0.0], &clock).unwrap();
+        assert!(
+            (a[0] + 1.0).abs() < 1e-9 && (a[1] - 0.5).abs() < 1e-9,
+            "{a:?}"
+        );
+        // Rows that no coefficients meet with a positive margin: none.
+        let contradictory = [vec![row(&[1.0, 0.0])], vec![row(&[1.0, 0.0])], Vec::new()];
+        assert_eq!(
+            widest_learn(&contradictory, &[0.0, 0.0], &clock),
+            Err(NoCandidate::Infeasible)
+        );
     }
 
     #[test]
