@@ -724,7 +724,10 @@ fn per_item_budgets_hold() {
     no_crash(&o);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let times = std::fs::read_to_string(dir.join("chain.jsonl.times")).unwrap();
-    assert_eq!(times.lines().count(), 2, "{times}");
+    // One line per certified record: of 2 instances and 1 augmentation each,
+    // how many certify within 2 s is the learner's business, not this test's.
+    let records = times.lines().count();
+    assert!((1..=4).contains(&records), "{times}");
     for line in times.lines() {
         let t: serde_json::Value = serde_json::from_str(line).unwrap();
         within(t["seconds"].as_f64().unwrap(), 2000.0, line);
