@@ -245,6 +245,21 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
     let flow = out.join("z3/reach_hull/horizon/flow.smt2");
     let text = std::fs::read_to_string(&flow).unwrap_or_else(|e| panic!("{e}: {v}"));
     assert!(text.contains("(declare-fun t () Real)"), "{text}");
+    // `--certificate FILE` (the spelling) is the same option.
+    let again = dir.join("smt-again");
+    let (code, _, err) = common::cli(&[
+        "compile",
+        "spec/linear_real.yaml",
+        "-p",
+        "reach_hull",
+        "--certificate",
+        good.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let same = std::fs::read_to_string(again.join("z3/reach_hull/horizon/flow.smt2")).unwrap();
+    assert_eq!(same, text);
 }
 
 /// `reach` proves the strongest guarantee it can: on the reversed Van der

@@ -226,8 +226,9 @@ pub struct CompileArgs {
     ///
     /// `synth --json`'s output, or any file `verify --certificate-file`
     /// reads: its SMT-LIB files for the instance it carries, under
-    /// `OUT/<dialect>/<problem>/<NAME>/`.
-    #[arg(long, value_name = "FILE")]
+    /// `OUT/<dialect>/<problem>/<NAME>/`. `--certificate FILE` is the
+    /// same option.
+    #[arg(long, value_name = "FILE", visible_alias = "certificate")]
     pub certificate_file: Option<PathBuf>,
     /// The problem the certificate file belongs to (default: the only one).
     #[arg(long, short, requires = "certificate_file")]
