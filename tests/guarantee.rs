@@ -2,6 +2,7 @@
 //! (a time-augmented certificate, or a validated enclosure that keeps every
 //! trajectory from X0 in Xb), or only until the trajectories leave Xb.
 
+use std::path::Path;
 use std::process::Command;
 
 mod common;
@@ -229,37 +230,26 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
     std::fs::write(&bad, broken.to_string()).unwrap();
     let (code, v, _) = verify(&bad);
     assert_eq!(code, Some(3), "{v}");
-    let out = dir.join("smt");
-    let (code, v, err) = common::cli(&[
-        "compile",
-        "spec/linear_real.yaml",
-        "-p",
-        "reach_hull",
-        "--certificate-file",
-        good.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
-    assert_eq!(code, Some(0), "{err}");
-    let flow = out.join("z3/reach_hull/horizon/flow.smt2");
-    let text = std::fs::read_to_string(&flow).unwrap_or_else(|e| panic!("{e}: {v}"));
+    // `--certificate FILE` (the spelling) is `--certificate-file`.
+    let compile = |flag: &str, out: &Path| {
+        let (code, v, err) = common::cli(&[
+            "compile",
+            "spec/linear_real.yaml",
+            "-p",
+            "reach_hull",
+            flag,
+            good.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, Some(0), "{flag}: {err}");
+        let flow = out.join("z3/reach_hull/horizon/flow.smt2");
+        std::fs::read_to_string(&flow).unwrap_or_else(|e| panic!("{flag}: {e}: {v}"))
+    };
+    let text = compile("--certificate-file", &dir.join("smt"));
     assert!(text.contains("(declare-fun t () Real)"), "{text}");
-    // `--certificate FILE` (the spelling) is the same option.
-    let again = dir.join("smt-again");
-    let (code, _, err) = common::cli(&[
-        "compile",
-        "spec/linear_real.yaml",
-        "-p",
-        "reach_hull",
-        "--certificate",
-        good.to_str().unwrap(),
-        "--out",
-        again.to_str().unwrap(),
-    ]);
-    assert_eq!(code, Some(0), "{err}");
-    let same = std::fs::read_to_string(again.join("z3/reach_hull/horizon/flow.smt2")).unwrap();
-    assert_eq!(same, text);
+    assert_eq!(compile("--certificate", &dir.join("smt-again")), text);
 }
 
 /// `reach` proves the strongest guarantee it can: on the reversed Van der

@@ -773,14 +773,20 @@ fn widest_learn(
     tight: &[f64],
     clock: &LpClock,
 ) -> Result<Vec<f64>, NoCandidate> {
-    let groups: Vec<(&[Row], f64, Option<f64>)> = active
-        .iter()
-        .zip([1.0, -1.0, 1.0])
-        .map(|(rows, sign)| (&rows[..], sign, None))
-        .collect();
-    robust_learn(&groups, tight, clock)
+    robust_learn(&groups(active, [None; 3]), tight, clock)
         .map(|(a, _)| a)
         .ok_or(NoCandidate::Infeasible)
+}
+
+/// The `active` rows (init, positive, flow) as [`robust_learn`]'s groups,
+/// each with its sign and `margins` entry.
+fn groups(active: &[Vec<Row>; 3], margins: [Option<f64>; 3]) -> Vec<(&[Row], f64, Option<f64>)> {
+    active
+        .iter()
+        .zip([1.0, -1.0, 1.0])
+        .zip(margins)
+        .map(|((rows, sign), m)| (&rows[..], sign, m))
+        .collect()
 }
 
 /// Points of the zero set of `B = a·m(x)` (scaled basis): on each segment
@@ -878,17 +884,6 @@ fn interior_learn(
     zero_set: &ZeroSet<'_, '_>,
     clock: &LpClock,
 ) -> Option<Vec<f64>> {
-    fn groups(
-        active: &[Vec<Row>; 3],
-        margins: [Option<f64>; 3],
-    ) -> Vec<(&[Row], f64, Option<f64>)> {
-        active
-            .iter()
-            .zip([1.0, -1.0, 1.0])
-            .zip(margins)
-            .map(|((rows, sign), m)| (&rows[..], sign, m))
-            .collect()
-    }
     let mut margins = [base; 3];
     if interior.all > 0.0 {
         let (b, best) = robust_learn(&groups(active, [None; 3]), tight, clock)?;
