@@ -67,6 +67,10 @@ pub struct SimulationPlot<'a> {
     /// State names, in order (for `unsafe_set`, `initial_set` and
     /// `region_set`).
     pub states: &'a [String],
+    /// Boxes of a validated enclosure (every state of every trajectory
+    /// from X0 over a settling time), one interval per state; empty when
+    /// there is none.
+    pub tube: &'a [Vec<(f64, f64)>],
 }
 
 /// The zero level set of an expression, drawn in the plot plane with the
@@ -288,6 +292,7 @@ impl AgainstTime {
             initial_set: plot.initial_set,
             region_set: plot.region_set,
             states: &self.states,
+            tube: &[],
         }
     }
 }
@@ -373,6 +378,9 @@ where
         (plot.initial[i].1, plot.initial[j].1),
     ];
     polygon_bounds(&x0, &mut b);
+    for t in plot.tube {
+        polygon_bounds(&[(t[i].0, t[j].0), (t[i].1, t[j].1)], &mut b);
+    }
     let pad = |lo: f64, hi: f64| {
         let w = (hi - lo).max(1e-9);
         (lo - 0.06 * w, hi + 0.06 * w)
@@ -490,6 +498,18 @@ where
             s.label("certified reach set bound {B <= 0} ∩ Xb")
                 .legend(swatch(color.filled()));
         }
+    }
+    let tube_color = RGBColor(150, 150, 150).mix(0.35);
+    let s = chart
+        .draw_series(
+            plot.tube
+                .iter()
+                .map(|b| Rectangle::new([(b[i].0, b[j].0), (b[i].1, b[j].1)], tube_color.filled())),
+        )
+        .map_err(e)?;
+    if text && !plot.tube.is_empty() {
+        s.label("validated enclosure over the settling time")
+            .legend(swatch(RGBColor(150, 150, 150).filled()));
     }
     let green = RGBColor(126, 211, 33).mix(0.55);
     let s = match plot.initial_set {

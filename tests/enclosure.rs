@@ -302,3 +302,133 @@ fn order_three_steps_enclose_nonlinear_and_transcendental_flows() {
         assert_encloses(&spec, &x0, &e, horizon);
     }
 }
+
+/// The spec of a damped oscillator from `x0` (a box), with the unsafe set
+/// `unsafe_box` and the horizon `horizon`.
+fn settling_spec(x0: &str, unsafe_box: &str, horizon: f64) -> reachbc::ir::Spec {
+    let text = format!(
+        "system:\n  name: s\n  states: [x, y]\n  dynamics:\n    x: y\n    y: -x - 0.6*y + 0.1*x^2*y\nsets:\n  domain: {{box: {{x: [-4, 4], y: [-4, 4]}}}}\n  start: {{box: {x0}}}\n  bad: {{box: {unsafe_box}}}\ntemplates:\n  t: {{degree: 2}}\nproblems:\n  p: {{domain: domain, initial: start, unsafe: bad, template: t, mode: closed, horizon: {horizon}}}\n"
+    );
+    reachbc::front::parse_spec(&text, "s.yaml").unwrap()
+}
+
+fn settle(
+    spec: &reachbc::ir::Spec,
+    horizon: f64,
+) -> Result<reachbc::synth::settle::Settling, String> {
+    let problem = &spec.problems[0];
+    let model = reachbc::model::BarrierModel::build(spec, problem);
+    let x0 = reachbc::model::instance::initial_box(spec, problem).unwrap();
+    reachbc::synth::settle::settle(spec, problem, &model, &x0, horizon, None)
+}
+
+/// RK4 from the vertices of `x0` and random points in it: each state at
+/// `horizon` lies in `end`, and each state on the way in some tube box.
+fn assert_settles_into(
+    spec: &reachbc::ir::Spec,
+    x0: &[(f64, f64)],
+    s: &reachbc::synth::settle::Settling,
+    horizon: f64,
+) {
+    let compiled = CompiledField::new(spec, &spec.problems[0], Backend::Interpreter).unwrap();
+    let f = Field::new(compiled.function.as_ref(), vec![]);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut starts: Vec<Vec<f64>> = (0..4u32)
+        .map(|m| {
+            (0..2)
+                .map(|i| if m >> i & 1 == 1 { x0[i].1 } else { x0[i].0 })
+                .collect()
+        })
+        .collect();
+    for _ in 0..30 {
+        starts.push(x0.iter().map(|&(l, h)| rng.random_range(l..=h)).collect());
+    }
+    let end: Vec<(f64, f64)> = s
+        .end
+        .iter()
+        .map(|(l, h)| {
+            (
+                reachbc::symbolic::rational::to_f64(l),
+                reachbc::symbolic::rational::to_f64(h),
+            )
+        })
+        .collect();
+    let tol = 1e-9;
+    for start in &starts {
+        let traj = integrate(
+            &f,
+            start,
+            horizon,
+            Method::Rk4 {
+                step: horizon / 4000.0,
+            },
+        )
+        .unwrap();
+        for k in (0..traj.len()).step_by(37) {
+            let x = traj.state(k);
+            assert!(
+                s.tube.iter().any(|b| b
+                    .iter()
+                    .zip(x)
+                    .all(|(v, xi)| v.lo - tol <= *xi && *xi <= v.hi + tol)),
+                "the state {x:?} at t = {} is in no tube box",
+                traj.times[k]
+            );
+        }
+        for (i, v) in traj.last().iter().enumerate() {
+            assert!(
+                end[i].0 - tol <= *v && *v <= end[i].1 + tol,
+                "x{i} = {v} at t = {horizon} outside the end box {:?}",
+                end[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn a_settling_enclosure_holds_every_state_at_its_time_and_misses_the_unsafe_set() {
+    // The trajectories spiral in from x = 2 and dip to y = -1.66: the
+    // unsafe set below y = -1.68 is missed.
+    let spec = settling_spec(
+        "{x: [2.0, 2.2], y: [-0.1, 0.1]}",
+        "{x: [-4, 4], y: [-4, -1.68]}",
+        6.0,
+    );
+    let s = settle(&spec, 6.0).unwrap();
+    // The steps sum to the horizon itself.
+    assert_eq!(s.time, 6.0);
+    assert_settles_into(&spec, &[(2.0, 2.2), (-0.1, 0.1)], &s, 6.0);
+    // The states at t = 6 lie in a box much smaller than X0's distance
+    // from the rest point.
+    for (l, h) in &s.end {
+        assert!(reachbc::symbolic::rational::to_f64(&(h - l)) < 0.2);
+    }
+    // No tube box meets the unsafe set.
+    assert!(s.tube.iter().all(|b| b[1].lo > -1.68));
+}
+
+#[test]
+fn a_settling_enclosure_that_may_meet_the_unsafe_set_is_refused() {
+    // The unsafe set below y = -1.5 lies on the trajectories' way.
+    let spec = settling_spec(
+        "{x: [2.0, 2.2], y: [-0.1, 0.1]}",
+        "{x: [-4, 4], y: [-4, -1.5]}",
+        6.0,
+    );
+    let why = settle(&spec, 6.0).unwrap_err();
+    assert!(why.contains("may meet the unsafe set"), "{why}");
+}
+
+#[test]
+fn a_wide_initial_box_is_split_until_each_piece_misses_the_unsafe_set() {
+    // From a wide box the one enclosure meets the unsafe set (its tube
+    // widens); pieces of it do not, and their end boxes hold every state.
+    let spec = settling_spec(
+        "{x: [1.6, 2.4], y: [-0.4, 0.4]}",
+        "{x: [-4, 4], y: [-4, -1.95]}",
+        6.0,
+    );
+    let s = settle(&spec, 6.0).unwrap();
+    assert!(s.pieces > 1, "{} piece(s)", s.pieces);
+    assert_settles_into(&spec, &[(1.6, 2.4), (-0.4, 0.4)], &s, 6.0);
+}

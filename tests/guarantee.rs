@@ -484,3 +484,100 @@ fn a_declared_ball_region_is_proved_on_as_it_is() {
     assert_ne!(code, Some(0), "{w}");
     assert_eq!(w["verdict"], "invalid", "{w}");
 }
+
+/// `synth --settle`: closed mode from the box at `T` of a validated
+/// enclosure from X0 proves all time ("enclosure, then invariant");
+/// `verify` computes the enclosure again, and a record whose `settle.from`
+/// it does not reproduce (a wider X0, whose states at `T` leave the
+/// record's initial box) is re-proved for that box only, and says so; its
+/// SMT-LIB is emitted from the file.
+#[test]
+fn a_settled_certificate_holds_for_all_time_and_is_re_proved() {
+    let dir = common::temp_dir("guarantee-settle");
+    let spec = "tests/specs/spiral.yaml";
+    let (code, record, err) =
+        common::cli(&["synth", spec, "--settle", "--timeout", "10s", "--json"]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    assert_eq!(record["mode"], "closed", "{record}");
+    assert_eq!(record["guarantee"]["kind"], "all-time", "{record}");
+    assert_eq!(record["guarantee"]["proof"], "enclosure, then invariant");
+    assert_eq!(record["settle"]["time"], 6.0, "{record}");
+    assert_eq!(record["settle"]["from"]["x"][0], 2.0, "{record}");
+    // The certificate's initial box is the small box of the states at t = 6.
+    let x = &record["initial"]["x"];
+    assert!(
+        x[1].as_f64().unwrap() - x[0].as_f64().unwrap() < 0.2,
+        "{record}"
+    );
+    let good = dir.join("settled.json");
+    std::fs::write(&good, record.to_string()).unwrap();
+    let verify = |file: &Path| {
+        common::cli(&[
+            "verify",
+            spec,
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--json",
+        ])
+    };
+    let (code, v, err) = verify(&good);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
+    assert!(
+        v["instance"]["overrides"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!("settle")),
+        "{v}"
+    );
+    let mut wider = record.clone();
+    wider["settle"]["from"]["x"][0] = serde_json::json!(1.5);
+    let bad = dir.join("wider.json");
+    std::fs::write(&bad, wider.to_string()).unwrap();
+    let (code, v, err) = verify(&bad);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert!(v["guarantee"]["proof"].is_null(), "{v}");
+    assert!(
+        common::guarantee_notes(&v)
+            .iter()
+            .any(|n| n.contains("settling enclosure was not reproduced")),
+        "{v}"
+    );
+    let out = dir.join("smt");
+    let (code, v, err) = common::cli(&[
+        "compile",
+        spec,
+        "--certificate",
+        good.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert!(out.join("z3/safe/settled/flow.smt2").exists(), "{v}");
+}
+
+/// `reach` on a working-region problem proves all time where it can: here
+/// closed mode from X0, or, where that fails within its share of the
+/// budget, closed mode after a settling enclosure; whichever certifies,
+/// `verify` proves its file again with the same guarantee.
+#[test]
+fn reach_proves_all_time_on_a_settling_system() {
+    let dir = common::temp_dir("guarantee-reach-settle");
+    let spec = "tests/specs/spiral.yaml";
+    let out = dir.join("reach");
+    let (code, v, err) = common::cli(&["reach", spec, "--out", out.to_str().unwrap(), "--json"]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    let file = out.join("certificate.json");
+    let (code, w, err) = common::cli(&[
+        "verify",
+        spec,
+        "--certificate-file",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {w}");
+    assert_eq!(w["guarantee"]["kind"], "all-time", "{w}");
+    assert_eq!(w["guarantee"]["proof"], v["guarantee"]["proof"], "{w}");
+}

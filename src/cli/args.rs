@@ -93,9 +93,10 @@ pub enum Command {
     /// Synthesizes a certificate and prints the proved over-approximation
     /// {B <= 0} ∩ Xb and what it guarantees (for all time, on [0, T], or
     /// while in Xb), trying closed mode when the problem's mode proves
-    /// less than all time (and for a closed problem without a certified
-    /// invariant, a reach set on [0, T] on a validated enclosure's
-    /// octagon); `--plot` draws it, `--out DIR` writes the picture, the
+    /// less than all time, from X0 and then after a settling enclosure
+    /// over [0, T] (`synth --settle`), and for a closed problem without a
+    /// certified invariant, a reach set on [0, T] on a validated
+    /// enclosure's octagon; `--plot` draws it, `--out DIR` writes the picture, the
     /// report, the certificate and its SMT-LIB files. The other flags are
     /// `synth`'s.
     /// Exit code: 0 certified, 5 not certified (2 for errors in the input).
@@ -346,6 +347,19 @@ pub struct SynthArgs {
     /// before the horizon, which working-region mode assumes.
     #[arg(long, conflicts_with = "mode")]
     pub sound_horizon: bool,
+    /// Closed mode after a settling time: an all-time certificate from
+    /// the states at the horizon.
+    ///
+    /// A validated enclosure of every trajectory from X0 over `[0, T]` (T
+    /// the problem's horizon) must miss the unsafe set; its box at `T` is
+    /// the initial set of a closed-mode certificate. Every trajectory then
+    /// stays in the enclosure up to `T` and in the invariant
+    /// `{B <= 0} ∩ Xb` after it: safe for all time. For an X0 that no
+    /// low-degree invariant holds but whose trajectories settle (near a
+    /// limit cycle or a rest point). `reach` tries it where closed mode
+    /// from X0 fails.
+    #[arg(long, conflicts_with_all = ["mode", "sound_horizon"])]
+    pub settle: bool,
     /// The working region Xb to certify on.
     ///
     /// `simulated` (the bloated octagon, or box, around simulated

@@ -33,6 +33,7 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
             problem,
             &c.synthesis,
             &initial,
+            None,
             a.plot.axes.as_deref(),
             path,
         )?;

@@ -26,8 +26,13 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
                 "simulated" => String::new(),
                 r => format!(" on the {r} region"),
             };
+            let settled = if t.settled {
+                " after a settling enclosure"
+            } else {
+                ""
+            };
             text.push_str(&format!(
-                "  {}{region}, degree {}: {} in {:.2} s{}\n",
+                "  {}{settled}{region}, degree {}: {} in {:.2} s{}\n",
                 t.mode,
                 t.degree,
                 match (&t.guarantee, t.certified) {
@@ -58,6 +63,10 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             .as_ref()
             .map(|g| (g.kind.as_str(), g.horizon))
         {
+            Some(("all-time", _)) if run.record.settle.is_some() => format!(
+                "every trajectory from X0 stays in a validated enclosure up to t = {} and in {set} ∩ Xb after it, for all time",
+                run.record.settle.as_ref().map_or(0.0, |st| st.time)
+            ),
             Some(("all-time", _)) => {
                 format!("every trajectory from X0 stays in {set} ∩ Xb for all time")
             }
@@ -80,7 +89,12 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
         }
         text.push_str("  (coefficients rounded to 4 significant digits here; exact in --json)\n");
         if let Value::Object(m) = &mut value {
-            m.insert("reach_set".into(), json!("{B <= 0} ∩ Xb"));
+            let reach_set = if run.record.settle.is_some() {
+                "the settling enclosure ∪ ({B <= 0} ∩ Xb)"
+            } else {
+                "{B <= 0} ∩ Xb"
+            };
+            m.insert("reach_set".into(), json!(reach_set));
         }
     } else {
         text.push_str(&format!(
@@ -103,6 +117,7 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             problem,
             &run.result,
             &run.initial,
+            run.settled.as_ref(),
             a.plot.axes.as_deref(),
             path,
         )?;
@@ -205,6 +220,10 @@ const MAX_ESCALATED_DEGREE: u32 = 6;
 #[derive(serde::Serialize)]
 struct Attempt {
     mode: &'static str,
+    /// Closed mode from the box at `T` of a settling enclosure
+    /// (`synth --settle`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    settled: bool,
     /// The working region: `simulated`, `declared` or `enclosed`.
     region: &'static str,
     degree: u32,
@@ -253,7 +272,10 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     // Each stronger attempt with the guarantees it improves on: closed
     // mode's all-time one improves on both others, the enclosed region's
     // horizon one on until-exit only.
-    let mut stronger: Vec<(SynthArgs, &[&str])> = Vec::new();
+    // Each with its weight in the time left: the settling stage is cheap
+    // where it works (its enclosure decides quickly, and the invariant
+    // needs to hold only the small box at `T`).
+    let mut stronger: Vec<(SynthArgs, &[&str], f64)> = Vec::new();
     if a.mode.is_none() {
         stronger.push((
             SynthArgs {
@@ -261,7 +283,9 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
                 ..a.clone()
             },
             &["until-exit", "horizon"],
+            1.0,
         ));
+        stronger.push((settling(a), &["until-exit", "horizon"], SETTLE_WEIGHT));
     }
     if a.region == SynthRegionArg::Simulated
         && a.mode
@@ -274,19 +298,29 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
                 ..a.clone()
             },
             &["until-exit"],
+            1.0,
         ));
     }
-    let stages = stronger.len();
-    for (k, (next, improves_on)) in stronger.into_iter().enumerate() {
-        // The time left, shared by the stages still to come.
-        let left = total.saturating_sub(start.elapsed()) / (stages - k) as u32;
+    let weights: Vec<f64> = stronger.iter().map(|s| s.2).collect();
+    // Trajectories that leave every box (seen by closed mode from X0) rule
+    // out the settling stage's invariant too.
+    let mut unbounded = false;
+    for (k, (next, improves_on, weight)) in stronger.into_iter().enumerate() {
+        if next.settle && unbounded {
+            continue;
+        }
+        // The time left, shared by the stages still to come by weight.
+        let to_come: f64 = weights[k..].iter().sum();
+        let left = total
+            .saturating_sub(start.elapsed())
+            .mul_f64(weight / to_come);
         if left.is_zero() {
             break;
         }
         if !proves(&run, improves_on) {
             continue;
         }
-        stage(&next, left, &mut run, &mut attempts);
+        unbounded |= stage(&next, left, &mut run, &mut attempts).leave;
     }
     Ok((run, attempts))
 }
@@ -301,19 +335,27 @@ fn stage(
     left: std::time::Duration,
     run: &mut Run,
     attempts: &mut Vec<Attempt>,
-) -> bool {
+) -> StageEnd {
     match escalate(next, left) {
         Ok((r, more)) => {
             attempts.extend(more);
-            let certified = r.result.certified;
-            if certified {
+            let end = StageEnd {
+                certified: r.result.certified,
+                leave: r.result.trajectories_leave,
+            };
+            if end.certified {
                 *run = r;
             }
-            certified
+            end
         }
         Err(e) => {
             attempts.push(Attempt {
-                mode: next.mode.map_or(run.mode, Into::into).as_str(),
+                mode: if next.settle {
+                    "closed"
+                } else {
+                    next.mode.map_or(run.mode, Into::into).as_str()
+                },
+                settled: next.settle,
                 region: region_name(next.region),
                 degree: attempts[0].degree,
                 certified: false,
@@ -321,8 +363,32 @@ fn stage(
                 seconds: 0.0,
                 failure: Some(e.to_string()),
             });
-            false
+            StageEnd {
+                certified: false,
+                leave: false,
+            }
         }
+    }
+}
+
+/// How a stage of [`strongest`] ended.
+struct StageEnd {
+    /// Its result replaced the run.
+    certified: bool,
+    /// Its simulation saw trajectories leave every box (closed mode).
+    leave: bool,
+}
+
+/// The settling stage's weight in the time `reach` shares among its stages
+/// (the others weigh 1).
+const SETTLE_WEIGHT: f64 = 0.5;
+
+/// `a` as closed mode after a settling enclosure (`synth --settle`).
+fn settling(a: &SynthArgs) -> SynthArgs {
+    SynthArgs {
+        settle: true,
+        mode: None,
+        ..a.clone()
     }
 }
 
@@ -350,25 +416,36 @@ fn closed_or_horizon(
     if run.result.certified || (run.result.simulation_rules_out && !run.result.trajectories_leave) {
         return Ok((run, attempts));
     }
-    let fallbacks = [SynthRegionArg::Enclosed, SynthRegionArg::Simulated];
-    for (k, region) in fallbacks.into_iter().enumerate() {
-        // Two thirds of the time left for the enclosed region (its degrees
-        // escalate within it), the rest for the simulated hull.
+    // Closed mode after a settling enclosure (all time still) where the
+    // trajectories stay bounded; then working-region mode.
+    let mut fallbacks: Vec<SynthArgs> = Vec::new();
+    if !run.result.trajectories_leave {
+        fallbacks.push(settling(a));
+    }
+    for region in [SynthRegionArg::Enclosed, SynthRegionArg::Simulated] {
+        fallbacks.push(SynthArgs {
+            mode: Some(super::args::ModeArg::WorkingRegion),
+            region,
+            ..a.clone()
+        });
+    }
+    let stages = fallbacks.len();
+    for (k, next) in fallbacks.into_iter().enumerate() {
+        // A third of the time left for the settling stage, two thirds of
+        // the rest for the enclosed region (its degrees escalate within
+        // it), all of it for the last.
         let left = total.saturating_sub(start.elapsed());
-        let left = if k + 1 == fallbacks.len() {
+        let left = if k + 1 == stages {
             left
+        } else if next.settle {
+            left / 3
         } else {
             left.mul_f64(2.0 / 3.0)
         };
         if left.is_zero() {
             break;
         }
-        let next = SynthArgs {
-            mode: Some(super::args::ModeArg::WorkingRegion),
-            region,
-            ..a.clone()
-        };
-        if stage(&next, left, &mut run, &mut attempts) {
+        if stage(&next, left, &mut run, &mut attempts).certified {
             break;
         }
     }
@@ -395,6 +472,7 @@ fn escalate(a: &SynthArgs, total: std::time::Duration) -> Result<(Run, Vec<Attem
     let mut run = synthesize_at(a, a.degree, first_budget)?;
     let attempt = |r: &Run, degree: u32| Attempt {
         mode: r.mode.as_str(),
+        settled: a.settle,
         region: region_name(a.region),
         degree,
         certified: r.result.certified,
@@ -468,6 +546,7 @@ fn output_files(a: &SynthArgs, run: &Run, report: &str) -> Result<Vec<OutputFile
         problem,
         &run.result,
         &run.initial,
+        run.settled.as_ref(),
         a.plot.axes.as_deref(),
         &picture,
     )
@@ -513,6 +592,7 @@ mod tests {
     fn attempt(certified: bool, failure: Option<&str>) -> Attempt {
         Attempt {
             mode: "closed",
+            settled: false,
             region: "simulated",
             degree: 2,
             certified,

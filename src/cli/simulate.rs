@@ -139,6 +139,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
             initial_set: None,
             region_set: None,
             states: &spec.states,
+            tube: &[],
         };
         reachbc::plot::write(path, &plot)?;
         text.push_str(&format!("plot written to {}\n", path.display()));

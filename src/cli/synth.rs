@@ -10,7 +10,7 @@ use reachbc::sim::region::WorkingRegion;
 use reachbc::sim::simulate;
 use reachbc::symbolic::rational::{self, Rational};
 use reachbc::synth;
-use reachbc::verify::certificate::SoundHorizon;
+use reachbc::verify::certificate::{Settle, SoundHorizon};
 use serde_json::Value;
 use std::path::Path;
 
@@ -41,6 +41,8 @@ pub struct Run {
     pub record: reachbc::verify::certificate::Record,
     /// The horizon simulated.
     pub horizon: f64,
+    /// With `--settle`: X0's box and the settling enclosure from it.
+    pub settled: Option<(Vec<(Rational, Rational)>, synth::settle::Settling)>,
 }
 
 /// Loads, forms the instance and synthesizes, as `synth` does.
@@ -82,19 +84,49 @@ pub fn synthesize_at(
             .map_err(|e| CliError::Input(format!("--degree {d}: {e}")))?,
         None => base,
     };
+    let horizon = horizon_of(problem)?;
+    // `--settle`: closed mode from the box at `T` of a validated enclosure
+    // of every trajectory from X0 (its bounding box) over `[0, T]`.
+    let settling = if a.settle {
+        if a.mode.is_some_and(|m| m != super::args::ModeArg::Closed) {
+            return Err(CliError::Input(
+                "--settle proves a closed-mode certificate; it does not combine with --mode working-region".into(),
+            ));
+        }
+        let from = initial_of(base.spec(), base.problem(), &initial);
+        let settled = synth::settle::settle(
+            base.spec(),
+            base.problem(),
+            base.model(),
+            &from,
+            horizon,
+            Some(begun + budget / 2),
+        )
+        .map_err(|why| CliError::Input(format!("--settle: {why}")))?;
+        Some((from, settled))
+    } else {
+        None
+    };
+    let (keep_set, initial) = match &settling {
+        Some((_, settled)) => (false, settled.end.clone()),
+        None => (keep_set, initial),
+    };
     let (ispec, iproblem) = if keep_set {
         base.into_parts()
     } else {
         base.with_initial(&initial).into_parts()
     };
-    let horizon = horizon_of(problem)?;
     let (ispec, iproblem) = if a.sound_horizon {
         let t = problem.horizon.clone().expect("checked by horizon_of");
         reachbc::model::time_augmented(&ispec, &iproblem, &t).map_err(CliError::from)?
     } else {
         (ispec, iproblem)
     };
-    let mode = a.mode.map_or(iproblem.mode, Into::into);
+    let mode = if a.settle {
+        reachbc::ir::Mode::Closed
+    } else {
+        a.mode.map_or(iproblem.mode, Into::into)
+    };
     let mut sim = simulate::Settings::new(horizon);
     sim.samples = problem.simulation.samples.unwrap_or(32);
     if problem.simulation.box_region {
@@ -149,6 +181,14 @@ pub fn synthesize_at(
         &result,
         &initial_of(&ispec, &iproblem, &initial),
     );
+    if let Some((from, settled)) = &settling {
+        record.settle = Some(Settle::new(&spec.states, horizon, settled.time, from));
+        if let Some(g) = &mut record.guarantee {
+            let notes = std::mem::take(&mut g.notes);
+            *g = synth::settle::settled_guarantee(settled.time);
+            g.notes = notes;
+        }
+    }
     if a.sound_horizon {
         // The certificate's last state is time; its proof covers [0, T].
         record.sound_horizon = Some(SoundHorizon {
@@ -171,6 +211,7 @@ pub fn synthesize_at(
         result,
         record,
         horizon,
+        settled: settling,
     })
 }
 
@@ -295,7 +336,15 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         text.push_str(&format!("  {f}\n"));
     }
     if let Some(path) = &a.plot.plot {
-        plot_certificate(spec, problem, result, initial, a.plot.axes.as_deref(), path)?;
+        plot_certificate(
+            spec,
+            problem,
+            result,
+            initial,
+            run.settled.as_ref(),
+            a.plot.axes.as_deref(),
+            path,
+        )?;
         text.push_str(&format!("  plot written to {}\n", path.display()));
     }
     Ok(Outcome {
@@ -321,12 +370,32 @@ pub fn plot_certificate(
     problem: &Problem,
     result: &synth::Synthesis,
     initial: &[(Rational, Rational)],
+    settled: Option<&(Vec<(Rational, Rational)>, synth::settle::Settling)>,
     axes: Option<&str>,
     path: &Path,
 ) -> Result<(), CliError> {
     let axes = plot_axes(spec, axes)?;
     let b = reachbc::model::combine(&result.basis, &rational::exact_all(&result.coefficients));
-    let bounds = synth::float_box(initial);
+    // After a settling enclosure, X0 is where it started, and the
+    // enclosure's boxes are drawn (8 steps' boxes to one hull).
+    let bounds = synth::float_box(settled.map_or(initial, |(from, _)| from.as_slice()));
+    let tube: Vec<Vec<(f64, f64)>> = settled
+        .map(|(_, s)| {
+            s.tube
+                .chunks(8)
+                .map(|c| {
+                    (0..c[0].len())
+                        .map(|k| {
+                            c.iter()
+                                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), b| {
+                                    (lo.min(b[k].lo), hi.max(b[k].hi))
+                                })
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .unwrap_or_default();
     let unsafe_set = problem
         .unsafe_set
         .map(|u| reachbc::model::formula::membership(spec, u));
@@ -339,7 +408,12 @@ pub fn plot_certificate(
     let region_set = result
         .on_declared_set
         .then(|| reachbc::model::formula::membership(spec, problem.region()));
-    let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
+    // The plane of a plot of more than two states goes through the centre
+    // of the certificate's initial box.
+    let centre: Vec<f64> = synth::float_box(initial)
+        .iter()
+        .map(|(l, h)| 0.5 * (l + h))
+        .collect();
     let plot = reachbc::plot::SimulationPlot {
         title: if spec.states.len() > 2 {
             format!(
@@ -367,6 +441,7 @@ pub fn plot_certificate(
         initial_set: initial_set.as_ref(),
         region_set: region_set.as_ref(),
         states: &spec.states,
+        tube: &tube,
     };
     Ok(reachbc::plot::write(path, &plot)?)
 }

@@ -84,6 +84,19 @@ fn instance_override(
             .collect();
         parts.push(format!("inputs {}", v.join(", ")));
     }
+    if let Some(st) = &record.settle {
+        overrides.push("settle");
+        let b: Vec<String> = st
+            .from
+            .iter()
+            .map(|(n, (lo, hi))| format!("{n} in [{}, {}]", show(lo), show(hi)))
+            .collect();
+        parts.push(format!(
+            "settled: the initial box holds every state at t = {} of the trajectories from {} (a validated enclosure, computed again)",
+            st.time,
+            b.join(", ")
+        ));
+    }
     if let Some(h) = &record.sound_horizon {
         overrides.push("sound_horizon");
         parts.push(format!(
@@ -231,10 +244,15 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         _ => None,
     };
     let mut instance = None;
+    let mut settle = None;
     let (spec, mut problem, coefficients, label) = match (file, named) {
         (Some(path), _) => {
             let (s, p, c, record) = certificate_file(&spec, problem, &path)?;
             instance = Some(instance_override(&spec, problem, &record, &path));
+            settle = record
+                .settle
+                .clone()
+                .map(|st| (st, path.display().to_string()));
             (s, p, c, path.display().to_string())
         }
         (None, Some(cert)) => (
@@ -276,6 +294,14 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         let initial = reachbc::model::instance::initial_hull(&spec, &problem).ok();
         let mut g =
             reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref());
+        if let Some((st, what)) = &settle {
+            match settled_again(&spec, &problem, &model, st, what) {
+                Ok(()) => g = reachbc::synth::settle::settled_guarantee(st.time),
+                Err(why) => g.notes.push(format!(
+                    "the file's settling enclosure was not reproduced ({why}): the guarantee covers the trajectories from the file's initial box only"
+                )),
+            }
+        }
         if g.kind == "until-exit" {
             g.notes.extend(reachbc::synth::guarantee::containment_note(
                 &problem, &report,
@@ -308,6 +334,36 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         }
     }
     Ok(Outcome { text, value, code })
+}
+
+/// Whether the settling enclosure of a `synth --settle` record holds
+/// again: from its `from` box over its horizon, every box missing the
+/// unsafe set, ending at its time inside the record's initial box (the
+/// problem's initial set, as the record set it).
+fn settled_again(
+    spec: &Spec,
+    problem: &Problem,
+    model: &reachbc::model::BarrierModel,
+    st: &reachbc::verify::certificate::Settle,
+    what: &str,
+) -> Result<(), String> {
+    if problem.mode != reachbc::ir::Mode::Closed {
+        return Err("the certificate was not checked in closed mode".into());
+    }
+    let from = st.from_box(&spec.states, what).map_err(|e| e.to_string())?;
+    let initial =
+        reachbc::model::instance::initial_box(spec, problem).map_err(|e| e.to_string())?;
+    let again = reachbc::synth::settle::settle(spec, problem, model, &from, st.horizon, None)?;
+    if again.time != st.time {
+        return Err(format!(
+            "it covers t = {}, the file says {}",
+            again.time, st.time
+        ));
+    }
+    if !reachbc::synth::settle::box_within(&again.end, &initial) {
+        return Err("its box at the end does not lie in the initial box".into());
+    }
+    Ok(())
 }
 
 /// A verdict as a word.

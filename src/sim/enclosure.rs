@@ -682,8 +682,14 @@ impl Flow {
         }
         let order = options.order;
         let fine = options.steps.max(1) as f64 * 2f64.powi(options.halvings as i32);
-        // The quantum, rounded up: `fine * quantum >= horizon` exactly.
-        let quantum = (horizon / fine).next_up();
+        // The quantum, rounded up: `fine * quantum >= horizon` exactly. With
+        // a power-of-two `fine` the division is exact (for a normal
+        // quotient) and the steps end at the horizon itself.
+        let quantum = {
+            let q = horizon / fine;
+            let exact = (fine as u64).is_power_of_two() && q.is_normal() && q * fine == horizon;
+            if exact { q } else { q.next_up() }
+        };
         let total = options.steps.max(1) as u64 * (1u64 << options.halvings);
         let mut done = 0u64;
         let mut x = initial.to_vec();

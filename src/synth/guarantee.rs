@@ -20,7 +20,7 @@ use crate::model::formula::{self, Rel};
 use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
 use crate::sim::region::{RegionKind, WorkingRegion};
 use crate::symbolic::expr::{self as sx};
-use crate::symbolic::rational::{Rational, to_f64};
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::certificate::Guarantee;
 
 /// The guarantee of a certificate proved for `problem` (its mode, working
@@ -98,7 +98,7 @@ pub fn guarantee(
 /// over the tube, a box added at every step) outgrows the contraction (at
 /// order 3 that term moves with the flow; it replaced an order-2 try at the
 /// finer steps, which left FOSSIL's `hi_ord_4` diverging).
-const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
+pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
     EnclosureOptions {
         steps: 1024,
         halvings: 4,
@@ -124,7 +124,7 @@ const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
 
 /// The compiled closed loop, X0's box and the held inputs' ranges, as
 /// intervals: what an enclosure starts from.
-fn enclosure_start(
+pub(super) fn enclosure_start(
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
 ) -> Result<(Flow, Vec<Interval>, Vec<Interval>), String> {
@@ -193,23 +193,7 @@ fn stays_inside(
     // `enclosed_region`), other regions by their formula on the tube boxes.
     let rows = WorkingRegion::from_shape(&spec.sets[problem.region()].shape, spec.states.len())
         .filter(|r| r.dim == x0.len());
-    let region = formula::membership(spec, problem.region());
-    let disjuncts = region
-        .dnf()
-        .ok_or_else(|| "the region's formula is too large".to_string())?;
-    // Each disjunct's atoms as `g rel 0`, compiled once.
-    let compiled: Vec<(Tape, Vec<Rel>)> = disjuncts
-        .iter()
-        .map(|atoms| {
-            let gs: Vec<_> = atoms
-                .iter()
-                .map(|(l, _, r)| sx::sub(l.clone(), r.clone()))
-                .collect();
-            let rels = atoms.iter().map(|a| a.1).collect();
-            Tape::new(&gs, &spec.states).map(|t| (t, rels))
-        })
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
+    let compiled = compiled_disjuncts(spec, problem.region(), "the region")?;
     // Each step's states in Xb by its rows or by its formula; the
     // enclosure stops at the first step shown in neither way.
     let (mut scratch, mut out) = (Vec::new(), Vec::new());
@@ -235,17 +219,16 @@ fn stays_inside(
 }
 
 /// Whether the box `tube` lies in the region given by the disjuncts
-/// `compiled` (each a tape of `g` and the relations `g rel 0`): in one
-/// disjunct, every atom certainly holds on the box.
+/// `compiled`: in one disjunct, every atom certainly holds on the box.
 fn holds_on(
     tube: &[Interval],
-    compiled: &[(Tape, Vec<Rel>)],
+    compiled: &[Disjunct],
     scratch: &mut Vec<Interval>,
     out: &mut Vec<Interval>,
 ) -> bool {
-    compiled.iter().any(|(tape, rels)| {
-        tape.eval(tube, scratch, out);
-        out.iter().zip(rels).all(|(g, rel)| match rel {
+    compiled.iter().any(|d| {
+        d.tape.eval(tube, scratch, out);
+        out.iter().zip(&d.rels).all(|(g, rel)| match rel {
             Rel::Le => g.hi <= 0.0,
             Rel::Lt => g.hi < 0.0,
             Rel::Ge => g.lo >= 0.0,
@@ -254,6 +237,46 @@ fn holds_on(
             Rel::Ne => g.lo > 0.0 || g.hi < 0.0,
         })
     })
+}
+
+/// One disjunct of a set: its atoms as one tape of `g` (each atom
+/// `g rel 0`), with the relations, and for each atom affine in the states
+/// with coefficients that are doubles, its terms `(state, coefficient)`
+/// and its constant enclosed: such an atom is bounded over a step by
+/// [`TubeStep::row`] too, which is much tighter across the motion.
+pub(super) struct Disjunct {
+    pub(super) tape: Tape,
+    pub(super) rels: Vec<Rel>,
+    pub(super) rows: Vec<Option<AffineRow>>,
+}
+
+/// An affine atom's terms `(state, coefficient)` and its constant,
+/// enclosed.
+pub(super) type AffineRow = (Vec<(usize, f64)>, Interval);
+
+/// The set's formula in disjunctive normal form, compiled (`what` names
+/// the set in the error of a formula too large).
+pub(super) fn compiled_disjuncts(
+    spec: &Spec,
+    set: usize,
+    what: &str,
+) -> Result<Vec<Disjunct>, String> {
+    let disjuncts = formula::membership(spec, set)
+        .dnf()
+        .ok_or_else(|| format!("{what}'s formula is too large"))?;
+    disjuncts
+        .iter()
+        .map(|atoms| {
+            let gs: Vec<_> = atoms
+                .iter()
+                .map(|(l, _, r)| sx::sub(l.clone(), r.clone()))
+                .collect();
+            let rows = gs.iter().map(|g| exact_row(g, &spec.states)).collect();
+            let rels = atoms.iter().map(|a| a.1).collect();
+            let tape = Tape::new(&gs, &spec.states).map_err(|e| e.to_string())?;
+            Ok(Disjunct { tape, rels, rows })
+        })
+        .collect()
 }
 
 /// The guarantee of a certified synthesis for the instance `spec`/`problem`
@@ -418,4 +441,22 @@ pub fn describe(g: &Guarantee) -> String {
         text.push_str(&format!("\n  note: {n}"));
     }
     text
+}
+
+/// `g` as a row `Σ c_i x_i` and an enclosure of its constant, when it is
+/// affine with every coefficient exactly a double.
+fn exact_row(g: &sx::Expr, states: &[String]) -> Option<AffineRow> {
+    let (c, d) = crate::verify::prover::linear_form(g, states)?;
+    let mut terms = Vec::new();
+    for (i, q) in c.iter().enumerate() {
+        if num_traits::Zero::is_zero(q) {
+            continue;
+        }
+        let v = to_f64(q);
+        if rational_from_f64(v).as_ref() != Some(q) {
+            return None;
+        }
+        terms.push((i, v));
+    }
+    Some((terms, Interval::from_rational(&d)))
 }

@@ -26,6 +26,7 @@
 //! the 2-second budget per instance needs.
 
 pub mod guarantee;
+pub mod settle;
 #[cfg(feature = "sos")]
 pub mod sos;
 

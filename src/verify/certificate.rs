@@ -171,6 +171,23 @@ pub struct SoundHorizon {
     pub time_state: Option<String>,
 }
 
+/// A certificate proved after a settling enclosure (`synth --settle`): the
+/// record's `initial` box holds every state at `time` of every trajectory
+/// from the box `from`, as a validated enclosure over `[0, horizon]` shows
+/// (every box of it missing the unsafe set). `verify` computes the
+/// enclosure again.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settle {
+    /// The horizon the enclosure was asked to cover.
+    pub horizon: f64,
+    /// The time it covers (at least `horizon`).
+    pub time: f64,
+    /// X0's box, per state name (each name once).
+    #[serde(deserialize_with = "unique_keys_required")]
+    pub from: BTreeMap<String, (Number, Number)>,
+}
+
 /// A certificate record (see the module documentation).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -248,6 +265,9 @@ pub struct Record {
     /// Set for a time-augmented certificate.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sound_horizon: Option<SoundHorizon>,
+    /// Set for a certificate proved after a settling enclosure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle: Option<Settle>,
     /// Per-stage times of the search.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stages: Option<StageTimes>,
@@ -273,6 +293,72 @@ pub struct Record {
     /// `reachbc certify`: seconds per stage (informational).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub times: Option<BTreeMap<String, f64>>,
+}
+
+impl Settle {
+    /// The record of a settling enclosure from the box `from` (bounds in
+    /// the order of `states`).
+    pub fn new(
+        states: &[String],
+        horizon: f64,
+        time: f64,
+        from: &[(Rational, Rational)],
+    ) -> Settle {
+        Settle {
+            horizon,
+            time,
+            from: states
+                .iter()
+                .zip(from)
+                .map(|(n, (lo, hi))| (n.clone(), (Number::exact_of(lo), Number::exact_of(hi))))
+                .collect(),
+        }
+    }
+
+    /// `from` as an exact box in the order of `states`: every state named
+    /// once, each interval non-empty.
+    pub fn from_box(
+        &self,
+        states: &[String],
+        what: &str,
+    ) -> Result<Vec<(Rational, Rational)>, RecordError> {
+        if self.from.len() != states.len() {
+            return Err(bad(
+                what,
+                format!(
+                    "`settle.from` names {} states, the spec has {}",
+                    self.from.len(),
+                    states.len()
+                ),
+            ));
+        }
+        states
+            .iter()
+            .map(|n| {
+                let (lo, hi) = self
+                    .from
+                    .get(n)
+                    .ok_or_else(|| bad(what, format!("`settle.from` has no bounds for `{n}`")))?;
+                let (lo, hi) = (lo.exact(what)?, hi.exact(what)?);
+                if lo > hi {
+                    return Err(bad(
+                        what,
+                        format!("`settle.from`: empty interval for `{n}`"),
+                    ));
+                }
+                Ok((lo, hi))
+            })
+            .collect()
+    }
+}
+
+/// [`unique_keys`] for a map that must be present.
+fn unique_keys_required<'de, D, V>(d: D) -> Result<BTreeMap<String, V>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    V: Deserialize<'de>,
+{
+    unique_keys(d)?.ok_or_else(|| serde::de::Error::custom("an object, not null"))
 }
 
 /// A map read with every key at most once: a repeated key is an error

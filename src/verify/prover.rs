@@ -287,7 +287,7 @@ fn linear_atom(p: &poly::Polynomial, rel: Rel) -> LinearAtom {
 /// constants and `vars` by sums and by products with at most one
 /// non-constant factor; `None` otherwise (it may still be linear after
 /// expansion: the general path decides that).
-fn linear_form(e: &sx::Expr, vars: &[String]) -> Option<(Vec<Rational>, Rational)> {
+pub(crate) fn linear_form(e: &sx::Expr, vars: &[String]) -> Option<(Vec<Rational>, Rational)> {
     let n = vars.len();
     match e {
         sx::Expr::Const(q) => Some((vec![Rational::zero(); n], q.clone())),

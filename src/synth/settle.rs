@@ -1,0 +1,255 @@
+//! Closed mode after a settling time: an all-time guarantee for systems
+//! whose initial set lies outside every invariant a low-degree template can
+//! describe, but whose trajectories settle.
+//!
+//! A validated enclosure of every trajectory from X0 over `[0, T]` gives a
+//! tube (one box per step) and a box `X_T` holding every state at `T`. If
+//! every tube box misses the unsafe set, and a closed-mode certificate `B`
+//! is proved with `X_T` as its initial set, then every trajectory from X0
+//! stays in the tube on `[0, T]` (it misses the unsafe set) and, from `T`
+//! on, in the invariant `{B <= 0} ∩ Xb` (it holds `X_T`, and misses the
+//! unsafe set): the reach set for all time lies in the tube's union with
+//! `{B <= 0} ∩ Xb`, and no trajectory meets the unsafe set, ever.
+//!
+//! Why it pays: the invariant has to hold `X_T`, not X0. On Van der Pol
+//! the initial box lies up to 0.2 outside the limit cycle, whose peak is
+//! 0.07 below the unsafe set, and no invariant of degree 6 holds both
+//! (docs/benchmarks.md); after the transient, the states lie near the
+//! cycle. A stable rest point is the same: `X_T` is a small box near it.
+
+use super::guarantee::{Disjunct, GUARANTEE_ENCLOSURES, compiled_disjuncts, enclosure_start};
+use crate::exec::interval::Interval;
+use crate::ir::{Problem, Spec};
+use crate::model::BarrierModel;
+use crate::model::formula::Rel;
+use crate::sim::enclosure::{EnclosureError, TubeStep};
+use crate::symbolic::rational::{Rational, rational_from_f64};
+use crate::verify::certificate::Guarantee;
+
+/// A validated settling enclosure: every trajectory from X0 over
+/// `[0, time]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settling {
+    /// The time covered (at least the horizon asked for: the enclosure's
+    /// steps are exact powers of two times a quantum rounded up).
+    pub time: f64,
+    /// A box holding every state at `time`, with exact bounds.
+    pub end: Vec<(Rational, Rational)>,
+    /// Each step's tube box: every state during the step (of every piece
+    /// of X0).
+    pub tube: Vec<Vec<Interval>>,
+    /// How many pieces X0 was split into.
+    pub pieces: usize,
+}
+
+/// Most pieces X0 is split into: a box that the enclosure loses (too wide
+/// to miss the unsafe set, or diverging) is bisected along its widest
+/// side, relative to X0's, until its pieces are enclosed or there would be
+/// more than this many.
+pub const MAX_PIECES: usize = 256;
+
+/// Encloses every trajectory from the box `initial` (X0's bounding box, or
+/// X0 itself) over `[0, horizon]`, each tube box shown to miss the
+/// problem's unsafe set, splitting `initial` (at most [`MAX_PIECES`]
+/// pieces, none after `deadline`) where one enclosure is too wide. An error
+/// says why no such enclosure was found (it diverges, or it may meet the
+/// unsafe set).
+pub fn settle(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+    deadline: Option<std::time::Instant>,
+) -> Result<Settling, String> {
+    let (flow, x0, p) = enclosure_start(model, initial)?;
+    let unsafe_atoms = match problem.unsafe_set {
+        Some(set) => compiled_disjuncts(spec, set, "the unsafe set")?,
+        None => Vec::new(),
+    };
+    let (mut scratch, mut out) = (Vec::new(), Vec::new());
+    let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    let widths: Vec<f64> = x0.iter().map(|v| v.hi - v.lo).collect();
+    // Pieces still to enclose (depth first), and what was enclosed.
+    let mut todo = vec![x0];
+    let mut pieces = 1usize;
+    let mut settled: Option<Settling> = None;
+    while let Some(piece) = todo.pop() {
+        let settings = if pieces == 1 { ALL } else { FIRST };
+        let r = enclose_piece(&flow, &piece, &p, horizon, &mut safe, settings);
+        let why = match r {
+            Ok(one) => {
+                settled = Some(match settled {
+                    None => one,
+                    Some(all) => all.joined(one)?,
+                });
+                continue;
+            }
+            Err(why) => why,
+        };
+        // Splitting cannot help where the enclosure of the one trajectory
+        // from the piece's centre meets the unsafe set too.
+        let centre: Vec<Interval> = piece.iter().map(|v| Interval::point(v.mid())).collect();
+        if let Err(point) = enclose_piece(&flow, &centre, &p, horizon, &mut safe, FIRST) {
+            return Err(format!(
+                "{point}, even from the single state at the centre of a piece of X0"
+            ));
+        }
+        let late = deadline.is_some_and(|d| std::time::Instant::now() >= d);
+        if pieces >= MAX_PIECES || late {
+            let limit = if late {
+                "the time ran out".to_string()
+            } else {
+                format!("X0 split into {MAX_PIECES} pieces")
+            };
+            return Err(format!("{why}, with {limit}"));
+        }
+        // Bisect the widest side relative to X0's.
+        let k = (0..piece.len())
+            .max_by(|&i, &j| {
+                let r = |i: usize| (piece[i].hi - piece[i].lo) / widths[i].max(f64::MIN_POSITIVE);
+                r(i).total_cmp(&r(j))
+            })
+            .expect("at least one state");
+        let mid = piece[k].mid();
+        let (mut lower, mut upper) = (piece.clone(), piece);
+        lower[k].hi = mid;
+        upper[k].lo = mid;
+        todo.push(upper);
+        todo.push(lower);
+        pieces += 1;
+    }
+    let mut settled = settled.ok_or("no piece of X0 to enclose")?;
+    settled.pieces = pieces;
+    Ok(settled)
+}
+
+/// Every enclosure setting of [`GUARANTEE_ENCLOSURES`], for X0 whole.
+const ALL: usize = GUARANTEE_ENCLOSURES.len();
+/// The settings tried on a piece of X0 (and its centre): the first two, of
+/// 1024 steps (the third's 8192 steps, for fields with large coefficients,
+/// would cost eight times as much on every piece).
+const FIRST: usize = 2;
+
+/// One piece's enclosure with the first of `settings` settings that keeps
+/// it safe.
+fn enclose_piece(
+    flow: &crate::sim::enclosure::Flow,
+    piece: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+    safe: &mut dyn FnMut(&TubeStep) -> bool,
+    settings: usize,
+) -> Result<Settling, String> {
+    let mut why = String::from("no enclosure settings");
+    for options in &GUARANTEE_ENCLOSURES[..settings] {
+        match flow.enclose_while(piece, p, horizon, options, safe) {
+            Ok(enclosure) => {
+                let last = enclosure.steps.last().ok_or("an empty enclosure")?;
+                let end = last
+                    .end
+                    .iter()
+                    .map(
+                        |v| match (rational_from_f64(v.lo), rational_from_f64(v.hi)) {
+                            (Some(lo), Some(hi)) => Ok((lo, hi)),
+                            _ => Err("the enclosure's end box is not finite".to_string()),
+                        },
+                    )
+                    .collect::<Result<_, _>>()?;
+                return Ok(Settling {
+                    time: enclosure.covered,
+                    end,
+                    tube: enclosure.steps.into_iter().map(|s| s.tube).collect(),
+                    pieces: 1,
+                });
+            }
+            Err(EnclosureError::Left { at }) => {
+                why = format!(
+                    "the validated enclosure may meet the unsafe set by t = {at:.4} (the system may be unsafe, or the enclosure too wide)"
+                )
+            }
+            Err(e) => why = format!("no enclosure: {e}"),
+        }
+    }
+    Err(why)
+}
+
+impl Settling {
+    /// Both enclosures: the hull of the end boxes and every tube box. The
+    /// end boxes hold the states at the same time only when both cover the
+    /// same time (every setting's steps sum to the horizon itself, their
+    /// counts being powers of two, so they do: checked all the same).
+    fn joined(mut self, other: Settling) -> Result<Settling, String> {
+        if self.time != other.time {
+            return Err(format!(
+                "the pieces' enclosures cover different times ({} and {})",
+                self.time, other.time
+            ));
+        }
+        for ((lo, hi), (olo, ohi)) in self.end.iter_mut().zip(other.end) {
+            if olo < *lo {
+                *lo = olo;
+            }
+            if ohi > *hi {
+                *hi = ohi;
+            }
+        }
+        self.tube.extend(other.tube);
+        Ok(self)
+    }
+}
+
+/// Whether the box `end` lies in the box `within` (both exact).
+pub fn box_within(end: &[(Rational, Rational)], within: &[(Rational, Rational)]) -> bool {
+    end.len() == within.len()
+        && end
+            .iter()
+            .zip(within)
+            .all(|((lo, hi), (wlo, whi))| wlo <= lo && hi <= whi)
+}
+
+/// The guarantee of a closed-mode certificate proved with a settling
+/// enclosure's end box as its initial set.
+pub fn settled_guarantee(time: f64) -> Guarantee {
+    Guarantee {
+        kind: "all-time".into(),
+        horizon: None,
+        proof: Some("enclosure, then invariant".into()),
+        statement: format!(
+            "for t in [0, {time}] every trajectory from X0 stays in a validated enclosure that misses the unsafe set; at t = {time} it is in the certificate's initial box, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
+        ),
+        notes: Vec::new(),
+    }
+}
+
+/// Whether no state of the step lies in the set given by the disjuncts
+/// `compiled`: in every disjunct, some atom certainly fails over the step
+/// (outward-rounded interval evaluation on the tube box, intersected with
+/// the row bound where the atom is affine).
+fn misses(
+    step: &TubeStep,
+    compiled: &[Disjunct],
+    scratch: &mut Vec<Interval>,
+    out: &mut Vec<Interval>,
+) -> bool {
+    compiled.iter().all(|d| {
+        d.tape.eval(&step.tube, scratch, out);
+        out.iter().zip(&d.rels).zip(&d.rows).any(|((g, rel), row)| {
+            let g = match row {
+                Some((terms, constant)) => {
+                    let r = step.row(terms) + *constant;
+                    g.intersect(&r).unwrap_or(r)
+                }
+                None => *g,
+            };
+            match rel {
+                Rel::Le => g.lo > 0.0,
+                Rel::Lt => g.lo >= 0.0,
+                Rel::Ge => g.hi < 0.0,
+                Rel::Gt => g.hi <= 0.0,
+                Rel::Eq => g.lo > 0.0 || g.hi < 0.0,
+                Rel::Ne => g.lo == 0.0 && g.hi == 0.0,
+            }
+        })
+    })
+}
