@@ -555,6 +555,24 @@ fn a_settled_certificate_holds_for_all_time_and_is_re_proved() {
     ]);
     assert_eq!(code, Some(0), "{err} {v}");
     assert!(out.join("z3/safe/settled/flow.smt2").exists(), "{v}");
+    // From farther out the trajectories dip into the unsafe set: no
+    // settling enclosure misses it, and the search ends not certified.
+    let (code, v, err) = common::cli(&[
+        "synth",
+        spec,
+        "--settle",
+        "--initial",
+        "x=2.6:2.8",
+        "--json",
+    ]);
+    assert_eq!(code, Some(5), "{err} {v}");
+    assert_eq!(v["certified"], false, "{v}");
+    assert!(
+        v["failure"]
+            .as_str()
+            .is_some_and(|f| f.contains("may meet the unsafe set")),
+        "{v}"
+    );
 }
 
 /// `reach` on a working-region problem proves all time where it can: here
@@ -566,7 +584,16 @@ fn reach_proves_all_time_on_a_settling_system() {
     let dir = common::temp_dir("guarantee-reach-settle");
     let spec = "tests/specs/spiral.yaml";
     let out = dir.join("reach");
-    let (code, v, err) = common::cli(&["reach", spec, "--out", out.to_str().unwrap(), "--json"]);
+    // The budget a debug build needs (release: 10 s is plenty).
+    let (code, v, err) = common::cli(&[
+        "reach",
+        spec,
+        "--timeout",
+        "40s",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
     let file = out.join("certificate.json");

@@ -76,6 +76,11 @@ pub enum CliError {
     /// The environment failed: a file could not be written (exit code 1).
     #[error("{0}")]
     Io(String),
+    /// Nothing to certify with: the input is fine, but a proof this search
+    /// needs cannot be had (a settling enclosure that may meet the unsafe
+    /// set, say). Reported as not certified (exit code 5).
+    #[error("{0}")]
+    NotProved(String),
 }
 
 impl From<reachbc::plot::PlotError> for CliError {
@@ -126,6 +131,7 @@ impl CliError {
         match self {
             CliError::Spec { .. } | CliError::Input(_) => USER_ERROR,
             CliError::Unreadable { .. } | CliError::Io(_) => ENV_ERROR,
+            CliError::NotProved(_) => synth::NOT_CERTIFIED,
         }
     }
 
@@ -139,6 +145,7 @@ impl CliError {
             CliError::Input(m) | CliError::Io(m) => {
                 json!({"ok": false, "error": m, "diagnostics": []})
             }
+            CliError::NotProved(m) => json!({"ok": true, "certified": false, "failure": m}),
         }
     }
 
@@ -149,6 +156,7 @@ impl CliError {
                 rendered.clone()
             }
             CliError::Input(m) | CliError::Io(m) => format!("error: {m}"),
+            CliError::NotProved(m) => format!("NOT CERTIFIED: {m}"),
         }
     }
 }

@@ -93,7 +93,8 @@ pub fn synthesize_at(
                 "--settle proves a closed-mode certificate; it does not combine with --mode working-region".into(),
             ));
         }
-        let from = initial_of(base.spec(), base.problem(), &initial);
+        // X0's box: `--initial`'s, the spec's, or a set's bounding box.
+        let from = initial.clone();
         let settled = synth::settle::settle(
             base.spec(),
             base.problem(),
@@ -102,7 +103,7 @@ pub fn synthesize_at(
             horizon,
             Some(begun + budget / 2),
         )
-        .map_err(|why| CliError::Input(format!("--settle: {why}")))?;
+        .map_err(|why| CliError::NotProved(format!("--settle: {why}")))?;
         Some((from, settled))
     } else {
         None

@@ -102,7 +102,7 @@ pub fn settle(
             } else {
                 format!("X0 split into {MAX_PIECES} pieces")
             };
-            return Err(format!("{why}, with {limit}"));
+            return Err(format!("{why} ({limit})"));
         }
         // Bisect the widest side relative to X0's.
         let k = (0..piece.len())
