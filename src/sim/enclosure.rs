@@ -262,9 +262,10 @@ fn mat_mul(a: &[Interval], b: &[Interval], n: usize) -> Vec<Interval> {
 
 /// The next axes of a parallelepiped for the interval matrix `m` (the
 /// image of the current axes), with an interval matrix that holds their
-/// exact inverse: `mid(m)` itself when its inverse can be bounded tightly
-/// (then a linear flow maps the parallelepiped onto itself, with no
-/// wrapping at all), else the orthogonal factor of `mid(m)` with columns
+/// exact inverse: `mid(m)` itself when it is well conditioned and its
+/// inverse can be bounded tightly (then a linear flow maps the
+/// parallelepiped onto itself, with no wrapping at all), else the
+/// orthogonal factor of `mid(m)` with columns
 /// pivoted by `extent` (their widths in `R`; Lohner's QR method, which
 /// stays well conditioned). `None` when neither inverse can be bounded.
 fn axes(m: &[Interval], extent: &[f64], n: usize) -> Option<(Vec<f64>, Vec<Interval>)> {
@@ -275,7 +276,14 @@ fn axes(m: &[Interval], extent: &[f64], n: usize) -> Option<(Vec<f64>, Vec<Inter
     let row_major = |q: &nalgebra::DMatrix<f64>| -> Vec<f64> {
         (0..n * n).map(|e| q[(e / n, e % n)]).collect()
     };
-    if let Some(inv) = mid.clone().try_inverse() {
+    // `mid(m)` only while it is well conditioned: the step's remainder and
+    // the spread of its Jacobian enter the coefficient box through the
+    // inverse, amplified by the condition number, and that box feeds the
+    // next remainder. Unlimited, that loop diverged on a damped 3-D
+    // rotation whose true spread shrank (docs/benchmarks.md).
+    if let Some(inv) = mid.clone().try_inverse()
+        && condition_inf(&mid, &inv) <= AXES_CONDITION_LIMIT
+    {
         let a = row_major(&mid);
         if let Some(inverse) = verified_inverse(&a, &row_major(&inv), n, 1e-6) {
             return Some((a, inverse));
@@ -286,6 +294,18 @@ fn axes(m: &[Interval], extent: &[f64], n: usize) -> Option<(Vec<f64>, Vec<Inter
     let a = row_major(&q);
     let inverse = verified_inverse(&a, &row_major(&q.transpose()), n, 0.5)?;
     Some((a, inverse))
+}
+
+/// The largest condition number `||A||∞ ||A⁻¹||∞` at which the image of
+/// the axes, `mid(J·A)`, is kept as the next axes (above it: the
+/// orthogonal factor).
+const AXES_CONDITION_LIMIT: f64 = 10.0;
+
+/// `||a||∞ ||inv||∞` (maximum absolute row sums): the condition number of
+/// `a` in the ∞-norm, with `inv` its float inverse.
+fn condition_inf(a: &nalgebra::DMatrix<f64>, inv: &nalgebra::DMatrix<f64>) -> f64 {
+    let norm = |m: &nalgebra::DMatrix<f64>| m.abs().column_sum().max();
+    norm(a) * norm(inv)
 }
 
 /// An interval matrix holding the exact inverse of `a` (row-major), from an
