@@ -432,3 +432,29 @@ fn a_wide_initial_box_is_split_until_each_piece_misses_the_unsafe_set() {
     assert!(s.pieces > 1, "{} piece(s)", s.pieces);
     assert_settles_into(&spec, &[(1.6, 2.4), (-0.4, 0.4)], &s, 6.0);
 }
+
+#[test]
+fn a_damped_rotation_with_a_fast_mode_stays_tight_over_a_long_horizon() {
+    // The spread from X0 shrinks (at t = 8 it is 0.04 in x and y, RK4 from
+    // the vertices), while the linearised flow's axes grow ill-conditioned
+    // (the z mode contracts four times faster than the rotation): kept as
+    // the parallelepiped's axes, they amplified the remainder into the
+    // coefficient box at every step, and the end box was 4.4 wide.
+    let spec = system(
+        "    x: y\n    y: -x - 0.5*y + 0.3*z\n    z: -z + 0.2*x*y\n",
+        &["x", "y", "z"],
+    );
+    let x0 = [(2.0, 2.2), (-0.1, 0.1), (0.9, 1.0)];
+    let options = EnclosureOptions {
+        steps: 1024,
+        ..EnclosureOptions::default()
+    };
+    let e = flow(&spec)
+        .enclose(&boxed(&x0), &[], 8.0, &options)
+        .unwrap();
+    assert_encloses_with(&spec, &x0, &e, 8.0, 4000, 20, 1e-9);
+    let end = &e.steps.last().unwrap().end;
+    for (i, v) in end.iter().enumerate() {
+        assert!(v.width() < 0.15, "x{i}: {v:?} at t = 8");
+    }
+}
