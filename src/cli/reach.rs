@@ -57,20 +57,21 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
     if run.result.certified {
         let states = run.ispec.states.join(", ");
         let set = format!("{{({states}) : B <= 0}}");
-        let claim = match run
-            .record
-            .guarantee
-            .as_ref()
-            .map(|g| (g.kind.as_str(), g.horizon))
-        {
-            Some(("all-time", _)) if run.record.settle.is_some() => format!(
+        let claim = match (
+            run.record
+                .guarantee
+                .as_ref()
+                .map(|g| (g.kind.as_str(), g.horizon)),
+            &run.record.settle,
+        ) {
+            (Some(("all-time", _)), Some(st)) => format!(
                 "every trajectory from X0 stays in a validated enclosure up to t = {} and in {set} ∩ Xb after it, for all time",
-                run.record.settle.as_ref().map_or(0.0, |st| st.time)
+                st.time
             ),
-            Some(("all-time", _)) => {
+            (Some(("all-time", _)), None) => {
                 format!("every trajectory from X0 stays in {set} ∩ Xb for all time")
             }
-            Some(("horizon", Some(t))) => {
+            (Some(("horizon", Some(t))), _) => {
                 format!("every trajectory from X0 stays in {set} ∩ Xb for t in [0, {t}]")
             }
             _ => format!(

@@ -92,7 +92,7 @@ fn instance_override(
             .map(|(n, (lo, hi))| format!("{n} in [{}, {}]", show(lo), show(hi)))
             .collect();
         parts.push(format!(
-            "settled: the initial box holds every state at t = {} of the trajectories from {} (a validated enclosure, computed again)",
+            "settled: the initial box holds every state at t = {} of the trajectories from {} (verify computes that validated enclosure again)",
             st.time,
             b.join(", ")
         ));

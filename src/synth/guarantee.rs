@@ -22,6 +22,7 @@ use crate::sim::region::{RegionKind, WorkingRegion};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::certificate::Guarantee;
+use crate::verify::prover::{Status, status};
 
 /// The guarantee of a certificate proved for `problem` (its mode, working
 /// region and, for working-region mode, its horizon), with `model` the
@@ -228,14 +229,9 @@ fn holds_on(
 ) -> bool {
     compiled.iter().any(|d| {
         d.tape.eval(tube, scratch, out);
-        out.iter().zip(&d.rels).all(|(g, rel)| match rel {
-            Rel::Le => g.hi <= 0.0,
-            Rel::Lt => g.hi < 0.0,
-            Rel::Ge => g.lo >= 0.0,
-            Rel::Gt => g.lo > 0.0,
-            Rel::Eq => g.lo == 0.0 && g.hi == 0.0,
-            Rel::Ne => g.lo > 0.0 || g.hi < 0.0,
-        })
+        out.iter()
+            .zip(&d.rels)
+            .all(|(g, rel)| status(*rel, *g) == Status::True)
     })
 }
 

@@ -2729,13 +2729,7 @@ impl Synthesis {
                 coefficients: self.coefficients.iter().map(|&c| c.into()).collect(),
             }),
             states: Some(spec.states.clone()),
-            initial: Some(
-                spec.states
-                    .iter()
-                    .zip(initial)
-                    .map(|(n, (lo, hi))| (n.clone(), (Number::exact_of(lo), Number::exact_of(hi))))
-                    .collect(),
-            ),
+            initial: Some(Number::exact_box(&spec.states, initial)),
             inputs: Some(
                 inputs
                     .iter()

@@ -21,10 +21,10 @@ use super::guarantee::{Disjunct, GUARANTEE_ENCLOSURES, compiled_disjuncts, enclo
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
 use crate::model::BarrierModel;
-use crate::model::formula::Rel;
 use crate::sim::enclosure::{EnclosureError, TubeStep};
 use crate::symbolic::rational::{Rational, rational_from_f64};
 use crate::verify::certificate::Guarantee;
+use crate::verify::prover::{Status, status};
 
 /// A validated settling enclosure: every trajectory from X0 over
 /// `[0, time]`.
@@ -242,14 +242,7 @@ fn misses(
                 }
                 None => *g,
             };
-            match rel {
-                Rel::Le => g.lo > 0.0,
-                Rel::Lt => g.lo >= 0.0,
-                Rel::Ge => g.hi < 0.0,
-                Rel::Gt => g.hi <= 0.0,
-                Rel::Eq => g.lo > 0.0 || g.hi < 0.0,
-                Rel::Ne => g.lo == 0.0 && g.hi == 0.0,
-            }
+            status(*rel, g) == Status::False
         })
     })
 }

@@ -75,6 +75,19 @@ impl Number {
         }
     }
 
+    /// The box `b` (bounds in the order of `states`) as a record writes
+    /// it, per state name, each bound written exactly.
+    pub fn exact_box(
+        states: &[String],
+        b: &[(Rational, Rational)],
+    ) -> BTreeMap<String, (Number, Number)> {
+        states
+            .iter()
+            .zip(b)
+            .map(|(n, (lo, hi))| (n.clone(), (Number::exact_of(lo), Number::exact_of(hi))))
+            .collect()
+    }
+
     /// The exact value; `what` names the source in messages.
     pub fn exact(&self, what: &str) -> Result<Rational, RecordError> {
         match self {
@@ -307,11 +320,7 @@ impl Settle {
         Settle {
             horizon,
             time,
-            from: states
-                .iter()
-                .zip(from)
-                .map(|(n, (lo, hi))| (n.clone(), (Number::exact_of(lo), Number::exact_of(hi))))
-                .collect(),
+            from: Number::exact_box(states, from),
         }
     }
 

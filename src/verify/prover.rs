@@ -98,14 +98,20 @@ pub enum Outcome {
     Unknown(String, Option<Vec<Interval>>),
 }
 
+/// What an enclosure `g` of an atom's left side decides of `g rel 0`.
 #[derive(Clone, Copy, PartialEq, Eq, Debug)]
-enum Status {
+pub(crate) enum Status {
+    /// It holds at every point the enclosure covers.
     True,
+    /// It fails at every point.
     False,
+    /// Neither is shown.
     Undecided,
 }
 
-fn status(rel: Rel, g: Interval) -> Status {
+/// Whether `g rel 0` certainly holds, certainly fails, or neither, for every
+/// value in the interval `g`.
+pub(crate) fn status(rel: Rel, g: Interval) -> Status {
     let (lo, hi) = (g.lo, g.hi);
     let (t, f) = match rel {
         Rel::Le => (hi <= 0.0, lo > 0.0),
