@@ -132,14 +132,14 @@ fn a_decaying_linear_flow_is_enclosed_tightly_and_stays_contracting() {
 fn a_rotating_flow_is_enclosed_without_wrapping() {
     // A focus turning about 1.6 times over [0, 10]: boxes alone wrap (each
     // rotated box is boxed again), so they grow without bound; the
-    // parallelepiped follows the rotation. The exact end set is the start
+    // zonotope follows the rotation. The exact end set is the start
     // box rotated and shrunk by e^-1 (its box has width at most
     // 0.2·√2·e^-1 ≈ 0.104 in each state); boxes alone end 1650 wide.
-    let widest_with = |dynamics: &str, x0: &[(f64, f64)], parallelepiped: bool| -> f64 {
+    let widest_with = |dynamics: &str, x0: &[(f64, f64)], zonotope: bool| -> f64 {
         let spec = system(dynamics, &["x", "y"]);
         let options = EnclosureOptions {
             steps: 1024,
-            parallelepiped,
+            zonotope,
             ..Default::default()
         };
         let e = flow(&spec)
@@ -260,16 +260,22 @@ fn order_three_steps_enclose_a_field_with_large_coefficients() {
         order,
         ..Default::default()
     };
-    assert!(f.enclose(&boxed(&x0), &[], 2.0, &with(2)).is_err());
+    // Order 2 diverges (an error past the width limit, or boxes thousands
+    // wide: the zonotope carries the remainder's boxes with the flow, but
+    // they are added faster than the slow modes shed them).
+    if let Ok(e) = f.enclose(&boxed(&x0), &[], 2.0, &with(2)) {
+        let end = &e.steps.last().unwrap().end;
+        assert!(end.iter().any(|v| v.width() > 1000.0), "order 2: {end:?}");
+    }
     let e = f.enclose(&boxed(&x0), &[], 2.0, &with(3)).unwrap();
     // RK4 needs |λ| dt well inside its stability region (λ ≈ -3979): at
     // dt = 4e-5 its error, summed over the decaying fast mode, is below
     // 1e-5 (the boxes are some 10 wide).
     assert_encloses_with(&spec, &x0, &e, 2.0, 50_000, 4, 1e-5);
-    // Loose (the box method's width), but bounded: about 12 to 50 wide
-    // where order 2 passed 1e6.
+    // Bounded, and within a few times the start box's width (2 to 4 wide;
+    // the boxes alone were 12 to 50 wide, order 2 thousands).
     let end = &e.steps.last().unwrap().end;
-    assert!(end.iter().all(|v| v.width() < 100.0), "end box {end:?}");
+    assert!(end.iter().all(|v| v.width() < 10.0), "end box {end:?}");
     // An order other than 2 or 3 is refused.
     assert!(f.enclose(&boxed(&x0), &[], 2.0, &with(4)).is_err());
 }
@@ -438,8 +444,9 @@ fn a_damped_rotation_with_a_fast_mode_stays_tight_over_a_long_horizon() {
     // The spread from X0 shrinks (at t = 8 it is 0.04 in x and y, RK4 from
     // the vertices), while the linearised flow's axes grow ill-conditioned
     // (the z mode contracts four times faster than the rotation): kept as
-    // the parallelepiped's axes, they amplified the remainder into the
-    // coefficient box at every step, and the end box was 4.4 wide.
+    // the axes of a parallelepiped (the zonotope's predecessor), they
+    // amplified the remainder into its coefficient box at every step, and
+    // the end box was 4.4 wide.
     let spec = system(
         "    x: y\n    y: -x - 0.5*y + 0.3*z\n    z: -z + 0.2*x*y\n",
         &["x", "y", "z"],
@@ -457,4 +464,36 @@ fn a_damped_rotation_with_a_fast_mode_stays_tight_over_a_long_horizon() {
     for (i, v) in end.iter().enumerate() {
         assert!(v.width() < 0.15, "x{i}: {v:?} at t = 8");
     }
+}
+
+#[test]
+fn a_stable_seven_state_system_stays_enclosed_while_its_trajectories_converge() {
+    // ARCH-COMP's Laub-Loomis model from its W = 0.01 box: the spread from
+    // X0 grows to 0.058 by t = 4 and shrinks to 0.0025 by t = 20 (RK4 from
+    // the vertices). A parallelepiped whose error box was re-wrapped at
+    // every step (Lohner's QR method) grew to 1.1 by t = 12 and lost its a
+    // priori enclosure by t = 14 at every step count tried.
+    let spec = system(
+        "    x1: 1.4*x3 - 0.9*x1\n    x2: 2.5*x5 - 1.5*x2\n    x3: 0.6*x7 - 0.8*x2*x3\n    x4: 2 - 1.3*x3*x4\n    x5: 0.7*x1 - x4*x5\n    x6: 0.3*x1 - 3.1*x6\n    x7: 1.8*x6 - 1.5*x2*x7\n",
+        &["x1", "x2", "x3", "x4", "x5", "x6", "x7"],
+    );
+    let centre = [1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45];
+    let x0: Vec<(f64, f64)> = centre.iter().map(|c| (c - 0.01, c + 0.01)).collect();
+    let options = EnclosureOptions {
+        steps: 1024,
+        order: 3,
+        ..EnclosureOptions::default()
+    };
+    let e = flow(&spec)
+        .enclose(&boxed(&x0), &[], 20.0, &options)
+        .unwrap();
+    assert_encloses_with(&spec, &x0, &e, 20.0, 4000, 20, 1e-7);
+    let widest = |t: f64| -> f64 {
+        let step = e.steps.iter().find(|s| s.to >= t).unwrap();
+        step.end.iter().map(|v| v.width()).fold(0.0, f64::max)
+    };
+    assert!(widest(4.0) < 0.1, "{} at t = 4", widest(4.0));
+    assert!(widest(20.0) < 0.02, "{} at t = 20", widest(20.0));
+    // ARCH-COMP's bound: x4 < 4.5 on [0, 20].
+    assert!(e.steps.iter().all(|s| s.tube[3].hi < 4.5));
 }

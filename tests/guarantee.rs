@@ -257,7 +257,7 @@ fn a_sound_horizon_certificate_file_is_re_proved() {
 /// (the validated enclosure leaves the tight simulated Xb), so closed mode
 /// follows and its all-time certificate is the result; with `--mode` given,
 /// only that mode is tried. On a linear focus the enclosure follows the
-/// rotation (a parallelepiped, not boxes), so working-region mode proves
+/// rotation (a zonotope, not boxes), so working-region mode proves
 /// the horizon, and closed mode then proves all time.
 #[test]
 fn reach_tries_closed_mode_while_less_than_all_time_is_proved() {

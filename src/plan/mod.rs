@@ -1732,11 +1732,11 @@ impl<'a> Planner<'a> {
         let p: Vec<Interval> = index.iter().map(|&i| Interval::point(u[i])).collect();
         let horizon = Interval::from_rational(&self.plan.step).hi;
         // Boxes alone: a step is short, the time-augmented certificate is
-        // the fallback, and on the car's suites the parallelepiped proved
-        // no step more (379 of 379 and 324 of 324 either way) for about
-        // 0.5 ms a step.
+        // the fallback, and on the car's suites a parallelepiped (the
+        // zonotope's predecessor) proved no step more (379 of 379 and 324
+        // of 324 either way) for about 0.5 ms a step.
         let options = EnclosureOptions {
-            parallelepiped: false,
+            zonotope: false,
             ..EnclosureOptions::default()
         };
         Some(flow.enclose(&x0, &p, horizon, &options))

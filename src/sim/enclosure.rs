@@ -23,29 +23,33 @@
 //!   term, `x(t + h) = x + h f(x) + h²/2 (Df·f)(x) + h³/6 · x⁽³⁾(ξ)`,
 //!   where `x⁽³⁾ = D(Df·f)·f`. The first three terms are a function of
 //!   `x(t)`, enclosed by the centred form with Jacobian
-//!   `I + h Df + h²/2 D(Df·f)` (and moved by the parallelepiped alike);
+//!   `I + h Df + h²/2 D(Df·f)` (and moved by the zonotope alike);
 //!   only the last is a box over the tube. At order 2 the remainder's box,
 //!   `h²/2` times as wide as `|Df|²·|F|`, is added at every step whatever
 //!   the flow does; with large coefficients (FOSSIL's `hi_ord_4`, `|Df|` in
 //!   the thousands) it outgrows the contraction at every step count tried,
 //!   while at order 3 that term contracts with the flow.
 //!
-//! * **Parallelepiped (Lohner's method).** Boxes wrap: a box rotated by
-//!   the flow is enclosed by a larger box at every step, so on a rotating
-//!   field the end boxes grow without bound although the trajectories do
-//!   not. Beside the box, every state is kept in a parallelepiped
-//!   `c + A·R` (`c` a point, `A` a float matrix, `R` a box). With
-//!   `J = I + h Df(X ∪ c)` (mean value form over a box that holds the
-//!   segment from `c` to every state) the end states lie in
-//!   `ψ(c) + (J A)·R` with `ψ(c) = c + h f(c) + h²/2 (Df·f)(F)`. The next
-//!   axes `A'` are `mid(J A)` (on a linear field the parallelepiped is then
-//!   mapped onto itself, with no wrapping) when their inverse is well
-//!   bounded, else the orthogonal factor of `mid(J A)` with columns pivoted
-//!   by their extent (Lohner's QR method); `R' = ([A'⁻¹] J A)·R +
-//!   [A'⁻¹](ψ(c) - c')`, with `[A'⁻¹]` an interval matrix proved to hold the
-//!   exact inverse (a bound on the Neumann series of `I - B·A'` for a float
-//!   inverse `B`). The end box is intersected with the parallelepiped's box,
-//!   so it is never looser than the box method's alone.
+//! * **Zonotope.** Boxes wrap: a box rotated or sheared by the flow is
+//!   enclosed by a larger box at every step, so the end boxes can grow
+//!   without bound although the trajectories do not. Beside the box, every
+//!   state is kept in a zonotope `c + G·u`, `u ∈ [-1, 1]^m` (`c` a point,
+//!   `G` a float matrix of generators). With `J = I + h Df(X ∪ c)` (mean
+//!   value form over a box that holds the segment from `c` to every state)
+//!   the end states lie in `ψ(c) + (J G)·u`, `ψ(c) = c + h f(c) + h²/2
+//!   (Df·f)(F)`. The generators move to `G' = mid(J G)`, and everything
+//!   else, `(J G - G')·u` and `ψ(c)`'s own width, is one fresh box: a
+//!   diagonal generator per state. Nothing is inverted and nothing is
+//!   re-wrapped: the first `n` generators are the linearised flow's image of
+//!   the initial box (they never wrap, however ill-conditioned the flow
+//!   makes them), and every step's error moves with the flow after it, so a
+//!   contracting flow sheds it. Past `ERROR_ORDER · n` error generators the
+//!   smallest by Girard's measure (`|g|₁ - |g|∞`) are enclosed in the fresh
+//!   box (Kühn's zonotope method with Girard's reduction). The end box is
+//!   intersected with the zonotope's box, so it is never looser than the
+//!   box method's alone. This replaced a parallelepiped with re-wrapped
+//!   axes (Lohner's QR method), whose error box grew on a 7-D stable system
+//!   while the trajectories converged (docs/benchmarks.md).
 //!
 //! The steps cover `[0, T]`: every step length is a power-of-two multiple
 //! of a quantum rounded up from `T / (N 2^J)`, so their sum is at least `T`
@@ -83,10 +87,10 @@ pub struct EnclosureOptions {
     /// Give up when a box is wider than this in some state (a diverging
     /// enclosure is useless long before it is infinite).
     pub max_width: f64,
-    /// Carry the parallelepiped beside the boxes (see the module
-    /// documentation): tight on rotating fields over long horizons, at
-    /// some cost per step.
-    pub parallelepiped: bool,
+    /// Carry the zonotope beside the boxes (see the module documentation):
+    /// tight on rotating and sheared fields over long horizons, at some
+    /// cost per step.
+    pub zonotope: bool,
     /// The Taylor order of a step, 2 or 3 (see the module documentation):
     /// order 3 moves the second-order term into the mean-value form, so
     /// that only `h³/6 · x⁽³⁾(tube)` is added as a box. Fields with
@@ -104,7 +108,7 @@ impl Default for EnclosureOptions {
             steps: 64,
             halvings: 4,
             max_width: 1e6,
-            parallelepiped: true,
+            zonotope: true,
             order: 2,
         }
     }
@@ -199,144 +203,66 @@ impl Enclosure {
     }
 }
 
-/// Every state lies in `c + A·r` for some `r` in the box `r`.
+/// Every state lies in the zonotope `c + G·u` for some `u` in `[-1, 1]^m`:
+/// the first `n` columns of `G` are the linear image of the initial box,
+/// the others the errors of the steps so far (see the module
+/// documentation).
 #[derive(Clone, Debug)]
-struct Parallelepiped {
+struct Zonotope {
     c: Vec<f64>,
-    /// Row-major, `n × n`.
-    a: Vec<f64>,
-    r: Vec<Interval>,
+    /// Column-major: column `k` is `g[k * n .. (k + 1) * n]`.
+    g: Vec<f64>,
 }
 
-impl Parallelepiped {
-    /// The box `x` itself: `c = mid(x)`, `A = I`.
-    fn of_box(x: &[Interval]) -> Parallelepiped {
+/// The most error generators a [`Zonotope`] keeps, in multiples of the
+/// dimension: past it, the smallest are enclosed by one box (Girard's
+/// reduction).
+const ERROR_ORDER: usize = 4;
+
+impl Zonotope {
+    /// The box `x` itself: `c = mid(x)`, `G = diag(x - c)` rounded out.
+    fn of_box(x: &[Interval]) -> Zonotope {
         let n = x.len();
         let c: Vec<f64> = x.iter().map(|v| v.mid()).collect();
-        let r = x
-            .iter()
-            .zip(&c)
-            .map(|(v, ci)| *v - Interval::point(*ci))
-            .collect();
-        let mut a = vec![0.0; n * n];
-        for i in 0..n {
-            a[i * n + i] = 1.0;
+        let mut g = vec![0.0; n * n];
+        for (i, (v, ci)) in x.iter().zip(&c).enumerate() {
+            let offset = *v - Interval::point(*ci);
+            g[i * n + i] = offset.lo.abs().max(offset.hi.abs());
         }
-        Parallelepiped { c, a, r }
+        Zonotope { c, g }
     }
 
-    /// An enclosure of the parallelepiped by a box.
+    fn columns(&self) -> usize {
+        self.g.len() / self.c.len()
+    }
+
+    /// An enclosure of the zonotope by a box (exact up to rounding).
     fn hull(&self) -> Vec<Interval> {
         let n = self.c.len();
+        let unit = Interval::new(-1.0, 1.0);
         (0..n)
             .map(|i| {
-                (0..n).fold(Interval::point(self.c[i]), |acc, k| {
-                    acc + Interval::point(self.a[i * n + k]) * self.r[k]
+                (0..self.columns()).fold(Interval::point(self.c[i]), |acc, k| {
+                    acc + Interval::point(self.g[k * n + i]) * unit
                 })
             })
             .collect()
     }
 }
 
-/// `m · v` for an interval matrix (row-major, `n × n`) and vector.
-fn mat_vec(m: &[Interval], v: &[Interval]) -> Vec<Interval> {
-    let n = v.len();
+/// Upper bounds of `Σ_k |g_k|` over the columns `picked` of `g`
+/// (column-major, `n` rows): the box that encloses their zonotope.
+fn column_box(g: &[f64], n: usize, picked: &[usize]) -> Vec<f64> {
     (0..n)
-        .map(|i| (0..n).fold(Interval::point(0.0), |acc, k| acc + m[i * n + k] * v[k]))
+        .map(|i| {
+            picked
+                .iter()
+                .fold(Interval::point(0.0), |acc, &k| {
+                    acc + Interval::point(g[k * n + i].abs())
+                })
+                .hi
+        })
         .collect()
-}
-
-/// `a · b` for interval matrices (row-major, `n × n`).
-fn mat_mul(a: &[Interval], b: &[Interval], n: usize) -> Vec<Interval> {
-    let mut out = vec![Interval::point(0.0); n * n];
-    for i in 0..n {
-        for k in 0..n {
-            let aik = a[i * n + k];
-            for j in 0..n {
-                out[i * n + j] = out[i * n + j] + aik * b[k * n + j];
-            }
-        }
-    }
-    out
-}
-
-/// The next axes of a parallelepiped for the interval matrix `m` (the
-/// image of the current axes), with an interval matrix that holds their
-/// exact inverse: `mid(m)` itself when it is well conditioned and its
-/// inverse can be bounded tightly (then a linear flow maps the
-/// parallelepiped onto itself, with no wrapping at all), else the
-/// orthogonal factor of `mid(m)` with columns
-/// pivoted by `extent` (their widths in `R`; Lohner's QR method, which
-/// stays well conditioned). `None` when neither inverse can be bounded.
-fn axes(m: &[Interval], extent: &[f64], n: usize) -> Option<(Vec<f64>, Vec<Interval>)> {
-    let mid = nalgebra::DMatrix::from_fn(n, n, |i, k| m[i * n + k].mid());
-    if mid.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    let row_major = |q: &nalgebra::DMatrix<f64>| -> Vec<f64> {
-        (0..n * n).map(|e| q[(e / n, e % n)]).collect()
-    };
-    // `mid(m)` only while it is well conditioned: the step's remainder and
-    // the spread of its Jacobian enter the coefficient box through the
-    // inverse, amplified by the condition number, and that box feeds the
-    // next remainder. Unlimited, that loop diverged on a damped 3-D
-    // rotation whose true spread shrank (docs/benchmarks.md).
-    if let Some(inv) = mid.clone().try_inverse()
-        && condition_inf(&mid, &inv) <= AXES_CONDITION_LIMIT
-    {
-        let a = row_major(&mid);
-        if let Some(inverse) = verified_inverse(&a, &row_major(&inv), n, 1e-6) {
-            return Some((a, inverse));
-        }
-    }
-    let scaled = nalgebra::DMatrix::from_fn(n, n, |i, k| mid[(i, k)] * extent[k]);
-    let q = scaled.col_piv_qr().q();
-    let a = row_major(&q);
-    let inverse = verified_inverse(&a, &row_major(&q.transpose()), n, 0.5)?;
-    Some((a, inverse))
-}
-
-/// The largest condition number `||A||∞ ||A⁻¹||∞` at which the image of
-/// the axes, `mid(J·A)`, is kept as the next axes (above it: the
-/// orthogonal factor).
-const AXES_CONDITION_LIMIT: f64 = 10.0;
-
-/// `||a||∞ ||inv||∞` (maximum absolute row sums): the condition number of
-/// `a` in the ∞-norm, with `inv` its float inverse.
-fn condition_inf(a: &nalgebra::DMatrix<f64>, inv: &nalgebra::DMatrix<f64>) -> f64 {
-    let norm = |m: &nalgebra::DMatrix<f64>| m.abs().column_sum().max();
-    norm(a) * norm(inv)
-}
-
-/// An interval matrix holding the exact inverse of `a` (row-major), from an
-/// approximate inverse `b`: with `E = I - b·a` in interval arithmetic and
-/// `||E||∞ <= δ < 1`, `a⁻¹ = Σ E^k b`, so every entry of `a⁻¹ - b` is within
-/// `δ/(1-δ)·||b||∞`. `None` when `δ` exceeds `limit` (below 1).
-fn verified_inverse(a: &[f64], b: &[f64], n: usize, limit: f64) -> Option<Vec<Interval>> {
-    let ai: Vec<Interval> = a.iter().map(|v| Interval::point(*v)).collect();
-    let bi: Vec<Interval> = b.iter().map(|v| Interval::point(*v)).collect();
-    let ba = mat_mul(&bi, &ai, n);
-    let (mut delta, mut norm_b) = (0f64, 0f64);
-    for i in 0..n {
-        let mut row = Interval::point(0.0);
-        let mut row_b = Interval::point(0.0);
-        for k in 0..n {
-            let id = if i == k { 1.0 } else { 0.0 };
-            row = row + (Interval::point(id) - ba[i * n + k]).abs();
-            row_b = row_b + bi[i * n + k].abs();
-        }
-        delta = delta.max(row.hi);
-        norm_b = norm_b.max(row_b.hi);
-    }
-    if !(delta <= limit && limit < 1.0) {
-        return None;
-    }
-    let d = Interval::point(delta);
-    let eta = (d / (Interval::point(1.0) - d) * Interval::point(norm_b)).hi;
-    if !eta.is_finite() {
-        return None;
-    }
-    Some(bi.iter().map(|v| *v + Interval::new(-eta, eta)).collect())
 }
 
 fn smooth(field: &[Expr]) -> bool {
@@ -499,7 +425,7 @@ impl Flow {
     /// The Lagrange remainder of a step of length `h`, per component:
     /// `h²/2 · (Df·f)(tube)` at order 2, `h³/6 · (D(Df·f)·f)(tube)` at
     /// order 3, for a twice differentiable field (`None` otherwise): shared
-    /// by the end box and the parallelepiped.
+    /// by the end box and the zonotope.
     fn remainder(
         &self,
         p: &[Interval],
@@ -597,21 +523,21 @@ impl Flow {
             .collect()
     }
 
-    /// One step of the parallelepiped `set` (every state, also in the box
-    /// `x`), of length `h` with the step's remainder `remainder` of Taylor
-    /// order `order`: the next parallelepiped, or `None` for a field
-    /// without second derivatives or a step whose numbers are not finite.
+    /// One step of the zonotope `set` (every state, also in the box `x`),
+    /// of length `h` with the step's remainder `remainder` of Taylor order
+    /// `order`: the next zonotope, or `None` for a field without second
+    /// derivatives or a step whose numbers are not finite.
     #[allow(clippy::too_many_arguments)]
-    fn parallelepiped_step(
+    fn zonotope_step(
         &self,
-        set: &Parallelepiped,
+        set: &Zonotope,
         x: &[Interval],
         p: &[Interval],
         h: f64,
         remainder: Option<&[Interval]>,
         order: u32,
         scratch: &mut Vec<Interval>,
-    ) -> Option<Parallelepiped> {
+    ) -> Option<Zonotope> {
         let n = self.n;
         let (jac, _) = self.second.as_ref()?;
         let rem = remainder?;
@@ -633,30 +559,67 @@ impl Flow {
             None => vec![zero; n],
         };
         let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * fc[i] + ac[i] + rem[i]).collect();
-        // J·A, with J = I + h Df (+ h²/2 D(Df·f) at order 3).
+        // J = I + h Df (+ h²/2 D(Df·f) at order 3), row-major.
         let jm: Vec<Interval> = (0..n * n)
             .map(|e| {
                 let id = if e / n == e % n { 1.0 } else { 0.0 };
                 Interval::point(id) + hh * j[e] + dax[e]
             })
             .collect();
-        let am: Vec<Interval> = set.a.iter().map(|v| Interval::point(*v)).collect();
-        let m = mat_mul(&jm, &am, n);
-        let extent: Vec<f64> = set.r.iter().map(|v| v.width().max(1e-300)).collect();
-        let (a, inverse) = axes(&m, &extent, n)?;
         let c2: Vec<f64> = psi.iter().map(|v| v.mid()).collect();
-        let z: Vec<Interval> = psi
+        // The fresh error's box, per state: ψ's own width, then what J's
+        // spread adds to each generator (`(J g - mid(J g))·u`).
+        let mut fresh: Vec<Interval> = psi
             .iter()
             .zip(&c2)
-            .map(|(v, ci)| *v - Interval::point(*ci))
+            .map(|(v, ci)| (*v - Interval::point(*ci)).abs())
             .collect();
-        let moved = mat_vec(&mat_mul(&inverse, &m, n), &set.r);
-        let shift = mat_vec(&inverse, &z);
-        let r: Vec<Interval> = moved.iter().zip(&shift).map(|(a, b)| *a + *b).collect();
-        r.iter()
-            .chain(&psi)
-            .all(|v| v.lo.is_finite() && v.hi.is_finite())
-            .then_some(Parallelepiped { c: c2, a, r })
+        let columns = set.columns();
+        let mut g = vec![0.0; columns * n];
+        for k in 0..columns {
+            let column = &set.g[k * n..(k + 1) * n];
+            for i in 0..n {
+                let image = (0..n).fold(zero, |acc, l| {
+                    acc + jm[i * n + l] * Interval::point(column[l])
+                });
+                let m = image.mid();
+                g[k * n + i] = m;
+                fresh[i] = fresh[i] + (image - Interval::point(m)).abs();
+            }
+        }
+        // Keep the initial box's image; of the errors, enclose the smallest
+        // by Girard's measure (`|g|₁ - |g|∞`: short or nearly axis-aligned
+        // generators lose least in a box) together with the fresh error in
+        // one box, so that at most `ERROR_ORDER · n` error columns remain.
+        let errors: Vec<usize> = (n..columns).collect();
+        let keep = (ERROR_ORDER * n).saturating_sub(n);
+        let mut reduced: Vec<usize> = Vec::new();
+        let mut kept: Vec<usize> = errors.clone();
+        if errors.len() > keep {
+            let measure = |k: usize| -> f64 {
+                let col = &g[k * n..(k + 1) * n];
+                let one: f64 = col.iter().map(|v| v.abs()).sum();
+                let inf = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                one - inf
+            };
+            kept.sort_by(|&a, &b| measure(a).total_cmp(&measure(b)).then(a.cmp(&b)));
+            reduced = kept.drain(..errors.len() - keep).collect();
+            kept.sort_unstable();
+        }
+        let boxed = column_box(&g, n, &reduced);
+        let mut next = g[..n * n].to_vec();
+        for &k in &kept {
+            next.extend_from_slice(&g[k * n..(k + 1) * n]);
+        }
+        for i in 0..n {
+            let radius = (fresh[i] + Interval::point(boxed[i])).hi;
+            if radius > 0.0 {
+                let mut column = vec![0.0; n];
+                column[i] = radius;
+                next.extend_from_slice(&column);
+            }
+        }
+        (c2.iter().chain(&next).all(|v| v.is_finite())).then_some(Zonotope { c: c2, g: next })
     }
 
     /// Encloses every trajectory from `initial` (inputs `p`) over
@@ -716,8 +679,8 @@ impl Flow {
         let mut set = self
             .second
             .as_ref()
-            .filter(|_| options.parallelepiped)
-            .map(|_| Parallelepiped::of_box(initial));
+            .filter(|_| options.zonotope)
+            .map(|_| Zonotope::of_box(initial));
         let mut steps = Vec::new();
         let mut scratch = Vec::new();
         // A step starts one level above the last step's (at most the
@@ -745,10 +708,10 @@ impl Flow {
                 }
                 level -= 1;
             };
-            // The parallelepiped's box tightens the end box (both hold
+            // The zonotope's box tightens the end box (both hold
             // every end state); a step it cannot take drops it for good.
             set = set.and_then(|s| {
-                self.parallelepiped_step(&s, &x, p, h, remainder.as_deref(), order, &mut scratch)
+                self.zonotope_step(&s, &x, p, h, remainder.as_deref(), order, &mut scratch)
             });
             if let Some(s) = &set {
                 for (e, b) in end.iter_mut().zip(s.hull()) {
