@@ -310,17 +310,13 @@ fn sound_horizon_certificates_are_proved_and_mutations_refuted() {
     let mut sim = simulate::Settings::new(2.0);
     sim.samples = 16;
     let options = synth::SynthOptions {
-        timeout: Duration::from_secs(20),
-        mode: tp.mode,
-        bloats: synth::bloats_of(&tp),
         seed: 0,
-        seed_coefficients: None,
-        simulation: sim,
         max_iterations: 30,
         interior: synth::Interior::NONE,
         seed_weight: 0.5,
         learner: synth::Learner::Lp,
         on_declared_set: false,
+        ..synth::SynthOptions::new(Duration::from_secs(20), tp.mode, synth::bloats_of(&tp), sim)
     };
     let r = synth::synthesize(&ts, &tp, &options).unwrap();
     assert!(r.certified, "{:?}", r.failure);

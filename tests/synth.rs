@@ -429,17 +429,18 @@ fn linear_complex_instance(
         .with_inputs(&[])
         .into_parts();
     let options = synth::SynthOptions {
-        timeout: Duration::from_secs(20),
-        mode: p.mode,
-        bloats: synth::bloats_of(&p),
         seed: 0,
-        seed_coefficients: None,
-        simulation: simulate::Settings::new(30.0),
         max_iterations: 30,
         interior,
         seed_weight: 0.5,
         learner: synth::Learner::Lp,
         on_declared_set: false,
+        ..synth::SynthOptions::new(
+            Duration::from_secs(20),
+            p.mode,
+            synth::bloats_of(&p),
+            simulate::Settings::new(30.0),
+        )
     };
     let r = synth::synthesize(&s, &p, &options).unwrap();
     assert!(r.certified, "{bounds:?} {interior:?}: {:?}", r.failure);

@@ -95,7 +95,7 @@ pub fn synthesize_at(
         }
         // X0's box: `--initial`'s, the spec's, or a set's bounding box.
         let from = initial.clone();
-        let settled = synth::settle::settle(
+        let seeded = synth::settle::settle_with_seed(
             base.spec(),
             base.problem(),
             base.model(),
@@ -104,9 +104,18 @@ pub fn synthesize_at(
             Some(begun + budget / 2),
         )
         .map_err(|why| CliError::NotProved(format!("--settle: {why}")))?;
-        Some((from, settled))
+        Some((from, seeded))
     } else {
         None
+    };
+    // The quadratic Lyapunov candidate of the settled box, if any, seeds
+    // the closed-mode search (checked as is first, then a pull on the LP).
+    let lyapunov_seed = settling
+        .as_ref()
+        .and_then(|(_, s)| s.seed.as_ref().map(|c| c.coefficients.clone()));
+    let (settle_horizon, settling) = match settling {
+        Some((from, s)) => (s.horizon, Some((from, s.settling))),
+        None => (horizon, None),
     };
     let (keep_set, initial) = match &settling {
         Some((_, settled)) => (false, settled.end.clone()),
@@ -137,10 +146,17 @@ pub fn synthesize_at(
     sim.seed = a.seed.or(problem.simulation.seed).unwrap_or(0);
     // Trajectories end where they leave the domain.
     sim.domain = simulate::domain_box(&ispec, &iproblem);
-    let options = synth::SynthOptions {
+    let mut options = synth::SynthOptions {
         learner: a.learner.into(),
         ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
     };
+    if let Some(seed) = lyapunov_seed {
+        // Built to be proved, and proved as is or not at all: a third of
+        // the budget per condition (its flow condition took 1-2.5 s on
+        // Laub-Loomis), not the LP learner's 0.8 s.
+        options.seed_coefficients = Some(seed);
+        options.seed_check_limit = budget / 3;
+    }
     // What is left of the budget when the search starts.
     let left = |options: &synth::SynthOptions| synth::SynthOptions {
         timeout: budget.saturating_sub(begun.elapsed()),
@@ -183,7 +199,12 @@ pub fn synthesize_at(
         &initial_of(&ispec, &iproblem, &initial),
     );
     if let Some((from, settled)) = &settling {
-        record.settle = Some(Settle::new(&spec.states, horizon, settled.time, from));
+        record.settle = Some(Settle::new(
+            &spec.states,
+            settle_horizon,
+            settled.time,
+            from,
+        ));
         if let Some(g) = &mut record.guarantee {
             let notes = std::mem::take(&mut g.notes);
             *g = synth::settle::settled_guarantee(settled.time);

@@ -381,6 +381,22 @@ impl Flow {
         out
     }
 
+    /// `f` and `Df` (row-major) at the point `x` with inputs `p` (the
+    /// midpoints of their outward-rounded values), for a twice
+    /// differentiable field; `None` otherwise. For guesses (a rest point's
+    /// Newton steps), not proofs.
+    pub fn at_point(&self, x: &[f64], p: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        let (jac, _) = self.second.as_ref()?;
+        let point =
+            |v: &[f64]| -> Vec<Interval> { v.iter().map(|a| Interval::point(*a)).collect() };
+        let (x, p) = (point(x), point(p));
+        let mut scratch = Vec::new();
+        let mid = |v: Vec<Interval>| -> Vec<f64> { v.iter().map(|a| a.mid()).collect() };
+        let f = mid(Flow::eval(&self.field, &x, &p, &mut scratch));
+        let df = mid(Flow::eval(jac, &x, &p, &mut scratch));
+        Some((f, df))
+    }
+
     /// The tube box of one step of length `h` from `x`, if an a priori
     /// enclosure is found.
     /// Returns the tube box and the rates over it.

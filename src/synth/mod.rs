@@ -26,6 +26,7 @@
 //! the 2-second budget per instance needs.
 
 pub mod guarantee;
+pub mod lyapunov;
 pub mod settle;
 #[cfg(feature = "sos")]
 pub mod sos;
@@ -76,6 +77,10 @@ pub struct SynthOptions {
     pub seed: u64,
     /// A previous certificate to start from (a sweep's last solution).
     pub seed_coefficients: Option<Vec<f64>>,
+    /// Per-condition time limit of the verifier on the seed as is: the
+    /// learner's own (a sweep's seed is one of many), or longer for a seed
+    /// built to be proved (a Lyapunov candidate, see [`lyapunov`]).
+    pub seed_check_limit: Duration,
     /// Simulation settings.
     pub simulation: Settings,
     /// Most CEGIS iterations per bloat value.
@@ -135,6 +140,7 @@ impl SynthOptions {
             bloats,
             seed: simulation.seed,
             seed_coefficients: None,
+            seed_check_limit: LP_CHECK_LIMIT,
             simulation,
             max_iterations: 30,
             interior: Interior::NONE,
@@ -1327,6 +1333,7 @@ fn search_from(
         last_report: None,
         last_failure: String::from("the time ran out before a working region was searched"),
         sos_seconds: 0.0,
+        seed_checked: false,
         last: (
             options
                 .bloats
@@ -1740,6 +1747,10 @@ struct Progress {
     /// Seconds the SOS learner has spent, over every bloat value.
     #[cfg_attr(not(feature = "sos"), allow(dead_code))]
     sos_seconds: f64,
+    /// Whether the seed has had its one check with
+    /// [`SynthOptions::seed_check_limit`] (later regions check it within
+    /// their own time, with the learner's limit).
+    seed_checked: bool,
 }
 
 impl Progress {
@@ -1937,7 +1948,17 @@ impl Cegis<'_> {
         // is moved inside like any other proof (the learner keeps near it)
         // and returned as is only if that fails.
         let mut proved_seed = self.options.seed_coefficients.as_ref().and_then(|seed| {
-            let r = self.check(&target, seed, progress);
+            // The first check may run past the region's share of the time,
+            // to the search's end: a seed built to be proved (a Lyapunov
+            // candidate) is worth its limit once.
+            let options = if progress.seed_checked {
+                verify_options(self.deadline.get(), LP_CHECK_LIMIT)
+            } else {
+                let end = self.start + self.options.timeout;
+                verify_options(end, self.options.seed_check_limit)
+            };
+            progress.seed_checked = true;
+            let r = self.check_with(&target, seed, progress, &options);
             (r.verdict == Verdict::Valid).then(|| (seed.clone(), r))
         });
         if !self.options.interior.any()

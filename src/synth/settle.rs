@@ -21,8 +21,8 @@ use super::guarantee::{Disjunct, GUARANTEE_ENCLOSURES, compiled_disjuncts, enclo
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
 use crate::model::BarrierModel;
-use crate::sim::enclosure::{EnclosureError, TubeStep};
-use crate::symbolic::rational::{Rational, rational_from_f64};
+use crate::sim::enclosure::{EnclosureError, EnclosureOptions, TubeStep};
+use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::certificate::Guarantee;
 use crate::verify::prover::{Status, status};
 
@@ -69,6 +69,7 @@ pub fn settle(
     };
     let (mut scratch, mut out) = (Vec::new(), Vec::new());
     let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    let scale = step_scale(problem, horizon);
     let widths: Vec<f64> = x0.iter().map(|v| v.hi - v.lo).collect();
     // Pieces still to enclose (depth first), and what was enclosed.
     let mut todo = vec![x0];
@@ -76,7 +77,7 @@ pub fn settle(
     let mut settled: Option<Settling> = None;
     while let Some(piece) = todo.pop() {
         let settings = if pieces == 1 { ALL } else { FIRST };
-        let r = enclose_piece(&flow, &piece, &p, horizon, &mut safe, settings);
+        let r = enclose_piece(&flow, &piece, &p, horizon, &mut safe, settings, scale);
         let why = match r {
             Ok(one) => {
                 settled = Some(match settled {
@@ -90,7 +91,7 @@ pub fn settle(
         // Splitting cannot help where the enclosure of the one trajectory
         // from the piece's centre meets the unsafe set too.
         let centre: Vec<Interval> = piece.iter().map(|v| Interval::point(v.mid())).collect();
-        if let Err(point) = enclose_piece(&flow, &centre, &p, horizon, &mut safe, FIRST) {
+        if let Err(point) = enclose_piece(&flow, &centre, &p, horizon, &mut safe, FIRST, scale) {
             return Err(format!(
                 "{point}, even from the single state at the centre of a piece of X0"
             ));
@@ -124,6 +125,83 @@ pub fn settle(
     Ok(settled)
 }
 
+/// Times the settling horizon is doubled while the Lyapunov candidate's
+/// sampled margin is above [`SEED_MARGIN`] (see [`settle_with_seed`]).
+pub const MAX_DOUBLINGS: u32 = 2;
+
+/// The sampled margin (`max dV/dt / |x - x*|²` on the level set, -1 for
+/// the linearisation) at which a Lyapunov candidate's level set is deemed
+/// settled enough to try: the cubic terms eat at most half the linear
+/// decay at every sample.
+pub const SEED_MARGIN: f64 = -0.5;
+
+/// A settling enclosure with the Lyapunov candidate for its end box.
+#[derive(Clone, Debug)]
+pub struct SeededSettling {
+    /// The enclosure.
+    pub settling: Settling,
+    /// The horizon it was asked for (the problem's, or a doubling of it).
+    pub horizon: f64,
+    /// The quadratic Lyapunov candidate near a stable rest point, if
+    /// there is one (see [`super::lyapunov`]).
+    pub seed: Option<super::lyapunov::Candidate>,
+}
+
+/// [`settle`] over `[0, horizon]`, then, while the end box's Lyapunov
+/// candidate has a sampled margin above [`SEED_MARGIN`], over twice the
+/// horizon (at most [`MAX_DOUBLINGS`] times): trajectories that settle
+/// towards a rest point come closer to it, where a quadratic invariant's
+/// cubic terms matter less. Keeps the enclosure whose candidate has the
+/// best margin (the first when there is no candidate: near a limit cycle,
+/// say). Any enclosure is as sound as another; the choice only decides
+/// which end box the closed-mode search starts from.
+pub fn settle_with_seed(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+    deadline: Option<std::time::Instant>,
+) -> Result<SeededSettling, String> {
+    let settling = settle(spec, problem, model, initial, horizon, deadline)?;
+    let (flow, _, p) = enclosure_start(model, initial)?;
+    let p: Vec<f64> = p.iter().map(|v| v.mid()).collect();
+    let seed_of = |s: &Settling| {
+        let bounds: Vec<(f64, f64)> = s.end.iter().map(|(l, h)| (to_f64(l), to_f64(h))).collect();
+        super::lyapunov::candidate(model, &flow, &p, &bounds)
+    };
+    let mut best = SeededSettling {
+        seed: seed_of(&settling),
+        settling,
+        horizon,
+    };
+    let mut h = horizon;
+    for _ in 0..MAX_DOUBLINGS {
+        let settled_enough = best.seed.as_ref().is_none_or(|c| c.margin <= SEED_MARGIN);
+        let late = deadline.is_some_and(|d| std::time::Instant::now() >= d);
+        if settled_enough || late {
+            break;
+        }
+        h *= 2.0;
+        let Ok(settling) = settle(spec, problem, model, initial, h, deadline) else {
+            break;
+        };
+        let seed = seed_of(&settling);
+        let better = match (&seed, &best.seed) {
+            (Some(new), Some(old)) => new.margin < old.margin,
+            _ => false,
+        };
+        if better {
+            best = SeededSettling {
+                settling,
+                horizon: h,
+                seed,
+            };
+        }
+    }
+    Ok(best)
+}
+
 /// Every enclosure setting of [`GUARANTEE_ENCLOSURES`], for X0 whole.
 const ALL: usize = GUARANTEE_ENCLOSURES.len();
 /// The settings tried on a piece of X0 (and its centre): the first two, of
@@ -131,8 +209,23 @@ const ALL: usize = GUARANTEE_ENCLOSURES.len();
 /// would cost eight times as much on every piece).
 const FIRST: usize = 2;
 
-/// One piece's enclosure with the first of `settings` settings that keeps
-/// it safe.
+/// The factor on the enclosure settings' step counts for a settling
+/// horizon past the problem's (a power of two, at most 8): a doubled
+/// horizon keeps the step length, and so the end box's tightness, of the
+/// problem's own. The factor follows from the problem and the horizon
+/// alone, so that `verify` reproduces the enclosure from a record.
+fn step_scale(problem: &Problem, horizon: f64) -> usize {
+    let own = problem.horizon.as_ref().map_or(horizon, to_f64);
+    if !(own > 0.0 && horizon > own) {
+        return 1;
+    }
+    ((horizon / own).round() as usize)
+        .next_power_of_two()
+        .min(8)
+}
+
+/// One piece's enclosure with the first of `settings` settings (their step
+/// counts times `scale`) that keeps it safe.
 fn enclose_piece(
     flow: &crate::sim::enclosure::Flow,
     piece: &[Interval],
@@ -140,10 +233,15 @@ fn enclose_piece(
     horizon: f64,
     safe: &mut dyn FnMut(&TubeStep) -> bool,
     settings: usize,
+    scale: usize,
 ) -> Result<Settling, String> {
     let mut why = String::from("no enclosure settings");
     for options in &GUARANTEE_ENCLOSURES[..settings] {
-        match flow.enclose_while(piece, p, horizon, options, safe) {
+        let options = EnclosureOptions {
+            steps: options.steps * scale,
+            ..*options
+        };
+        match flow.enclose_while(piece, p, horizon, &options, safe) {
             Ok(enclosure) => {
                 let last = enclosure.steps.last().ok_or("an empty enclosure")?;
                 let end = last

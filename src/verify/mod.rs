@@ -18,6 +18,7 @@ pub mod relax;
 #[cfg(feature = "sos")]
 pub mod sdp;
 pub mod smt;
+mod sublevel;
 mod watchdog;
 
 use crate::exec::interval::Interval;
@@ -639,7 +640,8 @@ fn interval_report(
 }
 
 /// A box containing every solution of the condition's query: the
-/// intersection of its sets' bounding boxes, and the input ranges.
+/// intersection of its sets' bounding boxes, the input ranges, and the
+/// box of every convex quadratic sublevel set the query requires.
 fn search_box(spec: &Spec, model: &BarrierModel, c: &Condition, vars: &[String]) -> Vec<Interval> {
     let mut domain = vec![Interval::ENTIRE; vars.len()];
     for &set in &c.within {
@@ -661,6 +663,8 @@ fn search_box(spec: &Spec, model: &BarrierModel, c: &Condition, vars: &[String])
             domain[axis.state] = x;
         }
     }
+    // `B <= 0` or `B = 0` for a convex quadratic B: its ellipsoid's box.
+    sublevel::narrow(&c.query, vars, &mut domain);
     domain
 }
 
