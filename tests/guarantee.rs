@@ -608,3 +608,60 @@ fn reach_proves_all_time_on_a_settling_system() {
     assert_eq!(w["guarantee"]["kind"], "all-time", "{w}");
     assert_eq!(w["guarantee"]["proof"], v["guarantee"]["proof"], "{w}");
 }
+
+/// Near a stable rest point the settled box gets a quadratic Lyapunov
+/// candidate of the linearisation, proved as is (no learner iteration) on
+/// a box around its level set; `verify` re-proves the record, and a
+/// mutant whose level set no longer holds the settled box is refuted.
+#[test]
+fn a_lyapunov_candidate_after_settling_is_proved_as_is_and_re_proved() {
+    let dir = common::temp_dir("guarantee-lyapunov");
+    let spec = "tests/specs/settling_rotation.yaml";
+    let (code, record, err) =
+        common::cli(&["synth", spec, "--settle", "--timeout", "30s", "--json"]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    assert_eq!(
+        record["guarantee"]["proof"], "enclosure, then invariant",
+        "{record}"
+    );
+    assert_eq!(record["seeded"], true, "{record}");
+    assert_eq!(record["iterations"], 0, "{record}");
+    // B = (x - x*)ᵀP(x - x*) - c with x* = 0: no linear terms.
+    let monomials = record["certificate"]["monomials"].as_array().unwrap();
+    let coefficients = record["certificate"]["coefficients"].as_array().unwrap();
+    for (m, a) in monomials.iter().zip(coefficients) {
+        let m = m.as_str().unwrap();
+        let a = a.as_f64().unwrap();
+        if ["x", "y", "z"].contains(&m) {
+            assert!(a.abs() < 1e-9, "{m}: {a} in {record}");
+        }
+        if m == "1" {
+            assert!(a < 0.0, "{record}");
+        }
+    }
+    let verify = |r: &serde_json::Value, name: &str| {
+        let file = dir.join(name);
+        std::fs::write(&file, r.to_string()).unwrap();
+        common::cli(&[
+            "verify",
+            spec,
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--json",
+        ])
+    };
+    let (code, v, err) = verify(&record, "settled.json");
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
+    // A level a hundredth as high: the settled box sticks out of it.
+    let mut low = record.clone();
+    let constant = monomials.iter().position(|m| m == "1").unwrap();
+    let c = coefficients[constant].as_f64().unwrap();
+    low["certificate"]["coefficients"][constant] = serde_json::json!(c / 100.0);
+    low["certificate"]
+        .as_object_mut()
+        .unwrap()
+        .remove("polynomial");
+    let (code, v, err) = verify(&low, "low.json");
+    assert_eq!(code, Some(3), "{err} {v}");
+}

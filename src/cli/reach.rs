@@ -278,15 +278,43 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     // needs to hold only the small box at `T`).
     let mut stronger: Vec<(SynthArgs, &[&str], f64)> = Vec::new();
     if a.mode.is_none() {
+        let closed_at = |degree: Option<u32>| SynthArgs {
+            mode: Some(super::args::ModeArg::Closed),
+            degree,
+            ..a.clone()
+        };
+        // Closed mode from X0 at the first degree, then the settling stage,
+        // then closed mode's higher degrees: the settling stage is cheap
+        // where it works (a quadratic Lyapunov candidate near a rest
+        // point, proved as is), while the higher degrees are costly in
+        // many states (1716 terms at degree 6 in 7).
+        let template = &run.spec.templates[run.spec.problems[run.problem].template];
+        let first = a.degree.unwrap_or(template.degree);
+        let higher: Vec<u32> = match a.degree {
+            Some(_) => Vec::new(),
+            None => escalated_degrees(first, reachbc::ir::Mode::Closed)
+                .into_iter()
+                .take_while(|&d| reachbc::ir::TooManyTerms::check(template, d).is_ok())
+                .collect(),
+        };
+        let closed_weight = if higher.is_empty() { 1.0 } else { 0.5 };
         stronger.push((
-            SynthArgs {
-                mode: Some(super::args::ModeArg::Closed),
-                ..a.clone()
-            },
+            closed_at(Some(first)),
             &["until-exit", "horizon"],
-            1.0,
+            closed_weight,
         ));
-        stronger.push((settling(a), &["until-exit", "horizon"], SETTLE_WEIGHT));
+        // At the first degree only: its whole share for the enclosure and
+        // the Lyapunov candidate's check (Laub-Loomis, 7 states: 0.5 s and
+        // 0.7 s), where escalating gave it half.
+        let settle_at = SynthArgs {
+            degree: Some(first),
+            ..settling(a)
+        };
+        stronger.push((settle_at, &["until-exit", "horizon"], SETTLE_WEIGHT));
+        for &d in &higher {
+            let weight = 0.5 / higher.len() as f64;
+            stronger.push((closed_at(Some(d)), &["until-exit", "horizon"], weight));
+        }
     }
     if a.region == SynthRegionArg::Simulated
         && a.mode
@@ -304,10 +332,13 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     }
     let weights: Vec<f64> = stronger.iter().map(|s| s.2).collect();
     // Trajectories that leave every box (seen by closed mode from X0) rule
-    // out the settling stage's invariant too.
-    let mut unbounded = false;
+    // out the settling stage's invariant and every degree of closed mode;
+    // a simulation that rules out closed mode rules out its higher
+    // degrees.
+    let (mut unbounded, mut ruled_out) = (false, false);
     for (k, (next, improves_on, weight)) in stronger.into_iter().enumerate() {
-        if next.settle && unbounded {
+        let closed_from_x0 = !next.settle && next.mode == Some(super::args::ModeArg::Closed);
+        if (next.settle && unbounded) || (closed_from_x0 && (unbounded || ruled_out)) {
             continue;
         }
         // The time left, shared by the stages still to come by weight.
@@ -321,7 +352,9 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         if !proves(&run, improves_on) {
             continue;
         }
-        unbounded |= stage(&next, left, &mut run, &mut attempts).leave;
+        let end = stage(&next, left, &mut run, &mut attempts);
+        unbounded |= end.leave;
+        ruled_out |= closed_from_x0 && end.rules_out;
     }
     Ok((run, attempts))
 }
@@ -343,6 +376,7 @@ fn stage(
             let end = StageEnd {
                 certified: r.result.certified,
                 leave: r.result.trajectories_leave,
+                rules_out: r.result.simulation_rules_out,
             };
             if end.certified {
                 *run = r;
@@ -367,6 +401,7 @@ fn stage(
             StageEnd {
                 certified: false,
                 leave: false,
+                rules_out: false,
             }
         }
     }
@@ -378,11 +413,14 @@ struct StageEnd {
     certified: bool,
     /// Its simulation saw trajectories leave every box (closed mode).
     leave: bool,
+    /// Its simulation ruled out every certificate of its mode (see
+    /// `Synthesis::simulation_rules_out`).
+    rules_out: bool,
 }
 
 /// The settling stage's weight in the time `reach` shares among its stages
-/// (the others weigh 1).
-const SETTLE_WEIGHT: f64 = 0.5;
+/// (closed mode from X0 weighs 1 over its degrees, the enclosed region 1).
+const SETTLE_WEIGHT: f64 = 1.0;
 
 /// `a` as closed mode after a settling enclosure (`synth --settle`).
 fn settling(a: &SynthArgs) -> SynthArgs {

@@ -43,6 +43,9 @@ pub struct Run {
     pub horizon: f64,
     /// With `--settle`: X0's box and the settling enclosure from it.
     pub settled: Option<(Vec<(Rational, Rational)>, synth::settle::Settling)>,
+    /// Whether Xb was the box around a Lyapunov candidate's level set
+    /// (`--settle` near a stable rest point, see [`synth::lyapunov`]).
+    pub level_set_region: bool,
 }
 
 /// Loads, forms the instance and synthesizes, as `synth` does.
@@ -110,9 +113,7 @@ pub fn synthesize_at(
     };
     // The quadratic Lyapunov candidate of the settled box, if any, seeds
     // the closed-mode search (checked as is first, then a pull on the LP).
-    let lyapunov_seed = settling
-        .as_ref()
-        .and_then(|(_, s)| s.seed.as_ref().map(|c| c.coefficients.clone()));
+    let lyapunov_seed = settling.as_ref().and_then(|(_, s)| s.seed.clone());
     let (settle_horizon, settling) = match settling {
         Some((from, s)) => (s.horizon, Some((from, s.settling))),
         None => (horizon, None),
@@ -150,20 +151,49 @@ pub fn synthesize_at(
         learner: a.learner.into(),
         ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
     };
-    if let Some(seed) = lyapunov_seed {
-        // Built to be proved, and proved as is or not at all: a third of
-        // the budget per condition (its flow condition took 1-2.5 s on
-        // Laub-Loomis), not the LP learner's 0.8 s.
-        options.seed_coefficients = Some(seed);
-        options.seed_check_limit = budget / 3;
+    if let Some(seed) = &lyapunov_seed {
+        // Built to be proved: its one long check may take the budget (its
+        // flow condition took 0.6-2.5 s on Laub-Loomis), not the LP
+        // learner's 0.8 s per condition; where it is refuted or left
+        // unknown, the search goes on from it with what is left.
+        options.seed_coefficients = Some(seed.coefficients.clone());
+        options.seed_check_limit = budget;
     }
+    // Near a stable rest point, closed mode's Xb is the box around the
+    // candidate's level set (the simulated hull of trajectories from the
+    // settled box hugs that box, and the level set reaches past it).
+    let level_set_region = match &lyapunov_seed {
+        Some(seed) if a.region == SynthRegionArg::Simulated => {
+            let rows: Option<Vec<(usize, Rational, Rational)>> = seed
+                .region
+                .iter()
+                .enumerate()
+                .map(|(i, &(lo, hi))| {
+                    Some((
+                        i,
+                        rational::rational_from_f64(lo)?,
+                        rational::rational_from_f64(hi)?,
+                    ))
+                })
+                .collect();
+            rows.and_then(|rows| {
+                WorkingRegion::from_shape(&reachbc::ir::Shape::Box(rows), ispec.states.len())
+            })
+        }
+        _ => None,
+    };
     // What is left of the budget when the search starts.
     let left = |options: &synth::SynthOptions| synth::SynthOptions {
         timeout: budget.saturating_sub(begun.elapsed()),
         ..options.clone()
     };
     let result = match a.region {
-        SynthRegionArg::Simulated => synth::synthesize(&ispec, &iproblem, &left(&options))?,
+        SynthRegionArg::Simulated => match &level_set_region {
+            Some(region) => {
+                synth::synthesize_in(&ispec, &iproblem, region.clone(), &left(&options))?
+            }
+            None => synth::synthesize(&ispec, &iproblem, &left(&options))?,
+        },
         SynthRegionArg::Declared => match declared_region(&ispec, &iproblem) {
             Ok(region) => synth::synthesize_in(&ispec, &iproblem, region, &left(&options))?,
             // Another shape (a ball, an ellipsoid, a polytope): proved on
@@ -234,6 +264,7 @@ pub fn synthesize_at(
         record,
         horizon,
         settled: settling,
+        level_set_region: level_set_region.is_some(),
     })
 }
 
@@ -279,6 +310,9 @@ pub fn declared_bounding_box(
 
 /// The working region a run certified on, in words.
 pub fn region_words(a: &SynthArgs, run: &Run) -> String {
+    if run.level_set_region {
+        return "a box around the Lyapunov candidate's level set (its bounding box widened by half its radius per state)".to_string();
+    }
     match (a.region, run.result.bloat) {
         (SynthRegionArg::Enclosed, _) => {
             "the octagon of a validated enclosure of every trajectory over [0, T]".to_string()

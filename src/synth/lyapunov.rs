@@ -41,7 +41,18 @@ pub struct Candidate {
     pub margin: f64,
     /// The rest point.
     pub rest: Vec<f64>,
+    /// A box around the level set `{V <= c}`: its bounding box (`x*_i ±
+    /// sqrt(c (P⁻¹)_ii)`) widened by half its radius per state, so that
+    /// the level set lies well inside it. A working region for closed mode
+    /// in which `B > 0` on the faces can hold: the simulated hull of
+    /// trajectories from a settled box hugs the box, and an eccentric
+    /// level set that holds the box reaches past it.
+    pub region: Vec<(f64, f64)>,
 }
+
+/// The level set's radius per state is widened by this factor for
+/// [`Candidate::region`].
+const REGION_OVER_LEVEL_SET: f64 = 1.5;
 
 /// The candidate for the box `bounds` (float bounds per state) under the
 /// field of `flow` with inputs `p`, in `model`'s template basis; `None`
@@ -86,11 +97,26 @@ pub fn candidate(
     }
     let coefficients = in_basis(model, &pm, &rest, c)?;
     let margin = sampled_margin(flow, p, &pm, &rest, c)?;
-    Some(Candidate {
-        coefficients,
-        margin,
-        rest,
-    })
+    let inverse = pm.clone().try_inverse()?;
+    let region = (0..n)
+        .map(|i| {
+            let r = REGION_OVER_LEVEL_SET * (c * inverse[(i, i)]).sqrt();
+            // The box itself stays inside (rounding aside).
+            (
+                (rest[i] - r).min(bounds[i].0),
+                (rest[i] + r).max(bounds[i].1),
+            )
+        })
+        .collect::<Vec<_>>();
+    region
+        .iter()
+        .all(|(l, h)| l.is_finite() && h.is_finite())
+        .then_some(Candidate {
+            coefficients,
+            margin,
+            rest,
+            region,
+        })
 }
 
 /// Newton's method for `f(x) = 0` from `start`: the rest point and the

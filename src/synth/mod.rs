@@ -385,7 +385,19 @@ impl<'a> Basis<'a> {
             .iter()
             .map(|row| row.iter().map(to_f64).collect())
             .collect();
-        let inverse = nalgebra::DMatrix::from_fn(n, n, |k, i| matrix[k][i]).try_inverse();
+        // Without a time axis the change is the identity: its inverse is
+        // too (inverting it as a dense matrix cost 3-5 s at degree 6 in 7
+        // states, 1716 monomials, more than the search had).
+        let identity = matrix.iter().enumerate().all(|(k, row)| {
+            row.iter()
+                .enumerate()
+                .all(|(i, v)| *v == if i == k { 1.0 } else { 0.0 })
+        });
+        let inverse = if identity {
+            Some(nalgebra::DMatrix::identity(n, n))
+        } else {
+            nalgebra::DMatrix::from_fn(n, n, |k, i| matrix[k][i]).try_inverse()
+        };
         Ok(Basis {
             owned: Some((m, l)),
             shared: None,
@@ -1421,7 +1433,10 @@ fn search_from(
             }
             Slot::Same => {}
         }
-        if search.lp.exhausted() {
+        // A seed not yet checked is checked whatever the LP's pace: its
+        // check needs no solve.
+        let seed_waits = options.seed_coefficients.is_some() && !progress.seed_checked;
+        if search.lp.exhausted() && !seed_waits {
             if boxes_trail && Instant::now() < end {
                 continue;
             }
@@ -1955,7 +1970,14 @@ impl Cegis<'_> {
                 verify_options(self.deadline.get(), LP_CHECK_LIMIT)
             } else {
                 let end = self.start + self.options.timeout;
-                verify_options(end, self.options.seed_check_limit)
+                Options {
+                    // A Lyapunov candidate's conditions are the kind the
+                    // Putinar prover settles (its flow condition on
+                    // Laub-Loomis: 0.6 s, where the interval prover ran
+                    // out of time).
+                    sos_first: self.options.seed_check_limit > LP_CHECK_LIMIT,
+                    ..verify_options(end, self.options.seed_check_limit)
+                }
             };
             progress.seed_checked = true;
             let r = self.check_with(&target, seed, progress, &options);
