@@ -152,12 +152,12 @@ pub fn synthesize_at(
         ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
     };
     if let Some(seed) = &lyapunov_seed {
-        // Built to be proved: its one long check may take the budget (its
-        // flow condition took 0.6-2.5 s on Laub-Loomis), not the LP
-        // learner's 0.8 s per condition; where it is refuted or left
-        // unknown, the search goes on from it with what is left.
+        // Built to be proved: its one long check may take half the budget
+        // per condition (its flow condition took 0.6-0.8 s on
+        // Laub-Loomis), not the LP learner's 0.8 s; where it is refuted or
+        // left unknown, the search goes on from it with what is left.
         options.seed_coefficients = Some(seed.coefficients.clone());
-        options.seed_check_limit = budget;
+        options.seed_check_limit = budget / 2;
     }
     // Near a stable rest point, closed mode's Xb is the box around the
     // candidate's level set (the simulated hull of trajectories from the

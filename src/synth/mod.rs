@@ -1979,8 +1979,15 @@ impl Cegis<'_> {
                     ..verify_options(end, self.options.seed_check_limit)
                 }
             };
+            let first = !progress.seed_checked;
             progress.seed_checked = true;
             let r = self.check_with(&target, seed, progress, &options);
+            if first && r.verdict != Verdict::Valid {
+                // Said until a later failure says more (a search out of
+                // time after this check would otherwise report that no
+                // region was searched).
+                progress.last_failure = format!("the seed was not proved as is: {}", summary(&r));
+            }
             (r.verdict == Verdict::Valid).then(|| (seed.clone(), r))
         });
         if !self.options.interior.any()
