@@ -356,8 +356,11 @@ pub struct SynthArgs {
     /// stays in the enclosure up to `T` and in the invariant
     /// `{B <= 0} ∩ Xb` after it: safe for all time. For an X0 that no
     /// low-degree invariant holds but whose trajectories settle (near a
-    /// limit cycle or a rest point). `reach` tries it where closed mode
-    /// from X0 fails.
+    /// limit cycle or a rest point). Near a stable rest point the search
+    /// starts from a quadratic Lyapunov function of the linearisation, on
+    /// a box around its level set, and the horizon doubles (at most twice)
+    /// while the states at `T` are still far from the rest point. `reach`
+    /// tries it where closed mode from X0 fails at its first degree.
     #[arg(long, conflicts_with_all = ["mode", "sound_horizon"])]
     pub settle: bool,
     /// The working region Xb to certify on.
