@@ -164,21 +164,13 @@ pub fn synthesize_at(
     // settled box hugs that box, and the level set reaches past it).
     let level_set_region = match &lyapunov_seed {
         Some(seed) if a.region == SynthRegionArg::Simulated => {
-            let rows: Option<Vec<(usize, Rational, Rational)>> = seed
-                .region
-                .iter()
+            // Finite: the candidate is only made with a finite region.
+            let rows = synth::exact_box(&seed.region)
+                .into_iter()
                 .enumerate()
-                .map(|(i, &(lo, hi))| {
-                    Some((
-                        i,
-                        rational::rational_from_f64(lo)?,
-                        rational::rational_from_f64(hi)?,
-                    ))
-                })
+                .map(|(i, (lo, hi))| (i, lo, hi))
                 .collect();
-            rows.and_then(|rows| {
-                WorkingRegion::from_shape(&reachbc::ir::Shape::Box(rows), ispec.states.len())
-            })
+            WorkingRegion::from_shape(&reachbc::ir::Shape::Box(rows), ispec.states.len())
         }
         _ => None,
     };

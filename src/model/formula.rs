@@ -433,17 +433,48 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
 fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Rational)>> {
     let n = states.len();
     let names: Vec<&str> = states.iter().map(String::as_str).collect();
-    let none = || vec![None; n];
-    let Some(p) = crate::symbolic::poly::to_polynomial(g, &names) else {
-        return none();
+    let mut out = vec![None; n];
+    let Some(e) = crate::symbolic::poly::to_polynomial(g, &names).and_then(|p| ellipsoid(&p, n))
+    else {
+        return out;
     };
+    for (k, &i) in e.used.iter().enumerate() {
+        // An empty set (`r² < 0`) is bounded by the point `c`.
+        let reach = if e.r2.is_negative() {
+            Rational::zero()
+        } else {
+            sqrt_upper(&(&e.r2 * &e.inverse_diagonal[k]))
+        };
+        out[i] = Some((&e.centre[k] - &reach, &e.centre[k] + &reach));
+    }
+    out
+}
+
+/// `{p <= 0}` for a quadratic `p = xᵀ A x + bᵀ x + c` over `n` variables
+/// whose quadratic part is positive definite in the variables it has:
+/// `p = (x - centre)ᵀ A (x - centre) - r²`, exactly.
+pub(crate) struct Ellipsoid {
+    /// The variables `p` has, in order.
+    pub used: Vec<usize>,
+    /// `-A⁻¹ b / 2`, over `used`.
+    pub centre: Vec<Rational>,
+    /// `bᵀ A⁻¹ b / 4 - c`: negative for an empty set.
+    pub r2: Rational,
+    /// `(A⁻¹)_ii`, over `used`.
+    pub inverse_diagonal: Vec<Rational>,
+}
+
+/// The [`Ellipsoid`] of `p` (exponent vectors of length `n`), or `None`
+/// when `p` has a term above degree 2, no variable, or a quadratic part
+/// that is not positive definite.
+pub(crate) fn ellipsoid(p: &crate::symbolic::poly::Polynomial, n: usize) -> Option<Ellipsoid> {
     if p.keys().any(|e| e.iter().sum::<u32>() > 2) {
-        return none();
+        return None;
     }
     let used: Vec<usize> = (0..n).filter(|&i| p.keys().any(|e| e[i] > 0)).collect();
     let m = used.len();
     if m == 0 {
-        return none();
+        return None;
     }
     let coefficient = |e: Vec<u32>| p.get(&e).cloned().unwrap_or_else(Rational::zero);
     let unit = |i: usize, j: Option<usize>| {
@@ -455,7 +486,7 @@ fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Ration
         e
     };
     let half = Rational::new(1.into(), 2.into());
-    // `A` (symmetric), `b` and `c` of `g = xᵀ A x + bᵀ x + c`.
+    // `A` (symmetric), `b` and `c` of `p = xᵀ A x + bᵀ x + c`.
     let a: Vec<Vec<Rational>> = used
         .iter()
         .map(|&i| {
@@ -469,9 +500,7 @@ fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Ration
         .collect();
     let b: Vec<Rational> = used.iter().map(|&i| coefficient(unit(i, None))).collect();
     let c = coefficient(vec![0u32; n]);
-    let Some(inverse) = positive_definite_inverse(a) else {
-        return none();
-    };
+    let inverse = positive_definite_inverse(a)?;
     // The centre `-A⁻¹ b / 2` and `r² = bᵀ A⁻¹ b / 4 - c`.
     let centre: Vec<Rational> = (0..m)
         .map(|i| -(0..m).map(|j| &inverse[i][j] * &b[j]).sum::<Rational>() * &half)
@@ -486,17 +515,13 @@ fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Ration
         .sum::<Rational>()
         * quarter
         - c;
-    let mut out = none();
-    for (k, &i) in used.iter().enumerate() {
-        // An empty set (`r² < 0`) is bounded by the point `c`.
-        let reach = if r2.is_negative() {
-            Rational::zero()
-        } else {
-            sqrt_upper(&(&r2 * &inverse[k][k]))
-        };
-        out[i] = Some((&centre[k] - &reach, &centre[k] + &reach));
-    }
-    out
+    let inverse_diagonal = (0..m).map(|k| inverse[k][k].clone()).collect();
+    Some(Ellipsoid {
+        used,
+        centre,
+        r2,
+        inverse_diagonal,
+    })
 }
 
 /// The inverse of the symmetric matrix `a` when it is positive definite

@@ -607,19 +607,22 @@ impl Flow {
         // by Girard's measure (`|g|₁ - |g|∞`: short or nearly axis-aligned
         // generators lose least in a box) together with the fresh error in
         // one box, so that at most `ERROR_ORDER · n` error columns remain.
-        let errors: Vec<usize> = (n..columns).collect();
         let keep = (ERROR_ORDER * n).saturating_sub(n);
         let mut reduced: Vec<usize> = Vec::new();
-        let mut kept: Vec<usize> = errors.clone();
-        if errors.len() > keep {
-            let measure = |k: usize| -> f64 {
-                let col = &g[k * n..(k + 1) * n];
-                let one: f64 = col.iter().map(|v| v.abs()).sum();
-                let inf = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                one - inf
-            };
-            kept.sort_by(|&a, &b| measure(a).total_cmp(&measure(b)).then(a.cmp(&b)));
-            reduced = kept.drain(..errors.len() - keep).collect();
+        let mut kept: Vec<usize> = (n..columns).collect();
+        if kept.len() > keep {
+            // Each column's measure once, not at every comparison.
+            let measure: Vec<f64> = (0..columns)
+                .map(|k| {
+                    let col = &g[k * n..(k + 1) * n];
+                    let one: f64 = col.iter().map(|v| v.abs()).sum();
+                    let inf = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    one - inf
+                })
+                .collect();
+            kept.sort_by(|&a, &b| measure[a].total_cmp(&measure[b]).then(a.cmp(&b)));
+            let excess = kept.len() - keep;
+            reduced = kept.drain(..excess).collect();
             kept.sort_unstable();
         }
         let boxed = column_box(&g, n, &reduced);

@@ -220,7 +220,7 @@ fn sampled_margin(flow: &Flow, p: &[f64], pm: &DMatrix<f64>, r: &[f64], c: f64) 
             continue;
         }
         let z = DVector::from_iterator(n, z.iter().map(|v| v / norm * c.sqrt()));
-        let d = lt.clone().solve_upper_triangular(&z)?;
+        let d = lt.solve_upper_triangular(&z)?;
         let x: Vec<f64> = (0..n).map(|i| r[i] + d[i]).collect();
         let (f, _) = flow.at_point(&x, p)?;
         let rate = 2.0 * (d.transpose() * pm * DVector::from_vec(f))[(0, 0)];

@@ -1963,25 +1963,24 @@ impl Cegis<'_> {
         // is moved inside like any other proof (the learner keeps near it)
         // and returned as is only if that fails.
         let mut proved_seed = self.options.seed_coefficients.as_ref().and_then(|seed| {
-            // The first check may run past the region's share of the time,
-            // to the search's end: a seed built to be proved (a Lyapunov
-            // candidate) is worth its limit once.
-            let options = if progress.seed_checked {
-                verify_options(self.deadline.get(), LP_CHECK_LIMIT)
-            } else {
+            let first = !std::mem::replace(&mut progress.seed_checked, true);
+            let r = if first {
+                // The first check may run past the region's share of the
+                // time, to the search's end: a seed built to be proved (a
+                // Lyapunov candidate) is worth its limit once.
                 let end = self.start + self.options.timeout;
-                Options {
+                let options = Options {
                     // A Lyapunov candidate's conditions are the kind the
                     // Putinar prover settles (its flow condition on
                     // Laub-Loomis: 0.6 s, where the interval prover ran
                     // out of time).
                     sos_first: self.options.seed_check_limit > LP_CHECK_LIMIT,
                     ..verify_options(end, self.options.seed_check_limit)
-                }
+                };
+                self.check_with(&target, seed, progress, &options)
+            } else {
+                self.check(&target, seed, progress)
             };
-            let first = !progress.seed_checked;
-            progress.seed_checked = true;
-            let r = self.check_with(&target, seed, progress, &options);
             if first && r.verdict != Verdict::Valid {
                 // Said until a later failure says more (a search out of
                 // time after this check would otherwise report that no

@@ -21,7 +21,7 @@ use super::guarantee::{Disjunct, GUARANTEE_ENCLOSURES, compiled_disjuncts, enclo
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
 use crate::model::BarrierModel;
-use crate::sim::enclosure::{EnclosureError, EnclosureOptions, TubeStep};
+use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::certificate::Guarantee;
 use crate::verify::prover::{Status, status};
@@ -63,6 +63,20 @@ pub fn settle(
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
     let (flow, x0, p) = enclosure_start(model, initial)?;
+    settle_flow(spec, problem, &flow, x0, &p, horizon, deadline)
+}
+
+/// [`settle`] with the field compiled (`flow`), from the box `x0` with
+/// held inputs `p`.
+fn settle_flow(
+    spec: &Spec,
+    problem: &Problem,
+    flow: &Flow,
+    x0: Vec<Interval>,
+    p: &[Interval],
+    horizon: f64,
+    deadline: Option<std::time::Instant>,
+) -> Result<Settling, String> {
     let unsafe_atoms = match problem.unsafe_set {
         Some(set) => compiled_disjuncts(spec, set, "the unsafe set")?,
         None => Vec::new(),
@@ -77,7 +91,7 @@ pub fn settle(
     let mut settled: Option<Settling> = None;
     while let Some(piece) = todo.pop() {
         let settings = if pieces == 1 { ALL } else { FIRST };
-        let r = enclose_piece(&flow, &piece, &p, horizon, &mut safe, settings, scale);
+        let r = enclose_piece(flow, &piece, p, horizon, &mut safe, settings, scale);
         let why = match r {
             Ok(one) => {
                 settled = Some(match settled {
@@ -91,7 +105,7 @@ pub fn settle(
         // Splitting cannot help where the enclosure of the one trajectory
         // from the piece's centre meets the unsafe set too.
         let centre: Vec<Interval> = piece.iter().map(|v| Interval::point(v.mid())).collect();
-        if let Err(point) = enclose_piece(&flow, &centre, &p, horizon, &mut safe, FIRST, scale) {
+        if let Err(point) = enclose_piece(flow, &centre, p, horizon, &mut safe, FIRST, scale) {
             return Err(format!(
                 "{point}, even from the single state at the centre of a piece of X0"
             ));
@@ -163,9 +177,11 @@ pub fn settle_with_seed(
     horizon: f64,
     deadline: Option<std::time::Instant>,
 ) -> Result<SeededSettling, String> {
-    let settling = settle(spec, problem, model, initial, horizon, deadline)?;
-    let (flow, _, p) = enclosure_start(model, initial)?;
-    let p: Vec<f64> = p.iter().map(|v| v.mid()).collect();
+    // The field compiled once, for every horizon and the candidates.
+    let (flow, x0, inputs) = enclosure_start(model, initial)?;
+    let settle_over = |h: f64| settle_flow(spec, problem, &flow, x0.clone(), &inputs, h, deadline);
+    let settling = settle_over(horizon)?;
+    let p: Vec<f64> = inputs.iter().map(|v| v.mid()).collect();
     let seed_of = |s: &Settling| {
         let bounds: Vec<(f64, f64)> = s.end.iter().map(|(l, h)| (to_f64(l), to_f64(h))).collect();
         super::lyapunov::candidate(model, &flow, &p, &bounds)
@@ -183,7 +199,7 @@ pub fn settle_with_seed(
             break;
         }
         h *= 2.0;
-        let Ok(settling) = settle(spec, problem, model, initial, h, deadline) else {
+        let Ok(settling) = settle_over(h) else {
             break;
         };
         let seed = seed_of(&settling);
@@ -227,7 +243,7 @@ fn step_scale(problem: &Problem, horizon: f64) -> usize {
 /// One piece's enclosure with the first of `settings` settings (their step
 /// counts times `scale`) that keeps it safe.
 fn enclose_piece(
-    flow: &crate::sim::enclosure::Flow,
+    flow: &Flow,
     piece: &[Interval],
     p: &[Interval],
     horizon: f64,

@@ -6,7 +6,9 @@
 //! centre is `c = -M⁻¹b/2` and `p(x) = (x - c)ᵀM(x - c) + p(c)`, so every
 //! point of `{p <= 0}` has `|x_i - c_i| <= sqrt(ρ (M⁻¹)_ii)` with
 //! `ρ = -p(c)` (the maximum of `x_i` over the ellipsoid). `M⁻¹`, `c` and `ρ`
-//! are exact rationals; only the square root is rounded, outward.
+//! are exact rationals ([`formula::ellipsoid`], which also bounds the sets
+//! a spec gives by such an inequality); only the square root is rounded,
+//! outward.
 //!
 //! The provers start from these boxes: a closed-mode certificate near a
 //! rest point is a small ellipsoid inside a working region many times its
@@ -16,11 +18,10 @@
 //! region, where the ellipsoid is a speck.
 
 use crate::exec::interval::Interval;
-use crate::model::formula::{Formula, Rel};
+use crate::model::formula::{self, Formula, Rel};
 use crate::symbolic::expr::{self as sx, Expr};
 use crate::symbolic::poly::{Polynomial, to_polynomial};
-use crate::symbolic::rational::Rational;
-use num_traits::{One, Signed, Zero};
+use num_traits::Signed;
 
 /// Atoms larger than this (in expression nodes) are not expanded to look
 /// for a quadratic: the constraints that bound a query are small.
@@ -85,110 +86,37 @@ fn small_polynomial(e: &Expr) -> bool {
 
 /// The bounds `(variable index, interval)` of `{x : p(x) <= 0}` over the
 /// variables `p` involves, when `p` has degree 2 with a positive definite
-/// quadratic part and the set is not empty; `None` otherwise.
+/// quadratic part and the set is not empty ([`formula::ellipsoid`]);
+/// `None` otherwise.
 pub(crate) fn sublevel_box(p: &Polynomial, n: usize) -> Option<Vec<(usize, Interval)>> {
-    if p.keys().any(|e| e.len() != n || e.iter().sum::<u32>() > 2) {
+    if p.keys().any(|e| e.len() != n) {
         return None;
     }
-    // The variables p involves, in order.
-    let used: Vec<usize> = (0..n)
-        .filter(|&i| p.iter().any(|(e, v)| e[i] > 0 && !v.is_zero()))
-        .collect();
-    let k = used.len();
-    if k == 0 {
-        return None;
-    }
-    let at = |i: usize| used.iter().position(|&u| u == i);
-    let two = Rational::from_integer(2.into());
-    let mut m = vec![vec![Rational::zero(); k]; k];
-    let mut b = vec![Rational::zero(); k];
-    let mut a = Rational::zero();
-    for (e, v) in p {
-        let vars: Vec<usize> = (0..n).filter(|&i| e[i] > 0).collect();
-        match (e.iter().sum::<u32>(), vars.as_slice()) {
-            (0, _) => a += v,
-            (1, [i]) => b[at(*i)?] += v,
-            (2, [i]) => {
-                let i = at(*i)?;
-                m[i][i] += v;
-            }
-            (2, [i, j]) => {
-                let (i, j) = (at(*i)?, at(*j)?);
-                let half = v / &two;
-                m[i][j] += &half;
-                m[j][i] += &half;
-            }
-            _ => return None,
-        }
-    }
-    let inverse = positive_definite_inverse(&m)?;
-    // c = -M⁻¹ b / 2, ρ = -p(c) = -(a + bᵀc / 2).
-    let c: Vec<Rational> = (0..k)
-        .map(|i| -(0..k).fold(Rational::zero(), |acc, j| acc + &inverse[i][j] * &b[j]) / &two)
-        .collect();
-    let bc = (0..k).fold(Rational::zero(), |acc, i| acc + &b[i] * &c[i]);
-    let rho = -(a + bc / &two);
-    if rho.is_negative() {
+    let e = formula::ellipsoid(p, n)?;
+    if e.r2.is_negative() {
         return None;
     }
     Some(
-        (0..k)
-            .map(|i| {
-                let r = Interval::from_rational(&(&rho * &inverse[i][i])).sqrt().hi;
-                let side = Interval::from_rational(&c[i]) + Interval::new(-r, r);
-                (used[i], side)
+        e.used
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| {
+                let r = Interval::from_rational(&(&e.r2 * &e.inverse_diagonal[k]))
+                    .sqrt()
+                    .hi;
+                (
+                    i,
+                    Interval::from_rational(&e.centre[k]) + Interval::new(-r, r),
+                )
             })
             .collect(),
     )
 }
 
-/// `M⁻¹` for a symmetric `M`, exactly, when `M` is positive definite
-/// (Gauss-Jordan without pivoting: every pivot is a ratio of leading
-/// principal minors, all positive exactly when `M` is positive definite).
-fn positive_definite_inverse(m: &[Vec<Rational>]) -> Option<Vec<Vec<Rational>>> {
-    let k = m.len();
-    let mut a: Vec<Vec<Rational>> = m.to_vec();
-    let mut inv: Vec<Vec<Rational>> = (0..k)
-        .map(|i| {
-            (0..k)
-                .map(|j| {
-                    if i == j {
-                        Rational::one()
-                    } else {
-                        Rational::zero()
-                    }
-                })
-                .collect()
-        })
-        .collect();
-    for col in 0..k {
-        let pivot = a[col][col].clone();
-        if !pivot.is_positive() {
-            return None;
-        }
-        for j in 0..k {
-            a[col][j] = &a[col][j] / &pivot;
-            inv[col][j] = &inv[col][j] / &pivot;
-        }
-        for row in 0..k {
-            if row == col || a[row][col].is_zero() {
-                continue;
-            }
-            let factor = a[row][col].clone();
-            for j in 0..k {
-                let (x, y) = (&a[col][j] * &factor, &inv[col][j] * &factor);
-                a[row][j] -= x;
-                inv[row][j] -= y;
-            }
-        }
-    }
-    Some(inv)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::symbolic::rational::ratio as q;
+    use crate::symbolic::rational::{Rational, ratio as q};
 
     fn poly(terms: &[(&[u32], Rational)]) -> Polynomial {
         terms.iter().map(|(e, v)| (e.to_vec(), v.clone())).collect()
