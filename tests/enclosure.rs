@@ -427,11 +427,13 @@ fn a_settling_enclosure_that_may_meet_the_unsafe_set_is_refused() {
 
 #[test]
 fn a_wide_initial_box_is_split_until_each_piece_misses_the_unsafe_set() {
-    // From a wide box the one enclosure meets the unsafe set (its tube
-    // widens); pieces of it do not, and their end boxes hold every state.
+    // From a wide box the one enclosure meets the unsafe set, 0.03 below
+    // the lowest state of RK4 from X0 (y = -1.881): its tube widens. Pieces
+    // of it do not, and their end boxes hold every state. (At 0.07 below,
+    // the zonotope's quadratic terms keep the one enclosure clear.)
     let spec = settling_spec(
         "{x: [1.6, 2.4], y: [-0.4, 0.4]}",
-        "{x: [-4, 4], y: [-4, -1.95]}",
+        "{x: [-4, 4], y: [-4, -1.91]}",
         6.0,
     );
     let s = settle(&spec, 6.0).unwrap();
@@ -466,6 +468,15 @@ fn a_damped_rotation_with_a_fast_mode_stays_tight_over_a_long_horizon() {
     }
 }
 
+/// ARCH-COMP's Laub-Loomis model and the centre of its initial boxes.
+fn laub_loomis() -> (reachbc::ir::Spec, [f64; 7]) {
+    let spec = system(
+        "    x1: 1.4*x3 - 0.9*x1\n    x2: 2.5*x5 - 1.5*x2\n    x3: 0.6*x7 - 0.8*x2*x3\n    x4: 2 - 1.3*x3*x4\n    x5: 0.7*x1 - x4*x5\n    x6: 0.3*x1 - 3.1*x6\n    x7: 1.8*x6 - 1.5*x2*x7\n",
+        &["x1", "x2", "x3", "x4", "x5", "x6", "x7"],
+    );
+    (spec, [1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45])
+}
+
 #[test]
 fn a_stable_seven_state_system_stays_enclosed_while_its_trajectories_converge() {
     // ARCH-COMP's Laub-Loomis model from its W = 0.01 box: the spread from
@@ -473,11 +484,7 @@ fn a_stable_seven_state_system_stays_enclosed_while_its_trajectories_converge() 
     // the vertices). A parallelepiped whose error box was re-wrapped at
     // every step (Lohner's QR method) grew to 1.1 by t = 12 and lost its a
     // priori enclosure by t = 14 at every step count tried.
-    let spec = system(
-        "    x1: 1.4*x3 - 0.9*x1\n    x2: 2.5*x5 - 1.5*x2\n    x3: 0.6*x7 - 0.8*x2*x3\n    x4: 2 - 1.3*x3*x4\n    x5: 0.7*x1 - x4*x5\n    x6: 0.3*x1 - 3.1*x6\n    x7: 1.8*x6 - 1.5*x2*x7\n",
-        &["x1", "x2", "x3", "x4", "x5", "x6", "x7"],
-    );
-    let centre = [1.2, 1.05, 1.5, 2.4, 1.0, 0.1, 0.45];
+    let (spec, centre) = laub_loomis();
     let x0: Vec<(f64, f64)> = centre.iter().map(|c| (c - 0.01, c + 0.01)).collect();
     let options = EnclosureOptions {
         steps: 1024,
@@ -496,4 +503,34 @@ fn a_stable_seven_state_system_stays_enclosed_while_its_trajectories_converge() 
     assert!(widest(20.0) < 0.02, "{} at t = 20", widest(20.0));
     // ARCH-COMP's bound: x4 < 4.5 on [0, 20].
     assert!(e.steps.iter().all(|s| s.tube[3].hi < 4.5));
+}
+
+#[test]
+fn the_flows_curvature_of_a_wide_box_is_kept_not_boxed() {
+    // Laub-Loomis from ARCH-COMP's W = 0.05 and W = 0.1 boxes. Moving the
+    // zonotope by the mean-value form over the whole set boxes a spread of
+    // the Jacobian, of first order in the width, times the generators at
+    // every step: that error grows as W², and the enclosure lost its a
+    // priori tube by t = 11.3 (W = 0.05) and t = 4.6 (W = 0.1). With the
+    // quadratic terms of the flow's image kept (only third-order terms are
+    // boxed) both last to t = 20. The true spread at t = 20 is 0.013 and
+    // 0.026 (RK4 from the vertices).
+    let (spec, centre) = laub_loomis();
+    let options = EnclosureOptions {
+        steps: 1024,
+        order: 3,
+        ..EnclosureOptions::default()
+    };
+    for (w, at_20) in [(0.05, 0.1), (0.1, 1.0)] {
+        let x0: Vec<(f64, f64)> = centre.iter().map(|c| (c - w, c + w)).collect();
+        let e = flow(&spec)
+            .enclose(&boxed(&x0), &[], 20.0, &options)
+            .unwrap_or_else(|err| panic!("W = {w}: {err}"));
+        if w == 0.1 {
+            assert_encloses_with(&spec, &x0, &e, 20.0, 4000, 20, 1e-7);
+        }
+        let end = &e.steps.last().unwrap().end;
+        let widest = end.iter().map(|v| v.width()).fold(0.0, f64::max);
+        assert!(widest < at_20, "W = {w}: {widest} wide at t = 20");
+    }
 }

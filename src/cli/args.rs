@@ -92,9 +92,11 @@ pub enum Command {
     ///
     /// Synthesizes a certificate and prints the proved over-approximation
     /// {B <= 0} ∩ Xb and what it guarantees (for all time, on [0, T], or
-    /// while in Xb), trying closed mode when the problem's mode proves
-    /// less than all time, from X0 and then after a settling enclosure
-    /// over [0, T] (`synth --settle`), and for a closed problem without a
+    /// while in Xb), trying a reach set on [0, T] on a validated
+    /// enclosure's octagon when the problem's mode proves only "while in
+    /// Xb", then closed mode when less than all time is proved, from X0
+    /// and then after a settling enclosure over [0, T] (`synth --settle`),
+    /// within shares of `--timeout`, and for a closed problem without a
     /// certified invariant, a reach set on [0, T] on a validated
     /// enclosure's octagon; `--plot` draws it, `--out DIR` writes the picture, the
     /// report, the certificate and its SMT-LIB files. The other flags are

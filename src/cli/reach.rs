@@ -277,6 +277,26 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     // where it works (its enclosure decides quickly, and the invariant
     // needs to hold only the small box at `T`).
     let mut stronger: Vec<(SynthArgs, &[&str], f64)> = Vec::new();
+    // First the enclosed region's horizon guarantee (nothing assumed),
+    // where the problem's mode proved only until-exit: it is cheap where
+    // the enclosure holds (Laub-Loomis W = 0.1: 2 s), and closed mode's
+    // stages after it still replace it when they prove theirs. Last, the
+    // stages before could leave it no time (closed mode in many states
+    // often runs past its share).
+    if a.region == SynthRegionArg::Simulated
+        && a.mode
+            .is_none_or(|m| m == super::args::ModeArg::WorkingRegion)
+    {
+        stronger.push((
+            SynthArgs {
+                mode: Some(super::args::ModeArg::WorkingRegion),
+                region: SynthRegionArg::Enclosed,
+                ..a.clone()
+            },
+            &["until-exit"],
+            ENCLOSED_WEIGHT,
+        ));
+    }
     if a.mode.is_none() {
         let closed_at = |degree: Option<u32>| SynthArgs {
             mode: Some(super::args::ModeArg::Closed),
@@ -286,10 +306,17 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         // Closed mode from X0 at the first degree, then the settling stage,
         // then closed mode's higher degrees: the settling stage is cheap
         // where it works (a quadratic Lyapunov candidate near a rest
-        // point, proved as is), while the higher degrees are costly in
-        // many states (1716 terms at degree 6 in 7).
+        // point, proved as is), while the higher degrees are costly in many
+        // states (1716 terms at degree 6 in 7).
         let template = &run.spec.templates[run.spec.problems[run.problem].template];
-        let first = a.degree.unwrap_or(template.degree);
+        // Closed mode has no certificate of degree 1 (`{B <= 0}` is a
+        // half-space): unless `--degree` says otherwise, its first degree is
+        // 2, with the first degree's share (FOSSIL's `hi_ord_4`, an affine
+        // template, needs about 1 s for its quadratic).
+        let first = match a.degree {
+            Some(d) => d,
+            None => template.degree.max(2),
+        };
         let higher: Vec<u32> = match a.degree {
             Some(_) => Vec::new(),
             None => escalated_degrees(first, reachbc::ir::Mode::Closed)
@@ -315,20 +342,6 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
             let weight = 0.5 / higher.len() as f64;
             stronger.push((closed_at(Some(d)), &["until-exit", "horizon"], weight));
         }
-    }
-    if a.region == SynthRegionArg::Simulated
-        && a.mode
-            .is_none_or(|m| m == super::args::ModeArg::WorkingRegion)
-    {
-        stronger.push((
-            SynthArgs {
-                mode: Some(super::args::ModeArg::WorkingRegion),
-                region: SynthRegionArg::Enclosed,
-                ..a.clone()
-            },
-            &["until-exit"],
-            1.0,
-        ));
     }
     let weights: Vec<f64> = stronger.iter().map(|s| s.2).collect();
     // Trajectories that leave every box (seen by closed mode from X0) rule
@@ -370,7 +383,7 @@ fn stage(
     run: &mut Run,
     attempts: &mut Vec<Attempt>,
 ) -> StageEnd {
-    match escalate(next, left) {
+    match escalate_within(next, left) {
         Ok((r, more)) => {
             attempts.extend(more);
             let end = StageEnd {
@@ -392,7 +405,7 @@ fn stage(
                 },
                 settled: next.settle,
                 region: region_name(next.region),
-                degree: attempts[0].degree,
+                degree: next.degree.unwrap_or(attempts[0].degree),
                 certified: false,
                 guarantee: None,
                 seconds: 0.0,
@@ -407,6 +420,33 @@ fn stage(
     }
 }
 
+/// [`escalate`] within `left`, waited for a quarter longer (and 0.2 s):
+/// a solver call that ignores its clock (an SOS program, an LP) may run
+/// past a stage's share, and waiting for it would let the command's wall
+/// limit end the run and lose what the earlier stages proved. A stage not
+/// done by then is left running on its thread, and reported out of time.
+fn escalate_within(
+    next: &SynthArgs,
+    left: std::time::Duration,
+) -> Result<(Run, Vec<Attempt>), CliError> {
+    let (sender, receiver) = std::sync::mpsc::channel();
+    let args = next.clone();
+    std::thread::Builder::new()
+        .name("reach-stage".into())
+        .spawn(move || {
+            // The receiver is gone when the stage was given up on.
+            let _ = sender.send(escalate(&args, left));
+        })
+        .map_err(|e| CliError::Io(format!("cannot start a stage: {e}")))?;
+    let patience = left + left / 4 + std::time::Duration::from_millis(200);
+    receiver.recv_timeout(patience).unwrap_or_else(|_| {
+        Err(CliError::NotProved(format!(
+            "the stage ran past its share of the time ({:.2} s) and was given up",
+            left.as_secs_f64()
+        )))
+    })
+}
+
 /// How a stage of [`strongest`] ended.
 struct StageEnd {
     /// Its result replaced the run.
@@ -418,8 +458,13 @@ struct StageEnd {
     rules_out: bool,
 }
 
+/// The enclosed region's weight in the time `reach` shares among its
+/// stages: its escalation gives the first degree half of it, and FOSSIL's
+/// `hi_ord_8` (8 states, an affine template) needs about 1.8 s there.
+const ENCLOSED_WEIGHT: f64 = 1.5;
+
 /// The settling stage's weight in the time `reach` shares among its stages
-/// (closed mode from X0 weighs 1 over its degrees, the enclosed region 1).
+/// (closed mode from X0 weighs 1 over its degrees, the enclosed region [`ENCLOSED_WEIGHT`]).
 const SETTLE_WEIGHT: f64 = 1.0;
 
 /// `a` as closed mode after a settling enclosure (`synth --settle`).

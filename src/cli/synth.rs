@@ -14,6 +14,13 @@ use reachbc::verify::certificate::{Settle, SoundHorizon};
 use serde_json::Value;
 use std::path::Path;
 
+/// The budget up to which the Lyapunov seed's check may take all of it
+/// (see its use): below it, the search after an unproved seed has too little
+/// time to find another certificate in the settled box anyway (`reach`'s
+/// settling stage on Laub-Loomis gets about 2 s, of which its enclosure
+/// takes 0.6 s and the seed's flow condition about 1 s).
+const SEED_CHECK_FULL: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Exit code of an instance left without a certificate.
 pub const NOT_CERTIFIED: u8 = 5;
 
@@ -152,12 +159,13 @@ pub fn synthesize_at(
         ..synth::SynthOptions::new(budget, mode, synth::bloats_of(problem), sim)
     };
     if let Some(seed) = &lyapunov_seed {
-        // Built to be proved: its one long check may take half the budget
-        // per condition (its flow condition took 0.6-0.8 s on
-        // Laub-Loomis), not the LP learner's 0.8 s; where it is refuted or
-        // left unknown, the search goes on from it with what is left.
+        // Built to be proved: its one long check may take the whole budget
+        // per condition up to `SEED_CHECK_FULL`, and half of a longer one
+        // (its flow condition takes about 1 s on Laub-Loomis), not the LP
+        // learner's 0.8 s. Where it is refuted or left unknown, the search
+        // goes on from it with what is left: with a long budget, half.
         options.seed_coefficients = Some(seed.coefficients.clone());
-        options.seed_check_limit = budget / 2;
+        options.seed_check_limit = (budget / 2).max(budget.min(SEED_CHECK_FULL));
     }
     // Near a stable rest point, closed mode's Xb is the box around the
     // candidate's level set (the simulated hull of trajectories from the

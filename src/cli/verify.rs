@@ -197,6 +197,18 @@ fn run_verify_dataset(
     })
 }
 
+/// Whether a record's certificate came from an SOS program or is a
+/// settled box's Lyapunov candidate proved as is: its conditions then go
+/// to the Putinar prover after a short first pass of the interval prover
+/// ([`Options::sos_first`]), the order its proof took. Under the default
+/// order the interval prover branches for a quarter of the limit first on
+/// such a flow condition in 7 states (Laub-Loomis: 2.7 s in all, against
+/// 1 s), which leaves the default 2 s limit short.
+fn from_sos_or_lyapunov(record: &Record) -> bool {
+    record.learner.as_deref() == Some("sos")
+        || (record.settle.is_some() && record.seeded == Some(true))
+}
+
 /// `reachbc verify`.
 pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     // One certificate's verification, model building included, ends by
@@ -245,6 +257,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     };
     let mut instance = None;
     let mut settle = None;
+    let mut sos_first = false;
     let (spec, mut problem, coefficients, label) = match (file, named) {
         (Some(path), _) => {
             let (s, p, c, record) = certificate_file(&spec, problem, &path)?;
@@ -253,6 +266,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
                 .settle
                 .clone()
                 .map(|st| (st, path.display().to_string()));
+            sos_first = from_sos_or_lyapunov(&record);
             (s, p, c, path.display().to_string())
         }
         (None, Some(cert)) => (
@@ -284,6 +298,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         solver,
         timeout,
         deadline: Some(deadline),
+        sos_first,
         ..Options::default()
     };
     // One model for the proof and for the guarantee's enclosure.

@@ -50,6 +50,16 @@
 //!   box method's alone. This replaced a parallelepiped with re-wrapped
 //!   axes (Lohner's QR method), whose error box grew on a 7-D stable system
 //!   while the trajectories converged (docs/benchmarks.md).
+//! * **Quadratic terms.** The mean-value form boxes `J`'s spread over the
+//!   set (first order in its width) times `G` at every step: an error of
+//!   second order in the width, which lost wide boxes of a curved flow
+//!   (Laub-Loomis from W = 0.05). Where the step map's Hessian compiles
+//!   (at most 10 states), the zonotope carries
+//!   `Q(u₀)`, quadratic in the initial box's coordinates, and a step
+//!   expands the map at `c` to second order: the linear part moves `G` and
+//!   `Q` by `Dψ(c)`, the quadratic part of the initial box's image joins
+//!   `Q`, and only third-order terms and those with an error generator are
+//!   boxed (see `Flow::zonotope_step`).
 //!
 //! The steps cover `[0, T]`: every step length is a power-of-two multiple
 //! of a quantum rounded up from `T / (N 2^J)`, so their sum is at least `T`
@@ -75,6 +85,32 @@ pub struct Flow {
     /// `D(Df·f)` row-major (n² outputs) and `D(Df·f)·f` (n outputs, the
     /// third time derivative), for the order-3 steps; with `second`.
     third: Option<(Tape, Tape)>,
+    /// The Hessians of `f` and of `Df·f`: per component `i`, the entries
+    /// `∂²/∂x_j∂x_k` for `j <= k` (in [`pairs`] order), `n · n(n+1)/2` outputs
+    /// each, for the zonotope's quadratic terms. `None` for a field without
+    /// second derivatives, one whose Hessian does not compile, or one of
+    /// more than [`QUADRATIC_MAX_STATES`] states; the `Df·f` tape alone may
+    /// be missing (then only order-2 steps keep quadratic terms).
+    hessians: Option<(Tape, Option<Tape>)>,
+}
+
+/// The most states for which the zonotope keeps quadratic terms: their
+/// Hessian tapes have `n²(n+1)/2` outputs and a step costs `O(n⁴)`.
+const QUADRATIC_MAX_STATES: usize = 10;
+
+/// The pairs `(j, k)`, `j <= k < n`, `j`-major: the layout of a
+/// Hessian's entries and of the zonotope's quadratic coefficients.
+fn pairs(n: usize) -> Vec<(usize, usize)> {
+    (0..n).flat_map(|j| (j..n).map(move |k| (j, k))).collect()
+}
+
+/// The range of the monomial `u_j u_k` over `u ∈ [-1, 1]^n`.
+fn monomial_range(j: usize, k: usize) -> Interval {
+    if j == k {
+        Interval::new(0.0, 1.0)
+    } else {
+        Interval::new(-1.0, 1.0)
+    }
 }
 
 /// Step settings.
@@ -203,15 +239,20 @@ impl Enclosure {
     }
 }
 
-/// Every state lies in the zonotope `c + G·u` for some `u` in `[-1, 1]^m`:
-/// the first `n` columns of `G` are the linear image of the initial box,
-/// the others the errors of the steps so far (see the module
-/// documentation).
+/// Every state lies in `c + G·u + Q(u₀)` for some `u` in `[-1, 1]^m`,
+/// where `u₀` is `u`'s first `n` coordinates: the first `n` columns of `G`
+/// are the linear image of the initial box, the others the errors of the
+/// steps so far, and `Q` is quadratic in `u₀`, the flow's curvature of the
+/// initial box (see the module documentation).
 #[derive(Clone, Debug)]
 struct Zonotope {
     c: Vec<f64>,
     /// Column-major: column `k` is `g[k * n .. (k + 1) * n]`.
     g: Vec<f64>,
+    /// State-major: `Q_i(u₀) = Σ q[i·P + p] u_j u_k` over the pairs
+    /// `p = (j, k)` of [`pairs`] (`P = n(n+1)/2`); all zero for a flow
+    /// moved to first order only.
+    q: Vec<f64>,
 }
 
 /// The most error generators a [`Zonotope`] keeps, in multiples of the
@@ -229,7 +270,20 @@ impl Zonotope {
             let offset = *v - Interval::point(*ci);
             g[i * n + i] = offset.lo.abs().max(offset.hi.abs());
         }
-        Zonotope { c, g }
+        let q = vec![0.0; n * pairs(n).len()];
+        Zonotope { c, g, q }
+    }
+
+    /// An enclosure of `Q_i(u₀)` over `u₀ ∈ [-1, 1]^n`.
+    fn quadratic_range(&self, i: usize) -> Interval {
+        let n = self.c.len();
+        let count = self.q.len() / n;
+        pairs(n)
+            .iter()
+            .enumerate()
+            .fold(Interval::point(0.0), |acc, (p, &(j, k))| {
+                acc + Interval::point(self.q[i * count + p]) * monomial_range(j, k)
+            })
     }
 
     fn columns(&self) -> usize {
@@ -242,9 +296,10 @@ impl Zonotope {
         let unit = Interval::new(-1.0, 1.0);
         (0..n)
             .map(|i| {
-                (0..self.columns()).fold(Interval::point(self.c[i]), |acc, k| {
-                    acc + Interval::point(self.g[k * n + i]) * unit
-                })
+                (0..self.columns()).fold(
+                    Interval::point(self.c[i]) + self.quadratic_range(i),
+                    |acc, k| acc + Interval::point(self.g[k * n + i]) * unit,
+                )
             })
             .collect()
     }
@@ -357,6 +412,28 @@ impl Flow {
             }
             None => None,
         };
+        // The Hessians of the step map's terms, for the quadratic terms of
+        // the zonotope (optional: without them it moves to first order).
+        let hessians = match &second {
+            Some((_, accel)) if n <= QUADRATIC_MAX_STATES => {
+                let hessian = |g: &[Expr]| -> Vec<Expr> {
+                    let pairs = pairs(n);
+                    g.iter()
+                        .flat_map(|gi| {
+                            let first: Vec<Expr> = states.iter().map(|x| sx::diff(gi, x)).collect();
+                            pairs
+                                .iter()
+                                .map(|&(j, k)| sx::expand(&sx::diff(&first[j], &states[k])))
+                                .collect::<Vec<_>>()
+                        })
+                        .collect()
+                };
+                Tape::new(&hessian(field), &vars)
+                    .ok()
+                    .map(|hf| (hf, Tape::new(&hessian(accel), &vars).ok()))
+            }
+            _ => None,
+        };
         let second = match second {
             Some((jac, accel)) => Some((Tape::new(&jac, &vars)?, Tape::new(&accel, &vars)?)),
             None => None,
@@ -366,6 +443,7 @@ impl Flow {
             field: tape,
             second,
             third,
+            hessians,
         })
     }
 
@@ -539,10 +617,50 @@ impl Flow {
             .collect()
     }
 
+    /// The Hessian of the step map `ψ` over `x` (per component and pair, as
+    /// [`Flow::hessians`]): `h·H(f)`, plus `h²/2·H(Df·f)` at order 3 (where
+    /// `ψ` has that term, see [`Flow::second_order_term`]). `None` where a
+    /// Hessian is missing.
+    fn step_hessian(
+        &self,
+        x: &[Interval],
+        p: &[Interval],
+        h: f64,
+        order: u32,
+        scratch: &mut Vec<Interval>,
+    ) -> Option<Vec<Interval>> {
+        let (hf, ha) = self.hessians.as_ref()?;
+        let hh = Interval::point(h);
+        let f = Flow::eval(hf, x, p, scratch);
+        if order == 3 && self.third.is_some() {
+            let a = Flow::eval(ha.as_ref()?, x, p, scratch);
+            let half_h2 = hh * hh * Interval::point(0.5);
+            Some(
+                f.iter()
+                    .zip(&a)
+                    .map(|(fi, ai)| hh * *fi + half_h2 * *ai)
+                    .collect(),
+            )
+        } else {
+            Some(f.into_iter().map(|fi| hh * fi).collect())
+        }
+    }
+
     /// One step of the zonotope `set` (every state, also in the box `x`),
     /// of length `h` with the step's remainder `remainder` of Taylor order
     /// `order`: the next zonotope, or `None` for a field without second
     /// derivatives or a step whose numbers are not finite.
+    ///
+    /// With the step map's Hessian, Taylor's theorem at the centre `c`:
+    /// `ψ(c + d) = ψ(c) + Dψ(c)·d + ½ dᵀ Hψ(ξ) d` with `ξ` in a box around
+    /// `c` and every state. For `d = G₀u₀ + s` (`G₀u₀` the initial box's
+    /// image, `s` the error generators and `Q(u₀)`), `Dψ(c)` moves `G` and
+    /// `Q`, `½ (G₀u₀)ᵀ Hψ(c) (G₀u₀)` joins `Q`, and the fresh error box
+    /// takes only what is of third order in the set's width (or holds an
+    /// error generator): `(G₀u₀)ᵀ Hψ(c) s + ½ sᵀ Hψ(c) s` and
+    /// `½ dᵀ (Hψ(ξ) - Hψ(c)) d`, each enclosed with the boxes of its
+    /// parts. Without it, `G` moves by the mean-value form over that box,
+    /// whose spread (of first order in the width) times `G` is the error.
     #[allow(clippy::too_many_arguments)]
     fn zonotope_step(
         &self,
@@ -561,12 +679,17 @@ impl Flow {
         let c: Vec<Interval> = set.c.iter().map(|v| Interval::point(*v)).collect();
         // A box holding the segment from c to every state.
         let around: Vec<Interval> = x.iter().zip(&c).map(|(a, b)| a.hull(b)).collect();
-        let j = Flow::eval(jac, &around, p, scratch);
+        let quadratic = self
+            .step_hessian(&around, p, h, order, scratch)
+            .and_then(|over| Some((over, self.step_hessian(&c, p, h, order, scratch)?)));
+        // The Jacobian moves the generators: at c with the Hessian, over
+        // the box around the set without it.
+        let at: &[Interval] = if quadratic.is_some() { &c } else { &around };
+        let j = Flow::eval(jac, at, p, scratch);
         let fc = Flow::eval(&self.field, &c, p, scratch);
-        // Order 3: J gains `h²/2 D(Df·f)` over the same box, ψ(c) gains
-        // `h²/2 (Df·f)(c)`.
+        // Order 3: J gains `h²/2 D(Df·f)`, ψ(c) gains `h²/2 (Df·f)(c)`.
         let zero = Interval::point(0.0);
-        let dax = match self.second_order_term(&around, p, h, order, scratch) {
+        let dax = match self.second_order_term(at, p, h, order, scratch) {
             Some((_, d)) => d,
             None => vec![zero; n * n],
         };
@@ -603,6 +726,10 @@ impl Flow {
                 fresh[i] = fresh[i] + (image - Interval::point(m)).abs();
             }
         }
+        let q = match &quadratic {
+            Some((over, centre)) => self.quadratic_terms(set, &jm, over, centre, &mut fresh),
+            None => vec![0.0; set.q.len()],
+        };
         // Keep the initial box's image; of the errors, enclose the smallest
         // by Girard's measure (`|g|₁ - |g|∞`: short or nearly axis-aligned
         // generators lose least in a box) together with the fresh error in
@@ -638,7 +765,112 @@ impl Flow {
                 next.extend_from_slice(&column);
             }
         }
-        (c2.iter().chain(&next).all(|v| v.is_finite())).then_some(Zonotope { c: c2, g: next })
+        (c2.iter().chain(&next).chain(&q).all(|v| v.is_finite())).then_some(Zonotope {
+            c: c2,
+            g: next,
+            q,
+        })
+    }
+
+    /// The next quadratic coefficients of `set` moved by `jm` (`Dψ(c)`,
+    /// row-major) with the step map's Hessians over the box around the set
+    /// (`over`) and at its centre (`centre`), adding to `fresh` what they
+    /// leave out (see [`Flow::zonotope_step`]).
+    fn quadratic_terms(
+        &self,
+        set: &Zonotope,
+        jm: &[Interval],
+        over: &[Interval],
+        centre: &[Interval],
+        fresh: &mut [Interval],
+    ) -> Vec<f64> {
+        let n = self.n;
+        let pairs = pairs(n);
+        let count = pairs.len();
+        let zero = Interval::point(0.0);
+        let unit = Interval::new(-1.0, 1.0);
+        let radius = |columns: std::ops::Range<usize>, a: usize| {
+            columns.fold(zero, |acc, k| acc + Interval::point(set.g[k * n + a].abs())) * unit
+        };
+        // The boxes of `G₀u₀`, of `s` (the error generators and `Q`) and
+        // of `d`, their sum.
+        let initial: Vec<Interval> = (0..n).map(|a| radius(0..n, a)).collect();
+        let rest: Vec<Interval> = (0..n)
+            .map(|a| radius(n..set.columns(), a) + set.quadratic_range(a))
+            .collect();
+        let whole: Vec<Interval> = initial.iter().zip(&rest).map(|(a, b)| *a + *b).collect();
+        let half = Interval::point(0.5);
+        let mut q = vec![0.0; n * count];
+        for i in 0..n {
+            // The Hessian's entries that are not exactly zero, `(a, b)` with
+            // `a <= b`, at the centre and their spread over the box (fields
+            // of low degree have few: Laub-Loomis's bilinear field, two per
+            // component of `f`).
+            let entries: Vec<(usize, usize, Interval, Interval)> = pairs
+                .iter()
+                .enumerate()
+                .filter_map(|(pi, &(a, b))| {
+                    let hc = centre[i * count + pi];
+                    let ho = over[i * count + pi];
+                    let zero_entry = |v: &Interval| v.lo == 0.0 && v.hi == 0.0;
+                    (!(zero_entry(&hc) && zero_entry(&ho))).then(|| (a, b, hc, ho - hc))
+                })
+                .collect();
+            if entries.is_empty() {
+                // No curvature: `Q` only moves.
+                for pi in 0..count {
+                    let v = (0..n).fold(zero, |acc, l| {
+                        acc + jm[i * n + l] * Interval::point(set.q[l * count + pi])
+                    });
+                    let m = v.mid();
+                    q[i * count + pi] = m;
+                    let (j, k) = pairs[pi];
+                    fresh[i] = fresh[i] + ((v - Interval::point(m)) * monomial_range(j, k)).abs();
+                }
+                continue;
+            }
+            // `W = Hψ_i(c) G₀` (n × n, row a, column k), and which rows of
+            // it are not zero.
+            let mut w = vec![zero; n * n];
+            let mut used = vec![false; n];
+            let mut left = zero;
+            for &(a, b, hc, spread) in &entries {
+                for k in 0..n {
+                    w[a * n + k] = w[a * n + k] + hc * Interval::point(set.g[k * n + b]);
+                    if a != b {
+                        w[b * n + k] = w[b * n + k] + hc * Interval::point(set.g[k * n + a]);
+                    }
+                }
+                used[a] = true;
+                used[b] = true;
+                // What `Q` leaves out, for `(a, b)` and (off the diagonal)
+                // `(b, a)`.
+                let term = |a: usize, b: usize| {
+                    hc * (initial[a] * rest[b] + half * rest[a] * rest[b])
+                        + half * spread * whole[a] * whole[b]
+                };
+                left = left + term(a, b);
+                if a != b {
+                    left = left + term(b, a);
+                }
+            }
+            for (pi, &(j, k)) in pairs.iter().enumerate() {
+                // `(Dψ(c) Q)_i` plus `½ g_jᵀ H g_j` (j = k) or `g_jᵀ H g_k`.
+                let moved = (0..n).fold(zero, |acc, l| {
+                    acc + jm[i * n + l] * Interval::point(set.q[l * count + pi])
+                });
+                let form = (0..n).filter(|&a| used[a]).fold(zero, |acc, a| {
+                    acc + Interval::point(set.g[j * n + a]) * w[a * n + k]
+                });
+                let form = if j == k { form * half } else { form };
+                let v = moved + form;
+                let m = v.mid();
+                q[i * count + pi] = m;
+                fresh[i] = fresh[i] + ((v - Interval::point(m)) * monomial_range(j, k)).abs();
+            }
+            fresh[i] = fresh[i] + left.abs();
+        }
+        q
     }
 
     /// Encloses every trajectory from `initial` (inputs `p`) over

@@ -82,7 +82,17 @@ fn settle_flow(
         None => Vec::new(),
     };
     let (mut scratch, mut out) = (Vec::new(), Vec::new());
-    let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    // A step past the deadline ends the enclosure as one that fails (an
+    // enclosure of a long horizon in many steps takes seconds), and says
+    // so: `late` is set.
+    let late = std::cell::Cell::new(false);
+    let mut safe = |step: &TubeStep| {
+        if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            late.set(true);
+            return false;
+        }
+        misses(step, &unsafe_atoms, &mut scratch, &mut out)
+    };
     let scale = step_scale(problem, horizon);
     let widths: Vec<f64> = x0.iter().map(|v| v.hi - v.lo).collect();
     // Pieces still to enclose (depth first), and what was enclosed.
@@ -92,6 +102,9 @@ fn settle_flow(
     while let Some(piece) = todo.pop() {
         let settings = if pieces == 1 { ALL } else { FIRST };
         let r = enclose_piece(flow, &piece, p, horizon, &mut safe, settings, scale);
+        if late.get() {
+            return Err("the time ran out during the settling enclosure".into());
+        }
         let why = match r {
             Ok(one) => {
                 settled = Some(match settled {
@@ -105,7 +118,11 @@ fn settle_flow(
         // Splitting cannot help where the enclosure of the one trajectory
         // from the piece's centre meets the unsafe set too.
         let centre: Vec<Interval> = piece.iter().map(|v| Interval::point(v.mid())).collect();
-        if let Err(point) = enclose_piece(flow, &centre, p, horizon, &mut safe, FIRST, scale) {
+        let from_centre = enclose_piece(flow, &centre, p, horizon, &mut safe, FIRST, scale);
+        if late.get() {
+            return Err("the time ran out during the settling enclosure".into());
+        }
+        if let Err(point) = from_centre {
             return Err(format!(
                 "{point}, even from the single state at the centre of a piece of X0"
             ));
