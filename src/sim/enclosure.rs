@@ -54,12 +54,12 @@
 //!   set (first order in its width) times `G` at every step: an error of
 //!   second order in the width, which lost wide boxes of a curved flow
 //!   (Laub-Loomis from W = 0.05). Where the step map's Hessian compiles
-//!   (at most 10 states), the zonotope carries
-//!   `Q(u₀)`, quadratic in the initial box's coordinates, and a step
-//!   expands the map at `c` to second order: the linear part moves `G` and
-//!   `Q` by `Dψ(c)`, the quadratic part of the initial box's image joins
-//!   `Q`, and only third-order terms and those with an error generator are
-//!   boxed (see `Flow::zonotope_step`).
+//!   (at most 10 states), the zonotope carries `Q(u₀)`, quadratic in the
+//!   initial box's coordinates, and a step expands the map at `c` to
+//!   second order: the linear part moves `G` and `Q` by `Dψ(c)`, the
+//!   quadratic part of the initial box's image joins `Q`, and only
+//!   third-order terms and those with an error generator are boxed (see
+//!   `Flow::zonotope_step`).
 //!
 //! The steps cover `[0, T]`: every step length is a power-of-two multiple
 //! of a quantum rounded up from `T / (N 2^J)`, so their sum is at least `T`
@@ -728,7 +728,17 @@ impl Flow {
         }
         let q = match &quadratic {
             Some((over, centre)) => self.quadratic_terms(set, &jm, over, centre, &mut fresh),
-            None => vec![0.0; set.q.len()],
+            None => {
+                // Without the Hessian `Q` is boxed into the fresh error,
+                // moved by `J` (it is zero where no Hessian was ever
+                // available, the only case so far).
+                for (i, error) in fresh.iter_mut().enumerate() {
+                    let moved =
+                        (0..n).fold(zero, |acc, l| acc + jm[i * n + l] * set.quadratic_range(l));
+                    *error = *error + moved.abs();
+                }
+                vec![0.0; set.q.len()]
+            }
         };
         // Keep the initial box's image; of the errors, enclose the smallest
         // by Girard's measure (`|g|₁ - |g|∞`: short or nearly axis-aligned
@@ -759,6 +769,10 @@ impl Flow {
         }
         for i in 0..n {
             let radius = (fresh[i] + Interval::point(boxed[i])).hi;
+            // A radius that is not a number would drop the step's error.
+            if radius.is_nan() {
+                return None;
+            }
             if radius > 0.0 {
                 let mut column = vec![0.0; n];
                 column[i] = radius;
