@@ -464,7 +464,8 @@ struct StageEnd {
 const ENCLOSED_WEIGHT: f64 = 1.5;
 
 /// The settling stage's weight in the time `reach` shares among its stages
-/// (closed mode from X0 weighs 1 over its degrees, the enclosed region [`ENCLOSED_WEIGHT`]).
+/// (closed mode from X0 weighs 1 over its degrees, the enclosed region
+/// [`ENCLOSED_WEIGHT`]).
 const SETTLE_WEIGHT: f64 = 1.0;
 
 /// `a` as closed mode after a settling enclosure (`synth --settle`).

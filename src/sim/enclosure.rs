@@ -250,8 +250,9 @@ struct Zonotope {
     /// Column-major: column `k` is `g[k * n .. (k + 1) * n]`.
     g: Vec<f64>,
     /// State-major: `Q_i(u₀) = Σ q[i·P + p] u_j u_k` over the pairs
-    /// `p = (j, k)` of [`pairs`] (`P = n(n+1)/2`); all zero for a flow
-    /// moved to first order only.
+    /// `p = (j, k)` of [`pairs`] (`P = n(n+1)/2`); empty (`Q = 0`) until a
+    /// step with the Hessian made it, and always for a flow moved to first
+    /// order only.
     q: Vec<f64>,
 }
 
@@ -270,20 +271,29 @@ impl Zonotope {
             let offset = *v - Interval::point(*ci);
             g[i * n + i] = offset.lo.abs().max(offset.hi.abs());
         }
-        let q = vec![0.0; n * pairs(n).len()];
-        Zonotope { c, g, q }
+        Zonotope {
+            c,
+            g,
+            q: Vec::new(),
+        }
     }
 
     /// An enclosure of `Q_i(u₀)` over `u₀ ∈ [-1, 1]^n`.
     fn quadratic_range(&self, i: usize) -> Interval {
         let n = self.c.len();
         let count = self.q.len() / n;
-        pairs(n)
-            .iter()
-            .enumerate()
-            .fold(Interval::point(0.0), |acc, (p, &(j, k))| {
-                acc + Interval::point(self.q[i * count + p]) * monomial_range(j, k)
-            })
+        let row = &self.q[i * count..(i + 1) * count];
+        let mut range = Interval::point(0.0);
+        let mut p = 0;
+        for j in 0..n {
+            for k in j..n {
+                if let Some(v) = row.get(p) {
+                    range = range + Interval::point(*v) * monomial_range(j, k);
+                }
+                p += 1;
+            }
+        }
+        range
     }
 
     fn columns(&self) -> usize {
@@ -729,15 +739,17 @@ impl Flow {
         let q = match &quadratic {
             Some((over, centre)) => self.quadratic_terms(set, &jm, over, centre, &mut fresh),
             None => {
-                // Without the Hessian `Q` is boxed into the fresh error,
-                // moved by `J` (it is zero where no Hessian was ever
+                // Without the Hessian a `Q` is boxed into the fresh error,
+                // moved by `J` (there is none where no Hessian was ever
                 // available, the only case so far).
-                for (i, error) in fresh.iter_mut().enumerate() {
-                    let moved =
-                        (0..n).fold(zero, |acc, l| acc + jm[i * n + l] * set.quadratic_range(l));
-                    *error = *error + moved.abs();
+                if !set.q.is_empty() {
+                    let ranges: Vec<Interval> = (0..n).map(|l| set.quadratic_range(l)).collect();
+                    for (i, error) in fresh.iter_mut().enumerate() {
+                        let moved = (0..n).fold(zero, |acc, l| acc + jm[i * n + l] * ranges[l]);
+                        *error = *error + moved.abs();
+                    }
                 }
-                vec![0.0; set.q.len()]
+                Vec::new()
             }
         };
         // Keep the initial box's image; of the errors, enclose the smallest
@@ -802,15 +814,27 @@ impl Flow {
         let pairs = pairs(n);
         let count = pairs.len();
         let zero = Interval::point(0.0);
-        let unit = Interval::new(-1.0, 1.0);
-        let radius = |columns: std::ops::Range<usize>, a: usize| {
-            columns.fold(zero, |acc, k| acc + Interval::point(set.g[k * n + a].abs())) * unit
+        // `Q` so far (none before the first step that made one).
+        let zeros;
+        let old: &[f64] = if set.q.is_empty() {
+            zeros = vec![0.0; n * count];
+            &zeros
+        } else {
+            &set.q
         };
+        let symmetric = |r: f64| Interval::new(-r, r);
         // The boxes of `G₀u₀`, of `s` (the error generators and `Q`) and
         // of `d`, their sum.
-        let initial: Vec<Interval> = (0..n).map(|a| radius(0..n, a)).collect();
-        let rest: Vec<Interval> = (0..n)
-            .map(|a| radius(n..set.columns(), a) + set.quadratic_range(a))
+        let all: Vec<usize> = (0..n).collect();
+        let errors: Vec<usize> = (n..set.columns()).collect();
+        let initial: Vec<Interval> = column_box(&set.g, n, &all)
+            .into_iter()
+            .map(symmetric)
+            .collect();
+        let rest: Vec<Interval> = column_box(&set.g, n, &errors)
+            .into_iter()
+            .enumerate()
+            .map(|(a, r)| symmetric(r) + set.quadratic_range(a))
             .collect();
         let whole: Vec<Interval> = initial.iter().zip(&rest).map(|(a, b)| *a + *b).collect();
         let half = Interval::point(0.5);
@@ -830,19 +854,6 @@ impl Flow {
                     (!(zero_entry(&hc) && zero_entry(&ho))).then(|| (a, b, hc, ho - hc))
                 })
                 .collect();
-            if entries.is_empty() {
-                // No curvature: `Q` only moves.
-                for pi in 0..count {
-                    let v = (0..n).fold(zero, |acc, l| {
-                        acc + jm[i * n + l] * Interval::point(set.q[l * count + pi])
-                    });
-                    let m = v.mid();
-                    q[i * count + pi] = m;
-                    let (j, k) = pairs[pi];
-                    fresh[i] = fresh[i] + ((v - Interval::point(m)) * monomial_range(j, k)).abs();
-                }
-                continue;
-            }
             // `W = Hψ_i(c) G₀` (n × n, row a, column k), and which rows of
             // it are not zero.
             let mut w = vec![zero; n * n];
@@ -871,7 +882,7 @@ impl Flow {
             for (pi, &(j, k)) in pairs.iter().enumerate() {
                 // `(Dψ(c) Q)_i` plus `½ g_jᵀ H g_j` (j = k) or `g_jᵀ H g_k`.
                 let moved = (0..n).fold(zero, |acc, l| {
-                    acc + jm[i * n + l] * Interval::point(set.q[l * count + pi])
+                    acc + jm[i * n + l] * Interval::point(old[l * count + pi])
                 });
                 let form = (0..n).filter(|&a| used[a]).fold(zero, |acc, a| {
                     acc + Interval::point(set.g[j * n + a]) * w[a * n + k]

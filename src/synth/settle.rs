@@ -85,13 +85,18 @@ fn settle_flow(
     // A step past the deadline ends the enclosure as one that fails (an
     // enclosure of a long horizon in many steps takes seconds), and says
     // so: `late` is set.
+    let past_deadline = || deadline.is_some_and(|d| std::time::Instant::now() >= d);
     let late = std::cell::Cell::new(false);
     let mut safe = |step: &TubeStep| {
-        if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+        if past_deadline() {
             late.set(true);
             return false;
         }
         misses(step, &unsafe_atoms, &mut scratch, &mut out)
+    };
+    let ended_late = || {
+        late.get()
+            .then(|| "the time ran out during the settling enclosure".to_string())
     };
     let scale = step_scale(problem, horizon);
     let widths: Vec<f64> = x0.iter().map(|v| v.hi - v.lo).collect();
@@ -102,8 +107,8 @@ fn settle_flow(
     while let Some(piece) = todo.pop() {
         let settings = if pieces == 1 { ALL } else { FIRST };
         let r = enclose_piece(flow, &piece, p, horizon, &mut safe, settings, scale);
-        if late.get() {
-            return Err("the time ran out during the settling enclosure".into());
+        if let Some(why) = ended_late() {
+            return Err(why);
         }
         let why = match r {
             Ok(one) => {
@@ -119,15 +124,15 @@ fn settle_flow(
         // from the piece's centre meets the unsafe set too.
         let centre: Vec<Interval> = piece.iter().map(|v| Interval::point(v.mid())).collect();
         let from_centre = enclose_piece(flow, &centre, p, horizon, &mut safe, FIRST, scale);
-        if late.get() {
-            return Err("the time ran out during the settling enclosure".into());
+        if let Some(why) = ended_late() {
+            return Err(why);
         }
         if let Err(point) = from_centre {
             return Err(format!(
                 "{point}, even from the single state at the centre of a piece of X0"
             ));
         }
-        let late = deadline.is_some_and(|d| std::time::Instant::now() >= d);
+        let late = past_deadline();
         if pieces >= MAX_PIECES || late {
             let limit = if late {
                 "the time ran out".to_string()
