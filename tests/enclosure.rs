@@ -534,3 +534,65 @@ fn the_flows_curvature_of_a_wide_box_is_kept_not_boxed() {
         assert!(widest < at_20, "W = {w}: {widest} wide at t = 20");
     }
 }
+
+/// Where one enclosure of the whole box fails (Van der Pol from ARCH-COMP's
+/// X0: no a priori step by `t = 6.72` of 7), enclosures of its pieces do
+/// not: the pieces tile X0, and each piece's enclosure holds every RK4
+/// trajectory from it and keeps `y` below ARCH-COMP's bound 2.75.
+#[test]
+fn a_box_that_one_enclosure_loses_is_enclosed_in_pieces() {
+    use reachbc::sim::split::{SplitLimits, enclose_split};
+    let spec = system("    x: y\n    y: (1 - x^2)*y - x\n", &["x", "y"]);
+    let f = flow(&spec);
+    let x0 = [(1.25, 1.55), (2.35, 2.45)];
+    let options = [
+        EnclosureOptions {
+            steps: 1024,
+            order: 2,
+            ..Default::default()
+        },
+        EnclosureOptions {
+            steps: 1024,
+            order: 3,
+            ..Default::default()
+        },
+    ];
+    let split = |max_pieces: usize| {
+        let limits = SplitLimits {
+            max_pieces,
+            deadline: None,
+            from_centre: false,
+        };
+        let mut below = |s: &reachbc::sim::enclosure::TubeStep| s.tube[1].hi < 2.75;
+        enclose_split(
+            &f,
+            &boxed(&x0),
+            &[],
+            7.0,
+            &options,
+            &options,
+            &mut below,
+            &limits,
+        )
+    };
+    assert!(split(1).is_err(), "X0 whole was enclosed");
+    let pieces = split(64).unwrap();
+    assert!(pieces.len() > 1, "{} piece(s)", pieces.len());
+    let mut area = 0.0;
+    for e in &pieces {
+        let start = &e.steps[0].start;
+        for (v, (lo, hi)) in start.iter().zip(x0) {
+            assert!(lo <= v.lo && v.hi <= hi, "{start:?} is not inside X0");
+        }
+        area += start.iter().map(|v| v.hi - v.lo).product::<f64>();
+        let piece: Vec<(f64, f64)> = start.iter().map(|v| (v.lo, v.hi)).collect();
+        assert_encloses_with(&spec, &piece, e, 7.0, 7000, 8, 1e-7);
+        assert!(e.steps.iter().all(|s| s.tube[1].hi < 2.75));
+    }
+    // Bisections of X0: the pieces' areas sum to X0's.
+    let whole = (1.55 - 1.25) * (2.45 - 2.35);
+    assert!(
+        (area - whole).abs() < 1e-9 * whole,
+        "the pieces do not tile X0"
+    );
+}

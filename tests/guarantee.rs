@@ -665,3 +665,52 @@ fn a_lyapunov_candidate_after_settling_is_proved_as_is_and_re_proved() {
     let (code, v, err) = verify(&low, "low.json");
     assert_eq!(code, Some(3), "{err} {v}");
 }
+
+/// Van der Pol over ARCH-COMP's `[0, 7]`: one enclosure of X0 fails before
+/// `T`, so the enclosed region is built from pieces of X0 (their tubes miss
+/// the unsafe set `y >= 2.75`); the certificate on it is horizon-sound, and
+/// `verify` finds the pieces again. The record's piece count only bounds
+/// that work: with 1, X0 whole leaves the region and the guarantee drops to
+/// until-exit.
+#[test]
+fn a_split_enclosure_makes_a_horizon_guarantee_that_verify_finds_again() {
+    let dir = common::temp_dir("guarantee-split");
+    let spec = "spec/benchmarks/van_der_pol.yaml";
+    let (code, record, err) = common::cli(&[
+        "synth",
+        spec,
+        "--region",
+        "enclosed",
+        "--timeout",
+        "30s",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    let g = &record["guarantee"];
+    assert_eq!(g["kind"], "horizon", "{g}");
+    assert_eq!(g["proof"], "enclosure", "{g}");
+    let pieces = g["pieces"].as_u64().unwrap_or(1);
+    assert!(pieces > 1, "{g}");
+    let verify = |name: &str, record: &serde_json::Value| {
+        let file = dir.join(name);
+        std::fs::write(&file, record.to_string()).unwrap();
+        common::cli(&[
+            "verify",
+            spec,
+            "--certificate-file",
+            file.to_str().unwrap(),
+            "--timeout",
+            "20s",
+            "--json",
+        ])
+    };
+    let (code, v, err) = verify("split.json", &record);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
+    assert_eq!(v["guarantee"]["pieces"], pieces, "{v}");
+    let mut whole = record.clone();
+    whole["guarantee"]["pieces"] = serde_json::json!(1);
+    let (code, v, err) = verify("whole.json", &whole);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["kind"], "until-exit", "{v}");
+}

@@ -371,9 +371,11 @@ pub struct SynthArgs {
     /// trajectories, escalating the bloat), `declared` (the problem's
     /// `working_region`: a box or an octagon with its bounds rounded outward
     /// to doubles; any other bounded set, a ball say, as it is) or
-    /// `enclosed` (the octagon of a validated
-    /// enclosure of every trajectory over `[0, T]`: a working-region
-    /// certificate on it holds on `[0, T]` with nothing assumed).
+    /// `enclosed` (the octagon of a validated enclosure of every trajectory
+    /// over `[0, T]`: a working-region certificate on it holds on `[0, T]`
+    /// with nothing assumed; where one enclosure of X0 fails or meets the
+    /// unsafe set, X0 is split into pieces, each enclosed alone, and
+    /// `verify` splits it alike).
     #[arg(long, value_enum, default_value_t = SynthRegionArg::Simulated)]
     pub region: SynthRegionArg,
     /// Which learner proposes candidates.

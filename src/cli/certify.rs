@@ -47,6 +47,7 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
         options.mode,
         &c.synthesis,
         &initial,
+        1,
     );
     let mut value = serde_json::to_value(&record).unwrap_or(serde_json::Value::Null);
     value["path"] = json!(c.path);

@@ -83,7 +83,7 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             spec.name,
             problem.name,
             super::common::rounded_polynomial(&run.record),
-            region_words(a, &run),
+            region_words(&run),
         ));
         if let Some(g) = &run.record.guarantee {
             text.push_str(&format!("  {}\n", synth::guarantee::describe(g)));

@@ -53,6 +53,11 @@ pub struct Run {
     /// Whether Xb was the box around a Lyapunov candidate's level set
     /// (`--settle` near a stable rest point, see [`synth::lyapunov`]).
     pub level_set_region: bool,
+    /// The working region asked for (`reach`'s stages ask for others than
+    /// its own arguments say).
+    pub region: SynthRegionArg,
+    /// Pieces of X0 that the enclosed region's enclosure took (1: whole).
+    pub pieces: usize,
 }
 
 /// Loads, forms the instance and synthesizes, as `synth` does.
@@ -187,6 +192,8 @@ pub fn synthesize_at(
         timeout: budget.saturating_sub(begun.elapsed()),
         ..options.clone()
     };
+    // Pieces of X0 that the enclosed region's enclosure took (1: whole).
+    let mut pieces = 1;
     let result = match a.region {
         SynthRegionArg::Simulated => match &level_set_region {
             Some(region) => {
@@ -210,9 +217,21 @@ pub fn synthesize_at(
         SynthRegionArg::Enclosed => {
             let model = reachbc::model::BarrierModel::build(&ispec, &iproblem);
             let exact = initial_of(&ispec, &iproblem, &initial);
-            let region = synth::guarantee::enclosed_region(&model, &exact, horizon, sim_kind)
-                .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
-            synth::synthesize_in(&ispec, &iproblem, region, &left(&options))?
+            // The split may take three quarters of the budget (a
+            // certificate on a region whose tubes miss the unsafe set is
+            // quick to find); the search has the rest.
+            let enclosed = synth::guarantee::enclosed_region(
+                &ispec,
+                &iproblem,
+                &model,
+                &exact,
+                horizon,
+                sim_kind,
+                Some(begun + budget.mul_f64(0.75)),
+            )
+            .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
+            pieces = enclosed.pieces;
+            synth::synthesize_in(&ispec, &iproblem, enclosed.region, &left(&options))?
         }
     };
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);
@@ -227,6 +246,7 @@ pub fn synthesize_at(
         mode,
         &result,
         &initial_of(&ispec, &iproblem, &initial),
+        pieces,
     );
     if let Some((from, settled)) = &settling {
         record.settle = Some(Settle::new(
@@ -265,6 +285,8 @@ pub fn synthesize_at(
         horizon,
         settled: settling,
         level_set_region: level_set_region.is_some(),
+        region: a.region,
+        pieces,
     })
 }
 
@@ -309,11 +331,15 @@ pub fn declared_bounding_box(
 }
 
 /// The working region a run certified on, in words.
-pub fn region_words(a: &SynthArgs, run: &Run) -> String {
+pub fn region_words(run: &Run) -> String {
     if run.level_set_region {
         return "a box around the Lyapunov candidate's level set (its bounding box widened by half its radius per state)".to_string();
     }
-    match (a.region, run.result.bloat) {
+    match (run.region, run.result.bloat) {
+        (SynthRegionArg::Enclosed, _) if run.pieces > 1 => format!(
+            "the octagon of a validated enclosure of every trajectory over [0, T] (X0 split into {} pieces)",
+            run.pieces
+        ),
         (SynthRegionArg::Enclosed, _) => {
             "the octagon of a validated enclosure of every trajectory over [0, T]".to_string()
         }
@@ -374,7 +400,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     // A search that tried nothing (ruled out before it began) has no
     // candidate and no region to show.
     if result.certified || result.iterations > 0 {
-        let region = region_words(a, &run);
+        let region = region_words(&run);
         text.push_str(&format!(
             "  B(x) = {}   (coefficients to 4 digits; exact in --json)\n  working region Xb: {region}\n",
             super::common::rounded_polynomial(record),

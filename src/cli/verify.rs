@@ -258,6 +258,8 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     let mut instance = None;
     let mut settle = None;
     let mut sos_first = false;
+    // A record's split of X0 for its enclosure bounds the split here.
+    let mut pieces = 1;
     let (spec, mut problem, coefficients, label) = match (file, named) {
         (Some(path), _) => {
             let (s, p, c, record) = certificate_file(&spec, problem, &path)?;
@@ -267,6 +269,11 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
                 .clone()
                 .map(|st| (st, path.display().to_string()));
             sos_first = from_sos_or_lyapunov(&record);
+            pieces = record
+                .guarantee
+                .as_ref()
+                .and_then(|g| g.pieces)
+                .unwrap_or(1);
             (s, p, c, path.display().to_string())
         }
         (None, Some(cert)) => (
@@ -308,7 +315,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     let guarantee = (report.verdict == Verdict::Valid).then(|| {
         let initial = reachbc::model::instance::initial_hull(&spec, &problem).ok();
         let mut g =
-            reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref());
+            reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref(), pieces);
         if let Some((st, what)) = &settle {
             match settled_again(&spec, &problem, &model, st, what) {
                 Ok(()) => g = reachbc::synth::settle::settled_guarantee(st.time),

@@ -528,6 +528,7 @@ pub fn generate_seeded(
                         options.mode,
                         &s,
                         &point.initial,
+                        1,
                     );
                     r
                 }

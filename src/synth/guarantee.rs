@@ -19,6 +19,7 @@ use crate::model::BarrierModel;
 use crate::model::formula::{self, Rel};
 use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
 use crate::sim::region::{RegionKind, WorkingRegion};
+use crate::sim::split::{SplitError, SplitLimits, enclose_split};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::certificate::Guarantee;
@@ -28,12 +29,15 @@ use crate::verify::prover::{Status, status};
 /// region and, for working-region mode, its horizon), with `model` the
 /// problem's model and `initial` X0's exact bounding box (an enclosure of
 /// every trajectory from it holds every trajectory from X0; `None`: no
-/// enclosure is tried).
+/// enclosure is tried), split into at most `pieces` pieces where one
+/// enclosure of it leaves Xb (1: X0 whole; see [`enclosed_region`], whose
+/// pieces this finds again).
 pub fn guarantee(
     spec: &Spec,
     problem: &Problem,
     model: &BarrierModel,
     initial: Option<&[(Rational, Rational)]>,
+    pieces: usize,
 ) -> Guarantee {
     if let Some(axis) = &problem.time {
         let t = to_f64(&axis.horizon);
@@ -41,6 +45,7 @@ pub fn guarantee(
             kind: "horizon".into(),
             horizon: Some(t),
             proof: Some("time-augmented".into()),
+            pieces: None,
             statement: format!(
                 "for t in [0, {t}] every trajectory from X0 stays in {{B(x, t) <= 0}} ∩ Xb, and none meets the unsafe set"
             ),
@@ -52,6 +57,7 @@ pub fn guarantee(
             kind: "all-time".into(),
             horizon: None,
             proof: None,
+            pieces: None,
             statement: "{B <= 0} ∩ Xb is invariant: it contains every trajectory from X0 for all t >= 0, and none meets the unsafe set".into(),
             notes: Vec::new(),
         };
@@ -67,6 +73,7 @@ pub fn guarantee(
         kind: "until-exit".into(),
         horizon: None,
         proof: None,
+        pieces: None,
         statement: format!(
             "every trajectory from {from} stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
         ),
@@ -78,13 +85,19 @@ pub fn guarantee(
     let Some(initial) = initial else {
         return until_exit("X0 has no bounding box to enclose".into());
     };
-    match stays_inside(spec, problem, model, initial, horizon) {
-        Ok(()) => Guarantee {
+    match stays_inside(spec, problem, model, initial, horizon, pieces) {
+        Ok(pieces) => Guarantee {
             kind: "horizon".into(),
             horizon: Some(horizon),
             proof: Some("enclosure".into()),
+            pieces: (pieces > 1).then_some(pieces),
             statement: format!(
-                "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure keeps it in Xb), and none meets the unsafe set"
+                "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure{} keeps it in Xb), and none meets the unsafe set",
+                if pieces > 1 {
+                    format!(" of X0 split into {pieces} pieces")
+                } else {
+                    String::new()
+                }
             ),
             notes: Vec::new(),
         },
@@ -152,27 +165,91 @@ pub(super) fn enclosure_start(
     Ok((flow, x0, p))
 }
 
+/// The settings of [`GUARANTEE_ENCLOSURES`] tried on a piece of a split
+/// X0 (and on its centre): the first two, of 1024 steps (the third's 8192
+/// steps, for fields with large coefficients, would cost eight times as
+/// much on every piece). X0 whole is tried with all of them.
+pub(super) const PIECE_ENCLOSURES: usize = 2;
+
+/// Most pieces X0 is split into (see [`crate::sim::split`]): a box that
+/// the enclosure loses (too wide to miss the unsafe set, or diverging) is
+/// bisected along its widest side, relative to X0's, until its pieces are
+/// enclosed or there would be more than this many.
+pub const MAX_PIECES: usize = 256;
+
+/// A region that holds a validated enclosure, and how many pieces of X0
+/// the enclosure took.
+#[derive(Clone, Debug)]
+pub struct EnclosedRegion {
+    /// The region.
+    pub region: WorkingRegion,
+    /// Pieces of X0 enclosed separately (1: X0 whole); pass it to
+    /// [`guarantee`] to find the enclosure again.
+    pub pieces: usize,
+}
+
 /// The region of `kind` (octagon or box) whose rows hold a validated
 /// enclosure of every trajectory from the box `initial` over
 /// `[0, horizon]`, each row bounded over each step as
 /// [`crate::sim::enclosure::TubeStep::row`] bounds it. A working-region
 /// certificate proved on it (or on a region containing it) holds on
 /// `[0, horizon]` with nothing assumed: [`guarantee`] finds the same
-/// enclosure inside it. An error says why no enclosure was found.
+/// enclosure inside it.
+///
+/// The enclosure is first asked to miss the problem's unsafe set, with X0
+/// split (at most [`MAX_PIECES`] pieces, none after `deadline`) where one
+/// enclosure is too wide: its tube then misses the unsafe set, which the
+/// certificate no longer has to separate from it (on Van der Pol the
+/// enclosure of X0 whole fails before `T`, and six pieces' tubes miss the
+/// unsafe set by 0.004). Where that fails, X0 is enclosed whole, the
+/// unsafe set allowed. An error says why no enclosure was found.
 pub fn enclosed_region(
+    spec: &Spec,
+    problem: &Problem,
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
     horizon: f64,
     kind: RegionKind,
-) -> Result<WorkingRegion, String> {
+    deadline: Option<std::time::Instant>,
+) -> Result<EnclosedRegion, String> {
     let (flow, x0, p) = enclosure_start(model, initial)?;
+    let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
+    let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
+    let unsafe_atoms = match problem.unsafe_set {
+        Some(set) => compiled_disjuncts(spec, set, "the unsafe set")?,
+        None => Vec::new(),
+    };
+    let (mut scratch, mut out) = (Vec::new(), Vec::new());
+    let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    let limits = SplitLimits {
+        max_pieces: MAX_PIECES,
+        deadline,
+        from_centre: true,
+    };
+    if let Ok(enclosures) = enclose_split(
+        &flow,
+        &x0,
+        &p,
+        horizon,
+        &GUARANTEE_ENCLOSURES,
+        &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
+        &mut safe,
+        &limits,
+    ) {
+        let region = enclosures.iter().fold(seed, |r, e| e.widened(&r));
+        return Ok(EnclosedRegion {
+            region,
+            pieces: enclosures.len(),
+        });
+    }
     let mut why = String::from("no enclosure settings");
     for options in &GUARANTEE_ENCLOSURES {
         match flow.enclose(&x0, &p, horizon, options) {
             Ok(enclosure) => {
-                let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
-                let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
-                return Ok(enclosure.widened(&seed));
+                return Ok(EnclosedRegion {
+                    region: enclosure.widened(&seed),
+                    pieces: 1,
+                });
             }
             Err(e) => why = format!("no enclosure: {e}"),
         }
@@ -180,15 +257,17 @@ pub fn enclosed_region(
     Err(why)
 }
 
-/// Whether a validated enclosure of every trajectory from the box `initial`
-/// over `[0, horizon]` lies inside the problem's working region, or why not.
+/// How many pieces of the box `initial` (at most `pieces`) a validated
+/// enclosure of every trajectory from it over `[0, horizon]` took to lie
+/// inside the problem's working region, or why none did.
 fn stays_inside(
     spec: &Spec,
     problem: &Problem,
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
     horizon: f64,
-) -> Result<(), String> {
+    pieces: usize,
+) -> Result<usize, String> {
     let (flow, x0, p) = enclosure_start(model, initial)?;
     // An octagon or box region is checked row by row (as it was built by
     // `enclosed_region`), other regions by their formula on the tube boxes.
@@ -204,35 +283,89 @@ fn stays_inside(
                 let v = step.row(&row.terms);
                 v.lo >= row.lo && v.hi <= row.hi
             })
-        }) || holds_on(&step.tube, &compiled, &mut scratch, &mut out)
+        }) || holds_on(step, &compiled, &mut scratch, &mut out)
     };
-    let mut why = String::new();
-    for options in &GUARANTEE_ENCLOSURES {
-        match flow.enclose_while(&x0, &p, horizon, options, &mut inside) {
-            Ok(_) => return Ok(()),
-            Err(EnclosureError::Left { at }) => {
-                why = format!("the validated enclosure leaves Xb by t = {at:.4}")
-            }
-            Err(e) => why = format!("no enclosure: {e}"),
+    // No deadline and no test from the centres: the same inputs give the
+    // same answer. The pieces `enclosed_region` made are found again: a
+    // piece it split is either inside Xb already or split here alike, and
+    // each of its final pieces' enclosures lies in Xb by construction.
+    let limits = SplitLimits {
+        max_pieces: pieces.clamp(1, MAX_PIECES),
+        deadline: None,
+        from_centre: false,
+    };
+    match enclose_split(
+        &flow,
+        &x0,
+        &p,
+        horizon,
+        &GUARANTEE_ENCLOSURES,
+        &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
+        &mut inside,
+        &limits,
+    ) {
+        Ok(enclosures) => Ok(enclosures.len()),
+        Err(SplitError::Failed {
+            error: EnclosureError::Left { at },
+            ..
+        }) => Err(format!("the validated enclosure leaves Xb by t = {at:.4}")),
+        Err(SplitError::Failed { error, .. } | SplitError::Centre(error)) => {
+            Err(format!("no enclosure: {error}"))
         }
+        Err(SplitError::Late) => Err("the time ran out".into()),
     }
-    Err(why)
 }
 
-/// Whether the box `tube` lies in the region given by the disjuncts
-/// `compiled`: in one disjunct, every atom certainly holds on the box.
-fn holds_on(
-    tube: &[Interval],
+/// Whether no state of the step lies in the set given by the disjuncts
+/// `compiled`: in every disjunct, some atom certainly fails over the step.
+pub(super) fn misses(
+    step: &TubeStep,
     compiled: &[Disjunct],
     scratch: &mut Vec<Interval>,
     out: &mut Vec<Interval>,
 ) -> bool {
-    compiled.iter().any(|d| {
-        d.tape.eval(tube, scratch, out);
-        out.iter()
-            .zip(&d.rels)
-            .all(|(g, rel)| status(*rel, *g) == Status::True)
-    })
+    compiled
+        .iter()
+        .all(|d| atom_ranges(step, d, scratch, out).any(|(g, rel)| status(rel, g) == Status::False))
+}
+
+/// Whether every state of the step lies in the set given by the
+/// disjuncts `compiled`: in some disjunct, every atom certainly holds.
+fn holds_on(
+    step: &TubeStep,
+    compiled: &[Disjunct],
+    scratch: &mut Vec<Interval>,
+    out: &mut Vec<Interval>,
+) -> bool {
+    compiled
+        .iter()
+        .any(|d| atom_ranges(step, d, scratch, out).all(|(g, rel)| status(rel, g) == Status::True))
+}
+
+/// Each atom `g rel 0` of the disjunct `d` with an enclosure of `g` over
+/// every state of the step: outward-rounded interval evaluation on the
+/// tube box, intersected, where the atom is affine, with its row's bound
+/// over the step ([`TubeStep::row`], much tighter across the motion).
+fn atom_ranges<'a>(
+    step: &'a TubeStep,
+    d: &'a Disjunct,
+    scratch: &mut Vec<Interval>,
+    out: &'a mut Vec<Interval>,
+) -> impl Iterator<Item = (Interval, Rel)> + 'a {
+    d.tape.eval(&step.tube, scratch, out);
+    out.iter()
+        .zip(&d.rels)
+        .zip(&d.rows)
+        .map(move |((g, rel), row)| {
+            let g = match row {
+                Some((terms, constant)) => {
+                    let r = step.row(terms) + *constant;
+                    g.intersect(&r).unwrap_or(r)
+                }
+                None => *g,
+            };
+            (g, *rel)
+        })
 }
 
 /// One disjunct of a set: its atoms as one tape of `g` (each atom
@@ -276,14 +409,17 @@ pub(super) fn compiled_disjuncts(
 }
 
 /// The guarantee of a certified synthesis for the instance `spec`/`problem`
-/// (with initial box `initial`): proved in `mode` on the synthesis's bloated
-/// working region. `None` when the synthesis is not certified.
+/// (with initial box `initial`, split into at most `pieces` pieces for
+/// the enclosure, as for [`guarantee`]): proved in `mode` on the
+/// synthesis's bloated working region. `None` when the synthesis is not
+/// certified.
 pub fn of_synthesis(
     spec: &Spec,
     problem: &Problem,
     mode: Mode,
     result: &super::Synthesis,
     initial: &[(Rational, Rational)],
+    pieces: usize,
 ) -> Option<Guarantee> {
     if !result.certified {
         return None;
@@ -301,6 +437,7 @@ pub fn of_synthesis(
         instance.problem(),
         instance.model(),
         Some(initial),
+        pieces,
     );
     g.notes = vacuity_notes(spec, problem, result, g.kind == "until-exit");
     if g.kind == "until-exit" {

@@ -17,14 +17,16 @@
 //! (docs/benchmarks.md); after the transient, the states lie near the
 //! cycle. A stable rest point is the same: `X_T` is a small box near it.
 
-use super::guarantee::{Disjunct, GUARANTEE_ENCLOSURES, compiled_disjuncts, enclosure_start};
+use super::guarantee::{
+    GUARANTEE_ENCLOSURES, MAX_PIECES, PIECE_ENCLOSURES, compiled_disjuncts, enclosure_start, misses,
+};
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
 use crate::model::BarrierModel;
-use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
+use crate::sim::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow, TubeStep};
+use crate::sim::split::{SplitError, SplitLimits, enclose_split};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use crate::verify::certificate::Guarantee;
-use crate::verify::prover::{Status, status};
 
 /// A validated settling enclosure: every trajectory from X0 over
 /// `[0, time]`.
@@ -41,12 +43,6 @@ pub struct Settling {
     /// How many pieces X0 was split into.
     pub pieces: usize,
 }
-
-/// Most pieces X0 is split into: a box that the enclosure loses (too wide
-/// to miss the unsafe set, or diverging) is bisected along its widest
-/// side, relative to X0's, until its pieces are enclosed or there would be
-/// more than this many.
-pub const MAX_PIECES: usize = 256;
 
 /// Encloses every trajectory from the box `initial` (X0's bounding box, or
 /// X0 itself) over `[0, horizon]`, each tube box shown to miss the
@@ -82,79 +78,60 @@ fn settle_flow(
         None => Vec::new(),
     };
     let (mut scratch, mut out) = (Vec::new(), Vec::new());
-    // A step past the deadline ends the enclosure as one that fails (an
-    // enclosure of a long horizon in many steps takes seconds), and says
-    // so: `late` is set.
-    let past_deadline = || deadline.is_some_and(|d| std::time::Instant::now() >= d);
-    let late = std::cell::Cell::new(false);
-    let mut safe = |step: &TubeStep| {
-        if past_deadline() {
-            late.set(true);
-            return false;
-        }
-        misses(step, &unsafe_atoms, &mut scratch, &mut out)
-    };
-    let ended_late = || {
-        late.get()
-            .then(|| "the time ran out during the settling enclosure".to_string())
-    };
+    let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    // A doubled horizon keeps the problem's step length.
     let scale = step_scale(problem, horizon);
-    let widths: Vec<f64> = x0.iter().map(|v| v.hi - v.lo).collect();
-    // Pieces still to enclose (depth first), and what was enclosed.
-    let mut todo = vec![x0];
-    let mut pieces = 1usize;
-    let mut settled: Option<Settling> = None;
-    while let Some(piece) = todo.pop() {
-        let settings = if pieces == 1 { ALL } else { FIRST };
-        let r = enclose_piece(flow, &piece, p, horizon, &mut safe, settings, scale);
-        if let Some(why) = ended_late() {
-            return Err(why);
-        }
-        let why = match r {
-            Ok(one) => {
-                settled = Some(match settled {
-                    None => one,
-                    Some(all) => all.joined(one)?,
-                });
-                continue;
-            }
-            Err(why) => why,
-        };
-        // Splitting cannot help where the enclosure of the one trajectory
-        // from the piece's centre meets the unsafe set too.
-        let centre: Vec<Interval> = piece.iter().map(|v| Interval::point(v.mid())).collect();
-        let from_centre = enclose_piece(flow, &centre, p, horizon, &mut safe, FIRST, scale);
-        if let Some(why) = ended_late() {
-            return Err(why);
-        }
-        if let Err(point) = from_centre {
-            return Err(format!(
-                "{point}, even from the single state at the centre of a piece of X0"
-            ));
-        }
-        let late = past_deadline();
-        if pieces >= MAX_PIECES || late {
+    let settings: Vec<EnclosureOptions> = GUARANTEE_ENCLOSURES
+        .iter()
+        .map(|o| EnclosureOptions {
+            steps: o.steps * scale,
+            ..*o
+        })
+        .collect();
+    let limits = SplitLimits {
+        max_pieces: MAX_PIECES,
+        deadline,
+        from_centre: true,
+    };
+    let unsafe_or = |e: &EnclosureError| match e {
+        EnclosureError::Left { at } => format!(
+            "the validated enclosure may meet the unsafe set by t = {at:.4} (the system may be unsafe, or the enclosure too wide)"
+        ),
+        e => format!("no enclosure: {e}"),
+    };
+    let enclosures = enclose_split(
+        flow,
+        &x0,
+        p,
+        horizon,
+        &settings,
+        &settings[..PIECE_ENCLOSURES],
+        &mut safe,
+        &limits,
+    )
+    .map_err(|e| match e {
+        SplitError::Late => "the time ran out during the settling enclosure".to_string(),
+        SplitError::Centre(e) => format!(
+            "{}, even from the single state at the centre of a piece of X0",
+            unsafe_or(&e)
+        ),
+        SplitError::Failed { error, late } => {
             let limit = if late {
                 "the time ran out".to_string()
             } else {
                 format!("X0 split into {MAX_PIECES} pieces")
             };
-            return Err(format!("{why} ({limit})"));
+            format!("{} ({limit})", unsafe_or(&error))
         }
-        // Bisect the widest side relative to X0's.
-        let k = (0..piece.len())
-            .max_by(|&i, &j| {
-                let r = |i: usize| (piece[i].hi - piece[i].lo) / widths[i].max(f64::MIN_POSITIVE);
-                r(i).total_cmp(&r(j))
-            })
-            .expect("at least one state");
-        let mid = piece[k].mid();
-        let (mut lower, mut upper) = (piece.clone(), piece);
-        lower[k].hi = mid;
-        upper[k].lo = mid;
-        todo.push(upper);
-        todo.push(lower);
-        pieces += 1;
+    })?;
+    let pieces = enclosures.len();
+    let mut settled: Option<Settling> = None;
+    for enclosure in enclosures {
+        let one = Settling::of(enclosure)?;
+        settled = Some(match settled {
+            None => one,
+            Some(all) => all.joined(one)?,
+        });
     }
     let mut settled = settled.ok_or("no piece of X0 to enclose")?;
     settled.pieces = pieces;
@@ -240,13 +217,6 @@ pub fn settle_with_seed(
     Ok(best)
 }
 
-/// Every enclosure setting of [`GUARANTEE_ENCLOSURES`], for X0 whole.
-const ALL: usize = GUARANTEE_ENCLOSURES.len();
-/// The settings tried on a piece of X0 (and its centre): the first two, of
-/// 1024 steps (the third's 8192 steps, for fields with large coefficients,
-/// would cost eight times as much on every piece).
-const FIRST: usize = 2;
-
 /// The factor on the enclosure settings' step counts for a settling
 /// horizon past the problem's (a power of two, at most 8): a doubled
 /// horizon keeps the step length, and so the end box's tightness, of the
@@ -262,55 +232,28 @@ fn step_scale(problem: &Problem, horizon: f64) -> usize {
         .min(8)
 }
 
-/// One piece's enclosure with the first of `settings` settings (their step
-/// counts times `scale`) that keeps it safe.
-fn enclose_piece(
-    flow: &Flow,
-    piece: &[Interval],
-    p: &[Interval],
-    horizon: f64,
-    safe: &mut dyn FnMut(&TubeStep) -> bool,
-    settings: usize,
-    scale: usize,
-) -> Result<Settling, String> {
-    let mut why = String::from("no enclosure settings");
-    for options in &GUARANTEE_ENCLOSURES[..settings] {
-        let options = EnclosureOptions {
-            steps: options.steps * scale,
-            ..*options
-        };
-        match flow.enclose_while(piece, p, horizon, &options, safe) {
-            Ok(enclosure) => {
-                let last = enclosure.steps.last().ok_or("an empty enclosure")?;
-                let end = last
-                    .end
-                    .iter()
-                    .map(
-                        |v| match (rational_from_f64(v.lo), rational_from_f64(v.hi)) {
-                            (Some(lo), Some(hi)) => Ok((lo, hi)),
-                            _ => Err("the enclosure's end box is not finite".to_string()),
-                        },
-                    )
-                    .collect::<Result<_, _>>()?;
-                return Ok(Settling {
-                    time: enclosure.covered,
-                    end,
-                    tube: enclosure.steps.into_iter().map(|s| s.tube).collect(),
-                    pieces: 1,
-                });
-            }
-            Err(EnclosureError::Left { at }) => {
-                why = format!(
-                    "the validated enclosure may meet the unsafe set by t = {at:.4} (the system may be unsafe, or the enclosure too wide)"
-                )
-            }
-            Err(e) => why = format!("no enclosure: {e}"),
-        }
-    }
-    Err(why)
-}
-
 impl Settling {
+    /// One enclosure's end box (exact) and tube.
+    fn of(enclosure: Enclosure) -> Result<Settling, String> {
+        let last = enclosure.steps.last().ok_or("an empty enclosure")?;
+        let end = last
+            .end
+            .iter()
+            .map(
+                |v| match (rational_from_f64(v.lo), rational_from_f64(v.hi)) {
+                    (Some(lo), Some(hi)) => Ok((lo, hi)),
+                    _ => Err("the enclosure's end box is not finite".to_string()),
+                },
+            )
+            .collect::<Result<_, _>>()?;
+        Ok(Settling {
+            time: enclosure.covered,
+            end,
+            tube: enclosure.steps.into_iter().map(|s| s.tube).collect(),
+            pieces: 1,
+        })
+    }
+
     /// Both enclosures: the hull of the end boxes and every tube box. The
     /// end boxes hold the states at the same time only when both cover the
     /// same time (every setting's steps sum to the horizon itself, their
@@ -351,34 +294,10 @@ pub fn settled_guarantee(time: f64) -> Guarantee {
         kind: "all-time".into(),
         horizon: None,
         proof: Some("enclosure, then invariant".into()),
+        pieces: None,
         statement: format!(
             "for t in [0, {time}] every trajectory from X0 stays in a validated enclosure that misses the unsafe set; at t = {time} it is in the certificate's initial box, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
         ),
         notes: Vec::new(),
     }
-}
-
-/// Whether no state of the step lies in the set given by the disjuncts
-/// `compiled`: in every disjunct, some atom certainly fails over the step
-/// (outward-rounded interval evaluation on the tube box, intersected with
-/// the row bound where the atom is affine).
-fn misses(
-    step: &TubeStep,
-    compiled: &[Disjunct],
-    scratch: &mut Vec<Interval>,
-    out: &mut Vec<Interval>,
-) -> bool {
-    compiled.iter().all(|d| {
-        d.tape.eval(&step.tube, scratch, out);
-        out.iter().zip(&d.rels).zip(&d.rows).any(|((g, rel), row)| {
-            let g = match row {
-                Some((terms, constant)) => {
-                    let r = step.row(terms) + *constant;
-                    g.intersect(&r).unwrap_or(r)
-                }
-                None => *g,
-            };
-            status(*rel, g) == Status::False
-        })
-    })
 }

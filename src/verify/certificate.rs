@@ -165,6 +165,11 @@ pub struct Guarantee {
     /// certificate `B(x, t)`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub proof: Option<String>,
+    /// For a horizon proved by an enclosure of X0 split into pieces (see
+    /// `crate::sim::split`): how many. `verify` splits X0 into at most
+    /// this many again (a bound on its work, not a claim it trusts).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pieces: Option<usize>,
     /// The statement in words.
     pub statement: String,
     /// What the statement may fail to say, seen at samples of Xb (not

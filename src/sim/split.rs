@@ -1,0 +1,149 @@
+//! Validated enclosures of a box split into pieces.
+//!
+//! One enclosure of a wide box can fail where enclosures of its parts do
+//! not: its width grows with the flow's nonlinearity, so the a priori step
+//! fails, or a step's tube fails the caller's test (it may meet an unsafe
+//! set, or leave a region) only because it is wide. The trajectories from
+//! the box are those from its pieces, so enclosures of the pieces together
+//! enclose them all. A piece that fails is bisected along its widest side
+//! relative to the whole box's, depth first, the lower half first; the
+//! pieces and their order depend only on the box, the settings and the
+//! test, so a second run with the same inputs splits alike.
+
+use super::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow, TubeStep};
+use crate::exec::interval::Interval;
+use std::time::Instant;
+
+/// How far a split enclosure may go.
+#[derive(Clone, Copy, Debug)]
+pub struct SplitLimits {
+    /// Most pieces: a piece that fails when there are this many is not
+    /// split (1: the box is enclosed whole or not at all).
+    pub max_pieces: usize,
+    /// No step is taken after it, and no piece split.
+    pub deadline: Option<Instant>,
+    /// Whether a piece that fails is first tried from the single state at
+    /// its centre: where that enclosure fails too, no split can help (the
+    /// trajectory itself may fail the test), and the search ends at once.
+    pub from_centre: bool,
+}
+
+/// Why a split enclosure was not found.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SplitError {
+    /// The deadline passed during a step.
+    Late,
+    /// A piece's enclosure failed (`error`: its last setting's) and it was
+    /// not split: the deadline had passed (`late`), or there were
+    /// [`SplitLimits::max_pieces`] pieces.
+    Failed {
+        /// The piece's last error.
+        error: EnclosureError,
+        /// Whether the deadline, not the piece limit, stopped the split.
+        late: bool,
+    },
+    /// A piece's enclosure failed, and so did the enclosure from its centre.
+    Centre(EnclosureError),
+}
+
+/// Encloses every trajectory from the box `x0` (inputs `p`) over
+/// `[0, horizon]`, every step passing `keep`, splitting `x0` where an
+/// enclosure fails: the box whole is tried with each of `whole`'s settings
+/// in turn, every piece with `piece`'s. The enclosures of the pieces, in
+/// the order they were found; together they hold every trajectory from
+/// `x0` (one enclosure when `x0` needed no split).
+#[allow(clippy::too_many_arguments)]
+pub fn enclose_split(
+    flow: &Flow,
+    x0: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+    whole: &[EnclosureOptions],
+    piece: &[EnclosureOptions],
+    keep: &mut dyn FnMut(&TubeStep) -> bool,
+    limits: &SplitLimits,
+) -> Result<Vec<Enclosure>, SplitError> {
+    let past_deadline = || limits.deadline.is_some_and(|d| Instant::now() >= d);
+    // A step past the deadline ends its enclosure as one that fails, and
+    // the whole search with it: `late` is set.
+    let late = std::cell::Cell::new(false);
+    let mut guarded = |step: &TubeStep| {
+        if past_deadline() {
+            late.set(true);
+            return false;
+        }
+        keep(step)
+    };
+    let widths: Vec<f64> = x0.iter().map(|v| v.hi - v.lo).collect();
+    // Pieces still to enclose (depth first), and the enclosures found.
+    let mut todo = vec![x0.to_vec()];
+    let mut pieces = 1usize;
+    let mut found = Vec::new();
+    while let Some(box_) = todo.pop() {
+        let settings = if pieces == 1 { whole } else { piece };
+        let r = first_enclosure(flow, &box_, p, horizon, settings, &mut guarded);
+        if late.get() {
+            return Err(SplitError::Late);
+        }
+        let error = match r {
+            Ok(enclosure) => {
+                found.push(enclosure);
+                continue;
+            }
+            Err(e) => e,
+        };
+        if limits.from_centre {
+            let centre: Vec<Interval> = box_.iter().map(|v| Interval::point(v.mid())).collect();
+            let r = first_enclosure(flow, &centre, p, horizon, piece, &mut guarded);
+            if late.get() {
+                return Err(SplitError::Late);
+            }
+            if let Err(e) = r {
+                return Err(SplitError::Centre(e));
+            }
+        }
+        let late = past_deadline();
+        if pieces >= limits.max_pieces || late {
+            return Err(SplitError::Failed { error, late });
+        }
+        let (lower, upper) = bisected(box_, &widths);
+        todo.push(upper);
+        todo.push(lower);
+        pieces += 1;
+    }
+    Ok(found)
+}
+
+/// The enclosure of the first of `settings` whose steps all pass `keep`,
+/// or the last setting's error.
+fn first_enclosure(
+    flow: &Flow,
+    x0: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+    settings: &[EnclosureOptions],
+    keep: &mut dyn FnMut(&TubeStep) -> bool,
+) -> Result<Enclosure, EnclosureError> {
+    let mut last = EnclosureError::Arguments("no enclosure settings".into());
+    for options in settings {
+        match flow.enclose_while(x0, p, horizon, options, keep) {
+            Ok(enclosure) => return Ok(enclosure),
+            Err(e) => last = e,
+        }
+    }
+    Err(last)
+}
+
+/// The box's halves along its widest side relative to `widths` (the whole
+/// box's), lower first.
+fn bisected(box_: Vec<Interval>, widths: &[f64]) -> (Vec<Interval>, Vec<Interval>) {
+    let relative = |i: usize| (box_[i].hi - box_[i].lo) / widths[i].max(f64::MIN_POSITIVE);
+    let k = (0..box_.len())
+        .max_by(|&i, &j| relative(i).total_cmp(&relative(j)))
+        .expect("at least one state");
+    let mid = box_[k].mid();
+    let (mut lower, mut upper) = (box_.clone(), box_);
+    lower[k].hi = mid;
+    upper[k].lo = mid;
+    (lower, upper)
+}
