@@ -596,3 +596,91 @@ fn a_box_that_one_enclosure_loses_is_enclosed_in_pieces() {
         "the pieces do not tile X0"
     );
 }
+
+/// Van der Pol's trajectories come back to a section near their limit
+/// cycle: some proposed section's enclosure from the section itself shows
+/// every trajectory meeting it again, RK4 trajectories from points of the
+/// section cross its hyperplane again inside its segment within the
+/// horizon, and the same enclosure does not show a return to a segment
+/// shifted off the crossings. A spiral into a rest point is offered no
+/// section.
+#[test]
+fn van_der_pol_comes_back_to_a_section_and_a_spiral_does_not() {
+    use reachbc::sim::section::{Section, proposals};
+    use reachbc::sim::split::{SplitLimits, enclose_split_accepting};
+    let spec = system("    x: y\n    y: (1 - x^2)*y - x\n", &["x", "y"]);
+    let f = flow(&spec);
+    let compiled = CompiledField::new(&spec, &spec.problems[0], Backend::Jit).unwrap();
+    let field = Field::new(&*compiled.function, vec![]);
+    let x0 = [(1.25, 1.55), (2.35, 2.45)];
+    let found = proposals(&field, &x0, 7.0);
+    assert!(!found.is_empty());
+    let options = [EnclosureOptions {
+        steps: 1024,
+        order: 3,
+        ..Default::default()
+    }];
+    let limits = SplitLimits {
+        max_pieces: 16,
+        deadline: None,
+        from_centre: false,
+    };
+    let back = |section: &Section, horizon: f64| {
+        let mut meets = |e: &Enclosure| section.met_by(&e.steps).is_some();
+        enclose_split_accepting(
+            &f,
+            &section.segment,
+            &[],
+            horizon,
+            &options,
+            &options,
+            &mut |_| true,
+            &mut meets,
+            &limits,
+        )
+    };
+    let (proposal, pieces) = found
+        .iter()
+        .find_map(|p| back(&p.section, p.horizon).ok().map(|e| (p, e)))
+        .expect("no proposed section's return was enclosed");
+    let s = &proposal.section;
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..20 {
+        let start: Vec<f64> = s
+            .segment
+            .iter()
+            .map(|v| v.lo + (v.hi - v.lo) * rng.random::<f64>())
+            .collect();
+        let steps = 20_000;
+        let run = integrate(
+            &field,
+            &start,
+            proposal.horizon,
+            Method::Rk4 {
+                step: proposal.horizon / steps as f64,
+            },
+        )
+        .unwrap();
+        let side = |x: &[f64]| s.direction * (x[s.axis] - s.value);
+        let crossing =
+            (1..run.len()).find(|&k| side(run.state(k - 1)) < 0.0 && side(run.state(k)) >= 0.0);
+        let k = crossing.expect("a simulated trajectory did not come back");
+        for (j, v) in s.segment.iter().enumerate() {
+            if j != s.axis {
+                let x = run.state(k)[j];
+                assert!(v.lo - 1e-6 <= x && x <= v.hi + 1e-6, "{x} outside {v:?}");
+            }
+        }
+    }
+    // The same enclosures, asked for a return to a segment beside the
+    // crossings, do not show it.
+    let other = 1 - s.axis;
+    let width = s.segment[other].hi - s.segment[other].lo;
+    let mut beside = s.clone();
+    beside.segment[other] = Interval::new(s.segment[other].hi, s.segment[other].hi + width);
+    assert!(pieces.iter().all(|e| beside.met_by(&e.steps).is_none()));
+    let spiral = system("    x: y\n    y: -x - 0.6*y + 0.1*x^2*y\n", &["x", "y"]);
+    let compiled = CompiledField::new(&spiral, &spiral.problems[0], Backend::Jit).unwrap();
+    let field = Field::new(&*compiled.function, vec![]);
+    assert!(proposals(&field, &[(2.0, 2.2), (-0.1, 0.1)], 6.0).is_empty());
+}

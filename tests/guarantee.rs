@@ -666,16 +666,8 @@ fn a_lyapunov_candidate_after_settling_is_proved_as_is_and_re_proved() {
     assert_eq!(code, Some(3), "{err} {v}");
 }
 
-/// Van der Pol over ARCH-COMP's `[0, 7]`: one enclosure of X0 fails before
-/// `T`, so the enclosed region is built from pieces of X0 (their tubes miss
-/// the unsafe set `y >= 2.75`); the certificate on it is horizon-sound, and
-/// `verify` finds the pieces again. The record's piece count only bounds
-/// that work: with 1, X0 whole leaves the region and the guarantee drops to
-/// until-exit.
-#[test]
-fn a_split_enclosure_makes_a_horizon_guarantee_that_verify_finds_again() {
-    let dir = common::temp_dir("guarantee-split");
-    let spec = "spec/benchmarks/van_der_pol.yaml";
+/// The record of `synth SPEC --region enclosed` (30 s), certified.
+fn enclosed_record(spec: &str) -> serde_json::Value {
     let (code, record, err) = common::cli(&[
         "synth",
         spec,
@@ -686,24 +678,47 @@ fn a_split_enclosure_makes_a_horizon_guarantee_that_verify_finds_again() {
         "--json",
     ]);
     assert_eq!(code, Some(0), "{err} {record}");
+    record
+}
+
+/// `verify SPEC --certificate-file` (20 s) on `record`, written to `name`
+/// in `dir`.
+fn verify_copy(
+    dir: &Path,
+    spec: &str,
+    name: &str,
+    record: &serde_json::Value,
+) -> (Option<i32>, serde_json::Value, String) {
+    let file = dir.join(name);
+    std::fs::write(&file, record.to_string()).unwrap();
+    common::cli(&[
+        "verify",
+        spec,
+        "--certificate-file",
+        file.to_str().unwrap(),
+        "--timeout",
+        "20s",
+        "--json",
+    ])
+}
+
+/// A damped pendulum over `[0, 6]`: one enclosure of the ball X0 is too
+/// wide to miss the unsafe set `w >= 6.2`, so the enclosed region is built
+/// from pieces of X0 (its motion dies down: no section to come back to);
+/// the certificate on it is horizon-sound, and `verify` finds the pieces
+/// again. The record's piece count only bounds that work: with 1, X0 whole
+/// leaves the region and the guarantee drops to until-exit.
+#[test]
+fn a_split_enclosure_makes_a_horizon_guarantee_that_verify_finds_again() {
+    let dir = common::temp_dir("guarantee-split");
+    let spec = "tests/specs/pendulum.yaml";
+    let record = enclosed_record(spec);
     let g = &record["guarantee"];
     assert_eq!(g["kind"], "horizon", "{g}");
     assert_eq!(g["proof"], "enclosure", "{g}");
     let pieces = g["pieces"].as_u64().unwrap_or(1);
     assert!(pieces > 1, "{g}");
-    let verify = |name: &str, record: &serde_json::Value| {
-        let file = dir.join(name);
-        std::fs::write(&file, record.to_string()).unwrap();
-        common::cli(&[
-            "verify",
-            spec,
-            "--certificate-file",
-            file.to_str().unwrap(),
-            "--timeout",
-            "20s",
-            "--json",
-        ])
-    };
+    let verify = |name: &str, record: &serde_json::Value| verify_copy(&dir, spec, name, record);
     let (code, v, err) = verify("split.json", &record);
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["guarantee"]["kind"], "horizon", "{v}");
@@ -713,4 +728,61 @@ fn a_split_enclosure_makes_a_horizon_guarantee_that_verify_finds_again() {
     let (code, v, err) = verify("whole.json", &whole);
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["guarantee"]["kind"], "until-exit", "{v}");
+}
+
+/// Van der Pol (ARCH-COMP's X0 and bound `y >= 2.75`): its trajectories
+/// come back to a section near the limit cycle, so the enclosed region
+/// holds the enclosures from X0 to the section and from the section back
+/// to it, and the working-region certificate on it holds for all time.
+/// `verify` computes the return again; a record whose section misses the
+/// crossings from X0, or whose return horizon is too short, gets the
+/// weaker guarantee with a note saying why, and a section on an unknown
+/// state is a user error.
+#[test]
+fn a_return_to_a_section_makes_an_all_time_guarantee_that_verify_finds_again() {
+    let dir = common::temp_dir("guarantee-return");
+    let spec = "spec/benchmarks/van_der_pol.yaml";
+    let record = enclosed_record(spec);
+    let g = &record["guarantee"];
+    assert_eq!(g["kind"], "all-time", "{g}");
+    assert_eq!(g["proof"], "enclosure, then returns to a section", "{g}");
+    let section = &g["section"];
+    assert!(section["horizon"].as_f64().unwrap() > 0.0, "{g}");
+    let verify = |name: &str, record: &serde_json::Value| verify_copy(&dir, spec, name, record);
+    let (code, v, err) = verify("return.json", &record);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert_eq!(v["guarantee"]["section"], *section, "{v}");
+    // The segment's other state, narrowed to its upper tenth.
+    let state = section["state"].as_str().unwrap();
+    let other = if state == "x" { "y" } else { "x" };
+    let (lo, hi) = (
+        section["segment"][other][0].as_f64().unwrap(),
+        section["segment"][other][1].as_f64().unwrap(),
+    );
+    let mut narrow = record.clone();
+    narrow["guarantee"]["section"]["segment"][other] =
+        serde_json::json!([hi - 0.1 * (hi - lo), hi]);
+    let mut short = record.clone();
+    short["guarantee"]["section"]["horizon"] =
+        serde_json::json!(section["horizon"].as_f64().unwrap() / 2.0);
+    for (name, bad) in [("narrow.json", &narrow), ("short.json", &short)] {
+        let (code, v, err) = verify(name, bad);
+        assert_eq!(code, Some(0), "{err} {v}");
+        assert_ne!(v["guarantee"]["kind"], "all-time", "{name}: {v}");
+        let notes = v["guarantee"]["notes"].to_string();
+        assert!(
+            notes.contains("the return to the section was not shown"),
+            "{name}: {v}"
+        );
+    }
+    let mut unknown = record.clone();
+    unknown["guarantee"]["section"]["state"] = serde_json::json!("z");
+    let (code, v, err) = verify("unknown.json", &unknown);
+    assert_eq!(code, Some(2), "{err} {v}");
+    let error = v["error"].as_str().unwrap_or_default();
+    assert!(
+        error.contains("the section's state `z` is not a state"),
+        "{err} {v}"
+    );
 }

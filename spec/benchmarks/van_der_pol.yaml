@@ -1,6 +1,8 @@
 # The Van der Pol oscillator (ARCH-COMP NLN, mu = 1), from X0 = [1.25, 1.55]
 # x [2.35, 2.45]; ARCH-COMP's safety bound y <= 2.75 for t in [0, 7]. Here:
-# a working-region certificate over the horizon 7 against y >= 2.75.
+# a working-region certificate over the horizon 7 against y >= 2.75 (`reach`
+# proves it for all time: the trajectories return to a section of the limit
+# cycle, docs/methods.md).
 system:
   name: van_der_pol
   states: [x, y]

@@ -759,7 +759,9 @@ pub enum SynthRegionArg {
     /// The spec's `working_region`.
     Declared,
     /// The octagon (or box) of a validated enclosure of every trajectory
-    /// from X0 over `[0, T]`.
+    /// from X0 over `[0, T]`; where trajectories come back to a section
+    /// (a limit cycle), of enclosures from X0 to the section and from the
+    /// section back to it, which make the result hold for all time.
     Enclosed,
 }
 

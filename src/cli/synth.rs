@@ -58,6 +58,9 @@ pub struct Run {
     pub region: SynthRegionArg,
     /// Pieces of X0 that the enclosed region's enclosure took (1: whole).
     pub pieces: usize,
+    /// Whether the enclosed region holds enclosures from X0 to a section
+    /// and from the section back to it (not of `[0, T]`).
+    pub returns: bool,
 }
 
 /// Loads, forms the instance and synthesizes, as `synth` does.
@@ -194,6 +197,8 @@ pub fn synthesize_at(
     };
     // Pieces of X0 that the enclosed region's enclosure took (1: whole).
     let mut pieces = 1;
+    // The return to a section the enclosed region holds, if any.
+    let mut returns = None;
     let result = match a.region {
         SynthRegionArg::Simulated => match &level_set_region {
             Some(region) => {
@@ -231,6 +236,7 @@ pub fn synthesize_at(
             )
             .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
             pieces = enclosed.pieces;
+            returns = enclosed.returns;
             synth::synthesize_in(&ispec, &iproblem, enclosed.region, &left(&options))?
         }
     };
@@ -247,6 +253,7 @@ pub fn synthesize_at(
         &result,
         &initial_of(&ispec, &iproblem, &initial),
         pieces,
+        returns.as_ref(),
     );
     if let Some((from, settled)) = &settling {
         record.settle = Some(Settle::new(
@@ -287,6 +294,7 @@ pub fn synthesize_at(
         level_set_region: level_set_region.is_some(),
         region: a.region,
         pieces,
+        returns: returns.is_some(),
     })
 }
 
@@ -336,6 +344,9 @@ pub fn region_words(run: &Run) -> String {
         return "a box around the Lyapunov candidate's level set (its bounding box widened by half its radius per state)".to_string();
     }
     match (run.region, run.result.bloat) {
+        (SynthRegionArg::Enclosed, _) if run.returns => {
+            "the octagon of validated enclosures from X0 to a section and from the section back to it".to_string()
+        }
         (SynthRegionArg::Enclosed, _) if run.pieces > 1 => format!(
             "the octagon of a validated enclosure of every trajectory over [0, T] (X0 split into {} pieces)",
             run.pieces

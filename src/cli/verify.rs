@@ -258,8 +258,10 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     let mut instance = None;
     let mut settle = None;
     let mut sos_first = false;
-    // A record's split of X0 for its enclosure bounds the split here.
+    // A record's split of X0 for its enclosure bounds the split here, and
+    // its return to a section is computed again.
     let mut pieces = 1;
+    let mut returns = None;
     let (spec, mut problem, coefficients, label) = match (file, named) {
         (Some(path), _) => {
             let (s, p, c, record) = certificate_file(&spec, problem, &path)?;
@@ -274,6 +276,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
                 .as_ref()
                 .and_then(|g| g.pieces)
                 .unwrap_or(1);
+            returns = record.guarantee.as_ref().and_then(|g| g.section.clone());
             (s, p, c, path.display().to_string())
         }
         (None, Some(cert)) => (
@@ -308,6 +311,12 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         sos_first,
         ..Options::default()
     };
+    let returns = returns
+        .map(|r| {
+            reachbc::synth::guarantee::Return::from_record(&r, &spec.states)
+                .map_err(|why| CliError::Input(format!("{label}: {why}")))
+        })
+        .transpose()?;
     // One model for the proof and for the guarantee's enclosure.
     let model = reachbc::model::BarrierModel::build(&spec, &problem);
     let report = verify::verify_with(&spec, &problem, &model, &coefficients, &options);
@@ -315,7 +324,15 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     let guarantee = (report.verdict == Verdict::Valid).then(|| {
         let initial = reachbc::model::instance::initial_hull(&spec, &problem).ok();
         let mut g =
-            reachbc::synth::guarantee::guarantee(&spec, &problem, &model, initial.as_deref(), pieces);
+            reachbc::synth::guarantee::guarantee(
+            &spec,
+            &problem,
+            &model,
+            initial.as_deref(),
+            pieces,
+            returns.as_ref(),
+            Some(deadline),
+        );
         if let Some((st, what)) = &settle {
             match settled_again(&spec, &problem, &model, st, what) {
                 Ok(()) => g = reachbc::synth::settle::settled_guarantee(st.time),

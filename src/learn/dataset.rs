@@ -529,6 +529,7 @@ pub fn generate_seeded(
                         &s,
                         &point.initial,
                         1,
+                        None,
                     );
                     r
                 }

@@ -372,6 +372,11 @@ pub enum EnclosureError {
         /// The end of the first step that failed the test.
         at: f64,
     },
+    /// The enclosure was computed but does not show what its caller asked
+    /// of it as a whole ([`crate::sim::split::enclose_split_accepting`]:
+    /// for instance, that every trajectory meets a section).
+    #[error("the validated enclosure does not show what was asked of it")]
+    Unaccepted,
 }
 
 impl Flow {

@@ -63,6 +63,35 @@ pub fn enclose_split(
     keep: &mut dyn FnMut(&TubeStep) -> bool,
     limits: &SplitLimits,
 ) -> Result<Vec<Enclosure>, SplitError> {
+    enclose_split_accepting(
+        flow,
+        x0,
+        p,
+        horizon,
+        whole,
+        piece,
+        keep,
+        &mut |_| true,
+        limits,
+    )
+}
+
+/// [`enclose_split`], where an enclosure whose steps all pass `keep` must
+/// pass `accept` too (it shows something of the whole tube, such as a
+/// return to a section): one that does not fails as
+/// [`EnclosureError::Unaccepted`], and its box is split like any other.
+#[allow(clippy::too_many_arguments)]
+pub fn enclose_split_accepting(
+    flow: &Flow,
+    x0: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+    whole: &[EnclosureOptions],
+    piece: &[EnclosureOptions],
+    keep: &mut dyn FnMut(&TubeStep) -> bool,
+    accept: &mut dyn FnMut(&Enclosure) -> bool,
+    limits: &SplitLimits,
+) -> Result<Vec<Enclosure>, SplitError> {
     let past_deadline = || limits.deadline.is_some_and(|d| Instant::now() >= d);
     // A step past the deadline ends its enclosure as one that fails, and
     // the whole search with it: `late` is set.
@@ -81,7 +110,7 @@ pub fn enclose_split(
     let mut found = Vec::new();
     while let Some(box_) = todo.pop() {
         let settings = if pieces == 1 { whole } else { piece };
-        let r = first_enclosure(flow, &box_, p, horizon, settings, &mut guarded);
+        let r = first_enclosure(flow, &box_, p, horizon, settings, &mut guarded, accept);
         if late.get() {
             return Err(SplitError::Late);
         }
@@ -94,7 +123,7 @@ pub fn enclose_split(
         };
         if limits.from_centre {
             let centre: Vec<Interval> = box_.iter().map(|v| Interval::point(v.mid())).collect();
-            let r = first_enclosure(flow, &centre, p, horizon, piece, &mut guarded);
+            let r = first_enclosure(flow, &centre, p, horizon, piece, &mut guarded, accept);
             if late.get() {
                 return Err(SplitError::Late);
             }
@@ -114,8 +143,8 @@ pub fn enclose_split(
     Ok(found)
 }
 
-/// The enclosure of the first of `settings` whose steps all pass `keep`,
-/// or the last setting's error.
+/// The enclosure of the first of `settings` whose steps all pass `keep`
+/// and which passes `accept`, or the last setting's error.
 fn first_enclosure(
     flow: &Flow,
     x0: &[Interval],
@@ -123,11 +152,13 @@ fn first_enclosure(
     horizon: f64,
     settings: &[EnclosureOptions],
     keep: &mut dyn FnMut(&TubeStep) -> bool,
+    accept: &mut dyn FnMut(&Enclosure) -> bool,
 ) -> Result<Enclosure, EnclosureError> {
     let mut last = EnclosureError::Arguments("no enclosure settings".into());
     for options in settings {
         match flow.enclose_while(x0, p, horizon, options, keep) {
-            Ok(enclosure) => return Ok(enclosure),
+            Ok(enclosure) if accept(&enclosure) => return Ok(enclosure),
+            Ok(_) => last = EnclosureError::Unaccepted,
             Err(e) => last = e,
         }
     }

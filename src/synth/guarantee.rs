@@ -17,12 +17,14 @@ use crate::exec::tape::Tape;
 use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::{self, Rel};
+use crate::sim::enclosure::Enclosure;
 use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
 use crate::sim::region::{RegionKind, WorkingRegion};
-use crate::sim::split::{SplitError, SplitLimits, enclose_split};
+use crate::sim::section::{Section, proposals};
+use crate::sim::split::{SplitError, SplitLimits, enclose_split, enclose_split_accepting};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
-use crate::verify::certificate::Guarantee;
+use crate::verify::certificate::{Guarantee, SectionRecord};
 use crate::verify::prover::{Status, status};
 
 /// The guarantee of a certificate proved for `problem` (its mode, working
@@ -31,13 +33,21 @@ use crate::verify::prover::{Status, status};
 /// every trajectory from it holds every trajectory from X0; `None`: no
 /// enclosure is tried), split into at most `pieces` pieces where one
 /// enclosure of it leaves Xb (1: X0 whole; see [`enclosed_region`], whose
-/// pieces this finds again).
+/// pieces this finds again). With `returns` (a working-region problem),
+/// enclosures that show every trajectory from X0 reaching its section,
+/// and every trajectory from the section coming back, inside Xb, make the
+/// guarantee all-time; where they do not, it says why in a note. No
+/// enclosure step is taken after `deadline` (the weaker guarantee then
+/// says the time ran out); without one, the same inputs give the same
+/// guarantee.
 pub fn guarantee(
     spec: &Spec,
     problem: &Problem,
     model: &BarrierModel,
     initial: Option<&[(Rational, Rational)]>,
     pieces: usize,
+    returns: Option<&Return>,
+    deadline: Option<std::time::Instant>,
 ) -> Guarantee {
     if let Some(axis) = &problem.time {
         let t = to_f64(&axis.horizon);
@@ -46,6 +56,7 @@ pub fn guarantee(
             horizon: Some(t),
             proof: Some("time-augmented".into()),
             pieces: None,
+            section: None,
             statement: format!(
                 "for t in [0, {t}] every trajectory from X0 stays in {{B(x, t) <= 0}} ∩ Xb, and none meets the unsafe set"
             ),
@@ -58,10 +69,37 @@ pub fn guarantee(
             horizon: None,
             proof: None,
             pieces: None,
+            section: None,
             statement: "{B <= 0} ∩ Xb is invariant: it contains every trajectory from X0 for all t >= 0, and none meets the unsafe set".into(),
             notes: Vec::new(),
         };
     }
+    let mut notes = Vec::new();
+    if let (Some(r), Some(initial)) = (returns, initial) {
+        match returns_inside(spec, problem, model, initial, r, deadline) {
+            Ok(()) => return returning_guarantee(spec, r),
+            Err(why) => notes.push(format!(
+                "the return to the section was not shown ({why}), so the guarantee is not all-time"
+            )),
+        }
+    }
+    let mut g = within_horizon(spec, problem, model, initial, pieces, deadline);
+    notes.append(&mut g.notes);
+    g.notes = notes;
+    g
+}
+
+/// Working-region mode's guarantee without a section: horizon where a
+/// validated enclosure of X0 (split into at most `pieces`) lies in Xb over
+/// `[0, T]`, until-exit otherwise.
+fn within_horizon(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: Option<&[(Rational, Rational)]>,
+    pieces: usize,
+    deadline: Option<std::time::Instant>,
+) -> Guarantee {
     // Without X0 ⊆ Xb among the conditions, a trajectory from a point of
     // X0 outside Xb has left Xb at time 0: the statement covers the others.
     let from = if problem.requires_containment() {
@@ -74,6 +112,7 @@ pub fn guarantee(
         horizon: None,
         proof: None,
         pieces: None,
+        section: None,
         statement: format!(
             "every trajectory from {from} stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
         ),
@@ -85,12 +124,13 @@ pub fn guarantee(
     let Some(initial) = initial else {
         return until_exit("X0 has no bounding box to enclose".into());
     };
-    match stays_inside(spec, problem, model, initial, horizon, pieces) {
+    match stays_inside(spec, problem, model, initial, horizon, pieces, deadline) {
         Ok(pieces) => Guarantee {
             kind: "horizon".into(),
             horizon: Some(horizon),
             proof: Some("enclosure".into()),
             pieces: (pieces > 1).then_some(pieces),
+            section: None,
             statement: format!(
                 "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure{} keeps it in Xb), and none meets the unsafe set",
                 if pieces > 1 {
@@ -186,6 +226,10 @@ pub struct EnclosedRegion {
     /// Pieces of X0 enclosed separately (1: X0 whole); pass it to
     /// [`guarantee`] to find the enclosure again.
     pub pieces: usize,
+    /// The return to a section whose enclosures the region holds, if one
+    /// was found: pass it to [`guarantee`], which finds it again and then
+    /// proves the certificate's statement for all time.
+    pub returns: Option<Return>,
 }
 
 /// The region of `kind` (octagon or box) whose rows hold a validated
@@ -203,6 +247,12 @@ pub struct EnclosedRegion {
 /// enclosure of X0 whole fails before `T`, and six pieces' tubes miss the
 /// unsafe set by 0.004). Where that fails, X0 is enclosed whole, the
 /// unsafe set allowed. An error says why no enclosure was found.
+///
+/// Before all that, with half the time to `deadline`, a return to a
+/// section is sought ([`crate::sim::section`]): where trajectories come
+/// back (an attracting periodic orbit), a region that holds the
+/// enclosures from X0 to the section and from the section back to it
+/// holds every trajectory for all time, and the region is that one.
 pub fn enclosed_region(
     spec: &Spec,
     problem: &Problem,
@@ -212,15 +262,22 @@ pub fn enclosed_region(
     kind: RegionKind,
     deadline: Option<std::time::Instant>,
 ) -> Result<EnclosedRegion, String> {
+    let now = std::time::Instant::now();
+    let halfway = deadline.map(|d| now + d.saturating_duration_since(now) / 2);
+    if let Some((region, r)) =
+        returning_region(spec, problem, model, initial, horizon, kind, halfway)?
+    {
+        return Ok(EnclosedRegion {
+            region,
+            pieces: 1,
+            returns: Some(r),
+        });
+    }
     let (flow, x0, p) = enclosure_start(model, initial)?;
     let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
     let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
-    let unsafe_atoms = match problem.unsafe_set {
-        Some(set) => compiled_disjuncts(spec, set, "the unsafe set")?,
-        None => Vec::new(),
-    };
-    let (mut scratch, mut out) = (Vec::new(), Vec::new());
-    let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
+    let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
@@ -240,6 +297,7 @@ pub fn enclosed_region(
         return Ok(EnclosedRegion {
             region,
             pieces: enclosures.len(),
+            returns: None,
         });
     }
     let mut why = String::from("no enclosure settings");
@@ -249,6 +307,7 @@ pub fn enclosed_region(
                 return Ok(EnclosedRegion {
                     region: enclosure.widened(&seed),
                     pieces: 1,
+                    returns: None,
                 });
             }
             Err(e) => why = format!("no enclosure: {e}"),
@@ -259,7 +318,8 @@ pub fn enclosed_region(
 
 /// How many pieces of the box `initial` (at most `pieces`) a validated
 /// enclosure of every trajectory from it over `[0, horizon]` took to lie
-/// inside the problem's working region, or why none did.
+/// inside the problem's working region, or why none did (no step is
+/// taken after `deadline`).
 fn stays_inside(
     spec: &Spec,
     problem: &Problem,
@@ -267,53 +327,397 @@ fn stays_inside(
     initial: &[(Rational, Rational)],
     horizon: f64,
     pieces: usize,
+    deadline: Option<std::time::Instant>,
 ) -> Result<usize, String> {
     let (flow, x0, p) = enclosure_start(model, initial)?;
-    // An octagon or box region is checked row by row (as it was built by
-    // `enclosed_region`), other regions by their formula on the tube boxes.
-    let rows = WorkingRegion::from_shape(&spec.sets[problem.region()].shape, spec.states.len())
-        .filter(|r| r.dim == x0.len());
-    let compiled = compiled_disjuncts(spec, problem.region(), "the region")?;
-    // Each step's states in Xb by its rows or by its formula; the
-    // enclosure stops at the first step shown in neither way.
-    let (mut scratch, mut out) = (Vec::new(), Vec::new());
-    let mut inside = |step: &TubeStep| {
-        rows.as_ref().is_some_and(|r| {
-            r.rows.iter().all(|row| {
-                let v = step.row(&row.terms);
-                v.lo >= row.lo && v.hi <= row.hi
-            })
-        }) || holds_on(step, &compiled, &mut scratch, &mut out)
-    };
-    // No deadline and no test from the centres: the same inputs give the
-    // same answer. The pieces `enclosed_region` made are found again: a
+    let mut region = InRegion::new(spec, problem, x0.len())?;
+    // No test from the centres: the same inputs give the same answer
+    // (unless the deadline passes). The pieces `enclosed_region` made are
+    // found again: a
     // piece it split is either inside Xb already or split here alike, and
     // each of its final pieces' enclosures lies in Xb by construction.
     let limits = SplitLimits {
         max_pieces: pieces.clamp(1, MAX_PIECES),
-        deadline: None,
+        deadline,
         from_centre: false,
     };
-    match enclose_split(
+    enclose_split(
         &flow,
         &x0,
         &p,
         horizon,
         &GUARANTEE_ENCLOSURES,
         &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
-        &mut inside,
+        &mut |step| region.holds(step),
         &limits,
-    ) {
-        Ok(enclosures) => Ok(enclosures.len()),
-        Err(SplitError::Failed {
+    )
+    .map(|enclosures| enclosures.len())
+    .map_err(split_failure)
+}
+
+/// Why a split enclosure that had to stay in Xb was not found, in words.
+fn split_failure(e: SplitError) -> String {
+    match e {
+        SplitError::Failed {
             error: EnclosureError::Left { at },
             ..
-        }) => Err(format!("the validated enclosure leaves Xb by t = {at:.4}")),
-        Err(SplitError::Failed { error, .. } | SplitError::Centre(error)) => {
-            Err(format!("no enclosure: {error}"))
+        } => format!("the validated enclosure leaves Xb by t = {at:.4}"),
+        SplitError::Failed { error, .. } | SplitError::Centre(error) => {
+            format!("no enclosure: {error}")
         }
-        Err(SplitError::Late) => Err("the time ran out".into()),
+        SplitError::Late => "the time ran out: a longer --timeout may show it".into(),
     }
+}
+
+/// The test that every state of a step lies in a problem's working region:
+/// an octagon or box region row by row (as [`enclosed_region`] built it),
+/// other regions by their formula on the tube boxes.
+struct InRegion {
+    rows: Option<WorkingRegion>,
+    compiled: Vec<Disjunct>,
+    scratch: Vec<Interval>,
+    out: Vec<Interval>,
+}
+
+impl InRegion {
+    /// The test for `problem`'s region, in `n` states.
+    fn new(spec: &Spec, problem: &Problem, n: usize) -> Result<InRegion, String> {
+        Ok(InRegion {
+            rows: WorkingRegion::from_shape(&spec.sets[problem.region()].shape, spec.states.len())
+                .filter(|r| r.dim == n),
+            compiled: compiled_disjuncts(spec, problem.region(), "the region")?,
+            scratch: Vec::new(),
+            out: Vec::new(),
+        })
+    }
+
+    /// Whether the step's states lie in the region by its rows or by its
+    /// formula.
+    fn holds(&mut self, step: &TubeStep) -> bool {
+        self.rows.as_ref().is_some_and(|r| {
+            r.rows.iter().all(|row| {
+                let v = step.row(&row.terms);
+                v.lo >= row.lo && v.hi <= row.hi
+            })
+        }) || holds_on(step, &self.compiled, &mut self.scratch, &mut self.out)
+    }
+}
+
+/// The test that no state of a step lies in a problem's unsafe set (every
+/// step passes where the problem has none).
+pub(super) struct MissesUnsafe {
+    compiled: Vec<Disjunct>,
+    scratch: Vec<Interval>,
+    out: Vec<Interval>,
+}
+
+impl MissesUnsafe {
+    /// The test for `problem`'s unsafe set.
+    pub(super) fn new(spec: &Spec, problem: &Problem) -> Result<MissesUnsafe, String> {
+        Ok(MissesUnsafe {
+            compiled: match problem.unsafe_set {
+                Some(set) => compiled_disjuncts(spec, set, "the unsafe set")?,
+                None => Vec::new(),
+            },
+            scratch: Vec::new(),
+            out: Vec::new(),
+        })
+    }
+
+    /// Whether the step certainly misses the unsafe set.
+    pub(super) fn misses(&mut self, step: &TubeStep) -> bool {
+        misses(step, &self.compiled, &mut self.scratch, &mut self.out)
+    }
+}
+
+/// A return to a section (see [`crate::sim::section`]): enclosures of
+/// every trajectory from X0 over `[0, from_horizon]` (X0 split into at
+/// most `from_pieces`) that meet the section, and of every trajectory from
+/// the section over `[0, horizon]` (split into at most `pieces`) that meet
+/// it again. Inside Xb, they keep every trajectory from X0 in Xb for all
+/// time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Return {
+    /// The section.
+    pub section: Section,
+    /// The time enclosed from X0.
+    pub from_horizon: f64,
+    /// The time enclosed from the section.
+    pub horizon: f64,
+    /// Most pieces of X0.
+    pub from_pieces: usize,
+    /// Most pieces of the section.
+    pub pieces: usize,
+}
+
+impl Return {
+    /// The record of the return, with the states named by `states`.
+    pub fn to_record(&self, states: &[String]) -> SectionRecord {
+        let s = &self.section;
+        SectionRecord {
+            state: states[s.axis].clone(),
+            value: s.value,
+            direction: if s.direction > 0.0 {
+                "increasing"
+            } else {
+                "decreasing"
+            }
+            .into(),
+            segment: states
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != s.axis)
+                .map(|(j, name)| (name.clone(), (s.segment[j].lo, s.segment[j].hi)))
+                .collect(),
+            from_horizon: self.from_horizon,
+            horizon: self.horizon,
+            from_pieces: self.from_pieces,
+            pieces: self.pieces,
+        }
+    }
+
+    /// The return a record states, over the states `states`, or why the
+    /// record is not one (an unknown or missing state, a direction other
+    /// than `increasing` or `decreasing`, a range or horizon that is not a
+    /// number or is empty).
+    pub fn from_record(r: &SectionRecord, states: &[String]) -> Result<Return, String> {
+        let axis = states
+            .iter()
+            .position(|s| *s == r.state)
+            .ok_or_else(|| format!("the section's state `{}` is not a state", r.state))?;
+        let direction = match r.direction.as_str() {
+            "increasing" => 1.0,
+            "decreasing" => -1.0,
+            d => {
+                return Err(format!(
+                    "the section's direction `{d}` is neither `increasing` nor `decreasing`"
+                ));
+            }
+        };
+        if let Some(extra) = r
+            .segment
+            .keys()
+            .find(|k| !states.contains(k) || **k == r.state)
+        {
+            return Err(format!(
+                "the section's segment names `{extra}`, not another state"
+            ));
+        }
+        let segment = states
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                if j == axis {
+                    return Ok(Interval::point(r.value));
+                }
+                match r.segment.get(name) {
+                    Some(&(lo, hi)) if lo.is_finite() && hi.is_finite() && lo <= hi => {
+                        Ok(Interval::new(lo, hi))
+                    }
+                    Some(_) => Err(format!("the section's range of `{name}` is not a range")),
+                    None => Err(format!("the section's segment has no range for `{name}`")),
+                }
+            })
+            .collect::<Result<_, String>>()?;
+        let positive = |t: f64| t.is_finite() && t > 0.0;
+        if !(r.value.is_finite() && positive(r.from_horizon) && positive(r.horizon)) {
+            return Err("the section's value or horizons are not positive numbers".into());
+        }
+        Ok(Return {
+            section: Section {
+                axis,
+                value: r.value,
+                direction,
+                segment,
+            },
+            from_horizon: r.from_horizon,
+            horizon: r.horizon,
+            from_pieces: r.from_pieces,
+            pieces: r.pieces,
+        })
+    }
+
+    /// The section in words: `{y = 0.0125, crossed decreasing, x in [1.9, 2.1]}`.
+    fn words(&self, states: &[String]) -> String {
+        let s = &self.section;
+        let ranges: Vec<String> = (0..states.len())
+            .filter(|&j| j != s.axis)
+            .map(|j| {
+                format!(
+                    "{} in [{:.4}, {:.4}]",
+                    states[j], s.segment[j].lo, s.segment[j].hi
+                )
+            })
+            .collect();
+        format!(
+            "{{{} = {:.4}, crossed {}, {}}}",
+            states[s.axis],
+            s.value,
+            if s.direction > 0.0 {
+                "increasing"
+            } else {
+                "decreasing"
+            },
+            ranges.join(", ")
+        )
+    }
+}
+
+/// The all-time guarantee of a working-region certificate whose Xb holds
+/// the return `r`'s enclosures.
+fn returning_guarantee(spec: &Spec, r: &Return) -> Guarantee {
+    Guarantee {
+        kind: "all-time".into(),
+        horizon: None,
+        proof: Some("enclosure, then returns to a section".into()),
+        pieces: None,
+        section: Some(r.to_record(&spec.states)),
+        statement: format!(
+            "every trajectory from X0 stays in {{B <= 0}} ∩ Xb for all t >= 0, and none meets the unsafe set: validated enclosures inside Xb take every trajectory from X0 to the section {} by t = {}, and every trajectory from the section back to it within {}, so none ever leaves Xb",
+            r.words(&spec.states),
+            r.from_horizon,
+            r.horizon
+        ),
+        notes: Vec::new(),
+    }
+}
+
+/// Whether the return `r`'s enclosures, from the box `initial` and from
+/// the section, meet the section and lie inside the problem's working
+/// region; why not, if not (no step is taken after `deadline`).
+fn returns_inside(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    r: &Return,
+    deadline: Option<std::time::Instant>,
+) -> Result<(), String> {
+    let (flow, x0, p) = enclosure_start(model, initial)?;
+    if r.section.segment.len() != x0.len() || r.section.axis >= x0.len() {
+        return Err("the section has another number of states".into());
+    }
+    let mut region = InRegion::new(spec, problem, x0.len())?;
+    // No test from the centres, as for `stays_inside`.
+    for (from, horizon, pieces, what) in [
+        (&x0, r.from_horizon, r.from_pieces, "from X0"),
+        (&r.section.segment, r.horizon, r.pieces, "from the section"),
+    ] {
+        let limits = SplitLimits {
+            max_pieces: pieces.clamp(1, MAX_PIECES),
+            deadline,
+            from_centre: false,
+        };
+        let mut inside = |step: &TubeStep| region.holds(step);
+        enclose_to_section(&flow, from, &p, horizon, &r.section, &mut inside, &limits).map_err(
+            |e| match e {
+                SplitError::Failed {
+                    error: EnclosureError::Unaccepted,
+                    ..
+                } => {
+                    format!(
+                        "{what}: the enclosure does not show every trajectory meeting the section"
+                    )
+                }
+                e => format!("{what}: {}", split_failure(e)),
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// Enclosures of every trajectory from the box `from` over `[0, horizon]`
+/// with the guarantee's settings, split within `limits`, every step passing
+/// `keep` and each enclosure showing every trajectory meeting `section`.
+fn enclose_to_section(
+    flow: &Flow,
+    from: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+    section: &Section,
+    keep: &mut dyn FnMut(&TubeStep) -> bool,
+    limits: &SplitLimits,
+) -> Result<Vec<Enclosure>, SplitError> {
+    enclose_split_accepting(
+        flow,
+        from,
+        p,
+        horizon,
+        &GUARANTEE_ENCLOSURES,
+        &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
+        keep,
+        &mut |e| section.met_by(&e.steps).is_some(),
+        limits,
+    )
+}
+
+/// A return to a section found for the box `initial`, and the region (of
+/// `kind`, widened from X0's centre) that holds its enclosures, each step
+/// shown to miss the problem's unsafe set; `None` where simulations show
+/// no section that trajectories come back to, or no proposed section's
+/// enclosures show the return before `deadline`.
+fn returning_region(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+    kind: RegionKind,
+    deadline: Option<std::time::Instant>,
+) -> Result<Option<(WorkingRegion, Return)>, String> {
+    use crate::sim::integrate::Field;
+    use crate::sim::simulate::{Backend, CompiledField};
+    let (flow, x0, p) = enclosure_start(model, initial)?;
+    let compiled = CompiledField::new(spec, problem, Backend::Jit).map_err(|e| e.to_string())?;
+    let field = Field::new(&*compiled.function, p.iter().map(|v| v.mid()).collect());
+    let bounds: Vec<(f64, f64)> = x0.iter().map(|v| (v.lo, v.hi)).collect();
+    let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
+    let mut safe = |step: &TubeStep| unsafe_set.misses(step);
+    let limits = SplitLimits {
+        max_pieces: MAX_PIECES,
+        deadline,
+        from_centre: true,
+    };
+    for proposal in proposals(&field, &bounds, horizon) {
+        if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            break;
+        }
+        let mut enclose = |from: &[Interval], horizon: f64| {
+            enclose_to_section(
+                &flow,
+                from,
+                &p,
+                horizon,
+                &proposal.section,
+                &mut safe,
+                &limits,
+            )
+        };
+        // The section's return first: it decides most proposals.
+        let Ok(from_section) = enclose(&proposal.section.segment, proposal.horizon) else {
+            continue;
+        };
+        let Ok(from_x0) = enclose(&x0, proposal.from_horizon) else {
+            continue;
+        };
+        let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
+        let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
+        let region = from_x0
+            .iter()
+            .chain(&from_section)
+            .fold(seed, |r, e| e.widened(&r));
+        return Ok(Some((
+            region,
+            Return {
+                section: proposal.section,
+                from_horizon: proposal.from_horizon,
+                horizon: proposal.horizon,
+                from_pieces: from_x0.len(),
+                pieces: from_section.len(),
+            },
+        )));
+    }
+    Ok(None)
 }
 
 /// Whether no state of the step lies in the set given by the disjuncts
@@ -410,9 +814,9 @@ pub(super) fn compiled_disjuncts(
 
 /// The guarantee of a certified synthesis for the instance `spec`/`problem`
 /// (with initial box `initial`, split into at most `pieces` pieces for
-/// the enclosure, as for [`guarantee`]): proved in `mode` on the
-/// synthesis's bloated working region. `None` when the synthesis is not
-/// certified.
+/// the enclosure, and the return to a section `returns`, as for
+/// [`guarantee`]): proved in `mode` on the synthesis's bloated working
+/// region. `None` when the synthesis is not certified.
 pub fn of_synthesis(
     spec: &Spec,
     problem: &Problem,
@@ -420,6 +824,7 @@ pub fn of_synthesis(
     result: &super::Synthesis,
     initial: &[(Rational, Rational)],
     pieces: usize,
+    returns: Option<&Return>,
 ) -> Option<Guarantee> {
     if !result.certified {
         return None;
@@ -438,8 +843,13 @@ pub fn of_synthesis(
         instance.model(),
         Some(initial),
         pieces,
+        returns,
+        None,
     );
-    g.notes = vacuity_notes(spec, problem, result, g.kind == "until-exit");
+    let reasons = std::mem::take(&mut g.notes);
+    g.notes = reasons;
+    g.notes
+        .extend(vacuity_notes(spec, problem, result, g.kind == "until-exit"));
     if g.kind == "until-exit" {
         g.notes.extend(
             result

@@ -18,7 +18,7 @@
 //! cycle. A stable rest point is the same: `X_T` is a small box near it.
 
 use super::guarantee::{
-    GUARANTEE_ENCLOSURES, MAX_PIECES, PIECE_ENCLOSURES, compiled_disjuncts, enclosure_start, misses,
+    GUARANTEE_ENCLOSURES, MAX_PIECES, MissesUnsafe, PIECE_ENCLOSURES, enclosure_start,
 };
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
@@ -73,12 +73,8 @@ fn settle_flow(
     horizon: f64,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
-    let unsafe_atoms = match problem.unsafe_set {
-        Some(set) => compiled_disjuncts(spec, set, "the unsafe set")?,
-        None => Vec::new(),
-    };
-    let (mut scratch, mut out) = (Vec::new(), Vec::new());
-    let mut safe = |step: &TubeStep| misses(step, &unsafe_atoms, &mut scratch, &mut out);
+    let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
+    let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     // A doubled horizon keeps the problem's step length.
     let scale = step_scale(problem, horizon);
     let settings: Vec<EnclosureOptions> = GUARANTEE_ENCLOSURES
@@ -295,6 +291,7 @@ pub fn settled_guarantee(time: f64) -> Guarantee {
         horizon: None,
         proof: Some("enclosure, then invariant".into()),
         pieces: None,
+        section: None,
         statement: format!(
             "for t in [0, {time}] every trajectory from X0 stays in a validated enclosure that misses the unsafe set; at t = {time} it is in the certificate's initial box, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
         ),

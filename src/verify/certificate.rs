@@ -170,6 +170,11 @@ pub struct Guarantee {
     /// this many again (a bound on its work, not a claim it trusts).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pieces: Option<usize>,
+    /// For an all-time guarantee proved by returns to a section (see
+    /// `crate::sim::section`): the section and the enclosures' horizons,
+    /// which `verify` computes again.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub section: Option<SectionRecord>,
     /// The statement in words.
     pub statement: String,
     /// What the statement may fail to say, seen at samples of Xb (not
@@ -177,6 +182,34 @@ pub struct Guarantee {
     /// misses Xb.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+}
+
+/// A section `{state = value}` (its other states in `segment`) that
+/// validated enclosures show every trajectory from X0 reaching within
+/// `from_horizon`, and every trajectory from the section reaching again
+/// within `horizon`, all inside Xb: Xb then holds every trajectory from
+/// X0 for all time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SectionRecord {
+    /// The state whose value defines the section's hyperplane.
+    pub state: String,
+    /// The hyperplane's value.
+    pub value: f64,
+    /// `increasing` or `decreasing`: how trajectories cross it.
+    pub direction: String,
+    /// The other states' ranges on the section, per state name (each name
+    /// once).
+    #[serde(deserialize_with = "unique_keys_required")]
+    pub segment: BTreeMap<String, (f64, f64)>,
+    /// The time the enclosure from X0 covers.
+    pub from_horizon: f64,
+    /// The time the enclosure from the section covers.
+    pub horizon: f64,
+    /// Most pieces X0 is split into for its enclosure.
+    pub from_pieces: usize,
+    /// Most pieces the section is split into for its enclosure.
+    pub pieces: usize,
 }
 
 /// The horizon a time-augmented certificate covers.
