@@ -786,3 +786,24 @@ fn a_return_to_a_section_makes_an_all_time_guarantee_that_verify_finds_again() {
         "{err} {v}"
     );
 }
+
+/// `reach` on a Hopf normal form whose own (simulated) region proves a
+/// horizon: simulations show the trajectories coming back to a section,
+/// so the enclosed region is tried for a return, and the result holds for
+/// all time (a horizon from the enclosed region would not have replaced
+/// the first one).
+#[test]
+fn reach_looks_for_a_return_where_a_horizon_is_proved_and_trajectories_come_back() {
+    let (code, v) = reachbc(&["reach", "tests/specs/hopf.yaml", "--timeout", "30s"]);
+    assert_eq!(code, Some(0), "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts[0]["region"], "simulated", "{v}");
+    assert_eq!(attempts[0]["guarantee"], "horizon", "{v}");
+    assert_eq!(attempts[1]["region"], "enclosed", "{v}");
+    assert_eq!(attempts[1]["guarantee"], "all-time", "{v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert_eq!(
+        v["guarantee"]["proof"], "enclosure, then returns to a section",
+        "{v}"
+    );
+}

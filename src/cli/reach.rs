@@ -283,19 +283,24 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     // stages after it still replace it when they prove theirs. Last, the
     // stages before could leave it no time (closed mode in many states
     // often runs past its share).
-    if a.region == SynthRegionArg::Simulated
+    let enclosed = (a.region == SynthRegionArg::Simulated
         && a.mode
-            .is_none_or(|m| m == super::args::ModeArg::WorkingRegion)
-    {
-        stronger.push((
-            SynthArgs {
-                mode: Some(super::args::ModeArg::WorkingRegion),
-                region: SynthRegionArg::Enclosed,
-                ..a.clone()
-            },
-            &["until-exit"],
-            ENCLOSED_WEIGHT,
-        ));
+            .is_none_or(|m| m == super::args::ModeArg::WorkingRegion))
+    .then(|| SynthArgs {
+        mode: Some(super::args::ModeArg::WorkingRegion),
+        region: SynthRegionArg::Enclosed,
+        ..a.clone()
+    });
+    if let Some(next) = enclosed {
+        // Where the problem's own region already proved a horizon, the
+        // enclosed region is worth trying only for a return to a section
+        // (all time): where simulations show trajectories coming back.
+        let improves_on: &[&str] = if proves(&run, &["horizon"]) && comes_back(&run) {
+            &["until-exit", "horizon"]
+        } else {
+            &["until-exit"]
+        };
+        stronger.push((next, improves_on, ENCLOSED_WEIGHT));
     }
     if a.mode.is_none() {
         let closed_at = |degree: Option<u32>| SynthArgs {
@@ -373,7 +378,8 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
 }
 
 /// Runs one more stage, `next` (with [`escalate`]) within `left`, adding
-/// its attempts; a certified result replaces `run`, and says so. A stage
+/// its attempts; a certified result with a stronger guarantee
+/// ([`strength`]) replaces `run`, and says so. A stage
 /// may not apply where the problem's mode did (a declared region that is
 /// not convex, a field the enclosure loses): that is one more failed
 /// attempt, and what was proved before stays the result.
@@ -391,7 +397,9 @@ fn stage(
                 leave: r.result.trajectories_leave,
                 rules_out: r.result.simulation_rules_out,
             };
-            if end.certified {
+            // Only a stronger guarantee replaces what was proved (the last
+            // stage, for a return, may prove the horizon again).
+            if end.certified && strength(&r) > strength(run) {
                 *run = r;
             }
             end
@@ -417,6 +425,26 @@ fn stage(
                 rules_out: false,
             }
         }
+    }
+}
+
+/// Whether simulations of `run`'s instance from X0's box show trajectories
+/// coming back to a section (see [`synth::guarantee::may_return`]).
+fn comes_back(run: &Run) -> bool {
+    let initial = reachbc::model::instance::initial_box(&run.ispec, &run.iproblem)
+        .unwrap_or_else(|_| run.initial.clone());
+    synth::guarantee::may_return(&run.ispec, &run.iproblem, &initial, run.horizon)
+}
+
+/// How strong a run's result is: 0 not certified, 1 until-exit, 2 a
+/// horizon, 3 all time.
+fn strength(run: &Run) -> u8 {
+    let kind = run.record.guarantee.as_ref().map(|g| g.kind.as_str());
+    match (run.result.certified, kind) {
+        (false, _) => 0,
+        (true, Some("all-time")) => 3,
+        (true, Some("horizon")) => 2,
+        (true, _) => 1,
     }
 }
 

@@ -104,7 +104,13 @@ const HORIZONS_SIMULATED: f64 = 6.0;
 const MIN_SIMULATED: f64 = 20.0;
 
 /// RK4 steps per simulated trajectory.
-const SIMULATION_STEPS: usize = 20_000;
+const SIMULATION_STEPS: usize = 8_000;
+
+/// Most states for which [`proposals`] simulates from every vertex of X0
+/// (16 runs); in more, the centre and the face centres only (a search
+/// that could not have started in 8 states: 256 vertices' runs took
+/// seconds).
+const MOST_VERTEX_STATES: usize = 4;
 
 /// The segment's ranges: the crossings' hull, widened on each side by this
 /// share of its width (and [`SEGMENT_FLOOR`] times the value's scale):
@@ -130,7 +136,7 @@ const ENCLOSURE_STEPS: f64 = 1024.0;
 const STEPS_OF_ROOM: f64 = 4.0;
 
 /// Sections that the trajectories from the box `x0` (the centre, the
-/// vertices for up to 8 states, the face centres) cross again and again
+/// vertices for up to 4 states, the face centres) cross again and again
 /// over a long simulation, the earliest reached first; none where they do
 /// not (they settle at a rest point, leave, or the simulation fails). Each
 /// passes through a point of the centre's late trajectory (its fastest,
@@ -316,13 +322,14 @@ fn rounded_up(t: f64) -> f64 {
     (t * digits).ceil() / digits
 }
 
-/// The box's centre, its vertices (up to 8 states: at most 256) and its
+/// The box's centre, its vertices (up to [`MOST_VERTEX_STATES`] states)
+/// and its
 /// face centres: the starts [`proposals`] simulates, the centre first.
 fn sample_starts(x0: &[(f64, f64)]) -> Vec<Vec<f64>> {
     let n = x0.len();
     let centre: Vec<f64> = x0.iter().map(|(l, h)| 0.5 * (l + h)).collect();
     let mut starts = vec![centre.clone()];
-    if n <= 8 {
+    if n <= MOST_VERTEX_STATES {
         for mask in 0..1usize << n {
             starts.push(
                 (0..n)

@@ -187,22 +187,29 @@ pub(super) fn enclosure_start(
         .iter()
         .map(|s| s.name.clone())
         .collect();
-    // Held inputs without a value range over their family interval.
-    let p: Vec<Interval> = model
-        .symbolic_inputs
+    let p = held_inputs(&model.symbolic_inputs)?;
+    let flow = Flow::new(&model.field, &model.states, &inputs).map_err(|e| e.to_string())?;
+    Ok((flow, enclosed_box(initial), p))
+}
+
+/// The held inputs' ranges, enclosed outward: each over its family
+/// interval (`family.inputs`); one without is an error.
+fn held_inputs(symbolic: &[crate::model::SymbolicInput]) -> Result<Vec<Interval>, String> {
+    symbolic
         .iter()
         .map(|s| match &s.range {
             Some((lo, hi)) => Ok(Interval::from_rational(lo).hull(&Interval::from_rational(hi))),
             None => Err(format!("input `{}` has no range", s.name)),
         })
-        .collect::<Result<_, _>>()?;
-    let flow = Flow::new(&model.field, &model.states, &inputs).map_err(|e| e.to_string())?;
-    // The exact box, enclosed outward.
-    let x0: Vec<Interval> = initial
+        .collect()
+}
+
+/// The exact box, enclosed outward.
+fn enclosed_box(initial: &[(Rational, Rational)]) -> Vec<Interval> {
+    initial
         .iter()
         .map(|(l, h)| Interval::from_rational(l).hull(&Interval::from_rational(h)))
-        .collect();
-    Ok((flow, x0, p))
+        .collect()
 }
 
 /// The settings of [`GUARANTEE_ENCLOSURES`] tried on a piece of a split
@@ -216,6 +223,11 @@ pub(super) const PIECE_ENCLOSURES: usize = 2;
 /// bisected along its widest side, relative to X0's, until its pieces are
 /// enclosed or there would be more than this many.
 pub const MAX_PIECES: usize = 256;
+
+/// The share of the enclosed region's time that the search for a return
+/// to a section may take: where one exists it is worth more than the
+/// horizon (all time), and the horizon's split is quick where it works.
+const RETURN_SHARE: f64 = 2.0 / 3.0;
 
 /// A region that holds a validated enclosure, and how many pieces of X0
 /// the enclosure took.
@@ -248,7 +260,7 @@ pub struct EnclosedRegion {
 /// unsafe set by 0.004). Where that fails, X0 is enclosed whole, the
 /// unsafe set allowed. An error says why no enclosure was found.
 ///
-/// Before all that, with half the time to `deadline`, a return to a
+/// Before all that, with [`RETURN_SHARE`] of the time to `deadline`, a return to a
 /// section is sought ([`crate::sim::section`]): where trajectories come
 /// back (an attracting periodic orbit), a region that holds the
 /// enclosures from X0 to the section and from the section back to it
@@ -263,9 +275,9 @@ pub fn enclosed_region(
     deadline: Option<std::time::Instant>,
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
-    let halfway = deadline.map(|d| now + d.saturating_duration_since(now) / 2);
+    let for_return = deadline.map(|d| now + d.saturating_duration_since(now).mul_f64(RETURN_SHARE));
     if let Some((region, r)) =
-        returning_region(spec, problem, model, initial, horizon, kind, halfway)?
+        returning_region(spec, problem, model, initial, horizon, kind, for_return)?
     {
         return Ok(EnclosedRegion {
             region,
@@ -651,6 +663,39 @@ fn enclose_to_section(
     )
 }
 
+/// Whether simulations from the box `initial` over a long time show the
+/// trajectories coming back to some section ([`proposals`] offers one):
+/// only then can [`enclosed_region`] find a return (a field that does not
+/// compile, or a held input without a range, says no).
+pub fn may_return(
+    spec: &Spec,
+    problem: &Problem,
+    initial: &[(Rational, Rational)],
+    horizon: f64,
+) -> bool {
+    let (_, symbolic) = crate::model::closed_loop(spec, problem);
+    held_inputs(&symbolic)
+        .and_then(|p| section_proposals(spec, problem, &enclosed_box(initial), &p, horizon))
+        .is_ok_and(|found| !found.is_empty())
+}
+
+/// The sections [`proposals`] offers for trajectories of the problem's
+/// closed loop from the box `x0`, its held inputs at the midpoints of `p`.
+fn section_proposals(
+    spec: &Spec,
+    problem: &Problem,
+    x0: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+) -> Result<Vec<crate::sim::section::Proposal>, String> {
+    use crate::sim::integrate::Field;
+    use crate::sim::simulate::{Backend, CompiledField};
+    let compiled = CompiledField::new(spec, problem, Backend::Jit).map_err(|e| e.to_string())?;
+    let field = Field::new(&*compiled.function, p.iter().map(|v| v.mid()).collect());
+    let bounds: Vec<(f64, f64)> = x0.iter().map(|v| (v.lo, v.hi)).collect();
+    Ok(proposals(&field, &bounds, horizon))
+}
+
 /// A return to a section found for the box `initial`, and the region (of
 /// `kind`, widened from X0's centre) that holds its enclosures, each step
 /// shown to miss the problem's unsafe set; `None` where simulations show
@@ -665,12 +710,8 @@ fn returning_region(
     kind: RegionKind,
     deadline: Option<std::time::Instant>,
 ) -> Result<Option<(WorkingRegion, Return)>, String> {
-    use crate::sim::integrate::Field;
-    use crate::sim::simulate::{Backend, CompiledField};
     let (flow, x0, p) = enclosure_start(model, initial)?;
-    let compiled = CompiledField::new(spec, problem, Backend::Jit).map_err(|e| e.to_string())?;
-    let field = Field::new(&*compiled.function, p.iter().map(|v| v.mid()).collect());
-    let bounds: Vec<(f64, f64)> = x0.iter().map(|v| (v.lo, v.hi)).collect();
+    let found = section_proposals(spec, problem, &x0, &p, horizon)?;
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     let limits = SplitLimits {
@@ -678,7 +719,7 @@ fn returning_region(
         deadline,
         from_centre: true,
     };
-    for proposal in proposals(&field, &bounds, horizon) {
+    for proposal in found {
         if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
             break;
         }
