@@ -68,9 +68,11 @@ pub struct SimulationPlot<'a> {
     /// `region_set`).
     pub states: &'a [String],
     /// Boxes of a validated enclosure (every state of every trajectory
-    /// from X0 over a settling time), one interval per state; empty when
-    /// there is none.
+    /// from X0 over a settling time, or over the times a region was built
+    /// from), one interval per state; empty when there is none.
     pub tube: &'a [Vec<(f64, f64)>],
+    /// The legend's words for `tube`.
+    pub tube_label: &'a str,
 }
 
 /// The zero level set of an expression, drawn in the plot plane with the
@@ -293,6 +295,7 @@ impl AgainstTime {
             region_set: plot.region_set,
             states: &self.states,
             tube: &[],
+            tube_label: "",
         }
     }
 }
@@ -508,7 +511,7 @@ where
         )
         .map_err(e)?;
     if text && !plot.tube.is_empty() {
-        s.label("validated enclosure over the settling time")
+        s.label(plot.tube_label)
             .legend(swatch(RGBColor(150, 150, 150).filled()));
     }
     let green = RGBColor(126, 211, 33).mix(0.55);

@@ -791,10 +791,19 @@ fn a_return_to_a_section_makes_an_all_time_guarantee_that_verify_finds_again() {
 /// horizon: simulations show the trajectories coming back to a section,
 /// so the enclosed region is tried for a return, and the result holds for
 /// all time (a horizon from the enclosed region would not have replaced
-/// the first one).
+/// the first one), and the picture draws the enclosures' tube.
 #[test]
 fn reach_looks_for_a_return_where_a_horizon_is_proved_and_trajectories_come_back() {
-    let (code, v) = reachbc(&["reach", "tests/specs/hopf.yaml", "--timeout", "30s"]);
+    let dir = common::temp_dir("reach-return");
+    let picture = dir.join("hopf.svg");
+    let (code, v) = reachbc(&[
+        "reach",
+        "tests/specs/hopf.yaml",
+        "--timeout",
+        "30s",
+        "--plot",
+        picture.to_str().unwrap(),
+    ]);
     assert_eq!(code, Some(0), "{v}");
     let attempts = v["attempts"].as_array().unwrap();
     assert_eq!(attempts[0]["region"], "simulated", "{v}");
@@ -805,5 +814,11 @@ fn reach_looks_for_a_return_where_a_horizon_is_proved_and_trajectories_come_back
     assert_eq!(
         v["guarantee"]["proof"], "enclosure, then returns to a section",
         "{v}"
+    );
+    // The picture draws the enclosures' tube, the reach set for all time.
+    let svg = std::fs::read_to_string(&picture).unwrap();
+    assert!(
+        svg.contains("validated enclosures to the section and back"),
+        "no tube in the picture"
     );
 }

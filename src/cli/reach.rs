@@ -118,7 +118,7 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
             problem,
             &run.result,
             &run.initial,
-            run.settled.as_ref(),
+            run.drawn_enclosure(),
             a.plot.axes.as_deref(),
             path,
         )?;
@@ -659,7 +659,7 @@ fn output_files(a: &SynthArgs, run: &Run, report: &str) -> Result<Vec<OutputFile
         problem,
         &run.result,
         &run.initial,
-        run.settled.as_ref(),
+        run.drawn_enclosure(),
         a.plot.axes.as_deref(),
         &picture,
     )

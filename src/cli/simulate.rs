@@ -140,6 +140,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
             region_set: None,
             states: &spec.states,
             tube: &[],
+            tube_label: "",
         };
         reachbc::plot::write(path, &plot)?;
         text.push_str(&format!("plot written to {}\n", path.display()));

@@ -61,6 +61,44 @@ pub struct Run {
     /// Whether the enclosed region holds enclosures from X0 to a section
     /// and from the section back to it (not of `[0, T]`).
     pub returns: bool,
+    /// The tube boxes of the enclosures the enclosed region holds (empty
+    /// for another region).
+    pub enclosure_tube: Vec<Vec<reachbc::exec::interval::Interval>>,
+}
+
+/// A validated enclosure drawn in a certificate's picture.
+pub struct DrawnEnclosure<'a> {
+    /// Where X0 is, for a settling enclosure (the certificate's initial
+    /// box is then the settled one).
+    pub from: Option<&'a [(Rational, Rational)]>,
+    /// Every step's tube box.
+    pub tube: &'a [Vec<reachbc::exec::interval::Interval>],
+    /// The legend's words.
+    pub words: &'static str,
+}
+
+impl Run {
+    /// The validated enclosure that is part of the run's proof, for a
+    /// picture: the settling enclosure, or the enclosed region's.
+    pub fn drawn_enclosure(&self) -> Option<DrawnEnclosure<'_>> {
+        if let Some((from, s)) = &self.settled {
+            return Some(DrawnEnclosure {
+                from: Some(from),
+                tube: &s.tube,
+                words: "validated enclosure over the settling time",
+            });
+        }
+        let words = if self.returns {
+            "validated enclosures to the section and back: every state, for all time"
+        } else {
+            "validated enclosure over [0, T]"
+        };
+        (!self.enclosure_tube.is_empty()).then_some(DrawnEnclosure {
+            from: None,
+            tube: &self.enclosure_tube,
+            words,
+        })
+    }
 }
 
 /// Loads, forms the instance and synthesizes, as `synth` does.
@@ -197,8 +235,10 @@ pub fn synthesize_at(
     };
     // Pieces of X0 that the enclosed region's enclosure took (1: whole).
     let mut pieces = 1;
-    // The return to a section the enclosed region holds, if any.
+    // The return to a section the enclosed region holds, if any, and the
+    // tube boxes of its enclosures.
     let mut returns = None;
+    let mut enclosure_tube = Vec::new();
     let result = match a.region {
         SynthRegionArg::Simulated => match &level_set_region {
             Some(region) => {
@@ -237,6 +277,7 @@ pub fn synthesize_at(
             .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
             pieces = enclosed.pieces;
             returns = enclosed.returns;
+            enclosure_tube = enclosed.tube;
             synth::synthesize_in(&ispec, &iproblem, enclosed.region, &left(&options))?
         }
     };
@@ -295,6 +336,7 @@ pub fn synthesize_at(
         region: a.region,
         pieces,
         returns: returns.is_some(),
+        enclosure_tube,
     })
 }
 
@@ -434,7 +476,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
             problem,
             result,
             initial,
-            run.settled.as_ref(),
+            run.drawn_enclosure(),
             a.plot.axes.as_deref(),
             path,
         )?;
@@ -463,18 +505,21 @@ pub fn plot_certificate(
     problem: &Problem,
     result: &synth::Synthesis,
     initial: &[(Rational, Rational)],
-    settled: Option<&(Vec<(Rational, Rational)>, synth::settle::Settling)>,
+    enclosure: Option<DrawnEnclosure<'_>>,
     axes: Option<&str>,
     path: &Path,
 ) -> Result<(), CliError> {
     let axes = plot_axes(spec, axes)?;
     let b = reachbc::model::combine(&result.basis, &rational::exact_all(&result.coefficients));
     // After a settling enclosure, X0 is where it started, and the
-    // enclosure's boxes are drawn (8 steps' boxes to one hull).
-    let bounds = synth::float_box(settled.map_or(initial, |(from, _)| from.as_slice()));
-    let tube: Vec<Vec<(f64, f64)>> = settled
-        .map(|(_, s)| {
-            s.tube
+    // enclosure's boxes are drawn (8 steps' boxes to one hull); so are an
+    // enclosed region's.
+    let from = enclosure.as_ref().and_then(|e| e.from);
+    let bounds = synth::float_box(from.unwrap_or(initial));
+    let tube_label = enclosure.as_ref().map_or("", |e| e.words);
+    let tube: Vec<Vec<(f64, f64)>> = enclosure
+        .map(|e| {
+            e.tube
                 .chunks(8)
                 .map(|c| {
                     (0..c[0].len())
@@ -535,6 +580,7 @@ pub fn plot_certificate(
         region_set: region_set.as_ref(),
         states: &spec.states,
         tube: &tube,
+        tube_label,
     };
     Ok(reachbc::plot::write(path, &plot)?)
 }

@@ -242,6 +242,10 @@ pub struct EnclosedRegion {
     /// was found: pass it to [`guarantee`], which finds it again and then
     /// proves the certificate's statement for all time.
     pub returns: Option<Return>,
+    /// Every step's tube box of the enclosures the region holds (of every
+    /// piece): every state of every trajectory from X0 over `[0, T]`, or,
+    /// with `returns`, for all time.
+    pub tube: Vec<Vec<Interval>>,
 }
 
 /// The region of `kind` (octagon or box) whose rows hold a validated
@@ -276,14 +280,10 @@ pub fn enclosed_region(
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
     let for_return = deadline.map(|d| now + d.saturating_duration_since(now).mul_f64(RETURN_SHARE));
-    if let Some((region, r)) =
+    if let Some(enclosed) =
         returning_region(spec, problem, model, initial, horizon, kind, for_return)?
     {
-        return Ok(EnclosedRegion {
-            region,
-            pieces: 1,
-            returns: Some(r),
-        });
+        return Ok(enclosed);
     }
     let (flow, x0, p) = enclosure_start(model, initial)?;
     let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
@@ -310,6 +310,7 @@ pub fn enclosed_region(
             region,
             pieces: enclosures.len(),
             returns: None,
+            tube: tube_boxes(&enclosures),
         });
     }
     let mut why = String::from("no enclosure settings");
@@ -320,6 +321,7 @@ pub fn enclosed_region(
                     region: enclosure.widened(&seed),
                     pieces: 1,
                     returns: None,
+                    tube: tube_boxes(std::slice::from_ref(&enclosure)),
                 });
             }
             Err(e) => why = format!("no enclosure: {e}"),
@@ -365,6 +367,14 @@ fn stays_inside(
     )
     .map(|enclosures| enclosures.len())
     .map_err(split_failure)
+}
+
+/// Every step's tube box of `enclosures`, in order.
+fn tube_boxes(enclosures: &[Enclosure]) -> Vec<Vec<Interval>> {
+    enclosures
+        .iter()
+        .flat_map(|e| e.steps.iter().map(|s| s.tube.clone()))
+        .collect()
 }
 
 /// Why a split enclosure that had to stay in Xb was not found, in words.
@@ -696,11 +706,12 @@ fn section_proposals(
     Ok(proposals(&field, &bounds, horizon))
 }
 
-/// A return to a section found for the box `initial`, and the region (of
+/// A return to a section found for the box `initial`, with the region (of
 /// `kind`, widened from X0's centre) that holds its enclosures, each step
-/// shown to miss the problem's unsafe set; `None` where simulations show
-/// no section that trajectories come back to, or no proposed section's
-/// enclosures show the return before `deadline`.
+/// shown to miss the problem's unsafe set, and their tube boxes; `None`
+/// where simulations show no section that trajectories come
+/// back to, or no proposed section's enclosures show the return before
+/// `deadline`.
 fn returning_region(
     spec: &Spec,
     problem: &Problem,
@@ -709,7 +720,7 @@ fn returning_region(
     horizon: f64,
     kind: RegionKind,
     deadline: Option<std::time::Instant>,
-) -> Result<Option<(WorkingRegion, Return)>, String> {
+) -> Result<Option<EnclosedRegion>, String> {
     let (flow, x0, p) = enclosure_start(model, initial)?;
     let found = section_proposals(spec, problem, &x0, &p, horizon)?;
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
@@ -747,16 +758,20 @@ fn returning_region(
             .iter()
             .chain(&from_section)
             .fold(seed, |r, e| e.widened(&r));
-        return Ok(Some((
+        let mut tube = tube_boxes(&from_x0);
+        tube.extend(tube_boxes(&from_section));
+        return Ok(Some(EnclosedRegion {
             region,
-            Return {
+            pieces: 1,
+            returns: Some(Return {
                 section: proposal.section,
                 from_horizon: proposal.from_horizon,
                 horizon: proposal.horizon,
                 from_pieces: from_x0.len(),
                 pieces: from_section.len(),
-            },
-        )));
+            }),
+            tube,
+        }));
     }
     Ok(None)
 }
