@@ -822,3 +822,16 @@ fn reach_looks_for_a_return_where_a_horizon_is_proved_and_trajectories_come_back
         "no tube in the picture"
     );
 }
+
+/// Lotka-Volterra's orbits are neutral (a conserved quantity): they come
+/// back to a section without converging onto it, so no return can be
+/// shown; the enclosed region's guarantee is the horizon, and a note says
+/// why it is not all time.
+#[test]
+fn a_neutral_cycle_gets_the_horizon_and_says_why_not_all_time() {
+    let record = enclosed_record("spec/benchmarks/lotka_volterra.yaml");
+    let g = &record["guarantee"];
+    assert_eq!(g["kind"], "horizon", "{g}");
+    let notes = g["notes"].to_string();
+    assert!(notes.contains("do not converge onto a cycle"), "{g}");
+}

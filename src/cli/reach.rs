@@ -401,6 +401,11 @@ fn stage(
             // stage, for a return, may prove the horizon again).
             if end.certified && strength(&r) > strength(run) {
                 *run = r;
+            } else if let (Some(note), Some(g)) = (r.return_note, run.record.guarantee.as_mut()) {
+                // Why the stronger guarantee was not shown is worth saying.
+                if g.kind != "all-time" && !g.notes.contains(&note) {
+                    g.notes.push(note);
+                }
             }
             end
         }

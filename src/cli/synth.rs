@@ -64,6 +64,9 @@ pub struct Run {
     /// The tube boxes of the enclosures the enclosed region holds (empty
     /// for another region).
     pub enclosure_tube: Vec<Vec<reachbc::exec::interval::Interval>>,
+    /// Why the enclosed region shows no return where simulations show
+    /// trajectories coming back (also among the guarantee's notes).
+    pub return_note: Option<String>,
 }
 
 /// A validated enclosure drawn in a certificate's picture.
@@ -239,6 +242,8 @@ pub fn synthesize_at(
     // tube boxes of its enclosures.
     let mut returns = None;
     let mut enclosure_tube = Vec::new();
+    // Why no return was shown where trajectories come back, if so.
+    let mut return_note = None;
     let result = match a.region {
         SynthRegionArg::Simulated => match &level_set_region {
             Some(region) => {
@@ -278,6 +283,7 @@ pub fn synthesize_at(
             pieces = enclosed.pieces;
             returns = enclosed.returns;
             enclosure_tube = enclosed.tube;
+            return_note = enclosed.note;
             synth::synthesize_in(&ispec, &iproblem, enclosed.region, &left(&options))?
         }
     };
@@ -296,6 +302,9 @@ pub fn synthesize_at(
         pieces,
         returns.as_ref(),
     );
+    if let (Some(g), Some(note)) = (&mut record.guarantee, &return_note) {
+        g.notes.push(note.clone());
+    }
     if let Some((from, settled)) = &settling {
         record.settle = Some(Settle::new(
             &spec.states,
@@ -337,6 +346,7 @@ pub fn synthesize_at(
         pieces,
         returns: returns.is_some(),
         enclosure_tube,
+        return_note,
     })
 }
 

@@ -93,6 +93,12 @@ pub struct Proposal {
     /// The time to enclose from the section: every simulated return is
     /// shorter, with a margin.
     pub horizon: f64,
+    /// The spread of the runs' last crossings over that of their first
+    /// (summed over the states other than the axis): far below 1 where the
+    /// trajectories converge onto a cycle, near 1 for a neutral one (a
+    /// conserved quantity), whose returns no enclosure can show inside
+    /// the segment.
+    pub contraction: f64,
 }
 
 /// How long [`proposals`] simulates, in problem horizons (at least
@@ -161,9 +167,7 @@ pub fn proposals(field: &Field<'_>, x0: &[(f64, f64)], horizon: f64) -> Vec<Prop
     let half = centre.len() / 2;
     let mut spread = vec![(f64::INFINITY, f64::NEG_INFINITY); x0.len()];
     for k in half..centre.len() {
-        for (s, &v) in spread.iter_mut().zip(centre.state(k)) {
-            *s = (s.0.min(v), s.1.max(v));
-        }
+        widen(&mut spread, centre.state(k));
     }
     let fastest = (half..centre.len())
         .filter_map(|k| fastest_state(field, centre.state(k), &spread).map(|(v, _, _)| (v, k)))
@@ -256,9 +260,13 @@ fn proposal_at(
     let mut fastest = vec![0.0f64; n];
     let mut rate = vec![0.0; n];
     let (mut first_max, mut return_max) = (0.0f64, 0.0f64);
+    // The hulls of the runs' first and last crossing points.
+    let mut firsts = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
+    let mut lasts = firsts.clone();
     for run in runs {
         let mut last: Option<f64> = None;
         let mut crossings = 0;
+        let mut point = vec![0.0; n];
         for k in 1..run.len() {
             let (a, b) = (side(run.state(k - 1)), side(run.state(k)));
             if !(a < 0.0 && b >= 0.0) {
@@ -268,9 +276,12 @@ fn proposal_at(
             let w = a / (a - b);
             let (ta, tb) = (run.times[k - 1], run.times[k]);
             let t = ta + w * (tb - ta);
-            for (j, h) in hull.iter_mut().enumerate() {
-                let v = run.state(k - 1)[j] + w * (run.state(k)[j] - run.state(k - 1)[j]);
-                *h = (h.0.min(v), h.1.max(v));
+            for (j, p) in point.iter_mut().enumerate() {
+                *p = run.state(k - 1)[j] + w * (run.state(k)[j] - run.state(k - 1)[j]);
+            }
+            widen(&mut hull, &point);
+            if last.is_none() {
+                widen(&mut firsts, &point);
             }
             field.eval(run.state(k), &mut rate);
             for (f, r) in fastest.iter_mut().zip(&rate) {
@@ -285,7 +296,16 @@ fn proposal_at(
         if crossings < 3 {
             return None;
         }
+        widen(&mut lasts, &point);
     }
+    let spread =
+        |h: &[(f64, f64)]| -> f64 { (0..n).filter(|&j| j != axis).map(|j| h[j].1 - h[j].0).sum() };
+    let first_spread = spread(&firsts);
+    let contraction = if first_spread > 0.0 {
+        spread(&lasts) / first_spread
+    } else {
+        0.0
+    };
     let horizon = rounded_up(return_max * (1.0 + TIME_MARGIN));
     let segment = hull
         .iter()
@@ -309,7 +329,15 @@ fn proposal_at(
         },
         from_horizon: rounded_up(first_max + TIME_MARGIN * return_max),
         horizon,
+        contraction,
     })
+}
+
+/// `hull` widened to hold `point`.
+fn widen(hull: &mut [(f64, f64)], point: &[f64]) {
+    for (h, &v) in hull.iter_mut().zip(point) {
+        *h = (h.0.min(v), h.1.max(v));
+    }
 }
 
 /// `t` rounded up to three significant digits (times a user reads).

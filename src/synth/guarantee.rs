@@ -246,6 +246,9 @@ pub struct EnclosedRegion {
     /// piece): every state of every trajectory from X0 over `[0, T]`, or,
     /// with `returns`, for all time.
     pub tube: Vec<Vec<Interval>>,
+    /// Why no return was shown where simulations show trajectories coming
+    /// back to a section (a note for the guarantee).
+    pub note: Option<String>,
 }
 
 /// The region of `kind` (octagon or box) whose rows hold a validated
@@ -280,11 +283,11 @@ pub fn enclosed_region(
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
     let for_return = deadline.map(|d| now + d.saturating_duration_since(now).mul_f64(RETURN_SHARE));
-    if let Some(enclosed) =
-        returning_region(spec, problem, model, initial, horizon, kind, for_return)?
-    {
-        return Ok(enclosed);
-    }
+    let note = match returning_region(spec, problem, model, initial, horizon, kind, for_return)? {
+        ReturnSearch::Found(enclosed) => return Ok(enclosed),
+        ReturnSearch::NoSection => None,
+        ReturnSearch::NotShown(why) => Some(why),
+    };
     let (flow, x0, p) = enclosure_start(model, initial)?;
     let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
     let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
@@ -311,6 +314,7 @@ pub fn enclosed_region(
             pieces: enclosures.len(),
             returns: None,
             tube: tube_boxes(&enclosures),
+            note,
         });
     }
     let mut why = String::from("no enclosure settings");
@@ -322,12 +326,16 @@ pub fn enclosed_region(
                     pieces: 1,
                     returns: None,
                     tube: tube_boxes(std::slice::from_ref(&enclosure)),
+                    note,
                 });
             }
             Err(e) => why = format!("no enclosure: {e}"),
         }
     }
-    Err(why)
+    Err(match note {
+        Some(n) => format!("{why}; {n}"),
+        None => why,
+    })
 }
 
 /// How many pieces of the box `initial` (at most `pieces`) a validated
@@ -720,7 +728,7 @@ fn returning_region(
     horizon: f64,
     kind: RegionKind,
     deadline: Option<std::time::Instant>,
-) -> Result<Option<EnclosedRegion>, String> {
+) -> Result<ReturnSearch, String> {
     let (flow, x0, p) = enclosure_start(model, initial)?;
     let found = section_proposals(spec, problem, &x0, &p, horizon)?;
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
@@ -730,8 +738,17 @@ fn returning_region(
         deadline,
         from_centre: true,
     };
-    for proposal in found {
+    if found.is_empty() {
+        return Ok(ReturnSearch::NoSection);
+    }
+    // A neutral cycle's return is not tried: an enclosure is wider than
+    // the states it holds, so it cannot come back strictly inside a
+    // segment that the exact flow maps onto itself.
+    let neutral = found.iter().all(|p| p.contraction >= NEUTRAL_CONTRACTION);
+    let mut late = false;
+    for proposal in found.into_iter().filter(|_| !neutral) {
         if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            late = true;
             break;
         }
         let mut enclose = |from: &[Interval], horizon: f64| {
@@ -760,7 +777,7 @@ fn returning_region(
             .fold(seed, |r, e| e.widened(&r));
         let mut tube = tube_boxes(&from_x0);
         tube.extend(tube_boxes(&from_section));
-        return Ok(Some(EnclosedRegion {
+        return Ok(ReturnSearch::Found(EnclosedRegion {
             region,
             pieces: 1,
             returns: Some(Return {
@@ -771,10 +788,35 @@ fn returning_region(
                 pieces: from_section.len(),
             }),
             tube,
+            note: None,
         }));
     }
-    Ok(None)
+    let why = if neutral {
+        "they do not converge onto a cycle (their crossings spread as much at the end as at the start: a neutral cycle, as under a conserved quantity, returns no segment strictly inside itself, and no invariant has the trajectories strictly entering it)"
+    } else if late {
+        "the time ran out before an enclosure showed a return (a longer --timeout may show it)"
+    } else {
+        "no proposed section's enclosures showed the return (they grew too wide, or met the unsafe set)"
+    };
+    Ok(ReturnSearch::NotShown(format!(
+        "simulated trajectories come back to a section, but no return was shown, so not all time: {why}"
+    )))
 }
+
+/// What the search for a return to a section found.
+enum ReturnSearch {
+    /// A return, and the region that holds its enclosures.
+    Found(EnclosedRegion),
+    /// No section that the simulated trajectories come back to.
+    NoSection,
+    /// Sections the trajectories come back to, but no return shown: why.
+    NotShown(String),
+}
+
+/// The least [`crate::sim::section::Proposal::contraction`] of a cycle
+/// said to be neutral: its crossings spread half as much at the end of the
+/// simulation as at the start, or more.
+const NEUTRAL_CONTRACTION: f64 = 0.5;
 
 /// Whether no state of the step lies in the set given by the disjuncts
 /// `compiled`: in every disjunct, some atom certainly fails over the step.
