@@ -675,9 +675,10 @@ fn time_limits_hold_end_to_end() {
             stderr(&o)
         );
         // `main` waits the limit, 5% and 30 ms from its start
-        // (`cli::wall_limit`); 20 ms more for the exit of a process whose
-        // worker is still running.
-        let bound = std::time::Duration::from_millis(limit_ms + limit_ms / 20 + 30 + 20) + overhead;
+        // (`cli::wall_limit`); 50 ms more for the exit of a process whose
+        // worker is still running (on two busy cores the exit waits for
+        // the scheduler: 20 ms was exceeded by 0.2 ms in 1 run of 3).
+        let bound = std::time::Duration::from_millis(limit_ms + limit_ms / 20 + 30 + 50) + overhead;
         assert!(
             wall <= bound,
             "{args:?}: {wall:?} > {bound:?}: {}",

@@ -1101,3 +1101,69 @@ fn exact_row(g: &sx::Expr, states: &[String]) -> Option<AffineRow> {
     }
     Some((terms, Interval::from_rational(&d)))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn states() -> Vec<String> {
+        vec!["x".into(), "y".into()]
+    }
+
+    fn a_return() -> Return {
+        Return {
+            section: Section {
+                axis: 1,
+                value: 0.0125,
+                direction: -1.0,
+                segment: vec![Interval::new(1.95, 2.15), Interval::point(0.0125)],
+            },
+            from_horizon: 1.35,
+            horizon: 7.52,
+            from_pieces: 1,
+            pieces: 4,
+        }
+    }
+
+    #[test]
+    fn a_return_survives_its_record() {
+        let r = a_return();
+        let record = r.to_record(&states());
+        assert_eq!(record.state, "y");
+        assert_eq!(record.direction, "decreasing");
+        assert_eq!(record.segment.keys().collect::<Vec<_>>(), ["x"]);
+        assert_eq!(Return::from_record(&record, &states()), Ok(r));
+    }
+
+    #[test]
+    fn a_record_that_is_not_a_return_says_why() {
+        let good = a_return().to_record(&states());
+        let why = |change: &dyn Fn(&mut SectionRecord)| {
+            let mut r = good.clone();
+            change(&mut r);
+            Return::from_record(&r, &states()).unwrap_err()
+        };
+        assert!(why(&|r| r.state = "z".into()).contains("`z` is not a state"));
+        assert!(why(&|r| r.direction = "up".into()).contains("neither"));
+        assert!(
+            why(&|r| {
+                r.segment.insert("y".into(), (0.0, 1.0));
+            })
+            .contains("not another state")
+        );
+        assert!(
+            why(&|r| {
+                r.segment.remove("x");
+            })
+            .contains("no range for `x`")
+        );
+        assert!(
+            why(&|r| {
+                r.segment.insert("x".into(), (2.0, 1.0));
+            })
+            .contains("not a range")
+        );
+        assert!(why(&|r| r.horizon = 0.0).contains("not positive"));
+        assert!(why(&|r| r.from_horizon = f64::NAN).contains("not positive"));
+    }
+}
