@@ -436,8 +436,7 @@ fn stage(
 /// Whether simulations of `run`'s instance from X0's box show trajectories
 /// coming back to a section (see [`synth::guarantee::may_return`]).
 fn comes_back(run: &Run) -> bool {
-    let initial = reachbc::model::instance::initial_box(&run.ispec, &run.iproblem)
-        .unwrap_or_else(|_| run.initial.clone());
+    let initial = super::synth::initial_of(&run.ispec, &run.iproblem, &run.initial);
     synth::guarantee::may_return(&run.ispec, &run.iproblem, &initial, run.horizon)
 }
 

@@ -501,7 +501,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
 
 /// The instance's initial box, exactly (the time-augmented one adds
 /// `t in [0, 0]` to the spec's box).
-fn initial_of(
+pub(super) fn initial_of(
     ispec: &Spec,
     iproblem: &Problem,
     initial: &[(Rational, Rational)],

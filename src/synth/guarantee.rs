@@ -283,16 +283,17 @@ pub fn enclosed_region(
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
     let for_return = deadline.map(|d| now + d.saturating_duration_since(now).mul_f64(RETURN_SHARE));
-    let note = match returning_region(spec, problem, model, initial, horizon, kind, for_return)? {
-        ReturnSearch::Found(enclosed) => return Ok(enclosed),
-        ReturnSearch::NoSection => None,
-        ReturnSearch::NotShown(why) => Some(why),
-    };
     let (flow, x0, p) = enclosure_start(model, initial)?;
     let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
     let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
+    let found = section_proposals(spec, problem, &x0, &p, horizon)?;
+    let note = match returning_region(&flow, &x0, &p, &seed, found, &mut safe, for_return) {
+        ReturnSearch::Found(enclosed) => return Ok(enclosed),
+        ReturnSearch::NoSection => None,
+        ReturnSearch::NotShown(why) => Some(why),
+    };
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
@@ -487,12 +488,7 @@ impl Return {
         SectionRecord {
             state: states[s.axis].clone(),
             value: s.value,
-            direction: if s.direction > 0.0 {
-                "increasing"
-            } else {
-                "decreasing"
-            }
-            .into(),
+            direction: self.direction_word().into(),
             segment: states
                 .iter()
                 .enumerate()
@@ -583,13 +579,18 @@ impl Return {
             "{{{} = {:.4}, crossed {}, {}}}",
             states[s.axis],
             s.value,
-            if s.direction > 0.0 {
-                "increasing"
-            } else {
-                "decreasing"
-            },
+            self.direction_word(),
             ranges.join(", ")
         )
+    }
+
+    /// How trajectories cross the section: `increasing` or `decreasing`.
+    fn direction_word(&self) -> &'static str {
+        if self.section.direction > 0.0 {
+            "increasing"
+        } else {
+            "decreasing"
+        }
     }
 }
 
@@ -714,32 +715,27 @@ fn section_proposals(
     Ok(proposals(&field, &bounds, horizon))
 }
 
-/// A return to a section found for the box `initial`, with the region (of
-/// `kind`, widened from X0's centre) that holds its enclosures, each step
-/// shown to miss the problem's unsafe set, and their tube boxes; `None`
-/// where simulations show no section that trajectories come
-/// back to, or no proposed section's enclosures show the return before
-/// `deadline`.
+/// A return to a section among the proposals `found`, for trajectories of
+/// `flow` (inputs `p`) from the box `x0`: the first whose enclosures (each
+/// step passing `safe`, none after `deadline`) show the return, with the
+/// region that holds them (`seed` widened) and their tube boxes; or that
+/// none was proposed, or why none was shown.
 fn returning_region(
-    spec: &Spec,
-    problem: &Problem,
-    model: &BarrierModel,
-    initial: &[(Rational, Rational)],
-    horizon: f64,
-    kind: RegionKind,
+    flow: &Flow,
+    x0: &[Interval],
+    p: &[Interval],
+    seed: &WorkingRegion,
+    found: Vec<crate::sim::section::Proposal>,
+    safe: &mut dyn FnMut(&TubeStep) -> bool,
     deadline: Option<std::time::Instant>,
-) -> Result<ReturnSearch, String> {
-    let (flow, x0, p) = enclosure_start(model, initial)?;
-    let found = section_proposals(spec, problem, &x0, &p, horizon)?;
-    let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
-    let mut safe = |step: &TubeStep| unsafe_set.misses(step);
+) -> ReturnSearch {
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
         from_centre: true,
     };
     if found.is_empty() {
-        return Ok(ReturnSearch::NoSection);
+        return ReturnSearch::NoSection;
     }
     // A neutral cycle's return is not tried: an enclosure is wider than
     // the states it holds, so it cannot come back strictly inside a
@@ -752,32 +748,22 @@ fn returning_region(
             break;
         }
         let mut enclose = |from: &[Interval], horizon: f64| {
-            enclose_to_section(
-                &flow,
-                from,
-                &p,
-                horizon,
-                &proposal.section,
-                &mut safe,
-                &limits,
-            )
+            enclose_to_section(flow, from, p, horizon, &proposal.section, safe, &limits)
         };
         // The section's return first: it decides most proposals.
         let Ok(from_section) = enclose(&proposal.section.segment, proposal.horizon) else {
             continue;
         };
-        let Ok(from_x0) = enclose(&x0, proposal.from_horizon) else {
+        let Ok(from_x0) = enclose(x0, proposal.from_horizon) else {
             continue;
         };
-        let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
-        let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
         let region = from_x0
             .iter()
             .chain(&from_section)
-            .fold(seed, |r, e| e.widened(&r));
+            .fold(seed.clone(), |r, e| e.widened(&r));
         let mut tube = tube_boxes(&from_x0);
         tube.extend(tube_boxes(&from_section));
-        return Ok(ReturnSearch::Found(EnclosedRegion {
+        return ReturnSearch::Found(EnclosedRegion {
             region,
             pieces: 1,
             returns: Some(Return {
@@ -789,7 +775,7 @@ fn returning_region(
             }),
             tube,
             note: None,
-        }));
+        });
     }
     let why = if neutral {
         "they do not converge onto a cycle (their crossings spread as much at the end as at the start: a neutral cycle, as under a conserved quantity, returns no segment strictly inside itself, and no invariant has the trajectories strictly entering it)"
@@ -798,9 +784,9 @@ fn returning_region(
     } else {
         "no proposed section's enclosures showed the return (they grew too wide, or met the unsafe set)"
     };
-    Ok(ReturnSearch::NotShown(format!(
+    ReturnSearch::NotShown(format!(
         "simulated trajectories come back to a section, but no return was shown, so not all time: {why}"
-    )))
+    ))
 }
 
 /// What the search for a return to a section found.
