@@ -684,3 +684,37 @@ fn van_der_pol_comes_back_to_a_section_and_a_spiral_does_not() {
     let field = Field::new(&*compiled.function, vec![]);
     assert!(proposals(&field, &[(2.0, 2.2), (-0.1, 0.1)], 6.0).is_empty());
 }
+
+/// A stable linear loop whose Jacobian has large off-diagonal entries (a
+/// cart-pole under state feedback: eigenvalues -2.36 ± 2.61i and
+/// -0.64 ± 0.62i, row sums of `|Df|` up to 41): the enclosure of one
+/// state wraps its boxed errors at almost every step, and at the default
+/// error order they grow faster than the flow contracts them; with four
+/// times the error generators they are carried by the flow long enough
+/// to shrink.
+#[test]
+fn more_error_generators_keep_a_stiffly_coupled_stable_loop_tight() {
+    let spec = system(
+        "    p: v\n    v: p + 2*v + 30*th + 8*w\n    th: w\n    w: -p - 2*v - 20.2*th - 8*w\n",
+        &["p", "v", "th", "w"],
+    );
+    let f = flow(&spec);
+    let x0 = boxed(&[(0.0, 0.0), (0.0, 0.0), (0.075, 0.075), (0.0, 0.0)]);
+    let width = |error_order: usize| {
+        let options = EnclosureOptions {
+            steps: 1024,
+            order: 3,
+            error_order,
+            ..EnclosureOptions::default()
+        };
+        f.enclose(&x0, &[], 10.0, &options)
+            .map_or(f64::INFINITY, |e| {
+                let last = e.steps.last().unwrap();
+                last.end.iter().map(|v| v.hi - v.lo).fold(0.0, f64::max)
+            })
+    };
+    let default = width(reachbc::sim::enclosure::ERROR_ORDER);
+    let more = width(4 * reachbc::sim::enclosure::ERROR_ORDER);
+    assert!(default > 1.0, "the default order kept it to {default}");
+    assert!(more < 0.1, "four times the order left {more}");
+}

@@ -823,6 +823,32 @@ fn reach_looks_for_a_return_where_a_horizon_is_proved_and_trajectories_come_back
     );
 }
 
+/// A problem declared closed whose trajectories converge onto a cycle:
+/// `reach` looks for a return to a section before closed mode (an
+/// invariant would have to hold the whole cycle), and the return, shown,
+/// ends the search with all time.
+#[test]
+fn reach_on_a_closed_problem_looks_for_a_return_first_where_trajectories_converge_onto_a_cycle() {
+    let dir = common::temp_dir("reach-return-closed");
+    let spec = dir.join("hopf_closed.yaml");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/specs/hopf.yaml"),
+    )
+    .unwrap()
+    .replace("mode: working-region", "mode: closed");
+    std::fs::write(&spec, text).unwrap();
+    let (code, v) = reachbc(&["reach", spec.to_str().unwrap(), "--timeout", "30s"]);
+    assert_eq!(code, Some(0), "{v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    assert_eq!(attempts.len(), 1, "{v}");
+    assert_eq!(attempts[0]["region"], "enclosed", "{v}");
+    assert_eq!(attempts[0]["guarantee"], "all-time", "{v}");
+    assert_eq!(
+        v["guarantee"]["proof"], "enclosure, then returns to a section",
+        "{v}"
+    );
+}
+
 /// Lotka-Volterra's orbits are neutral (a conserved quantity): they come
 /// back to a section without converging onto it, so no return can be
 /// shown; the enclosed region's guarantee is the horizon, and a note says

@@ -1053,7 +1053,8 @@ fn suite_outcome(
     match r {
         Ok(r) => {
             let initial = reachbc::model::instance::initial_hull(spec, p).unwrap_or_default();
-            let g = reachbc::synth::guarantee::of_synthesis(spec, p, mode, r, &initial, 1, None);
+            let g =
+                reachbc::synth::guarantee::of_synthesis(spec, p, mode, r, &initial, 1, None, None);
             (r.certified, g.map(|g| g.kind), r.failure.clone())
         }
         Err(e) => (false, None, Some(e)),

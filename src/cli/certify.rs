@@ -49,6 +49,7 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
         &initial,
         1,
         None,
+        None,
     );
     let mut value = serde_json::to_value(&record).unwrap_or(serde_json::Value::Null);
     value["path"] = json!(c.path);

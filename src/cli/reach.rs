@@ -238,16 +238,19 @@ struct Attempt {
 }
 
 /// The strongest guarantee `reach` finds within its budget: the problem's
-/// own mode first (with [`escalate`]); then, in the time left, closed mode
-/// (unless `--mode` was given), whose certificate is invariant for all
-/// time, while the result holds only on `[0, T]` or only while
-/// trajectories stay in Xb; then, while it proves only "until-exit" (safe
-/// while trajectories stay in Xb, which nothing shows), working-region mode
-/// on the octagon of a validated enclosure of `[0, T]` (when the region is
-/// the simulated one), whose certificate holds on `[0, T]` with nothing
-/// assumed. A later result replaces the earlier only when it is certified.
-/// Every attempt is listed. A problem declared closed goes the other way
-/// ([`closed_or_horizon`]).
+/// own mode first (with [`escalate`]); then, in the time left and each
+/// while what is proved is weaker than the stage can prove, working-region
+/// mode on the octagon of validated enclosures (when the region is the
+/// simulated one), whose certificate holds on `[0, T]` with nothing
+/// assumed, or for all time after a return to a section; then closed mode
+/// at the first degree (unless `--mode` was given), whose certificate is
+/// invariant for all time; closed mode after a settling enclosure; closed
+/// mode's higher degrees. The stages share the time by weight; where
+/// simulations show the trajectories converging onto a cycle, the enclosed
+/// stage looks for a return first, at one degree, with
+/// [`RETURN_FIRST_SHARE`] of it. A later result replaces the earlier only
+/// when its guarantee is stronger. Every attempt is listed. A problem
+/// declared closed goes the other way ([`closed_or_horizon`]).
 fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     let total = a.timeout.unwrap_or(TIMEOUT).mul_f64(PLANNED_SHARE);
     let start = std::time::Instant::now();
@@ -291,6 +294,9 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         region: SynthRegionArg::Enclosed,
         ..a.clone()
     });
+    // Whether the enclosed stage is for a return to a section, with
+    // [`RETURN_FIRST_SHARE`] of the time left (see `closed_or_horizon`).
+    let mut return_first = false;
     if let Some(next) = enclosed {
         // Where the problem's own region already proved a horizon, the
         // enclosed region is worth trying only for a return to a section
@@ -300,7 +306,16 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         } else {
             &["until-exit"]
         };
-        stronger.push((next, improves_on, ENCLOSED_WEIGHT));
+        if a.degree.is_none() && converges_onto_a_cycle(a) {
+            return_first = true;
+            let next = SynthArgs {
+                degree: Some(template_degree(a)?),
+                ..next
+            };
+            stronger.push((next, &["until-exit", "horizon"], ENCLOSED_WEIGHT));
+        } else {
+            stronger.push((next, improves_on, ENCLOSED_WEIGHT));
+        }
     }
     if a.mode.is_none() {
         let closed_at = |degree: Option<u32>| SynthArgs {
@@ -347,6 +362,11 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
             let weight = 0.5 / higher.len() as f64;
             stronger.push((closed_at(Some(d)), &["until-exit", "horizon"], weight));
         }
+    }
+    if return_first {
+        // Its weight against the stages after it, as a share of them all.
+        let rest: f64 = stronger[1..].iter().map(|s| s.2).sum();
+        stronger[0].2 = rest.max(1.0) * RETURN_FIRST_SHARE / (1.0 - RETURN_FIRST_SHARE);
     }
     let weights: Vec<f64> = stronger.iter().map(|s| s.2).collect();
     // Trajectories that leave every box (seen by closed mode from X0) rule
@@ -410,20 +430,7 @@ fn stage(
             end
         }
         Err(e) => {
-            attempts.push(Attempt {
-                mode: if next.settle {
-                    "closed"
-                } else {
-                    next.mode.map_or(run.mode, Into::into).as_str()
-                },
-                settled: next.settle,
-                region: region_name(next.region),
-                degree: next.degree.unwrap_or(attempts[0].degree),
-                certified: false,
-                guarantee: None,
-                seconds: 0.0,
-                failure: Some(e.to_string()),
-            });
+            attempts.push(failed_attempt(next, &e, run.mode, attempts[0].degree));
             StageEnd {
                 certified: false,
                 leave: false,
@@ -433,11 +440,58 @@ fn stage(
     }
 }
 
+/// The attempt of a stage, `next`, that ended in the error `e` (`mode` and
+/// `degree`: what it had, where `next` does not say).
+fn failed_attempt(next: &SynthArgs, e: &CliError, mode: reachbc::ir::Mode, degree: u32) -> Attempt {
+    Attempt {
+        mode: if next.settle {
+            "closed"
+        } else {
+            next.mode.map_or(mode, Into::into).as_str()
+        },
+        settled: next.settle,
+        region: region_name(next.region),
+        degree: next.degree.unwrap_or(degree),
+        certified: false,
+        guarantee: None,
+        seconds: 0.0,
+        failure: Some(e.to_string()),
+    }
+}
+
 /// Whether simulations of `run`'s instance from X0's box show trajectories
 /// coming back to a section (see [`synth::guarantee::may_return`]).
 fn comes_back(run: &Run) -> bool {
     let initial = super::synth::initial_of(&run.ispec, &run.iproblem, &run.initial);
-    synth::guarantee::may_return(&run.ispec, &run.iproblem, &initial, run.horizon)
+    synth::guarantee::may_return(&run.ispec, &run.iproblem, &initial, run.horizon).is_some()
+}
+
+/// Whether simulations of `a`'s instance (formed as `synth` forms it) show
+/// trajectories converging onto a cycle that they come back to: its
+/// crossings contract (see [`synth::guarantee::may_return`]). An input the
+/// instance cannot be formed from says no (the stages report it).
+fn converges_onto_a_cycle(a: &SynthArgs) -> bool {
+    let Ok(spec) = super::common::load(&a.target.spec) else {
+        return false;
+    };
+    let Ok(problem) = super::common::pick_problem(&spec, a.target.problem.as_deref()) else {
+        return false;
+    };
+    let (Ok(start), Ok(horizon)) = (
+        super::synth::start_of(&spec, problem, a),
+        super::common::horizon_of(problem),
+    ) else {
+        return false;
+    };
+    let base = reachbc::model::instance::Instance::of(&spec, problem).with_inputs(&start.inputs);
+    let (ispec, iproblem) = if start.keep_set {
+        base.into_parts()
+    } else {
+        base.with_initial(&start.initial).into_parts()
+    };
+    let initial = super::synth::initial_of(&ispec, &iproblem, &start.initial);
+    synth::guarantee::may_return(&ispec, &iproblem, &initial, horizon)
+        .is_some_and(|c| c < synth::guarantee::NEUTRAL_CONTRACTION)
 }
 
 /// How strong a run's result is: 0 not certified, 1 until-exit, 2 a
@@ -515,37 +569,96 @@ fn settling(a: &SynthArgs) -> SynthArgs {
 /// took under a fifth of the default 10 s.
 const CLOSED_FIRST_SHARE: f64 = 0.9;
 
+/// The share of `reach`'s time (of the time left after the problem's own
+/// mode, for a working-region problem) that a return to a section gets
+/// before closed mode, where simulations show the trajectories converging
+/// onto a cycle (see [`closed_or_horizon`]): the search for a return takes
+/// three fifths of it, and Van der Pol's with `mu = 2` needs 2.3 s.
+const RETURN_FIRST_SHARE: f64 = 0.6;
+
 /// [`strongest`] for a problem declared closed: closed mode (all time)
-/// first, with [`CLOSED_FIRST_SHARE`] of `total`. Where no invariant is
-/// certified (none exists, or none was found), a reach set that holds on
-/// `[0, T]` is still worth having, so working-region mode follows on the
-/// octagon of a validated enclosure (`horizon`, nothing assumed), then on
-/// the simulated hull (`until-exit`), until one is certified. A simulation
-/// that enters the unsafe set rules them all out, and ends the search;
-/// one that leaves every box rules out closed mode only.
+/// first, with [`CLOSED_FIRST_SHARE`] of `total`; before it, where
+/// simulations show the trajectories converging onto a cycle, a return to
+/// a section on the enclosed region (all time too), with
+/// [`RETURN_FIRST_SHARE`]. Where nothing proves all time (no invariant
+/// exists, or none was found), a reach set that holds on `[0, T]` is still
+/// worth having, so closed mode after a settling enclosure, then
+/// working-region mode follow: on the octagon of a validated enclosure
+/// (`horizon`, nothing assumed; unless the return's stage tried it), then
+/// on the simulated hull (`until-exit`), until one is certified. A
+/// simulation that enters the unsafe set rules them all out, and ends the
+/// search; one that leaves every box rules out closed mode only.
 fn closed_or_horizon(
     a: &SynthArgs,
     total: std::time::Duration,
 ) -> Result<(Run, Vec<Attempt>), CliError> {
     let start = std::time::Instant::now();
-    let (mut run, mut attempts) = escalate(a, total.mul_f64(CLOSED_FIRST_SHARE))?;
+    let on_enclosed = SynthArgs {
+        mode: Some(super::args::ModeArg::WorkingRegion),
+        region: SynthRegionArg::Enclosed,
+        ..a.clone()
+    };
+    // Trajectories converging onto a cycle: an invariant must hold the
+    // whole cycle (none of degree <= 6 holds Van der Pol's below its unsafe
+    // set, nor the Brusselator's), while a return to a section proves all
+    // time from the enclosures alone. It goes first, at the template's own
+    // degree (the enclosures are the work, and escalating would build
+    // them again at every degree), and what it proves stands unless closed
+    // mode proves all time too.
+    let (mut returned, mut failed_first) = (None, None);
+    if a.degree.is_none() && converges_onto_a_cycle(a) {
+        let next = SynthArgs {
+            degree: Some(template_degree(a)?),
+            ..on_enclosed.clone()
+        };
+        // A return not found (no enclosure at all, say) is one more failed
+        // attempt; closed mode follows.
+        match escalate_within(&next, total.mul_f64(RETURN_FIRST_SHARE)) {
+            Ok(r) if strength(&r.0) == 3 => return Ok(r),
+            Ok(r) => returned = Some(r),
+            Err(e) => {
+                let mode = reachbc::ir::Mode::WorkingRegion;
+                failed_first = Some(failed_attempt(&next, &e, mode, 0));
+            }
+        }
+    }
+    let (mut run, mut attempts) = escalate(
+        a,
+        total
+            .mul_f64(CLOSED_FIRST_SHARE)
+            .saturating_sub(start.elapsed()),
+    )?;
     // Trajectories that leave every box rule out closed mode only.
-    if run.result.certified || (run.result.simulation_rules_out && !run.result.trajectories_leave) {
+    let done =
+        run.result.certified || (run.result.simulation_rules_out && !run.result.trajectories_leave);
+    if let Some((r, mut before)) = returned.take() {
+        before.append(&mut attempts);
+        attempts = before;
+        if strength(&r) > strength(&run) {
+            run = r;
+        }
+    }
+    if let Some(failed) = failed_first.take() {
+        attempts.insert(0, failed);
+    }
+    if done {
         return Ok((run, attempts));
     }
     // Closed mode after a settling enclosure (all time still) where the
-    // trajectories stay bounded; then working-region mode.
+    // trajectories stay bounded; then working-region mode (on the enclosed
+    // region unless it was tried first).
     let mut fallbacks: Vec<SynthArgs> = Vec::new();
     if !run.result.trajectories_leave {
         fallbacks.push(settling(a));
     }
-    for region in [SynthRegionArg::Enclosed, SynthRegionArg::Simulated] {
-        fallbacks.push(SynthArgs {
-            mode: Some(super::args::ModeArg::WorkingRegion),
-            region,
-            ..a.clone()
-        });
+    if !attempts.iter().any(|t| t.region == "enclosed") {
+        fallbacks.push(on_enclosed);
     }
+    fallbacks.push(SynthArgs {
+        mode: Some(super::args::ModeArg::WorkingRegion),
+        region: SynthRegionArg::Simulated,
+        ..a.clone()
+    });
     let stages = fallbacks.len();
     for (k, next) in fallbacks.into_iter().enumerate() {
         // A third of the time left for the settling stage, two thirds of
@@ -562,11 +675,22 @@ fn closed_or_horizon(
         if left.is_zero() {
             break;
         }
+        // The simulated region's until-exit adds nothing to a horizon.
+        if next.region == SynthRegionArg::Simulated && !next.settle && strength(&run) > 0 {
+            break;
+        }
         if stage(&next, left, &mut run, &mut attempts).certified {
             break;
         }
     }
     Ok((run, attempts))
+}
+
+/// The degree of the template of `a`'s problem.
+fn template_degree(a: &SynthArgs) -> Result<u32, CliError> {
+    let spec = super::common::load(&a.target.spec)?;
+    let problem = super::common::pick_problem(&spec, a.target.problem.as_deref())?;
+    Ok(spec.templates[problem.template].degree)
 }
 
 /// `--region`'s value as the attempt lists it.

@@ -123,19 +123,11 @@ pub fn synthesize_at(
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let template = &spec.templates[problem.template];
     let degree = degree.filter(|&d| d != template.degree);
-    // A set that is not a box stays the spec's own (simulation starts
-    // inside it); `--initial` replaces it by a box.
-    let keep_set =
-        !reachbc::model::instance::initial_is_box(&spec, problem) && a.instance.initial.is_none();
-    let (initial, inputs) = if keep_set {
-        let hull = reachbc::model::instance::initial_hull(&spec, problem)?;
-        (
-            hull,
-            input_values(&spec, problem, a.instance.input.as_deref())?,
-        )
-    } else {
-        instance(&spec, problem, &a.instance)?
-    };
+    let Start {
+        keep_set,
+        initial,
+        inputs,
+    } = start_of(&spec, problem, a)?;
     let base = Instance::of(&spec, problem).with_inputs(&inputs);
     let base = match degree {
         Some(d) => base
@@ -241,6 +233,8 @@ pub fn synthesize_at(
     // The return to a section the enclosed region holds, if any, and the
     // tube boxes of its enclosures.
     let mut returns = None;
+    // The enclosed region's enclosures, for its guarantee.
+    let mut evidence = None;
     let mut enclosure_tube = Vec::new();
     // Why no return was shown where trajectories come back, if so.
     let mut return_note = None;
@@ -282,6 +276,7 @@ pub fn synthesize_at(
             .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
             pieces = enclosed.pieces;
             returns = enclosed.returns;
+            evidence = Some(enclosed.evidence);
             enclosure_tube = enclosed.tube;
             return_note = enclosed.note;
             synth::synthesize_in(&ispec, &iproblem, enclosed.region, &left(&options))?
@@ -301,6 +296,7 @@ pub fn synthesize_at(
         &initial_of(&ispec, &iproblem, &initial),
         pieces,
         returns.as_ref(),
+        evidence.as_ref(),
     );
     if let (Some(g), Some(note)) = (&mut record.guarantee, &return_note) {
         g.notes.push(note.clone());
@@ -496,6 +492,38 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         text,
         value,
         code: if result.certified { 0 } else { NOT_CERTIFIED },
+    })
+}
+
+/// Where `synth`'s instance starts: X0 and the held inputs' values.
+pub(super) struct Start {
+    /// Whether X0 stays the spec's own set (it is not a box, and
+    /// `--initial` does not replace it): simulation starts inside it.
+    pub keep_set: bool,
+    /// X0's exact box (`--initial`'s, the spec's, or the set's bounding
+    /// box).
+    pub initial: Vec<(Rational, Rational)>,
+    /// The held inputs' values.
+    pub inputs: Vec<(String, Rational)>,
+}
+
+/// [`Start`] of `problem` under `a`'s `--initial` and `--input`.
+pub(super) fn start_of(spec: &Spec, problem: &Problem, a: &SynthArgs) -> Result<Start, CliError> {
+    let keep_set =
+        !reachbc::model::instance::initial_is_box(spec, problem) && a.instance.initial.is_none();
+    let (initial, inputs) = if keep_set {
+        let hull = reachbc::model::instance::initial_hull(spec, problem)?;
+        (
+            hull,
+            input_values(spec, problem, a.instance.input.as_deref())?,
+        )
+    } else {
+        instance(spec, problem, &a.instance)?
+    };
+    Ok(Start {
+        keep_set,
+        initial,
+        inputs,
     })
 }
 

@@ -331,6 +331,7 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
             initial.as_deref(),
             pieces,
             returns.as_ref(),
+            None,
             Some(deadline),
         );
         if let Some((st, what)) = &settle {

@@ -530,6 +530,7 @@ pub fn generate_seeded(
                         &point.initial,
                         1,
                         None,
+                        None,
                     );
                     r
                 }

@@ -136,6 +136,10 @@ pub struct EnclosureOptions {
     /// take order 1 steps whatever this says, and fields whose third-order
     /// terms do not compile order 2.
     pub order: u32,
+    /// The most error generators the zonotope keeps, in multiples of the
+    /// dimension (see [`ERROR_ORDER`]): past it, the smallest by Girard's
+    /// measure are boxed with the step's fresh error.
+    pub error_order: usize,
 }
 
 impl Default for EnclosureOptions {
@@ -146,6 +150,7 @@ impl Default for EnclosureOptions {
             max_width: 1e6,
             zonotope: true,
             order: 2,
+            error_order: ERROR_ORDER,
         }
     }
 }
@@ -256,10 +261,16 @@ struct Zonotope {
     q: Vec<f64>,
 }
 
-/// The most error generators a [`Zonotope`] keeps, in multiples of the
-/// dimension: past it, the smallest are enclosed by one box (Girard's
-/// reduction).
-const ERROR_ORDER: usize = 4;
+/// The most error generators a [`Zonotope`] keeps by default, in multiples
+/// of the dimension: past it, the smallest are enclosed by one box
+/// (Girard's reduction). The boxed errors are the freshest (nearly
+/// axis-aligned, Girard's measure near 0), so a box of errors is wrapped
+/// again at almost every step, and grows as a box would under the flow:
+/// on a stable 4-D cart-pole loop (`|Df|` row sums near 40) the enclosure
+/// of a single state diverged by `t = 6` at this order and stayed within
+/// 0.1 over `[0, 10]` at four times it, at about twice the cost per step
+/// (docs/benchmarks.md).
+pub const ERROR_ORDER: usize = 4;
 
 impl Zonotope {
     /// The box `x` itself: `c = mid(x)`, `G = diag(x - c)` rounded out.
@@ -677,6 +688,7 @@ impl Flow {
     /// parts. Without it, `G` moves by the mean-value form over that box,
     /// whose spread (of first order in the width) times `G` is the error.
     #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments)]
     fn zonotope_step(
         &self,
         set: &Zonotope,
@@ -685,6 +697,7 @@ impl Flow {
         h: f64,
         remainder: Option<&[Interval]>,
         order: u32,
+        error_order: usize,
         scratch: &mut Vec<Interval>,
     ) -> Option<Zonotope> {
         let n = self.n;
@@ -760,8 +773,8 @@ impl Flow {
         // Keep the initial box's image; of the errors, enclose the smallest
         // by Girard's measure (`|g|₁ - |g|∞`: short or nearly axis-aligned
         // generators lose least in a box) together with the fresh error in
-        // one box, so that at most `ERROR_ORDER · n` error columns remain.
-        let keep = (ERROR_ORDER * n).saturating_sub(n);
+        // one box, so that at most `error_order · n` error columns remain.
+        let keep = (error_order.max(1) * n).saturating_sub(n);
         let mut reduced: Vec<usize> = Vec::new();
         let mut kept: Vec<usize> = (n..columns).collect();
         if kept.len() > keep {
@@ -992,7 +1005,8 @@ impl Flow {
             // The zonotope's box tightens the end box (both hold
             // every end state); a step it cannot take drops it for good.
             set = set.and_then(|s| {
-                self.zonotope_step(&s, &x, p, h, remainder.as_deref(), order, &mut scratch)
+                let e = options.error_order;
+                self.zonotope_step(&s, &x, p, h, remainder.as_deref(), order, e, &mut scratch)
             });
             if let Some(s) = &set {
                 for (e, b) in end.iter_mut().zip(s.hull()) {

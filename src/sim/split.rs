@@ -25,6 +25,11 @@ pub struct SplitLimits {
     /// Whether a piece that fails is first tried from the single state at
     /// its centre: where that enclosure fails too, no split can help (the
     /// trajectory itself may fail the test), and the search ends at once.
+    /// Only when the pieces are a power of two in number (the box whole,
+    /// then each time they have doubled): a hopeless search is still found
+    /// out, the pieces at most doubling between two tries, and a search
+    /// that succeeds pays a few enclosures for it (one for every failed
+    /// piece was a fifth of the Brusselator's return search).
     pub from_centre: bool,
 }
 
@@ -121,7 +126,7 @@ pub fn enclose_split_accepting(
             }
             Err(e) => e,
         };
-        if limits.from_centre {
+        if limits.from_centre && pieces.is_power_of_two() {
             let centre: Vec<Interval> = box_.iter().map(|v| Interval::point(v.mid())).collect();
             let r = first_enclosure(flow, &centre, p, horizon, piece, &mut guarded, accept);
             if late.get() {

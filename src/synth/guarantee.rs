@@ -18,7 +18,7 @@ use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::formula::{self, Rel};
 use crate::sim::enclosure::Enclosure;
-use crate::sim::enclosure::{EnclosureError, EnclosureOptions, Flow, TubeStep};
+use crate::sim::enclosure::{ERROR_ORDER, EnclosureError, EnclosureOptions, Flow, TubeStep};
 use crate::sim::region::{RegionKind, WorkingRegion};
 use crate::sim::section::{Section, proposals};
 use crate::sim::split::{SplitError, SplitLimits, enclose_split, enclose_split_accepting};
@@ -40,6 +40,7 @@ use crate::verify::prover::{Status, status};
 /// enclosure step is taken after `deadline` (the weaker guarantee then
 /// says the time ran out); without one, the same inputs give the same
 /// guarantee.
+#[allow(clippy::too_many_arguments)]
 pub fn guarantee(
     spec: &Spec,
     problem: &Problem,
@@ -47,6 +48,7 @@ pub fn guarantee(
     initial: Option<&[(Rational, Rational)]>,
     pieces: usize,
     returns: Option<&Return>,
+    evidence: Option<&Evidence>,
     deadline: Option<std::time::Instant>,
 ) -> Guarantee {
     if let Some(axis) = &problem.time {
@@ -75,15 +77,25 @@ pub fn guarantee(
         };
     }
     let mut notes = Vec::new();
+    // The enclosures built for this X0 in this run, where they still show
+    // what is asked inside this Xb; otherwise they are computed again.
+    let evidence = |section: Option<&Section>| {
+        evidence.filter(|e| initial.is_some_and(|i| e.inside(spec, problem, i, section)))
+    };
     if let (Some(r), Some(initial)) = (returns, initial) {
-        match returns_inside(spec, problem, model, initial, r, deadline) {
+        let shown = match evidence(Some(&r.section)) {
+            Some(_) => Ok(()),
+            None => returns_inside(spec, problem, model, initial, r, deadline),
+        };
+        match shown {
             Ok(()) => return returning_guarantee(spec, r),
             Err(why) => notes.push(format!(
                 "the return to the section was not shown ({why}), so the guarantee is not all-time"
             )),
         }
     }
-    let mut g = within_horizon(spec, problem, model, initial, pieces, deadline);
+    let built = evidence(None).map(|e| e.from_x0.len());
+    let mut g = within_horizon(spec, problem, model, initial, pieces, built, deadline);
     notes.append(&mut g.notes);
     g.notes = notes;
     g
@@ -91,13 +103,15 @@ pub fn guarantee(
 
 /// Working-region mode's guarantee without a section: horizon where a
 /// validated enclosure of X0 (split into at most `pieces`) lies in Xb over
-/// `[0, T]`, until-exit otherwise.
+/// `[0, T]`, until-exit otherwise; `built`, the pieces of such an
+/// enclosure already checked inside Xb, if one was.
 fn within_horizon(
     spec: &Spec,
     problem: &Problem,
     model: &BarrierModel,
     initial: Option<&[(Rational, Rational)]>,
     pieces: usize,
+    built: Option<usize>,
     deadline: Option<std::time::Instant>,
 ) -> Guarantee {
     // Without X0 ⊆ Xb among the conditions, a trajectory from a point of
@@ -124,7 +138,11 @@ fn within_horizon(
     let Some(initial) = initial else {
         return until_exit("X0 has no bounding box to enclose".into());
     };
-    match stays_inside(spec, problem, model, initial, horizon, pieces, deadline) {
+    let inside = match built {
+        Some(pieces) => Ok(pieces),
+        None => stays_inside(spec, problem, model, initial, horizon, pieces, deadline),
+    };
+    match inside {
         Ok(pieces) => Guarantee {
             kind: "horizon".into(),
             horizon: Some(horizon),
@@ -151,7 +169,12 @@ fn within_horizon(
 /// 8 times finer, for fields whose second-order remainder (`h²/2 · (Df·f)`
 /// over the tube, a box added at every step) outgrows the contraction (at
 /// order 3 that term moves with the flow; it replaced an order-2 try at the
-/// finer steps, which left FOSSIL's `hi_ord_4` diverging).
+/// finer steps, which left FOSSIL's `hi_ord_4` diverging). The order-3 try
+/// at 1024 steps keeps four times the error generators (see
+/// [`crate::sim::enclosure::ERROR_ORDER`]): a stable cart-pole loop, whose
+/// box-wrapped errors grew where its trajectories converged, then holds
+/// its horizon, and Laub-Loomis with W = 0.1 settles into a box that its
+/// Lyapunov candidate proves for all time.
 pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
     EnclosureOptions {
         steps: 1024,
@@ -159,6 +182,7 @@ pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
         max_width: 1e6,
         zonotope: true,
         order: 2,
+        error_order: ERROR_ORDER,
     },
     EnclosureOptions {
         steps: 1024,
@@ -166,6 +190,7 @@ pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
         max_width: 1e6,
         zonotope: true,
         order: 3,
+        error_order: 4 * ERROR_ORDER,
     },
     EnclosureOptions {
         steps: 8192,
@@ -173,6 +198,29 @@ pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
         max_width: 1e6,
         zonotope: true,
         order: 3,
+        error_order: ERROR_ORDER,
+    },
+];
+
+/// The settings of the enclosures that show a return to a section (in
+/// [`enclosed_region`] and again in [`guarantee`]): those of
+/// [`GUARANTEE_ENCLOSURES`] at the default error order. The larger order
+/// there made the proposals that no enclosure shows returning (a wide
+/// segment on the Brusselator's fast stretch) take hundreds of pieces
+/// where they had failed within a few, and the search ran out of time
+/// before the section that returns (docs/benchmarks.md).
+const RETURN_ENCLOSURES: [EnclosureOptions; 3] = [
+    EnclosureOptions {
+        error_order: ERROR_ORDER,
+        ..GUARANTEE_ENCLOSURES[0]
+    },
+    EnclosureOptions {
+        error_order: ERROR_ORDER,
+        ..GUARANTEE_ENCLOSURES[1]
+    },
+    EnclosureOptions {
+        error_order: ERROR_ORDER,
+        ..GUARANTEE_ENCLOSURES[2]
     },
 ];
 
@@ -227,7 +275,9 @@ pub const MAX_PIECES: usize = 256;
 /// The share of the enclosed region's time that the search for a return
 /// to a section may take: where one exists it is worth more than the
 /// horizon (all time), and the horizon's split is quick where it works.
-const RETURN_SHARE: f64 = 2.0 / 3.0;
+/// Where no section is proposed, or the cycle is neutral, the search ends
+/// at once and the split has the time.
+const RETURN_SHARE: f64 = 0.8;
 
 /// A region that holds a validated enclosure, and how many pieces of X0
 /// the enclosure took.
@@ -249,6 +299,68 @@ pub struct EnclosedRegion {
     /// Why no return was shown where simulations show trajectories coming
     /// back to a section (a note for the guarantee).
     pub note: Option<String>,
+    /// The enclosures themselves: pass them to [`guarantee`] (through
+    /// [`of_synthesis`]), which then checks them against the certificate's
+    /// Xb instead of computing them again.
+    pub evidence: Evidence,
+}
+
+/// The validated enclosures an [`EnclosedRegion`] was built from: of X0
+/// over `[0, T]` (its pieces), or of X0 to a section and of the section
+/// back to it. Only [`enclosed_region`] makes one, so they are what they
+/// say; a record read back has none, and `verify` encloses again.
+#[derive(Clone, Debug)]
+pub struct Evidence {
+    /// The box they start from.
+    x0: Vec<Interval>,
+    /// The enclosures from X0, one per piece.
+    from_x0: Vec<Enclosure>,
+    /// The enclosures from the section, one per piece (none without a
+    /// return).
+    from_section: Vec<Enclosure>,
+}
+
+impl Evidence {
+    /// Whether these enclosures start from the box `initial` and every
+    /// step of them lies in `problem`'s working region, and they show what
+    /// the guarantee needs: with `section`, that every enclosure meets it
+    /// (they are a return's, of its section); without, that those from X0
+    /// cover `[0, T]` (they are a horizon's).
+    fn inside(
+        &self,
+        spec: &Spec,
+        problem: &Problem,
+        initial: &[(Rational, Rational)],
+        section: Option<&Section>,
+    ) -> bool {
+        if self.x0 != enclosed_box(initial) {
+            return false;
+        }
+        let Ok(mut region) = InRegion::new(spec, problem, self.x0.len()) else {
+            return false;
+        };
+        let shows = match section {
+            Some(s) => {
+                !self.from_section.is_empty()
+                    && self
+                        .from_x0
+                        .iter()
+                        .chain(&self.from_section)
+                        .all(|e| s.met_by(&e.steps).is_some())
+            }
+            None => {
+                let horizon = problem.horizon.as_ref().map(to_f64);
+                self.from_section.is_empty()
+                    && horizon.is_some_and(|t| self.from_x0.iter().all(|e| e.covered >= t))
+            }
+        };
+        shows
+            && self
+                .from_x0
+                .iter()
+                .chain(&self.from_section)
+                .all(|e| e.steps.iter().all(|step| region.holds(step)))
+    }
 }
 
 /// The region of `kind` (octagon or box) whose rows hold a validated
@@ -290,7 +402,7 @@ pub fn enclosed_region(
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     let found = section_proposals(spec, problem, &x0, &p, horizon)?;
     let note = match returning_region(&flow, &x0, &p, &seed, found, &mut safe, for_return) {
-        ReturnSearch::Found(enclosed) => return Ok(enclosed),
+        ReturnSearch::Found(enclosed) => return Ok(*enclosed),
         ReturnSearch::NoSection => None,
         ReturnSearch::NotShown(why) => Some(why),
     };
@@ -299,7 +411,7 @@ pub fn enclosed_region(
         deadline,
         from_centre: true,
     };
-    if let Ok(enclosures) = enclose_split(
+    let split = enclose_split(
         &flow,
         &x0,
         &p,
@@ -308,16 +420,25 @@ pub fn enclosed_region(
         &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
         &mut safe,
         &limits,
-    ) {
-        let region = enclosures.iter().fold(seed, |r, e| e.widened(&r));
-        return Ok(EnclosedRegion {
-            region,
-            pieces: enclosures.len(),
-            returns: None,
-            tube: tube_boxes(&enclosures),
-            note,
-        });
-    }
+    );
+    let split_why = match split {
+        Err(e) => missing_unsafe_failure(e),
+        Ok(enclosures) => {
+            let region = enclosures.iter().fold(seed, |r, e| e.widened(&r));
+            return Ok(EnclosedRegion {
+                region,
+                pieces: enclosures.len(),
+                returns: None,
+                tube: tube_boxes(&enclosures),
+                note,
+                evidence: Evidence {
+                    x0: x0.clone(),
+                    from_x0: enclosures,
+                    from_section: Vec::new(),
+                },
+            });
+        }
+    };
     let mut why = String::from("no enclosure settings");
     for options in &GUARANTEE_ENCLOSURES {
         match flow.enclose(&x0, &p, horizon, options) {
@@ -328,9 +449,16 @@ pub fn enclosed_region(
                     returns: None,
                     tube: tube_boxes(std::slice::from_ref(&enclosure)),
                     note,
+                    evidence: Evidence {
+                        x0: x0.clone(),
+                        from_x0: vec![enclosure],
+                        from_section: Vec::new(),
+                    },
                 });
             }
-            Err(e) => why = format!("no enclosure: {e}"),
+            Err(e) => {
+                why = format!("{split_why}; X0 whole, the unsafe set allowed: no enclosure: {e}")
+            }
         }
     }
     Err(match note {
@@ -384,6 +512,31 @@ fn tube_boxes(enclosures: &[Enclosure]) -> Vec<Vec<Interval>> {
         .iter()
         .flat_map(|e| e.steps.iter().map(|s| s.tube.clone()))
         .collect()
+}
+
+/// Why a split enclosure that had to miss the unsafe set was not found,
+/// in words.
+fn missing_unsafe_failure(e: SplitError) -> String {
+    match e {
+        SplitError::Failed {
+            error: EnclosureError::Left { at },
+            late: false,
+        } => format!(
+            "with X0 split into {MAX_PIECES} pieces, an enclosure still may meet the unsafe set by t = {at:.4}"
+        ),
+        SplitError::Centre(EnclosureError::Left { at }) => format!(
+            "the enclosure from the centre of a piece of X0 may meet the unsafe set by t = {at:.4}, so no split helps"
+        ),
+        SplitError::Failed {
+            error, late: false, ..
+        } => format!("with X0 split into {MAX_PIECES} pieces, no enclosure: {error}"),
+        SplitError::Centre(error) => {
+            format!("no enclosure from the centre of a piece of X0 ({error}), so no split helps")
+        }
+        SplitError::Failed { late: true, .. } | SplitError::Late => {
+            "the time ran out while X0 was split".into()
+        }
+    }
 }
 
 /// Why a split enclosure that had to stay in Xb was not found, in words.
@@ -674,8 +827,8 @@ fn enclose_to_section(
         from,
         p,
         horizon,
-        &GUARANTEE_ENCLOSURES,
-        &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
+        &RETURN_ENCLOSURES,
+        &RETURN_ENCLOSURES[..PIECE_ENCLOSURES],
         keep,
         &mut |e| section.met_by(&e.steps).is_some(),
         limits,
@@ -685,17 +838,21 @@ fn enclose_to_section(
 /// Whether simulations from the box `initial` over a long time show the
 /// trajectories coming back to some section ([`proposals`] offers one):
 /// only then can [`enclosed_region`] find a return (a field that does not
-/// compile, or a held input without a range, says no).
+/// compile, or a held input without a range, says no). `Some`: how much
+/// the simulated crossings contract, the least over the sections offered
+/// (below [`NEUTRAL_CONTRACTION`] the trajectories converge onto a cycle,
+/// and a return is tried).
 pub fn may_return(
     spec: &Spec,
     problem: &Problem,
     initial: &[(Rational, Rational)],
     horizon: f64,
-) -> bool {
+) -> Option<f64> {
     let (_, symbolic) = crate::model::closed_loop(spec, problem);
-    held_inputs(&symbolic)
+    let found = held_inputs(&symbolic)
         .and_then(|p| section_proposals(spec, problem, &enclosed_box(initial), &p, horizon))
-        .is_ok_and(|found| !found.is_empty())
+        .ok()?;
+    found.iter().map(|p| p.contraction).reduce(f64::min)
 }
 
 /// The sections [`proposals`] offers for trajectories of the problem's
@@ -742,20 +899,39 @@ fn returning_region(
     // segment that the exact flow maps onto itself.
     let neutral = found.iter().all(|p| p.contraction >= NEUTRAL_CONTRACTION);
     let mut late = false;
+    let out_of_time =
+        |e: &SplitError| matches!(e, SplitError::Late | SplitError::Failed { late: true, .. });
     for proposal in found.into_iter().filter(|_| !neutral) {
         if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
             late = true;
             break;
         }
-        let mut enclose = |from: &[Interval], horizon: f64| {
-            enclose_to_section(flow, from, p, horizon, &proposal.section, safe, &limits)
-        };
         // The section's return first: it decides most proposals.
-        let Ok(from_section) = enclose(&proposal.section.segment, proposal.horizon) else {
-            continue;
+        let section = &proposal.section;
+        let from_section = enclose_to_section(
+            flow,
+            &section.segment,
+            p,
+            proposal.horizon,
+            section,
+            safe,
+            &limits,
+        );
+        let from_section = match from_section {
+            Ok(enclosures) => enclosures,
+            Err(e) => {
+                late |= out_of_time(&e);
+                continue;
+            }
         };
-        let Ok(from_x0) = enclose(x0, proposal.from_horizon) else {
-            continue;
+        let from_x0 =
+            enclose_to_section(flow, x0, p, proposal.from_horizon, section, safe, &limits);
+        let from_x0 = match from_x0 {
+            Ok(enclosures) => enclosures,
+            Err(e) => {
+                late |= out_of_time(&e);
+                continue;
+            }
         };
         let region = from_x0
             .iter()
@@ -763,7 +939,7 @@ fn returning_region(
             .fold(seed.clone(), |r, e| e.widened(&r));
         let mut tube = tube_boxes(&from_x0);
         tube.extend(tube_boxes(&from_section));
-        return ReturnSearch::Found(EnclosedRegion {
+        return ReturnSearch::Found(Box::new(EnclosedRegion {
             region,
             pieces: 1,
             returns: Some(Return {
@@ -775,7 +951,12 @@ fn returning_region(
             }),
             tube,
             note: None,
-        });
+            evidence: Evidence {
+                x0: x0.to_vec(),
+                from_x0,
+                from_section,
+            },
+        }));
     }
     let why = if neutral {
         "they do not converge onto a cycle (their crossings spread as much at the end as at the start: a neutral cycle, as under a conserved quantity, returns no segment strictly inside itself, and no invariant has the trajectories strictly entering it)"
@@ -792,7 +973,7 @@ fn returning_region(
 /// What the search for a return to a section found.
 enum ReturnSearch {
     /// A return, and the region that holds its enclosures.
-    Found(EnclosedRegion),
+    Found(Box<EnclosedRegion>),
     /// No section that the simulated trajectories come back to.
     NoSection,
     /// Sections the trajectories come back to, but no return shown: why.
@@ -802,7 +983,7 @@ enum ReturnSearch {
 /// The least [`crate::sim::section::Proposal::contraction`] of a cycle
 /// said to be neutral: its crossings spread half as much at the end of the
 /// simulation as at the start, or more.
-const NEUTRAL_CONTRACTION: f64 = 0.5;
+pub const NEUTRAL_CONTRACTION: f64 = 0.5;
 
 /// Whether no state of the step lies in the set given by the disjuncts
 /// `compiled`: in every disjunct, some atom certainly fails over the step.
@@ -901,6 +1082,7 @@ pub(super) fn compiled_disjuncts(
 /// the enclosure, and the return to a section `returns`, as for
 /// [`guarantee`]): proved in `mode` on the synthesis's bloated working
 /// region. `None` when the synthesis is not certified.
+#[allow(clippy::too_many_arguments)]
 pub fn of_synthesis(
     spec: &Spec,
     problem: &Problem,
@@ -909,6 +1091,7 @@ pub fn of_synthesis(
     initial: &[(Rational, Rational)],
     pieces: usize,
     returns: Option<&Return>,
+    evidence: Option<&Evidence>,
 ) -> Option<Guarantee> {
     if !result.certified {
         return None;
@@ -928,6 +1111,7 @@ pub fn of_synthesis(
         Some(initial),
         pieces,
         returns,
+        evidence,
         None,
     );
     let reasons = std::mem::take(&mut g.notes);
@@ -1151,5 +1335,74 @@ mod tests {
         );
         assert!(why(&|r| r.horizon = 0.0).contains("not positive"));
         assert!(why(&|r| r.from_horizon = f64::NAN).contains("not positive"));
+    }
+
+    /// The enclosures an enclosed region keeps stand for the guarantee only
+    /// where they show what it needs inside the certificate's Xb: from the
+    /// same X0, every step inside Xb, and a return's for a return. Where
+    /// they do not, the guarantee encloses again and says what it finds.
+    #[test]
+    fn kept_enclosures_stand_only_for_what_they_show_inside_xb() {
+        let source = "system:\n  name: hopf\n  states: [x, y]\n  dynamics:\n    x: x - 2*y - x*(x^2 + y^2)\n    y: 2*x + y - y*(x^2 + y^2)\nsets:\n  d: {box: {x: [-3, 3], y: [-3, 3]}}\n  i: {box: {x: [0.25, 0.35], y: [0.05, 0.15]}}\n  u: {where: \"x + y >= 1.6\"}\ntemplates:\n  q: {degree: 2}\nproblems:\n  p: {domain: d, initial: i, unsafe: u, template: q, mode: working-region, horizon: 0.5}\n";
+        let spec = crate::front::parse_spec(source, "hopf.yaml").unwrap();
+        let problem = &spec.problems[0];
+        let model = BarrierModel::build(&spec, problem);
+        let initial = crate::model::instance::initial_box(&spec, problem).unwrap();
+        let enclosed = enclosed_region(
+            &spec,
+            problem,
+            &model,
+            &initial,
+            0.5,
+            RegionKind::Octagon,
+            None,
+        )
+        .unwrap();
+        let r = enclosed
+            .returns
+            .clone()
+            .expect("the trajectories return to a section");
+        let on = |region: &WorkingRegion| {
+            crate::model::instance::Instance::of(&spec, problem)
+                .with_region(region.to_shape())
+                .into_parts()
+        };
+        let (ispec, iproblem) = on(&enclosed.region);
+        let e = &enclosed.evidence;
+        assert!(e.inside(&ispec, &iproblem, &initial, Some(&r.section)));
+        // Not a horizon's enclosures, and not from another X0.
+        assert!(!e.inside(&ispec, &iproblem, &initial, None));
+        let mut other = initial.clone();
+        other[0].1 = other[0].0.clone();
+        assert!(!e.inside(&ispec, &iproblem, &other, Some(&r.section)));
+        let model_on = |s: &Spec, p: &Problem| BarrierModel::build(s, p);
+        let all_time = |s: &Spec, p: &Problem| {
+            guarantee(
+                s,
+                p,
+                &model_on(s, p),
+                Some(&initial),
+                1,
+                Some(&r),
+                Some(e),
+                None,
+            )
+        };
+        assert_eq!(all_time(&ispec, &iproblem).kind, "all-time");
+        // An Xb that leaves out part of the tube: the enclosures do not
+        // stand, and enclosing again inside it shows no return either.
+        let mut smaller = enclosed.region.clone();
+        let row = &mut smaller.rows[0];
+        row.hi -= 0.25 * (row.hi - row.lo);
+        let (sspec, sproblem) = on(&smaller);
+        assert!(!e.inside(&sspec, &sproblem, &initial, Some(&r.section)));
+        let g = all_time(&sspec, &sproblem);
+        assert_ne!(g.kind, "all-time", "{g:?}");
+        assert!(
+            g.notes
+                .iter()
+                .any(|n| n.contains("return to the section was not shown")),
+            "{g:?}"
+        );
     }
 }
