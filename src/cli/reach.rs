@@ -298,18 +298,24 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
     // [`RETURN_FIRST_SHARE`] of the time left (see `closed_or_horizon`).
     let mut return_first = false;
     if let Some(next) = enclosed {
+        // How the simulated crossings of a section contract, if some
+        // section is proposed: simulated once, for both uses below.
+        let returns = (a.degree.is_none() || proves(&run, &["horizon"]))
+            .then(|| return_contraction(&run))
+            .flatten();
         // Where the problem's own region already proved a horizon, the
         // enclosed region is worth trying only for a return to a section
         // (all time): where simulations show trajectories coming back.
-        let improves_on: &[&str] = if proves(&run, &["horizon"]) && comes_back(&run) {
+        let improves_on: &[&str] = if proves(&run, &["horizon"]) && returns.is_some() {
             &["until-exit", "horizon"]
         } else {
             &["until-exit"]
         };
-        if a.degree.is_none() && converges_onto_a_cycle(a) {
+        if a.degree.is_none() && converging(returns) {
             return_first = true;
+            let template = &run.spec.templates[run.spec.problems[run.problem].template];
             let next = SynthArgs {
-                degree: Some(template_degree(a)?),
+                degree: Some(template.degree),
                 ..next
             };
             stronger.push((next, &["until-exit", "horizon"], ENCLOSED_WEIGHT));
@@ -459,11 +465,18 @@ fn failed_attempt(next: &SynthArgs, e: &CliError, mode: reachbc::ir::Mode, degre
     }
 }
 
-/// Whether simulations of `run`'s instance from X0's box show trajectories
-/// coming back to a section (see [`synth::guarantee::may_return`]).
-fn comes_back(run: &Run) -> bool {
+/// Where simulations of `run`'s instance from X0's box show trajectories
+/// coming back to a section, how their crossings contract (see
+/// [`synth::guarantee::may_return`]).
+fn return_contraction(run: &Run) -> Option<f64> {
     let initial = super::synth::initial_of(&run.ispec, &run.iproblem, &run.initial);
-    synth::guarantee::may_return(&run.ispec, &run.iproblem, &initial, run.horizon).is_some()
+    synth::guarantee::may_return(&run.ispec, &run.iproblem, &initial, run.horizon)
+}
+
+/// Whether crossings that contract by `contraction` converge onto a cycle
+/// (a neutral one's do not).
+fn converging(contraction: Option<f64>) -> bool {
+    contraction.is_some_and(|c| c < synth::guarantee::NEUTRAL_CONTRACTION)
 }
 
 /// Whether simulations of `a`'s instance (formed as `synth` forms it) show
@@ -490,8 +503,9 @@ fn converges_onto_a_cycle(a: &SynthArgs) -> bool {
         base.with_initial(&start.initial).into_parts()
     };
     let initial = super::synth::initial_of(&ispec, &iproblem, &start.initial);
-    synth::guarantee::may_return(&ispec, &iproblem, &initial, horizon)
-        .is_some_and(|c| c < synth::guarantee::NEUTRAL_CONTRACTION)
+    converging(synth::guarantee::may_return(
+        &ispec, &iproblem, &initial, horizon,
+    ))
 }
 
 /// How strong a run's result is: 0 not certified, 1 until-exit, 2 a

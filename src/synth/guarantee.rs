@@ -811,7 +811,7 @@ fn returns_inside(
 }
 
 /// Enclosures of every trajectory from the box `from` over `[0, horizon]`
-/// with the guarantee's settings, split within `limits`, every step passing
+/// with [`RETURN_ENCLOSURES`], split within `limits`, every step passing
 /// `keep` and each enclosure showing every trajectory meeting `section`.
 fn enclose_to_section(
     flow: &Flow,
