@@ -146,6 +146,14 @@ fn every_subcommand_keeps_its_json_keys() {
         l,
     );
     std::fs::write(&cert, synth.to_string()).unwrap();
+    // A step of the car, whose unsafe set lies outside the simulated hull:
+    // its guarantee carries a note whatever certificate the learner finds.
+    record(
+        "synth-notes",
+        &["synth", "spec/car.yaml", "-p", "step", "--json"],
+        0,
+        l,
+    );
     record(
         "verify-file",
         &[

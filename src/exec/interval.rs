@@ -156,6 +156,27 @@ fn mul_up(a: f64, b: f64) -> f64 {
     }
 }
 
+/// `x^m` (`m >= 1`) rounded up (`upward`) or down: for `x >= 0` the
+/// product of `m` factors, each partial product rounded the same way (a
+/// bound on a non-negative partial product times `x` bounds the next one);
+/// for `x < 0`, `±|x|^m` rounded the other way on `|x|`.
+fn power_toward(x: f64, m: u32, upward: bool) -> f64 {
+    let magnitude = |v: f64, up: bool| {
+        let mut p = v;
+        for _ in 1..m {
+            p = if up { mul_up(p, v) } else { mul_down(p, v) };
+        }
+        p
+    };
+    if x >= 0.0 {
+        magnitude(x, upward)
+    } else if m.is_multiple_of(2) {
+        magnitude(-x, upward)
+    } else {
+        -magnitude(-x, !upward)
+    }
+}
+
 /// `a / b` rounded down / up: the residual `a - q*b` (exact by FMA in the
 /// normal range) has the sign of `(exact - q) * b`.
 fn div_dir(a: f64, b: f64, upward: bool) -> f64 {
@@ -275,22 +296,20 @@ impl Interval {
             return Interval::point(1.0);
         }
         let m = n.unsigned_abs();
-        let base = if m.is_multiple_of(2) {
-            self.abs()
+        // Odd powers are monotone; even powers of a non-negative base too,
+        // so each bound is the power of one end, rounded its own way.
+        let r = if m.is_multiple_of(2) {
+            let base = self.abs();
+            Interval::new(
+                power_toward(base.lo, m, false),
+                power_toward(base.hi, m, true),
+            )
         } else {
-            self
+            Interval::new(
+                power_toward(self.lo, m, false),
+                power_toward(self.hi, m, true),
+            )
         };
-        // Odd powers are monotone; even powers of a non-negative base too.
-        let mut lo = Interval::point(base.lo);
-        let mut hi = Interval::point(base.hi);
-        let (mut l, mut h) = (lo, hi);
-        for _ in 1..m {
-            l = l.mul(lo);
-            h = h.mul(hi);
-        }
-        lo = l;
-        hi = h;
-        let r = Interval::new(lo.lo.min(hi.lo), lo.hi.max(hi.hi));
         if n < 0 {
             Interval::point(1.0).div(r)
         } else {
@@ -579,6 +598,58 @@ mod tests {
             Interval::from_rational(&Rational::new(1.into(), 4.into())),
             Interval::point(0.25)
         );
+    }
+
+    /// Integer powers enclose the exact power of every end and of points
+    /// between (in exact rationals), and stay within a few ulps of it.
+    #[test]
+    fn integer_powers_enclose_the_exact_power_and_stay_tight() {
+        use crate::symbolic::rational::{rational_from_f64, to_f64};
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..2000 {
+            let scale = 10f64.powi(rng.random_range(-3..4));
+            let (a, b) = (
+                rng.random_range(-1.0..1.0) * scale,
+                rng.random_range(-1.0..1.0) * scale,
+            );
+            let x = iv(a.min(b), a.max(b));
+            for n in [-3, -2, -1, 1, 2, 3, 4, 5, 7] {
+                let r = x.powi(n);
+                if n < 0 && x.contains(0.0) {
+                    continue;
+                }
+                let (lo, hi) = (rational_from_f64(r.lo), rational_from_f64(r.hi));
+                let mut exact_lo = None;
+                let mut exact_hi = None;
+                for v in [x.lo, x.lo + 0.25 * (x.hi - x.lo), x.mid(), x.hi] {
+                    let q = rational_from_f64(v).unwrap();
+                    let e = if n > 0 {
+                        num_traits::pow(q, n as usize)
+                    } else {
+                        num_traits::pow(q, n.unsigned_abs() as usize).recip()
+                    };
+                    assert!(
+                        lo.as_ref().is_none_or(|l| *l <= e) && hi.as_ref().is_none_or(|h| e <= *h),
+                        "{x:?}^{n} = {r:?} misses {v}^{n}"
+                    );
+                    let f = to_f64(&e);
+                    exact_lo = Some(exact_lo.map_or(f, |m: f64| m.min(f)));
+                    exact_hi = Some(exact_hi.map_or(f, |m: f64| m.max(f)));
+                }
+                // Tight at the ends that give the bounds (odd powers, or
+                // even ones of an interval on one side of 0).
+                let monotone = n % 2 != 0 || x.lo >= 0.0 || x.hi <= 0.0;
+                if monotone && n > 0 {
+                    let (el, eh) = (exact_lo.unwrap(), exact_hi.unwrap());
+                    let slack = |v: f64| 8.0 * f64::EPSILON * v.abs() + f64::MIN_POSITIVE;
+                    assert!(
+                        el - r.lo <= slack(el) && r.hi - eh <= slack(eh),
+                        "{x:?}^{n} = {r:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

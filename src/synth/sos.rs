@@ -31,7 +31,7 @@
 //! [`SosProgram::with_sdd`]): one solve per rate (the widest margin), and
 //! the rate 0 last.
 
-use crate::ir::{Problem, Spec};
+use crate::ir::{Mode, Problem, Spec};
 use crate::model::BarrierModel;
 use crate::model::conditions::{ConditionKind, conditions};
 use crate::model::formula::{Atom, Rel, bounding_box};
@@ -150,8 +150,12 @@ struct Piece {
     target: Target,
     inequalities: Vec<Poly>,
     /// Products of the inequalities that bound one variable on both sides
-    /// (see [`interval_products`]), added at the strengthened order.
+    /// (see [`interval_products`]), added at the strengthened order, and at
+    /// every order where `products_always` says so.
     products: Vec<Poly>,
+    /// Whether `products` are constraints at every order: on X0 in closed
+    /// mode (see [`SosProgram::inequalities`]).
+    products_always: bool,
     equalities: Vec<Poly>,
 }
 
@@ -258,6 +262,8 @@ impl SosProgram {
                     if condition.kind == ConditionKind::Boundary {
                         piece.products.clear();
                     }
+                    piece.products_always =
+                        problem.mode == Mode::Closed && piece.target == Target::NegB;
                     pieces.push(piece);
                 }
             }
@@ -303,7 +309,7 @@ impl SosProgram {
     /// field in 4 states with a quadratic `B` that block has side 15
     /// instead of 35. The products cost a small block per variable (in 7
     /// states, with the octagon's pieces, they tripled the least order's
-    /// time, so the least order has none).
+    /// time, so below this order only the pieces on `-B` have them).
     pub fn strengthened(mut self) -> SosProgram {
         self.extra = 0;
         self.strengthened = true;
@@ -312,10 +318,23 @@ impl SosProgram {
     }
 
     /// A piece's inequalities at this order: with the products of its
-    /// intervals when strengthened.
+    /// intervals when strengthened, and at every order on X0 in closed
+    /// mode. There they cost a constant multiplier each at the least order
+    /// under a quadratic `B`, and without them no convex `B` is proved
+    /// negative on a box (the `-y_i^2` that a concave `-B` needs has no
+    /// other source), while in closed mode every quadratic `B` is convex
+    /// (a component of `{B <= 0}` that stays off Xb's boundary is bounded,
+    /// and only a positive definite quadratic part has bounded ones). So
+    /// closed mode on a box X0 had no candidate below the orders that raise
+    /// every identity, which are over the program's size limit in 8 states
+    /// (`bench scale`'s cyclic system: 75,451 and 159,631 unknowns; with
+    /// the products the least order certifies it in 1 s). In
+    /// working-region mode `B` need not be convex, and the products there
+    /// changed the least order's candidates (Laub-Loomis lost its degree-2
+    /// horizon certificate to an unproved flow condition).
     fn inequalities(&self, piece: &Piece) -> Vec<Poly> {
         let mut all = piece.inequalities.clone();
-        if self.strengthened {
+        if self.strengthened || piece.products_always {
             all.extend(piece.products.iter().cloned());
         }
         all
@@ -880,6 +899,7 @@ fn piece_of(
     Ok(Some(Piece {
         target,
         products: interval_products(&inequalities),
+        products_always: false,
         inequalities,
         equalities,
     }))
@@ -1066,6 +1086,75 @@ problems:
             &crate::verify::Options::default(),
         );
         assert_eq!(report.verdict, crate::verify::Verdict::Valid);
+    }
+
+    /// Closed mode with a box X0 at the least order: the interval products
+    /// of X0's sides let a convex `B` be negative on the box (without them
+    /// no rate has a positive margin), and the candidate is proved by the
+    /// sound verifier.
+    #[test]
+    fn closed_mode_proves_a_convex_b_on_a_box_x0_at_the_least_order() {
+        let spec = crate::front::parse_spec(
+            "system:
+  name: cyclic
+  states: [x1, x2, x3]
+  dynamics:
+    x1: -x1 + 0.5*x2 - 0.2*x1^3
+    x2: -x2 + 0.5*x3 - 0.2*x2^3
+    x3: -x3 + 0.5*x1 - 0.2*x3^3
+sets:
+  domain:
+    box: {x1: [-2, 2], x2: [-2, 2], x3: [-2, 2]}
+  region:
+    box: {x1: [-1.2, 1.2], x2: [-1.2, 1.2], x3: [-1.2, 1.2]}
+  init:
+    box: {x1: [0.4, 0.6], x2: [0.4, 0.6], x3: [0.4, 0.6]}
+  unsafe:
+    box: {x1: [1.5, 2], x2: [-2, 2], x3: [-2, 2]}
+templates:
+  quadratic:
+    degree: 2
+problems:
+  p:
+    domain: domain
+    initial: init
+    unsafe: unsafe
+    working_region: region
+    template: quadratic
+    mode: closed
+",
+            "cyclic.yaml",
+        )
+        .unwrap();
+        let problem = spec.problem("p").unwrap();
+        let model = BarrierModel::build(&spec, problem);
+        let far = Instant::now() + std::time::Duration::from_secs(600);
+        let program = SosProgram::new(&spec, problem, &model, far)
+            .unwrap()
+            .with_order(0);
+        let mut without = SosProgram::new(&spec, problem, &model, far)
+            .unwrap()
+            .with_order(0);
+        for piece in &mut without.pieces {
+            piece.products_always = false;
+        }
+        let mut proved = 0;
+        for mu in [0.1, 0.3, 1.0] {
+            assert!(
+                matches!(without.solve(mu, far), Err(SosFailure::NoMargin(_))),
+                "mu = {mu}"
+            );
+            let (a, margin) = program.solve(mu, far).unwrap();
+            assert!(margin > MIN_MARGIN, "mu = {mu}: {margin}");
+            let report = crate::verify::verify(
+                &spec,
+                problem,
+                &crate::symbolic::rational::exact_all(&a),
+                &crate::verify::Options::default(),
+            );
+            proved += usize::from(report.verdict == crate::verify::Verdict::Valid);
+        }
+        assert!(proved > 0);
     }
 
     /// A box's two sides in each variable give their product; a side
