@@ -312,6 +312,34 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
     assert_eq!(closed.len(), 1, "{v}");
 }
 
+/// Where closed mode is not certified on a system whose trajectories come
+/// back to a section, the failure says what simulations show: on
+/// Lotka-Volterra a neutral cycle (no strict invariant can hold its orbits),
+/// on Van der Pol a cycle the trajectories converge onto (an invariant must
+/// hold it whole).
+#[test]
+fn closed_mode_failures_say_what_cycle_the_trajectories_come_back_to() {
+    for (spec, says) in [
+        ("spec/benchmarks/lotka_volterra.yaml", "a neutral cycle"),
+        ("spec/benchmarks/van_der_pol.yaml", "converge onto a cycle"),
+    ] {
+        let (code, out, err) = reachbc(&[
+            "synth",
+            spec,
+            "--mode",
+            "closed",
+            "--timeout",
+            "2s",
+            "--json",
+        ]);
+        let v: serde_json::Value =
+            serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}{err}"));
+        assert_eq!(code, Some(5), "{spec}: {v}");
+        let why = v["failure"].as_str().unwrap();
+        assert!(why.contains(says), "{spec}: {why}");
+    }
+}
+
 /// FOSSIL's `barr_4` (obstacle avoidance: `sin`, `cos` and a quotient in
 /// 3 states) with FOSSIL's statement: the spec's cubic certificate is
 /// proved on the domain by the interval prover, through the CLI, and its

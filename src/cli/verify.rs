@@ -163,7 +163,13 @@ fn run_verify_dataset(
         }
         let what = format!("{}:{}", path.display(), line + 1);
         let (s, p, c) = r.apply(spec, problem, &what).map_err(CliError::from)?;
-        match verify::verify(&s, &p, &c, options).verdict {
+        // Each record's conditions in the order its proof took, as for a
+        // certificate file.
+        let options = Options {
+            sos_first: from_sos_or_lyapunov(r),
+            ..options.clone()
+        };
+        match verify::verify(&s, &p, &c, &options).verdict {
             Verdict::Valid => valid += 1,
             v => {
                 if v == Verdict::Invalid {

@@ -1064,11 +1064,18 @@ fn simulate_then_search(
         ));
         // With no certificate possible at this degree, the look-ahead
         // would only cost its simulation.
-        let evidence;
+        let mut evidence;
         (sim, evidence) = match degree_too_low {
             Some(_) => (sim, Evidence::default()),
             None => follow_past_domain(field, spec, problem, &initial, &options.simulation, sim),
         };
+        if degree_too_low.is_none() && evidence.leaves.is_none() {
+            let cycle = cycle_note(field, &initial, options.simulation.horizon);
+            evidence.note = match (evidence.note, cycle) {
+                (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+                (a, b) => a.or(b),
+            };
+        }
         closed = ClosedHull {
             evidence,
             degree_too_low,
@@ -1183,6 +1190,28 @@ struct Evidence {
     leaves: Option<String>,
     /// What a failure should add: trajectories that leave the domain.
     note: Option<String>,
+}
+
+/// What simulations from the box `initial` say of a cycle that the
+/// trajectories come back to, for a closed-mode failure to add: a neutral
+/// one (the crossings of a section as far apart after many returns as at
+/// first, as under a conserved quantity) leaves no set whose boundary every
+/// trajectory strictly enters (a flow that keeps a measure cannot map such
+/// a set strictly inside itself), and a converging one must be held whole.
+/// Evidence, not proof, and said as such; `None` where no section is
+/// proposed (see [`crate::sim::section::proposals`]).
+fn cycle_note(field: &Field<'_>, initial: &[(f64, f64)], horizon: f64) -> Option<String> {
+    let found = crate::sim::section::proposals(field, initial, horizon);
+    let least = found.iter().map(|p| p.contraction).reduce(f64::min)?;
+    Some(if least >= guarantee::NEUTRAL_CONTRACTION {
+        format!(
+            "simulated trajectories from X0 come back to a section with their crossings as far apart as at first (spread ratio {least:.2}): a neutral cycle, as under a conserved quantity, whose orbits no set with a strictly entering boundary holds, so a closed-mode certificate is unlikely to exist (working-region mode proves a horizon)"
+        )
+    } else {
+        format!(
+            "simulated trajectories from X0 converge onto a cycle (the spread of their crossings of a section falls to {least:.2} of the first): an invariant must hold the whole cycle (`reach` also looks for a return to the section, which shows all time without one)"
+        )
+    })
 }
 
 /// Closed mode on the simulated hull: an invariant holds every trajectory
