@@ -718,3 +718,31 @@ fn more_error_generators_keep_a_stiffly_coupled_stable_loop_tight() {
     assert!(default > 1.0, "the default order kept it to {default}");
     assert!(more < 0.1, "four times the order left {more}");
 }
+
+/// A wide box with a flat state (a segment of a section, as a return
+/// search starts from): the a priori tube of a short step is found, and
+/// the enclosure holds the simulated trajectories. The candidate tube has
+/// room for the step's motion; room for the box's own width (a tenth of it
+/// each try) grew the wide state until the flat one's rates over it left
+/// every candidate (the Brusselator's segment `x in [0.60, 1.05]` at `y =
+/// 2.198` had no tube at a step of 4.5e-4).
+#[test]
+fn a_wide_box_with_a_flat_state_has_a_tube_for_a_short_step() {
+    let spec = system(
+        "    x: 1 - 3.5*x + x^2*y\n    y: 2.5*x - x^2*y\n",
+        &["x", "y"],
+    );
+    let f = flow(&spec);
+    let x0 = [
+        (0.6012939115109307, 1.0476174076118654),
+        (2.1977444799333306, 2.1977444799333306),
+    ];
+    let options = EnclosureOptions {
+        steps: 1,
+        halvings: 0,
+        ..EnclosureOptions::default()
+    };
+    let h = 4.510498046875e-4;
+    let e = f.enclose(&boxed(&x0), &[], h, &options).unwrap();
+    assert_encloses(&spec, &x0, &e, h);
+}

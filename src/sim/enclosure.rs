@@ -521,9 +521,13 @@ impl Flow {
         };
         let widen = |v: &[Interval]| -> Vec<Interval> {
             v.iter()
-                .map(|i| {
-                    // A candidate only: the strict inclusion below is what counts.
-                    let pad = 0.1 * i.width() + 1e-12 * (1.0 + i.lo.abs().max(i.hi.abs()));
+                .zip(x)
+                .map(|(i, xi)| {
+                    // A candidate only: the strict inclusion below is what
+                    // counts. Room for the motion over the step (what the
+                    // candidate adds to `x`), not for `x`'s own width.
+                    let motion = (i.width() - xi.width()).max(0.0);
+                    let pad = 0.1 * motion + 1e-12 * (1.0 + i.lo.abs().max(i.hi.abs()));
                     Interval::new(i.lo - pad, i.hi + pad)
                 })
                 .collect()
