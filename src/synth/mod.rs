@@ -1152,10 +1152,14 @@ enum OrderPass {
 /// 6 states) otherwise runs before the second box is tried at all.
 const ORDER_MAJOR_SHARES: [f64; 2 * LEADING_BOXES] = [0.35, 0.35, 0.7, 0.5];
 
-/// The share of a region's time that the check of an SOS candidate may
-/// run past the region's end (see [`Cegis::check_sos`]).
+/// The share of the search's time that the check of an SOS candidate may
+/// run past its region's end (see [`Cegis::check_sos`]). At a tenth, the
+/// 8-state cyclic system of `bench scale` under `reach` (3.75 s for
+/// closed mode at degree 2, the first box's SOS share about 1 s) found its
+/// candidate (margin 0.2) with 0.57 s left and lost it in one run of two
+/// to a flow check that needed 0.5-0.6 s.
 #[cfg(feature = "sos")]
-const SOS_CHECK_GRACE: f64 = 0.1;
+const SOS_CHECK_GRACE: f64 = 0.25;
 
 /// The SOS learner's share (under `auto`) of each widened box's time: on a
 /// box the SOS program of a polynomial field is small (its Putinar
