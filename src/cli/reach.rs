@@ -7,6 +7,7 @@ use super::args::{ReachArgs, SynthArgs, SynthRegionArg};
 use super::synth::{NOT_CERTIFIED, Run, plot_certificate, region_words, synthesize_at};
 use super::{CliError, Outcome};
 use reachbc::back::OutputFile;
+use reachbc::ir::{Problem, Spec};
 use reachbc::synth;
 use serde_json::{Value, json};
 
@@ -258,7 +259,7 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         let spec = super::common::load(&a.target.spec)?;
         let problem = super::common::pick_problem(&spec, a.target.problem.as_deref())?;
         if problem.mode == reachbc::ir::Mode::Closed {
-            return closed_or_horizon(a, total);
+            return closed_or_horizon(a, &spec, problem, total);
         }
     }
     let (mut run, mut attempts) = escalate(a, total)?;
@@ -479,29 +480,19 @@ fn converging(contraction: Option<f64>) -> bool {
     contraction.is_some_and(|c| c < synth::guarantee::NEUTRAL_CONTRACTION)
 }
 
-/// Whether simulations of `a`'s instance (formed as `synth` forms it) show
-/// trajectories converging onto a cycle that they come back to: its
-/// crossings contract (see [`synth::guarantee::may_return`]). An input the
-/// instance cannot be formed from says no (the stages report it).
-fn converges_onto_a_cycle(a: &SynthArgs) -> bool {
-    let Ok(spec) = super::common::load(&a.target.spec) else {
-        return false;
-    };
-    let Ok(problem) = super::common::pick_problem(&spec, a.target.problem.as_deref()) else {
-        return false;
-    };
+/// Whether simulations of `a`'s instance of `problem` (formed as `synth`
+/// forms it) show trajectories converging onto a cycle that they come back
+/// to: its crossings contract (see [`synth::guarantee::may_return`]). An
+/// input the instance cannot be formed from says no (the stages report it).
+fn converges_onto_a_cycle(a: &SynthArgs, spec: &Spec, problem: &Problem) -> bool {
     let (Ok(start), Ok(horizon)) = (
-        super::synth::start_of(&spec, problem, a),
+        super::synth::start_of(spec, problem, a),
         super::common::horizon_of(problem),
     ) else {
         return false;
     };
-    let base = reachbc::model::instance::Instance::of(&spec, problem).with_inputs(&start.inputs);
-    let (ispec, iproblem) = if start.keep_set {
-        base.into_parts()
-    } else {
-        base.with_initial(&start.initial).into_parts()
-    };
+    let base = reachbc::model::instance::Instance::of(spec, problem).with_inputs(&start.inputs);
+    let (ispec, iproblem) = super::synth::started(base, start.keep_set, &start.initial);
     let initial = super::synth::initial_of(&ispec, &iproblem, &start.initial);
     converging(synth::guarantee::may_return(
         &ispec, &iproblem, &initial, horizon,
@@ -604,6 +595,8 @@ const RETURN_FIRST_SHARE: f64 = 0.6;
 /// search; one that leaves every box rules out closed mode only.
 fn closed_or_horizon(
     a: &SynthArgs,
+    spec: &Spec,
+    problem: &Problem,
     total: std::time::Duration,
 ) -> Result<(Run, Vec<Attempt>), CliError> {
     let start = std::time::Instant::now();
@@ -620,9 +613,9 @@ fn closed_or_horizon(
     // them again at every degree), and what it proves stands unless closed
     // mode proves all time too.
     let (mut returned, mut failed_first) = (None, None);
-    if a.degree.is_none() && converges_onto_a_cycle(a) {
+    if a.degree.is_none() && converges_onto_a_cycle(a, spec, problem) {
         let next = SynthArgs {
-            degree: Some(template_degree(a)?),
+            degree: Some(spec.templates[problem.template].degree),
             ..on_enclosed.clone()
         };
         // A return not found (no enclosure at all, say) is one more failed
@@ -698,13 +691,6 @@ fn closed_or_horizon(
         }
     }
     Ok((run, attempts))
-}
-
-/// The degree of the template of `a`'s problem.
-fn template_degree(a: &SynthArgs) -> Result<u32, CliError> {
-    let spec = super::common::load(&a.target.spec)?;
-    let problem = super::common::pick_problem(&spec, a.target.problem.as_deref())?;
-    Ok(spec.templates[problem.template].degree)
 }
 
 /// `--region`'s value as the attempt lists it.

@@ -170,11 +170,7 @@ pub fn synthesize_at(
         Some((_, settled)) => (false, settled.end.clone()),
         None => (keep_set, initial),
     };
-    let (ispec, iproblem) = if keep_set {
-        base.into_parts()
-    } else {
-        base.with_initial(&initial).into_parts()
-    };
+    let (ispec, iproblem) = started(base, keep_set, &initial);
     let (ispec, iproblem) = if a.sound_horizon {
         let t = problem.horizon.clone().expect("checked by horizon_of");
         reachbc::model::time_augmented(&ispec, &iproblem, &t).map_err(CliError::from)?
@@ -525,6 +521,20 @@ pub(super) fn start_of(spec: &Spec, problem: &Problem, a: &SynthArgs) -> Result<
         initial,
         inputs,
     })
+}
+
+/// The spec and problem of `base` started from X0: the box `initial`, or
+/// the spec's own set where `keep_set` (see [`Start::keep_set`]).
+pub(super) fn started(
+    base: Instance,
+    keep_set: bool,
+    initial: &[(Rational, Rational)],
+) -> (Spec, Problem) {
+    if keep_set {
+        base.into_parts()
+    } else {
+        base.with_initial(initial).into_parts()
+    }
 }
 
 /// The instance's initial box, exactly (the time-augmented one adds

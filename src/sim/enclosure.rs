@@ -692,7 +692,6 @@ impl Flow {
     /// parts. Without it, `G` moves by the mean-value form over that box,
     /// whose spread (of first order in the width) times `G` is the error.
     #[allow(clippy::too_many_arguments)]
-    #[allow(clippy::too_many_arguments)]
     fn zonotope_step(
         &self,
         set: &Zonotope,

@@ -899,39 +899,27 @@ fn returning_region(
     // segment that the exact flow maps onto itself.
     let neutral = found.iter().all(|p| p.contraction >= NEUTRAL_CONTRACTION);
     let mut late = false;
-    let out_of_time =
-        |e: &SplitError| matches!(e, SplitError::Late | SplitError::Failed { late: true, .. });
     for proposal in found.into_iter().filter(|_| !neutral) {
         if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
             late = true;
             break;
         }
-        // The section's return first: it decides most proposals.
         let section = &proposal.section;
-        let from_section = enclose_to_section(
-            flow,
-            &section.segment,
-            p,
-            proposal.horizon,
-            section,
-            safe,
-            &limits,
-        );
-        let from_section = match from_section {
-            Ok(enclosures) => enclosures,
-            Err(e) => {
-                late |= out_of_time(&e);
-                continue;
-            }
+        // The enclosures from `from` meeting the section, or none (and
+        // whether the time ran out).
+        let mut enclose = |from: &[Interval], horizon: f64, late: &mut bool| {
+            enclose_to_section(flow, from, p, horizon, section, safe, &limits)
+                .inspect_err(|e| {
+                    *late |= matches!(e, SplitError::Late | SplitError::Failed { late: true, .. })
+                })
+                .ok()
         };
-        let from_x0 =
-            enclose_to_section(flow, x0, p, proposal.from_horizon, section, safe, &limits);
-        let from_x0 = match from_x0 {
-            Ok(enclosures) => enclosures,
-            Err(e) => {
-                late |= out_of_time(&e);
-                continue;
-            }
+        // The section's return first: it decides most proposals.
+        let Some(from_section) = enclose(&section.segment, proposal.horizon, &mut late) else {
+            continue;
+        };
+        let Some(from_x0) = enclose(x0, proposal.from_horizon, &mut late) else {
+            continue;
         };
         let region = from_x0
             .iter()

@@ -1057,6 +1057,8 @@ fn simulate_then_search(
     let t = Instant::now();
     let mut sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
     let mut closed = ClosedHull::default();
+    // Whether a failure says what cycle the trajectories come back to.
+    let mut tell_cycle = false;
     if region.is_none() && options.mode == Mode::Closed {
         let degree = spec.templates[problem.template].degree;
         let degree_too_low = (degree < 2 && problem.time.is_none()).then(|| format!(
@@ -1064,25 +1066,19 @@ fn simulate_then_search(
         ));
         // With no certificate possible at this degree, the look-ahead
         // would only cost its simulation.
-        let mut evidence;
+        let evidence;
         (sim, evidence) = match degree_too_low {
             Some(_) => (sim, Evidence::default()),
             None => follow_past_domain(field, spec, problem, &initial, &options.simulation, sim),
         };
-        if degree_too_low.is_none() && evidence.leaves.is_none() {
-            let cycle = cycle_note(field, &initial, options.simulation.horizon);
-            evidence.note = match (evidence.note, cycle) {
-                (Some(a), Some(b)) => Some(format!("{a}; {b}")),
-                (a, b) => a.or(b),
-            };
-        }
+        tell_cycle = degree_too_low.is_none() && evidence.leaves.is_none();
         closed = ClosedHull {
             evidence,
             degree_too_low,
             widen: problem.time.is_none() && problem.simulation.bloat.is_none(),
         };
     }
-    let simulated = t.elapsed().as_secs_f64();
+    let mut simulated = t.elapsed().as_secs_f64();
     let mut left = SynthOptions {
         timeout: options.timeout.saturating_sub(start.elapsed()),
         ..options.clone()
@@ -1092,6 +1088,15 @@ fn simulate_then_search(
         left.bloats = vec![Bloat::Absolute(0.0)];
     }
     let mut r = search_from(spec, problem, sim, &left, None, closed)?;
+    // Simulated only where it is said: on a failure.
+    if tell_cycle && !r.certified {
+        let t = Instant::now();
+        let cycle = cycle_note(field, &initial, options.simulation.horizon);
+        simulated += t.elapsed().as_secs_f64();
+        if let (Some(failure), Some(cycle)) = (r.failure.as_mut(), cycle) {
+            *failure = format!("{failure}; {cycle}");
+        }
+    }
     r.stages.simulate += simulated;
     r.seconds = start.elapsed().as_secs_f64();
     Ok(r)
