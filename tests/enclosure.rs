@@ -746,3 +746,24 @@ fn a_wide_box_with_a_flat_state_has_a_tube_for_a_short_step() {
     let e = f.enclose(&boxed(&x0), &[], h, &options).unwrap();
     assert_encloses(&spec, &x0, &e, h);
 }
+
+/// A point start with a flat state fed by a square (Robertson's chemical
+/// kinetics from `(1, 0, 0)`: `z' = 1000 y^2` is 0 at the start and grows
+/// with `y`): the a priori tube of every step is found and the enclosure
+/// holds the simulated trajectories. Padding the whole candidate at every
+/// try grew `y`, and `z`'s image (quadratic in `y`) outgrew its own room:
+/// no tube at any step from `t = 0`.
+#[test]
+fn a_flat_state_fed_by_a_square_has_a_tube_from_a_point() {
+    let spec = system(
+        "    x: -0.4*x + 100*y*z\n    y: 0.4*x - 100*y*z - 1000*y^2\n    z: 1000*y^2\n",
+        &["x", "y", "z"],
+    );
+    let f = flow(&spec);
+    let x0 = [(1.0, 1.0), (0.0, 0.0), (0.0, 0.0)];
+    let horizon = 0.0625;
+    let e = f
+        .enclose(&boxed(&x0), &[], horizon, &EnclosureOptions::default())
+        .unwrap();
+    assert_encloses(&spec, &x0, &e, horizon);
+}

@@ -540,8 +540,12 @@ impl Flow {
                 let rates = Flow::eval(&self.field, &f, p, scratch);
                 return Some((f, rates));
             }
-            let grown: Vec<Interval> = f.iter().zip(&e).map(|(a, b)| a.hull(b)).collect();
-            e = widen(&grown);
+            // Grow the candidate to the padded image, where the image left
+            // it: padding the whole candidate at every try grew the states
+            // the image already fitted, and with them the rates of a state
+            // they feed (a flat state fed by a square, `z' = 1000 y^2` from
+            // `y = z = 0`, chased its own growing image for good).
+            e = e.iter().zip(widen(&f)).map(|(b, a)| a.hull(b)).collect();
         }
         None
     }
