@@ -767,3 +767,56 @@ fn a_flat_state_fed_by_a_square_has_a_tube_from_a_point() {
         .unwrap();
     assert_encloses(&spec, &x0, &e, horizon);
 }
+
+/// A failing box is halved along a side its spread comes from, not along
+/// a side the flow contracts: a rotation in `(x, y)` beside a fast decay in
+/// `z`, with a test that the tube's `x` and `y` sides stay narrow (a box
+/// rotated by 45 degrees is wider by up to √2). Every side is as wide
+/// relative to the box's own widths, so relative widths alone would halve
+/// `z` (the last) first, in vain; the sensitivity halves `x` or `y`, and
+/// two pieces pass.
+#[test]
+fn a_split_halves_the_side_the_spread_comes_from() {
+    use reachbc::sim::split::{SplitLimits, enclose_split};
+    let spec = system("    x: -y\n    y: x\n    z: -5*z\n", &["x", "y", "z"]);
+    let f = flow(&spec);
+    let x0 = [(0.8, 1.2), (-0.2, 0.2), (-1.0, 1.0)];
+    let options = [EnclosureOptions {
+        steps: 1024,
+        ..Default::default()
+    }];
+    let limits = SplitLimits {
+        max_pieces: 64,
+        deadline: None,
+        from_centre: false,
+    };
+    let mut narrow = |s: &reachbc::sim::enclosure::TubeStep| {
+        s.tube[0].width() < 0.48 && s.tube[1].width() < 0.48
+    };
+    let pieces = enclose_split(
+        &f,
+        &boxed(&x0),
+        &[],
+        1.0,
+        &options,
+        &options,
+        &mut narrow,
+        &limits,
+    )
+    .unwrap();
+    assert_eq!(pieces.len(), 2, "{} pieces", pieces.len());
+    for e in &pieces {
+        let start = &e.steps[0].start;
+        assert_eq!((start[2].lo, start[2].hi), (-1.0, 1.0), "z was halved");
+        assert_encloses(
+            &spec,
+            &[
+                (start[0].lo, start[0].hi),
+                (start[1].lo, start[1].hi),
+                (-1.0, 1.0),
+            ],
+            e,
+            1.0,
+        );
+    }
+}

@@ -94,6 +94,21 @@ pub struct Flow {
     hessians: Option<(Tape, Option<Tape>)>,
 }
 
+/// The linearised flow along one simulated trajectory
+/// ([`Flow::sensitivity`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sensitivity {
+    /// `Φ(t) = ∂x(t)/∂x(0)`, row-major.
+    pub phi: Vec<f64>,
+    /// How far each state moved over `[0, t]` (its range's width along
+    /// the trajectory): the scale its spread is measured against.
+    pub motion: Vec<f64>,
+}
+
+/// RK4 steps of [`Flow::sensitivity`]: a guess for where to split, so
+/// coarse (a few milliseconds in 8 states).
+pub const SENSITIVITY_STEPS: usize = 256;
+
 /// The most states for which the zonotope keeps quadratic terms: their
 /// Hessian tapes have `n²(n+1)/2` outputs and a step costs `O(n⁴)`.
 const QUADRATIC_MAX_STATES: usize = 10;
@@ -499,6 +514,55 @@ impl Flow {
         let f = mid(Flow::eval(&self.field, &x, &p, &mut scratch));
         let df = mid(Flow::eval(jac, &x, &p, &mut scratch));
         Some((f, df))
+    }
+
+    /// The sensitivity `Φ(t) = ∂x(t)/∂x(0)` of the trajectory from the
+    /// point `x` (inputs `p`), by RK4 over [`SENSITIVITY_STEPS`] steps of
+    /// the variational equation `Φ' = Df(x) Φ`, `Φ(0) = I`; `None` for a
+    /// field without second derivatives or where the simulation is not
+    /// finite (a stiff field at these steps). A guess, not a proof:
+    /// [`crate::sim::split`] splits a box along the side that most of the
+    /// states' spread at `t` comes from.
+    pub fn sensitivity(&self, x: &[f64], p: &[f64], t: f64) -> Option<Sensitivity> {
+        let n = self.n;
+        // The state and `Φ` in one vector: `x` then `Φ` row-major.
+        let rate = |v: &[f64]| -> Option<Vec<f64>> {
+            let (f, df) = self.at_point(&v[..n], p)?;
+            let phi = &v[n..];
+            let mut out = f;
+            for r in 0..n {
+                for c in 0..n {
+                    out.push((0..n).map(|k| df[r * n + k] * phi[k * n + c]).sum());
+                }
+            }
+            Some(out)
+        };
+        let mut v: Vec<f64> = x.to_vec();
+        v.extend((0..n * n).map(|k| if k % (n + 1) == 0 { 1.0 } else { 0.0 }));
+        let mut range: Vec<(f64, f64)> = x.iter().map(|a| (*a, *a)).collect();
+        let h = t / SENSITIVITY_STEPS as f64;
+        let axpy = |a: &[f64], k: &[f64], s: f64| -> Vec<f64> {
+            a.iter().zip(k).map(|(a, k)| a + s * k).collect()
+        };
+        for _ in 0..SENSITIVITY_STEPS {
+            let k1 = rate(&v)?;
+            let k2 = rate(&axpy(&v, &k1, h / 2.0))?;
+            let k3 = rate(&axpy(&v, &k2, h / 2.0))?;
+            let k4 = rate(&axpy(&v, &k3, h))?;
+            for (i, vi) in v.iter_mut().enumerate() {
+                *vi += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            if !v.iter().all(|a| a.is_finite()) {
+                return None;
+            }
+            for (r, a) in range.iter_mut().zip(&v) {
+                *r = (r.0.min(*a), r.1.max(*a));
+            }
+        }
+        Some(Sensitivity {
+            motion: range.iter().map(|(lo, hi)| hi - lo).collect(),
+            phi: v.split_off(n),
+        })
     }
 
     /// The tube box of one step of length `h` from `x`, if an a priori

@@ -5,12 +5,21 @@
 //! fails, or a step's tube fails the caller's test (it may meet an unsafe
 //! set, or leave a region) only because it is wide. The trajectories from
 //! the box are those from its pieces, so enclosures of the pieces together
-//! enclose them all. A piece that fails is bisected along its widest side
-//! relative to the whole box's, depth first, the lower half first; the
-//! pieces and their order depend only on the box, the settings and the
-//! test, so a second run with the same inputs splits alike.
+//! enclose them all. A piece that fails is bisected, depth first, the lower
+//! half first, along the side that most of the states' spread comes from
+//! when it failed: by the linearised flow along its centre's trajectory
+//! ([`Flow::sensitivity`]), the side `i` with the largest
+//! `Σ_j |Φ_ji| w_i / (m_j + w_j)`, where `w` is the piece's widths and
+//! `m_j` how far state `j` moved (a unit-free measure: each state's spread
+//! against its own scale); among sides within 1/64 of the largest, and
+//! where no sensitivity is known, along its widest side relative to the
+//! whole box's. A side that the flow contracts, or that feeds no state, is
+//! then not halved in vain (splitting the coupled Van der Pol's `y` sides
+//! first, as relative widths did, doubled the pieces). The pieces and
+//! their order depend only on the box, the settings and the test, so a
+//! second run with the same inputs splits alike.
 
-use super::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow, TubeStep};
+use super::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow, Sensitivity, TubeStep};
 use crate::exec::interval::Interval;
 use std::time::Instant;
 
@@ -140,7 +149,10 @@ pub fn enclose_split_accepting(
         if pieces >= limits.max_pieces || late {
             return Err(SplitError::Failed { error, late });
         }
-        let (lower, upper) = bisected(box_, &widths);
+        let centre: Vec<f64> = box_.iter().map(|v| v.mid()).collect();
+        let inputs: Vec<f64> = p.iter().map(|v| v.mid()).collect();
+        let sensitivity = flow.sensitivity(&centre, &inputs, failed_at(&error, horizon));
+        let (lower, upper) = bisected(box_, &widths, sensitivity.as_ref());
         todo.push(upper);
         todo.push(lower);
         pieces += 1;
@@ -170,11 +182,40 @@ fn first_enclosure(
     Err(last)
 }
 
-/// The box's halves along its widest side relative to `widths` (the whole
-/// box's), lower first.
-fn bisected(box_: Vec<Interval>, widths: &[f64]) -> (Vec<Interval>, Vec<Interval>) {
-    let relative = |i: usize| (box_[i].hi - box_[i].lo) / widths[i].max(f64::MIN_POSITIVE);
-    let k = (0..box_.len())
+/// When the enclosure that failed with `error` failed: the time its
+/// trajectories' spread had at the failure (the horizon when the whole
+/// enclosure was refused).
+fn failed_at(error: &EnclosureError, horizon: f64) -> f64 {
+    match error {
+        EnclosureError::NoApriori { from, .. } => *from,
+        EnclosureError::Diverges { at } | EnclosureError::Left { at } => *at,
+        _ => horizon,
+    }
+}
+
+/// The box's halves, lower first, along the side with the largest spread
+/// under `sensitivity` (see the module documentation), ties (within 1/64)
+/// to the widest side relative to `widths` (the whole box's).
+fn bisected(
+    box_: Vec<Interval>,
+    widths: &[f64],
+    sensitivity: Option<&Sensitivity>,
+) -> (Vec<Interval>, Vec<Interval>) {
+    let n = box_.len();
+    let own: Vec<f64> = box_.iter().map(|v| v.hi - v.lo).collect();
+    let relative = |i: usize| own[i] / widths[i].max(f64::MIN_POSITIVE);
+    let spread: Vec<f64> = (0..n)
+        .map(|i| match sensitivity {
+            Some(s) => (0..n)
+                .filter(|&j| s.motion[j] + own[j] > 0.0)
+                .map(|j| (s.phi[j * n + i] * own[i]).abs() / (s.motion[j] + own[j]))
+                .sum(),
+            None => 0.0,
+        })
+        .collect();
+    let most = spread.iter().copied().fold(0.0, f64::max);
+    let k = (0..n)
+        .filter(|&i| spread[i] >= most * (1.0 - 1.0 / 64.0))
         .max_by(|&i, &j| relative(i).total_cmp(&relative(j)))
         .expect("at least one state");
     let mid = box_[k].mid();

@@ -268,7 +268,7 @@ pub(super) const PIECE_ENCLOSURES: usize = 2;
 
 /// Most pieces X0 is split into (see [`crate::sim::split`]): a box that
 /// the enclosure loses (too wide to miss the unsafe set, or diverging) is
-/// bisected along its widest side, relative to X0's, until its pieces are
+/// bisected (along the side its spread comes from) until its pieces are
 /// enclosed or there would be more than this many.
 pub const MAX_PIECES: usize = 256;
 
