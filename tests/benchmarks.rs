@@ -13,19 +13,6 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-fn reachbc(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_reachbc"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
 #[test]
 fn every_benchmark_spec_reads() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("spec/benchmarks");
@@ -33,7 +20,7 @@ fn every_benchmark_spec_reads() {
     for e in std::fs::read_dir(&root).unwrap() {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "yaml") {
-            let (code, _, err) = reachbc(&["check", p.to_str().unwrap()]);
+            let (code, _, err) = common::cli_text(&["check", p.to_str().unwrap()]);
             assert_eq!(code, Some(0), "{}: {err}", p.display());
             n += 1;
         }
@@ -47,7 +34,7 @@ fn barr_1_is_certified_with_fossils_statement_and_z3_agrees() {
     let spec = std::fs::read_to_string(root.join("spec/benchmarks/barr_1.yaml")).unwrap();
     let dir = common::temp_dir("barr-1");
     for seed in ["0", "1", "2"] {
-        let (code, out, err) = reachbc(&[
+        let (code, out, err) = common::cli_text(&[
             "synth",
             "spec/benchmarks/barr_1.yaml",
             "-p",
@@ -81,7 +68,7 @@ fn barr_1_is_certified_with_fossils_statement_and_z3_agrees() {
         let path = dir.join(format!("barr_1_{seed}.yaml"));
         std::fs::write(&path, with_cert).unwrap();
         let out_dir = dir.join(format!("smt_{seed}"));
-        let (code, _, err) = reachbc(&[
+        let (code, _, err) = common::cli_text(&[
             "compile",
             path.to_str().unwrap(),
             "--dialect",
@@ -110,7 +97,7 @@ fn hi_ord_8_with_fossils_statement_is_certified_and_says_what_it_covers() {
     // `initial_in_region: optional` the certificate is valid without
     // X0 ⊆ Xb, and its guarantee says it covers no trajectory from X0.
     let dir = common::temp_dir("hi-ord-8");
-    let (code, out, err) = reachbc(&[
+    let (code, out, err) = common::cli_text(&[
         "synth",
         "spec/benchmarks/hi_ord_8.yaml",
         "-p",
@@ -144,7 +131,7 @@ fn hi_ord_8_with_fossils_statement_is_certified_and_says_what_it_covers() {
     let file = dir.join("h8.json");
     std::fs::write(&file, &out).unwrap();
     let out_dir = dir.join("smt");
-    let (code, _, err) = reachbc(&[
+    let (code, _, err) = common::cli_text(&[
         "compile",
         "spec/benchmarks/hi_ord_8.yaml",
         "--certificate-file",
@@ -199,7 +186,7 @@ fn hi_ord_4_in_closed_mode_is_certified_for_all_time_on_a_widened_box() {
         "40s",
         "--json",
     ];
-    let (code, out, err) = reachbc(&args);
+    let (code, out, err) = common::cli_text(&args);
     assert_eq!(code, Some(0), "{out}{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["certified"], true, "{v}");
@@ -209,7 +196,7 @@ fn hi_ord_4_in_closed_mode_is_certified_for_all_time_on_a_widened_box() {
     std::fs::write(&good, &out).unwrap();
     let spec = "spec/benchmarks/hi_ord_4.yaml";
     let verify = |file: &Path| {
-        let (code, out, err) = reachbc(&[
+        let (code, out, err) = common::cli_text(&[
             "verify",
             spec,
             "--certificate-file",
@@ -234,7 +221,7 @@ fn hi_ord_4_in_closed_mode_is_certified_for_all_time_on_a_widened_box() {
     assert_ne!(code, Some(0), "{w}");
     assert_eq!(w["verdict"], "invalid", "{w}");
     let out_dir = dir.join("smt");
-    let (code, _, err) = reachbc(&[
+    let (code, _, err) = common::cli_text(&[
         "compile",
         spec,
         "--certificate-file",
@@ -259,7 +246,7 @@ fn hi_ord_4_in_closed_mode_is_certified_for_all_time_on_a_widened_box() {
 /// the degree in closed mode for the first.
 #[test]
 fn closed_mode_says_when_no_bounded_invariant_can_hold() {
-    let (code, out, err) = reachbc(&[
+    let (code, out, err) = common::cli_text(&[
         "synth",
         "spec/benchmarks/barr_1.yaml",
         "-p",
@@ -275,7 +262,7 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
     let why = v["failure"].as_str().unwrap();
     assert!(why.starts_with("no bounded invariant"), "{why}");
     assert_eq!(v["iterations"], 0, "{v}");
-    let (_, out, err) = reachbc(&[
+    let (_, out, err) = common::cli_text(&[
         "synth",
         "spec/benchmarks/hi_ord_4.yaml",
         "--mode",
@@ -294,7 +281,7 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
             .contains("closed mode needs a template of degree 2 or more"),
         "{v}"
     );
-    let (_, out, err) = reachbc(&[
+    let (_, out, err) = common::cli_text(&[
         "reach",
         "spec/benchmarks/barr_1.yaml",
         "-p",
@@ -323,7 +310,7 @@ fn closed_mode_failures_say_what_cycle_the_trajectories_come_back_to() {
         ("spec/benchmarks/lotka_volterra.yaml", "a neutral cycle"),
         ("spec/benchmarks/van_der_pol.yaml", "converge onto a cycle"),
     ] {
-        let (code, out, err) = reachbc(&[
+        let (code, out, err) = common::cli_text(&[
             "synth",
             spec,
             "--mode",

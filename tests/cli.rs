@@ -344,3 +344,50 @@ fn certify_on_the_declared_region_is_re_proved_from_its_file() {
         String::from_utf8_lossy(&o.stdout)
     );
 }
+
+/// An initial set that reaches past a box domain is a warning, located at
+/// the problem, in `check`'s text and JSON (exit code 0: the spec is
+/// usable) and on `synth`'s stderr; a spec whose X0 lies inside has none.
+#[test]
+fn an_initial_set_past_the_domain_is_a_located_warning() {
+    let spec = |init: &str| {
+        format!(
+            "system:\n  name: w\n  states: [x, y]\n  dynamics:\n    x: y\n    y: -x - y\nsets:\n  domain: {{box: {{x: [-2, 2], y: [-2, 2]}}}}\n  init: {init}\n  bad: {{box: {{x: [-2, -1.9], y: [-2, 2]}}}}\ntemplates:\n  q: {{degree: 2}}\nproblems:\n  p: {{domain: domain, initial: init, unsafe: bad, template: q, mode: closed, horizon: 10}}\n"
+        )
+    };
+    let dir = std::env::temp_dir().join(format!("reachbc-lint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = common::cli_text;
+    let outside = dir.join("outside.yaml");
+    std::fs::write(
+        &outside,
+        spec("{ball: {center: {x: 1.9, y: 0}, radius: 0.2}}"),
+    )
+    .unwrap();
+    let path = outside.to_str().unwrap();
+    let (code, text, _) = run(&["check", path]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(
+        text.contains("warning: problem `p`: the initial set `init` reaches x = 2.1, outside the domain `domain` (x in [-2, 2])"),
+        "{text}"
+    );
+    assert!(text.contains(&format!("--> {path}:14:3")), "{text}");
+    let (_, json, _) = run(&["check", path, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["ok"], true);
+    assert_eq!(v["diagnostics"][0]["severity"], "warning", "{json}");
+    assert_eq!(v["diagnostics"][0]["line"], 14, "{json}");
+    let (_, _, stderr) = run(&["synth", path]);
+    assert!(stderr.contains("warning: problem `p`"), "{stderr}");
+    let inside = dir.join("inside.yaml");
+    std::fs::write(
+        &inside,
+        spec("{ball: {center: {x: 1.7, y: 0}, radius: 0.2}}"),
+    )
+    .unwrap();
+    let (code, text, _) = run(&["check", inside.to_str().unwrap(), "--json"]);
+    assert_eq!(code, Some(0), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["diagnostics"], serde_json::json!([]), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}

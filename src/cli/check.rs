@@ -1,6 +1,6 @@
 //! `reachbc check`: parse and check a spec, and say what it declares.
 
-use super::common::load;
+use super::common::{load_with_source, rendered_warnings};
 use super::{CliError, Outcome};
 use reachbc::ir::Spec;
 use reachbc::symbolic::rational;
@@ -32,7 +32,8 @@ fn summary(spec: &Spec) -> Value {
 }
 /// `reachbc check`.
 pub fn run(path: &Path) -> Result<Outcome, CliError> {
-    let spec = load(path)?;
+    let (spec, source) = load_with_source(path)?;
+    let (warnings, warning_text) = rendered_warnings(&spec, path, &source);
     let mut text = format!(
         "{}: ok: system `{}` with {} state(s), {} input(s), {} set(s), {} template(s), {} problem(s)\n",
         path.display(),
@@ -65,8 +66,9 @@ pub fn run(path: &Path) -> Result<Outcome, CliError> {
             p.step
         ));
     }
+    text.push_str(&warning_text);
     Ok(Outcome::ok(
         text,
-        json!({"ok": true, "diagnostics": [], "spec": summary(&spec)}),
+        json!({"ok": true, "diagnostics": warnings, "spec": summary(&spec)}),
     ))
 }

@@ -11,6 +11,11 @@ use std::path::Path;
 
 /// Reads and checks a spec; its errors become located diagnostics.
 pub fn load(path: &Path) -> Result<Spec, CliError> {
+    load_with_source(path).map(|(spec, _)| spec)
+}
+
+/// [`load`], with the spec's text (to render warnings against).
+pub fn load_with_source(path: &Path) -> Result<(Spec, String), CliError> {
     let file = path.display().to_string();
     let render = |diagnostics: &[reachbc::front::Diagnostic], source: &str| {
         format!(
@@ -31,10 +36,46 @@ pub fn load(path: &Path) -> Result<Spec, CliError> {
             diagnostics,
         }
     })?;
-    reachbc::front::parse_spec(&source, &file).map_err(|diagnostics| CliError::Spec {
-        rendered: render(&diagnostics, &source),
-        diagnostics,
-    })
+    let spec =
+        reachbc::front::parse_spec(&source, &file).map_err(|diagnostics| CliError::Spec {
+            rendered: render(&diagnostics, &source),
+            diagnostics,
+        })?;
+    Ok((spec, source))
+}
+
+/// Prints the warnings about `problem` ([`reachbc::front::problem_warnings`])
+/// to stderr, rendered against the spec's text at `path`.
+pub fn eprint_problem_warnings(spec: &Spec, problem: &Problem, path: &Path) {
+    let warnings = reachbc::front::problem_warnings(spec, problem, &path.display().to_string());
+    if warnings.is_empty() {
+        return;
+    }
+    let source = reachbc::read_bounded(path, reachbc::MAX_SPEC_BYTES).unwrap_or_default();
+    eprintln!(
+        "{}",
+        reachbc::front::render_diagnostics(&warnings, &source).trim_end()
+    );
+}
+
+/// The spec's warnings ([`reachbc::front::warnings`]) rendered against its
+/// text, empty when there are none.
+pub fn rendered_warnings(
+    spec: &Spec,
+    path: &Path,
+    source: &str,
+) -> (Vec<reachbc::front::Diagnostic>, String) {
+    let warnings = reachbc::front::warnings(spec, &path.display().to_string());
+    let text = if warnings.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "{}
+",
+            reachbc::front::render_diagnostics(&warnings, source).trim_end()
+        )
+    };
+    (warnings, text)
 }
 
 /// The problem named on the command line, or the only one.

@@ -17,6 +17,7 @@ pub fn run(args: &ReachArgs) -> Result<Outcome, CliError> {
     let (run, attempts) = strongest(a)?;
     let spec = &run.spec;
     let problem = &spec.problems[run.problem];
+    super::common::eprint_problem_warnings(spec, problem, &a.target.spec);
     let mut value = serde_json::to_value(&run.record).unwrap_or(Value::Null);
     let mut text = String::new();
     if attempts.len() > 1 {

@@ -432,6 +432,7 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
         ..
     } = &run;
     let problem = &spec.problems[*problem];
+    super::common::eprint_problem_warnings(spec, problem, &a.target.spec);
     let value = serde_json::to_value(record).unwrap_or(Value::Null);
     let found_by = match result.learner {
         Some(l) => format!(", found by the {} learner", l.name().to_uppercase()),

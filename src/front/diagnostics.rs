@@ -50,6 +50,14 @@ impl Diagnostic {
         }
     }
 
+    /// A warning at `span` in `file`.
+    pub fn warning(file: &str, span: Span, message: impl Into<String>) -> Diagnostic {
+        Diagnostic {
+            severity: Severity::Warning,
+            ..Diagnostic::error(file, span, message)
+        }
+    }
+
     /// Adds a help line.
     pub fn with_help(mut self, help: impl Into<String>) -> Diagnostic {
         self.help = Some(help.into());

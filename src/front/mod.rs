@@ -4,8 +4,10 @@
 
 pub mod diagnostics;
 pub mod expr;
+pub mod lint;
 pub mod reader;
 pub mod yaml;
 
 pub use diagnostics::{Diagnostic, Span};
+pub use lint::{problem_warnings, warnings};
 pub use reader::{parse_spec, render_diagnostics};

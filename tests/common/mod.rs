@@ -123,6 +123,21 @@ pub fn expr_strategy() -> impl Strategy<Value = Expr> {
     })
 }
 
+/// Runs the `reachbc` binary from the crate root: exit code, stdout and
+/// stderr as text.
+pub fn cli_text(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_reachbc"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// Runs the `reachbc` binary from the crate root: exit code, stdout parsed
 /// as JSON (`Null` if it is not), and stderr.
 pub fn cli(args: &[&str]) -> (Option<i32>, serde_json::Value, String) {
