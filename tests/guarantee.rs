@@ -404,6 +404,34 @@ fn an_ellipsoid_written_as_an_inequality_is_an_initial_set() {
     }
 }
 
+/// A triangle written as halfspaces and a linear inequality bounds no
+/// state side by side, only jointly: its exact projections are the box
+/// simulation starts in, and it is certified as an initial set.
+#[test]
+fn a_triangle_of_halfspaces_is_an_initial_set() {
+    let dir = common::temp_dir("reach-triangle");
+    let spec = dir.join("triangle.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: tri\n  states: [x, y]\n  dynamics:\n    x: -x/(1 + y^2)\n    y: -y + x\n\
+         sets:\n  domain: {box: {x: [-3, 3], y: [-3, 3]}}\n\
+         \x20 init: {intersection: [{halfspace: {normal: {x: -1}, bound: -0.5}}, {halfspace: {normal: {y: -1}, bound: 0}}, {where: \"x + y <= 1\"}]}\n\
+         \x20 bad: {box: {y: [1.5, 3]}}\n\
+         templates:\n  t: {degree: 2}\n\
+         problems:\n  safe: {domain: domain, initial: init, unsafe: bad, template: t, horizon: 10}\n",
+    )
+    .unwrap();
+    let (code, v) = reachbc(&["simulate", spec.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{v}");
+    for (state, lo, hi) in [("x", 0.5, 1.0), ("y", 0.0, 0.5)] {
+        assert_eq!(v["initial"][state][0].as_f64(), Some(lo), "{state}: {v}");
+        assert_eq!(v["initial"][state][1].as_f64(), Some(hi), "{state}: {v}");
+    }
+    let (code, v) = reachbc(&["reach", spec.to_str().unwrap()]);
+    assert_eq!(code, Some(0), "{v}");
+    assert_eq!(v["certified"], true, "{v}");
+}
+
 /// A simulated start inside the unsafe set rules out every certificate:
 /// `reach` says so and does not escalate the degree.
 #[test]

@@ -347,16 +347,6 @@ pub fn boundary(spec: &Spec, set: usize) -> Option<Formula> {
 /// starting a branch-and-prune search. Exact rationals.
 pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>> {
     let n = spec.states.len();
-    let meet = |a: Vec<Option<(Rational, Rational)>>, b: Vec<Option<(Rational, Rational)>>| {
-        a.into_iter()
-            .zip(b)
-            .map(|(x, y)| match (x, y) {
-                (Some((l1, h1)), Some((l2, h2))) => Some((l1.max(l2), h1.min(h2))),
-                (Some(v), None) | (None, Some(v)) => Some(v),
-                (None, None) => None,
-            })
-            .collect::<Vec<_>>()
-    };
     match &spec.sets[set].shape {
         Shape::Box(bounds) => {
             let mut out = vec![None; n];
@@ -381,28 +371,29 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
         }
         Shape::Halfspace { .. } => vec![None; n],
         Shape::Where { expr, .. } => ellipsoid_bounds(expr, &spec.states),
-        Shape::Octagon(rows) => {
-            let mut out = vec![None; n];
-            for r in rows.iter().filter(|r| r.terms.len() == 1) {
-                let (i, s) = r.terms[0];
-                let (lo, hi) = if s > 0 {
-                    (r.lo.clone(), r.hi.clone())
-                } else {
-                    (-r.hi.clone(), -r.lo.clone())
-                };
-                out[i] = Some(match out[i].take() {
-                    Some((l, h)) => (lo.max(l), hi.min(h)),
-                    None => (lo, hi),
-                });
-            }
-            out
+        Shape::Octagon(rows) if rows.iter().any(|r| r.terms.len() > 1) => {
+            // Diagonal rows bound a state too (`x + y` and `x - y` alone
+            // bound both).
+            jointly_bounded(bounding_box_of_rows(rows, n), &linear_rows(spec, set))
         }
+        Shape::Octagon(rows) => bounding_box_of_rows(rows, n),
         Shape::Intersection(xs) => {
             let out = xs
                 .iter()
                 .map(|&i| bounding_box(spec, i))
                 .fold(vec![None; n], meet);
-            meet(out, halfspace_bounds(spec, xs))
+            let out = meet(out, halfspace_bounds(spec, xs));
+            let rows = linear_rows(spec, set);
+            if rows
+                .iter()
+                .any(|r| r.a.iter().filter(|c| !c.is_zero()).count() > 1)
+            {
+                // A polytope's sides bound states jointly (a triangle's
+                // hypotenuse).
+                jointly_bounded(out, &rows)
+            } else {
+                out
+            }
         }
         Shape::Union(xs) => {
             let boxes: Vec<_> = xs.iter().map(|&i| bounding_box(spec, i)).collect();
@@ -576,6 +567,283 @@ fn sqrt_upper(s: &Rational) -> Rational {
     s + Rational::from_integer(1.into())
 }
 
+/// The bounds an octagon's single-state rows put on their states.
+fn bounding_box_of_rows(rows: &[OctagonRow], n: usize) -> Vec<Option<(Rational, Rational)>> {
+    let mut out = vec![None; n];
+    for r in rows.iter().filter(|r| r.terms.len() == 1) {
+        let (i, s) = r.terms[0];
+        let (lo, hi) = if s > 0 {
+            (r.lo.clone(), r.hi.clone())
+        } else {
+            (-r.hi.clone(), -r.lo.clone())
+        };
+        out[i] = Some(match out[i].take() {
+            Some((l, h)) => (lo.max(l), hi.min(h)),
+            None => (lo, hi),
+        });
+    }
+    out
+}
+
+/// One linear constraint `a · x <= b` over every state.
+#[derive(Clone, Debug, PartialEq)]
+struct LinearRow {
+    a: Vec<Rational>,
+    b: Rational,
+}
+
+/// The linear constraints a set implies: all of a box's, a halfspace's,
+/// an octagon's or a linear `where` set's (its closure), an
+/// intersection's parts' together, and for any other part (a ball, a
+/// union) the sides of its bounding box. Every point of the set satisfies
+/// them all.
+fn linear_rows(spec: &Spec, set: usize) -> Vec<LinearRow> {
+    let n = spec.states.len();
+    let unit = |i: usize, sign: i32| {
+        let mut a = vec![Rational::zero(); n];
+        a[i] = Rational::from_integer(sign.into());
+        a
+    };
+    let box_rows = |b: Vec<Option<(Rational, Rational)>>| {
+        b.into_iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.map(|s| (i, s)))
+            .flat_map(|(i, (lo, hi))| {
+                [
+                    LinearRow {
+                        a: unit(i, 1),
+                        b: hi,
+                    },
+                    LinearRow {
+                        a: unit(i, -1),
+                        b: -lo,
+                    },
+                ]
+            })
+            .collect::<Vec<_>>()
+    };
+    match &spec.sets[set].shape {
+        Shape::Halfspace { normal, bound } => {
+            let mut a = vec![Rational::zero(); n];
+            for (i, c) in normal {
+                a[*i] += c;
+            }
+            vec![LinearRow {
+                a,
+                b: bound.clone(),
+            }]
+        }
+        Shape::Octagon(rows) => rows
+            .iter()
+            .flat_map(|r| {
+                let mut a = vec![Rational::zero(); n];
+                for &(i, s) in &r.terms {
+                    a[i] += Rational::from_integer(s.into());
+                }
+                let below = a.iter().map(|c| -c).collect();
+                [
+                    LinearRow { a, b: r.hi.clone() },
+                    LinearRow {
+                        a: below,
+                        b: -r.lo.clone(),
+                    },
+                ]
+            })
+            .collect(),
+        Shape::Where { expr, .. } => {
+            let names: Vec<&str> = spec.states.iter().map(String::as_str).collect();
+            match crate::symbolic::poly::to_polynomial(expr, &names) {
+                Some(p) if p.keys().all(|e| e.iter().sum::<u32>() <= 1) => {
+                    // `Σ c_i x_i + c_0 <= 0`.
+                    let mut row = LinearRow {
+                        a: vec![Rational::zero(); n],
+                        b: Rational::zero(),
+                    };
+                    for (e, c) in &p {
+                        match e.iter().position(|&k| k == 1) {
+                            Some(i) => row.a[i] += c,
+                            None => row.b -= c,
+                        }
+                    }
+                    vec![row]
+                }
+                _ => box_rows(bounding_box(spec, set)),
+            }
+        }
+        Shape::Intersection(xs) => xs.iter().flat_map(|&i| linear_rows(spec, i)).collect(),
+        _ => box_rows(bounding_box(spec, set)),
+    }
+}
+
+/// `direct` (bounds found side by side) tightened by the rows that bound
+/// states jointly: where `direct` leaves a state unbounded, the exact
+/// projections of the polytope ([`polytope_bounds`]: a triangle of
+/// halfspaces, an octagon of diagonal rows); where it bounds every state
+/// (an octagon's box rows, a box cut by a halfspace), interval propagation
+/// of the rows over it ([`propagated`]), which costs little in many states
+/// (a simulated hull's octagon in 8 has 128 rows).
+fn jointly_bounded(
+    direct: Vec<Option<(Rational, Rational)>>,
+    rows: &[LinearRow],
+) -> Vec<Option<(Rational, Rational)>> {
+    let n = direct.len();
+    if let Some(bounded) = direct.iter().cloned().collect::<Option<Vec<_>>>() {
+        return propagated(rows, bounded).into_iter().map(Some).collect();
+    }
+    meet(direct, polytope_bounds(rows, n))
+}
+
+/// The bounds of both, state by state: the tighter side of each, or the
+/// one that bounds a state the other leaves open.
+fn meet(
+    a: Vec<Option<(Rational, Rational)>>,
+    b: Vec<Option<(Rational, Rational)>>,
+) -> Vec<Option<(Rational, Rational)>> {
+    a.into_iter()
+        .zip(b)
+        .map(|(x, y)| match (x, y) {
+            (Some((l1, h1)), Some((l2, h2))) => Some((l1.max(l2), h1.min(h2))),
+            (Some(v), None) | (None, Some(v)) => Some(v),
+            (None, None) => None,
+        })
+        .collect()
+}
+
+/// The box `bounds` tightened by the rows: each row `a · x <= b` bounds
+/// `a_k x_k` by `b` less the least of its other terms over the box, a few
+/// passes over the rows, exactly. Sound (every point of the box that meets
+/// the rows stays in it), not always tight.
+fn propagated(
+    rows: &[LinearRow],
+    mut bounds: Vec<(Rational, Rational)>,
+) -> Vec<(Rational, Rational)> {
+    let least = |c: &Rational, (lo, hi): &(Rational, Rational)| {
+        if c.is_negative() { c * hi } else { c * lo }
+    };
+    for _ in 0..4 {
+        let mut changed = false;
+        for r in rows {
+            let total: Rational = r.a.iter().zip(&bounds).map(|(c, b)| least(c, b)).sum();
+            // Bounds tightened by this row's earlier terms leave `total`
+            // lower than it is: still sound, a little loose.
+            for (c, bound) in r.a.iter().zip(bounds.iter_mut()) {
+                if c.is_zero() {
+                    continue;
+                }
+                // `c x_k <= b - (total - least term k)`.
+                let v = (&r.b - &total + least(c, bound)) / c;
+                let side = if c.is_positive() {
+                    &mut bound.1
+                } else {
+                    &mut bound.0
+                };
+                if (c.is_positive() && v < *side) || (c.is_negative() && v > *side) {
+                    *side = v;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    bounds
+}
+
+/// The most rows [`polytope_bounds`] lets an elimination step make: in
+/// many states with many sides Fourier-Motzkin grows without bound, and
+/// the states it gives up on keep the bounds found otherwise.
+const MAX_ELIMINATION_ROWS: usize = 256;
+
+/// The exact bounds of each state over the polytope `{a · x <= b}`, each
+/// by Fourier-Motzkin elimination of the other states (exact rationals: the
+/// projection of the polytope onto the state, so the bounds are tight).
+/// `None` for a state that the rows leave unbounded or whose elimination
+/// would pass [`MAX_ELIMINATION_ROWS`].
+fn polytope_bounds(rows: &[LinearRow], n: usize) -> Vec<Option<(Rational, Rational)>> {
+    (0..n).map(|k| project_onto(rows.to_vec(), k, n)).collect()
+}
+
+/// The interval `{x_k : a · x <= b for some x}` (see [`polytope_bounds`]).
+fn project_onto(mut rows: Vec<LinearRow>, k: usize, n: usize) -> Option<(Rational, Rational)> {
+    loop {
+        rows = reduced(rows);
+        // The next state to eliminate: the one whose elimination makes
+        // the fewest rows.
+        let next = (0..n)
+            .filter(|&j| j != k)
+            .filter_map(|j| {
+                let pos = rows.iter().filter(|r| r.a[j].is_positive()).count();
+                let neg = rows.iter().filter(|r| r.a[j].is_negative()).count();
+                (pos + neg > 0).then_some((pos * neg, j))
+            })
+            .min();
+        let Some((made, j)) = next else { break };
+        if rows.len() + made > MAX_ELIMINATION_ROWS {
+            return None;
+        }
+        let (with, mut rest): (Vec<_>, Vec<_>) = rows.into_iter().partition(|r| !r.a[j].is_zero());
+        let (pos, neg): (Vec<_>, Vec<_>) = with.into_iter().partition(|r| r.a[j].is_positive());
+        for p in &pos {
+            for q in &neg {
+                // `p / p_j - q / q_j`: x_j cancels, and both weights are
+                // positive.
+                let (wp, wq) = (p.a[j].recip(), -q.a[j].recip());
+                let a =
+                    p.a.iter()
+                        .zip(&q.a)
+                        .map(|(x, y)| x * &wp + y * &wq)
+                        .collect();
+                rest.push(LinearRow {
+                    a,
+                    b: &p.b * &wp + &q.b * &wq,
+                });
+            }
+        }
+        rows = rest;
+    }
+    let (mut lo, mut hi): (Option<Rational>, Option<Rational>) = (None, None);
+    for r in &rows {
+        let c = &r.a[k];
+        if c.is_zero() {
+            continue;
+        }
+        let v = &r.b / c;
+        if c.is_positive() {
+            hi = Some(hi.map_or(v.clone(), |h| h.min(v)));
+        } else {
+            lo = Some(lo.map_or(v.clone(), |l| l.max(v)));
+        }
+    }
+    Some((lo?, hi?))
+}
+
+/// `rows` with each scaled to its largest coefficient's magnitude 1, the
+/// trivial ones (`0 <= b`) dropped, and of rows with the same left side
+/// the tightest kept.
+fn reduced(rows: Vec<LinearRow>) -> Vec<LinearRow> {
+    let mut tightest: std::collections::BTreeMap<Vec<Rational>, Rational> = Default::default();
+    for r in rows {
+        let Some(scale) = r.a.iter().map(|c| c.abs()).max().filter(|m| !m.is_zero()) else {
+            continue;
+        };
+        let a: Vec<Rational> = r.a.iter().map(|c| c / &scale).collect();
+        let b = &r.b / &scale;
+        tightest
+            .entry(a)
+            .and_modify(|old| {
+                if b < *old {
+                    *old = b.clone();
+                }
+            })
+            .or_insert(b);
+    }
+    tightest
+        .into_iter()
+        .map(|(a, b)| LinearRow { a, b })
+        .collect()
+}
+
 /// The bounds that the single-variable halfspaces among `parts` (an
 /// intersection's) put on each variable bounded on both sides by them: a
 /// working region read from a certificate file is such an intersection,
@@ -614,7 +882,7 @@ mod tests {
     use crate::symbolic::rational::to_f64;
 
     #[test]
-    fn halfspace_rows_bound_the_variables_they_alone_constrain() {
+    fn halfspace_rows_bound_the_variables_they_constrain_alone_or_jointly() {
         let mut spec = crate::front::parse_spec(
             "system:\n  name: s\n  states: [x, y]\n  dynamics:\n    x: -x\n    y: -y\n",
             "s.yaml",
@@ -623,18 +891,106 @@ mod tests {
         let row = |spec: &mut Spec, normal: Vec<(usize, Rational)>, bound: Rational| {
             spec.add_set("row", Shape::Halfspace { normal, bound })
         };
-        // 2x <= 3, -x <= 1, x + y <= 5, -y <= 0 (y has no upper row), and a
-        // zero entry that must not count as a term.
-        let parts = vec![
-            row(&mut spec, vec![(0, q(2, 1)), (1, q(0, 1))], q(3, 1)),
-            row(&mut spec, vec![(0, q(-1, 1))], q(1, 1)),
-            row(&mut spec, vec![(0, q(1, 1)), (1, q(1, 1))], q(5, 1)),
-            row(&mut spec, vec![(1, q(-1, 1))], q(0, 1)),
-        ];
-        let set = spec.add_set("region", Shape::Intersection(parts));
+        // 2x <= 3, -x <= 1, x + y <= 5, -y <= 0 (y has no upper row of its
+        // own, but x + y <= 5 and x >= -1 bound it by 6), and a zero entry
+        // that must not count as a term.
+        let parts = |spec: &mut Spec, diagonal: Rational| {
+            vec![
+                row(spec, vec![(0, q(2, 1)), (1, q(0, 1))], q(3, 1)),
+                row(spec, vec![(0, q(-1, 1))], q(1, 1)),
+                row(spec, vec![(0, q(1, 1)), (1, diagonal)], q(5, 1)),
+                row(spec, vec![(1, q(-1, 1))], q(0, 1)),
+            ]
+        };
+        let rows = parts(&mut spec, q(1, 1));
+        let set = spec.add_set("region", Shape::Intersection(rows));
+        let b = bounding_box(&spec, set);
+        assert_eq!(b[0], Some((q(-1, 1), q(3, 2))));
+        assert_eq!(b[1], Some((q(0, 1), q(6, 1))));
+        // With x - y <= 5 instead, nothing bounds y above.
+        let rows = parts(&mut spec, q(-1, 1));
+        let set = spec.add_set("open", Shape::Intersection(rows));
         let b = bounding_box(&spec, set);
         assert_eq!(b[0], Some((q(-1, 1), q(3, 2))));
         assert_eq!(b[1], None);
+    }
+
+    /// A polytope's sides bound its states jointly: a triangle, an octagon
+    /// of diagonal rows only and a simplex in four states get their exact
+    /// projections, a ball cut by a linear inequality its box cut by it,
+    /// and an elimination past the row limit gives up on the state and
+    /// keeps the bounds found side by side.
+    #[test]
+    fn polytopes_are_bounded_by_their_exact_projections() {
+        let parse = |states: &str, sets: &str| {
+            crate::front::parse_spec(
+                &format!(
+                    "system:\n  name: s\n  states: [{states}]\n  dynamics: {{{}}}\nsets:\n{sets}",
+                    states
+                        .split(", ")
+                        .map(|x| format!("{x}: -{x}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+                "s.yaml",
+            )
+            .unwrap()
+        };
+        let some = |lo: Rational, hi: Rational| Some((lo, hi));
+        let named =
+            |spec: &Spec, name: &str| spec.sets.iter().position(|s| s.name == name).unwrap();
+        // x >= 1/2, y >= 0, x + y <= 1.
+        let spec = parse(
+            "x, y",
+            "  t: {intersection: [{halfspace: {normal: {x: -1}, bound: -0.5}}, {halfspace: {normal: {y: -1}, bound: 0}}, {where: \"x + y <= 1\"}]}\n",
+        );
+        assert_eq!(
+            bounding_box(&spec, named(&spec, "t")),
+            vec![some(q(1, 2), q(1, 1)), some(q(0, 1), q(1, 2))]
+        );
+        // |x + y| <= 1, |x - y| <= 2: x in [-3/2, 3/2], y in [-3/2, 3/2].
+        let spec = parse(
+            "x, y",
+            "  o: {octagon: {\"x + y\": [-1, 1], \"x - y\": [-2, 2]}}\n",
+        );
+        assert_eq!(
+            bounding_box(&spec, named(&spec, "o")),
+            vec![some(q(-3, 2), q(3, 2)), some(q(-3, 2), q(3, 2))]
+        );
+        // x_i >= 0, x1 + 2 x2 + 4 x3 + 8 x4 <= 8.
+        let spec = parse(
+            "x1, x2, x3, x4",
+            "  s: {intersection: [{box: {x1: [0, 100], x2: [0, 100], x3: [0, 100], x4: [0, 100]}}, {halfspace: {normal: {x1: 1, x2: 2, x3: 4, x4: 8}, bound: 8}}]}\n",
+        );
+        let b = bounding_box(&spec, named(&spec, "s"));
+        for (i, hi) in [8, 4, 2, 1].into_iter().enumerate() {
+            assert_eq!(b[i], some(q(0, 1), q(hi, 1)), "x{}", i + 1);
+        }
+        // The unit ball cut by x + y >= 3/2: its box's corner x, y >= 1/2.
+        let spec = parse(
+            "x, y",
+            "  c: {intersection: [{ball: {center: {x: 0, y: 0}, radius: 1}}, {where: \"x + y >= 1.5\"}]}\n",
+        );
+        assert_eq!(
+            bounding_box(&spec, named(&spec, "c")),
+            vec![some(q(1, 2), q(1, 1)), some(q(1, 2), q(1, 1))]
+        );
+        // Past the limit: a state that no elimination reaches keeps its box.
+        let n = 8;
+        let mut rows = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                if i != j {
+                    for s in [1, -1] {
+                        let mut a = vec![q(0, 1); n];
+                        a[i] = q(1, 1);
+                        a[j] = q(s, 1);
+                        rows.push(LinearRow { a, b: q(1, 1) });
+                    }
+                }
+            }
+        }
+        assert_eq!(project_onto(rows, 0, n), None);
     }
 
     /// A `where` set that is an ellipsoid is bounded by its exact extents,

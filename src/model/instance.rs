@@ -125,9 +125,10 @@ pub enum InstanceError {
         at: crate::ir::Span,
     },
     /// The initial set leaves a state unbounded (as far as its shape
-    /// says: a `where` or `halfspace` set bounds nothing by itself).
+    /// says: a `where` set that is not an ellipsoid bounds nothing, nor do
+    /// halfspaces that leave the polytope open).
     #[error(
-        "the initial set `{set}` (spec line {}, column {}) does not bound state `{state}`: simulation and the enclosure start from a box around X0, and a `where` or `halfspace` set has no bounds of its own; intersect it with a box that holds it, e.g. `intersection: [{{where: \"...\"}}, {{box: {{{state}: [lo, hi]}}}}]`",
+        "the initial set `{set}` (spec line {}, column {}) does not bound state `{state}`: simulation and the enclosure start from a box around X0, and its sides (halfspaces, linear or ellipsoid `where` sets, boxes) leave that state open; intersect it with a box that holds it, e.g. `intersection: [{{where: \"...\"}}, {{box: {{{state}: [lo, hi]}}}}]`",
         .at.line,
         .at.column
     )]
