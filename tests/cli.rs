@@ -391,3 +391,31 @@ fn an_initial_set_past_the_domain_is_a_located_warning() {
     assert_eq!(v["diagnostics"], serde_json::json!([]), "{text}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A closed-mode failure whose simulated starts lie past the domain (an
+/// X0 that reaches past it) says so, and does not call them trajectories
+/// that leave the domain "by t = 0": SIR epidemics, whose rest points
+/// (every state with no infected) leave no strictly entering boundary.
+#[test]
+fn a_start_past_the_domain_is_not_said_to_leave_it() {
+    let dir = common::temp_dir("closed-start-outside");
+    let spec = dir.join("sir.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: sir\n  states: [s, i, r]\n  dynamics:\n    s: -0.3*s*i\n    i: 0.3*s*i - 0.1*i\n    r: 0.1*i\n\
+         sets:\n  domain: {box: {s: [0, 1], i: [0, 1], r: [0, 1]}}\n\
+         \x20 init: {box: {s: [0.95, 1.01], i: [0.01, 0.05], r: [0, 0]}}\n\
+         \x20 bad: {box: {i: [0.4, 1]}}\n\
+         templates:\n  t: {degree: 2}\n\
+         problems:\n  p: {domain: domain, initial: init, unsafe: bad, template: t, mode: closed, horizon: 100}\n",
+    )
+    .unwrap();
+    let (code, text, _) = common::cli_text(&["synth", spec.to_str().unwrap(), "--timeout", "3s"]);
+    assert_eq!(code, Some(5), "{text}");
+    assert!(
+        text.contains("the initial set reaches past the domain (the simulated start (s = 1.0100"),
+        "{text}"
+    );
+    assert!(!text.contains("leave the domain"), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}

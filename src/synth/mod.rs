@@ -1272,15 +1272,30 @@ fn follow_past_domain(
             let leaves = Some(leaves);
             return (sim, Evidence { leaves, note: None });
         }
-        note = ahead.trajectories.iter().find_map(|t| {
-            let k = (0..t.len()).find(|&k| !in_box(t.state(k), &domain))?;
-            Some(format!(
-                "simulated trajectories from X0 leave the domain (the one from ({}) by t = {:.3}, simulated to t = {}): an invariant must hold them outside it too",
-                point_words(spec, t.state(0)),
-                t.times[k],
-                long.horizon
-            ))
-        });
+        // A start outside the domain (an X0, or a settling box at `T`,
+        // that reaches past it) has not left it: said apart.
+        let outside = |t: &crate::sim::integrate::Trajectory| {
+            (0..t.len()).find(|&k| !in_box(t.state(k), &domain))
+        };
+        note = ahead
+            .trajectories
+            .iter()
+            .find_map(|t| {
+                let k = outside(t).filter(|&k| k > 0)?;
+                Some(format!(
+                    "simulated trajectories from X0 leave the domain (the one from ({}) by t = {:.3}, simulated to t = {}): an invariant must hold them outside it too",
+                    point_words(spec, t.state(0)),
+                    t.times[k],
+                    long.horizon
+                ))
+            })
+            .or_else(|| {
+                let t = ahead.trajectories.iter().find(|t| outside(t) == Some(0))?;
+                Some(format!(
+                    "the initial set reaches past the domain (the simulated start ({}) lies outside it): an invariant must hold those states too",
+                    point_words(spec, t.state(0)),
+                ))
+            });
     }
     if sim.first_stopped(horizon).is_some()
         && let Ok(followed) = simulate::simulate_initial(field, spec, problem, initial, &wide)
