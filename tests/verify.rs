@@ -709,3 +709,91 @@ fn level_fit_repairs_a_level_that_misses_the_initial_set() {
     let r = verify::verify(&spec, p, &exact, &opts(SolverChoice::Auto));
     assert_eq!(r.verdict, Verdict::Valid, "{fitted:?}");
 }
+
+/// A held input left without a value is proved over its family range:
+/// the certificate `x^2 <= 0.36` of `x' = -x + u` holds for every `u` in
+/// [-0.5, 0.5] (on `x = ±0.6` the flow is `-0.72 ± 1.2 u`) and not for
+/// every `u` in [-0.7, 0.7]; simulation and synthesis, which take one
+/// value at a time, say how to give one and what proves the range.
+#[test]
+fn a_held_input_without_a_value_is_proved_over_its_family_range() {
+    let dir = common::temp_dir("held-range");
+    let spec = |range: f64| {
+        let path = dir.join(format!("held_{range}.yaml"));
+        std::fs::write(
+            &path,
+            format!(
+                "system:\n  name: held\n  states: [x]\n  inputs: [u]\n  dynamics:\n    x: -x + u\n\
+                 controllers:\n  hold: {{constant: [u]}}\n\
+                 sets:\n  domain: {{box: {{x: [-2, 2]}}}}\n  init: {{box: {{x: [-0.1, 0.1]}}}}\n  bad: {{box: {{x: [1, 2]}}}}\n\
+                 templates:\n  t: {{degree: 2}}\n\
+                 problems:\n  p:\n    domain: domain\n    initial: init\n    unsafe: bad\n    template: t\n    mode: closed\n    controller: hold\n    horizon: 5\n\
+                 \x20   family: {{inputs: {{u: [-{range}, {range}]}}}}\n\
+                 \x20   certificates: {{ring: \"x^2 - 0.36\"}}\n"
+            ),
+        )
+        .unwrap();
+        path.to_str().unwrap().to_owned()
+    };
+    let (narrow, wide) = (spec(0.5), spec(0.7));
+    let (code, v, err) = cli(&["verify", &narrow, "-c", "ring", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["verdict"], "valid", "{v}");
+    let (code, v, err) = cli(&["verify", &wide, "-c", "ring", "--json"]);
+    assert_eq!(code, Some(3), "{err}");
+    assert_eq!(v["verdict"], "invalid", "{v}");
+    let (code, _, err) = cli(&["synth", &narrow]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--input u=1"), "{err}");
+    assert!(
+        err.contains(
+            "`verify` and `compile` prove a certificate for every value in the family's range"
+        ),
+        "{err}"
+    );
+}
+
+/// Six states with `tanh`: the Lyapunov level set `Σ 3/2 x_i² + x_i v_i +
+/// v_i² = 1/100` of three damped oscillators is proved, its flow
+/// condition by the level-set bound (no branching over six dimensions);
+/// the level set at 100 (which meets the unsafe set, and which the flow
+/// leaves where `tanh` saturates) is not.
+#[test]
+fn a_lyapunov_level_set_in_six_states_is_proved_by_its_linearisation() {
+    let dir = common::temp_dir("level-set-6");
+    let spec = dir.join("oscillators.yaml");
+    let mut dynamics = String::new();
+    let mut lyapunov = Vec::new();
+    for i in 1..=3 {
+        dynamics.push_str(&format!("    x{i}: v{i}\n    v{i}: -x{i} - tanh(v{i})\n"));
+        lyapunov.push(format!("1.5*x{i}^2 + x{i}*v{i} + v{i}^2"));
+    }
+    let states = "x1, v1, x2, v2, x3, v3";
+    std::fs::write(
+        &spec,
+        format!(
+            "system:\n  name: osc\n  states: [{states}]\n  dynamics:\n{dynamics}\
+             sets:\n  domain: {{box: {{x1: [-9, 9], v1: [-9, 9], x2: [-9, 9], v2: [-9, 9], x3: [-9, 9], v3: [-9, 9]}}}}\n\
+             \x20 init: {{box: {{x1: [-0.01, 0.01], v1: [-0.01, 0.01], x2: [-0.01, 0.01], v2: [-0.01, 0.01], x3: [-0.01, 0.01], v3: [-0.01, 0.01]}}}}\n\
+             \x20 bad: {{box: {{x1: [0.9, 9]}}}}\n\
+             templates:\n  t: {{degree: 2}}\n\
+             problems:\n  p:\n    domain: domain\n    initial: init\n    unsafe: bad\n    template: t\n\
+             \x20   certificates: {{small: \"{0} - 0.01\", large: \"{0} - 100\"}}\n",
+            lyapunov.join(" + ")
+        ),
+    )
+    .unwrap();
+    let s = spec.to_str().unwrap();
+    let (code, v, err) = cli(&["verify", s, "-c", "small", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["verdict"], "valid", "{v}");
+    let flow = v["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "flow")
+        .unwrap();
+    assert_eq!(flow["solver"], "level-set", "{v}");
+    let (_, v, _) = cli(&["verify", s, "-c", "large", "--json"]);
+    assert_ne!(v["verdict"], "valid", "{v}");
+}

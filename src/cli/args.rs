@@ -315,9 +315,10 @@ pub struct VerifyArgs {
     pub mode: Option<ModeArg>,
     /// Prover.
     ///
-    /// `auto` (the interval prover first, then, for what it leaves of
-    /// polynomial conditions, a sum-of-squares identity checked exactly,
-    /// then Z3), `z3`, `interval`, `sos` (the exactly checked identity
+    /// `auto` (for an ellipsoidal certificate's flow condition, a bound
+    /// from its linearisation first; the interval prover, then, for what
+    /// it leaves of polynomial conditions, a sum-of-squares identity
+    /// checked exactly, then Z3), `z3`, `interval`, `sos` (the exactly checked identity
     /// only), or `relaxation` (Z3, with transcendental conditions through
     /// a sound polynomial relaxation).
     #[arg(long, value_enum, default_value_t = SolverArg::Auto)]

@@ -421,7 +421,7 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
 /// each of those states lies within `c_i ± sqrt(r² (A⁻¹)_ii)`, rounded
 /// outward to rationals (exact arithmetic throughout). `None` for the states
 /// `g` does not have, and for every state when `g` is of another form.
-fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Rational)>> {
+pub(crate) fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Rational)>> {
     let n = states.len();
     let names: Vec<&str> = states.iter().map(String::as_str).collect();
     let mut out = vec![None; n];

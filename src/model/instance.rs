@@ -148,7 +148,7 @@ pub enum InstanceError {
     },
     /// Held inputs left without values.
     #[error(
-        "problem `{problem}` holds input(s) {} without values: give them with --input (e.g. --input {}=1)",
+        "problem `{problem}` holds input(s) {} without values: give them with --input (e.g. --input {}=1); simulation and synthesis take one value at a time (`dataset` sweeps `family.inputs`), while `verify` and `compile` prove a certificate for every value in the family's range",
         .missing.join(", "),
         .missing[0]
     )]

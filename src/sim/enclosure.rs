@@ -72,7 +72,7 @@ use crate::exec::interval::Interval;
 use crate::exec::tape::Tape;
 use crate::model::lie_derivative;
 use crate::sim::region::WorkingRegion;
-use crate::symbolic::expr::{self as sx, Expr, Func};
+use crate::symbolic::expr::{self as sx, Expr};
 
 /// A closed-loop field compiled for enclosures.
 pub struct Flow {
@@ -356,18 +356,6 @@ fn column_box(g: &[f64], n: usize, picked: &[usize]) -> Vec<f64> {
         .collect()
 }
 
-fn smooth(field: &[Expr]) -> bool {
-    let mut ok = true;
-    for e in field {
-        e.walk(&mut |n| {
-            if let Expr::Call(Func::Abs | Func::Atan2, _) = n {
-                ok = false;
-            }
-        });
-    }
-    ok
-}
-
 /// Why no validated enclosure was computed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum EnclosureError {
@@ -421,7 +409,7 @@ impl Flow {
         }
         let vars: Vec<String> = states.iter().chain(inputs).cloned().collect();
         let tape = Tape::new(field, &vars)?;
-        let second = if smooth(field) {
+        let second = if sx::smooth(field) {
             let jac: Vec<Expr> = field
                 .iter()
                 .flat_map(|fi| states.iter().map(move |x| sx::expand(&sx::diff(fi, x))))

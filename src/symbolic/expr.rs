@@ -597,6 +597,21 @@ pub fn div(a: Expr, b: Expr) -> Expr {
     mul([a, pow(b, int(-1))])
 }
 
+/// Whether every function in `exprs` is continuously differentiable
+/// wherever it is defined (`abs` and `atan2` are not): where their
+/// derivatives ([`diff`]) bound Taylor remainders and mean values.
+pub fn smooth(exprs: &[Expr]) -> bool {
+    let mut ok = true;
+    for e in exprs {
+        e.walk(&mut |n| {
+            if let Expr::Call(Func::Abs | Func::Atan2, _) = n {
+                ok = false;
+            }
+        });
+    }
+    ok
+}
+
 /// Partial derivative of `e` with respect to the variable `x`.
 pub fn diff(e: &Expr, x: &str) -> Expr {
     if !e.depends_on(x) {

@@ -11,6 +11,7 @@
 //! Anything else, including timeouts, is `unknown`.
 
 pub mod certificate;
+mod level_set;
 pub mod prover;
 #[cfg(feature = "sos")]
 pub mod putinar;
@@ -477,6 +478,19 @@ fn decide_condition(
     let mut interval_detail = None;
     let mut sos_detail: Option<String> = None;
     let auto = options.solver == SolverChoice::Auto;
+    // An ellipsoidal certificate's flow condition, from its linearisation
+    // (milliseconds, whatever the dimension): where it does not apply or
+    // is too loose, the others try (and their reasons are the ones said).
+    if auto && c.kind == conditions::ConditionKind::Flow {
+        let inputs: Vec<Interval> = model
+            .symbolic_inputs
+            .iter()
+            .map(|s| prover::side(&s.range))
+            .collect();
+        if level_set::prove_flow(model, b, &inputs).is_ok() {
+            return done(Verdict::Valid, None, "level-set", None);
+        }
+    }
     if auto && polynomial {
         // A quarter of the limit, at most 2 s: past that the interval
         // prover rarely settles a polynomial condition the others cannot.

@@ -44,7 +44,6 @@ use crate::symbolic::poly::{
 };
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use num_bigint::BigInt;
-use num_integer::Integer;
 use num_traits::{One, Signed, Zero};
 use std::collections::{BTreeMap, HashMap};
 use std::time::Instant;
@@ -510,39 +509,7 @@ fn sdd_definite(q: &[Vec<Rational>], parts: &[(Rational, Rational)]) -> bool {
     })
 }
 
-/// Whether a symmetric rational matrix is positive definite: every leading
-/// principal minor positive (Sylvester's criterion), the minors computed
-/// exactly by Bareiss's fraction-free elimination on the matrix scaled to
-/// integers.
-fn positive_definite(q: &[Vec<Rational>]) -> bool {
-    let n = q.len();
-    let denominator = q
-        .iter()
-        .flatten()
-        .fold(BigInt::one(), |l, v| l.lcm(v.denom()));
-    let mut m: Vec<Vec<BigInt>> = q
-        .iter()
-        .map(|row| {
-            row.iter()
-                .map(|v| v.numer() * (&denominator / v.denom()))
-                .collect()
-        })
-        .collect();
-    let mut previous = BigInt::one();
-    for k in 0..n {
-        if !m[k][k].is_positive() {
-            return false;
-        }
-        for i in k + 1..n {
-            for j in k + 1..n {
-                let v = (&m[i][j] * &m[k][k] - &m[i][k] * &m[k][j]) / &previous;
-                m[i][j] = v;
-            }
-        }
-        previous = m[k][k].clone();
-    }
-    true
-}
+use super::level_set::positive_definite;
 
 #[cfg(test)]
 mod tests {
