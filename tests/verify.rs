@@ -753,6 +753,17 @@ fn a_held_input_without_a_value_is_proved_over_its_family_range() {
     );
 }
 
+/// The prover that decided the flow condition in `verify --json` output.
+fn flow_solver(v: &serde_json::Value) -> &str {
+    v["conditions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "flow")
+        .and_then(|c| c["solver"].as_str())
+        .unwrap()
+}
+
 /// Six states with `tanh`: the Lyapunov level set `Σ 3/2 x_i² + x_i v_i +
 /// v_i² = 1/100` of three damped oscillators is proved, its flow
 /// condition by the level-set bound (no branching over six dimensions);
@@ -787,13 +798,45 @@ fn a_lyapunov_level_set_in_six_states_is_proved_by_its_linearisation() {
     let (code, v, err) = cli(&["verify", s, "-c", "small", "--json"]);
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(v["verdict"], "valid", "{v}");
-    let flow = v["conditions"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|c| c["name"] == "flow")
-        .unwrap();
-    assert_eq!(flow["solver"], "level-set", "{v}");
+    assert_eq!(flow_solver(&v), "level-set", "{v}");
     let (_, v, _) = cli(&["verify", s, "-c", "large", "--json"]);
     assert_ne!(v["verdict"], "valid", "{v}");
+}
+
+/// A planar quadrotor-like loop with `sin` (4 states) settles near its
+/// rest point, where the Lyapunov level set of its linearisation is
+/// ill-conditioned (`P`'s eigenvalues 570 apart): the norm bounds do not
+/// prove its flow condition and the entry-by-entry bound does, so
+/// `synth --settle` is certified at its first candidate and `verify`
+/// re-proves the record.
+#[test]
+fn an_ill_conditioned_level_set_is_proved_entry_by_entry() {
+    let dir = common::temp_dir("level-set-quad");
+    let spec = dir.join("quad.yaml");
+    std::fs::write(
+        &spec,
+        "system:\n  name: quad\n  states: [px, vx, th, w]\n  parameters: {g: 9.81}\n  dynamics:\n\
+         \x20   px: vx\n    vx: -g*sin(th) - 0.5*vx\n    th: w\n    w: -4*th - 3*w + 0.3*px + 0.4*vx\n\
+         sets:\n  domain: {box: {px: [-3, 3], vx: [-3, 3], th: [-1, 1], w: [-3, 3]}}\n\
+         \x20 start: {box: {px: [0.4, 0.6], vx: [-0.05, 0.05], th: [-0.05, 0.05], w: [-0.05, 0.05]}}\n\
+         \x20 danger: {box: {px: [2, 3]}}\n\
+         templates:\n  quadratic: {degree: 2}\n\
+         problems:\n  reach: {domain: domain, initial: start, unsafe: danger, template: quadratic, horizon: 10}\n",
+    )
+    .unwrap();
+    let s = spec.to_str().unwrap();
+    let record = dir.join("settled.json");
+    let (code, v, err) = cli(&["synth", s, "--settle", "--timeout", "10s", "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["certified"], true, "{v}");
+    std::fs::write(&record, v.to_string()).unwrap();
+    let (code, v, err) = cli(&[
+        "verify",
+        s,
+        "--certificate-file",
+        record.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(flow_solver(&v), "level-set", "{v}");
 }

@@ -17,7 +17,9 @@
 //! * `2yᵀP f(c) <= 2 sqrt(yᵀPy) φ` with `φ² >= f(c)ᵀP f(c)`.
 //!
 //! On `{B = 0}`, where `yᵀPy = r²`, `∇B·f < 0` follows from `α r > 2 e
-//! sqrt(λ₊/λ₋) r + 2 φ`. The bound holds on the whole zero set, so on any
+//! sqrt(λ₊/λ₋) r + 2 φ`, or from either of two tighter forms: with `S -
+//! σI` positive definite, `(σ - 2eλ₊) r / λ₊ > 2φ`; entry by entry (see
+//! [`entrywise`]), which keeps the structure of `PE` that norms lose. The bound holds on the whole zero set, so on any
 //! part of it; its cost does not grow with the search box's dimension (a
 //! few exact `n × n` eliminations and one interval evaluation of the
 //! Jacobian), where branch and prune in 6 states with `tanh` does not
@@ -86,8 +88,23 @@ pub(crate) fn prove_flow(
         .iter()
         .map(|i| rational_from_f64(i.mid()).unwrap_or_else(Rational::zero))
         .collect();
-    let alpha =
-        decay(&quadratic, &a, n).ok_or("the linearised flow does not enter the level set")?;
+    let s = flow_matrix(&quadratic, &a, n);
+    let identity: Vec<Vec<Rational>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    if i == j {
+                        Rational::one()
+                    } else {
+                        Rational::zero()
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let not_entering = "the linearised flow does not enter the level set";
+    let alpha = proved_rate(&s, &quadratic, n).ok_or(not_entering)?;
+    let sigma = proved_rate(&s, &identity, n).ok_or(not_entering)?;
     let (low, high) = eigenvalue_bounds(&quadratic, n).ok_or("P's eigenvalues are not bounded")?;
     // Interval arithmetic from here: every quantity an outward enclosure.
     let magnitude = |i: Interval| Interval::point(i.lo.abs().max(i.hi.abs()));
@@ -110,8 +127,17 @@ pub(crate) fn prove_flow(
     let (spread, phi) = (norm(e2), norm(phi2));
     let r = Interval::from_rational(&e.r2).sqrt();
     let kappa = Interval::from_rational(&high) * Interval::from_rational(&low.recip());
+    // Two bounds, either enough: in P's norm throughout (`α r > 2 e
+    // sqrt(λ₊/λ₋) r + 2φ`), or with `yᵀSy >= σ|y|²` and `|Py| <= λ₊|y|`
+    // (`(σ - 2eλ₊) r / λ₊ > 2φ`: no `sqrt(λ₊/λ₋)`, better for an
+    // ill-conditioned P).
     let slack = Interval::from_rational(&alpha) * r - two * spread * kappa.sqrt() * r - two * phi;
-    if slack.lo > 0.0 {
+    let high_i = Interval::from_rational(&high);
+    let euclidean = (Interval::from_rational(&sigma) - two * spread * high_i)
+        * r
+        * Interval::from_rational(&high.recip())
+        - two * phi;
+    if slack.lo > 0.0 || euclidean.lo > 0.0 || entrywise(&s, &quadratic, &a, &j_box, r, phi) {
         Ok(())
     } else {
         Err(format!(
@@ -140,11 +166,87 @@ fn quadratic_part(p: &Polynomial, n: usize) -> Vec<Vec<Rational>> {
     q
 }
 
-/// A rate `α > 0` with `-(PA + AᵀP) - αP` positive definite (proved
-/// exactly), from the least generalized eigenvalue in doubles, shrunk
-/// until the exact check passes (twice at most).
-fn decay(p: &[Vec<Rational>], a: &[Rational], n: usize) -> Option<Rational> {
-    let s: Vec<Vec<Rational>> = (0..n)
+/// The third bound, entry by entry: `∇B·f = -yᵀM y + 2yᵀPf(c)` with `M =
+/// S - (PE + EᵀP)`, each entry of which lies in an interval (`E`'s
+/// entries in `J(box) - A`). Where the midpoint matrix `M_c` less the
+/// radius bound `ρ I` (`ρ` the largest row sum of the entries' radii, at
+/// least the spectral norm of any symmetric matrix within them) has `M_c
+/// - ρI - βP` positive definite (exactly), `yᵀMy >= β r²` on `{B = 0}`,
+/// and `β r > 2φ` proves the condition. It keeps the structure the norms
+/// lose: a Jacobian that varies in one column moves one column of `PE`.
+fn entrywise(
+    s: &[Vec<Rational>],
+    p: &[Vec<Rational>],
+    a: &[Rational],
+    j_box: &[Interval],
+    r: Interval,
+    phi: Interval,
+) -> bool {
+    let n = p.len();
+    let e: Vec<Interval> = j_box
+        .iter()
+        .zip(a)
+        .map(|(j, a)| *j - Interval::from_rational(a))
+        .collect();
+    let pe = |i: usize, j: usize| {
+        (0..n).fold(Interval::point(0.0), |acc, k| {
+            acc + Interval::from_rational(&p[i][k]) * e[k * n + j]
+        })
+    };
+    let mut centre = vec![vec![Rational::zero(); n]; n];
+    let mut radius = vec![vec![0.0f64; n]; n];
+    for i in 0..n {
+        for j in 0..n {
+            let m = Interval::from_rational(&s[i][j]) - (pe(i, j) + pe(j, i));
+            if !(m.lo.is_finite() && m.hi.is_finite()) {
+                return false;
+            }
+            let mid = m.mid();
+            let Some(c) = rational_from_f64(mid) else {
+                return false;
+            };
+            // The radius about the rational midpoint, rounded up.
+            let (below, above) = (
+                Interval::point(mid) - Interval::point(m.lo),
+                Interval::point(m.hi) - Interval::point(mid),
+            );
+            radius[i][j] = below.hi.max(above.hi);
+            centre[i][j] = c;
+        }
+    }
+    let rho = radius
+        .iter()
+        .map(|row| {
+            row.iter()
+                .fold(Interval::point(0.0), |acc, &v| acc + Interval::point(v))
+                .hi
+        })
+        .fold(0.0f64, f64::max);
+    let Some(rho) = rational_from_f64(rho) else {
+        return false;
+    };
+    let shifted: Vec<Vec<Rational>> = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    if i == j {
+                        &centre[i][j] - &rho
+                    } else {
+                        centre[i][j].clone()
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let Some(beta) = proved_rate(&shifted, p, n) else {
+        return false;
+    };
+    (Interval::from_rational(&beta) * r - Interval::point(2.0) * phi).lo > 0.0
+}
+
+/// `S = -(PA + AᵀP)`, exactly (`a` row-major).
+fn flow_matrix(p: &[Vec<Rational>], a: &[Rational], n: usize) -> Vec<Vec<Rational>> {
+    (0..n)
         .map(|i| {
             (0..n)
                 .map(|j| {
@@ -154,11 +256,17 @@ fn decay(p: &[Vec<Rational>], a: &[Rational], n: usize) -> Option<Rational> {
                 })
                 .collect()
         })
-        .collect();
+        .collect()
+}
+
+/// A rate `α > 0` with `S - αW` positive definite (proved exactly), for
+/// `W` positive definite: from the least generalized eigenvalue in
+/// doubles, shrunk until the exact check passes (twice at most).
+fn proved_rate(s: &[Vec<Rational>], w: &[Vec<Rational>], n: usize) -> Option<Rational> {
     let float = |m: &[Vec<Rational>]| DMatrix::from_fn(n, n, |i, j| to_f64(&m[i][j]));
-    let l = float(p).cholesky()?.l();
-    let l_inv = l.clone().try_inverse()?;
-    let reduced = &l_inv * float(&s) * l_inv.transpose();
+    let l = float(w).cholesky()?.l();
+    let l_inv = l.try_inverse()?;
+    let reduced = &l_inv * float(s) * l_inv.transpose();
     let least = reduced.symmetric_eigen().eigenvalues.min();
     if !(least.is_finite() && least > 0.0) {
         return None;
@@ -167,7 +275,7 @@ fn decay(p: &[Vec<Rational>], a: &[Rational], n: usize) -> Option<Rational> {
     for _ in 0..3 {
         let alpha = rational_from_f64(guess)?;
         let shifted: Vec<Vec<Rational>> = (0..n)
-            .map(|i| (0..n).map(|j| &s[i][j] - &alpha * &p[i][j]).collect())
+            .map(|i| (0..n).map(|j| &s[i][j] - &alpha * &w[i][j]).collect())
             .collect();
         if positive_definite(&shifted) {
             return Some(alpha);
