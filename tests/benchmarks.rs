@@ -306,9 +306,19 @@ fn closed_mode_says_when_no_bounded_invariant_can_hold() {
 /// hold it whole).
 #[test]
 fn closed_mode_failures_say_what_cycle_the_trajectories_come_back_to() {
-    for (spec, says) in [
-        ("spec/benchmarks/lotka_volterra.yaml", "a neutral cycle"),
-        ("spec/benchmarks/van_der_pol.yaml", "converge onto a cycle"),
+    // Lotka-Volterra's learner ends its search at about 85% of a 2 s
+    // limit in a debug build, so a loaded machine ran past it: 3 s.
+    for (spec, says, limit) in [
+        (
+            "spec/benchmarks/lotka_volterra.yaml",
+            "a neutral cycle",
+            "3s",
+        ),
+        (
+            "spec/benchmarks/van_der_pol.yaml",
+            "converge onto a cycle",
+            "2s",
+        ),
     ] {
         let (code, out, err) = common::cli_text(&[
             "synth",
@@ -316,7 +326,7 @@ fn closed_mode_failures_say_what_cycle_the_trajectories_come_back_to() {
             "--mode",
             "closed",
             "--timeout",
-            "2s",
+            limit,
             "--json",
         ]);
         let v: serde_json::Value =
