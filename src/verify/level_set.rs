@@ -3,7 +3,9 @@
 //!
 //! Take `B = (x - c)ᵀP(x - c) - r²` with `P` positive definite (a
 //! Lyapunov candidate's level set, say), a field `f` that is continuously
-//! differentiable on the ellipsoid's bounding box `K`, and `y = x - c`.
+//! differentiable on the ellipsoid's bounding box `K` (no `abs` or
+//! `atan2`, and every quotient, `sqrt` or `log` strictly inside its
+//! domain over `K`, in interval arithmetic), and `y = x - c`.
 //! Then `∇B·f = 2yᵀP f(x)`, and `f(x) = f(c) + M y` with `M = ∫₀¹ J(c + s y)
 //! ds`, whose entries lie in the interval Jacobian `J(K)` (the segment from
 //! `c` stays in the box). For any matrix `A` (the Jacobian at `c`, rounded)
@@ -47,7 +49,7 @@ pub(crate) fn prove_flow(
     inputs: &[Interval],
 ) -> Result<(), String> {
     let n = model.states.len();
-    if model.time.is_some() || !model.guards.is_empty() || !sx::smooth(&model.field) {
+    if model.time.is_some() || !sx::smooth(&model.field) {
         return Err("the field is not smooth everywhere".into());
     }
     let names: Vec<&str> = model.states.iter().map(String::as_str).collect();
@@ -73,6 +75,25 @@ pub(crate) fn prove_flow(
     let bounds = crate::model::formula::ellipsoid_bounds(b, &model.states);
     let mut over_box: Vec<Interval> = bounds.iter().map(crate::verify::prover::side).collect();
     over_box.extend_from_slice(inputs);
+    // A partial operation (a quotient, `sqrt`, `log`) must be strictly
+    // inside its domain over the whole box: the field is then
+    // continuously differentiable there.
+    if !model.guards.is_empty() {
+        let exprs: Vec<Expr> = model.guards.iter().map(|g| g.expr.clone()).collect();
+        let tape = Tape::new(&exprs, &vars).map_err(|e| e.to_string())?;
+        let mut values = Vec::new();
+        tape.eval(&over_box, &mut scratch, &mut values);
+        let clear = model.guards.iter().zip(&values).all(|(g, v)| match g.rel {
+            crate::ir::GuardRel::NonZero => v.lo > 0.0 || v.hi < 0.0,
+            crate::ir::GuardRel::Positive | crate::ir::GuardRel::NonNegative => v.lo > 0.0,
+        });
+        if !clear {
+            return Err(
+                "a partial operation may be undefined or not smooth over the ellipsoid's box"
+                    .into(),
+            );
+        }
+    }
     let mut at_centre: Vec<Interval> = e.centre.iter().map(Interval::from_rational).collect();
     at_centre.extend_from_slice(inputs);
     let (mut j_box, mut j_centre, mut f_centre) = (Vec::new(), Vec::new(), Vec::new());
@@ -436,6 +457,16 @@ mod tests {
         // Not smooth, not an ellipsoid: not for this prover.
         let (kinked, _) = model("x, y", "    x: y\n    y: -x - abs(y)\n", false);
         assert!(prove_flow(&kinked, &b(&kinked, q(0, 1), q(1, 100)), &[]).is_err());
+        // A quotient whose denominator stays away from 0 over the box is
+        // smooth there; one that vanishes inside it is refused.
+        let (quotient, _) = model("x, y", "    x: y\n    y: (-x - y)/(1 + x^2)\n", false);
+        assert!(sampled_max(|x, y| (y, (-x - y) / (1.0 + x * x)), 0.0, 0.01) < 0.0);
+        assert_eq!(
+            prove_flow(&quotient, &b(&quotient, q(0, 1), q(1, 100)), &[]),
+            Ok(())
+        );
+        let (pole, _) = model("x, y", "    x: y\n    y: (-x - y)/(x + 0.01)\n", false);
+        assert!(prove_flow(&pole, &b(&pole, q(0, 1), q(1, 100)), &[]).is_err());
         let saddle = damped.barrier(&[q(-1, 1), q(0, 1), q(0, 1), q(1, 1), q(0, 1), q(-1, 1)]);
         assert!(prove_flow(&damped, &saddle, &[]).is_err());
     }
