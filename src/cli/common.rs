@@ -70,8 +70,7 @@ pub fn rendered_warnings(
         String::new()
     } else {
         format!(
-            "{}
-",
+            "{}\n",
             reachbc::front::render_diagnostics(&warnings, source).trim_end()
         )
     };

@@ -374,7 +374,7 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
         Shape::Octagon(rows) if rows.iter().any(|r| r.terms.len() > 1) => {
             // Diagonal rows bound a state too (`x + y` and `x - y` alone
             // bound both).
-            jointly_bounded(bounding_box_of_rows(rows, n), &linear_rows(spec, set))
+            jointly_bounded(bounding_box_of_rows(rows, n), &implied_rows(spec, set))
         }
         Shape::Octagon(rows) => bounding_box_of_rows(rows, n),
         Shape::Intersection(xs) => {
@@ -383,7 +383,7 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
                 .map(|&i| bounding_box(spec, i))
                 .fold(vec![None; n], meet);
             let out = meet(out, halfspace_bounds(spec, xs));
-            let rows = linear_rows(spec, set);
+            let rows = implied_rows(spec, set);
             if rows
                 .iter()
                 .any(|r| r.a.iter().filter(|c| !c.is_zero()).count() > 1)
@@ -421,24 +421,13 @@ pub fn bounding_box(spec: &Spec, set: usize) -> Vec<Option<(Rational, Rational)>
 /// each of those states lies within `c_i ± sqrt(r² (A⁻¹)_ii)`, rounded
 /// outward to rationals (exact arithmetic throughout). `None` for the states
 /// `g` does not have, and for every state when `g` is of another form.
-pub(crate) fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Rational)>> {
+fn ellipsoid_bounds(g: &Expr, states: &[String]) -> Vec<Option<(Rational, Rational)>> {
     let n = states.len();
     let names: Vec<&str> = states.iter().map(String::as_str).collect();
-    let mut out = vec![None; n];
-    let Some(e) = crate::symbolic::poly::to_polynomial(g, &names).and_then(|p| ellipsoid(&p, n))
-    else {
-        return out;
-    };
-    for (k, &i) in e.used.iter().enumerate() {
-        // An empty set (`r² < 0`) is bounded by the point `c`.
-        let reach = if e.r2.is_negative() {
-            Rational::zero()
-        } else {
-            sqrt_upper(&(&e.r2 * &e.inverse_diagonal[k]))
-        };
-        out[i] = Some((&e.centre[k] - &reach, &e.centre[k] + &reach));
+    match crate::symbolic::poly::to_polynomial(g, &names).and_then(|p| ellipsoid(&p, n)) {
+        Some(e) => e.bounds(n),
+        None => vec![None; n],
     }
-    out
 }
 
 /// `{p <= 0}` for a quadratic `p = xᵀ A x + bᵀ x + c` over `n` variables
@@ -453,6 +442,26 @@ pub(crate) struct Ellipsoid {
     pub r2: Rational,
     /// `(A⁻¹)_ii`, over `used`.
     pub inverse_diagonal: Vec<Rational>,
+    /// `A`, over `used`.
+    pub quadratic: Vec<Vec<Rational>>,
+}
+
+impl Ellipsoid {
+    /// Its bounding box over `n` states: `c_i ± sqrt(r² (A⁻¹)_ii)` rounded
+    /// outward to rationals for the states it has, `None` for the others
+    /// (an empty set, `r² < 0`, is bounded by the point `c`).
+    pub fn bounds(&self, n: usize) -> Vec<Option<(Rational, Rational)>> {
+        let mut out = vec![None; n];
+        for (k, &i) in self.used.iter().enumerate() {
+            let reach = if self.r2.is_negative() {
+                Rational::zero()
+            } else {
+                sqrt_upper(&(&self.r2 * &self.inverse_diagonal[k]))
+            };
+            out[i] = Some((&self.centre[k] - &reach, &self.centre[k] + &reach));
+        }
+        out
+    }
 }
 
 /// The [`Ellipsoid`] of `p` (exponent vectors of length `n`), or `None`
@@ -491,7 +500,7 @@ pub(crate) fn ellipsoid(p: &crate::symbolic::poly::Polynomial, n: usize) -> Opti
         .collect();
     let b: Vec<Rational> = used.iter().map(|&i| coefficient(unit(i, None))).collect();
     let c = coefficient(vec![0u32; n]);
-    let inverse = positive_definite_inverse(a)?;
+    let inverse = positive_definite_inverse(a.clone())?;
     // The centre `-A⁻¹ b / 2` and `r² = bᵀ A⁻¹ b / 4 - c`.
     let centre: Vec<Rational> = (0..m)
         .map(|i| -(0..m).map(|j| &inverse[i][j] * &b[j]).sum::<Rational>() * &half)
@@ -512,6 +521,7 @@ pub(crate) fn ellipsoid(p: &crate::symbolic::poly::Polynomial, n: usize) -> Opti
         centre,
         r2,
         inverse_diagonal,
+        quadratic: a,
     })
 }
 
@@ -596,8 +606,9 @@ struct LinearRow {
 /// an octagon's or a linear `where` set's (its closure), an
 /// intersection's parts' together, and for any other part (a ball, a
 /// union) the sides of its bounding box. Every point of the set satisfies
-/// them all.
-fn linear_rows(spec: &Spec, set: usize) -> Vec<LinearRow> {
+/// them all; they describe a superset (`verify`'s `linear_rows` gives a
+/// set's rows only where they describe it exactly).
+fn implied_rows(spec: &Spec, set: usize) -> Vec<LinearRow> {
     let n = spec.states.len();
     let unit = |i: usize, sign: i32| {
         let mut a = vec![Rational::zero(); n];
@@ -670,7 +681,7 @@ fn linear_rows(spec: &Spec, set: usize) -> Vec<LinearRow> {
                 _ => box_rows(bounding_box(spec, set)),
             }
         }
-        Shape::Intersection(xs) => xs.iter().flat_map(|&i| linear_rows(spec, i)).collect(),
+        Shape::Intersection(xs) => xs.iter().flat_map(|&i| implied_rows(spec, i)).collect(),
         _ => box_rows(bounding_box(spec, set)),
     }
 }

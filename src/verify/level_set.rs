@@ -21,8 +21,9 @@
 //! On `{B = 0}`, where `yᵀPy = r²`, `∇B·f < 0` follows from `α r > 2 e
 //! sqrt(λ₊/λ₋) r + 2 φ`, or from either of two tighter forms: with `S -
 //! σI` positive definite, `(σ - 2eλ₊) r / λ₊ > 2φ`; entry by entry (see
-//! [`entrywise`]), which keeps the structure of `PE` that norms lose. The bound holds on the whole zero set, so on any
-//! part of it; its cost does not grow with the search box's dimension (a
+//! [`entrywise`]), which keeps the structure of `PE` that norms lose. The
+//! bound holds on the whole zero set, so on any part of it; its cost does
+//! not grow with the search box's dimension (a
 //! few exact `n × n` eliminations and one interval evaluation of the
 //! Jacobian), where branch and prune in 6 states with `tanh` does not
 //! finish. It proves level sets small enough that the Jacobian varies
@@ -32,7 +33,6 @@ use crate::exec::interval::Interval;
 use crate::exec::tape::Tape;
 use crate::model::BarrierModel;
 use crate::symbolic::expr::{self as sx, Expr};
-use crate::symbolic::poly::Polynomial;
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
 use nalgebra::DMatrix;
 use num_bigint::BigInt;
@@ -61,7 +61,8 @@ pub(crate) fn prove_flow(
     if !e.r2.is_positive() {
         return Err("B's zero set is empty or a point".into());
     }
-    let quadratic = quadratic_part(&p, n);
+    // `P`, in state order (the ellipsoid has every state).
+    let quadratic = &e.quadratic;
     let vars = super::variables(model);
     let mut scratch = Vec::new();
     // The Jacobian over the ellipsoid's box, and at its centre.
@@ -72,8 +73,11 @@ pub(crate) fn prove_flow(
         .collect();
     let jacobian = Tape::new(&jacobian, &vars).map_err(|e| e.to_string())?;
     let field = Tape::new(&model.field, &vars).map_err(|e| e.to_string())?;
-    let bounds = crate::model::formula::ellipsoid_bounds(b, &model.states);
-    let mut over_box: Vec<Interval> = bounds.iter().map(crate::verify::prover::side).collect();
+    let mut over_box: Vec<Interval> = e
+        .bounds(n)
+        .iter()
+        .map(crate::verify::prover::side)
+        .collect();
     over_box.extend_from_slice(inputs);
     // A partial operation (a quotient, `sqrt`, `log`) must be strictly
     // inside its domain over the whole box: the field is then
@@ -109,7 +113,7 @@ pub(crate) fn prove_flow(
         .iter()
         .map(|i| rational_from_f64(i.mid()).unwrap_or_else(Rational::zero))
         .collect();
-    let s = flow_matrix(&quadratic, &a, n);
+    let s = flow_matrix(quadratic, &a, n);
     let identity: Vec<Vec<Rational>> = (0..n)
         .map(|i| {
             (0..n)
@@ -124,9 +128,9 @@ pub(crate) fn prove_flow(
         })
         .collect();
     let not_entering = "the linearised flow does not enter the level set";
-    let alpha = proved_rate(&s, &quadratic, n).ok_or(not_entering)?;
+    let alpha = proved_rate(&s, quadratic, n).ok_or(not_entering)?;
     let sigma = proved_rate(&s, &identity, n).ok_or(not_entering)?;
-    let (low, high) = eigenvalue_bounds(&quadratic, n).ok_or("P's eigenvalues are not bounded")?;
+    let (low, high) = eigenvalue_bounds(quadratic, n).ok_or("P's eigenvalues are not bounded")?;
     // Interval arithmetic from here: every quantity an outward enclosure.
     let magnitude = |i: Interval| Interval::point(i.lo.abs().max(i.hi.abs()));
     let e2 = j_box
@@ -158,7 +162,7 @@ pub(crate) fn prove_flow(
         * r
         * Interval::from_rational(&high.recip())
         - two * phi;
-    if slack.lo > 0.0 || euclidean.lo > 0.0 || entrywise(&s, &quadratic, &a, &j_box, r, phi) {
+    if slack.lo > 0.0 || euclidean.lo > 0.0 || entrywise(&s, quadratic, &a, &j_box, r, phi) {
         Ok(())
     } else {
         Err(format!(
@@ -167,24 +171,6 @@ pub(crate) fn prove_flow(
             (two * spread * kappa.sqrt() * r + two * phi).hi
         ))
     }
-}
-
-/// The symmetric matrix `P` of `p`'s quadratic terms (`p = xᵀPx + ...`).
-fn quadratic_part(p: &Polynomial, n: usize) -> Vec<Vec<Rational>> {
-    let mut q = vec![vec![Rational::zero(); n]; n];
-    let half = Rational::new(BigInt::one(), BigInt::from(2));
-    for (exps, c) in p {
-        let vars: Vec<usize> = (0..n).filter(|&i| exps[i] > 0).collect();
-        match vars[..] {
-            [i] if exps[i] == 2 => q[i][i] = c.clone(),
-            [i, j] => {
-                q[i][j] = c * &half;
-                q[j][i] = c * &half;
-            }
-            _ => {}
-        }
-    }
-    q
 }
 
 /// The third bound, entry by entry: `∇B·f = -yᵀM y + 2yᵀPf(c)` with `M =
