@@ -889,3 +889,38 @@ fn a_neutral_cycle_gets_the_horizon_and_says_why_not_all_time() {
     let notes = g["notes"].to_string();
     assert!(notes.contains("do not converge onto a cycle"), "{g}");
 }
+
+/// A held input known only by range, settled: the settling enclosure
+/// carries the input as a state of rate 0, so the box at `t = 10` stays
+/// near the rest points `θ = asin(τ)` (with the torque as an interval at
+/// each step it spread to `θ in [-1.27, 1.19]`), and the Lyapunov
+/// candidate's level set holds every scenario's rest point well inside.
+/// The certificate is proved for every torque in the range, the
+/// guarantee says so, and `verify` reproduces the enclosure.
+#[test]
+fn a_settled_certificate_holds_for_every_value_of_a_ranged_input() {
+    let dir = common::temp_dir("guarantee-settle-range");
+    let spec = "tests/specs/pendulum_torque_range.yaml";
+    let (code, record, err) = common::cli(&["synth", spec, "--settle", "--json"]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    assert_eq!(record["guarantee"]["proof"], "enclosure, then invariant");
+    let statement = record["guarantee"]["statement"].as_str().unwrap();
+    assert!(
+        statement.ends_with("for every constant value of the held input tau in [-1/5, 1/5]"),
+        "{statement}"
+    );
+    let th = &record["initial"]["th"];
+    let (lo, hi) = (th[0].as_f64().unwrap(), th[1].as_f64().unwrap());
+    assert!(lo < -0.2 && hi > 0.2 && lo > -0.5 && hi < 0.5, "{record}");
+    let file = dir.join("settled.json");
+    std::fs::write(&file, record.to_string()).unwrap();
+    let (code, v, err) = common::cli(&[
+        "verify",
+        spec,
+        "--certificate-file",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
+}

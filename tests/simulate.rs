@@ -223,7 +223,14 @@ fn cli_simulates_every_bundled_problem_and_plots() {
 #[test]
 fn cli_simulate_rejects_bad_arguments_with_exit_code_2() {
     for args in [
-        vec!["simulate", "spec/car.yaml", "--problem", "sweep"],
+        vec![
+            "simulate",
+            "spec/car.yaml",
+            "--problem",
+            "sweep",
+            "--input",
+            "v=2:1",
+        ],
         vec![
             "simulate",
             "spec/car.yaml",
@@ -362,4 +369,56 @@ fn a_system_with_one_state_is_plotted_against_time() {
     ]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("plotted against time"), "{err}");
+}
+
+/// Held inputs known only by range are simulated at the ranges' centre
+/// and every corner (without repeats; past four inputs, each range's ends
+/// one at a time), each scenario from the box's vertices.
+#[test]
+fn held_inputs_known_by_range_are_simulated_at_their_centre_and_corners() {
+    assert_eq!(simulate::input_scenarios(&[]), vec![Vec::<f64>::new()]);
+    assert_eq!(
+        simulate::input_scenarios(&[(0.0, 1.0)]),
+        vec![vec![0.5], vec![0.0], vec![1.0]]
+    );
+    // A point range adds no corners of its own.
+    assert_eq!(
+        simulate::input_scenarios(&[(0.0, 1.0), (2.0, 2.0)]),
+        vec![vec![0.5, 2.0], vec![0.0, 2.0], vec![1.0, 2.0]]
+    );
+    assert_eq!(simulate::input_scenarios(&[(-1.0, 1.0); 4]).len(), 17);
+    let five = simulate::input_scenarios(&[(-1.0, 1.0); 5]);
+    assert_eq!(five.len(), 11);
+    assert!(
+        five[1..]
+            .iter()
+            .all(|p| p.iter().filter(|v| **v != 0.0).count() == 1)
+    );
+    let args = |input: &str| {
+        let (code, v, err) = cli(&[
+            "simulate",
+            "spec/car.yaml",
+            "-p",
+            "plan_step",
+            "--input",
+            input,
+            "--json",
+        ]);
+        assert_eq!(code, Some(0), "{err}");
+        v
+    };
+    let (one, ranged) = (args("v=1,omega=0"), args("v=1:3,omega=0"));
+    assert_eq!(one["input_scenarios"], 1, "{one}");
+    assert_eq!(ranged["input_scenarios"], 3, "{ranged}");
+    assert_eq!(
+        ranged["inputs"]["v"],
+        serde_json::json!([1.0, 3.0]),
+        "{ranged}"
+    );
+    // Each scenario from the box's 8 vertices, the samples shared out.
+    let n = ranged["trajectories"].as_u64().unwrap();
+    assert!(
+        n >= 24 && n > one["trajectories"].as_u64().unwrap(),
+        "{ranged}"
+    );
 }

@@ -713,8 +713,8 @@ fn level_fit_repairs_a_level_that_misses_the_initial_set() {
 /// A held input left without a value is proved over its family range:
 /// the certificate `x^2 <= 0.36` of `x' = -x + u` holds for every `u` in
 /// [-0.5, 0.5] (on `x = ±0.6` the flow is `-0.72 ± 1.2 u`) and not for
-/// every `u` in [-0.7, 0.7]; simulation and synthesis, which take one
-/// value at a time, say how to give one and what proves the range.
+/// every `u` in [-0.7, 0.7]; synthesis proves its own certificate over
+/// the range, and says so; without a range it says how to give one.
 #[test]
 fn a_held_input_without_a_value_is_proved_over_its_family_range() {
     let dir = common::temp_dir("held-range");
@@ -742,15 +742,104 @@ fn a_held_input_without_a_value_is_proved_over_its_family_range() {
     let (code, v, err) = cli(&["verify", &wide, "-c", "ring", "--json"]);
     assert_eq!(code, Some(3), "{err}");
     assert_eq!(v["verdict"], "invalid", "{v}");
-    let (code, _, err) = cli(&["synth", &narrow]);
+    let (code, v, err) = cli(&["synth", &wide, "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(
+        v["input_ranges"]["u"],
+        serde_json::json!(["-7/10", "7/10"]),
+        "{v}"
+    );
+    let statement = v["guarantee"]["statement"].as_str().unwrap();
+    assert!(
+        statement.ends_with("for every constant value of the held input u in [-7/10, 7/10]"),
+        "{statement}"
+    );
+    // Without a range (the family gone) synthesis has no values to take.
+    let source = std::fs::read_to_string(&narrow).unwrap();
+    let bare = dir.join("bare.yaml");
+    std::fs::write(
+        &bare,
+        source.replace("    family: {inputs: {u: [-0.5, 0.5]}}\n", ""),
+    )
+    .unwrap();
+    let (code, _, err) = cli(&["synth", bare.to_str().unwrap()]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--input u=1"), "{err}");
-    assert!(
-        err.contains(
-            "`verify` and `compile` prove a certificate for every value in the family's range"
-        ),
-        "{err}"
+    assert!(err.contains("--input u=-1:1"), "{err}");
+}
+
+/// A held input known only by range (`inputs: {u: [lo, hi]}`, or
+/// `--input u=lo:hi`) is certified for every constant value in it. The
+/// damped oscillator `x' = y, y' = -x - y + u` has its rest point at
+/// `(u, 0)`: the LP learner in closed mode needs flow rows at the range's
+/// corners (with rows at its centre alone it finds no certificate in 98
+/// iterations). The record keeps the range, `verify` re-proves it, and
+/// the same certificate is refuted over a range reaching `u = 2`, where
+/// the rest point lies outside `{B <= 0}`.
+#[test]
+fn a_held_input_known_by_range_is_certified_for_every_value_in_it() {
+    let dir = common::temp_dir("held-known-by-range");
+    let spec = |name: &str, range: &str| {
+        let path = dir.join(format!("{name}.yaml"));
+        std::fs::write(
+            &path,
+            format!(
+                "system:\n  name: held\n  states: [x, y]\n  inputs: [u]\n  dynamics:\n    x: y\n    y: -x - y + u\n\
+                 controllers:\n  hold: {{constant: [u]}}\n\
+                 sets:\n  domain: {{box: {{x: [-3, 3], y: [-3, 3]}}}}\n  start: {{box: {{x: [-0.1, 0.1], y: [-0.1, 0.1]}}}}\n\
+                 \x20 danger: {{halfspace: {{normal: {{x: -1}}, bound: -1.2}}}}\n\
+                 templates:\n  t: {{degree: 2}}\n\
+                 problems:\n  p:\n    domain: domain\n    initial: start\n    unsafe: danger\n    template: t\n    controller: hold\n    horizon: 10\n{range}"
+            ),
+        )
+        .unwrap();
+        path.to_str().unwrap().to_owned()
+    };
+    let ranged = spec("ranged", "    inputs: {u: [0, 0.8]}\n");
+    let open = spec("open", "");
+    let wider = spec("wider", "    inputs: {u: [0, 2]}\n");
+    let synth = ["synth", "--mode", "closed", "--learner", "lp", "--json"];
+    let (code, v, err) = cli(&[&synth[..], &[&ranged]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert_eq!(
+        v["input_ranges"]["u"],
+        serde_json::json!([0.0, "4/5"]),
+        "{v}"
     );
+    // The same instance from the command line.
+    let (code, w, err) = cli(&[&synth[..], &[&open, "--input", "u=0:0.8"]].concat());
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(w["certificate"], v["certificate"], "{w}");
+    let record = dir.join("record.json");
+    std::fs::write(&record, v.to_string()).unwrap();
+    let record = record.to_str().unwrap();
+    let (code, r, err) = cli(&["verify", &open, "--certificate-file", record, "--json"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(r["verdict"], "valid", "{r}");
+    // Over a wider range (the record's own range dropped), refuted.
+    let mut narrowed = v.clone();
+    narrowed.as_object_mut().unwrap().remove("input_ranges");
+    let stripped = dir.join("stripped.json");
+    std::fs::write(&stripped, narrowed.to_string()).unwrap();
+    let (code, r, err) = cli(&[
+        "verify",
+        &wider,
+        "--certificate-file",
+        stripped.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(3), "{err}");
+    assert_eq!(r["verdict"], "invalid", "{r}");
+    // An empty range is a located error.
+    let empty = spec("empty", "    inputs: {u: [0.8, 0]}\n");
+    let (code, err) = {
+        let (c, _, e) = common::cli_text(&["check", &empty]);
+        (c, e)
+    };
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("empty interval in the range of `u`"), "{err}");
+    assert!(err.contains(":24:"), "{err}");
 }
 
 /// The prover that decided the flow condition in `verify --json` output.

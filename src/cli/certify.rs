@@ -2,7 +2,7 @@
 //! (predict, verify, repair).
 
 use super::args::{CertifyArgs, RegionArg};
-use super::common::{instance, load, pick_problem};
+use super::common::{initial_override, input_values, load, pick_problem};
 use super::synth::{NOT_CERTIFIED, plot_certificate};
 use super::{CliError, Outcome};
 use reachbc::learn::metann;
@@ -14,7 +14,8 @@ pub fn run(a: &CertifyArgs) -> Result<Outcome, CliError> {
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let net = metann::MetaNet::load(&a.model, &spec, problem).map_err(CliError::from)?;
-    let (initial, inputs) = instance(&spec, problem, &a.instance)?;
+    let initial = initial_override(&spec, problem, a.instance.initial.as_deref())?;
+    let inputs = input_values(&spec, problem, a.instance.input.as_deref())?;
     let (ispec, iproblem) = Instance::of(&spec, problem)
         .with_initial(&initial)
         .with_inputs(&inputs)

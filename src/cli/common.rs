@@ -4,7 +4,7 @@
 use super::CliError;
 use super::args::InstanceArgs;
 use reachbc::ir::{Problem, Spec};
-use reachbc::model::instance::{self, ExactBox};
+use reachbc::model::instance::{self, ExactBox, HeldInputs};
 use reachbc::symbolic::rational::Rational;
 use reachbc::verify::certificate;
 use std::path::Path;
@@ -127,15 +127,16 @@ fn exact_number(text: &str, what: &str) -> Result<Rational, CliError> {
 }
 
 /// The instance the command line names: the problem's initial box with
-/// `--initial` applied, and `--input` values for every open held input.
+/// `--initial` applied, and `--input` values or ranges for the open held
+/// inputs.
 pub fn instance(
     spec: &Spec,
     problem: &Problem,
     args: &InstanceArgs,
-) -> Result<(ExactBox, Vec<(String, Rational)>), CliError> {
+) -> Result<(ExactBox, HeldInputs), CliError> {
     Ok((
         initial_override(spec, problem, args.initial.as_deref())?,
-        input_values(spec, problem, args.input.as_deref())?,
+        held_inputs(spec, problem, args.input.as_deref())?,
     ))
 }
 
@@ -164,20 +165,55 @@ pub fn initial_override(
     instance::initial_with(spec, problem, &overrides).map_err(CliError::from)
 }
 
-/// Exact values for held inputs left open by the problem (`--input`).
+/// Exact values, or ranges (`lo:hi`), for held inputs left open by the
+/// problem (`--input`); every open input needs one unless the problem
+/// gives it a range.
+pub fn held_inputs(
+    spec: &Spec,
+    problem: &Problem,
+    text: Option<&str>,
+) -> Result<HeldInputs, CliError> {
+    let open = instance::open_inputs(spec, problem);
+    let mut given = HeldInputs::default();
+    if let Some(text) = text {
+        for (i, v) in assignments(text, &open, "--input")? {
+            let name = open[i].clone();
+            match v.split_once(':') {
+                Some((lo, hi)) => {
+                    let (lo, hi) = (exact_number(lo, "--input")?, exact_number(hi, "--input")?);
+                    if lo > hi {
+                        return Err(CliError::Input(format!(
+                            "--input: empty range for `{name}` ({lo} > {hi})"
+                        )));
+                    }
+                    given.ranges.push((name, lo, hi));
+                }
+                None => given.values.push((name, exact_number(&v, "--input")?)),
+            }
+        }
+    }
+    instance::require_inputs(spec, problem, given).map_err(CliError::from)
+}
+
+/// Exact values for every held input left open by the problem
+/// (`--input`), for a command that runs one instance of its family (a
+/// MetaNN prediction): a range does not do.
 pub fn input_values(
     spec: &Spec,
     problem: &Problem,
     text: Option<&str>,
 ) -> Result<Vec<(String, Rational)>, CliError> {
     let open = instance::open_inputs(spec, problem);
-    let mut given = Vec::new();
-    if let Some(text) = text {
-        for (i, v) in assignments(text, &open, "--input")? {
-            given.push((open[i].clone(), exact_number(&v, "--input")?));
-        }
+    let held = held_inputs(spec, problem, text)?;
+    if let Some(name) = open
+        .iter()
+        .find(|n| !held.values.iter().any(|(m, _)| m == *n))
+    {
+        return Err(CliError::Input(format!(
+            "--input: this command runs one instance, so `{name}` needs a value (e.g. --input {name}=1), not a range"
+        )));
     }
-    instance::require_inputs(spec, problem, given).map_err(CliError::from)
+    Ok(held.values)
 }
 
 /// The problem's horizon in seconds, or a located hint that it has none.

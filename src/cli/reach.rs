@@ -492,7 +492,9 @@ fn converges_onto_a_cycle(a: &SynthArgs, spec: &Spec, problem: &Problem) -> bool
     ) else {
         return false;
     };
-    let base = reachbc::model::instance::Instance::of(spec, problem).with_inputs(&start.inputs);
+    let base = reachbc::model::instance::Instance::of(spec, problem)
+        .with_inputs(&start.inputs)
+        .with_input_ranges(&start.ranges);
     let (ispec, iproblem) = super::synth::started(base, start.keep_set, &start.initial);
     let initial = super::synth::initial_of(&ispec, &iproblem, &start.initial);
     converging(synth::guarantee::may_return(

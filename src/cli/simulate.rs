@@ -2,7 +2,7 @@
 //! region that encloses them, and its bloating.
 
 use super::args::{BackendArg, MethodArg, SimulateArgs};
-use super::common::{initial_override, input_values, load, pick_problem, plot_axes};
+use super::common::{held_inputs, initial_override, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::sim::integrate::{Field, Method};
@@ -52,18 +52,31 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     };
     let compiled =
         CompiledField::new(&spec, problem, backend).map_err(|e| CliError::Input(e.to_string()))?;
-    let given = input_values(&spec, problem, a.instance.input.as_deref())?;
-    let p: Vec<f64> = compiled
+    let given = held_inputs(&spec, problem, a.instance.input.as_deref())?;
+    // Each open input's value, or the range its constant lies in (the
+    // command line's, else the problem's).
+    let (_, symbolic) = reachbc::model::closed_loop(&spec, problem);
+    let ranges: Vec<(f64, f64)> = compiled
         .inputs
         .iter()
         .map(|n| {
-            given
+            if let Some((_, v)) = given.values.iter().find(|(m, _)| m == n) {
+                let v = rational::to_f64(v);
+                return (v, v);
+            }
+            let range = given
+                .ranges
                 .iter()
-                .find(|(m, _)| m == n)
-                .map(|(_, v)| rational::to_f64(v))
-                .unwrap_or(f64::NAN)
+                .find(|r| &r.0 == n)
+                .map(|(_, lo, hi)| (lo.clone(), hi.clone()))
+                .or_else(|| symbolic.iter().find(|s| &s.name == n)?.range.clone());
+            range.map_or((f64::NAN, f64::NAN), |(lo, hi)| {
+                (rational::to_f64(&lo), rational::to_f64(&hi))
+            })
         })
         .collect();
+    // Inputs known only by range: simulated under each scenario.
+    let scenarios = simulate::input_scenarios(&ranges);
     let (mut settings, bloat) = settings(a, problem)?;
     settings.domain = simulate::domain_box(&spec, problem);
     let horizon = settings.horizon;
@@ -71,15 +84,19 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
         Bloat::Absolute(e) => (e, false),
         Bloat::Relative(e) | Bloat::Widened(e) => (e, true),
     };
-    let field = Field::new(compiled.function.as_ref(), p.clone());
+    let fields: Vec<Field<'_>> = scenarios
+        .iter()
+        .map(|p| Field::new(compiled.function.as_ref(), p.clone()))
+        .collect();
     // A set that is not a box is simulated from points inside it (of its
     // bounding box's samples), as synthesis does; `--initial` gives a box.
-    let sim = if a.instance.initial.is_none()
-        && !reachbc::model::instance::initial_is_box(&spec, problem)
+    let sim = if fields.len() > 1
+        || (a.instance.initial.is_none()
+            && !reachbc::model::instance::initial_is_box(&spec, problem))
     {
-        simulate::simulate_initial(&field, &spec, problem, &bounds, &settings)
+        simulate::simulate_initial_under(&fields, &spec, problem, &bounds, &settings)
     } else {
-        simulate::simulate(&field, &bounds, &settings)
+        simulate::simulate(&fields[0], &bounds, &settings)
     }
     .map_err(|e| CliError::Input(e.to_string()))?;
     let bloated = sim.bloated(bloat);
@@ -97,6 +114,20 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
         settings.seed,
         sim.points()
     );
+    if scenarios.len() > 1 {
+        text.push_str(&format!(
+            "held inputs known by range ({}): simulated under {} scenarios of their values (the ranges' centre and corners)\n",
+            compiled
+                .inputs
+                .iter()
+                .zip(&ranges)
+                .filter(|(_, (lo, hi))| lo < hi)
+                .map(|(n, (lo, hi))| format!("{n} in [{lo}, {hi}]"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            scenarios.len()
+        ));
+    }
     if left > 0 {
         text.push_str(&format!(
             "{left} trajector{} left the domain `{}` and end there\n",
@@ -156,7 +187,8 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
         "problem": problem.name,
         "states": spec.states,
         "initial": initial,
-        "inputs": compiled.inputs.iter().zip(&p).map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+        "inputs": compiled.inputs.iter().zip(&ranges).map(|(n, &(lo, hi))| (n.clone(), if lo == hi { json!(lo) } else { json!([lo, hi]) })).collect::<serde_json::Map<_, _>>(),
+        "input_scenarios": scenarios.len(),
         "horizon": horizon,
         "seed": settings.seed,
         "samples": settings.samples,

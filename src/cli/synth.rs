@@ -2,7 +2,7 @@
 //! problem (CEGIS), its certificate object and an optional picture.
 
 use super::args::{SynthArgs, SynthRegionArg};
-use super::common::{horizon_of, input_values, instance, load, pick_problem, plot_axes};
+use super::common::{held_inputs, horizon_of, instance, load, pick_problem, plot_axes};
 use super::{CliError, Outcome};
 use reachbc::ir::{Problem, Spec};
 use reachbc::model::instance::Instance;
@@ -10,7 +10,7 @@ use reachbc::sim::region::WorkingRegion;
 use reachbc::sim::simulate;
 use reachbc::symbolic::rational::{self, Rational};
 use reachbc::synth;
-use reachbc::verify::certificate::{Settle, SoundHorizon};
+use reachbc::verify::certificate::{Number, Settle, SoundHorizon};
 use serde_json::Value;
 use std::path::Path;
 
@@ -127,8 +127,11 @@ pub fn synthesize_at(
         keep_set,
         initial,
         inputs,
+        ranges,
     } = start_of(&spec, problem, a)?;
-    let base = Instance::of(&spec, problem).with_inputs(&inputs);
+    let base = Instance::of(&spec, problem)
+        .with_inputs(&inputs)
+        .with_input_ranges(&ranges);
     let base = match degree {
         Some(d) => base
             .with_degree(d)
@@ -279,6 +282,7 @@ pub fn synthesize_at(
         }
     };
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);
+    record.input_ranges = input_ranges_of(&ispec, &iproblem);
     if keep_set {
         // The record's instance is the spec's own initial set.
         record.initial = None;
@@ -306,7 +310,8 @@ pub fn synthesize_at(
         ));
         if let Some(g) = &mut record.guarantee {
             let notes = std::mem::take(&mut g.notes);
-            *g = synth::settle::settled_guarantee(settled.time);
+            let inputs = reachbc::model::closed_loop(&ispec, &iproblem).1;
+            *g = synth::settle::settled_guarantee(settled.time, &inputs);
             g.notes = notes;
         }
     }
@@ -492,6 +497,23 @@ pub fn run(a: &SynthArgs) -> Result<Outcome, CliError> {
     })
 }
 
+/// The ranges of the instance's held inputs known only by range, as a
+/// record states them (`None` without such inputs).
+pub(super) fn input_ranges_of(
+    spec: &Spec,
+    problem: &Problem,
+) -> Option<std::collections::BTreeMap<String, (Number, Number)>> {
+    let (_, symbolic) = reachbc::model::closed_loop(spec, problem);
+    let ranges: std::collections::BTreeMap<_, _> = symbolic
+        .into_iter()
+        .filter_map(|s| {
+            let (lo, hi) = s.range?;
+            Some((s.name, (Number::exact_of(&lo), Number::exact_of(&hi))))
+        })
+        .collect();
+    (!ranges.is_empty()).then_some(ranges)
+}
+
 /// Where `synth`'s instance starts: X0 and the held inputs' values.
 pub(super) struct Start {
     /// Whether X0 stays the spec's own set (it is not a box, and
@@ -502,17 +524,20 @@ pub(super) struct Start {
     pub initial: Vec<(Rational, Rational)>,
     /// The held inputs' values.
     pub inputs: Vec<(String, Rational)>,
+    /// The held inputs known only by range, `(name, lo, hi)`: proved for
+    /// every value in it.
+    pub ranges: Vec<(String, Rational, Rational)>,
 }
 
 /// [`Start`] of `problem` under `a`'s `--initial` and `--input`.
 pub(super) fn start_of(spec: &Spec, problem: &Problem, a: &SynthArgs) -> Result<Start, CliError> {
     let keep_set =
         !reachbc::model::instance::initial_is_box(spec, problem) && a.instance.initial.is_none();
-    let (initial, inputs) = if keep_set {
+    let (initial, held) = if keep_set {
         let hull = reachbc::model::instance::initial_hull(spec, problem)?;
         (
             hull,
-            input_values(spec, problem, a.instance.input.as_deref())?,
+            held_inputs(spec, problem, a.instance.input.as_deref())?,
         )
     } else {
         instance(spec, problem, &a.instance)?
@@ -520,7 +545,8 @@ pub(super) fn start_of(spec: &Spec, problem: &Problem, a: &SynthArgs) -> Result<
     Ok(Start {
         keep_set,
         initial,
-        inputs,
+        inputs: held.values,
+        ranges: held.ranges,
     })
 }
 

@@ -84,6 +84,17 @@ fn instance_override(
             .collect();
         parts.push(format!("inputs {}", v.join(", ")));
     }
+    if let Some(ranges) = record.input_ranges.as_ref().filter(|m| !m.is_empty()) {
+        overrides.push("input_ranges");
+        let v: Vec<String> = ranges
+            .iter()
+            .map(|(n, (lo, hi))| format!("{n} in [{}, {}]", show(lo), show(hi)))
+            .collect();
+        parts.push(format!(
+            "held inputs known by range {} (proved for every constant value)",
+            v.join(", ")
+        ));
+    }
     if let Some(st) = &record.settle {
         overrides.push("settle");
         let b: Vec<String> = st
@@ -133,6 +144,7 @@ fn instance_override(
         "overrides": overrides,
         "initial": record.initial,
         "inputs": record.inputs,
+        "input_ranges": record.input_ranges,
         "region_rows": record.region.as_ref().map(Vec::len),
     });
     (text, value)
@@ -342,7 +354,9 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         );
         if let Some((st, what)) = &settle {
             match settled_again(&spec, &problem, &model, st, what) {
-                Ok(()) => g = reachbc::synth::settle::settled_guarantee(st.time),
+                Ok(()) => {
+                    g = reachbc::synth::settle::settled_guarantee(st.time, &model.symbolic_inputs)
+                }
                 Err(why) => g.notes.push(format!(
                     "the file's settling enclosure was not reproduced ({why}): the guarantee covers the trajectories from the file's initial box only"
                 )),

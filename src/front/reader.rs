@@ -1292,6 +1292,7 @@ impl Reader {
                 None => Some(None),
             };
             let mut input_values: Vec<Option<Rational>> = vec![None; inputs.len()];
+            let mut input_ranges: Vec<Option<(Rational, Rational)>> = vec![None; inputs.len()];
             if let (Some(n), Some(c)) = (f.get("inputs"), controller)
                 && let Some(iv) = self.entries(n, "`inputs`")
             {
@@ -1306,6 +1307,10 @@ impl Reader {
                                     .unwrap_or(false);
                                 if !held {
                                     self.err(ik.span, format!("input `{input}` is not held constant by the problem's controller"));
+                                } else if matches!(ival.kind, Kind::Seq(_)) {
+                                    // A constant known only to lie in `[lo, hi]`.
+                                    input_ranges[i] =
+                                        self.interval(ival, &format!("the range of `{input}`"));
                                 } else {
                                     input_values[i] =
                                         self.number(ival, &format!("the value of `{input}`"));
@@ -1386,6 +1391,7 @@ impl Reader {
                 span: k.span,
                 controller,
                 input_values,
+                input_ranges,
                 domain,
                 initial,
                 unsafe_set,

@@ -373,6 +373,10 @@ pub struct Problem {
     pub controller: Option<usize>,
     /// A fixed value for each input held constant (None: symbolic).
     pub input_values: Vec<Option<Rational>>,
+    /// For a held input without a value, the range its constant value is
+    /// known to lie in (`[lo, hi]` in the problem's `inputs`, or
+    /// `--input u=lo:hi`); `None`: the family's range, if any.
+    pub input_ranges: Vec<Option<(Rational, Rational)>>,
     /// The domain set.
     pub domain: usize,
     /// The initial set X0.

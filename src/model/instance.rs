@@ -72,6 +72,21 @@ impl Instance {
         self
     }
 
+    /// Holds the named inputs at constants known only to lie in these
+    /// ranges, `(name, lo, hi)` (names the system does not have are
+    /// ignored): they stay symbolic, and conditions are proved for every
+    /// value in the range.
+    pub fn with_input_ranges(mut self, ranges: &[(String, Rational, Rational)]) -> Instance {
+        for (name, lo, hi) in ranges {
+            if let Some(i) = self.spec.inputs.iter().position(|n| n == name) {
+                self.problem.input_values[i] = None;
+                self.problem.input_ranges[i] = Some((lo.clone(), hi.clone()));
+                self.model = OnceLock::new();
+            }
+        }
+        self
+    }
+
     /// Replaces the working region by the set `shape`.
     pub fn with_region(mut self, shape: Shape) -> Instance {
         self.problem.working_region = Some(self.spec.add_set("working_region", shape));
@@ -146,10 +161,12 @@ pub enum InstanceError {
         /// The state overridden.
         state: String,
     },
-    /// Held inputs left without values.
+    /// Held inputs left without values or ranges.
     #[error(
-        "problem `{problem}` holds input(s) {} without values: give them with --input (e.g. --input {}=1); simulation and synthesis take one value at a time (`dataset` sweeps `family.inputs`), while `verify` and `compile` prove a certificate for every value in the family's range",
+        "problem `{problem}` holds input(s) {} constant without a value or a range: give a value (--input {}=1) or the range the constant lies in (--input {}=-1:1, `inputs: {{{}: [-1, 1]}}` in the problem, or `family.inputs`); with a range, every condition is proved for every constant value in it",
         .missing.join(", "),
+        .missing[0],
+        .missing[0],
         .missing[0]
     )]
     InputsWithoutValues {
@@ -265,16 +282,32 @@ pub fn open_inputs(spec: &Spec, problem: &Problem) -> Vec<String> {
         .collect()
 }
 
+/// Held inputs given on the command line: values, and ranges for
+/// constants known only to lie in them.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct HeldInputs {
+    /// `(name, value)`.
+    pub values: Vec<(String, Rational)>,
+    /// `(name, lo, hi)`.
+    pub ranges: Vec<(String, Rational, Rational)>,
+}
+
 /// Checks that `given` assigns every open held input (see [`open_inputs`])
-/// and returns it.
+/// a value or a range, or that the problem gives it a range, and returns
+/// it.
 pub fn require_inputs(
     spec: &Spec,
     problem: &Problem,
-    given: Vec<(String, Rational)>,
-) -> Result<Vec<(String, Rational)>, InstanceError> {
-    let missing: Vec<String> = open_inputs(spec, problem)
+    given: HeldInputs,
+) -> Result<HeldInputs, InstanceError> {
+    let missing: Vec<String> = closed_loop(spec, problem)
+        .1
         .into_iter()
-        .filter(|n| !given.iter().any(|(m, _)| m == n))
+        .filter(|s| s.range.is_none())
+        .map(|s| s.name)
+        .filter(|n| {
+            !given.values.iter().any(|(m, _)| m == n) && !given.ranges.iter().any(|r| &r.0 == n)
+        })
         .collect();
     if !missing.is_empty() {
         return Err(InstanceError::InputsWithoutValues {

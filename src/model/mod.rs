@@ -13,12 +13,13 @@ use crate::symbolic::poly;
 use crate::symbolic::rational::Rational;
 
 /// An input left symbolic in the closed loop (held constant, no value
-/// given), with the range the problem's family gives it, if any.
+/// given), with the range its constant lies in, if one is known.
 #[derive(Clone, Debug)]
 pub struct SymbolicInput {
     /// The input's name.
     pub name: String,
-    /// `[lo, hi]` from `family.inputs`, if given.
+    /// `[lo, hi]`: the problem's own range for it (`inputs: {u: [lo,
+    /// hi]}`, `--input u=lo:hi`), else `family.inputs`', if given.
     pub range: Option<(Rational, Rational)>,
 }
 
@@ -84,7 +85,8 @@ pub fn closed_loop_guards(spec: &Spec, problem: &Problem) -> Vec<Guard> {
 }
 
 /// What each input becomes in the closed loop (`None`: it stays symbolic),
-/// and the symbolic ones with their family ranges.
+/// and the symbolic ones with their ranges (the problem's own, else the
+/// family's).
 fn input_replacements(spec: &Spec, problem: &Problem) -> (Vec<Option<Expr>>, Vec<SymbolicInput>) {
     let mut replacement: Vec<Option<Expr>> = vec![None; spec.inputs.len()];
     let mut symbolic = Vec::new();
@@ -94,11 +96,11 @@ fn input_replacements(spec: &Spec, problem: &Problem) -> (Vec<Option<Expr>>, Vec
                 (InputLaw::Feedback(e), _) => Some(e.clone()),
                 (InputLaw::Constant, Some(v)) => Some(sx::constant(v.clone())),
                 (InputLaw::Constant, None) => {
-                    let range = problem
-                        .family
-                        .as_ref()
-                        .and_then(|f| f.inputs.iter().find(|r| r.0 == i))
-                        .map(|(_, lo, hi)| (lo.clone(), hi.clone()));
+                    let range = problem.input_ranges.get(i).cloned().flatten().or_else(|| {
+                        let f = problem.family.as_ref()?;
+                        let (_, lo, hi) = f.inputs.iter().find(|r| r.0 == i)?;
+                        Some((lo.clone(), hi.clone()))
+                    });
                     symbolic.push(SymbolicInput {
                         name: spec.inputs[i].clone(),
                         range,

@@ -285,6 +285,84 @@ pub fn simulate_initial(
     Ok(sim)
 }
 
+/// Most held inputs known only by range whose every corner is tried; with
+/// more, the centre and each range's ends (one input at a time) are.
+pub const MAX_CORNER_INPUTS: usize = 4;
+
+/// The values that simulation and the learner give held inputs known only
+/// to lie in `ranges` (their constants are proved for every value): the
+/// ranges' centre first, then every corner of their box (up to
+/// [`MAX_CORNER_INPUTS`] inputs; past it, each range's ends with the
+/// others at their centres), without repeats. For a field affine in the
+/// inputs, a flow row's sign at every value follows from the corners'.
+/// No ranges: the one empty scenario.
+pub fn input_scenarios(ranges: &[(f64, f64)]) -> Vec<Vec<f64>> {
+    let centre: Vec<f64> = ranges.iter().map(|&(lo, hi)| 0.5 * (lo + hi)).collect();
+    let mut out = vec![centre.clone()];
+    let mut push = |p: Vec<f64>| {
+        if !out.contains(&p) {
+            out.push(p);
+        }
+    };
+    if ranges.len() <= MAX_CORNER_INPUTS {
+        for corner in 0..1usize << ranges.len() {
+            push(
+                ranges
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &(lo, hi))| if corner >> i & 1 == 0 { lo } else { hi })
+                    .collect(),
+            );
+        }
+    } else {
+        for (i, &(lo, hi)) in ranges.iter().enumerate() {
+            for end in [lo, hi] {
+                let mut p = centre.clone();
+                p[i] = end;
+                push(p);
+            }
+        }
+    }
+    out
+}
+
+/// [`simulate_initial`] under each of `fields` (the closed loop under each
+/// of [`input_scenarios`]), as one simulation: every scenario's vertices,
+/// the random samples shared out among them (each scenario its own seed),
+/// and the region enclosing every trajectory. One field is exactly
+/// [`simulate_initial`].
+pub fn simulate_initial_under(
+    fields: &[Field<'_>],
+    spec: &Spec,
+    problem: &Problem,
+    bounds: &[(f64, f64)],
+    settings: &Settings,
+) -> Result<Simulation, IntegrationError> {
+    if let [field] = fields {
+        return simulate_initial(field, spec, problem, bounds, settings);
+    }
+    let per = Settings {
+        samples: settings.samples.div_ceil(fields.len().max(1)).max(4),
+        ..settings.clone()
+    };
+    let mut trajectories = Vec::new();
+    for (j, field) in fields.iter().enumerate() {
+        let at = Settings {
+            seed: per.seed.wrapping_add(j as u64),
+            ..per.clone()
+        };
+        trajectories.extend(simulate_initial(field, spec, problem, bounds, &at)?.trajectories);
+    }
+    let points = trajectories
+        .iter()
+        .flat_map(|t| (0..t.len()).map(move |k| t.state(k)));
+    let region = WorkingRegion::enclosing(bounds.len(), settings.kind, points).covering_box(bounds);
+    Ok(Simulation {
+        trajectories,
+        region,
+    })
+}
+
 /// Simulates from the given start points.
 pub fn simulate_from(
     field: &Field<'_>,

@@ -40,8 +40,51 @@ use crate::verify::prover::{Status, status};
 /// enclosure step is taken after `deadline` (the weaker guarantee then
 /// says the time ran out); without one, the same inputs give the same
 /// guarantee.
+///
+/// Held inputs known only by range are named at the statement's end: it
+/// holds for every constant value of each in its range.
 #[allow(clippy::too_many_arguments)]
 pub fn guarantee(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    initial: Option<&[(Rational, Rational)]>,
+    pieces: usize,
+    returns: Option<&Return>,
+    evidence: Option<&Evidence>,
+    deadline: Option<std::time::Instant>,
+) -> Guarantee {
+    let g = guarantee_for_values(
+        spec, problem, model, initial, pieces, returns, evidence, deadline,
+    );
+    over_input_ranges(g, &model.symbolic_inputs)
+}
+
+/// `g` with the held inputs known only by range (of `inputs`, the model's
+/// symbolic ones) named at its statement's end: it holds for every
+/// constant value of each in its range. Unchanged without such inputs.
+pub fn over_input_ranges(mut g: Guarantee, inputs: &[crate::model::SymbolicInput]) -> Guarantee {
+    let ranged: Vec<String> = inputs
+        .iter()
+        .filter_map(|s| {
+            let (lo, hi) = s.range.as_ref()?;
+            Some(format!("{} in [{lo}, {hi}]", s.name))
+        })
+        .collect();
+    if !ranged.is_empty() {
+        g.statement = format!(
+            "{}; for every constant value of the held input{} {}",
+            g.statement,
+            if ranged.len() == 1 { "" } else { "s" },
+            ranged.join(", ")
+        );
+    }
+    g
+}
+
+/// [`guarantee`]'s statement, of the states alone.
+#[allow(clippy::too_many_arguments)]
+fn guarantee_for_values(
     spec: &Spec,
     problem: &Problem,
     model: &BarrierModel,
@@ -240,6 +283,30 @@ pub(super) fn enclosure_start(
     Ok((flow, enclosed_box(initial), p))
 }
 
+/// [`enclosure_start`] with the held inputs appended to the states at
+/// rate 0 (the field compiled over states then inputs, X0's box followed
+/// by the inputs' ranges), and no inputs left: zonotope and Taylor
+/// enclosures then keep every state's dependence on each input's
+/// constant, where an input range taken as an interval at every step
+/// adds its whole effect anew (a pendulum under a torque in `[-0.2, 0.2]`
+/// settled into `θ in [-1.27, 1.19]` at `t = 10` that way). The first
+/// `model.states.len()` entries of every box are the states.
+pub(super) fn enclosure_start_with_inputs_as_states(
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+) -> Result<(Flow, Vec<Interval>), String> {
+    let p = held_inputs(&model.symbolic_inputs)?;
+    let zero = crate::symbolic::expr::constant(Rational::from_integer(0.into()));
+    let mut field = model.field.clone();
+    field.extend(model.symbolic_inputs.iter().map(|_| zero.clone()));
+    let mut states = model.states.clone();
+    states.extend(model.symbolic_inputs.iter().map(|s| s.name.clone()));
+    let flow = Flow::new(&field, &states, &[]).map_err(|e| e.to_string())?;
+    let mut x0 = enclosed_box(initial);
+    x0.extend(p);
+    Ok((flow, x0))
+}
+
 /// The held inputs' ranges, enclosed outward: each over its family
 /// interval (`family.inputs`); one without is an error.
 fn held_inputs(symbolic: &[crate::model::SymbolicInput]) -> Result<Vec<Interval>, String> {
@@ -333,10 +400,12 @@ impl Evidence {
         initial: &[(Rational, Rational)],
         section: Option<&Section>,
     ) -> bool {
-        if self.x0 != enclosed_box(initial) {
+        // The states' box (held inputs may ride along after it).
+        let n = initial.len();
+        if self.x0.len() < n || self.x0[..n] != enclosed_box(initial)[..] {
             return false;
         }
-        let Ok(mut region) = InRegion::new(spec, problem, self.x0.len()) else {
+        let Ok(mut region) = InRegion::new(spec, problem, n) else {
             return false;
         };
         let shows = match section {
@@ -396,8 +465,9 @@ pub fn enclosed_region(
     let now = std::time::Instant::now();
     let for_return = deadline.map(|d| now + d.saturating_duration_since(now).mul_f64(RETURN_SHARE));
     let (flow, x0, p) = enclosure_start(model, initial)?;
+    let n = x0.len();
     let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
-    let seed = WorkingRegion::enclosing(x0.len(), kind, [centre.as_slice()]);
+    let seed = WorkingRegion::enclosing(n, kind, [centre.as_slice()]);
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     let found = section_proposals(spec, problem, &x0, &p, horizon)?;
@@ -406,6 +476,8 @@ pub fn enclosed_region(
         ReturnSearch::NoSection => None,
         ReturnSearch::NotShown(why) => Some(why),
     };
+    // Over `[0, T]`, held inputs known by range ride along as states.
+    let (flow, x0, p) = horizon_start(model, initial, (flow, x0, p))?;
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
@@ -429,7 +501,7 @@ pub fn enclosed_region(
                 region,
                 pieces: enclosures.len(),
                 returns: None,
-                tube: tube_boxes(&enclosures),
+                tube: tube_boxes(&enclosures, n),
                 note,
                 evidence: Evidence {
                     x0: x0.clone(),
@@ -447,7 +519,7 @@ pub fn enclosed_region(
                     region: enclosure.widened(&seed),
                     pieces: 1,
                     returns: None,
-                    tube: tube_boxes(std::slice::from_ref(&enclosure)),
+                    tube: tube_boxes(std::slice::from_ref(&enclosure), n),
                     note,
                     evidence: Evidence {
                         x0: x0.clone(),
@@ -480,8 +552,10 @@ fn stays_inside(
     pieces: usize,
     deadline: Option<std::time::Instant>,
 ) -> Result<usize, String> {
-    let (flow, x0, p) = enclosure_start(model, initial)?;
-    let mut region = InRegion::new(spec, problem, x0.len())?;
+    let started = enclosure_start(model, initial)?;
+    let n = started.1.len();
+    let (flow, x0, p) = horizon_start(model, initial, started)?;
+    let mut region = InRegion::new(spec, problem, n)?;
     // No test from the centres: the same inputs give the same answer
     // (unless the deadline passes). The pieces `enclosed_region` made are
     // found again: a
@@ -506,12 +580,33 @@ fn stays_inside(
     .map_err(split_failure)
 }
 
-/// Every step's tube box of `enclosures`, in order.
-fn tube_boxes(enclosures: &[Enclosure]) -> Vec<Vec<Interval>> {
+/// Every step's tube box of `enclosures`, in order, of the first `n`
+/// coordinates (the states, where held inputs ride along).
+fn tube_boxes(enclosures: &[Enclosure], n: usize) -> Vec<Vec<Interval>> {
     enclosures
         .iter()
-        .flat_map(|e| e.steps.iter().map(|s| s.tube.clone()))
+        .flat_map(|e| {
+            e.steps
+                .iter()
+                .map(|s| s.tube[..n.min(s.tube.len())].to_vec())
+        })
         .collect()
+}
+
+/// The flow, box and inputs that enclosures over `[0, T]` run on:
+/// `started` (from [`enclosure_start`]) where the model has no held
+/// inputs left symbolic, else [`enclosure_start_with_inputs_as_states`]'s
+/// (no inputs left).
+fn horizon_start(
+    model: &BarrierModel,
+    initial: &[(Rational, Rational)],
+    started: (Flow, Vec<Interval>, Vec<Interval>),
+) -> Result<(Flow, Vec<Interval>, Vec<Interval>), String> {
+    if model.symbolic_inputs.is_empty() {
+        return Ok(started);
+    }
+    let (flow, x0) = enclosure_start_with_inputs_as_states(model, initial)?;
+    Ok((flow, x0, Vec::new()))
 }
 
 /// Why a split enclosure that had to miss the unsafe set was not found,
@@ -925,8 +1020,8 @@ fn returning_region(
             .iter()
             .chain(&from_section)
             .fold(seed.clone(), |r, e| e.widened(&r));
-        let mut tube = tube_boxes(&from_x0);
-        tube.extend(tube_boxes(&from_section));
+        let mut tube = tube_boxes(&from_x0, x0.len());
+        tube.extend(tube_boxes(&from_section, x0.len()));
         return ReturnSearch::Found(Box::new(EnclosedRegion {
             region,
             pieces: 1,

@@ -23,6 +23,13 @@ use rand_chacha::ChaCha8Rng;
 /// condition's proof without a level set much larger than the box needs.
 const LEVEL_OVER_BOX: f64 = 1.2;
 
+/// The level `c` over `V`'s largest value at the rest points of the other
+/// input scenarios (held inputs known only by range): the level set's
+/// radius three times theirs, so that its boundary keeps away from every rest
+/// point the range moves the system to (on a level set through one, the
+/// flow under that input cannot enter everywhere).
+const LEVEL_OVER_REST_POINTS: f64 = 9.0;
+
 /// Most states for the candidate: the box's `2^n` vertices are evaluated,
 /// and the Lyapunov equation is an `n² × n²` system.
 pub const MAX_STATES: usize = 12;
@@ -55,7 +62,12 @@ pub struct Candidate {
 const REGION_OVER_LEVEL_SET: f64 = 1.5;
 
 /// The candidate for the box `bounds` (float bounds per state) under the
-/// field of `flow` with inputs `p`, in `model`'s template basis; `None`
+/// field of `flow` with inputs at each of `scenarios` (the first is the
+/// nominal one, whose rest point centres `V`; see
+/// [`crate::sim::simulate::input_scenarios`]; `[[]]` without held inputs
+/// known by range), in `model`'s template basis. The level holds the
+/// other scenarios' rest points well inside ([`LEVEL_OVER_REST_POINTS`]),
+/// and the margin is the worst over the scenarios. `None`
 /// when there is no stable rest point near the box (Newton from its centre
 /// does not converge, or the Jacobian there is not Hurwitz), the template
 /// is not over every state or lacks a monomial of degree 2 or less, or
@@ -63,13 +75,14 @@ const REGION_OVER_LEVEL_SET: f64 = 1.5;
 pub fn candidate(
     model: &BarrierModel,
     flow: &Flow,
-    p: &[f64],
+    scenarios: &[Vec<f64>],
     bounds: &[(f64, f64)],
 ) -> Option<Candidate> {
     let n = model.states.len();
     if n == 0 || n > MAX_STATES || model.template_states != model.states || bounds.len() != n {
         return None;
     }
+    let p = scenarios.first()?;
     let centre: Vec<f64> = bounds.iter().map(|(l, h)| 0.5 * (l + h)).collect();
     let (rest, a) = rest_point(flow, &centre, p)?;
     let pm = lyapunov_matrix(&a, n)?;
@@ -91,12 +104,24 @@ pub fn candidate(
             v(&vertex)
         })
         .fold(0.0f64, f64::max);
-    let c = LEVEL_OVER_BOX * top;
+    // The other scenarios' rest points, by Newton from the nominal one (a
+    // scenario without one nearby adds nothing; its rows still decide).
+    let moved = scenarios[1..]
+        .iter()
+        .filter_map(|q| rest_point(flow, &rest, q))
+        .map(|(r, _)| v(&r))
+        .fold(0.0f64, f64::max);
+    let c = (LEVEL_OVER_BOX * top).max(LEVEL_OVER_REST_POINTS * moved);
     if !(c.is_finite() && c > 0.0) {
         return None;
     }
     let coefficients = in_basis(model, &pm, &rest, c)?;
-    let margin = sampled_margin(flow, p, &pm, &rest, c)?;
+    let margin = scenarios
+        .iter()
+        .map(|q| sampled_margin(flow, q, &pm, &rest, c))
+        .collect::<Option<Vec<f64>>>()?
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max);
     let inverse = pm.clone().try_inverse()?;
     let region = (0..n)
         .map(|i| {
@@ -255,7 +280,7 @@ mod tests {
         let m = model("    x: -(x - 1) + 2*(y - 1)\n    y: -3*(y - 1)\n");
         let flow = Flow::new(&m.field, &m.states, &[]).unwrap();
         let bounds = [(1.0, 1.2), (0.9, 1.1)];
-        let c = candidate(&m, &flow, &[], &bounds).unwrap();
+        let c = candidate(&m, &flow, &[vec![]], &bounds).unwrap();
         assert!((c.rest[0] - 1.0).abs() < 1e-9 && (c.rest[1] - 1.0).abs() < 1e-9);
         assert!((c.margin + 1.0).abs() < 1e-9, "margin {}", c.margin);
         // B <= 0 on the box's vertices, B > 0 far away.
@@ -282,9 +307,9 @@ mod tests {
         // A saddle at the origin, and a field with no rest point.
         let saddle = model("    x: x\n    y: -y\n");
         let flow = Flow::new(&saddle.field, &saddle.states, &[]).unwrap();
-        assert!(candidate(&saddle, &flow, &[], &[(0.1, 0.2), (0.1, 0.2)]).is_none());
+        assert!(candidate(&saddle, &flow, &[vec![]], &[(0.1, 0.2), (0.1, 0.2)]).is_none());
         let drift = model("    x: 1\n    y: -y\n");
         let flow = Flow::new(&drift.field, &drift.states, &[]).unwrap();
-        assert!(candidate(&drift, &flow, &[], &[(0.1, 0.2), (0.1, 0.2)]).is_none());
+        assert!(candidate(&drift, &flow, &[vec![]], &[(0.1, 0.2), (0.1, 0.2)]).is_none());
     }
 }

@@ -270,6 +270,10 @@ struct Basis<'a> {
     /// Column `i`: the scaled monomial `i` in the original basis.
     matrix: Vec<Vec<f64>>,
     inverse: Option<nalgebra::DMatrix<f64>>,
+    /// The values of the held inputs known only by range that the Lie
+    /// derivatives are evaluated at (one empty scenario without them):
+    /// a flow row at a point is one row per scenario.
+    scenarios: Vec<Vec<f64>>,
 }
 
 /// `v` rounded to a power of two (for scales) or to a multiple of `unit`.
@@ -332,6 +336,7 @@ impl<'a> Basis<'a> {
         problem: &Problem,
         bbox: &[(f64, f64)],
         shared: Option<(&'a LearnerBasis, Vec<f64>)>,
+        scenarios: Vec<Vec<f64>>,
     ) -> Result<Basis<'a>, CompileError> {
         if let Some((lb, p)) = shared
             && problem.time.is_none()
@@ -348,6 +353,7 @@ impl<'a> Basis<'a> {
                 n,
                 matrix: identity,
                 inverse: Some(nalgebra::DMatrix::identity(n, n)),
+                scenarios: vec![Vec::new()],
             });
         }
         let template = &spec.templates[problem.template];
@@ -373,10 +379,22 @@ impl<'a> Basis<'a> {
             .iter()
             .map(|m| crate::model::lie_derivative(m, &model.states, &model.field))
             .collect();
+        // The held inputs without values are arguments, given by the
+        // scenarios (without values for them, the functions do not compile).
+        let k = model.symbolic_inputs.len();
+        let p: Vec<String> = if scenarios.iter().all(|s| s.len() == k) {
+            model
+                .symbolic_inputs
+                .iter()
+                .map(|s| s.name.clone())
+                .collect()
+        } else {
+            Vec::new()
+        };
         let fs = |outputs: &Vec<crate::symbolic::Expr>| FunctionSpec {
             outputs: outputs.clone(),
             x: model.states.clone(),
-            p: vec![],
+            p: p.clone(),
         };
         let m = Interpreter::new(&fs(&monomials))?;
         let l = Interpreter::new(&fs(&lies))?;
@@ -404,31 +422,74 @@ impl<'a> Basis<'a> {
             n,
             matrix,
             inverse,
+            scenarios,
         })
     }
 
-    /// Monomials and Lie derivatives at each point, through the batch
+    /// Monomials and Lie derivatives at each point under each scenario
+    /// (point-major: a point's scenarios in turn), through the batch
     /// evaluators (SIMD lanes for a compiled family basis).
     fn eval_many(&self, pts: &[Vec<f64>]) -> Vec<(Vec<f64>, Vec<f64>)> {
         let count = pts.len();
-        let dim = pts.first().map_or(0, Vec::len);
-        let xs: Vec<f64> = (0..dim)
-            .flat_map(|i| pts.iter().map(move |x| x[i]))
-            .collect();
-        let (mut m, mut l) = (vec![0.0; self.n * count], vec![0.0; self.n * count]);
-        match (&self.shared, &self.owned) {
-            (Some((lb, p)), _) => {
-                lb.m.eval_batch(count, &xs, p, &mut m);
-                lb.l.eval_batch(count, &xs, p, &mut l);
+        let xs = Self::lanes(pts);
+        let m = self.monomials_at(count, &xs);
+        let mut l = Vec::with_capacity(self.scenarios.len());
+        for p in &self.scenarios {
+            let mut out = vec![0.0; self.n * count];
+            match (&self.shared, &self.owned) {
+                (Some((lb, p)), _) => lb.l.eval_batch(count, &xs, p, &mut out),
+                (None, Some((_, li))) => li.eval_batch(count, &xs, p, &mut out),
+                (None, None) => unreachable!("a basis has its functions"),
             }
-            (None, Some((mi, li))) => {
-                mi.eval_batch(count, &xs, &[], &mut m);
-                li.eval_batch(count, &xs, &[], &mut l);
+            l.push(out);
+        }
+        let column = |v: &[f64], j: usize| (0..self.n).map(|k| v[k * count + j]).collect();
+        (0..count)
+            .flat_map(|j| l.iter().map(move |l| (j, l)))
+            .map(|(j, l)| (column(&m, j), column(l, j)))
+            .collect()
+    }
+
+    /// The monomials at each point, with no Lie derivatives (an empty
+    /// second part): what the rows of `init`, `unsafe` and `boundary`
+    /// need, one per point whatever the scenarios.
+    fn eval_monomials(&self, pts: &[Vec<f64>]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let count = pts.len();
+        let m = self.monomials_at(count, &Self::lanes(pts));
+        let column = |j: usize| (0..self.n).map(|k| m[k * count + j]).collect();
+        (0..count).map(|j| (column(j), Vec::new())).collect()
+    }
+
+    /// What rows of condition `kind` (see [`rows_of`]) are made from.
+    fn eval_for(&self, kind: u8, pts: &[Vec<f64>]) -> Vec<(Vec<f64>, Vec<f64>)> {
+        match kind {
+            0 | 1 => self.eval_monomials(pts),
+            _ => self.eval_many(pts),
+        }
+    }
+
+    /// `pts` in structure-of-arrays layout.
+    fn lanes(pts: &[Vec<f64>]) -> Vec<f64> {
+        let dim = pts.first().map_or(0, Vec::len);
+        (0..dim)
+            .flat_map(|i| pts.iter().map(move |x| x[i]))
+            .collect()
+    }
+
+    /// The monomials at `count` points `xs` (structure of arrays), in
+    /// structure of arrays (the monomials take no inputs).
+    fn monomials_at(&self, count: usize, xs: &[f64]) -> Vec<f64> {
+        let mut m = vec![0.0; self.n * count];
+        match (&self.shared, &self.owned) {
+            (Some((lb, p)), _) => lb.m.eval_batch(count, xs, p, &mut m),
+            (None, Some((mi, _))) => {
+                // Inputs a monomial never reads: any values do.
+                let p = &self.scenarios[0];
+                mi.eval_batch(count, xs, p, &mut m)
             }
             (None, None) => unreachable!("a basis has its functions"),
         }
-        let column = |v: &[f64], j: usize| (0..self.n).map(|k| v[k * count + j]).collect();
-        (0..count).map(|j| (column(&m, j), column(&l, j))).collect()
+        m
     }
 
     /// Coefficients in the template's own basis.
@@ -819,7 +880,7 @@ fn zero_points(
 ) -> Vec<Vec<f64>> {
     let value = |pts: &[Vec<f64>]| -> Vec<f64> {
         basis
-            .eval_many(pts)
+            .eval_monomials(pts)
             .iter()
             .map(|(m, _)| dot(a, m))
             .collect()
@@ -1007,15 +1068,40 @@ fn compile_then_search(
 ) -> Result<Synthesis, SynthError> {
     let start = Instant::now();
     let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
-    if !compiled.inputs.is_empty() {
+    // Held inputs known only by range are simulated under each scenario.
+    let scenarios = input_scenarios(problem, &BarrierModel::build(spec, problem))?;
+    let fields: Vec<Field<'_>> = scenarios
+        .into_iter()
+        .map(|p| Field::new(compiled.function.as_ref(), p))
+        .collect();
+    simulate_then_search(spec, problem, &fields, options, start, region)
+}
+
+/// The values the simulation and the learner give the model's held inputs
+/// without values ([`simulate::input_scenarios`] of their ranges, in the
+/// model's order; one empty scenario without such inputs), or the inputs
+/// with no range to take values from.
+fn input_scenarios(problem: &Problem, model: &BarrierModel) -> Result<Vec<Vec<f64>>, SynthError> {
+    let missing: Vec<String> = model
+        .symbolic_inputs
+        .iter()
+        .filter(|s| s.range.is_none())
+        .map(|s| s.name.clone())
+        .collect();
+    if !missing.is_empty() {
         return Err(InstanceError::InputsWithoutValues {
             problem: problem.name.clone(),
-            missing: compiled.inputs.clone(),
+            missing,
         }
         .into());
     }
-    let field = Field::new(compiled.function.as_ref(), vec![]);
-    simulate_then_search(spec, problem, &field, options, start, region)
+    let ranges: Vec<(f64, f64)> = model
+        .symbolic_inputs
+        .iter()
+        .filter_map(|s| s.range.as_ref())
+        .map(|(lo, hi)| (to_f64(lo), to_f64(hi)))
+        .collect();
+    Ok(simulate::input_scenarios(&ranges))
 }
 
 /// [`synthesize`] with the closed-loop field already compiled (`field`
@@ -1027,7 +1113,8 @@ pub fn synthesize_with(
     field: &Field<'_>,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
-    simulate_then_search(spec, problem, field, options, Instant::now(), None)
+    let fields = std::slice::from_ref(field);
+    simulate_then_search(spec, problem, fields, options, Instant::now(), None)
 }
 
 /// [`synthesize_with`] on a given working region `region` (see
@@ -1039,23 +1126,27 @@ pub fn synthesize_with_in(
     region: WorkingRegion,
     options: &SynthOptions,
 ) -> Result<Synthesis, SynthError> {
-    simulate_then_search(spec, problem, field, options, Instant::now(), Some(region))
+    let fields = std::slice::from_ref(field);
+    simulate_then_search(spec, problem, fields, options, Instant::now(), Some(region))
 }
 
-/// Simulates, then searches with what is left of `options.timeout` since
-/// `start` (the budget covers compiling and simulating too): on the
-/// simulation's bloated hull, or once on `region` when one is given.
+/// Simulates under each of `fields` (the closed loop under each input
+/// scenario; see [`simulate::simulate_initial_under`]), then searches with
+/// what is left of `options.timeout` since `start` (the budget covers
+/// compiling and simulating too): on the simulation's bloated hull, or
+/// once on `region` when one is given.
 fn simulate_then_search(
     spec: &Spec,
     problem: &Problem,
-    field: &Field<'_>,
+    fields: &[Field<'_>],
     options: &SynthOptions,
     start: Instant,
     region: Option<WorkingRegion>,
 ) -> Result<Synthesis, SynthError> {
     let initial = simulate::initial_box(spec, problem)?;
     let t = Instant::now();
-    let mut sim = simulate::simulate_initial(field, spec, problem, &initial, &options.simulation)?;
+    let mut sim =
+        simulate::simulate_initial_under(fields, spec, problem, &initial, &options.simulation)?;
     let mut closed = ClosedHull::default();
     // Whether a failure says what cycle the trajectories come back to.
     let mut tell_cycle = false;
@@ -1069,7 +1160,7 @@ fn simulate_then_search(
         let evidence;
         (sim, evidence) = match degree_too_low {
             Some(_) => (sim, Evidence::default()),
-            None => follow_past_domain(field, spec, problem, &initial, &options.simulation, sim),
+            None => follow_past_domain(fields, spec, problem, &initial, &options.simulation, sim),
         };
         tell_cycle = degree_too_low.is_none() && evidence.leaves.is_none();
         closed = ClosedHull {
@@ -1091,7 +1182,8 @@ fn simulate_then_search(
     // Simulated only where it is said: on a failure.
     if tell_cycle && !r.certified {
         let t = Instant::now();
-        let cycle = cycle_note(field, &initial, options.simulation.horizon);
+        // Evidence from the nominal scenario (the ranges' centre).
+        let cycle = cycle_note(&fields[0], &initial, options.simulation.horizon);
         simulated += t.elapsed().as_secs_f64();
         if let (Some(failure), Some(cycle)) = (r.failure.as_mut(), cycle) {
             *failure = format!("{failure}; {cycle}");
@@ -1242,7 +1334,7 @@ fn cycle_note(field: &Field<'_>, initial: &[(f64, f64)], horizon: f64) -> Option
 /// goes. Returns the simulation over `[0, T]` the hull is built from, and
 /// the evidence.
 fn follow_past_domain(
-    field: &Field<'_>,
+    fields: &[Field<'_>],
     spec: &Spec,
     problem: &Problem,
     initial: &[(f64, f64)],
@@ -1262,7 +1354,7 @@ fn follow_past_domain(
         ..wide.clone()
     };
     let mut note = None;
-    if let Ok(ahead) = simulate::simulate_initial(field, spec, problem, initial, &long) {
+    if let Ok(ahead) = simulate::simulate_initial_under(fields, spec, problem, initial, &long) {
         if let Some(t) = ahead.first_stopped(long.horizon) {
             let leaves = format!(
                 "no bounded invariant: the simulated trajectory from ({}) leaves even the domain widened {CLOSED_STOP_WIDTHS} times its width on each side, by t = {:.3}, so no invariant within it holds every trajectory from X0 (closed mode cannot be certified there; working-region mode, or --sound-horizon, can)",
@@ -1298,7 +1390,8 @@ fn follow_past_domain(
             });
     }
     if sim.first_stopped(horizon).is_some()
-        && let Ok(followed) = simulate::simulate_initial(field, spec, problem, initial, &wide)
+        && let Ok(followed) =
+            simulate::simulate_initial_under(fields, spec, problem, initial, &wide)
         && followed.first_stopped(horizon).is_none()
     {
         return (followed, Evidence { leaves: None, note });
@@ -1390,7 +1483,13 @@ fn search_from(
     // A family-shared basis is the planner's: its step budget is better
     // left to the safe controllers than to the zero-set search.
     let zero_set_search = basis.is_none();
-    let basis = Basis::new(&model, spec, problem, &scale, basis)?;
+    // A family-shared basis carries its inputs' values.
+    let scenarios = match (input_scenarios(problem, &model), &basis) {
+        (Ok(s), _) => s,
+        (Err(_), Some(_)) => vec![Vec::new()],
+        (Err(e), None) => return Err(e),
+    };
+    let basis = Basis::new(&model, spec, problem, &scale, basis, scenarios)?;
     let mut progress = Progress {
         rng: ChaCha8Rng::seed_from_u64(options.seed),
         iterations: 0,
@@ -1878,10 +1977,10 @@ struct Evaluated {
 impl Evaluated {
     fn of(basis: &Basis<'_>, pool: &Samples) -> Evaluated {
         let region = basis.eval_many(&pool.region);
-        let init = basis.eval_many(&pool.init);
+        let init = basis.eval_monomials(&pool.init);
         let mut pos_pts: Vec<Vec<f64>> = pool.unsafe_.clone();
         pos_pts.extend(pool.boundary.iter().cloned());
-        let positive = basis.eval_many(&pos_pts);
+        let positive = basis.eval_monomials(&pos_pts);
         let rows = rows_of(&region, 0, 0.0);
         let mut tight = vec![0.0; basis.n];
         for r in &rows {
@@ -2445,7 +2544,7 @@ impl Cegis<'_> {
                 &self.initial,
                 &mut progress.rng,
             ) {
-                let rows = rows_of(&self.basis.eval_many(&pts), kind, 0.0);
+                let rows = rows_of(&self.basis.eval_for(kind, &pts), kind, 0.0);
                 if kind == 2 {
                     flow_pool.extend(rows.iter().cloned());
                 }
@@ -2557,7 +2656,7 @@ impl Cegis<'_> {
                 &self.initial,
                 &mut progress.rng,
             ) {
-                active[kind as usize].extend(rows_of(&self.basis.eval_many(&pts), kind, mu));
+                active[kind as usize].extend(rows_of(&self.basis.eval_for(kind, &pts), kind, mu));
                 progressed = true;
             }
             let undecided = report.verdict == Verdict::Unknown;

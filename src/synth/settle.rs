@@ -19,6 +19,7 @@
 
 use super::guarantee::{
     GUARANTEE_ENCLOSURES, MAX_PIECES, MissesUnsafe, PIECE_ENCLOSURES, enclosure_start,
+    enclosure_start_with_inputs_as_states,
 };
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
@@ -58,21 +59,23 @@ pub fn settle(
     horizon: f64,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
-    let (flow, x0, p) = enclosure_start(model, initial)?;
-    settle_flow(spec, problem, &flow, x0, &p, horizon, deadline)
+    let (flow, x0) = enclosure_start_with_inputs_as_states(model, initial)?;
+    settle_flow(spec, problem, &flow, x0, horizon, deadline)
 }
 
-/// [`settle`] with the field compiled (`flow`), from the box `x0` with
-/// held inputs `p`.
+/// [`settle`] with the field compiled (`flow`, its held inputs appended to
+/// the states: see [`enclosure_start_with_inputs_as_states`]), from the box
+/// `x0` (the states', then the inputs' ranges); the settled box and tube
+/// are the states'.
 fn settle_flow(
     spec: &Spec,
     problem: &Problem,
     flow: &Flow,
     x0: Vec<Interval>,
-    p: &[Interval],
     horizon: f64,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
+    let p: &[Interval] = &[];
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     // A doubled horizon keeps the problem's step length.
@@ -123,7 +126,7 @@ fn settle_flow(
     let pieces = enclosures.len();
     let mut settled: Option<Settling> = None;
     for enclosure in enclosures {
-        let one = Settling::of(enclosure)?;
+        let one = Settling::of(enclosure)?.of_states(spec.states.len());
         settled = Some(match settled {
             None => one,
             Some(all) => all.joined(one)?,
@@ -173,13 +176,16 @@ pub fn settle_with_seed(
     deadline: Option<std::time::Instant>,
 ) -> Result<SeededSettling, String> {
     // The field compiled once, for every horizon and the candidates.
-    let (flow, x0, inputs) = enclosure_start(model, initial)?;
-    let settle_over = |h: f64| settle_flow(spec, problem, &flow, x0.clone(), &inputs, h, deadline);
+    let (flow, _, inputs) = enclosure_start(model, initial)?;
+    let (augmented, x0) = enclosure_start_with_inputs_as_states(model, initial)?;
+    let settle_over = |h: f64| settle_flow(spec, problem, &augmented, x0.clone(), h, deadline);
     let settling = settle_over(horizon)?;
-    let p: Vec<f64> = inputs.iter().map(|v| v.mid()).collect();
+    // The inputs' centre first, then the corners of their ranges.
+    let ranges: Vec<(f64, f64)> = inputs.iter().map(|v| (v.lo, v.hi)).collect();
+    let scenarios = crate::sim::simulate::input_scenarios(&ranges);
     let seed_of = |s: &Settling| {
         let bounds: Vec<(f64, f64)> = s.end.iter().map(|(l, h)| (to_f64(l), to_f64(h))).collect();
-        super::lyapunov::candidate(model, &flow, &p, &bounds)
+        super::lyapunov::candidate(model, &flow, &scenarios, &bounds)
     };
     let mut best = SeededSettling {
         seed: seed_of(&settling),
@@ -250,6 +256,16 @@ impl Settling {
         })
     }
 
+    /// The settling of the first `n` coordinates (the states, where the
+    /// enclosure's boxes end with the held inputs).
+    fn of_states(mut self, n: usize) -> Settling {
+        self.end.truncate(n);
+        for t in &mut self.tube {
+            t.truncate(n);
+        }
+        self
+    }
+
     /// Both enclosures: the hull of the end boxes and every tube box. The
     /// end boxes hold the states at the same time only when both cover the
     /// same time (every setting's steps sum to the horizon itself, their
@@ -284,9 +300,10 @@ pub fn box_within(end: &[(Rational, Rational)], within: &[(Rational, Rational)])
 }
 
 /// The guarantee of a closed-mode certificate proved with a settling
-/// enclosure's end box as its initial set.
-pub fn settled_guarantee(time: f64) -> Guarantee {
-    Guarantee {
+/// enclosure's end box as its initial set (`inputs`: the model's held
+/// inputs without values, named where known only by range).
+pub fn settled_guarantee(time: f64, inputs: &[crate::model::SymbolicInput]) -> Guarantee {
+    let g = Guarantee {
         kind: "all-time".into(),
         horizon: None,
         proof: Some("enclosure, then invariant".into()),
@@ -296,5 +313,6 @@ pub fn settled_guarantee(time: f64) -> Guarantee {
             "for t in [0, {time}] every trajectory from X0 stays in a validated enclosure that misses the unsafe set; at t = {time} it is in the certificate's initial box, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
         ),
         notes: Vec::new(),
-    }
+    };
+    super::guarantee::over_input_ranges(g, inputs)
 }

@@ -283,6 +283,14 @@ pub struct Record {
         deserialize_with = "unique_keys"
     )]
     pub inputs: Option<BTreeMap<String, Number>>,
+    /// Ranges of the held inputs known only by range, per input name:
+    /// the certificate is proved for every constant value in each.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "unique_keys"
+    )]
+    pub input_ranges: Option<BTreeMap<String, (Number, Number)>>,
     /// CEGIS iterations.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub iterations: Option<usize>,
@@ -645,6 +653,18 @@ impl Record {
                 .position(|s| s == name)
                 .ok_or_else(|| bad(what, format!("unknown input `{name}`")))?;
             problem.input_values[i] = Some(value.exact(what)?);
+        }
+        for (name, (lo, hi)) in self.input_ranges.iter().flatten() {
+            let i =
+                spec.inputs.iter().position(|s| s == name).ok_or_else(|| {
+                    bad(what, format!("unknown input `{name}` in `input_ranges`"))
+                })?;
+            let (lo, hi) = (lo.exact(what)?, hi.exact(what)?);
+            if lo > hi {
+                return Err(bad(what, format!("empty range for input `{name}`")));
+            }
+            problem.input_values[i] = None;
+            problem.input_ranges[i] = Some((lo, hi));
         }
         if let Some(rows) = &self.region {
             let mut parts = Vec::with_capacity(rows.len());
