@@ -18,7 +18,10 @@
 //!   `c + h f(c) + (I + h Df(X))(X - c)` intersected with the natural one
 //!   `X + h f(X)` (the centred form keeps a contracting flow contracting).
 //!   Fields with `abs` or `atan2` are not twice differentiable everywhere;
-//!   for them the end box is the first-order `X + h f(F)`.
+//!   for them the end box is the first-order `X + h f(F)`, except over a
+//!   step whose tube gives every `abs` argument one sign: there the field
+//!   equals a smooth one (each `abs(g)` replaced by `±g`), whose
+//!   trajectories the step's are, and that field takes the step.
 //! * **Order 3** ([`EnclosureOptions::order`]): the same with one more
 //!   term, `x(t + h) = x + h f(x) + h²/2 (Df·f)(x) + h³/6 · x⁽³⁾(ξ)`,
 //!   where `x⁽³⁾ = D(Df·f)·f`. The first three terms are a function of
@@ -92,6 +95,122 @@ pub struct Flow {
     /// more than [`QUADRATIC_MAX_STATES`] states; the `Df·f` tape alone may
     /// be missing (then only order-2 steps keep quadratic terms).
     hessians: Option<(Tape, Option<Tape>)>,
+    /// For a field whose only non-smooth functions are `abs`: its
+    /// arguments, and the smooth fields that equal it where they have
+    /// given signs (see [`Kinks`]).
+    kinks: Option<Kinks>,
+}
+
+/// Most distinct `abs` arguments a field may have for [`Kinks`] (a smooth
+/// variant per sign pattern met, compiled when first met).
+const MAX_KINKS: usize = 8;
+
+/// The `abs` calls of a field that is smooth but for them. Over a step
+/// whose tube box gives every argument `g` one sign (`g >= 0` or `g <= 0`
+/// throughout), the field equals the smooth field with each `abs(g)`
+/// replaced by `g` or `-g` there; the trajectories stay in the tube over
+/// the step, so they are that smooth field's trajectories, and its Taylor
+/// terms, remainder and zonotope step enclose them. A step whose tube
+/// meets a kink (an argument's range holds both signs) keeps the
+/// first-order end box.
+struct Kinks {
+    /// The arguments, each once, as one tape over the states and inputs.
+    args: Tape,
+    /// The same arguments, as expressions (the keys of the rewrite).
+    exprs: Vec<Expr>,
+    /// The field, states and inputs, to compile the variants from.
+    field: Vec<Expr>,
+    states: Vec<String>,
+    inputs: Vec<String>,
+    /// The variants compiled so far, per sign pattern (`true`: `g >= 0`);
+    /// `None` where one did not compile.
+    variants: std::sync::Mutex<std::collections::HashMap<Vec<bool>, Option<std::sync::Arc<Flow>>>>,
+}
+
+impl Kinks {
+    /// The kinks of `field`, where `abs` is its only non-smooth function
+    /// and it has at most [`MAX_KINKS`] distinct arguments.
+    fn of(field: &[Expr], states: &[String], inputs: &[String]) -> Option<Kinks> {
+        let mut exprs: Vec<Expr> = Vec::new();
+        for e in field {
+            e.walk(&mut |n| {
+                if let Expr::Call(sx::Func::Abs, a) = n
+                    && !exprs.contains(&a[0])
+                {
+                    exprs.push(a[0].clone());
+                }
+            });
+        }
+        if exprs.is_empty() || exprs.len() > MAX_KINKS {
+            return None;
+        }
+        let all_positive = vec![true; exprs.len()];
+        let smooth = field
+            .iter()
+            .map(|e| with_signs(e, &exprs, &all_positive))
+            .collect::<Vec<_>>();
+        if !sx::smooth(&smooth) {
+            return None;
+        }
+        let vars: Vec<String> = states.iter().chain(inputs).cloned().collect();
+        Some(Kinks {
+            args: Tape::new(&exprs, &vars).ok()?,
+            exprs,
+            field: field.to_vec(),
+            states: states.to_vec(),
+            inputs: inputs.to_vec(),
+            variants: Default::default(),
+        })
+    }
+
+    /// The smooth field equal to this one on `tube` (with inputs `p`),
+    /// when every argument has one sign there.
+    fn variant_on(
+        &self,
+        tube: &[Interval],
+        p: &[Interval],
+        scratch: &mut Vec<Interval>,
+    ) -> Option<std::sync::Arc<Flow>> {
+        let signs = Flow::eval(&self.args, tube, p, scratch)
+            .iter()
+            .map(|g| {
+                if g.lo >= 0.0 {
+                    Some(true)
+                } else if g.hi <= 0.0 {
+                    Some(false)
+                } else {
+                    None
+                }
+            })
+            .collect::<Option<Vec<bool>>>()?;
+        let mut variants = self.variants.lock().ok()?;
+        variants
+            .entry(signs)
+            .or_insert_with_key(|signs| {
+                let field: Vec<Expr> = self
+                    .field
+                    .iter()
+                    .map(|e| with_signs(e, &self.exprs, signs))
+                    .collect();
+                Flow::new(&field, &self.states, &self.inputs)
+                    .ok()
+                    .filter(|f| f.second.is_some())
+                    .map(std::sync::Arc::new)
+            })
+            .clone()
+    }
+}
+
+/// `e` with every `abs(g)` for `g` among `args` replaced by `g` where its
+/// entry of `positive` says so, by `-g` otherwise (inner calls first).
+fn with_signs(e: &Expr, args: &[Expr], positive: &[bool]) -> Expr {
+    if let Expr::Call(sx::Func::Abs, a) = e
+        && let Some(k) = args.iter().position(|g| g == &a[0])
+    {
+        let inner = with_signs(&a[0], args, positive);
+        return if positive[k] { inner } else { sx::neg(inner) };
+    }
+    e.map_children(&mut |c| with_signs(c, args, positive))
 }
 
 /// The linearised flow along one simulated trajectory
@@ -467,12 +586,17 @@ impl Flow {
             Some((jac, accel)) => Some((Tape::new(&jac, &vars)?, Tape::new(&accel, &vars)?)),
             None => None,
         };
+        let kinks = match second {
+            Some(_) => None,
+            None => Kinks::of(field, states, inputs),
+        };
         Ok(Flow {
             n,
             field: tape,
             second,
             third,
             hessians,
+            kinks,
         })
     }
 
@@ -1029,9 +1153,8 @@ impl Flow {
         let total = options.steps.max(1) as u64 * (1u64 << options.halvings);
         let mut done = 0u64;
         let mut x = initial.to_vec();
-        let mut set = self
-            .second
-            .as_ref()
+        let mut set = (self.second.is_some() || self.kinks.is_some())
+            .then_some(())
             .filter(|_| options.zonotope)
             .map(|_| Zonotope::of_box(initial));
         let mut steps = Vec::new();
@@ -1042,16 +1165,23 @@ impl Flow {
         let mut next_level = options.halvings;
         while done < total {
             let mut level = next_level;
-            let (tube, rates, remainder, mut end, h, size) = loop {
+            let (tube, rates, remainder, mut end, h, size, variant) = loop {
                 // A power of two, so that `h` is exact and the lengths sum
                 // to `total` quanta.
                 let left = total - done;
                 let size = (1u64 << level).min(1u64 << (63 - left.leading_zeros()));
                 let h = quantum * size as f64;
                 if let Some((tube, rates)) = self.tube(&x, p, h, &mut scratch) {
-                    let remainder = self.remainder(p, h, &tube, order, &mut scratch);
-                    let end = self.end(&x, p, h, &tube, remainder.as_deref(), order, &mut scratch);
-                    break (tube, rates, remainder, end, h, size);
+                    // Over a tube clear of every kink, the smooth field
+                    // that equals this one there takes the step.
+                    let variant = self
+                        .kinks
+                        .as_ref()
+                        .and_then(|k| k.variant_on(&tube, p, &mut scratch));
+                    let flow = variant.as_deref().unwrap_or(self);
+                    let remainder = flow.remainder(p, h, &tube, order, &mut scratch);
+                    let end = flow.end(&x, p, h, &tube, remainder.as_deref(), order, &mut scratch);
+                    break (tube, rates, remainder, end, h, size, variant);
                 }
                 if level == 0 {
                     return Err(EnclosureError::NoApriori {
@@ -1063,9 +1193,16 @@ impl Flow {
             };
             // The zonotope's box tightens the end box (both hold
             // every end state); a step it cannot take drops it for good.
+            let flow = variant.as_deref().unwrap_or(self);
+            // A field with kinks loses its zonotope over a step that meets
+            // one (first order only there), and starts a new one from the
+            // box at the next step clear of them.
+            if set.is_none() && variant.is_some() && options.zonotope {
+                set = Some(Zonotope::of_box(&x));
+            }
             set = set.and_then(|s| {
                 let e = options.error_order;
-                self.zonotope_step(&s, &x, p, h, remainder.as_deref(), order, e, &mut scratch)
+                flow.zonotope_step(&s, &x, p, h, remainder.as_deref(), order, e, &mut scratch)
             });
             if let Some(s) = &set {
                 for (e, b) in end.iter_mut().zip(s.hull()) {
