@@ -924,3 +924,40 @@ fn a_settled_certificate_holds_for_every_value_of_a_ranged_input() {
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
 }
+
+/// Trajectories that come to rest at different points where the Jacobian
+/// is singular (an epidemic's `i = 0` plane of rest points) rule out every
+/// bounded invariant: closed mode says why at once, without a search, and
+/// `reach` skips the settling stage and closed mode's higher degrees.
+/// Isolated rest points are not ruled out: the bistable system's closed
+/// mode is still certified.
+#[test]
+fn a_continuum_of_rest_points_rules_out_closed_mode_and_says_why() {
+    let spec = "tests/specs/sir.yaml";
+    let (code, v, err) = common::cli(&["synth", spec, "--mode", "closed", "--json"]);
+    assert_eq!(code, Some(5), "{err} {v}");
+    assert_eq!(v["iterations"], 0, "{v}");
+    let failure = v["failure"].as_str().unwrap();
+    assert!(failure.contains("continuum of rest points"), "{failure}");
+    assert!(failure.contains("the simulation's evidence"), "{failure}");
+    let (code, v, err) = common::cli(&["reach", spec, "--json"]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    let attempts = v["attempts"].as_array().unwrap();
+    let closed: Vec<_> = attempts.iter().filter(|a| a["mode"] == "closed").collect();
+    assert_eq!(closed.len(), 1, "{v}");
+    assert!(
+        closed[0]["failure"]
+            .as_str()
+            .is_some_and(|f| f.contains("continuum of rest points")),
+        "{v}"
+    );
+    let bistable = [
+        "synth",
+        "tests/specs/bistable.yaml",
+        "--mode",
+        "closed",
+        "--json",
+    ];
+    let (code, v, err) = common::cli(&bistable);
+    assert_eq!(code, Some(0), "{err} {v}");
+}

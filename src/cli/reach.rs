@@ -377,14 +377,15 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
         stronger[0].2 = rest.max(1.0) * RETURN_FIRST_SHARE / (1.0 - RETURN_FIRST_SHARE);
     }
     let weights: Vec<f64> = stronger.iter().map(|s| s.2).collect();
-    // Trajectories that leave every box (seen by closed mode from X0) rule
+    // No bounded invariant (trajectories that leave every box, or come to
+    // rest on a continuum of rest points, seen by closed mode from X0) rules
     // out the settling stage's invariant and every degree of closed mode;
     // a simulation that rules out closed mode rules out its higher
     // degrees.
-    let (mut unbounded, mut ruled_out) = (false, false);
+    let (mut no_invariant, mut ruled_out) = (false, false);
     for (k, (next, improves_on, weight)) in stronger.into_iter().enumerate() {
         let closed_from_x0 = !next.settle && next.mode == Some(super::args::ModeArg::Closed);
-        if (next.settle && unbounded) || (closed_from_x0 && (unbounded || ruled_out)) {
+        if (next.settle && no_invariant) || (closed_from_x0 && (no_invariant || ruled_out)) {
             continue;
         }
         // The time left, shared by the stages still to come by weight.
@@ -399,7 +400,7 @@ fn strongest(a: &SynthArgs) -> Result<(Run, Vec<Attempt>), CliError> {
             continue;
         }
         let end = stage(&next, left, &mut run, &mut attempts);
-        unbounded |= end.leave;
+        no_invariant |= end.no_invariant;
         ruled_out |= closed_from_x0 && end.rules_out;
     }
     Ok((run, attempts))
@@ -422,7 +423,7 @@ fn stage(
             attempts.extend(more);
             let end = StageEnd {
                 certified: r.result.certified,
-                leave: r.result.trajectories_leave,
+                no_invariant: r.result.no_bounded_invariant,
                 rules_out: r.result.simulation_rules_out,
             };
             // Only a stronger guarantee replaces what was proved (the last
@@ -441,7 +442,7 @@ fn stage(
             attempts.push(failed_attempt(next, &e, run.mode, attempts[0].degree));
             StageEnd {
                 certified: false,
-                leave: false,
+                no_invariant: false,
                 rules_out: false,
             }
         }
@@ -545,8 +546,9 @@ fn escalate_within(
 struct StageEnd {
     /// Its result replaced the run.
     certified: bool,
-    /// Its simulation saw trajectories leave every box (closed mode).
-    leave: bool,
+    /// Its simulation showed that no bounded invariant holds the
+    /// trajectories (closed mode; see `Synthesis::no_bounded_invariant`).
+    no_invariant: bool,
     /// Its simulation ruled out every certificate of its mode (see
     /// `Synthesis::simulation_rules_out`).
     rules_out: bool,
@@ -638,9 +640,9 @@ fn closed_or_horizon(
             .mul_f64(CLOSED_FIRST_SHARE)
             .saturating_sub(start.elapsed()),
     )?;
-    // Trajectories that leave every box rule out closed mode only.
-    let done =
-        run.result.certified || (run.result.simulation_rules_out && !run.result.trajectories_leave);
+    // No bounded invariant rules out closed mode only.
+    let done = run.result.certified
+        || (run.result.simulation_rules_out && !run.result.no_bounded_invariant);
     if let Some((r, mut before)) = returned.take() {
         before.append(&mut attempts);
         attempts = before;
@@ -658,7 +660,7 @@ fn closed_or_horizon(
     // trajectories stay bounded; then working-region mode (on the enclosed
     // region unless it was tried first).
     let mut fallbacks: Vec<SynthArgs> = Vec::new();
-    if !run.result.trajectories_leave {
+    if !run.result.no_bounded_invariant {
         fallbacks.push(settling(a));
     }
     if !attempts.iter().any(|t| t.region == "enclosed") {

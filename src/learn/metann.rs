@@ -1256,7 +1256,7 @@ pub fn certify_with(
                 report: Some(p.report),
                 failure: None,
                 simulation_rules_out: false,
-                trajectories_leave: false,
+                no_bounded_invariant: false,
                 basis: model.basis.clone(),
                 learner: None,
                 on_declared_set: false,

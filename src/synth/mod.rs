@@ -237,10 +237,11 @@ pub struct Synthesis {
     /// a simulated trajectory enters the unsafe set, or, in closed mode,
     /// leaves every bounded box tried. Escalating is then pointless.
     pub simulation_rules_out: bool,
-    /// Closed mode only: a simulated trajectory leaves every bounded box
-    /// tried (and none enters the unsafe set), so no bounded invariant
-    /// exists, while a certificate that holds on `[0, T]` may.
-    pub trajectories_leave: bool,
+    /// Closed mode only: the simulation shows that no bounded invariant
+    /// holds the trajectories (one leaves every bounded box tried, or they
+    /// come to rest on a continuum of rest points) and none enters the
+    /// unsafe set, while a certificate that holds on `[0, T]` may exist.
+    pub no_bounded_invariant: bool,
     /// The template's monomials (the basis the coefficients are in), so
     /// that the record is written without rebuilding the model.
     pub basis: Vec<crate::symbolic::Expr>,
@@ -1283,11 +1284,24 @@ struct ClosedHull {
 /// holds every trajectory for all time, not only over `[0, T]`.
 const CLOSED_LOOK_AHEAD: f64 = 10.0;
 
+/// Speed, relative to the largest along its trajectory, under which a
+/// simulated state at the look-ahead's end is at rest.
+const REST_SPEED: f64 = 1e-6;
+
+/// Spread of the at-rest ends (largest distance between two, max norm),
+/// relative to the starts', from which they are at different rest points.
+const REST_SPREAD: f64 = 0.05;
+
+/// Ratio of a finite-difference Jacobian's least singular value to its
+/// largest under which it is singular.
+const SINGULAR_RATIO: f64 = 1e-6;
+
 /// What closed mode's look past the horizon and the domain found.
 #[derive(Default)]
 struct Evidence {
-    /// Why no bounded invariant is searched for, when a simulated
-    /// trajectory leaves every box tried: no degree helps.
+    /// Why no bounded invariant is searched for: a simulated trajectory
+    /// leaves every box tried, or the trajectories come to rest on a
+    /// continuum of rest points. No degree helps.
     leaves: Option<String>,
     /// What a failure should add: trajectories that leave the domain.
     note: Option<String>,
@@ -1388,6 +1402,17 @@ fn follow_past_domain(
                     point_words(spec, t.state(0)),
                 ))
             });
+        if let [field] = fields
+            && let Some(why) = rest_continuum(field, spec, &ahead, long.horizon)
+        {
+            return (
+                sim,
+                Evidence {
+                    leaves: Some(why),
+                    note,
+                },
+            );
+        }
     }
     if sim.first_stopped(horizon).is_some()
         && let Ok(followed) =
@@ -1397,6 +1422,95 @@ fn follow_past_domain(
         return (followed, Evidence { leaves: None, note });
     }
     (sim, Evidence { leaves: None, note })
+}
+
+/// Why the simulation `ahead` (to `horizon`, under `field`) shows that
+/// no bounded invariant holds its trajectories, when it shows they come
+/// to rest on a continuum of rest points: every trajectory ends at rest
+/// (its speed under [`REST_SPEED`] of its largest), the ends lie apart
+/// ([`REST_SPREAD`] of the starts' spread), and the Jacobian at each is
+/// singular ([`SINGULAR_RATIO`]), as where rest points are not isolated
+/// (an epidemic's `i = 0`, a conserved quantity's levels). An invariant
+/// `{B <= 0} ∩ Xb` must hold the rest points the trajectories tend to,
+/// and a line of rest points through them leaves the bounded set through
+/// its boundary: on `{B = 0}` the flow is zero there, and on Xb's
+/// boundary `B <= 0`, so neither condition can hold. Evidence, not proof
+/// (a circle of rest points could lie inside), and said as such. `None`
+/// where any test fails, or a trajectory stopped early.
+fn rest_continuum(
+    field: &Field<'_>,
+    spec: &Spec,
+    ahead: &Simulation,
+    horizon: f64,
+) -> Option<String> {
+    let trajectories = &ahead.trajectories;
+    if trajectories.len() < 2
+        || trajectories
+            .iter()
+            .any(|t| t.is_empty() || t.ends_before(horizon))
+    {
+        return None;
+    }
+    let n = field.dim();
+    let mut out = vec![0.0; n];
+    let mut speed = |x: &[f64]| {
+        field.eval(x, &mut out);
+        out.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    };
+    for t in trajectories {
+        let top = (0..t.len())
+            .map(|k| speed(t.state(k)))
+            .fold(0.0f64, f64::max);
+        if !(top > 0.0 && speed(t.last()) <= REST_SPEED * top) {
+            return None;
+        }
+    }
+    let farthest = |at: &dyn Fn(&crate::sim::integrate::Trajectory) -> &[f64]| {
+        let mut best = (0.0f64, 0, 0);
+        for (i, a) in trajectories.iter().enumerate() {
+            for (j, b) in trajectories.iter().enumerate().skip(i + 1) {
+                let d = at(a)
+                    .iter()
+                    .zip(at(b))
+                    .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                if d > best.0 {
+                    best = (d, i, j);
+                }
+            }
+        }
+        best
+    };
+    let (starts, _, _) = farthest(&|t| t.state(0));
+    let (ends, i, j) = farthest(&|t| t.last());
+    if !(starts > 0.0 && ends >= REST_SPREAD * starts) {
+        return None;
+    }
+    let singular = |x: &[f64]| {
+        let mut jac = nalgebra::DMatrix::zeros(n, n);
+        let (mut up, mut down) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..n {
+            let h = 1e-6 * (1.0 + x[k].abs());
+            let mut y = x.to_vec();
+            y[k] = x[k] + h;
+            field.eval(&y, &mut up);
+            y[k] = x[k] - h;
+            field.eval(&y, &mut down);
+            for r in 0..n {
+                jac[(r, k)] = (up[r] - down[r]) / (2.0 * h);
+            }
+        }
+        let sv = jac.singular_values();
+        let (lo, hi) = (sv.min(), sv.max());
+        hi == 0.0 || lo <= SINGULAR_RATIO * hi
+    };
+    if !trajectories.iter().all(|t| singular(t.last())) {
+        return None;
+    }
+    Some(format!(
+        "no bounded invariant: simulated trajectories from X0 come to rest at different points (at t = {horizon}, ({}) and ({}), {ends:.3} apart), where the Jacobian is singular: a continuum of rest points, which leaves any bounded invariant holding them through its boundary, where neither the flow condition (the flow is zero) nor the boundary condition can hold; closed mode cannot be certified (working-region mode, or --sound-horizon, can). This is the simulation's evidence",
+        point_words(spec, trajectories[i].last()),
+        point_words(spec, trajectories[j].last())
+    ))
 }
 
 /// The regions tried in turn, each with the bloat that made it: the
@@ -2013,7 +2127,7 @@ impl Cegis<'_> {
             report: Some(proof.report),
             failure: None,
             simulation_rules_out: false,
-            trajectories_leave: false,
+            no_bounded_invariant: false,
             basis: self.model.basis.clone(),
             learner: (!proof.seeded).then_some(Learner::Lp),
             on_declared_set: self.options.on_declared_set,
@@ -2695,7 +2809,7 @@ impl Cegis<'_> {
             .flatten()
             .or_else(|| entering_unsafe(self.spec, self.problem, &self.sim, &inside));
         let simulation_rules_out = progress.ruled_out || entry.is_some();
-        let trajectories_leave = progress.ruled_out && entry.is_none();
+        let no_bounded_invariant = progress.ruled_out && entry.is_none();
         let failure = entry.unwrap_or(progress.last_failure);
         let failure = match progress.failure_note {
             Some(note) => format!("{failure}; {note}"),
@@ -2714,7 +2828,7 @@ impl Cegis<'_> {
             report: progress.last_report,
             failure: Some(failure),
             simulation_rules_out,
-            trajectories_leave,
+            no_bounded_invariant,
             learner: None,
             basis: self.model.basis,
             on_declared_set: self.options.on_declared_set,
