@@ -41,11 +41,15 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     // and its optional plot.
     let spec = load(&a.target.spec)?;
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
-    let bounds = reachbc::synth::float_box(&initial_override(
-        &spec,
-        problem,
-        a.instance.initial.as_deref(),
-    )?);
+    let exact = initial_override(&spec, problem, a.instance.initial.as_deref())?;
+    let bounds = reachbc::synth::float_box(&exact);
+    // `--initial` gives a box: simulated from it whatever the spec's set.
+    let boxed = a.instance.initial.is_some().then(|| {
+        reachbc::model::instance::Instance::of(&spec, problem)
+            .with_initial(&exact)
+            .into_parts()
+    });
+    let (sim_spec, sim_problem) = boxed.as_ref().map_or((&spec, problem), |(s, p)| (s, p));
     let backend = match a.backend {
         BackendArg::Jit => Backend::Jit,
         BackendArg::Interpreter => Backend::Interpreter,
@@ -94,7 +98,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
         || (a.instance.initial.is_none()
             && !reachbc::model::instance::initial_is_box(&spec, problem))
     {
-        simulate::simulate_initial_under(&fields, &spec, problem, &bounds, &settings)
+        simulate::simulate_initial_under(&fields, sim_spec, sim_problem, &bounds, &settings)
     } else {
         simulate::simulate(&fields[0], &bounds, &settings)
     }

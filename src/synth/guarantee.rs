@@ -307,8 +307,8 @@ pub(super) fn enclosure_start_with_inputs_as_states(
     Ok((flow, x0))
 }
 
-/// The held inputs' ranges, enclosed outward: each over its family
-/// interval (`family.inputs`); one without is an error.
+/// The held inputs' ranges, enclosed outward: each over its range (the
+/// problem's own, else `family.inputs`'); one without is an error.
 fn held_inputs(symbolic: &[crate::model::SymbolicInput]) -> Result<Vec<Interval>, String> {
     symbolic
         .iter()
@@ -597,7 +597,7 @@ fn tube_boxes(enclosures: &[Enclosure], n: usize) -> Vec<Vec<Interval>> {
 /// `started` (from [`enclosure_start`]) where the model has no held
 /// inputs left symbolic, else [`enclosure_start_with_inputs_as_states`]'s
 /// (no inputs left).
-fn horizon_start(
+pub(super) fn horizon_start(
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
     started: (Flow, Vec<Interval>, Vec<Interval>),

@@ -235,7 +235,8 @@ pub struct Synthesis {
     /// The simulation rules out a certificate of any template degree, in
     /// any region built around the trajectories (the `failure` says how):
     /// a simulated trajectory enters the unsafe set, or, in closed mode,
-    /// leaves every bounded box tried. Escalating is then pointless.
+    /// no bounded invariant holds them (see
+    /// [`Synthesis::no_bounded_invariant`]). Escalating is then pointless.
     pub simulation_rules_out: bool,
     /// Closed mode only: the simulation shows that no bounded invariant
     /// holds the trajectories (one leaves every bounded box tried, or they
@@ -1163,7 +1164,7 @@ fn simulate_then_search(
             Some(_) => (sim, Evidence::default()),
             None => follow_past_domain(fields, spec, problem, &initial, &options.simulation, sim),
         };
-        tell_cycle = degree_too_low.is_none() && evidence.leaves.is_none();
+        tell_cycle = degree_too_low.is_none() && evidence.no_invariant.is_none();
         closed = ClosedHull {
             evidence,
             degree_too_low,
@@ -1302,7 +1303,7 @@ struct Evidence {
     /// Why no bounded invariant is searched for: a simulated trajectory
     /// leaves every box tried, or the trajectories come to rest on a
     /// continuum of rest points. No degree helps.
-    leaves: Option<String>,
+    no_invariant: Option<String>,
     /// What a failure should add: trajectories that leave the domain.
     note: Option<String>,
 }
@@ -1336,7 +1337,10 @@ fn cycle_note(field: &Field<'_>, initial: &[(f64, f64)], horizon: f64) -> Option
 /// widened by [`CLOSED_STOP_WIDTHS`] on each side:
 ///
 /// * one that leaves this box (a blow-up, FOSSIL's `barr_1`) is held by
-///   no invariant inside it: `leaves` says so, and no search is made;
+///   no invariant inside it: `no_invariant` says so, and no search is
+///   made; so it does where they come to rest on a continuum of rest
+///   points ([`rest_continuum`]; under one field, not the scenarios of
+///   held inputs known by range);
 /// * one that leaves the domain only is noted, for a failure to say;
 /// * trajectories that left the domain within `[0, T]` are simulated again
 ///   over `[0, T]` in the widened box, and the hull holds them whole (a
@@ -1375,8 +1379,14 @@ fn follow_past_domain(
                 point_words(spec, t.state(0)),
                 t.times.last().copied().unwrap_or(0.0)
             );
-            let leaves = Some(leaves);
-            return (sim, Evidence { leaves, note: None });
+            let no_invariant = Some(leaves);
+            return (
+                sim,
+                Evidence {
+                    no_invariant,
+                    note: None,
+                },
+            );
         }
         // A start outside the domain (an X0, or a settling box at `T`,
         // that reaches past it) has not left it: said apart.
@@ -1408,7 +1418,7 @@ fn follow_past_domain(
             return (
                 sim,
                 Evidence {
-                    leaves: Some(why),
+                    no_invariant: Some(why),
                     note,
                 },
             );
@@ -1419,9 +1429,21 @@ fn follow_past_domain(
             simulate::simulate_initial_under(fields, spec, problem, initial, &wide)
         && followed.first_stopped(horizon).is_none()
     {
-        return (followed, Evidence { leaves: None, note });
+        return (
+            followed,
+            Evidence {
+                no_invariant: None,
+                note,
+            },
+        );
     }
-    (sim, Evidence { leaves: None, note })
+    (
+        sim,
+        Evidence {
+            no_invariant: None,
+            note,
+        },
+    )
 }
 
 /// Why the simulation `ahead` (to `horizon`, under `field`) shows that
@@ -1647,7 +1669,7 @@ fn search_from(
         pass: Cell::new(OrderPass::Every),
     };
     progress.failure_note = closed.evidence.note.clone();
-    if let Some(why) = closed.evidence.leaves.clone() {
+    if let Some(why) = closed.evidence.no_invariant.clone() {
         progress.last_failure = why;
         progress.ruled_out = true;
         return Ok(search.finish(progress));

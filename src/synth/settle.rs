@@ -19,7 +19,7 @@
 
 use super::guarantee::{
     GUARANTEE_ENCLOSURES, MAX_PIECES, MissesUnsafe, PIECE_ENCLOSURES, enclosure_start,
-    enclosure_start_with_inputs_as_states,
+    enclosure_start_with_inputs_as_states, horizon_start,
 };
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
@@ -59,14 +59,13 @@ pub fn settle(
     horizon: f64,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
-    let (flow, x0) = enclosure_start_with_inputs_as_states(model, initial)?;
+    let (flow, x0, _) = horizon_start(model, initial, enclosure_start(model, initial)?)?;
     settle_flow(spec, problem, &flow, x0, horizon, deadline)
 }
 
 /// [`settle`] with the field compiled (`flow`, its held inputs appended to
-/// the states: see [`enclosure_start_with_inputs_as_states`]), from the box
-/// `x0` (the states', then the inputs' ranges); the settled box and tube
-/// are the states'.
+/// the states: see [`horizon_start`]), from the box `x0` (the states',
+/// then the inputs' ranges); the settled box and tube are the states'.
 fn settle_flow(
     spec: &Spec,
     problem: &Problem,
@@ -176,9 +175,17 @@ pub fn settle_with_seed(
     deadline: Option<std::time::Instant>,
 ) -> Result<SeededSettling, String> {
     // The field compiled once, for every horizon and the candidates.
-    let (flow, _, inputs) = enclosure_start(model, initial)?;
-    let (augmented, x0) = enclosure_start_with_inputs_as_states(model, initial)?;
-    let settle_over = |h: f64| settle_flow(spec, problem, &augmented, x0.clone(), h, deadline);
+    // The enclosures with the held inputs as states; the candidate at
+    // their values (the same flow without held inputs known by range).
+    let (flow, x0, inputs) = enclosure_start(model, initial)?;
+    let augmented = (!model.symbolic_inputs.is_empty())
+        .then(|| enclosure_start_with_inputs_as_states(model, initial))
+        .transpose()?;
+    let (enclosed, x0) = match &augmented {
+        Some((f, x)) => (f, x.clone()),
+        None => (&flow, x0),
+    };
+    let settle_over = |h: f64| settle_flow(spec, problem, enclosed, x0.clone(), h, deadline);
     let settling = settle_over(horizon)?;
     // The inputs' centre first, then the corners of their ranges.
     let ranges: Vec<(f64, f64)> = inputs.iter().map(|v| (v.lo, v.hi)).collect();
