@@ -43,23 +43,24 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
     let problem = pick_problem(&spec, a.target.problem.as_deref())?;
     let exact = initial_override(&spec, problem, a.instance.initial.as_deref())?;
     let bounds = reachbc::synth::float_box(&exact);
-    // `--initial` gives a box: simulated from it whatever the spec's set.
-    let boxed = a.instance.initial.is_some().then(|| {
-        reachbc::model::instance::Instance::of(&spec, problem)
-            .with_initial(&exact)
-            .into_parts()
-    });
-    let (sim_spec, sim_problem) = boxed.as_ref().map_or((&spec, problem), |(s, p)| (s, p));
+    let given = held_inputs(&spec, problem, a.instance.input.as_deref())?;
+    // The instance simulated: `--input`'s ranges (over the problem's), and
+    // `--initial`'s box whatever the spec's set.
+    let instance =
+        reachbc::model::instance::Instance::of(&spec, problem).with_input_ranges(&given.ranges);
+    let instance = match a.instance.initial {
+        Some(_) => instance.with_initial(&exact),
+        None => instance,
+    };
+    let (sim_spec, sim_problem) = instance.into_parts();
     let backend = match a.backend {
         BackendArg::Jit => Backend::Jit,
         BackendArg::Interpreter => Backend::Interpreter,
     };
-    let compiled =
-        CompiledField::new(&spec, problem, backend).map_err(|e| CliError::Input(e.to_string()))?;
-    let given = held_inputs(&spec, problem, a.instance.input.as_deref())?;
-    // Each open input's value, or the range its constant lies in (the
-    // command line's, else the problem's).
-    let (_, symbolic) = reachbc::model::closed_loop(&spec, problem);
+    let compiled = CompiledField::new(&sim_spec, &sim_problem, backend)
+        .map_err(|e| CliError::Input(e.to_string()))?;
+    // Each open input's value, or the range its constant lies in.
+    let (_, symbolic) = reachbc::model::closed_loop(&sim_spec, &sim_problem);
     let ranges: Vec<(f64, f64)> = compiled
         .inputs
         .iter()
@@ -68,14 +69,12 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
                 let v = rational::to_f64(v);
                 return (v, v);
             }
-            let range = given
-                .ranges
+            let range = symbolic
                 .iter()
-                .find(|r| &r.0 == n)
-                .map(|(_, lo, hi)| (lo.clone(), hi.clone()))
-                .or_else(|| symbolic.iter().find(|s| &s.name == n)?.range.clone());
+                .find(|s| &s.name == n)
+                .and_then(|s| s.range.as_ref());
             range.map_or((f64::NAN, f64::NAN), |(lo, hi)| {
-                (rational::to_f64(&lo), rational::to_f64(&hi))
+                (rational::to_f64(lo), rational::to_f64(hi))
             })
         })
         .collect();
@@ -94,15 +93,9 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome, CliError> {
         .collect();
     // A set that is not a box is simulated from points inside it (of its
     // bounding box's samples), as synthesis does; `--initial` gives a box.
-    let sim = if fields.len() > 1
-        || (a.instance.initial.is_none()
-            && !reachbc::model::instance::initial_is_box(&spec, problem))
-    {
-        simulate::simulate_initial_under(&fields, sim_spec, sim_problem, &bounds, &settings)
-    } else {
-        simulate::simulate(&fields[0], &bounds, &settings)
-    }
-    .map_err(|e| CliError::Input(e.to_string()))?;
+    let sim =
+        simulate::simulate_initial_under(&fields, &sim_spec, &sim_problem, &bounds, &settings)
+            .map_err(|e| CliError::Input(e.to_string()))?;
     let bloated = sim.bloated(bloat);
     let left = sim
         .trajectories

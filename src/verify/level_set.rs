@@ -114,29 +114,21 @@ pub(crate) fn prove_flow(
         .map(|i| rational_from_f64(i.mid()).unwrap_or_else(Rational::zero))
         .collect();
     let s = flow_matrix(quadratic, &a, n);
-    let identity: Vec<Vec<Rational>> = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| {
-                    if i == j {
-                        Rational::one()
-                    } else {
-                        Rational::zero()
-                    }
-                })
-                .collect()
-        })
-        .collect();
     let not_entering = "the linearised flow does not enter the level set";
     let alpha = proved_rate(&s, quadratic, n).ok_or(not_entering)?;
-    let sigma = proved_rate(&s, &identity, n).ok_or(not_entering)?;
+    let sigma = proved_rate(&s, &identity(n), n).ok_or(not_entering)?;
     let (low, high) = eigenvalue_bounds(quadratic, n).ok_or("P's eigenvalues are not bounded")?;
     // Interval arithmetic from here: every quantity an outward enclosure.
-    let magnitude = |i: Interval| Interval::point(i.lo.abs().max(i.hi.abs()));
-    let e2 = j_box
+    // `E`'s entries: `J(box) - A`.
+    let spread_entries: Vec<Interval> = j_box
         .iter()
         .zip(&a)
-        .map(|(j, a)| magnitude(*j - Interval::from_rational(a)).powi(2))
+        .map(|(j, a)| *j - Interval::from_rational(a))
+        .collect();
+    let magnitude = |i: Interval| Interval::point(i.lo.abs().max(i.hi.abs()));
+    let e2 = spread_entries
+        .iter()
+        .map(|e| magnitude(*e).powi(2))
         .fold(Interval::point(0.0), |s, v| s + v);
     let mut phi2 = Interval::point(0.0);
     for i in 0..n {
@@ -162,7 +154,7 @@ pub(crate) fn prove_flow(
         * r
         * Interval::from_rational(&high.recip())
         - two * phi;
-    if slack.lo > 0.0 || euclidean.lo > 0.0 || entrywise(&s, quadratic, &a, &j_box, r, phi) {
+    if slack.lo > 0.0 || euclidean.lo > 0.0 || entrywise(&s, quadratic, &spread_entries, r, phi) {
         Ok(())
     } else {
         Err(format!(
@@ -175,7 +167,7 @@ pub(crate) fn prove_flow(
 
 /// The third bound, entry by entry: `∇B·f = -yᵀM y + 2yᵀPf(c)` with `M =
 /// S - (PE + EᵀP)`, each entry of which lies in an interval (`E`'s
-/// entries in `J(box) - A`). Where the midpoint matrix `M_c` less the
+/// entries in `e`, `J(box) - A` row-major). Where the midpoint matrix `M_c` less the
 /// radius bound `ρ I` (`ρ` the largest row sum of the entries' radii, at
 /// least the spectral norm of any symmetric matrix within them) has `M_c
 /// - ρI - βP` positive definite (exactly), `yᵀMy >= β r²` on `{B = 0}`,
@@ -184,17 +176,11 @@ pub(crate) fn prove_flow(
 fn entrywise(
     s: &[Vec<Rational>],
     p: &[Vec<Rational>],
-    a: &[Rational],
-    j_box: &[Interval],
+    e: &[Interval],
     r: Interval,
     phi: Interval,
 ) -> bool {
     let n = p.len();
-    let e: Vec<Interval> = j_box
-        .iter()
-        .zip(a)
-        .map(|(j, a)| *j - Interval::from_rational(a))
-        .collect();
     let pe = |i: usize, j: usize| {
         (0..n).fold(Interval::point(0.0), |acc, k| {
             acc + Interval::from_rational(&p[i][k]) * e[k * n + j]
@@ -232,19 +218,7 @@ fn entrywise(
     let Some(rho) = rational_from_f64(rho) else {
         return false;
     };
-    let shifted: Vec<Vec<Rational>> = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| {
-                    if i == j {
-                        &centre[i][j] - &rho
-                    } else {
-                        centre[i][j].clone()
-                    }
-                })
-                .collect()
-        })
-        .collect();
+    let shifted = minus_scaled(&centre, &rho, &identity(n));
     let Some(beta) = proved_rate(&shifted, p, n) else {
         return false;
     };
@@ -281,10 +255,7 @@ fn proved_rate(s: &[Vec<Rational>], w: &[Vec<Rational>], n: usize) -> Option<Rat
     let mut guess = 0.9 * least;
     for _ in 0..3 {
         let alpha = rational_from_f64(guess)?;
-        let shifted: Vec<Vec<Rational>> = (0..n)
-            .map(|i| (0..n).map(|j| &s[i][j] - &alpha * &w[i][j]).collect())
-            .collect();
-        if positive_definite(&shifted) {
+        if positive_definite(&minus_scaled(s, &alpha, w)) {
             return Some(alpha);
         }
         guess *= 0.5;
@@ -301,30 +272,41 @@ fn eigenvalue_bounds(p: &[Vec<Rational>], n: usize) -> Option<(Rational, Rationa
     if !(least.is_finite() && least > 0.0 && most.is_finite()) {
         return None;
     }
-    let shifted = |shift: &Rational, sign: i32| -> Vec<Vec<Rational>> {
-        (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| {
-                        let diagonal = if i == j {
-                            shift.clone()
-                        } else {
-                            Rational::zero()
-                        };
-                        if sign > 0 {
-                            &p[i][j] - diagonal
-                        } else {
-                            diagonal - &p[i][j]
-                        }
-                    })
-                    .collect()
-            })
-            .collect()
-    };
     let low = rational_from_f64(0.99 * least)?;
     let high = rational_from_f64(1.01 * most)?;
-    (positive_definite(&shifted(&low, 1)) && positive_definite(&shifted(&high, -1)))
+    let id = identity(n);
+    // `λ₊I - P`: the negation of `P - λ₊I`.
+    let below_high: Vec<Vec<Rational>> = minus_scaled(p, &high, &id)
+        .into_iter()
+        .map(|row| row.into_iter().map(|v| -v).collect())
+        .collect();
+    (positive_definite(&minus_scaled(p, &low, &id)) && positive_definite(&below_high))
         .then_some((low, high))
+}
+
+/// The `n × n` identity, exactly.
+fn identity(n: usize) -> Vec<Vec<Rational>> {
+    (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    if i == j {
+                        Rational::one()
+                    } else {
+                        Rational::zero()
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `a - t·w`, exactly.
+fn minus_scaled(a: &[Vec<Rational>], t: &Rational, w: &[Vec<Rational>]) -> Vec<Vec<Rational>> {
+    a.iter()
+        .zip(w)
+        .map(|(ar, wr)| ar.iter().zip(wr).map(|(x, y)| x - t * y).collect())
+        .collect()
 }
 
 /// Whether a symmetric rational matrix is positive definite: every leading
