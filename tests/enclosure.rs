@@ -613,7 +613,7 @@ fn van_der_pol_comes_back_to_a_section_and_a_spiral_does_not() {
     let compiled = CompiledField::new(&spec, &spec.problems[0], Backend::Jit).unwrap();
     let field = Field::new(&*compiled.function, vec![]);
     let x0 = [(1.25, 1.55), (2.35, 2.45)];
-    let found = proposals(&field, &x0, 7.0);
+    let found = proposals(std::slice::from_ref(&field), &x0, 7.0);
     assert!(!found.is_empty());
     let options = [EnclosureOptions {
         steps: 1024,
@@ -682,7 +682,14 @@ fn van_der_pol_comes_back_to_a_section_and_a_spiral_does_not() {
     let spiral = system("    x: y\n    y: -x - 0.6*y + 0.1*x^2*y\n", &["x", "y"]);
     let compiled = CompiledField::new(&spiral, &spiral.problems[0], Backend::Jit).unwrap();
     let field = Field::new(&*compiled.function, vec![]);
-    assert!(proposals(&field, &[(2.0, 2.2), (-0.1, 0.1)], 6.0).is_empty());
+    assert!(
+        proposals(
+            std::slice::from_ref(&field),
+            &[(2.0, 2.2), (-0.1, 0.1)],
+            6.0
+        )
+        .is_empty()
+    );
 }
 
 /// A stable linear loop whose Jacobian has large off-diagonal entries (a

@@ -815,6 +815,42 @@ fn a_return_to_a_section_makes_an_all_time_guarantee_that_verify_finds_again() {
     );
 }
 
+/// Van der Pol with its damping held at a constant known only to lie in
+/// `[0.97, 1.03]`: the return to a section is shown for every value at
+/// once, the damping riding along as a state of rate 0 (from X0 and from
+/// the section over its range), with the section's segment fitted to the
+/// crossings under every scenario. Before, the return's split halved the
+/// damping's side first (its own width counted as spread) and found no
+/// return in 20 s. The guarantee holds for constant values (the
+/// enclosures assume them) and says what holds for varying ones; `verify`
+/// finds the return again.
+#[test]
+fn a_return_to_a_section_holds_for_every_value_of_a_ranged_input() {
+    let dir = common::temp_dir("guarantee-return-range");
+    let spec = "tests/specs/van_der_pol_mu_range.yaml";
+    let record = enclosed_record(spec);
+    let g = &record["guarantee"];
+    assert_eq!(g["kind"], "all-time", "{g}");
+    assert_eq!(g["proof"], "enclosure, then returns to a section", "{g}");
+    assert_eq!(g["ranged_inputs"], "constant", "{g}");
+    let statement = g["statement"].as_str().unwrap();
+    assert!(
+        statement.ends_with("for every constant value of the held input mu in [97/100, 103/100]"),
+        "{statement}"
+    );
+    let notes = common::guarantee_notes(&record).join(" ");
+    assert!(
+        notes.contains(
+            "vary in time within their ranges, the certificate still shows the until-exit statement"
+        ),
+        "{notes}"
+    );
+    let (code, v, err) = verify_copy(&dir, spec, "return.json", &record);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["kind"], "all-time", "{v}");
+    assert_eq!(v["guarantee"]["section"], g["section"], "{v}");
+}
+
 /// `reach` on a Hopf normal form whose own (simulated) region proves a
 /// horizon: simulations show the trajectories coming back to a section,
 /// so the enclosed region is tried for a return, and the result holds for
@@ -908,6 +944,13 @@ fn a_settled_certificate_holds_for_every_value_of_a_ranged_input() {
     assert!(
         statement.ends_with("for every constant value of the held input tau in [-1/5, 1/5]"),
         "{statement}"
+    );
+    // The enclosure assumes a constant; the invariant alone would not.
+    assert_eq!(record["guarantee"]["ranged_inputs"], "constant", "{record}");
+    let notes = common::guarantee_notes(&record).join(" ");
+    assert!(
+        notes.contains("vary in time within their ranges, {B <= 0} ∩ Xb is still invariant"),
+        "{notes}"
     );
     let th = &record["initial"]["th"];
     let (lo, hi) = (th[0].as_f64().unwrap(), th[1].as_f64().unwrap());

@@ -749,11 +749,15 @@ fn a_held_input_without_a_value_is_proved_over_its_family_range() {
         serde_json::json!(["-7/10", "7/10"]),
         "{v}"
     );
+    // Closed mode's conditions alone prove it: for varying inputs too.
     let statement = v["guarantee"]["statement"].as_str().unwrap();
     assert!(
-        statement.ends_with("for every constant value of the held input u in [-7/10, 7/10]"),
+        statement.ends_with(
+            "for every value of the held input u in [-7/10, 7/10], constant or varying in time"
+        ),
         "{statement}"
     );
+    assert_eq!(v["guarantee"]["ranged_inputs"], "time-varying", "{v}");
     // Without a range (the family gone) synthesis has no values to take.
     let source = std::fs::read_to_string(&narrow).unwrap();
     let bare = dir.join("bare.yaml");
@@ -817,6 +821,44 @@ fn a_held_input_known_by_range_is_certified_for_every_value_in_it() {
     let (code, r, err) = cli(&["verify", &open, "--certificate-file", record, "--json"]);
     assert_eq!(code, Some(0), "{err}");
     assert_eq!(r["verdict"], "valid", "{r}");
+    // Closed mode's invariant holds for an input that varies in time in
+    // its range, as the guarantee says: switched between its ends at
+    // seeded random times, every trajectory from X0's corners and centre
+    // stays in {B <= 0}.
+    assert_eq!(v["guarantee"]["ranged_inputs"], "time-varying", "{v}");
+    let b = common::certificate_polynomial(&v, &["x", "y"]);
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let field = |s: [f64; 2], u: f64| [s[1], -s[0] - s[1] + u];
+    for start in [
+        [0.0, 0.0],
+        [-0.1, -0.1],
+        [-0.1, 0.1],
+        [0.1, -0.1],
+        [0.1, 0.1],
+    ] {
+        let (mut s, mut u, mut switch) = (start, 0.8, 0usize);
+        let h = 0.01;
+        for step in 0..3000 {
+            if step == switch {
+                u = if u == 0.0 { 0.8 } else { 0.0 };
+                switch = step + 10 + (next() * 190.0) as usize;
+            }
+            let k1 = field(s, u);
+            let k2 = field([s[0] + 0.5 * h * k1[0], s[1] + 0.5 * h * k1[1]], u);
+            let k3 = field([s[0] + 0.5 * h * k2[0], s[1] + 0.5 * h * k2[1]], u);
+            let k4 = field([s[0] + h * k3[0], s[1] + h * k3[1]], u);
+            for i in 0..2 {
+                s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            assert!(b(&s) <= 0.0, "B = {} > 0 at {s:?}, step {step}", b(&s));
+        }
+    }
     // Over a wider range (the record's own range dropped), refuted.
     let mut narrowed = v.clone();
     narrowed.as_object_mut().unwrap().remove("input_ranges");

@@ -181,8 +181,10 @@ pub struct InstanceArgs {
     pub initial: Option<String>,
     /// Values of held inputs left open by the problem, e.g. `v=2,omega=0.05`,
     /// or the range a constant is known to lie in, `lo:hi` (e.g.
-    /// `v=1.5:10`): certificates are then proved for every constant value
-    /// in it, and simulation runs at the ranges' centre and corners. An
+    /// `v=1.5:10`): certificates are then proved for every value in it
+    /// (a guarantee says whether for constant values only, or for inputs
+    /// varying in time too), and simulation runs at the ranges' centre and
+    /// corners. An
     /// input without either takes the problem's range (`inputs: {v: [lo,
     /// hi]}`, else `family.inputs`).
     #[arg(long, alias = "scenario")]

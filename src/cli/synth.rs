@@ -309,9 +309,11 @@ pub fn synthesize_at(
             from,
         ));
         if let Some(g) = &mut record.guarantee {
-            let notes = std::mem::take(&mut g.notes);
+            // The closed-mode guarantee's notes, then the settled one's.
+            let mut notes = std::mem::take(&mut g.notes);
             let inputs = reachbc::model::closed_loop(&ispec, &iproblem).1;
             *g = synth::settle::settled_guarantee(settled.time, &inputs);
+            notes.append(&mut g.notes);
             g.notes = notes;
         }
     }

@@ -91,7 +91,7 @@ fn instance_override(
             .map(|(n, (lo, hi))| format!("{n} in [{}, {}]", show(lo), show(hi)))
             .collect();
         parts.push(format!(
-            "held inputs known by range {} (proved for every constant value)",
+            "held inputs known by range {} (proved for every value in them)",
             v.join(", ")
         ));
     }

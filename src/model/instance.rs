@@ -163,7 +163,7 @@ pub enum InstanceError {
     },
     /// Held inputs left without values or ranges.
     #[error(
-        "problem `{problem}` holds input(s) {} constant without a value or a range: give a value (--input {}=1) or the range the constant lies in (--input {}=-1:1, `inputs: {{{}: [-1, 1]}}` in the problem, or `family.inputs`); with a range, every condition is proved for every constant value in it",
+        "problem `{problem}` holds input(s) {} constant without a value or a range: give a value (--input {}=1) or the range the constant lies in (--input {}=-1:1, `inputs: {{{}: [-1, 1]}}` in the problem, or `family.inputs`); with a range, every condition is proved for every value in it",
         .missing.join(", "),
         .missing[0],
         .missing[0],

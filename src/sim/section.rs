@@ -143,27 +143,43 @@ const STEPS_OF_ROOM: f64 = 4.0;
 
 /// Sections that the trajectories from the box `x0` (the centre, the
 /// vertices for up to 4 states, the face centres) cross again and again
-/// over a long simulation, the earliest reached first; none where they do
-/// not (they settle at a rest point, leave, or the simulation fails). Each
-/// passes through a point of the centre's late trajectory (its fastest,
-/// the largest rate relative to the state's late spread, and points spread
-/// over its last return), across the state fastest there; its segment is
-/// the hull of every simulated crossing, widened; its times cover every
-/// simulated first crossing and return. Only guesses: the enclosures
-/// decide ([`Section::met_by`]).
-pub fn proposals(field: &Field<'_>, x0: &[(f64, f64)], horizon: f64) -> Vec<Proposal> {
+/// over a long simulation under each of `fields`, the earliest reached
+/// first; none where they do not (they settle at a rest point, leave, or
+/// the simulation fails). The fields are the closed loop under each
+/// scenario of held inputs known by range (the centre first; see
+/// [`crate::sim::simulate::input_scenarios`]), or the one closed loop.
+/// Each section passes through a point of the first field's centre's late
+/// trajectory (its fastest, the largest rate relative to the state's late
+/// spread, and points spread over its last return), across the state
+/// fastest there; its segment is the hull of every simulated crossing
+/// under every field, widened; its times cover every simulated first
+/// crossing and return. Only guesses: the enclosures decide
+/// ([`Section::met_by`]).
+pub fn proposals(fields: &[Field<'_>], x0: &[(f64, f64)], horizon: f64) -> Vec<Proposal> {
+    let Some(field) = fields.first() else {
+        return Vec::new();
+    };
     let long = (horizon * HORIZONS_SIMULATED).max(MIN_SIMULATED);
     let method = Method::Rk4 {
         step: long / SIMULATION_STEPS as f64,
     };
-    let runs: Option<Vec<Trajectory>> = sample_starts(x0)
+    let starts = sample_starts(x0);
+    // One list of runs per field, each from every start.
+    let runs: Option<Vec<Vec<Trajectory>>> = fields
         .iter()
-        .map(|s| integrate(field, s, long, method).ok())
+        .map(|f| {
+            starts
+                .iter()
+                .map(|s| integrate(f, s, long, method).ok())
+                .collect()
+        })
         .collect();
-    let Some(runs) = runs.filter(|r| r.iter().all(|r| !r.ends_before(long))) else {
+    let Some(runs) = runs.filter(|r| r.iter().flatten().all(|r| !r.ends_before(long))) else {
         return Vec::new();
     };
-    let centre = &runs[0];
+    let runs: Vec<(&Field<'_>, &[Trajectory])> =
+        fields.iter().zip(runs.iter().map(Vec::as_slice)).collect();
+    let centre = &runs[0].1[0];
     let half = centre.len() / 2;
     let mut spread = vec![(f64::INFINITY, f64::NEG_INFINITY); x0.len()];
     for k in half..centre.len() {
@@ -241,12 +257,12 @@ fn fastest_state(field: &Field<'_>, x: &[f64], spread: &[(f64, f64)]) -> Option<
         .max_by(|a, b| a.0.total_cmp(&b.0))
 }
 
-/// The section through `point` across its fastest state, fitted to the
-/// crossings of `runs` (see [`proposals`]); `None` where a run crosses it
-/// fewer than three times.
+/// The section through `point` across `field`'s fastest state there,
+/// fitted to the crossings of `runs` (each field's runs; see
+/// [`proposals`]); `None` where a run crosses it fewer than three times.
 fn proposal_at(
     field: &Field<'_>,
-    runs: &[Trajectory],
+    runs: &[(&Field<'_>, &[Trajectory])],
     point: &[f64],
     spread: &[(f64, f64)],
 ) -> Option<Proposal> {
@@ -260,52 +276,55 @@ fn proposal_at(
     let mut fastest = vec![0.0f64; n];
     let mut rate = vec![0.0; n];
     let (mut first_max, mut return_max) = (0.0f64, 0.0f64);
-    // The hulls of the runs' first and last crossing points.
-    let mut firsts = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
-    let mut lasts = firsts.clone();
-    for run in runs {
-        let mut last: Option<f64> = None;
-        let mut crossings = 0;
-        let mut point = vec![0.0; n];
-        for k in 1..run.len() {
-            let (a, b) = (side(run.state(k - 1)), side(run.state(k)));
-            if !(a < 0.0 && b >= 0.0) {
-                continue;
-            }
-            crossings += 1;
-            let w = a / (a - b);
-            let (ta, tb) = (run.times[k - 1], run.times[k]);
-            let t = ta + w * (tb - ta);
-            for (j, p) in point.iter_mut().enumerate() {
-                *p = run.state(k - 1)[j] + w * (run.state(k)[j] - run.state(k - 1)[j]);
-            }
-            widen(&mut hull, &point);
-            if last.is_none() {
-                widen(&mut firsts, &point);
-            }
-            field.eval(run.state(k), &mut rate);
-            for (f, r) in fastest.iter_mut().zip(&rate) {
-                *f = f.max(r.abs());
-            }
-            match last {
-                None => first_max = first_max.max(t),
-                Some(prev) => return_max = return_max.max(t - prev),
-            }
-            last = Some(t);
-        }
-        if crossings < 3 {
-            return None;
-        }
-        widen(&mut lasts, &point);
-    }
     let spread =
         |h: &[(f64, f64)]| -> f64 { (0..n).filter(|&j| j != axis).map(|j| h[j].1 - h[j].0).sum() };
-    let first_spread = spread(&firsts);
-    let contraction = if first_spread > 0.0 {
-        spread(&lasts) / first_spread
-    } else {
-        0.0
-    };
+    // The contraction under each field (whose cycles may differ from one
+    // another's), the largest.
+    let mut contraction = 0.0f64;
+    for &(run_field, field_runs) in runs {
+        // The hulls of these runs' first and last crossing points.
+        let mut firsts = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
+        let mut lasts = firsts.clone();
+        for run in field_runs {
+            let mut last: Option<f64> = None;
+            let mut crossings = 0;
+            let mut point = vec![0.0; n];
+            for k in 1..run.len() {
+                let (a, b) = (side(run.state(k - 1)), side(run.state(k)));
+                if !(a < 0.0 && b >= 0.0) {
+                    continue;
+                }
+                crossings += 1;
+                let w = a / (a - b);
+                let (ta, tb) = (run.times[k - 1], run.times[k]);
+                let t = ta + w * (tb - ta);
+                for (j, p) in point.iter_mut().enumerate() {
+                    *p = run.state(k - 1)[j] + w * (run.state(k)[j] - run.state(k - 1)[j]);
+                }
+                widen(&mut hull, &point);
+                if last.is_none() {
+                    widen(&mut firsts, &point);
+                }
+                run_field.eval(run.state(k), &mut rate);
+                for (f, r) in fastest.iter_mut().zip(&rate) {
+                    *f = f.max(r.abs());
+                }
+                match last {
+                    None => first_max = first_max.max(t),
+                    Some(prev) => return_max = return_max.max(t - prev),
+                }
+                last = Some(t);
+            }
+            if crossings < 3 {
+                return None;
+            }
+            widen(&mut lasts, &point);
+        }
+        let first_spread = spread(&firsts);
+        if first_spread > 0.0 {
+            contraction = contraction.max(spread(&lasts) / first_spread);
+        }
+    }
     let horizon = rounded_up(return_max * (1.0 + TIME_MARGIN));
     let segment = hull
         .iter()

@@ -207,7 +207,7 @@ fn bisected(
     let spread: Vec<f64> = (0..n)
         .map(|i| match sensitivity {
             Some(s) => (0..n)
-                .filter(|&j| s.motion[j] + own[j] > 0.0)
+                .filter(|&j| s.motion[j] > 0.0)
                 .map(|j| (s.phi[j * n + i] * own[i]).abs() / (s.motion[j] + own[j]))
                 .sum(),
             None => 0.0,

@@ -24,8 +24,16 @@ use crate::sim::section::{Section, proposals};
 use crate::sim::split::{SplitError, SplitLimits, enclose_split, enclose_split_accepting};
 use crate::symbolic::expr::{self as sx};
 use crate::symbolic::rational::{Rational, rational_from_f64, to_f64};
-use crate::verify::certificate::{Guarantee, SectionRecord};
+use crate::verify::certificate::{Guarantee, RangedInputs, SectionRecord};
 use crate::verify::prover::{Status, status};
+
+/// [`Guarantee::proof`] of a horizon proved by a time-augmented
+/// certificate `B(x, t)`.
+pub const TIME_AUGMENTED: &str = "time-augmented";
+
+/// [`Guarantee::proof`] of an all-time guarantee proved by a settling
+/// enclosure, then a closed-mode certificate from its end box.
+pub const ENCLOSURE_THEN_INVARIANT: &str = "enclosure, then invariant";
 
 /// The guarantee of a certificate proved for `problem` (its mode, working
 /// region and, for working-region mode, its horizon), with `model` the
@@ -41,8 +49,8 @@ use crate::verify::prover::{Status, status};
 /// says the time ran out); without one, the same inputs give the same
 /// guarantee.
 ///
-/// Held inputs known only by range are named at the statement's end: it
-/// holds for every constant value of each in its range.
+/// Held inputs known only by range are named at the statement's end, with
+/// what they may do ([`over_input_ranges`]).
 #[allow(clippy::too_many_arguments)]
 pub fn guarantee(
     spec: &Spec,
@@ -61,8 +69,18 @@ pub fn guarantee(
 }
 
 /// `g` with the held inputs known only by range (of `inputs`, the model's
-/// symbolic ones) named at its statement's end: it holds for every
-/// constant value of each in its range. Unchanged without such inputs.
+/// symbolic ones) named at its statement's end, and what they may do
+/// ([`Guarantee::ranged_inputs`]). Unchanged without such inputs.
+///
+/// Every condition of a certificate is proved for all states and input
+/// values at once (each input a variable over its range), so a guarantee
+/// that the conditions alone prove (closed mode's invariant, Theorem 2's
+/// until-exit statement, a time-augmented horizon) holds for inputs that
+/// vary in time within their ranges too: along a trajectory, `B` can only
+/// cross its zero level where `∇B·f(x, u) >= 0` at the value `u` has then,
+/// and no value allows it. A validated enclosure assumes constant values,
+/// so a guarantee that takes one holds for every constant value, and a note
+/// says what still holds for varying ones.
 pub fn over_input_ranges(mut g: Guarantee, inputs: &[crate::model::SymbolicInput]) -> Guarantee {
     let ranged: Vec<String> = inputs
         .iter()
@@ -71,13 +89,35 @@ pub fn over_input_ranges(mut g: Guarantee, inputs: &[crate::model::SymbolicInput
             Some(format!("{} in [{lo}, {hi}]", s.name))
         })
         .collect();
-    if !ranged.is_empty() {
-        g.statement = format!(
-            "{}; for every constant value of the held input{} {}",
-            g.statement,
-            if ranged.len() == 1 { "" } else { "s" },
-            ranged.join(", ")
-        );
+    if ranged.is_empty() {
+        return g;
+    }
+    let (plural, ranged) = (if ranged.len() == 1 { "" } else { "s" }, ranged.join(", "));
+    let varying = match g.proof.as_deref() {
+        None | Some(TIME_AUGMENTED) => None,
+        Some(ENCLOSURE_THEN_INVARIANT) => Some(
+            "for inputs that vary in time within their ranges, {B <= 0} ∩ Xb is still invariant (its conditions hold at every value); the enclosure that takes X0 into it assumes constant values",
+        ),
+        Some(_) => Some(
+            "for inputs that vary in time within their ranges, the certificate still shows the until-exit statement (its conditions hold at every value); the enclosure that keeps trajectories in Xb assumes constant values",
+        ),
+    };
+    match varying {
+        None => {
+            g.statement = format!(
+                "{}; for every value of the held input{plural} {ranged}, constant or varying in time",
+                g.statement
+            );
+            g.ranged_inputs = Some(RangedInputs::TimeVarying);
+        }
+        Some(note) => {
+            g.statement = format!(
+                "{}; for every constant value of the held input{plural} {ranged}",
+                g.statement
+            );
+            g.notes.push(note.into());
+            g.ranged_inputs = Some(RangedInputs::Constant);
+        }
     }
     g
 }
@@ -99,13 +139,14 @@ fn guarantee_for_values(
         return Guarantee {
             kind: "horizon".into(),
             horizon: Some(t),
-            proof: Some("time-augmented".into()),
+            proof: Some(TIME_AUGMENTED.into()),
             pieces: None,
             section: None,
             statement: format!(
                 "for t in [0, {t}] every trajectory from X0 stays in {{B(x, t) <= 0}} ∩ Xb, and none meets the unsafe set"
             ),
             notes: Vec::new(),
+            ranged_inputs: None,
         };
     }
     if problem.mode == Mode::Closed {
@@ -117,6 +158,7 @@ fn guarantee_for_values(
             section: None,
             statement: "{B <= 0} ∩ Xb is invariant: it contains every trajectory from X0 for all t >= 0, and none meets the unsafe set".into(),
             notes: Vec::new(),
+        ranged_inputs: None,
         };
     }
     let mut notes = Vec::new();
@@ -174,6 +216,7 @@ fn within_horizon(
             "every trajectory from {from} stays in {{B <= 0}} and away from the unsafe set while it stays in Xb; that it stays in Xb is not shown ({why})"
         ),
         notes: Vec::new(),
+        ranged_inputs: None,
     };
     let Some(horizon) = problem.horizon.as_ref().map(to_f64) else {
         return until_exit("the problem has no horizon to enclose".into());
@@ -201,6 +244,7 @@ fn within_horizon(
                 }
             ),
             notes: Vec::new(),
+            ranged_inputs: None,
         },
         Err(why) => until_exit(why),
     }
@@ -471,28 +515,20 @@ pub fn enclosed_region(
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     let found = section_proposals(spec, problem, &x0, &p, horizon)?;
-    let note = match returning_region(&flow, &x0, &p, &seed, found, &mut safe, for_return) {
+    // Held inputs known by range ride along as states, in the return's
+    // enclosures as over `[0, T]`.
+    let (flow, x0, p) = horizon_start(model, initial, (flow, x0, p))?;
+    let note = match returning_region(&flow, &x0, &p, n, &seed, found, &mut safe, for_return) {
         ReturnSearch::Found(enclosed) => return Ok(*enclosed),
         ReturnSearch::NoSection => None,
         ReturnSearch::NotShown(why) => Some(why),
     };
-    // Over `[0, T]`, held inputs known by range ride along as states.
-    let (flow, x0, p) = horizon_start(model, initial, (flow, x0, p))?;
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
         from_centre: true,
     };
-    let split = enclose_split(
-        &flow,
-        &x0,
-        &p,
-        horizon,
-        &GUARANTEE_ENCLOSURES,
-        &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
-        &mut safe,
-        &limits,
-    );
+    let split = enclose_over_horizon(&flow, &x0, &p, horizon, &mut safe, &limits);
     let split_why = match split {
         Err(e) => missing_unsafe_failure(e),
         Ok(enclosures) => {
@@ -557,27 +593,51 @@ fn stays_inside(
     let (flow, x0, p) = horizon_start(model, initial, started)?;
     let mut region = InRegion::new(spec, problem, n)?;
     // No test from the centres: the same inputs give the same answer
-    // (unless the deadline passes). The pieces `enclosed_region` made are
-    // found again: a
-    // piece it split is either inside Xb already or split here alike, and
-    // each of its final pieces' enclosures lies in Xb by construction.
+    // (unless the deadline passes).
     let limits = SplitLimits {
         max_pieces: pieces.clamp(1, MAX_PIECES),
         deadline,
         from_centre: false,
     };
+    // First the search `enclosed_region` made, replayed: the same test
+    // (every step missing the unsafe set) fails the same pieces at the
+    // same times, so they are split along the same sides, and the region
+    // built from the enclosures holds each of them. Then, for a region
+    // built otherwise, the search with the test "inside Xb" itself.
+    let search = |keep: &mut dyn FnMut(&TubeStep) -> bool| {
+        enclose_over_horizon(&flow, &x0, &p, horizon, keep, &limits)
+    };
+    let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
+    let replayed = search(&mut |step| unsafe_set.misses(step));
+    if let Some(enclosures) = replayed.ok().filter(|e| region.holds_all(e)) {
+        return Ok(enclosures.len());
+    }
+    search(&mut |step| region.holds(step))
+        .map(|enclosures| enclosures.len())
+        .map_err(split_failure)
+}
+
+/// Enclosures of every trajectory from the box `x0` over `[0, horizon]`
+/// with [`GUARANTEE_ENCLOSURES`] (a piece with the first
+/// [`PIECE_ENCLOSURES`]), split within `limits`, every step passing `keep`.
+fn enclose_over_horizon(
+    flow: &Flow,
+    x0: &[Interval],
+    p: &[Interval],
+    horizon: f64,
+    keep: &mut dyn FnMut(&TubeStep) -> bool,
+    limits: &SplitLimits,
+) -> Result<Vec<Enclosure>, SplitError> {
     enclose_split(
-        &flow,
-        &x0,
-        &p,
+        flow,
+        x0,
+        p,
         horizon,
         &GUARANTEE_ENCLOSURES,
         &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
-        &mut |step| region.holds(step),
-        &limits,
+        keep,
+        limits,
     )
-    .map(|enclosures| enclosures.len())
-    .map_err(split_failure)
 }
 
 /// Every step's tube box of `enclosures`, in order, of the first `n`
@@ -668,6 +728,13 @@ impl InRegion {
             scratch: Vec::new(),
             out: Vec::new(),
         })
+    }
+
+    /// Whether every step of `enclosures` passes [`InRegion::holds`].
+    fn holds_all(&mut self, enclosures: &[Enclosure]) -> bool {
+        enclosures
+            .iter()
+            .all(|e| e.steps.iter().all(|step| self.holds(step)))
     }
 
     /// Whether the step's states lie in the region by its rows or by its
@@ -858,6 +925,7 @@ fn returning_guarantee(spec: &Spec, r: &Return) -> Guarantee {
             r.horizon
         ),
         notes: Vec::new(),
+        ranged_inputs: None,
     }
 }
 
@@ -872,21 +940,33 @@ fn returns_inside(
     r: &Return,
     deadline: Option<std::time::Instant>,
 ) -> Result<(), String> {
-    let (flow, x0, p) = enclosure_start(model, initial)?;
-    if r.section.segment.len() != x0.len() || r.section.axis >= x0.len() {
+    let started = enclosure_start(model, initial)?;
+    let n = started.1.len();
+    if r.section.segment.len() != n || r.section.axis >= n {
         return Err("the section has another number of states".into());
     }
-    let mut region = InRegion::new(spec, problem, x0.len())?;
+    // Held inputs known by range ride along, as `enclosed_region` took them.
+    let (flow, x0, p) = horizon_start(model, initial, started)?;
+    let from_section = section_start(&r.section, &x0[n..]);
+    let mut region = InRegion::new(spec, problem, n)?;
+    let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     // No test from the centres, as for `stays_inside`.
     for (from, horizon, pieces, what) in [
         (&x0, r.from_horizon, r.from_pieces, "from X0"),
-        (&r.section.segment, r.horizon, r.pieces, "from the section"),
+        (&from_section, r.horizon, r.pieces, "from the section"),
     ] {
         let limits = SplitLimits {
             max_pieces: pieces.clamp(1, MAX_PIECES),
             deadline,
             from_centre: false,
         };
+        // The search `enclosed_region` made, replayed (see `stays_inside`),
+        // then the search inside Xb.
+        let mut safe = |step: &TubeStep| unsafe_set.misses(step);
+        let replayed = enclose_to_section(&flow, from, &p, horizon, &r.section, &mut safe, &limits);
+        if replayed.is_ok_and(|e| region.holds_all(&e)) {
+            continue;
+        }
         let mut inside = |step: &TubeStep| region.holds(step);
         enclose_to_section(&flow, from, &p, horizon, &r.section, &mut inside, &limits).map_err(
             |e| match e {
@@ -951,7 +1031,9 @@ pub fn may_return(
 }
 
 /// The sections [`proposals`] offers for trajectories of the problem's
-/// closed loop from the box `x0`, its held inputs at the midpoints of `p`.
+/// closed loop from the box `x0`, under every scenario of its held inputs'
+/// ranges `p` ([`input_scenarios`]: the centre, then the corners), whose
+/// cycles a section's segment must all hold.
 fn section_proposals(
     spec: &Spec,
     problem: &Problem,
@@ -960,11 +1042,15 @@ fn section_proposals(
     horizon: f64,
 ) -> Result<Vec<crate::sim::section::Proposal>, String> {
     use crate::sim::integrate::Field;
-    use crate::sim::simulate::{Backend, CompiledField};
+    use crate::sim::simulate::{Backend, CompiledField, input_scenarios};
     let compiled = CompiledField::new(spec, problem, Backend::Jit).map_err(|e| e.to_string())?;
-    let field = Field::new(&*compiled.function, p.iter().map(|v| v.mid()).collect());
+    let ranges: Vec<(f64, f64)> = p.iter().map(|v| (v.lo, v.hi)).collect();
+    let fields: Vec<Field<'_>> = input_scenarios(&ranges)
+        .into_iter()
+        .map(|values| Field::new(&*compiled.function, values))
+        .collect();
     let bounds: Vec<(f64, f64)> = x0.iter().map(|v| (v.lo, v.hi)).collect();
-    Ok(proposals(&field, &bounds, horizon))
+    Ok(proposals(&fields, &bounds, horizon))
 }
 
 /// A return to a section among the proposals `found`, for trajectories of
@@ -972,10 +1058,19 @@ fn section_proposals(
 /// step passing `safe`, none after `deadline`) show the return, with the
 /// region that holds them (`seed` widened) and their tube boxes; or that
 /// none was proposed, or why none was shown.
+///
+/// The first `n` coordinates are the states; any past them are held
+/// inputs riding along at rate 0 (see [`horizon_start`]), which start
+/// from the section over their ranges in `x0` as they do from X0. The
+/// return is then one of the section times those ranges to itself: an
+/// input's coordinate never moves, so only the states are tested against
+/// the segment.
+#[allow(clippy::too_many_arguments)]
 fn returning_region(
     flow: &Flow,
     x0: &[Interval],
     p: &[Interval],
+    n: usize,
     seed: &WorkingRegion,
     found: Vec<crate::sim::section::Proposal>,
     safe: &mut dyn FnMut(&TubeStep) -> bool,
@@ -1010,7 +1105,8 @@ fn returning_region(
                 .ok()
         };
         // The section's return first: it decides most proposals.
-        let Some(from_section) = enclose(&section.segment, proposal.horizon, &mut late) else {
+        let from = section_start(section, &x0[n..]);
+        let Some(from_section) = enclose(&from, proposal.horizon, &mut late) else {
             continue;
         };
         let Some(from_x0) = enclose(x0, proposal.from_horizon, &mut late) else {
@@ -1020,8 +1116,8 @@ fn returning_region(
             .iter()
             .chain(&from_section)
             .fold(seed.clone(), |r, e| e.widened(&r));
-        let mut tube = tube_boxes(&from_x0, x0.len());
-        tube.extend(tube_boxes(&from_section, x0.len()));
+        let mut tube = tube_boxes(&from_x0, n);
+        tube.extend(tube_boxes(&from_section, n));
         return ReturnSearch::Found(Box::new(EnclosedRegion {
             region,
             pieces: 1,
@@ -1051,6 +1147,12 @@ fn returning_region(
     ReturnSearch::NotShown(format!(
         "simulated trajectories come back to a section, but no return was shown, so not all time: {why}"
     ))
+}
+
+/// The box a return's enclosures from `section` start from: its segment
+/// (the states), then the ranges of the held inputs `riding` along.
+fn section_start(section: &Section, riding: &[Interval]) -> Vec<Interval> {
+    section.segment.iter().chain(riding).copied().collect()
 }
 
 /// What the search for a return to a section found.

@@ -1317,7 +1317,7 @@ struct Evidence {
 /// Evidence, not proof, and said as such; `None` where no section is
 /// proposed (see [`crate::sim::section::proposals`]).
 fn cycle_note(field: &Field<'_>, initial: &[(f64, f64)], horizon: f64) -> Option<String> {
-    let found = crate::sim::section::proposals(field, initial, horizon);
+    let found = crate::sim::section::proposals(std::slice::from_ref(field), initial, horizon);
     let least = found.iter().map(|p| p.contraction).reduce(f64::min)?;
     Some(if least >= guarantee::NEUTRAL_CONTRACTION {
         format!(

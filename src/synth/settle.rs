@@ -313,13 +313,14 @@ pub fn settled_guarantee(time: f64, inputs: &[crate::model::SymbolicInput]) -> G
     let g = Guarantee {
         kind: "all-time".into(),
         horizon: None,
-        proof: Some("enclosure, then invariant".into()),
+        proof: Some(super::guarantee::ENCLOSURE_THEN_INVARIANT.into()),
         pieces: None,
         section: None,
         statement: format!(
             "for t in [0, {time}] every trajectory from X0 stays in a validated enclosure that misses the unsafe set; at t = {time} it is in the certificate's initial box, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
         ),
         notes: Vec::new(),
+        ranged_inputs: None,
     };
     super::guarantee::over_input_ranges(g, inputs)
 }

@@ -179,9 +179,26 @@ pub struct Guarantee {
     pub statement: String,
     /// What the statement may fail to say, seen at samples of Xb (not
     /// proofs): a bound that covers nearly all of Xb, an unsafe set that
-    /// misses Xb.
+    /// misses Xb; and what still holds where the statement assumes more
+    /// (held inputs varying in time, for one proved by an enclosure).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
+    /// Where held inputs are known only by range: whether the statement
+    /// holds for every constant value in them only (`constant`: a
+    /// validated enclosure assumed it) or for inputs that vary in time
+    /// within them too (`time-varying`: the conditions alone prove it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ranged_inputs: Option<RangedInputs>,
+}
+
+/// What held inputs known only by range may do for a guarantee to hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RangedInputs {
+    /// Each stays at one value in its range.
+    Constant,
+    /// Each may vary in time within its range.
+    TimeVarying,
 }
 
 /// A section `{state = value}` (its other states in `segment`) that
@@ -284,7 +301,7 @@ pub struct Record {
     )]
     pub inputs: Option<BTreeMap<String, Number>>,
     /// Ranges of the held inputs known only by range, per input name:
-    /// the certificate is proved for every constant value in each.
+    /// the certificate's conditions are proved for every value in each.
     #[serde(
         default,
         skip_serializing_if = "Option::is_none",

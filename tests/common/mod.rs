@@ -166,6 +166,34 @@ pub fn guarantee_notes(v: &serde_json::Value) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// The certificate of a JSON result as a function of the state, over the
+/// states `states`: `Σ aᵢ mᵢ(x)` from its coefficients (as doubles) and its
+/// monomials (`1`, `x`, `x^2`, `x*y^3`, ...).
+pub fn certificate_polynomial(v: &serde_json::Value, states: &[&str]) -> impl Fn(&[f64]) -> f64 {
+    let powers = |m: &str| -> Vec<i32> {
+        let mut p = vec![0; states.len()];
+        for factor in m.split('*').filter(|f| *f != "1") {
+            let (name, k) = factor.split_once('^').unwrap_or((factor, "1"));
+            let i = states.iter().position(|s| *s == name).expect("a state");
+            p[i] += k.parse::<i32>().expect("a power");
+        }
+        p
+    };
+    let terms: Vec<(f64, Vec<i32>)> = v["certificate"]["coefficients"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(v["certificate"]["monomials"].as_array().unwrap())
+        .map(|(a, m)| (a.as_f64().unwrap(), powers(m.as_str().unwrap())))
+        .collect();
+    move |x: &[f64]| {
+        terms
+            .iter()
+            .map(|(a, p)| a * x.iter().zip(p).map(|(v, &k)| v.powi(k)).product::<f64>())
+            .sum()
+    }
+}
+
 /// Writes `record` (a certificate file's JSON) to `path` with its
 /// coefficients changed by `mutate` and its polynomial dropped, so that
 /// the coefficients are what is read back: a mutant for the verifier.
