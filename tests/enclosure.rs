@@ -828,6 +828,68 @@ fn a_split_halves_the_side_the_spread_comes_from() {
     }
 }
 
+/// A failing box is halved along a side the linear map varies along,
+/// though its first-order spread is small: a PID loop on a mass `m` known
+/// only by range, the mass riding along as a state of rate 0. The loop is
+/// linear in the states, so the zonotope carries their spread exactly;
+/// the mass multiplies them, and its width is what the enclosure loses.
+/// By the first-order spread alone the states' sides were halved first,
+/// and the tube kept clear of `z <= -0.8` with 16 pieces; with the
+/// second-order part (the linearised flow from the faces' centres), the
+/// mass is halved and four pieces do.
+#[test]
+fn a_split_halves_a_side_the_linear_map_varies_along() {
+    use reachbc::sim::split::{SplitLimits, enclose_split};
+    let spec = system(
+        "    z: w\n    w: (-2*z - 3*w - e)/m\n    e: z\n    m: 0\n",
+        &["z", "w", "e", "m"],
+    );
+    let f = flow(&spec);
+    let x0 = [(0.9, 1.1), (-0.1, 0.1), (-0.1, 0.1), (0.8, 1.2)];
+    // The settling enclosure's settings for pieces.
+    let error_order = reachbc::sim::enclosure::ERROR_ORDER;
+    let options = [
+        EnclosureOptions {
+            steps: 1024,
+            order: 2,
+            error_order,
+            ..Default::default()
+        },
+        EnclosureOptions {
+            steps: 1024,
+            order: 3,
+            error_order: 4 * error_order,
+            ..Default::default()
+        },
+    ];
+    let limits = SplitLimits {
+        max_pieces: 64,
+        deadline: None,
+        from_centre: false,
+    };
+    let mut clear = |s: &reachbc::sim::enclosure::TubeStep| s.tube[0].lo > -0.8;
+    let pieces = enclose_split(
+        &f,
+        &boxed(&x0),
+        &[],
+        15.0,
+        &options,
+        &options,
+        &mut clear,
+        &limits,
+    )
+    .unwrap();
+    assert!(pieces.len() <= 4, "{} pieces", pieces.len());
+    assert!(
+        pieces.iter().all(|e| e.steps[0].start[3].width() < 0.4),
+        "the mass was not halved"
+    );
+    for e in &pieces {
+        let start: Vec<(f64, f64)> = e.steps[0].start.iter().map(|v| (v.lo, v.hi)).collect();
+        assert_encloses(&spec, &start, e, 15.0);
+    }
+}
+
 /// A field smooth but for `abs`: over a step whose tube gives `abs`'s
 /// argument one sign the field equals a smooth one (`|y| y` is `y²` or
 /// `-y²` there), which takes the step at order 2 or 3 with the zonotope;

@@ -968,6 +968,28 @@ fn a_settled_certificate_holds_for_every_value_of_a_ranged_input() {
     assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
 }
 
+/// A PID loop on a mass known only by range: linear in the states, so
+/// the Lyapunov candidate's sampled margin does not change as the
+/// trajectories settle, while the settling enclosure's end box doubled in
+/// width with each doubling of the horizon (its remainder grows with the
+/// mass's width). The horizon is not doubled where the margin does not
+/// improve: the box at `t = 15` is the one certified (before, the search
+/// started from the wider box at 30 or 60).
+#[test]
+fn the_settling_horizon_is_not_doubled_where_the_margin_does_not_improve() {
+    let (code, record, err) = common::cli(&[
+        "synth",
+        "tests/specs/pid_mass_range.yaml",
+        "--settle",
+        "--timeout",
+        "30s",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    assert_eq!(record["settle"]["time"], 15.0, "{record}");
+    assert_eq!(record["guarantee"]["kind"], "all-time", "{record}");
+}
+
 /// Trajectories that come to rest at different points where the Jacobian
 /// is singular (an epidemic's `i = 0` plane of rest points) rule out every
 /// bounded invariant: closed mode says why at once, without a search, and

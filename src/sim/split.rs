@@ -8,16 +8,27 @@
 //! enclose them all. A piece that fails is bisected, depth first, the lower
 //! half first, along the side that most of the states' spread comes from
 //! when it failed: by the linearised flow along its centre's trajectory
-//! ([`Flow::sensitivity`]), the side `i` with the largest
-//! `Σ_j |Φ_ji| w_i / (m_j + w_j)`, where `w` is the piece's widths and
-//! `m_j` how far state `j` moved (a unit-free measure: each state's spread
-//! against its own scale); among sides within 1/64 of the largest, and
-//! where no sensitivity is known, along its widest side relative to the
-//! whole box's. A side that the flow contracts, or that feeds no state, is
-//! then not halved in vain (splitting the coupled Van der Pol's `y` sides
-//! first, as relative widths did, doubled the pieces). The pieces and
-//! their order depend only on the box, the settings and the test, so a
-//! second run with the same inputs splits alike.
+//! ([`Flow::sensitivity`]), `Φ`, and along the trajectory from the centre
+//! of each upper face, `Φ^(i)`, the side `i` with the largest
+//! `Σ_j (|Φ_ji| w_i + Σ_l |Φ^(i)_jl - Φ_jl| w_l) / (m_j + w_j)` over the
+//! states `j` that move, where `w` is the piece's widths and `m_j` how far
+//! state `j` moved (a unit-free measure: each state's spread against its
+//! own scale); among sides within 1/64 of the largest, and where no
+//! sensitivity is known, along its widest side relative to the whole
+//! box's. The first term is the spread to first order: a side that the
+//! flow contracts, or that feeds no state, is then not halved in vain
+//! (splitting the coupled Van der Pol's `y` sides first, as relative widths
+//! did, doubled the pieces). The second is the spread to second order that
+//! the side carries, how the linear map varies along it: a zonotope carries
+//! a linear map exactly, so this is what an enclosure loses (a PID loop
+//! linear in its states, on a mass known by range that multiplies them,
+//! took 16 pieces with the first term alone, halving the states, and 4
+//! with both, halving the mass). A coordinate that does not move (a held
+//! input riding along) counts only through the states: its own width
+//! counted as spread drew every split of Van der Pol's return with a
+//! ranged damping to the damping. The pieces and their order depend only
+//! on the box, the settings and the test, so a second run with the same
+//! inputs splits alike.
 
 use super::enclosure::{Enclosure, EnclosureError, EnclosureOptions, Flow, Sensitivity, TubeStep};
 use crate::exec::interval::Interval;
@@ -149,10 +160,9 @@ pub fn enclose_split_accepting(
         if pieces >= limits.max_pieces || late {
             return Err(SplitError::Failed { error, late });
         }
-        let centre: Vec<f64> = box_.iter().map(|v| v.mid()).collect();
         let inputs: Vec<f64> = p.iter().map(|v| v.mid()).collect();
-        let sensitivity = flow.sensitivity(&centre, &inputs, failed_at(&error, horizon));
-        let (lower, upper) = bisected(box_, &widths, sensitivity.as_ref());
+        let spread = Spread::of(flow, &box_, &inputs, failed_at(&error, horizon));
+        let (lower, upper) = bisected(box_, &widths, spread.as_ref());
         todo.push(upper);
         todo.push(lower);
         pieces += 1;
@@ -193,25 +203,78 @@ fn failed_at(error: &EnclosureError, horizon: f64) -> f64 {
     }
 }
 
-/// The box's halves, lower first, along the side with the largest spread
-/// under `sensitivity` (see the module documentation), ties (within 1/64)
-/// to the widest side relative to `widths` (the whole box's).
+/// The linearised flow of a piece at the time its enclosure failed: from
+/// its centre, and from the centre of each of its upper faces (the change
+/// says how the linear map varies across the piece, side by side).
+struct Spread {
+    centre: Sensitivity,
+    faces: Vec<Option<Sensitivity>>,
+}
+
+impl Spread {
+    /// The spread of `box_` under `flow` (inputs `p`) at `t`; `None` where
+    /// the centre's has none.
+    fn of(flow: &Flow, box_: &[Interval], p: &[f64], t: f64) -> Option<Spread> {
+        let centre: Vec<f64> = box_.iter().map(|v| v.mid()).collect();
+        let at_centre = flow.sensitivity(&centre, p, t)?;
+        let faces = box_
+            .iter()
+            .enumerate()
+            .map(|(k, side)| {
+                let w = side.hi - side.lo;
+                (w > 0.0).then(|| {
+                    let mut face = centre.clone();
+                    face[k] += w / 2.0;
+                    flow.sensitivity(&face, p, t)
+                })?
+            })
+            .collect();
+        Some(Spread {
+            centre: at_centre,
+            faces,
+        })
+    }
+
+    /// Side `i`'s share of the spread of the piece with widths `w` (see
+    /// the module documentation): its first-order part, and the
+    /// second-order part from how the linear map varies along it, each
+    /// moving state's against its own scale.
+    fn of_side(&self, i: usize, w: &[f64]) -> f64 {
+        let s = &self.centre;
+        let n = w.len();
+        let moving = (0..n).filter(|&j| s.motion[j] > 0.0);
+        let first: f64 = moving
+            .clone()
+            .map(|j| (s.phi[j * n + i] * w[i]).abs() / (s.motion[j] + w[j]))
+            .sum();
+        let Some(face) = &self.faces[i] else {
+            return first;
+        };
+        let second: f64 = moving
+            .map(|j| {
+                let change: f64 = (0..n)
+                    .map(|l| ((face.phi[j * n + l] - s.phi[j * n + l]) * w[l]).abs())
+                    .sum();
+                change / (s.motion[j] + w[j])
+            })
+            .sum();
+        first + second
+    }
+}
+
+/// The box's halves, lower first, along the side with the largest share
+/// of `spread` (see the module documentation), ties (within 1/64) to the
+/// widest side relative to `widths` (the whole box's).
 fn bisected(
     box_: Vec<Interval>,
     widths: &[f64],
-    sensitivity: Option<&Sensitivity>,
+    spread: Option<&Spread>,
 ) -> (Vec<Interval>, Vec<Interval>) {
     let n = box_.len();
     let own: Vec<f64> = box_.iter().map(|v| v.hi - v.lo).collect();
     let relative = |i: usize| own[i] / widths[i].max(f64::MIN_POSITIVE);
     let spread: Vec<f64> = (0..n)
-        .map(|i| match sensitivity {
-            Some(s) => (0..n)
-                .filter(|&j| s.motion[j] > 0.0)
-                .map(|j| (s.phi[j * n + i] * own[i]).abs() / (s.motion[j] + own[j]))
-                .sum(),
-            None => 0.0,
-        })
+        .map(|i| spread.map_or(0.0, |s| s.of_side(i, &own)))
         .collect();
     let most = spread.iter().copied().fold(0.0, f64::max);
     let k = (0..n)

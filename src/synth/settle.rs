@@ -140,6 +140,14 @@ fn settle_flow(
 /// sampled margin is above [`SEED_MARGIN`] (see [`settle_with_seed`]).
 pub const MAX_DOUBLINGS: u32 = 2;
 
+/// The least relative gain in the candidate's margin for a doubled
+/// horizon's enclosure to replace the shorter one's, and for the doubling
+/// to go on: with less, the trajectories are as settled as they get (on a
+/// 3-state PID loop with a ranged mass the margin did not move, while the
+/// end box doubled in width at each doubling, from the enclosure's growing
+/// remainder).
+const MARGIN_GAIN: f64 = 0.05;
+
 /// The sampled margin (`max dV/dt / |x - x*|²` on the level set, -1 for
 /// the linearisation) at which a Lyapunov candidate's level set is deemed
 /// settled enough to try: the cubic terms eat at most half the linear
@@ -162,10 +170,12 @@ pub struct SeededSettling {
 /// candidate has a sampled margin above [`SEED_MARGIN`], over twice the
 /// horizon (at most [`MAX_DOUBLINGS`] times): trajectories that settle
 /// towards a rest point come closer to it, where a quadratic invariant's
-/// cubic terms matter less. Keeps the enclosure whose candidate has the
-/// best margin (the first when there is no candidate: near a limit cycle,
-/// say). Any enclosure is as sound as another; the choice only decides
-/// which end box the closed-mode search starts from.
+/// cubic terms matter less. Each doubling's enclosure replaces the one
+/// before only where its candidate's margin is better by
+/// [`MARGIN_GAIN`], and the doubling stops where it is not (the first
+/// enclosure is kept when there is no candidate: near a limit cycle, say).
+/// Any enclosure is as sound as another; the choice only decides which end
+/// box the closed-mode search starts from.
 pub fn settle_with_seed(
     spec: &Spec,
     problem: &Problem,
@@ -212,16 +222,20 @@ pub fn settle_with_seed(
         };
         let seed = seed_of(&settling);
         let better = match (&seed, &best.seed) {
-            (Some(new), Some(old)) => new.margin < old.margin,
+            (Some(new), Some(old)) => new.margin < old.margin - MARGIN_GAIN * old.margin.abs(),
             _ => false,
         };
-        if better {
-            best = SeededSettling {
-                settling,
-                horizon: h,
-                seed,
-            };
+        if !better {
+            // As settled as a longer horizon makes it (a linear field's
+            // margin does not change with the box): a longer one only
+            // widens the enclosure.
+            break;
         }
+        best = SeededSettling {
+            settling,
+            horizon: h,
+            seed,
+        };
     }
     Ok(best)
 }
