@@ -94,7 +94,8 @@ pub struct Proposal {
     /// shorter, with a margin.
     pub horizon: f64,
     /// The spread of the runs' last crossings over that of their first
-    /// (summed over the states other than the axis): far below 1 where the
+    /// (summed over the states other than the axis; under several fields,
+    /// each field's runs apart, and the largest ratio): far below 1 where the
     /// trajectories converge onto a cycle, near 1 for a neutral one (a
     /// conserved quantity), whose returns no enclosure can show inside
     /// the segment.

@@ -222,11 +222,13 @@ impl Spread {
             .enumerate()
             .map(|(k, side)| {
                 let w = side.hi - side.lo;
-                (w > 0.0).then(|| {
-                    let mut face = centre.clone();
-                    face[k] += w / 2.0;
-                    flow.sensitivity(&face, p, t)
-                })?
+                (w > 0.0)
+                    .then(|| {
+                        let mut face = centre.clone();
+                        face[k] += w / 2.0;
+                        flow.sensitivity(&face, p, t)
+                    })
+                    .flatten()
             })
             .collect();
         Some(Spread {

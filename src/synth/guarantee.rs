@@ -158,7 +158,7 @@ fn guarantee_for_values(
             section: None,
             statement: "{B <= 0} ∩ Xb is invariant: it contains every trajectory from X0 for all t >= 0, and none meets the unsafe set".into(),
             notes: Vec::new(),
-        ranged_inputs: None,
+            ranged_inputs: None,
         };
     }
     let mut notes = Vec::new();
