@@ -508,17 +508,19 @@ pub fn enclosed_region(
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
     let for_return = deadline.map(|d| now + d.saturating_duration_since(now).mul_f64(RETURN_SHARE));
-    let (flow, x0, p) = enclosure_start(model, initial)?;
-    let n = x0.len();
-    let centre: Vec<f64> = x0.iter().map(|v| v.mid()).collect();
+    let states = enclosed_box(initial);
+    let n = states.len();
+    let centre: Vec<f64> = states.iter().map(|v| v.mid()).collect();
     let seed = WorkingRegion::enclosing(n, kind, [centre.as_slice()]);
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
-    let found = section_proposals(spec, problem, &x0, &p, horizon)?;
+    let ranges = held_inputs(&model.symbolic_inputs)?;
+    let found = section_proposals(spec, problem, &states, &ranges, horizon)?;
     // Held inputs known by range ride along as states, in the return's
     // enclosures as over `[0, T]`.
-    let (flow, x0, p) = horizon_start(model, initial, (flow, x0, p))?;
-    let note = match returning_region(&flow, &x0, &p, n, &seed, found, &mut safe, for_return) {
+    let (flow, x0) = horizon_start(model, initial)?;
+    let p: &[Interval] = &[];
+    let note = match returning_region(&flow, &x0, n, &seed, found, &mut safe, for_return) {
         ReturnSearch::Found(enclosed) => return Ok(*enclosed),
         ReturnSearch::NoSection => None,
         ReturnSearch::NotShown(why) => Some(why),
@@ -528,7 +530,7 @@ pub fn enclosed_region(
         deadline,
         from_centre: true,
     };
-    let split = enclose_over_horizon(&flow, &x0, &p, horizon, &mut safe, &limits);
+    let split = enclose_over_horizon(&flow, &x0, p, horizon, &mut safe, &limits);
     let split_why = match split {
         Err(e) => missing_unsafe_failure(e),
         Ok(enclosures) => {
@@ -549,7 +551,7 @@ pub fn enclosed_region(
     };
     let mut why = String::from("no enclosure settings");
     for options in &GUARANTEE_ENCLOSURES {
-        match flow.enclose(&x0, &p, horizon, options) {
+        match flow.enclose(&x0, p, horizon, options) {
             Ok(enclosure) => {
                 return Ok(EnclosedRegion {
                     region: enclosure.widened(&seed),
@@ -588,9 +590,8 @@ fn stays_inside(
     pieces: usize,
     deadline: Option<std::time::Instant>,
 ) -> Result<usize, String> {
-    let started = enclosure_start(model, initial)?;
-    let n = started.1.len();
-    let (flow, x0, p) = horizon_start(model, initial, started)?;
+    let n = initial.len();
+    let (flow, x0) = horizon_start(model, initial)?;
     let mut region = InRegion::new(spec, problem, n)?;
     // No test from the centres: the same inputs give the same answer
     // (unless the deadline passes).
@@ -605,7 +606,7 @@ fn stays_inside(
     // built from the enclosures holds each of them. Then, for a region
     // built otherwise, the search with the test "inside Xb" itself.
     let search = |keep: &mut dyn FnMut(&TubeStep) -> bool| {
-        enclose_over_horizon(&flow, &x0, &p, horizon, keep, &limits)
+        enclose_over_horizon(&flow, &x0, &[], horizon, keep, &limits)
     };
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let replayed = search(&mut |step| unsafe_set.misses(step));
@@ -653,20 +654,20 @@ fn tube_boxes(enclosures: &[Enclosure], n: usize) -> Vec<Vec<Interval>> {
         .collect()
 }
 
-/// The flow, box and inputs that enclosures over `[0, T]` run on:
-/// `started` (from [`enclosure_start`]) where the model has no held
-/// inputs left symbolic, else [`enclosure_start_with_inputs_as_states`]'s
-/// (no inputs left).
+/// The flow and box that enclosures over `[0, T]` (and returns to a
+/// section) run on, with no inputs left: [`enclosure_start`]'s where the
+/// model has no held inputs left symbolic, else
+/// [`enclosure_start_with_inputs_as_states`]'s (the field compiled once
+/// either way).
 pub(super) fn horizon_start(
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
-    started: (Flow, Vec<Interval>, Vec<Interval>),
-) -> Result<(Flow, Vec<Interval>, Vec<Interval>), String> {
+) -> Result<(Flow, Vec<Interval>), String> {
     if model.symbolic_inputs.is_empty() {
-        return Ok(started);
+        let (flow, x0, _) = enclosure_start(model, initial)?;
+        return Ok((flow, x0));
     }
-    let (flow, x0) = enclosure_start_with_inputs_as_states(model, initial)?;
-    Ok((flow, x0, Vec::new()))
+    enclosure_start_with_inputs_as_states(model, initial)
 }
 
 /// Why a split enclosure that had to miss the unsafe set was not found,
@@ -940,13 +941,13 @@ fn returns_inside(
     r: &Return,
     deadline: Option<std::time::Instant>,
 ) -> Result<(), String> {
-    let started = enclosure_start(model, initial)?;
-    let n = started.1.len();
+    // Held inputs known by range ride along, as `enclosed_region` took them.
+    let (flow, x0) = horizon_start(model, initial)?;
+    let p: &[Interval] = &[];
+    let n = initial.len();
     if r.section.segment.len() != n || r.section.axis >= n {
         return Err("the section has another number of states".into());
     }
-    // Held inputs known by range ride along, as `enclosed_region` took them.
-    let (flow, x0, p) = horizon_start(model, initial, started)?;
     let from_section = section_start(&r.section, &x0[n..]);
     let mut region = InRegion::new(spec, problem, n)?;
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
@@ -963,12 +964,12 @@ fn returns_inside(
         // The search `enclosed_region` made, replayed (see `stays_inside`),
         // then the search inside Xb.
         let mut safe = |step: &TubeStep| unsafe_set.misses(step);
-        let replayed = enclose_to_section(&flow, from, &p, horizon, &r.section, &mut safe, &limits);
+        let replayed = enclose_to_section(&flow, from, p, horizon, &r.section, &mut safe, &limits);
         if replayed.is_ok_and(|e| region.holds_all(&e)) {
             continue;
         }
         let mut inside = |step: &TubeStep| region.holds(step);
-        enclose_to_section(&flow, from, &p, horizon, &r.section, &mut inside, &limits).map_err(
+        enclose_to_section(&flow, from, p, horizon, &r.section, &mut inside, &limits).map_err(
             |e| match e {
                 SplitError::Failed {
                     error: EnclosureError::Unaccepted,
@@ -1054,10 +1055,11 @@ fn section_proposals(
 }
 
 /// A return to a section among the proposals `found`, for trajectories of
-/// `flow` (inputs `p`) from the box `x0`: the first whose enclosures (each
-/// step passing `safe`, none after `deadline`) show the return, with the
-/// region that holds them (`seed` widened) and their tube boxes; or that
-/// none was proposed, or why none was shown.
+/// `flow` (no inputs left; see [`horizon_start`]) from the box `x0`: the
+/// first whose enclosures (each step passing `safe`, none after
+/// `deadline`) show the return, with the region that holds them (`seed`
+/// widened) and their tube boxes; or that none was proposed, or why none
+/// was shown.
 ///
 /// The first `n` coordinates are the states; any past them are held
 /// inputs riding along at rate 0 (see [`horizon_start`]), which start
@@ -1065,11 +1067,9 @@ fn section_proposals(
 /// return is then one of the section times those ranges to itself: an
 /// input's coordinate never moves, so only the states are tested against
 /// the segment.
-#[allow(clippy::too_many_arguments)]
 fn returning_region(
     flow: &Flow,
     x0: &[Interval],
-    p: &[Interval],
     n: usize,
     seed: &WorkingRegion,
     found: Vec<crate::sim::section::Proposal>,
@@ -1098,7 +1098,7 @@ fn returning_region(
         // The enclosures from `from` meeting the section, or none (and
         // whether the time ran out).
         let mut enclose = |from: &[Interval], horizon: f64, late: &mut bool| {
-            enclose_to_section(flow, from, p, horizon, section, safe, &limits)
+            enclose_to_section(flow, from, &[], horizon, section, safe, &limits)
                 .inspect_err(|e| {
                     *late |= matches!(e, SplitError::Late | SplitError::Failed { late: true, .. })
                 })

@@ -1070,8 +1070,9 @@ fn compile_then_search(
 ) -> Result<Synthesis, SynthError> {
     let start = Instant::now();
     let compiled = CompiledField::new(spec, problem, simulate::Backend::Jit)?;
-    // Held inputs known only by range are simulated under each scenario.
-    let scenarios = input_scenarios(problem, &BarrierModel::build(spec, problem))?;
+    // Held inputs known only by range are simulated under each scenario
+    // (the closed loop alone names them: the model is built by the search).
+    let scenarios = input_scenarios(problem, &crate::model::closed_loop(spec, problem).1)?;
     let fields: Vec<Field<'_>> = scenarios
         .into_iter()
         .map(|p| Field::new(compiled.function.as_ref(), p))
@@ -1079,13 +1080,16 @@ fn compile_then_search(
     simulate_then_search(spec, problem, &fields, options, start, region)
 }
 
-/// The values the simulation and the learner give the model's held inputs
-/// without values ([`simulate::input_scenarios`] of their ranges, in the
-/// model's order; one empty scenario without such inputs), or the inputs
-/// with no range to take values from.
-fn input_scenarios(problem: &Problem, model: &BarrierModel) -> Result<Vec<Vec<f64>>, SynthError> {
-    let missing: Vec<String> = model
-        .symbolic_inputs
+/// The values the simulation and the learner give the held inputs without
+/// values, `symbolic` (the closed loop's, as the model has them:
+/// [`simulate::input_scenarios`] of their ranges, in that order; one empty
+/// scenario without such inputs), or the inputs with no range to take
+/// values from.
+fn input_scenarios(
+    problem: &Problem,
+    symbolic: &[crate::model::SymbolicInput],
+) -> Result<Vec<Vec<f64>>, SynthError> {
+    let missing: Vec<String> = symbolic
         .iter()
         .filter(|s| s.range.is_none())
         .map(|s| s.name.clone())
@@ -1097,8 +1101,7 @@ fn input_scenarios(problem: &Problem, model: &BarrierModel) -> Result<Vec<Vec<f6
         }
         .into());
     }
-    let ranges: Vec<(f64, f64)> = model
-        .symbolic_inputs
+    let ranges: Vec<(f64, f64)> = symbolic
         .iter()
         .filter_map(|s| s.range.as_ref())
         .map(|(lo, hi)| (to_f64(lo), to_f64(hi)))
@@ -1620,7 +1623,7 @@ fn search_from(
     // left to the safe controllers than to the zero-set search.
     let zero_set_search = basis.is_none();
     // A family-shared basis carries its inputs' values.
-    let scenarios = match (input_scenarios(problem, &model), &basis) {
+    let scenarios = match (input_scenarios(problem, &model.symbolic_inputs), &basis) {
         (Ok(s), _) => s,
         (Err(_), Some(_)) => vec![Vec::new()],
         (Err(e), None) => return Err(e),

@@ -59,7 +59,7 @@ pub fn settle(
     horizon: f64,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
-    let (flow, x0, _) = horizon_start(model, initial, enclosure_start(model, initial)?)?;
+    let (flow, x0) = horizon_start(model, initial)?;
     settle_flow(spec, problem, &flow, x0, horizon, deadline)
 }
 
