@@ -914,3 +914,132 @@ fn a_field_with_abs_is_enclosed_at_higher_order_between_its_kinks() {
     let widths: Vec<f64> = end.iter().map(|v| v.width()).collect();
     assert!(widths.iter().all(|w| *w < 0.5), "{widths:?}");
 }
+
+/// A damped oscillator pushed by an input `u in [-0.1, 0.1]` (symbolic,
+/// over its range): the flow compiled over the states then `u`.
+fn pushed_oscillator() -> Flow {
+    let text = "system:\n  name: s\n  states: [x, y]\n  inputs: [u]\n  dynamics:\n    x: y\n    y: -x - 0.2*y + u\ncontrollers:\n  hold: {constant: [u]}\nsets:\n  domain: {box: {x: [-5, 5], y: [-5, 5]}}\n  start: {box: {x: [-0.05, 0.05], y: [-0.05, 0.05]}}\ntemplates:\n  t: {degree: 2}\nproblems:\n  p: {domain: domain, initial: start, template: t, controller: hold, inputs: {u: [-0.1, 0.1]}, horizon: 20}\n";
+    let spec = reachbc::front::parse_spec(text, "s.yaml").unwrap();
+    let model = reachbc::model::BarrierModel::build(&spec, &spec.problems[0]);
+    Flow::new(&model.field, &model.states, &["u".to_string()]).unwrap()
+}
+
+/// RK4 of the pushed oscillator from `x0` over `[0, horizon]` in `steps`
+/// steps, the input held over each step at `u(t, x)`: every state with its
+/// time.
+fn pushed_path(
+    x0: [f64; 2],
+    horizon: f64,
+    steps: usize,
+    mut u: impl FnMut(f64, [f64; 2]) -> f64,
+) -> Vec<(f64, [f64; 2])> {
+    let f = |x: [f64; 2], u: f64| [x[1], -x[0] - 0.2 * x[1] + u];
+    let h = horizon / steps as f64;
+    let mut x = x0;
+    let mut out = vec![(0.0, x)];
+    for k in 0..steps {
+        let t = k as f64 * h;
+        let v = u(t, x);
+        let at = |x: [f64; 2], k: [f64; 2], s: f64| [x[0] + s * k[0], x[1] + s * k[1]];
+        let k1 = f(x, v);
+        let k2 = f(at(x, k1, h / 2.0), v);
+        let k3 = f(at(x, k2, h / 2.0), v);
+        let k4 = f(at(x, k3, h), v);
+        for i in 0..2 {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        out.push(((k + 1) as f64 * h, x));
+    }
+    out
+}
+
+/// Whether every state of `path` lies (within `tolerance`) in the tube box
+/// of each step whose time span holds it.
+fn path_inside(e: &Enclosure, path: &[(f64, [f64; 2])], tolerance: f64) -> bool {
+    path.iter().all(|(t, x)| {
+        let first = e.steps.partition_point(|st| st.to < *t);
+        e.steps[first..]
+            .iter()
+            .take_while(|st| st.from <= *t)
+            .all(|st| {
+                (0..2)
+                    .all(|i| st.tube[i].lo - tolerance <= x[i] && x[i] <= st.tube[i].hi + tolerance)
+            })
+    })
+}
+
+#[test]
+fn inputs_that_vary_in_time_are_enclosed_and_a_constant_inputs_enclosure_does_not_hold_them() {
+    let pushed = pushed_oscillator();
+    let (x0, u) = ([(-0.05, 0.05), (-0.05, 0.05)], [Interval::new(-0.1, 0.1)]);
+    let horizon = 20.0;
+    let varying = EnclosureOptions {
+        steps: 2048,
+        error_order: 64,
+        varying_inputs: true,
+        ..Default::default()
+    };
+    let e = pushed.enclose(&boxed(&x0), &u, horizon, &varying).unwrap();
+    // Pushed in phase with its velocity, the oscillator gains energy until
+    // the damping takes it all: amplitude near 0.1 · 4/π / 0.2 / 2 ≈ 0.64,
+    // far past any constant push's (its rest point moves by 0.1 at most).
+    let resonant = pushed_path([0.0, 0.0], horizon, 20_000, |_, x| 0.1 * x[1].signum());
+    let reach = resonant.iter().map(|(_, x)| x[0].abs()).fold(0.0, f64::max);
+    assert!(reach > 0.5, "the resonant push reaches only |x| = {reach}");
+    assert!(
+        path_inside(&e, &resonant, 1e-9),
+        "the resonant push leaves the tubes"
+    );
+    // Inputs that jump between their bounds at random times, from X0's
+    // corners and random states.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for k in 0..24 {
+        let start = if k < 4 {
+            [
+                x0[0].0 + 0.1 * (k & 1) as f64,
+                x0[1].0 + 0.1 * (k >> 1) as f64,
+            ]
+        } else {
+            [
+                rng.random_range(-0.05..=0.05),
+                rng.random_range(-0.05..=0.05),
+            ]
+        };
+        let mut next = 0.0;
+        let mut value = 0.1;
+        let path = pushed_path(start, horizon, 20_000, |t, _| {
+            if t >= next {
+                next = t + rng.random_range(0.05..2.0);
+                value = if rng.random_bool(0.5) { 0.1 } else { -0.1 };
+            }
+            value
+        });
+        assert!(path_inside(&e, &path, 1e-9), "path {k} leaves the tubes");
+    }
+    // The end box is not blown up by wrapping: the zonotope carries the
+    // rotation (a first-order box alone grows like e^(0.6 t)), and with
+    // enough error generators it is within a quarter of the resonant
+    // amplitude (at 4 per state, as for constant inputs: 3.4 wide).
+    let end = &e.steps.last().unwrap().end;
+    assert!(end[0].width() < 1.6 && end[1].width() < 1.6, "{end:?}");
+    // An enclosure for constant inputs (the input a state of rate 0, as the
+    // guarantees over `[0, T]` take it) does not hold the resonant push:
+    // the distinction the option makes is real.
+    let spec = system(
+        "    x: y\n    y: -x - 0.2*y + u\n    u: 0\n",
+        &["x", "y", "u"],
+    );
+    let x0u = [x0[0], x0[1], (-0.1, 0.1)];
+    let constant = flow(&spec)
+        .enclose(
+            &boxed(&x0u),
+            &[],
+            horizon,
+            &EnclosureOptions {
+                steps: 2048,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    assert!(!path_inside(&constant, &resonant, 1e-9));
+}

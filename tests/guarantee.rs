@@ -1026,3 +1026,78 @@ fn a_continuum_of_rest_points_rules_out_closed_mode_and_says_why() {
     let (code, v, err) = common::cli(&bistable);
     assert_eq!(code, Some(0), "{err} {v}");
 }
+
+/// A horizon for held inputs that vary in time: on the enclosed region of
+/// an oscillator pushed by `u in [-0.1, 0.1]`, the guarantee comes from an
+/// enclosure of every input path, says so, and is reproduced by `verify`;
+/// trajectories pushed in phase with their velocity (the input that moves
+/// them farthest) and switched at seeded random times stay in Xb and in
+/// `{B <= 0}` over `[0, T]`.
+#[test]
+fn a_horizon_holds_for_inputs_that_vary_in_time_where_their_enclosure_shows_it() {
+    let spec = "tests/specs/pushed_oscillator.yaml";
+    let (code, v) = reachbc(&["synth", spec, "-p", "reach", "--region", "enclosed"]);
+    assert_eq!(code, Some(0), "{v}");
+    let g = &v["guarantee"];
+    assert_eq!(g["kind"], "horizon", "{v}");
+    assert_eq!(g["proof"], "enclosure for inputs varying in time", "{v}");
+    assert_eq!(g["ranged_inputs"], "time-varying", "{v}");
+    assert!(
+        g["statement"]
+            .as_str()
+            .unwrap()
+            .contains("constant or varying in time"),
+        "{v}"
+    );
+    let dir = common::temp_dir("varying");
+    let file = dir.join("cert.json");
+    std::fs::write(&file, v.to_string()).unwrap();
+    let (code, w) = reachbc(&[
+        "verify",
+        spec,
+        "-p",
+        "reach",
+        "--certificate-file",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{w}");
+    assert_eq!(w["guarantee"]["proof"], g["proof"], "{w}");
+    let b = common::certificate_polynomial(&v, &["x", "y"]);
+    let rows: Vec<([f64; 2], f64)> = v["region"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let n = r["normal"].as_array().unwrap();
+            (
+                [n[0].as_f64().unwrap(), n[1].as_f64().unwrap()],
+                r["bound"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    let mut next = common::xorshift(0x2545_f491_4f6c_dd1du64);
+    let field = |s: [f64; 2], u: f64| [s[1], -s[0] - 0.5 * s[1] + u];
+    for (k, start) in [[0.9, -0.1], [0.9, 0.1], [1.1, -0.1], [1.1, 0.1], [1.0, 0.0]]
+        .iter()
+        .enumerate()
+    {
+        for resonant in [true, false] {
+            let (mut s, mut u, mut switch): ([f64; 2], f64, usize) = (*start, 0.1, 0);
+            let h = 0.001;
+            for step in 0..10_000 {
+                if resonant {
+                    u = 0.1 * s[1].signum();
+                } else if step == switch {
+                    u = -u;
+                    switch = step + 20 + (next() * 1500.0) as usize;
+                }
+                s = common::rk4_step(|x| field(x, u), s, h);
+                assert!(b(&s) <= 0.0, "start {k}: B = {} > 0 at {s:?}", b(&s));
+                for (n, bound) in &rows {
+                    let value = n[0] * s[0] + n[1] * s[1];
+                    assert!(value <= *bound, "start {k}: {s:?} leaves Xb at step {step}");
+                }
+            }
+        }
+    }
+}

@@ -827,13 +827,7 @@ fn a_held_input_known_by_range_is_certified_for_every_value_in_it() {
     // stays in {B <= 0}.
     assert_eq!(v["guarantee"]["ranged_inputs"], "time-varying", "{v}");
     let b = common::certificate_polynomial(&v, &["x", "y"]);
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = common::xorshift(0x9e37_79b9_7f4a_7c15u64);
     let field = |s: [f64; 2], u: f64| [s[1], -s[0] - s[1] + u];
     for start in [
         [0.0, 0.0],
@@ -849,13 +843,7 @@ fn a_held_input_known_by_range_is_certified_for_every_value_in_it() {
                 u = if u == 0.0 { 0.8 } else { 0.0 };
                 switch = step + 10 + (next() * 190.0) as usize;
             }
-            let k1 = field(s, u);
-            let k2 = field([s[0] + 0.5 * h * k1[0], s[1] + 0.5 * h * k1[1]], u);
-            let k3 = field([s[0] + 0.5 * h * k2[0], s[1] + 0.5 * h * k2[1]], u);
-            let k4 = field([s[0] + h * k3[0], s[1] + h * k3[1]], u);
-            for i in 0..2 {
-                s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
+            s = common::rk4_step(|x| field(x, u), s, h);
             assert!(b(&s) <= 0.0, "B = {} > 0 at {s:?}, step {step}", b(&s));
         }
     }

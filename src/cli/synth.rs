@@ -263,22 +263,43 @@ pub fn synthesize_at(
             // The split may take three quarters of the budget (a
             // certificate on a region whose tubes miss the unsafe set is
             // quick to find); the search has the rest.
-            let enclosed = synth::guarantee::enclosed_region(
-                &ispec,
-                &iproblem,
-                &model,
-                &exact,
-                horizon,
-                sim_kind,
-                Some(begun + budget.mul_f64(0.75)),
-            )
-            .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))?;
+            let region_by = |varying: bool| {
+                synth::guarantee::enclosed_region(
+                    &ispec,
+                    &iproblem,
+                    &model,
+                    &exact,
+                    horizon,
+                    sim_kind,
+                    varying,
+                    Some(begun + budget.mul_f64(0.75)),
+                )
+                .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))
+            };
+            let mut enclosed = region_by(true)?;
+            let mut result =
+                synth::synthesize_in(&ispec, &iproblem, enclosed.region.clone(), &left(&options))?;
+            // The region for held inputs that vary in time is larger than
+            // the one for constant values: where no certificate holds on
+            // it, the constant values' region is tried in the time left.
+            // What that search reports stays the result unless it certifies.
+            if enclosed.varying_inputs
+                && !result.certified
+                && begun.elapsed() < budget
+                && let Ok(constant) = region_by(false)
+            {
+                let region = constant.region.clone();
+                let again = synth::synthesize_in(&ispec, &iproblem, region, &left(&options))?;
+                if again.certified {
+                    (enclosed, result) = (constant, again);
+                }
+            }
             pieces = enclosed.pieces;
             returns = enclosed.returns;
             evidence = Some(enclosed.evidence);
             enclosure_tube = enclosed.tube;
             return_note = enclosed.note;
-            synth::synthesize_in(&ispec, &iproblem, enclosed.region, &left(&options))?
+            result
         }
     };
     let mut record = result.to_record(&ispec, mode, &initial, &inputs);

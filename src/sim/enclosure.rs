@@ -63,6 +63,15 @@
 //!   quadratic part of the initial box's image joins `Q`, and only
 //!   third-order terms and those with an error generator are boxed (see
 //!   `Flow::zonotope_step`).
+//! * **Inputs that vary in time** ([`EnclosureOptions::varying_inputs`]).
+//!   Everything above but the a priori enclosure takes the field's
+//!   derivatives along a trajectory, which an input path `u(t)` that
+//!   jumps does not have. For the differential inclusion `x' ∈ f(x, P)`
+//!   the tube's argument holds as it is (the mean of `f` along any path
+//!   lies in the hull of `f(E, P)`), the end box is the first-order
+//!   `X + h·f(F, P)`, and the zonotope moves by the mean-value form of one
+//!   path's flow map, whose derivative is the sensitivity along that path
+//!   (see `Flow::varying_step`).
 //!
 //! The steps cover `[0, T]`: every step length is a power-of-two multiple
 //! of a quantum rounded up from `T / (N 2^J)`, so their sum is at least `T`
@@ -274,6 +283,14 @@ pub struct EnclosureOptions {
     /// dimension (see [`ERROR_ORDER`]): past it, the smallest by Girard's
     /// measure are boxed with the step's fresh error.
     pub error_order: usize,
+    /// The inputs may vary in time within their intervals, along any
+    /// measurable path: every step then takes the forms that hold for the
+    /// differential inclusion `x' ∈ f(x, P)` (the first-order end box and
+    /// the mean-value zonotope step of [`Flow::varying_step`]), and `order`
+    /// is not used. Taylor terms past the first take the field's
+    /// derivatives along a trajectory, which an input that jumps does not
+    /// have.
+    pub varying_inputs: bool,
 }
 
 impl Default for EnclosureOptions {
@@ -285,6 +302,7 @@ impl Default for EnclosureOptions {
             zonotope: true,
             order: 2,
             error_order: ERROR_ORDER,
+            varying_inputs: false,
         }
     }
 }
@@ -473,6 +491,149 @@ fn column_box(g: &[f64], n: usize, picked: &[usize]) -> Vec<f64> {
                 .hi
         })
         .collect()
+}
+
+/// `set` moved by a step whose centre's image lies in `psi` and whose
+/// derivative lies in `jm` (row-major, `n × n` intervals): the new centre
+/// `mid(ψ)`, the generators (column-major: the midpoints of their images)
+/// and the fresh error's box so far, per state: `ψ`'s own width, then
+/// each image's spread (`(J g - mid(J g))·u` lies in that box for `u` in
+/// `[-1, 1]`).
+fn moved(set: &Zonotope, psi: &[Interval], jm: &[Interval]) -> (Vec<f64>, Vec<f64>, Vec<Interval>) {
+    let c: Vec<f64> = psi.iter().map(|v| v.mid()).collect();
+    let mut fresh: Vec<Interval> = psi
+        .iter()
+        .zip(&c)
+        .map(|(v, ci)| (*v - Interval::point(*ci)).abs())
+        .collect();
+    let n = set.c.len();
+    let zero = Interval::point(0.0);
+    let columns = set.columns();
+    let mut g = vec![0.0; columns * n];
+    for k in 0..columns {
+        let column = &set.g[k * n..(k + 1) * n];
+        for i in 0..n {
+            let image = (0..n).fold(zero, |acc, l| {
+                acc + jm[i * n + l] * Interval::point(column[l])
+            });
+            let m = image.mid();
+            g[k * n + i] = m;
+            fresh[i] = fresh[i] + (image - Interval::point(m)).abs();
+        }
+    }
+    (c, g, fresh)
+}
+
+/// Adds `set`'s quadratic part `Q`, moved by `jm`, to `fresh` as a box
+/// (for a step that does not carry `Q`).
+fn box_quadratic(set: &Zonotope, jm: &[Interval], fresh: &mut [Interval]) {
+    if set.q.is_empty() {
+        return;
+    }
+    let n = set.c.len();
+    let zero = Interval::point(0.0);
+    let ranges: Vec<Interval> = (0..n).map(|l| set.quadratic_range(l)).collect();
+    for (i, error) in fresh.iter_mut().enumerate() {
+        let moved = (0..n).fold(zero, |acc, l| acc + jm[i * n + l] * ranges[l]);
+        *error = *error + moved.abs();
+    }
+}
+
+/// The zonotope with centre `c`, generators `g` (column-major: the initial
+/// box's image first, then the errors), quadratic part `q` and the fresh
+/// error `fresh` (a box per state): the initial box's image is kept; of
+/// the errors, the smallest by Girard's measure (`|g|₁ - |g|∞`: short or
+/// nearly axis-aligned generators lose least in a box) are enclosed with
+/// the fresh error in one box, so that at most `error_order · n` error
+/// columns remain. `None` where a number is not finite.
+fn reduced(
+    c: Vec<f64>,
+    g: Vec<f64>,
+    q: Vec<f64>,
+    fresh: &[Interval],
+    error_order: usize,
+) -> Option<Zonotope> {
+    let n = c.len();
+    let columns = g.len() / n;
+    let keep = (error_order.max(1) * n).saturating_sub(n);
+    let mut reduced: Vec<usize> = Vec::new();
+    let mut kept: Vec<usize> = (n..columns).collect();
+    if kept.len() > keep {
+        // Each column's measure once, not at every comparison.
+        let measure: Vec<f64> = (0..columns)
+            .map(|k| {
+                let col = &g[k * n..(k + 1) * n];
+                let one: f64 = col.iter().map(|v| v.abs()).sum();
+                let inf = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                one - inf
+            })
+            .collect();
+        kept.sort_by(|&a, &b| measure[a].total_cmp(&measure[b]).then(a.cmp(&b)));
+        let excess = kept.len() - keep;
+        reduced = kept.drain(..excess).collect();
+        kept.sort_unstable();
+    }
+    let boxed = column_box(&g, n, &reduced);
+    let mut next = g[..n * n].to_vec();
+    for &k in &kept {
+        next.extend_from_slice(&g[k * n..(k + 1) * n]);
+    }
+    for i in 0..n {
+        let radius = (fresh[i] + Interval::point(boxed[i])).hi;
+        // A radius that is not a number would drop the step's error.
+        if radius.is_nan() {
+            return None;
+        }
+        if radius > 0.0 {
+            let mut column = vec![0.0; n];
+            column[i] = radius;
+            next.extend_from_slice(&column);
+        }
+    }
+    (c.iter().chain(&next).chain(&q).all(|v| v.is_finite())).then_some(Zonotope { c, g: next, q })
+}
+
+/// An a priori enclosure `E` (row-major `n × n`) of the sensitivity `Φ(s)`,
+/// `s ∈ [0, h]`, of every trajectory whose Jacobian `Df(x(s), u(s))` lies
+/// in `j` over the step: `Φ(s) = I + ∫ Df Φ`, so if `I + [0, h]·j·E` lies
+/// strictly inside `E`, `Φ` cannot reach `E`'s boundary (the tube's
+/// argument for a linear equation). The image itself is returned.
+fn sensitivity_tube(j: &[Interval], n: usize, h: f64) -> Option<Vec<Interval>> {
+    let span = Interval::new(0.0, h);
+    let zero = Interval::point(0.0);
+    let identity = |idx: usize| Interval::point(if idx / n == idx % n { 1.0 } else { 0.0 });
+    let advance = |e: &[Interval]| -> Vec<Interval> {
+        (0..n * n)
+            .map(|idx| {
+                let (r, col) = (idx / n, idx % n);
+                let je = (0..n).fold(zero, |acc, k| acc + j[r * n + k] * e[k * n + col]);
+                identity(idx) + span * je
+            })
+            .collect()
+    };
+    let widen = |v: &[Interval]| -> Vec<Interval> {
+        v.iter()
+            .enumerate()
+            .map(|(idx, a)| {
+                let motion = (*a - identity(idx)).abs().hi;
+                let pad = 0.1 * motion + 1e-12 * (1.0 + a.lo.abs().max(a.hi.abs()));
+                Interval::new(a.lo - pad, a.hi + pad)
+            })
+            .collect()
+    };
+    let start: Vec<Interval> = (0..n * n).map(identity).collect();
+    let mut e = widen(&advance(&start));
+    for _ in 0..8 {
+        let f = advance(&e);
+        if f.iter().any(|v| !(v.lo.is_finite() && v.hi.is_finite())) {
+            return None;
+        }
+        if f.iter().zip(&e).all(|(a, b)| a.lo > b.lo && a.hi < b.hi) {
+            return Some(f);
+        }
+        e = e.iter().zip(widen(&f)).map(|(b, a)| a.hull(b)).collect();
+    }
+    None
 }
 
 /// Why no validated enclosure was computed.
@@ -916,87 +1077,65 @@ impl Flow {
                 Interval::point(id) + hh * j[e] + dax[e]
             })
             .collect();
-        let c2: Vec<f64> = psi.iter().map(|v| v.mid()).collect();
-        // The fresh error's box, per state: ψ's own width, then what J's
-        // spread adds to each generator (`(J g - mid(J g))·u`).
-        let mut fresh: Vec<Interval> = psi
-            .iter()
-            .zip(&c2)
-            .map(|(v, ci)| (*v - Interval::point(*ci)).abs())
-            .collect();
-        let columns = set.columns();
-        let mut g = vec![0.0; columns * n];
-        for k in 0..columns {
-            let column = &set.g[k * n..(k + 1) * n];
-            for i in 0..n {
-                let image = (0..n).fold(zero, |acc, l| {
-                    acc + jm[i * n + l] * Interval::point(column[l])
-                });
-                let m = image.mid();
-                g[k * n + i] = m;
-                fresh[i] = fresh[i] + (image - Interval::point(m)).abs();
-            }
-        }
+        let (c2, g, mut fresh) = moved(set, &psi, &jm);
         let q = match &quadratic {
             Some((over, centre)) => self.quadratic_terms(set, &jm, over, centre, &mut fresh),
             None => {
                 // Without the Hessian a `Q` is boxed into the fresh error,
                 // moved by `J` (there is none where no Hessian was ever
                 // available, the only case so far).
-                if !set.q.is_empty() {
-                    let ranges: Vec<Interval> = (0..n).map(|l| set.quadratic_range(l)).collect();
-                    for (i, error) in fresh.iter_mut().enumerate() {
-                        let moved = (0..n).fold(zero, |acc, l| acc + jm[i * n + l] * ranges[l]);
-                        *error = *error + moved.abs();
-                    }
-                }
+                box_quadratic(set, &jm, &mut fresh);
                 Vec::new()
             }
         };
-        // Keep the initial box's image; of the errors, enclose the smallest
-        // by Girard's measure (`|g|₁ - |g|∞`: short or nearly axis-aligned
-        // generators lose least in a box) together with the fresh error in
-        // one box, so that at most `error_order · n` error columns remain.
-        let keep = (error_order.max(1) * n).saturating_sub(n);
-        let mut reduced: Vec<usize> = Vec::new();
-        let mut kept: Vec<usize> = (n..columns).collect();
-        if kept.len() > keep {
-            // Each column's measure once, not at every comparison.
-            let measure: Vec<f64> = (0..columns)
-                .map(|k| {
-                    let col = &g[k * n..(k + 1) * n];
-                    let one: f64 = col.iter().map(|v| v.abs()).sum();
-                    let inf = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                    one - inf
-                })
-                .collect();
-            kept.sort_by(|&a, &b| measure[a].total_cmp(&measure[b]).then(a.cmp(&b)));
-            let excess = kept.len() - keep;
-            reduced = kept.drain(..excess).collect();
-            kept.sort_unstable();
-        }
-        let boxed = column_box(&g, n, &reduced);
-        let mut next = g[..n * n].to_vec();
-        for &k in &kept {
-            next.extend_from_slice(&g[k * n..(k + 1) * n]);
-        }
-        for i in 0..n {
-            let radius = (fresh[i] + Interval::point(boxed[i])).hi;
-            // A radius that is not a number would drop the step's error.
-            if radius.is_nan() {
-                return None;
-            }
-            if radius > 0.0 {
-                let mut column = vec![0.0; n];
-                column[i] = radius;
-                next.extend_from_slice(&column);
-            }
-        }
-        (c2.iter().chain(&next).chain(&q).all(|v| v.is_finite())).then_some(Zonotope {
-            c: c2,
-            g: next,
-            q,
-        })
+        reduced(c2, g, q, &fresh, error_order)
+    }
+
+    /// The zonotope step for inputs that vary in time within `p`
+    /// ([`EnclosureOptions::varying_inputs`]), for a once differentiable
+    /// field (`None` otherwise, or where an a priori enclosure fails). For
+    /// one input path `u`, the end state from `x₀ = c + G·u₀` is
+    /// `ψ(c) + Φ̄ (x₀ - c)`, where `ψ(c)`, the end of `c`'s own trajectory,
+    /// lies in `c + h·f(F_c, P)` (`F_c` its tube), and `Φ̄` is the mean of
+    /// the sensitivities `Φ(h)` of the trajectories from the segment between
+    /// `c` and `x₀`, each `I + ∫ Df(x(s), u(s)) Φ(s) ds`. Those trajectories
+    /// lie in the tube `F` of the box around the set and `c`, and their
+    /// sensitivities in an a priori enclosure `E`
+    /// (`I + [0, h]·Df(F, P)·E` inside `E`), so `Φ̄` lies in the interval
+    /// matrix `I + h·Df(F, P)·E`, which moves the generators as `J` does in
+    /// [`Flow::zonotope_step`]. Nothing here takes a derivative along a
+    /// trajectory: the step holds for every measurable `u(t)` in `P`.
+    fn varying_step(
+        &self,
+        set: &Zonotope,
+        x: &[Interval],
+        p: &[Interval],
+        h: f64,
+        error_order: usize,
+        scratch: &mut Vec<Interval>,
+    ) -> Option<Zonotope> {
+        let n = self.n;
+        let (jac, _) = self.second.as_ref()?;
+        let hh = Interval::point(h);
+        let zero = Interval::point(0.0);
+        let c: Vec<Interval> = set.c.iter().map(|v| Interval::point(*v)).collect();
+        let (_, centre_rates) = self.tube(&c, p, h, scratch)?;
+        let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * centre_rates[i]).collect();
+        let around: Vec<Interval> = x.iter().zip(&c).map(|(a, b)| a.hull(b)).collect();
+        let (tube, _) = self.tube(&around, p, h, scratch)?;
+        let j = Flow::eval(jac, &tube, p, scratch);
+        let e = sensitivity_tube(&j, n, h)?;
+        let jm: Vec<Interval> = (0..n * n)
+            .map(|idx| {
+                let (r, col) = (idx / n, idx % n);
+                let id = if r == col { 1.0 } else { 0.0 };
+                let je = (0..n).fold(zero, |acc, k| acc + j[r * n + k] * e[k * n + col]);
+                Interval::point(id) + hh * je
+            })
+            .collect();
+        let (c2, g, mut fresh) = moved(set, &psi, &jm);
+        box_quadratic(set, &jm, &mut fresh);
+        reduced(c2, g, Vec::new(), &fresh, error_order)
     }
 
     /// The next quadratic coefficients of `set` moved by `jm` (`Dψ(c)`,
@@ -1134,7 +1273,7 @@ impl Flow {
                 "horizon {horizon} is not positive"
             )));
         }
-        if !matches!(options.order, 2 | 3) {
+        if !options.varying_inputs && !matches!(options.order, 2 | 3) {
             return Err(EnclosureError::Arguments(format!(
                 "Taylor order {} (2 or 3)",
                 options.order
@@ -1172,6 +1311,11 @@ impl Flow {
                 let size = (1u64 << level).min(1u64 << (63 - left.leading_zeros()));
                 let h = quantum * size as f64;
                 if let Some((tube, rates)) = self.tube(&x, p, h, &mut scratch) {
+                    if options.varying_inputs {
+                        // `X + h·f(F, P)`: the mean rate of any input path.
+                        let end = self.end(&x, p, h, &tube, None, 1, &mut scratch);
+                        break (tube, rates, None, end, h, size, None);
+                    }
                     // Over a tube clear of every kink, the smooth field
                     // that equals this one there takes the step.
                     let variant = self
@@ -1202,6 +1346,9 @@ impl Flow {
             }
             set = set.and_then(|s| {
                 let e = options.error_order;
+                if options.varying_inputs {
+                    return flow.varying_step(&s, &x, p, h, e, &mut scratch);
+                }
                 flow.zonotope_step(&s, &x, p, h, remainder.as_deref(), order, e, &mut scratch)
             });
             if let Some(s) = &set {

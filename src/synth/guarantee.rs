@@ -35,6 +35,11 @@ pub const TIME_AUGMENTED: &str = "time-augmented";
 /// enclosure, then a closed-mode certificate from its end box.
 pub const ENCLOSURE_THEN_INVARIANT: &str = "enclosure, then invariant";
 
+/// [`Guarantee::proof`] of a horizon proved by a validated enclosure of
+/// every trajectory for held inputs that vary in time within their ranges
+/// (see [`EnclosureOptions::varying_inputs`]).
+pub const VARYING_ENCLOSURE: &str = "enclosure for inputs varying in time";
+
 /// The guarantee of a certificate proved for `problem` (its mode, working
 /// region and, for working-region mode, its horizon), with `model` the
 /// problem's model and `initial` X0's exact bounding box (an enclosure of
@@ -94,7 +99,7 @@ pub fn over_input_ranges(mut g: Guarantee, inputs: &[crate::model::SymbolicInput
     }
     let (plural, ranged) = (if ranged.len() == 1 { "" } else { "s" }, ranged.join(", "));
     let varying = match g.proof.as_deref() {
-        None | Some(TIME_AUGMENTED) => None,
+        None | Some(TIME_AUGMENTED) | Some(VARYING_ENCLOSURE) => None,
         Some(ENCLOSURE_THEN_INVARIANT) => Some(
             "for inputs that vary in time within their ranges, {B <= 0} ∩ Xb is still invariant (its conditions hold at every value); the enclosure that takes X0 into it assumes constant values",
         ),
@@ -179,7 +184,7 @@ fn guarantee_for_values(
             )),
         }
     }
-    let built = evidence(None).map(|e| e.from_x0.len());
+    let built = evidence(None).map(|e| (e.from_x0.len(), e.varying_inputs));
     let mut g = within_horizon(spec, problem, model, initial, pieces, built, deadline);
     notes.append(&mut g.notes);
     g.notes = notes;
@@ -189,14 +194,20 @@ fn guarantee_for_values(
 /// Working-region mode's guarantee without a section: horizon where a
 /// validated enclosure of X0 (split into at most `pieces`) lies in Xb over
 /// `[0, T]`, until-exit otherwise; `built`, the pieces of such an
-/// enclosure already checked inside Xb, if one was.
+/// enclosure already checked inside Xb, if one was, and whether it holds
+/// held inputs that vary in time. Without one, held inputs known by range
+/// are enclosed as constants, then as values that vary in time (the
+/// stronger statement, where it holds). Enclosures built for constant
+/// values are not tried again for varying ones: the region was built
+/// because those missed the unsafe set and the varying ones did not, and
+/// it hugs the constant ones.
 fn within_horizon(
     spec: &Spec,
     problem: &Problem,
     model: &BarrierModel,
     initial: Option<&[(Rational, Rational)]>,
     pieces: usize,
-    built: Option<usize>,
+    built: Option<(usize, bool)>,
     deadline: Option<std::time::Instant>,
 ) -> Guarantee {
     // Without X0 ⊆ Xb among the conditions, a trajectory from a point of
@@ -225,18 +236,42 @@ fn within_horizon(
         return until_exit("X0 has no bounding box to enclose".into());
     };
     let inside = match built {
-        Some(pieces) => Ok(pieces),
-        None => stays_inside(spec, problem, model, initial, horizon, pieces, deadline),
+        Some(built) => Ok(built),
+        None => {
+            let at = |paths| {
+                stays_inside(
+                    spec, problem, model, initial, horizon, pieces, paths, deadline,
+                )
+            };
+            // Constant values first, as before there were varying ones: a
+            // varying search that runs out of time then costs nothing.
+            let constant = at(InputPaths::Constant);
+            let varying = (!model.symbolic_inputs.is_empty())
+                .then(|| at(InputPaths::Varying).ok())
+                .flatten();
+            match varying {
+                Some(k) => Ok((k, true)),
+                None => constant.map(|k| (k, false)),
+            }
+        }
     };
     match inside {
-        Ok(pieces) => Guarantee {
+        Ok((pieces, varying)) => Guarantee {
             kind: "horizon".into(),
             horizon: Some(horizon),
-            proof: Some("enclosure".into()),
+            proof: Some(
+                if varying {
+                    VARYING_ENCLOSURE
+                } else {
+                    "enclosure"
+                }
+                .into(),
+            ),
             pieces: (pieces > 1).then_some(pieces),
             section: None,
             statement: format!(
-                "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure{} keeps it in Xb), and none meets the unsafe set",
+                "for t in [0, {horizon}] every trajectory from X0 stays in {{B <= 0}} ∩ Xb (a validated enclosure{}{} keeps it in Xb), and none meets the unsafe set",
+                if varying { " for every input path" } else { "" },
                 if pieces > 1 {
                     format!(" of X0 split into {pieces} pieces")
                 } else {
@@ -270,6 +305,7 @@ pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
         zonotope: true,
         order: 2,
         error_order: ERROR_ORDER,
+        varying_inputs: false,
     },
     EnclosureOptions {
         steps: 1024,
@@ -278,6 +314,7 @@ pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
         zonotope: true,
         order: 3,
         error_order: 4 * ERROR_ORDER,
+        varying_inputs: false,
     },
     EnclosureOptions {
         steps: 8192,
@@ -286,6 +323,7 @@ pub(super) const GUARANTEE_ENCLOSURES: [EnclosureOptions; 3] = [
         zonotope: true,
         order: 3,
         error_order: ERROR_ORDER,
+        varying_inputs: false,
     },
 ];
 
@@ -371,6 +409,36 @@ fn enclosed_box(initial: &[(Rational, Rational)]) -> Vec<Interval> {
         .collect()
 }
 
+/// The settings of the enclosures for held inputs that vary in time
+/// within their ranges ([`EnclosureOptions::varying_inputs`]), tried in
+/// order (on X0 whole and on every piece): first-order steps, so finer
+/// ones than [`GUARANTEE_ENCLOSURES`]', and many more error generators.
+/// An input that may take any value at any time adds at each step a
+/// segment along the input's direction as the flow has turned it, so the
+/// errors point every way and do not shrink by Girard's measure: on a
+/// damped oscillator pushed by `u in [-0.1, 0.1]` over `[0, 20]` the end
+/// box is 6.7 wide at 4 error generators per state, 1.7 at 16 and 1.3 at
+/// 64, where the resonant push alone spans 1.28.
+const VARYING_ENCLOSURES: [EnclosureOptions; 2] = [
+    EnclosureOptions {
+        error_order: 4 * ERROR_ORDER,
+        varying_inputs: true,
+        ..GUARANTEE_ENCLOSURES[0]
+    },
+    EnclosureOptions {
+        steps: 2048,
+        error_order: 16 * ERROR_ORDER,
+        varying_inputs: true,
+        ..GUARANTEE_ENCLOSURES[0]
+    },
+];
+
+/// The share of the time left to the enclosed region's deadline (after
+/// the search for a return) that an enclosure for held inputs varying in
+/// time may take to miss the unsafe set, before the enclosures for
+/// constant values have theirs.
+const VARYING_SHARE: f64 = 0.5;
+
 /// The settings of [`GUARANTEE_ENCLOSURES`] tried on a piece of a split
 /// X0 (and on its centre): the first two, of 1024 steps (the third's 8192
 /// steps, for fields with large coefficients, would cost eight times as
@@ -414,6 +482,9 @@ pub struct EnclosedRegion {
     /// [`of_synthesis`]), which then checks them against the certificate's
     /// Xb instead of computing them again.
     pub evidence: Evidence,
+    /// The enclosures hold the trajectories for held inputs that vary in
+    /// time within their ranges (see [`EnclosureOptions::varying_inputs`]).
+    pub varying_inputs: bool,
 }
 
 /// The validated enclosures an [`EnclosedRegion`] was built from: of X0
@@ -429,6 +500,9 @@ pub struct Evidence {
     /// The enclosures from the section, one per piece (none without a
     /// return).
     from_section: Vec<Enclosure>,
+    /// They hold the trajectories for held inputs that vary in time within
+    /// their ranges (the inputs an interval `p`, not states).
+    varying_inputs: bool,
 }
 
 impl Evidence {
@@ -497,6 +571,7 @@ impl Evidence {
 /// back (an attracting periodic orbit), a region that holds the
 /// enclosures from X0 to the section and from the section back to it
 /// holds every trajectory for all time, and the region is that one.
+#[allow(clippy::too_many_arguments)]
 pub fn enclosed_region(
     spec: &Spec,
     problem: &Problem,
@@ -504,6 +579,7 @@ pub fn enclosed_region(
     initial: &[(Rational, Rational)],
     horizon: f64,
     kind: RegionKind,
+    varying: bool,
     deadline: Option<std::time::Instant>,
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
@@ -525,46 +601,50 @@ pub fn enclosed_region(
         ReturnSearch::NoSection => None,
         ReturnSearch::NotShown(why) => Some(why),
     };
+    // For held inputs known by range, first an enclosure for values that
+    // vary in time (a stronger guarantee), with part of the time left.
+    if varying && !model.symbolic_inputs.is_empty() {
+        let now = std::time::Instant::now();
+        let limits = SplitLimits {
+            max_pieces: MAX_PIECES,
+            deadline: deadline
+                .map(|d| now + d.saturating_duration_since(now).mul_f64(VARYING_SHARE)),
+            from_centre: true,
+        };
+        let paths = InputPaths::Varying;
+        let (flow, x0, p) = paths.start(model, initial)?;
+        let split = enclose_over_horizon(&flow, &x0, &p, horizon, paths, &mut safe, &limits);
+        if let Ok(enclosures) = split {
+            return Ok(horizon_region(&seed, x0, enclosures, n, note, paths));
+        }
+    }
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
         from_centre: true,
     };
-    let split = enclose_over_horizon(&flow, &x0, p, horizon, &mut safe, &limits);
+    let split = enclose_over_horizon(
+        &flow,
+        &x0,
+        p,
+        horizon,
+        InputPaths::Constant,
+        &mut safe,
+        &limits,
+    );
     let split_why = match split {
         Err(e) => missing_unsafe_failure(e),
         Ok(enclosures) => {
-            let region = enclosures.iter().fold(seed, |r, e| e.widened(&r));
-            return Ok(EnclosedRegion {
-                region,
-                pieces: enclosures.len(),
-                returns: None,
-                tube: tube_boxes(&enclosures, n),
-                note,
-                evidence: Evidence {
-                    x0: x0.clone(),
-                    from_x0: enclosures,
-                    from_section: Vec::new(),
-                },
-            });
+            let paths = InputPaths::Constant;
+            return Ok(horizon_region(&seed, x0, enclosures, n, note, paths));
         }
     };
     let mut why = String::from("no enclosure settings");
     for options in &GUARANTEE_ENCLOSURES {
         match flow.enclose(&x0, p, horizon, options) {
             Ok(enclosure) => {
-                return Ok(EnclosedRegion {
-                    region: enclosure.widened(&seed),
-                    pieces: 1,
-                    returns: None,
-                    tube: tube_boxes(std::slice::from_ref(&enclosure), n),
-                    note,
-                    evidence: Evidence {
-                        x0: x0.clone(),
-                        from_x0: vec![enclosure],
-                        from_section: Vec::new(),
-                    },
-                });
+                let paths = InputPaths::Constant;
+                return Ok(horizon_region(&seed, x0, vec![enclosure], n, note, paths));
             }
             Err(e) => {
                 why = format!("{split_why}; X0 whole, the unsafe set allowed: no enclosure: {e}")
@@ -577,10 +657,79 @@ pub fn enclosed_region(
     })
 }
 
+/// The region of `seed` widened to hold `enclosures` of every trajectory
+/// from the box `x0` over `[0, T]` (of `n` states, for the held inputs'
+/// `paths`), with them as its evidence.
+fn horizon_region(
+    seed: &WorkingRegion,
+    x0: Vec<Interval>,
+    enclosures: Vec<Enclosure>,
+    n: usize,
+    note: Option<String>,
+    paths: InputPaths,
+) -> EnclosedRegion {
+    let varying_inputs = paths == InputPaths::Varying;
+    EnclosedRegion {
+        region: enclosures.iter().fold(seed.clone(), |r, e| e.widened(&r)),
+        pieces: enclosures.len(),
+        returns: None,
+        tube: tube_boxes(&enclosures, n),
+        note,
+        evidence: Evidence {
+            x0,
+            from_x0: enclosures,
+            from_section: Vec::new(),
+            varying_inputs,
+        },
+        varying_inputs,
+    }
+}
+
+/// Which paths of the held inputs known by range an enclosure holds the
+/// trajectories for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum InputPaths {
+    /// Constant values: the inputs ride along as states of rate 0 (see
+    /// [`horizon_start`]), with [`GUARANTEE_ENCLOSURES`].
+    Constant,
+    /// Any measurable path within the ranges: the inputs an interval at
+    /// every step, with [`VARYING_ENCLOSURES`].
+    Varying,
+}
+
+impl InputPaths {
+    /// The enclosure settings for X0 whole and for each piece of it.
+    fn settings(self) -> (&'static [EnclosureOptions], &'static [EnclosureOptions]) {
+        match self {
+            InputPaths::Constant => (
+                &GUARANTEE_ENCLOSURES,
+                &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
+            ),
+            InputPaths::Varying => (&VARYING_ENCLOSURES, &VARYING_ENCLOSURES),
+        }
+    }
+
+    /// The flow and box the enclosures start from, and the inputs' ranges
+    /// as `p` (none where they ride along as states).
+    fn start(
+        self,
+        model: &BarrierModel,
+        initial: &[(Rational, Rational)],
+    ) -> Result<(Flow, Vec<Interval>, Vec<Interval>), String> {
+        match self {
+            InputPaths::Constant => {
+                horizon_start(model, initial).map(|(flow, x0)| (flow, x0, Vec::new()))
+            }
+            InputPaths::Varying => enclosure_start(model, initial),
+        }
+    }
+}
+
 /// How many pieces of the box `initial` (at most `pieces`) a validated
-/// enclosure of every trajectory from it over `[0, horizon]` took to lie
-/// inside the problem's working region, or why none did (no step is
-/// taken after `deadline`).
+/// enclosure of every trajectory from it over `[0, horizon]`, for the
+/// held inputs' `paths`, took to lie inside the problem's working region,
+/// or why none did (no step is taken after `deadline`).
+#[allow(clippy::too_many_arguments)]
 fn stays_inside(
     spec: &Spec,
     problem: &Problem,
@@ -588,10 +737,11 @@ fn stays_inside(
     initial: &[(Rational, Rational)],
     horizon: f64,
     pieces: usize,
+    paths: InputPaths,
     deadline: Option<std::time::Instant>,
 ) -> Result<usize, String> {
     let n = initial.len();
-    let (flow, x0) = horizon_start(model, initial)?;
+    let (flow, x0, p) = paths.start(model, initial)?;
     let mut region = InRegion::new(spec, problem, n)?;
     // No test from the centres: the same inputs give the same answer
     // (unless the deadline passes).
@@ -606,7 +756,7 @@ fn stays_inside(
     // built from the enclosures holds each of them. Then, for a region
     // built otherwise, the search with the test "inside Xb" itself.
     let search = |keep: &mut dyn FnMut(&TubeStep) -> bool| {
-        enclose_over_horizon(&flow, &x0, &[], horizon, keep, &limits)
+        enclose_over_horizon(&flow, &x0, &p, horizon, paths, keep, &limits)
     };
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let replayed = search(&mut |step| unsafe_set.misses(step));
@@ -618,27 +768,21 @@ fn stays_inside(
         .map_err(split_failure)
 }
 
-/// Enclosures of every trajectory from the box `x0` over `[0, horizon]`
-/// with [`GUARANTEE_ENCLOSURES`] (a piece with the first
-/// [`PIECE_ENCLOSURES`]), split within `limits`, every step passing `keep`.
+/// Enclosures of every trajectory from the box `x0` (inputs `p`) over
+/// `[0, horizon]` for the held inputs' `paths`, with their settings (see
+/// [`InputPaths::settings`]), split within `limits`, every step passing
+/// `keep`.
 fn enclose_over_horizon(
     flow: &Flow,
     x0: &[Interval],
     p: &[Interval],
     horizon: f64,
+    paths: InputPaths,
     keep: &mut dyn FnMut(&TubeStep) -> bool,
     limits: &SplitLimits,
 ) -> Result<Vec<Enclosure>, SplitError> {
-    enclose_split(
-        flow,
-        x0,
-        p,
-        horizon,
-        &GUARANTEE_ENCLOSURES,
-        &GUARANTEE_ENCLOSURES[..PIECE_ENCLOSURES],
-        keep,
-        limits,
-    )
+    let (whole, piece) = paths.settings();
+    enclose_split(flow, x0, p, horizon, whole, piece, keep, limits)
 }
 
 /// Every step's tube box of `enclosures`, in order, of the first `n`
@@ -1134,7 +1278,9 @@ fn returning_region(
                 x0: x0.to_vec(),
                 from_x0,
                 from_section,
+                varying_inputs: false,
             },
+            varying_inputs: false,
         }));
     }
     let why = if neutral {
@@ -1540,6 +1686,7 @@ mod tests {
             &initial,
             0.5,
             RegionKind::Octagon,
+            true,
             None,
         )
         .unwrap();

@@ -225,3 +225,24 @@ pub fn proptest_config(cases: u32) -> ProptestConfig {
         ..ProptestConfig::default()
     }
 }
+
+/// A seeded xorshift generator of numbers in `[0, 1)`: for tests that
+/// switch an input at random times without a generator crate's state.
+pub fn xorshift(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// One RK4 step of length `h` of the planar field `f` from `s`.
+pub fn rk4_step(f: impl Fn([f64; 2]) -> [f64; 2], s: [f64; 2], h: f64) -> [f64; 2] {
+    let at = |k: [f64; 2], c: f64| [s[0] + c * k[0], s[1] + c * k[1]];
+    let k1 = f(s);
+    let k2 = f(at(k1, 0.5 * h));
+    let k3 = f(at(k2, 0.5 * h));
+    let k4 = f(at(k3, h));
+    [0, 1].map(|i| s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+}
