@@ -325,7 +325,8 @@ fn settle(
     let problem = &spec.problems[0];
     let model = reachbc::model::BarrierModel::build(spec, problem);
     let x0 = reachbc::model::instance::initial_box(spec, problem).unwrap();
-    reachbc::synth::settle::settle(spec, problem, &model, &x0, horizon, None)
+    let paths = reachbc::synth::settle::InputPaths::Constant;
+    reachbc::synth::settle::settle(spec, problem, &model, &x0, horizon, paths, None)
 }
 
 /// RK4 from the vertices of `x0` and random points in it: each state at

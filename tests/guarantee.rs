@@ -1101,3 +1101,100 @@ fn a_horizon_holds_for_inputs_that_vary_in_time_where_their_enclosure_shows_it()
         }
     }
 }
+
+/// Settling for held inputs that vary in time: where an enclosure for
+/// every input path from X0 misses the unsafe set and ends inside the
+/// certificate's `{B <= 0} ∩ Xb` (which is invariant for such inputs, its
+/// conditions holding at every value), the all-time guarantee holds for
+/// them, `verify` reproduces it, and trajectories under inputs switched
+/// between their ends at seeded random times are in `{B <= 0}` from the
+/// settling time on and never unsafe. `verify` does not take the record's
+/// word: a pendulum record whose varying enclosure does not end inside its
+/// invariant, marked as if it did, is proved for constant values only.
+#[test]
+fn a_settled_certificate_holds_for_inputs_that_vary_in_time_where_their_enclosure_enters_its_invariant()
+ {
+    let dir = common::temp_dir("guarantee-settle-varying");
+    let spec = "tests/specs/two_disturbances.yaml";
+    let (code, record, err) = common::cli(&["synth", spec, "--settle", "--json"]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    let g = &record["guarantee"];
+    assert_eq!(
+        g["proof"], "enclosure for inputs varying in time, then invariant",
+        "{record}"
+    );
+    assert_eq!(g["ranged_inputs"], "time-varying", "{record}");
+    assert_eq!(record["settle"]["varying_inputs"], true, "{record}");
+    let file = dir.join("settled.json");
+    std::fs::write(&file, record.to_string()).unwrap();
+    let (code, v, err) = common::cli(&[
+        "verify",
+        spec,
+        "--certificate-file",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["proof"], g["proof"], "{v}");
+    let b = common::certificate_polynomial(&record, &["x", "y", "z"]);
+    let settled = record["settle"]["time"].as_f64().unwrap();
+    let field = |s: [f64; 3], a: f64, c: f64| {
+        [
+            -s[0] + s[1] + a,
+            -s[1] + s[0] * s[2],
+            -2.0 * s[2] - s[0] * s[1] + c,
+        ]
+    };
+    let mut next = common::xorshift(0x4f1b_bcdc_bfa5_3e0bu64);
+    let h = 0.005;
+    for start in [
+        [0.5, 0.0, 0.0],
+        [0.57, 0.0, 0.07],
+        [0.43, 0.07, 0.0],
+        [0.5, -0.07, -0.07],
+    ] {
+        let (mut s, mut a, mut c, mut switch) = (start, 0.2, 0.3, 0usize);
+        for step in 0..6000 {
+            if step == switch {
+                a = if next() < 0.5 { -0.2 } else { 0.2 };
+                c = if next() < 0.5 { 0.0 } else { 0.3 };
+                switch = step + 10 + (next() * 400.0) as usize;
+            }
+            let at = |k: [f64; 3], d: f64| [s[0] + d * k[0], s[1] + d * k[1], s[2] + d * k[2]];
+            let k1 = field(s, a, c);
+            let k2 = field(at(k1, 0.5 * h), a, c);
+            let k3 = field(at(k2, 0.5 * h), a, c);
+            let k4 = field(at(k3, h), a, c);
+            s = [0, 1, 2].map(|i| s[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+            assert!(s[0] + s[1] < 2.0, "unsafe at {s:?}");
+            let t = (step + 1) as f64 * h;
+            if t >= settled {
+                assert!(b(&s) <= 0.0, "B = {} > 0 at {s:?}, t = {t}", b(&s));
+            }
+        }
+    }
+    // The pendulum's enclosure for a varying torque ends outside its
+    // invariant: the claim in the file is checked, not read.
+    let pendulum = "tests/specs/pendulum_torque_range.yaml";
+    let (code, mut record, err) = common::cli(&["synth", pendulum, "--settle", "--json"]);
+    assert_eq!(code, Some(0), "{err} {record}");
+    assert_eq!(record["guarantee"]["ranged_inputs"], "constant", "{record}");
+    record["settle"]["varying_inputs"] = serde_json::json!(true);
+    let file = dir.join("claimed.json");
+    std::fs::write(&file, record.to_string()).unwrap();
+    let (code, v, err) = common::cli(&[
+        "verify",
+        pendulum,
+        "--certificate-file",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{err} {v}");
+    assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
+    assert_eq!(v["guarantee"]["ranged_inputs"], "constant", "{v}");
+    let notes = common::guarantee_notes(&v).join(" ");
+    assert!(
+        notes.contains("for inputs varying in time was not reproduced"),
+        "{notes}"
+    );
+}

@@ -263,35 +263,40 @@ pub fn synthesize_at(
             // The split may take three quarters of the budget (a
             // certificate on a region whose tubes miss the unsafe set is
             // quick to find); the search has the rest.
-            let region_by = |varying: bool| {
+            let region_by = |paths, deadline| {
                 synth::guarantee::enclosed_region(
-                    &ispec,
-                    &iproblem,
-                    &model,
-                    &exact,
-                    horizon,
-                    sim_kind,
-                    varying,
-                    Some(begun + budget.mul_f64(0.75)),
+                    &ispec, &iproblem, &model, &exact, horizon, sim_kind, paths, deadline,
                 )
                 .map_err(|why| CliError::Input(format!("--region enclosed: {why}")))
             };
-            let mut enclosed = region_by(true)?;
+            let mut enclosed = region_by(
+                synth::guarantee::InputPaths::Constant,
+                Some(begun + budget.mul_f64(0.75)),
+            )?;
             let mut result =
                 synth::synthesize_in(&ispec, &iproblem, enclosed.region.clone(), &left(&options))?;
-            // The region for held inputs that vary in time is larger than
-            // the one for constant values: where no certificate holds on
-            // it, the constant values' region is tried in the time left.
-            // What that search reports stays the result unless it certifies.
-            if enclosed.varying_inputs
-                && !result.certified
+            // Held inputs known by range: in the time left, the region of
+            // an enclosure for inputs that vary in time (larger), where a
+            // certificate on it holds for them too. What was proved for
+            // constant values stays the result otherwise.
+            let now = std::time::Instant::now();
+            let varying_deadline = now
+                + (begun + budget)
+                    .saturating_duration_since(now)
+                    .mul_f64(synth::guarantee::VARYING_SHARE);
+            if result.certified
+                && enclosed.returns.is_none()
+                && !model.symbolic_inputs.is_empty()
                 && begun.elapsed() < budget
-                && let Ok(constant) = region_by(false)
+                && let Ok(varying) = region_by(
+                    synth::guarantee::InputPaths::Varying,
+                    Some(varying_deadline),
+                )
             {
-                let region = constant.region.clone();
+                let region = varying.region.clone();
                 let again = synth::synthesize_in(&ispec, &iproblem, region, &left(&options))?;
                 if again.certified {
-                    (enclosed, result) = (constant, again);
+                    (enclosed, result) = (varying, again);
                 }
             }
             pieces = enclosed.pieces;
@@ -323,20 +328,53 @@ pub fn synthesize_at(
         g.notes.push(note.clone());
     }
     if let Some((from, settled)) = &settling {
-        record.settle = Some(Settle::new(
-            &spec.states,
-            settle_horizon,
-            settled.time,
-            from,
-        ));
+        let mut settle = Settle::new(&spec.states, settle_horizon, settled.time, from);
+        let inputs = reachbc::model::closed_loop(&ispec, &iproblem).1;
+        // With held inputs known by range, whether trajectories under
+        // inputs that vary in time enter the invariant too, in the time
+        // left.
+        let coefficients: Option<Vec<Rational>> = result
+            .coefficients
+            .iter()
+            .map(|c| reachbc::symbolic::rational::rational_from_f64(*c))
+            .collect();
+        let varying = match coefficients {
+            Some(coefficients)
+                if result.certified
+                    && inputs.iter().any(|i| i.range.is_some())
+                    && begun.elapsed() < budget =>
+            {
+                let instance =
+                    synth::guarantee::certificate_instance(&ispec, &iproblem, mode, &result);
+                let check = reachbc::verify::Options {
+                    deadline: Some(begun + budget),
+                    ..reachbc::verify::Options::default()
+                };
+                Some(synth::settle::enters_invariant(
+                    &instance,
+                    from,
+                    settle_horizon,
+                    settled.time,
+                    &coefficients,
+                    &check,
+                ))
+            }
+            _ => None,
+        };
+        settle.varying_inputs = varying.as_ref().is_some_and(Result::is_ok);
         if let Some(g) = &mut record.guarantee {
             // The closed-mode guarantee's notes, then the settled one's.
             let mut notes = std::mem::take(&mut g.notes);
-            let inputs = reachbc::model::closed_loop(&ispec, &iproblem).1;
-            *g = synth::settle::settled_guarantee(settled.time, &inputs);
+            *g = synth::settle::settled_guarantee(settled.time, &inputs, settle.varying_inputs);
             notes.append(&mut g.notes);
+            if let Some(Err(why)) = varying {
+                notes.push(format!(
+                    "a settling enclosure for inputs varying in time did not enter the invariant: {why}"
+                ));
+            }
             g.notes = notes;
         }
+        record.settle = Some(settle);
     }
     if a.sound_horizon {
         // The certificate's last state is time; its proof covers [0, T].

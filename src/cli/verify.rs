@@ -355,7 +355,19 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         if let Some((st, what)) = &settle {
             match settled_again(&spec, &problem, &model, st, what) {
                 Ok(()) => {
-                    g = reachbc::synth::settle::settled_guarantee(st.time, &model.symbolic_inputs)
+                    let varying = st.varying_inputs
+                        && varying_again(&spec, &problem, st, what, &coefficients, &options)
+                            .map_err(|why| g.notes.push(format!(
+                                "the file's settling enclosure for inputs varying in time was not reproduced ({why}): the guarantee holds for constant values"
+                            )))
+                            .is_ok();
+                    let notes = std::mem::take(&mut g.notes);
+                    g = reachbc::synth::settle::settled_guarantee(
+                        st.time,
+                        &model.symbolic_inputs,
+                        varying,
+                    );
+                    g.notes.extend(notes);
                 }
                 Err(why) => g.notes.push(format!(
                     "the file's settling enclosure was not reproduced ({why}): the guarantee covers the trajectories from the file's initial box only"
@@ -396,6 +408,31 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
     Ok(Outcome { text, value, code })
 }
 
+/// Whether the settling enclosure for held inputs varying in time of a
+/// `synth --settle` record holds again: from its `from` box over its
+/// horizon it misses the unsafe set, covers its time, and ends inside the
+/// certificate's `{B <= 0} ∩ Xb` (see
+/// [`reachbc::synth::settle::enters_invariant`]).
+fn varying_again(
+    spec: &Spec,
+    problem: &Problem,
+    st: &reachbc::verify::certificate::Settle,
+    what: &str,
+    coefficients: &[reachbc::symbolic::rational::Rational],
+    options: &Options,
+) -> Result<(), String> {
+    let from = st.from_box(&spec.states, what).map_err(|e| e.to_string())?;
+    let instance = reachbc::model::instance::Instance::of(spec, problem);
+    reachbc::synth::settle::enters_invariant(
+        &instance,
+        &from,
+        st.horizon,
+        st.time,
+        coefficients,
+        options,
+    )
+}
+
 /// Whether the settling enclosure of a `synth --settle` record holds
 /// again: from its `from` box over its horizon, every box missing the
 /// unsafe set, ending at its time inside the record's initial box (the
@@ -413,7 +450,9 @@ fn settled_again(
     let from = st.from_box(&spec.states, what).map_err(|e| e.to_string())?;
     let initial =
         reachbc::model::instance::initial_box(spec, problem).map_err(|e| e.to_string())?;
-    let again = reachbc::synth::settle::settle(spec, problem, model, &from, st.horizon, None)?;
+    let paths = reachbc::synth::settle::InputPaths::Constant;
+    let again =
+        reachbc::synth::settle::settle(spec, problem, model, &from, st.horizon, paths, None)?;
     if again.time != st.time {
         return Err(format!(
             "it covers t = {}, the file says {}",

@@ -40,6 +40,11 @@ pub const ENCLOSURE_THEN_INVARIANT: &str = "enclosure, then invariant";
 /// (see [`EnclosureOptions::varying_inputs`]).
 pub const VARYING_ENCLOSURE: &str = "enclosure for inputs varying in time";
 
+/// [`Guarantee::proof`] of an all-time guarantee proved by a settling
+/// enclosure of every trajectory for held inputs that vary in time, whose
+/// end box lies in `{B <= 0} ∩ Xb` of a closed-mode certificate.
+pub const VARYING_THEN_INVARIANT: &str = "enclosure for inputs varying in time, then invariant";
+
 /// The guarantee of a certificate proved for `problem` (its mode, working
 /// region and, for working-region mode, its horizon), with `model` the
 /// problem's model and `initial` X0's exact bounding box (an enclosure of
@@ -99,7 +104,9 @@ pub fn over_input_ranges(mut g: Guarantee, inputs: &[crate::model::SymbolicInput
     }
     let (plural, ranged) = (if ranged.len() == 1 { "" } else { "s" }, ranged.join(", "));
     let varying = match g.proof.as_deref() {
-        None | Some(TIME_AUGMENTED) | Some(VARYING_ENCLOSURE) => None,
+        None | Some(TIME_AUGMENTED) | Some(VARYING_ENCLOSURE) | Some(VARYING_THEN_INVARIANT) => {
+            None
+        }
         Some(ENCLOSURE_THEN_INVARIANT) => Some(
             "for inputs that vary in time within their ranges, {B <= 0} ∩ Xb is still invariant (its conditions hold at every value); the enclosure that takes X0 into it assumes constant values",
         ),
@@ -198,9 +205,9 @@ fn guarantee_for_values(
 /// held inputs that vary in time. Without one, held inputs known by range
 /// are enclosed as constants, then as values that vary in time (the
 /// stronger statement, where it holds). Enclosures built for constant
-/// values are not tried again for varying ones: the region was built
-/// because those missed the unsafe set and the varying ones did not, and
-/// it hugs the constant ones.
+/// values are not tried again for varying ones: the synthesis that built
+/// them has tried the varying ones' own region already (`synth --region
+/// enclosed`), and this region hugs the constant ones.
 fn within_horizon(
     spec: &Spec,
     problem: &Problem,
@@ -411,14 +418,16 @@ fn enclosed_box(initial: &[(Rational, Rational)]) -> Vec<Interval> {
 
 /// The settings of the enclosures for held inputs that vary in time
 /// within their ranges ([`EnclosureOptions::varying_inputs`]), tried in
-/// order (on X0 whole and on every piece): first-order steps, so finer
-/// ones than [`GUARANTEE_ENCLOSURES`]', and many more error generators.
-/// An input that may take any value at any time adds at each step a
+/// order (on X0 whole and on every piece): first-order steps, 1024 then
+/// 2048 of them, with many more error generators than
+/// [`GUARANTEE_ENCLOSURES`]. An input that may take any value at any time
+/// adds at each step a
 /// segment along the input's direction as the flow has turned it, so the
 /// errors point every way and do not shrink by Girard's measure: on a
 /// damped oscillator pushed by `u in [-0.1, 0.1]` over `[0, 20]` the end
 /// box is 6.7 wide at 4 error generators per state, 1.7 at 16 and 1.3 at
-/// 64, where the resonant push alone spans 1.28.
+/// 64, where the resonant push alone spans 1.28 (8192 steps narrow
+/// neither).
 const VARYING_ENCLOSURES: [EnclosureOptions; 2] = [
     EnclosureOptions {
         error_order: 4 * ERROR_ORDER,
@@ -433,11 +442,12 @@ const VARYING_ENCLOSURES: [EnclosureOptions; 2] = [
     },
 ];
 
-/// The share of the time left to the enclosed region's deadline (after
-/// the search for a return) that an enclosure for held inputs varying in
-/// time may take to miss the unsafe set, before the enclosures for
-/// constant values have theirs.
-const VARYING_SHARE: f64 = 0.5;
+/// The share of the time left, once a certificate holds on the enclosed
+/// region for constant values, that `synth --region enclosed` gives the
+/// enclosure for held inputs varying in time ([`enclosed_region`] with
+/// [`InputPaths::Varying`]); the search for a certificate on its region
+/// has the rest.
+pub const VARYING_SHARE: f64 = 0.5;
 
 /// The settings of [`GUARANTEE_ENCLOSURES`] tried on a piece of a split
 /// X0 (and on its centre): the first two, of 1024 steps (the third's 8192
@@ -566,6 +576,13 @@ impl Evidence {
 /// unsafe set by 0.004). Where that fails, X0 is enclosed whole, the
 /// unsafe set allowed. An error says why no enclosure was found.
 ///
+/// For [`InputPaths::Varying`] (held inputs known by range, which may
+/// vary in time), the region holds instead an enclosure of every
+/// trajectory under every input path over `[0, horizon]` that misses the
+/// unsafe set, or there is none: no return is sought (it holds for
+/// constant values only), and no enclosure that meets the unsafe set is
+/// taken.
+///
 /// Before all that, with [`RETURN_SHARE`] of the time to `deadline`, a return to a
 /// section is sought ([`crate::sim::section`]): where trajectories come
 /// back (an attracting periodic orbit), a region that holds the
@@ -579,7 +596,7 @@ pub fn enclosed_region(
     initial: &[(Rational, Rational)],
     horizon: f64,
     kind: RegionKind,
-    varying: bool,
+    paths: InputPaths,
     deadline: Option<std::time::Instant>,
 ) -> Result<EnclosedRegion, String> {
     let now = std::time::Instant::now();
@@ -590,6 +607,18 @@ pub fn enclosed_region(
     let seed = WorkingRegion::enclosing(n, kind, [centre.as_slice()]);
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
+    if paths == InputPaths::Varying {
+        // Only an enclosure over `[0, T]` that misses the unsafe set.
+        let limits = SplitLimits {
+            max_pieces: MAX_PIECES,
+            deadline,
+            from_centre: true,
+        };
+        let (flow, x0, p) = paths.start(model, initial)?;
+        return enclose_over_horizon(&flow, &x0, &p, horizon, paths, &mut safe, &limits)
+            .map(|enclosures| horizon_region(&seed, x0, enclosures, n, None, paths))
+            .map_err(missing_unsafe_failure);
+    }
     let ranges = held_inputs(&model.symbolic_inputs)?;
     let found = section_proposals(spec, problem, &states, &ranges, horizon)?;
     // Held inputs known by range ride along as states, in the return's
@@ -601,23 +630,6 @@ pub fn enclosed_region(
         ReturnSearch::NoSection => None,
         ReturnSearch::NotShown(why) => Some(why),
     };
-    // For held inputs known by range, first an enclosure for values that
-    // vary in time (a stronger guarantee), with part of the time left.
-    if varying && !model.symbolic_inputs.is_empty() {
-        let now = std::time::Instant::now();
-        let limits = SplitLimits {
-            max_pieces: MAX_PIECES,
-            deadline: deadline
-                .map(|d| now + d.saturating_duration_since(now).mul_f64(VARYING_SHARE)),
-            from_centre: true,
-        };
-        let paths = InputPaths::Varying;
-        let (flow, x0, p) = paths.start(model, initial)?;
-        let split = enclose_over_horizon(&flow, &x0, &p, horizon, paths, &mut safe, &limits);
-        if let Ok(enclosures) = split {
-            return Ok(horizon_region(&seed, x0, enclosures, n, note, paths));
-        }
-    }
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
@@ -688,7 +700,7 @@ fn horizon_region(
 /// Which paths of the held inputs known by range an enclosure holds the
 /// trajectories for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum InputPaths {
+pub enum InputPaths {
     /// Constant values: the inputs ride along as states of rate 0 (see
     /// [`horizon_start`]), with [`GUARANTEE_ENCLOSURES`].
     Constant,
@@ -699,7 +711,7 @@ enum InputPaths {
 
 impl InputPaths {
     /// The enclosure settings for X0 whole and for each piece of it.
-    fn settings(self) -> (&'static [EnclosureOptions], &'static [EnclosureOptions]) {
+    pub(super) fn settings(self) -> (&'static [EnclosureOptions], &'static [EnclosureOptions]) {
         match self {
             InputPaths::Constant => (
                 &GUARANTEE_ENCLOSURES,
@@ -711,7 +723,7 @@ impl InputPaths {
 
     /// The flow and box the enclosures start from, and the inputs' ranges
     /// as `p` (none where they ride along as states).
-    fn start(
+    pub(super) fn start(
         self,
         model: &BarrierModel,
         initial: &[(Rational, Rational)],
@@ -1427,14 +1439,7 @@ pub fn of_synthesis(
     if !result.certified {
         return None;
     }
-    let instance = crate::model::instance::Instance::of(spec, problem);
-    // Proved on the problem's own set, or on the synthesis's region.
-    let instance = if result.on_declared_set {
-        instance
-    } else {
-        instance.with_region(result.region.to_shape())
-    }
-    .with_mode(mode);
+    let instance = certificate_instance(spec, problem, mode, result);
     let mut g = guarantee(
         instance.spec(),
         instance.problem(),
@@ -1458,6 +1463,23 @@ pub fn of_synthesis(
         );
     }
     Some(g)
+}
+
+/// The instance a synthesis's certificate is proved for: `problem` in
+/// `mode`, on the problem's own set or on the synthesis's region.
+pub fn certificate_instance(
+    spec: &Spec,
+    problem: &Problem,
+    mode: Mode,
+    result: &super::Synthesis,
+) -> crate::model::instance::Instance {
+    let instance = crate::model::instance::Instance::of(spec, problem);
+    if result.on_declared_set {
+        instance
+    } else {
+        instance.with_region(result.region.to_shape())
+    }
+    .with_mode(mode)
 }
 
 /// For a problem that does not require X0 ⊆ Xb, what its report says of
@@ -1686,7 +1708,7 @@ mod tests {
             &initial,
             0.5,
             RegionKind::Octagon,
-            true,
+            InputPaths::Constant,
             None,
         )
         .unwrap();

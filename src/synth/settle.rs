@@ -17,9 +17,9 @@
 //! (docs/benchmarks.md); after the transient, the states lie near the
 //! cycle. A stable rest point is the same: `X_T` is a small box near it.
 
+pub use super::guarantee::InputPaths;
 use super::guarantee::{
-    GUARANTEE_ENCLOSURES, MAX_PIECES, MissesUnsafe, PIECE_ENCLOSURES, enclosure_start,
-    enclosure_start_with_inputs_as_states, horizon_start,
+    MAX_PIECES, MissesUnsafe, enclosure_start, enclosure_start_with_inputs_as_states,
 };
 use crate::exec::interval::Interval;
 use crate::ir::{Problem, Spec};
@@ -46,7 +46,8 @@ pub struct Settling {
 }
 
 /// Encloses every trajectory from the box `initial` (X0's bounding box, or
-/// X0 itself) over `[0, horizon]`, each tube box shown to miss the
+/// X0 itself) over `[0, horizon]`, for the held inputs' `paths` (constant
+/// values, or any path in their ranges), each tube box shown to miss the
 /// problem's unsafe set, splitting `initial` (at most [`MAX_PIECES`]
 /// pieces, none after `deadline`) where one enclosure is too wide. An error
 /// says why no such enclosure was found (it diverges, or it may meet the
@@ -57,35 +58,44 @@ pub fn settle(
     model: &BarrierModel,
     initial: &[(Rational, Rational)],
     horizon: f64,
+    paths: InputPaths,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
-    let (flow, x0) = horizon_start(model, initial)?;
-    settle_flow(spec, problem, &flow, x0, horizon, deadline)
+    let (flow, x0, p) = paths.start(model, initial)?;
+    settle_flow(spec, problem, &flow, x0, &p, horizon, paths, deadline)
 }
 
-/// [`settle`] with the field compiled (`flow`, its held inputs appended to
-/// the states: see [`horizon_start`]), from the box `x0` (the states',
-/// then the inputs' ranges); the settled box and tube are the states'.
+/// [`settle`] with the field compiled (`flow`: for constant `paths`, its
+/// held inputs appended to the states, see
+/// [`super::guarantee::horizon_start`]), from the box `x0` (the states',
+/// then any inputs riding along), inputs `p`; the settled box and tube
+/// are the states'.
+#[allow(clippy::too_many_arguments)]
 fn settle_flow(
     spec: &Spec,
     problem: &Problem,
     flow: &Flow,
     x0: Vec<Interval>,
+    p: &[Interval],
     horizon: f64,
+    paths: InputPaths,
     deadline: Option<std::time::Instant>,
 ) -> Result<Settling, String> {
-    let p: &[Interval] = &[];
     let mut unsafe_set = MissesUnsafe::new(spec, problem)?;
     let mut safe = |step: &TubeStep| unsafe_set.misses(step);
     // A doubled horizon keeps the problem's step length.
     let scale = step_scale(problem, horizon);
-    let settings: Vec<EnclosureOptions> = GUARANTEE_ENCLOSURES
-        .iter()
-        .map(|o| EnclosureOptions {
-            steps: o.steps * scale,
-            ..*o
-        })
-        .collect();
+    let scaled = |settings: &[EnclosureOptions]| -> Vec<EnclosureOptions> {
+        settings
+            .iter()
+            .map(|o| EnclosureOptions {
+                steps: o.steps * scale,
+                ..*o
+            })
+            .collect()
+    };
+    let (whole, piece) = paths.settings();
+    let (whole, piece) = (scaled(whole), scaled(piece));
     let limits = SplitLimits {
         max_pieces: MAX_PIECES,
         deadline,
@@ -97,31 +107,22 @@ fn settle_flow(
         ),
         e => format!("no enclosure: {e}"),
     };
-    let enclosures = enclose_split(
-        flow,
-        &x0,
-        p,
-        horizon,
-        &settings,
-        &settings[..PIECE_ENCLOSURES],
-        &mut safe,
-        &limits,
-    )
-    .map_err(|e| match e {
-        SplitError::Late => "the time ran out during the settling enclosure".to_string(),
-        SplitError::Centre(e) => format!(
-            "{}, even from the single state at the centre of a piece of X0",
-            unsafe_or(&e)
-        ),
-        SplitError::Failed { error, late } => {
-            let limit = if late {
-                "the time ran out".to_string()
-            } else {
-                format!("X0 split into {MAX_PIECES} pieces")
-            };
-            format!("{} ({limit})", unsafe_or(&error))
-        }
-    })?;
+    let enclosures = enclose_split(flow, &x0, p, horizon, &whole, &piece, &mut safe, &limits)
+        .map_err(|e| match e {
+            SplitError::Late => "the time ran out during the settling enclosure".to_string(),
+            SplitError::Centre(e) => format!(
+                "{}, even from the single state at the centre of a piece of X0",
+                unsafe_or(&e)
+            ),
+            SplitError::Failed { error, late } => {
+                let limit = if late {
+                    "the time ran out".to_string()
+                } else {
+                    format!("X0 split into {MAX_PIECES} pieces")
+                };
+                format!("{} ({limit})", unsafe_or(&error))
+            }
+        })?;
     let pieces = enclosures.len();
     let mut settled: Option<Settling> = None;
     for enclosure in enclosures {
@@ -195,7 +196,10 @@ pub fn settle_with_seed(
         Some((f, x)) => (f, x.clone()),
         None => (&flow, x0),
     };
-    let settle_over = |h: f64| settle_flow(spec, problem, enclosed, x0.clone(), h, deadline);
+    let settle_over = |h: f64| {
+        let paths = InputPaths::Constant;
+        settle_flow(spec, problem, enclosed, x0.clone(), &[], h, paths, deadline)
+    };
     let settling = settle_over(horizon)?;
     // The inputs' centre first, then the corners of their ranges.
     let ranges: Vec<(f64, f64)> = inputs.iter().map(|v| (v.lo, v.hi)).collect();
@@ -322,19 +326,83 @@ pub fn box_within(end: &[(Rational, Rational)], within: &[(Rational, Rational)])
 
 /// The guarantee of a closed-mode certificate proved with a settling
 /// enclosure's end box as its initial set (`inputs`: the model's held
-/// inputs without values, named where known only by range).
-pub fn settled_guarantee(time: f64, inputs: &[crate::model::SymbolicInput]) -> Guarantee {
+/// inputs without values, named where known only by range). With
+/// `varying`, an enclosure for held inputs that vary in time within their
+/// ranges ([`settle`] for [`InputPaths::Varying`], over the same time)
+/// was shown to end inside `{B <= 0} ∩ Xb` (see [`enters_invariant`]),
+/// which is invariant for such inputs too: the guarantee then holds for
+/// them.
+pub fn settled_guarantee(
+    time: f64,
+    inputs: &[crate::model::SymbolicInput],
+    varying: bool,
+) -> Guarantee {
+    let (proof, enclosure, at_time) = if varying {
+        (
+            super::guarantee::VARYING_THEN_INVARIANT,
+            "a validated enclosure for every input path",
+            "in {B <= 0} ∩ Xb (the enclosure's end box is proved inside it)",
+        )
+    } else {
+        (
+            super::guarantee::ENCLOSURE_THEN_INVARIANT,
+            "a validated enclosure",
+            "in the certificate's initial box",
+        )
+    };
     let g = Guarantee {
         kind: "all-time".into(),
         horizon: None,
-        proof: Some(super::guarantee::ENCLOSURE_THEN_INVARIANT.into()),
+        proof: Some(proof.into()),
         pieces: None,
         section: None,
         statement: format!(
-            "for t in [0, {time}] every trajectory from X0 stays in a validated enclosure that misses the unsafe set; at t = {time} it is in the certificate's initial box, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
+            "for t in [0, {time}] every trajectory from X0 stays in {enclosure} that misses the unsafe set; at t = {time} it is {at_time}, and from then on in {{B <= 0}} ∩ Xb, which is invariant and misses the unsafe set: the reach set for all time lies in the enclosure's union with {{B <= 0}} ∩ Xb"
         ),
         notes: Vec::new(),
         ranged_inputs: None,
     };
     super::guarantee::over_input_ranges(g, inputs)
+}
+
+/// Whether trajectories from the box `from` under held inputs that vary in
+/// time within their ranges enter the invariant of a closed-mode
+/// certificate `coefficients` of `instance` (its region the certificate's
+/// Xb) by `time`: a settling enclosure for such inputs over `[0, horizon]`
+/// ([`settle`]) misses the unsafe set and covers `time`, and the
+/// verifier proves its end box inside Xb with `B <= 0` on it (the
+/// conditions that name X0, with X0 that box). `Err` says why not. The
+/// other conditions are the certificate's own, proved for every input
+/// value at once: `{B <= 0} ∩ Xb` is invariant for varying inputs too.
+pub fn enters_invariant(
+    instance: &crate::model::instance::Instance,
+    from: &[(Rational, Rational)],
+    horizon: f64,
+    time: f64,
+    coefficients: &[Rational],
+    options: &crate::verify::Options,
+) -> Result<(), String> {
+    let (spec, problem, model) = (instance.spec(), instance.problem(), instance.model());
+    let paths = InputPaths::Varying;
+    let settled = settle(spec, problem, model, from, horizon, paths, options.deadline)?;
+    if settled.time != time {
+        return Err(format!(
+            "it covers t = {}, not the settling time {time}",
+            settled.time
+        ));
+    }
+    let at_end = instance.clone().with_initial(&settled.end);
+    let report = crate::verify::verify_entry(
+        at_end.spec(),
+        at_end.problem(),
+        at_end.model(),
+        coefficients,
+        options,
+    );
+    match report.verdict {
+        crate::verify::Verdict::Valid => Ok(()),
+        v => Err(format!(
+            "its end box at t = {time} is not proved inside {{B <= 0}} ∩ Xb ({v:?})"
+        )),
+    }
 }

@@ -254,6 +254,11 @@ pub struct Settle {
     /// X0's box, per state name (each name once).
     #[serde(deserialize_with = "unique_keys_required")]
     pub from: BTreeMap<String, (Number, Number)>,
+    /// An enclosure for held inputs that vary in time within their ranges,
+    /// over the same horizon, ends inside the certificate's `{B <= 0} ∩
+    /// Xb` at `time` (see `synth::settle::enters_invariant`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub varying_inputs: bool,
 }
 
 /// A certificate record (see the module documentation).
@@ -384,6 +389,7 @@ impl Settle {
             horizon,
             time,
             from: Number::exact_box(states, from),
+            varying_inputs: false,
         }
     }
 

@@ -210,6 +210,33 @@ pub fn verify_with(
     coefficients: &[Rational],
     options: &Options,
 ) -> Report {
+    verify_conditions(spec, problem, model, coefficients, options, false)
+}
+
+/// The conditions of [`verify_with`] that name X0 alone, `contained` and
+/// `init`, both deciding the verdict: whether X0 lies in Xb with `B <= 0`
+/// on it. For a set that trajectories are shown to reach later (a
+/// settling enclosure's end box), where the certificate's other
+/// conditions were proved already.
+pub fn verify_entry(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    coefficients: &[Rational],
+    options: &Options,
+) -> Report {
+    verify_conditions(spec, problem, model, coefficients, options, true)
+}
+
+/// [`verify_with`], or with `entry` [`verify_entry`].
+fn verify_conditions(
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
+    coefficients: &[Rational],
+    options: &Options,
+    entry: bool,
+) -> Report {
     let start = Instant::now();
     assert!(
         model.states == spec.states && model.coefficient_count() == coefficients.len(),
@@ -225,7 +252,16 @@ pub fn verify_with(
     } else {
         model.lie_factored(&b)
     };
-    let conds = conditions::conditions(spec, problem, model, &b, &lie);
+    let is_entry = |k: conditions::ConditionKind| {
+        matches!(
+            k,
+            conditions::ConditionKind::Contained | conditions::ConditionKind::Init
+        )
+    };
+    let mut conds = conditions::conditions(spec, problem, model, &b, &lie);
+    if entry {
+        conds.retain(|c| is_entry(c.kind));
+    }
     let vars = variables(model);
     let cache = options.atoms.clone().unwrap_or_default();
     let decide = |c: &Condition| {
@@ -236,16 +272,13 @@ pub fn verify_with(
         }
         decide_condition(spec, model, c, &vars, &b, &lie, options, &cache)
     };
-    let cheap = |c: &Condition| {
-        matches!(
-            c.kind,
-            conditions::ConditionKind::Contained | conditions::ConditionKind::Init
-        )
-    };
+    let cheap = |c: &Condition| is_entry(c.kind);
     // X0 ⊆ Xb is decided and reported either way, but decides the verdict
     // only where the problem's statement needs it.
     let counts = |r: &ConditionReport| {
-        problem.requires_containment() || r.name != conditions::ConditionKind::Contained.name()
+        entry
+            || problem.requires_containment()
+            || r.name != conditions::ConditionKind::Contained.name()
     };
     let results: Vec<ConditionReport> = if options.early_exit {
         // The cheap ones side by side (X0 ⊆ Xb is linear, the initial
