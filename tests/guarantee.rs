@@ -1036,7 +1036,8 @@ fn a_continuum_of_rest_points_rules_out_closed_mode_and_says_why() {
 #[test]
 fn a_horizon_holds_for_inputs_that_vary_in_time_where_their_enclosure_shows_it() {
     let spec = "tests/specs/pushed_oscillator.yaml";
-    let (code, v) = reachbc(&["synth", spec, "-p", "reach", "--region", "enclosed"]);
+    let synth = ["synth", spec, "-p", "reach", "--region", "enclosed"];
+    let (code, v) = reachbc(&[&synth[..], &["--timeout", "10s"]].concat());
     assert_eq!(code, Some(0), "{v}");
     let g = &v["guarantee"];
     assert_eq!(g["kind"], "horizon", "{v}");
@@ -1052,6 +1053,7 @@ fn a_horizon_holds_for_inputs_that_vary_in_time_where_their_enclosure_shows_it()
     let dir = common::temp_dir("varying");
     let file = dir.join("cert.json");
     std::fs::write(&file, v.to_string()).unwrap();
+    // Time enough for both enclosures when the suite runs in parallel.
     let (code, w) = reachbc(&[
         "verify",
         spec,
@@ -1059,6 +1061,8 @@ fn a_horizon_holds_for_inputs_that_vary_in_time_where_their_enclosure_shows_it()
         "reach",
         "--certificate-file",
         file.to_str().unwrap(),
+        "--timeout",
+        "10s",
     ]);
     assert_eq!(code, Some(0), "{w}");
     assert_eq!(w["guarantee"]["proof"], g["proof"], "{w}");
@@ -1116,7 +1120,11 @@ fn a_settled_certificate_holds_for_inputs_that_vary_in_time_where_their_enclosur
  {
     let dir = common::temp_dir("guarantee-settle-varying");
     let spec = "tests/specs/two_disturbances.yaml";
-    let (code, record, err) = common::cli(&["synth", spec, "--settle", "--json"]);
+    // Time enough for the seed's flow condition when the suite runs in
+    // parallel (1 s at the default 2 s budget, and unknown under load).
+    let timeout = ["--timeout", "10s"];
+    let synth = ["synth", "--settle", "--json"];
+    let (code, record, err) = common::cli(&[&synth[..], &[spec], &timeout[..]].concat());
     assert_eq!(code, Some(0), "{err} {record}");
     let g = &record["guarantee"];
     assert_eq!(
@@ -1127,13 +1135,9 @@ fn a_settled_certificate_holds_for_inputs_that_vary_in_time_where_their_enclosur
     assert_eq!(record["settle"]["varying_inputs"], true, "{record}");
     let file = dir.join("settled.json");
     std::fs::write(&file, record.to_string()).unwrap();
-    let (code, v, err) = common::cli(&[
-        "verify",
-        spec,
-        "--certificate-file",
-        file.to_str().unwrap(),
-        "--json",
-    ]);
+    let file = file.to_str().unwrap();
+    let verify = ["verify", spec, "--certificate-file", file, "--json"];
+    let (code, v, err) = common::cli(&[&verify[..], &timeout[..]].concat());
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["guarantee"]["proof"], g["proof"], "{v}");
     let b = common::certificate_polynomial(&record, &["x", "y", "z"]);
@@ -1176,19 +1180,15 @@ fn a_settled_certificate_holds_for_inputs_that_vary_in_time_where_their_enclosur
     // The pendulum's enclosure for a varying torque ends outside its
     // invariant: the claim in the file is checked, not read.
     let pendulum = "tests/specs/pendulum_torque_range.yaml";
-    let (code, mut record, err) = common::cli(&["synth", pendulum, "--settle", "--json"]);
+    let (code, mut record, err) = common::cli(&[&synth[..], &[pendulum], &timeout[..]].concat());
     assert_eq!(code, Some(0), "{err} {record}");
     assert_eq!(record["guarantee"]["ranged_inputs"], "constant", "{record}");
     record["settle"]["varying_inputs"] = serde_json::json!(true);
     let file = dir.join("claimed.json");
     std::fs::write(&file, record.to_string()).unwrap();
-    let (code, v, err) = common::cli(&[
-        "verify",
-        pendulum,
-        "--certificate-file",
-        file.to_str().unwrap(),
-        "--json",
-    ]);
+    let file = file.to_str().unwrap();
+    let verify = ["verify", pendulum, "--certificate-file", file, "--json"];
+    let (code, v, err) = common::cli(&[&verify[..], &timeout[..]].concat());
     assert_eq!(code, Some(0), "{err} {v}");
     assert_eq!(v["guarantee"]["proof"], "enclosure, then invariant", "{v}");
     assert_eq!(v["guarantee"]["ranged_inputs"], "constant", "{v}");
