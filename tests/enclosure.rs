@@ -4,6 +4,8 @@
 //! a box; order-3 steps enclose a field with large coefficients that order
 //! 2 cannot; the planner's region checks refuse a region the flow leaves.
 
+mod common;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use reachbc::exec::interval::Interval;
@@ -939,16 +941,8 @@ fn pushed_path(
     let mut x = x0;
     let mut out = vec![(0.0, x)];
     for k in 0..steps {
-        let t = k as f64 * h;
-        let v = u(t, x);
-        let at = |x: [f64; 2], k: [f64; 2], s: f64| [x[0] + s * k[0], x[1] + s * k[1]];
-        let k1 = f(x, v);
-        let k2 = f(at(x, k1, h / 2.0), v);
-        let k3 = f(at(x, k2, h / 2.0), v);
-        let k4 = f(at(x, k3, h), v);
-        for i in 0..2 {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        let v = u(k as f64 * h, x);
+        x = common::rk4_step(|y| f(y, v), x, h);
         out.push(((k + 1) as f64 * h, x));
     }
     out

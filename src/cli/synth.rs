@@ -351,7 +351,9 @@ pub fn synthesize_at(
                     ..reachbc::verify::Options::default()
                 };
                 Some(synth::settle::enters_invariant(
-                    &instance,
+                    instance.spec(),
+                    instance.problem(),
+                    instance.model(),
                     from,
                     settle_horizon,
                     settled.time,

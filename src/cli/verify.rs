@@ -355,12 +355,15 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
         if let Some((st, what)) = &settle {
             match settled_again(&spec, &problem, &model, st, what) {
                 Ok(()) => {
-                    let varying = st.varying_inputs
-                        && varying_again(&spec, &problem, st, what, &coefficients, &options)
-                            .map_err(|why| g.notes.push(format!(
-                                "the file's settling enclosure for inputs varying in time was not reproduced ({why}): the guarantee holds for constant values"
-                            )))
-                            .is_ok();
+                    let again = st.varying_inputs.then(|| {
+                        varying_again(&spec, &problem, &model, st, what, &coefficients, &options)
+                    });
+                    if let Some(Err(why)) = &again {
+                        g.notes.push(format!(
+                            "the file's settling enclosure for inputs varying in time was not reproduced ({why}): the guarantee holds for constant values"
+                        ));
+                    }
+                    let varying = again.is_some_and(|r| r.is_ok());
                     let notes = std::mem::take(&mut g.notes);
                     g = reachbc::synth::settle::settled_guarantee(
                         st.time,
@@ -416,15 +419,17 @@ pub fn run(a: &VerifyArgs) -> Result<Outcome, CliError> {
 fn varying_again(
     spec: &Spec,
     problem: &Problem,
+    model: &reachbc::model::BarrierModel,
     st: &reachbc::verify::certificate::Settle,
     what: &str,
     coefficients: &[reachbc::symbolic::rational::Rational],
     options: &Options,
 ) -> Result<(), String> {
     let from = st.from_box(&spec.states, what).map_err(|e| e.to_string())?;
-    let instance = reachbc::model::instance::Instance::of(spec, problem);
     reachbc::synth::settle::enters_invariant(
-        &instance,
+        spec,
+        problem,
+        model,
         &from,
         st.horizon,
         st.time,

@@ -600,17 +600,8 @@ fn reduced(
 /// argument for a linear equation). The image itself is returned.
 fn sensitivity_tube(j: &[Interval], n: usize, h: f64) -> Option<Vec<Interval>> {
     let span = Interval::new(0.0, h);
-    let zero = Interval::point(0.0);
     let identity = |idx: usize| Interval::point(if idx / n == idx % n { 1.0 } else { 0.0 });
-    let advance = |e: &[Interval]| -> Vec<Interval> {
-        (0..n * n)
-            .map(|idx| {
-                let (r, col) = (idx / n, idx % n);
-                let je = (0..n).fold(zero, |acc, k| acc + j[r * n + k] * e[k * n + col]);
-                identity(idx) + span * je
-            })
-            .collect()
-    };
+    let advance = |e: &[Interval]| identity_plus(j, e, n, span);
     let widen = |v: &[Interval]| -> Vec<Interval> {
         v.iter()
             .enumerate()
@@ -634,6 +625,20 @@ fn sensitivity_tube(j: &[Interval], n: usize, h: f64) -> Option<Vec<Interval>> {
         e = e.iter().zip(widen(&f)).map(|(b, a)| a.hull(b)).collect();
     }
     None
+}
+
+/// `I + s·(j e)` for `n × n` interval matrices `j` and `e` (row-major):
+/// the sensitivity after a step of length `s` (or over `s = [0, h]`) whose
+/// Jacobians lie in `j`, where the sensitivities lie in `e`.
+fn identity_plus(j: &[Interval], e: &[Interval], n: usize, s: Interval) -> Vec<Interval> {
+    let zero = Interval::point(0.0);
+    (0..n * n)
+        .map(|idx| {
+            let (r, col) = (idx / n, idx % n);
+            let je = (0..n).fold(zero, |acc, k| acc + j[r * n + k] * e[k * n + col]);
+            Interval::point(if r == col { 1.0 } else { 0.0 }) + s * je
+        })
+        .collect()
 }
 
 /// Why no validated enclosure was computed.
@@ -1117,7 +1122,6 @@ impl Flow {
         let n = self.n;
         let (jac, _) = self.second.as_ref()?;
         let hh = Interval::point(h);
-        let zero = Interval::point(0.0);
         let c: Vec<Interval> = set.c.iter().map(|v| Interval::point(*v)).collect();
         let (_, centre_rates) = self.tube(&c, p, h, scratch)?;
         let psi: Vec<Interval> = (0..n).map(|i| c[i] + hh * centre_rates[i]).collect();
@@ -1125,14 +1129,7 @@ impl Flow {
         let (tube, _) = self.tube(&around, p, h, scratch)?;
         let j = Flow::eval(jac, &tube, p, scratch);
         let e = sensitivity_tube(&j, n, h)?;
-        let jm: Vec<Interval> = (0..n * n)
-            .map(|idx| {
-                let (r, col) = (idx / n, idx % n);
-                let id = if r == col { 1.0 } else { 0.0 };
-                let je = (0..n).fold(zero, |acc, k| acc + j[r * n + k] * e[k * n + col]);
-                Interval::point(id) + hh * je
-            })
-            .collect();
+        let jm = identity_plus(&j, &e, n, hh);
         let (c2, g, mut fresh) = moved(set, &psi, &jm);
         box_quadratic(set, &jm, &mut fresh);
         reduced(c2, g, Vec::new(), &fresh, error_order)

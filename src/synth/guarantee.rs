@@ -421,13 +421,12 @@ fn enclosed_box(initial: &[(Rational, Rational)]) -> Vec<Interval> {
 /// order (on X0 whole and on every piece): first-order steps, 1024 then
 /// 2048 of them, with many more error generators than
 /// [`GUARANTEE_ENCLOSURES`]. An input that may take any value at any time
-/// adds at each step a
-/// segment along the input's direction as the flow has turned it, so the
-/// errors point every way and do not shrink by Girard's measure: on a
-/// damped oscillator pushed by `u in [-0.1, 0.1]` over `[0, 20]` the end
-/// box is 6.7 wide at 4 error generators per state, 1.7 at 16 and 1.3 at
-/// 64, where the resonant push alone spans 1.28 (8192 steps narrow
-/// neither).
+/// adds at each step a segment along the input's direction as the flow
+/// has turned it, so the errors point every way and do not shrink by
+/// Girard's measure: on a damped oscillator pushed by `u in [-0.1, 0.1]`
+/// over `[0, 20]` the end box is 6.7 wide at 4 error generators per state,
+/// 1.7 at 16 and 1.3 at 64, where the resonant push alone spans 1.28
+/// (8192 steps narrow neither).
 const VARYING_ENCLOSURES: [EnclosureOptions; 2] = [
     EnclosureOptions {
         error_order: 4 * ERROR_ORDER,
@@ -492,9 +491,6 @@ pub struct EnclosedRegion {
     /// [`of_synthesis`]), which then checks them against the certificate's
     /// Xb instead of computing them again.
     pub evidence: Evidence,
-    /// The enclosures hold the trajectories for held inputs that vary in
-    /// time within their ranges (see [`EnclosureOptions::varying_inputs`]).
-    pub varying_inputs: bool,
 }
 
 /// The validated enclosures an [`EnclosedRegion`] was built from: of X0
@@ -680,7 +676,6 @@ fn horizon_region(
     note: Option<String>,
     paths: InputPaths,
 ) -> EnclosedRegion {
-    let varying_inputs = paths == InputPaths::Varying;
     EnclosedRegion {
         region: enclosures.iter().fold(seed.clone(), |r, e| e.widened(&r)),
         pieces: enclosures.len(),
@@ -691,9 +686,8 @@ fn horizon_region(
             x0,
             from_x0: enclosures,
             from_section: Vec::new(),
-            varying_inputs,
+            varying_inputs: paths == InputPaths::Varying,
         },
-        varying_inputs,
     }
 }
 
@@ -1292,7 +1286,6 @@ fn returning_region(
                 from_section,
                 varying_inputs: false,
             },
-            varying_inputs: false,
         }));
     }
     let why = if neutral {

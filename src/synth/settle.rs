@@ -367,22 +367,25 @@ pub fn settled_guarantee(
 
 /// Whether trajectories from the box `from` under held inputs that vary in
 /// time within their ranges enter the invariant of a closed-mode
-/// certificate `coefficients` of `instance` (its region the certificate's
-/// Xb) by `time`: a settling enclosure for such inputs over `[0, horizon]`
+/// certificate `coefficients` of `problem` (its region the certificate's
+/// Xb; `model` built for its dynamics, controllers, inputs and template,
+/// as [`crate::verify::verify_with`] takes it) by `time`: a settling enclosure for such inputs over `[0, horizon]`
 /// ([`settle`]) misses the unsafe set and covers `time`, and the
 /// verifier proves its end box inside Xb with `B <= 0` on it (the
 /// conditions that name X0, with X0 that box). `Err` says why not. The
 /// other conditions are the certificate's own, proved for every input
 /// value at once: `{B <= 0} ∩ Xb` is invariant for varying inputs too.
+#[allow(clippy::too_many_arguments)]
 pub fn enters_invariant(
-    instance: &crate::model::instance::Instance,
+    spec: &Spec,
+    problem: &Problem,
+    model: &BarrierModel,
     from: &[(Rational, Rational)],
     horizon: f64,
     time: f64,
     coefficients: &[Rational],
     options: &crate::verify::Options,
 ) -> Result<(), String> {
-    let (spec, problem, model) = (instance.spec(), instance.problem(), instance.model());
     let paths = InputPaths::Varying;
     let settled = settle(spec, problem, model, from, horizon, paths, options.deadline)?;
     if settled.time != time {
@@ -391,11 +394,12 @@ pub fn enters_invariant(
             settled.time
         ));
     }
-    let at_end = instance.clone().with_initial(&settled.end);
+    // The sets change, not the model: it is the problem's own.
+    let at_end = crate::model::instance::Instance::of(spec, problem).with_initial(&settled.end);
     let report = crate::verify::verify_entry(
         at_end.spec(),
         at_end.problem(),
-        at_end.model(),
+        model,
         coefficients,
         options,
     );
